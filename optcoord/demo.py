@@ -1,0 +1,122 @@
+"""``optcoord demo``: the main job on built-in problems, written as one HTML page.
+
+For now the demo checks the completeness claims of report Section 4.1 and of the
+discontinuous-control paper (sequences (7) and (5) and the subsequences of (5)) and draws the
+union graphs with their spanning trees.  Later capabilities add their sections here.
+"""
+
+from __future__ import annotations
+
+import html
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from optcoord.network import union
+from optcoord.outputs import staged_directory, write_json
+from optcoord.plotting import draw_information_graph, figure_png, png_data_uri
+from optcoord.spec import load_problem
+from verify.completeness import canonical_form, check_sequence
+
+__all__ = ["DEMO_CASES", "DemoCase", "run_demo"]
+
+
+@dataclass(frozen=True)
+class DemoCase:
+    """One built-in example: a problem file shipped with the package and the report's claim."""
+
+    file: str
+    title: str
+    report_says_complete: bool
+    source: str
+
+
+DEMO_CASES = (
+    DemoCase("report_sequence_7.toml", "Sequence (7): S1, S2, S3, S4 repeating", True,
+             "report Sec. 4.1"),
+    DemoCase("report_sequence_5.toml", "Sequence (5) of Example 1", True,
+             "discontinuous-control paper, Remark 3.1"),
+    DemoCase("report_sequence_5_sub_0_2.toml", "Subsequence {S(t_3k), S(t_3k+2)} of (5)", True,
+             "discontinuous-control paper, Remark 3.1"),
+    DemoCase("report_sequence_5_sub_1.toml", "Subsequence {S(t_3k+1)} of (5)", False,
+             "implied: agent 1 receives from nobody"),
+)
+
+
+def example_path(name: str) -> Path:
+    """Path of a problem file shipped in ``optcoord/examples``."""
+    return Path(str(resources.files("optcoord") / "examples" / name))
+
+
+def run_demo(out_dir: str | Path) -> bool:
+    """Run every demo case and write ``index.html`` and ``demo.json`` into ``out_dir``.
+
+    Returns True when every verdict agrees with the report.
+    """
+    rows, summary = [], []
+    for case in DEMO_CASES:
+        problem = load_problem(example_path(case.file))
+        verdict = check_sequence(problem.network, window=problem.window)
+        whole = union(list(problem.network.matrices))
+        form = canonical_form(whole)
+        tree = verdict.witness["windows"][0]["tree"] if verdict.witness else np.empty((0, 3))
+        fig = draw_information_graph(whole, blocks=form.blocks, tree=tree,
+                                     title="union of the sequence")
+        agrees = verdict.holds == case.report_says_complete
+        summary.append({"file": case.file, "title": case.title, "holds": verdict.holds,
+                        "report_says_complete": case.report_says_complete, "agrees": agrees,
+                        "verdict": verdict.to_dict()})
+        rows.append(_case_html(case, verdict.message, verdict.holds, agrees,
+                               png_data_uri(figure_png(fig)), form.permuted(whole),
+                               form.permutation, tree))
+    all_agree = all(s["agrees"] for s in summary)
+    with staged_directory(out_dir) as stage:
+        (stage / "index.html").write_text(_page(rows, all_agree))
+        write_json(stage / "demo.json", {"all_agree_with_report": all_agree, "cases": summary})
+    return all_agree
+
+
+def _case_html(case: DemoCase, message: str, holds: bool, agrees: bool, image: str,
+               permuted: np.ndarray, permutation: np.ndarray, tree: np.ndarray) -> str:
+    matrix = "\n".join(" ".join(str(int(v)) for v in row) for row in permuted)
+    tree_text = ", ".join(f"{s}&rarr;{r} (S[{k}])" for s, r, k in tree) or "none"
+    badge = "complete" if holds else "not complete"
+    agree = "agrees with" if agrees else "DISAGREES with"
+    return f"""
+<section>
+  <h2>{html.escape(case.title)}</h2>
+  <p><b>Verdict: {badge}</b> &mdash; {html.escape(message)}.
+     This {agree} {html.escape(case.source)}.</p>
+  <div class="row">
+    <img alt="information graph of the union" src="{image}">
+    <div>
+      <p>Union in canonical order (agents {permutation.tolist()}):</p>
+      <pre>{matrix}</pre>
+      <p>Spanning tree (sender&rarr;receiver, matrix holding the link): {tree_text}</p>
+      <p>Problem file: <code>optcoord/examples/{html.escape(case.file)}</code></p>
+    </div>
+  </div>
+</section>"""
+
+
+def _page(rows: list[str], all_agree: bool) -> str:
+    status = ("Every verdict agrees with the report." if all_agree
+              else "Some verdicts disagree with the report; see below.")
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>optcoord demo</title>
+<style>
+ body {{ font-family: sans-serif; max-width: 60em; margin: 2em auto; color: #222; }}
+ section {{ border-top: 1px solid #ccc; padding-top: 0.5em; }}
+ .row {{ display: flex; gap: 2em; align-items: flex-start; }}
+ pre {{ background: #f4f4f4; padding: 0.5em; display: inline-block; }}
+</style></head>
+<body>
+<h1>optcoord demo: sequential completeness (report Sec. 4.1)</h1>
+<p>{status} Arrows point from the agent that sends to the agent that receives
+(<code>S[i][j] = 1</code>: i receives from j); bold arrows form the spanning tree of the
+witness; the outlined agents are the root block.</p>
+{''.join(rows)}
+</body></html>
+"""

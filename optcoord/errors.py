@@ -1,0 +1,72 @@
+"""Exception hierarchy of optcoord.
+
+Exceptions are for input that cannot be run: a malformed problem file, an array of the wrong
+shape, a matrix that is not a sensing/communication matrix.  Outcomes of a computation that ran
+(an infeasible gain problem, a policy that is not admissible, a condition that does not hold) are
+statuses on result objects, never exceptions (see DESIGN.md, "Results and verdicts").
+
+Every class refines the built-in it specialises, so ``except ValueError`` keeps working for
+callers who do not know optcoord's types.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "DimensionError",
+    "ExpressionError",
+    "OptcoordError",
+    "SpecError",
+    "TopologyError",
+]
+
+
+class OptcoordError(Exception):
+    """Base class of every exception raised deliberately by optcoord."""
+
+
+class DimensionError(OptcoordError, ValueError):
+    """An array has the wrong shape, or two arrays that must agree in size do not."""
+
+
+class TopologyError(OptcoordError, ValueError):
+    """A matrix is not a valid sensing/communication matrix S (report (6)).
+
+    S must be square, contain only zeros and ones, and have ``S[i, i] == 1``; every matrix of a
+    sequence must have the same size.
+    """
+
+
+class ExpressionError(OptcoordError, ValueError):
+    """An expression string uses something outside the whitelisted grammar.
+
+    Attributes
+    ----------
+    token : str
+        The offending token or construct, as the user wrote it.
+    """
+
+    def __init__(self, message: str, *, token: str = "") -> None:
+        super().__init__(message)
+        self.token = token
+
+
+class SpecError(OptcoordError, ValueError):
+    """A problem file cannot be used.
+
+    The message is one line naming the file, the key (a dotted path such as
+    ``network.matrices[1][0][2]``) and what was expected.
+
+    Attributes
+    ----------
+    path : str
+        The file, or ``"<dict>"`` when the spec came from a Python mapping.
+    key : str
+        Dotted path of the offending key.
+    """
+
+    def __init__(self, path: str, key: str, expected: str) -> None:
+        self.path = path
+        self.key = key
+        self.expected = expected
+        where = f"{path}: {key}: " if key else f"{path}: "
+        super().__init__(where + expected)

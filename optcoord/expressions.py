@@ -1,0 +1,304 @@
+"""Whitelisting parser for the expression strings of problem files.
+
+Grammar (DESIGN.md, "Problem files"): numbers, names, ``+ - * / **``, unary minus and plus,
+the functions ``sin cos tan exp log sqrt tanh abs sign`` of one argument, parentheses, and -
+where the caller allows it - a neighbour's variable ``x1[j]`` with an integer literal j.
+
+The text is turned into a syntax tree by :func:`ast.parse` (which only parses; nothing is
+compiled to code or run) and every node is checked against the whitelist.  Anything else -
+attribute access, calls of other names, lambdas, comprehensions, subscripts of expressions,
+strings, comparisons - raises :class:`~optcoord.errors.ExpressionError` naming the offending
+token.  A checked tree is folded into sympy or CasADi by the same walk, so the two backends
+cannot disagree about what an expression means.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
+
+import casadi as ca
+import sympy
+
+from optcoord.errors import ExpressionError
+
+__all__ = [
+    "FUNCTIONS",
+    "MAX_EXPONENT",
+    "MAX_LENGTH",
+    "Expression",
+    "parse_expression",
+]
+
+FUNCTIONS = ("sin", "cos", "tan", "exp", "log", "sqrt", "tanh", "abs", "sign")
+"""Names callable in an expression, each with one argument."""
+
+CONSTANTS = {"pi": math.pi}
+"""Named constants available in every expression."""
+
+MAX_LENGTH = 10_000
+"""Longest expression string accepted, in characters."""
+
+MAX_DEPTH = 200
+"""Deepest nesting of operations accepted."""
+
+MAX_EXPONENT = 1_000
+"""Largest magnitude of a constant exponent (keeps sympy from expanding ``9**9**9``)."""
+
+_BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+_UNARY = {ast.USub: "-", ast.UAdd: "+"}
+
+T = TypeVar("T")
+
+
+def _describe(node: ast.AST) -> str:
+    """The user's own text for a node, for error messages."""
+    try:
+        return ast.unparse(node)
+    except Exception:  # pragma: no cover - unparse handles every node ast.parse makes
+        return type(node).__name__
+
+
+@dataclass(frozen=True)
+class Expression:
+    """A checked expression.
+
+    Attributes
+    ----------
+    text : str
+        The expression as written.
+    names : frozenset of str
+        Plain names used (functions and constants excluded).
+    indexed : frozenset of (str, int)
+        Neighbour variables ``name[j]`` used.
+    """
+
+    text: str
+    tree: ast.expr
+    names: frozenset[str]
+    indexed: frozenset[tuple[str, int]]
+
+    def to_sympy(self, symbols: Mapping[str, Any]) -> Any:
+        """The expression in sympy; ``symbols`` maps names and ``"x1[2]"`` keys to sympy objects."""
+        return _fold(self.tree, _SympyBackend(symbols))
+
+    def to_casadi(self, symbols: Mapping[str, Any]) -> Any:
+        """The expression in CasADi; ``symbols`` maps names and ``"x1[2]"`` keys to SX/MX."""
+        return _fold(self.tree, _CasadiBackend(symbols))
+
+    def __str__(self) -> str:
+        return self.text
+
+
+def parse_expression(
+    text: str,
+    allowed: Mapping[str, Any] | frozenset[str] | set[str] | tuple[str, ...],
+    *,
+    indexable: frozenset[str] | set[str] | tuple[str, ...] = (),
+    max_index: int | None = None,
+) -> Expression:
+    """Parse and check one expression string.
+
+    Parameters
+    ----------
+    text : str
+        The expression, e.g. ``"-x1 + sin(x2)"``.
+    allowed : collection of str
+        Names the expression may use besides the functions and ``pi``.
+    indexable : collection of str
+        Names that may appear as ``name[j]`` (a neighbour's variable).
+    max_index : int, optional
+        ``j`` must satisfy ``0 <= j < max_index``.
+
+    Raises
+    ------
+    ExpressionError
+        When the text is not in the grammar; ``token`` holds the offending construct.
+
+    Examples
+    --------
+    >>> e = parse_expression("-x + 2*sin(x)", {"x"})
+    >>> sorted(e.names)
+    ['x']
+    """
+    if not isinstance(text, str):
+        raise ExpressionError(f"expected an expression string, got {type(text).__name__}")
+    if len(text) > MAX_LENGTH:
+        raise ExpressionError(f"expression longer than {MAX_LENGTH} characters", token=text[:20])
+    if not text.strip():
+        raise ExpressionError("empty expression", token="")
+    try:
+        tree = ast.parse(text.strip(), mode="eval").body
+    except SyntaxError as exc:
+        raise ExpressionError(f"not an expression: {exc.msg} in {text!r}", token=text) from exc
+    except RecursionError as exc:
+        raise ExpressionError("expression nested too deeply", token=text[:20]) from exc
+    checker = _Checker(frozenset(allowed), frozenset(indexable), max_index)
+    checker.check(tree, 0)
+    return Expression(
+        text=text, tree=tree, names=frozenset(checker.names), indexed=frozenset(checker.indexed)
+    )
+
+
+class _Checker:
+    """Walks a tree, rejecting every node outside the whitelist."""
+
+    def __init__(self, allowed: frozenset[str], indexable: frozenset[str], max_index: int | None):
+        self.allowed = allowed
+        self.indexable = indexable
+        self.max_index = max_index
+        self.names: set[str] = set()
+        self.indexed: set[tuple[str, int]] = set()
+
+    def reject(self, node: ast.AST, why: str) -> ExpressionError:
+        token = _describe(node)
+        return ExpressionError(f"{why}: {token!r}", token=token)
+
+    def check(self, node: ast.AST, depth: int) -> None:
+        if depth > MAX_DEPTH:
+            raise self.reject(node, "expression nested too deeply")
+        if isinstance(node, ast.Constant):
+            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+                raise self.reject(node, "only numbers are allowed as literals")
+        elif isinstance(node, ast.Name):
+            if node.id in CONSTANTS:
+                return
+            if node.id not in self.allowed:
+                known = ", ".join(sorted(self.allowed)) or "none"
+                raise self.reject(node, f"unknown name (known: {known})")
+            self.names.add(node.id)
+        elif isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+            self.check(node.left, depth + 1)
+            self.check(node.right, depth + 1)
+            if isinstance(node.op, ast.Pow):
+                self._check_exponent(node)
+        elif isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
+            self.check(node.operand, depth + 1)
+        elif isinstance(node, ast.Call):
+            self._check_call(node, depth)
+        elif isinstance(node, ast.Subscript):
+            self._check_subscript(node)
+        else:
+            raise self.reject(node, f"{type(node).__name__} is not allowed in an expression")
+
+    def _check_call(self, node: ast.Call, depth: int) -> None:
+        if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+            raise self.reject(node.func, f"only the functions {', '.join(FUNCTIONS)} may be called")
+        if node.keywords or len(node.args) != 1 or isinstance(node.args[0], ast.Starred):
+            raise self.reject(node, f"{node.func.id} takes exactly one argument")
+        self.check(node.args[0], depth + 1)
+
+    def _check_subscript(self, node: ast.Subscript) -> None:
+        base, index = node.value, node.slice
+        if not isinstance(base, ast.Name) or base.id not in self.indexable:
+            allowed = ", ".join(sorted(self.indexable)) or "none here"
+            raise self.reject(node, f"only neighbour variables may be indexed (indexable: {allowed})")
+        if not (
+            isinstance(index, ast.Constant)
+            and isinstance(index.value, int)
+            and not isinstance(index.value, bool)
+        ):
+            raise self.reject(node, "a neighbour index must be an integer literal")
+        j = index.value
+        if j < 0 or (self.max_index is not None and j >= self.max_index):
+            bound = f"0..{self.max_index - 1}" if self.max_index is not None else ">= 0"
+            raise self.reject(node, f"neighbour index out of range ({bound})")
+        self.indexed.add((base.id, j))
+
+    def _check_exponent(self, node: ast.BinOp) -> None:
+        exponent = node.right
+        if isinstance(exponent, ast.UnaryOp) and isinstance(exponent.operand, ast.Constant):
+            exponent = exponent.operand
+        if isinstance(exponent, ast.Constant) and abs(exponent.value) > MAX_EXPONENT:
+            raise self.reject(node, f"constant exponents are limited to |p| <= {MAX_EXPONENT}")
+        if isinstance(exponent, ast.BinOp) and isinstance(exponent.op, ast.Pow):
+            raise self.reject(node, "nested powers a**b**c are not allowed; use parentheses")
+
+
+class _Backend(Generic[T]):
+    functions: Mapping[str, Callable[[T], T]]
+
+    def __init__(self, symbols: Mapping[str, Any]) -> None:
+        self.symbols = symbols
+
+    def number(self, value: float | int) -> T:
+        raise NotImplementedError
+
+    def name(self, key: str) -> T:
+        if key in CONSTANTS:
+            return self.constant(key)
+        try:
+            return self.symbols[key]  # type: ignore[no-any-return]
+        except KeyError:
+            raise ExpressionError(f"no value was given for {key!r}", token=key) from None
+
+    def constant(self, key: str) -> T:
+        return self.number(CONSTANTS[key])
+
+
+class _SympyBackend(_Backend[Any]):
+    functions = {
+        "sin": sympy.sin,
+        "cos": sympy.cos,
+        "tan": sympy.tan,
+        "exp": sympy.exp,
+        "log": sympy.log,
+        "sqrt": sympy.sqrt,
+        "tanh": sympy.tanh,
+        "abs": sympy.Abs,
+        "sign": sympy.sign,
+    }
+
+    def number(self, value: float | int) -> Any:
+        return sympy.Integer(value) if isinstance(value, int) else sympy.Float(value)
+
+    def constant(self, key: str) -> Any:
+        return sympy.pi
+
+
+class _CasadiBackend(_Backend[Any]):
+    functions = {
+        "sin": ca.sin,
+        "cos": ca.cos,
+        "tan": ca.tan,
+        "exp": ca.exp,
+        "log": ca.log,
+        "sqrt": ca.sqrt,
+        "tanh": ca.tanh,
+        "abs": ca.fabs,
+        "sign": ca.sign,
+    }
+
+    def number(self, value: float | int) -> Any:
+        return ca.DM(float(value))
+
+
+def _fold(node: ast.AST, backend: _Backend[Any]) -> Any:
+    """Evaluate a checked tree with the backend's operations."""
+    if isinstance(node, ast.Constant):
+        return backend.number(node.value)
+    if isinstance(node, ast.Name):
+        return backend.name(node.id)
+    if isinstance(node, ast.Subscript):
+        assert isinstance(node.value, ast.Name) and isinstance(node.slice, ast.Constant)
+        return backend.name(f"{node.value.id}[{node.slice.value}]")
+    if isinstance(node, ast.UnaryOp):
+        operand = _fold(node.operand, backend)
+        return -operand if isinstance(node.op, ast.USub) else operand
+    if isinstance(node, ast.BinOp):
+        left, right = _fold(node.left, backend), _fold(node.right, backend)
+        if isinstance(node.op, ast.Add):
+            return left + right
+        if isinstance(node.op, ast.Sub):
+            return left - right
+        if isinstance(node.op, ast.Mult):
+            return left * right
+        if isinstance(node.op, ast.Div):
+            return left / right
+        return left**right
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+        return backend.functions[node.func.id](_fold(node.args[0], backend))
+    raise ExpressionError(f"unchecked node {_describe(node)!r}")  # pragma: no cover

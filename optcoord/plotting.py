@@ -1,0 +1,81 @@
+"""Figures, drawn with matplotlib's object API (no global pyplot state, no display needed)."""
+
+from __future__ import annotations
+
+import base64
+import io
+from collections.abc import Sequence
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import FancyArrowPatch
+
+from optcoord.network import Topology
+
+__all__ = ["MAX_DRAWN_AGENTS", "draw_information_graph", "figure_png", "png_data_uri"]
+
+MAX_DRAWN_AGENTS = 60
+"""Graphs with more agents are not drawn (the picture would not be readable)."""
+
+
+def figure_png(fig: Figure) -> bytes:
+    """Render a figure to PNG bytes."""
+    FigureCanvasAgg(fig)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
+    return buffer.getvalue()
+
+
+def png_data_uri(png: bytes) -> str:
+    """A ``data:`` URI embedding PNG bytes in HTML."""
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
+
+
+def draw_information_graph(
+    topology: Topology,
+    *,
+    blocks: Sequence[Sequence[int]] = (),
+    tree: Sequence[Sequence[int]] = (),
+    title: str = "",
+) -> Figure:
+    """Draw the information graph of S: an arrow j -> i for every ``S[i, j] = 1``.
+
+    Agents sit on a circle, coloured by block of the canonical form; the first block (the
+    root block when S is complete) is outlined.  Edges of ``tree`` (rows ``[sender,
+    receiver, ...]``) are drawn bold.
+    """
+    n = topology.n_agents
+    if n > MAX_DRAWN_AGENTS:
+        raise ValueError(f"graphs of more than {MAX_DRAWN_AGENTS} agents are not drawn (N = {n})")
+    angles = np.pi / 2 - 2 * np.pi * np.arange(n) / n
+    pos = np.column_stack([np.cos(angles), np.sin(angles)])
+    colour = np.zeros(n, dtype=int)
+    for b, members in enumerate(blocks):
+        colour[list(members)] = b
+    fig = Figure(figsize=(3.2, 3.2))
+    ax = fig.add_subplot()
+    bold = {(int(r[0]), int(r[1])) for r in tree}
+    for receiver, sender in topology.edges():
+        in_tree = (int(sender), int(receiver)) in bold
+        ax.add_patch(
+            FancyArrowPatch(
+                pos[sender], pos[receiver], arrowstyle="-|>", mutation_scale=14,
+                shrinkA=13, shrinkB=13, connectionstyle="arc3,rad=0.12",
+                linewidth=2.4 if in_tree else 1.0, color="black" if in_tree else "0.55",
+            )
+        )
+    palette = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3"]
+    for i in range(n):
+        root = bool(blocks) and i in set(blocks[0])
+        ax.scatter(*pos[i], s=420, color=palette[colour[i] % len(palette)], zorder=3,
+                   edgecolors="black" if root else "white", linewidths=2.5 if root else 1.0)
+        ax.text(*pos[i], str(i), ha="center", va="center", color="white", zorder=4,
+                fontsize=10, fontweight="bold")
+    ax.set_xlim(-1.35, 1.35)
+    ax.set_ylim(-1.35, 1.35)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    if title:
+        ax.set_title(title, fontsize=9)
+    return fig

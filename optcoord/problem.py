@@ -1,0 +1,75 @@
+"""MultiagentProblem: agents + network + costs + leader (DESIGN.md data flow)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from optcoord.agents import AgentModel
+from optcoord.expressions import Expression
+from optcoord.network import SwitchingSequence
+
+__all__ = ["Cost", "MultiagentProblem"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Cost:
+    """Per-agent costs of report (22).
+
+    Attributes
+    ----------
+    link_weights : mapping (i, j) -> (n, n) ndarray
+        ``Q_ij`` for every ordered link j -> i present in any matrix of the network
+        (symmetric positive semidefinite).
+    input_weights : tuple of (m_i, m_i) ndarray
+        ``R_i`` per agent (symmetric positive definite).
+    """
+
+    link_weights: Mapping[tuple[int, int], FloatArray]
+    input_weights: tuple[FloatArray, ...]
+
+
+@dataclass(frozen=True)
+class MultiagentProblem:
+    """Everything a problem file describes, validated.
+
+    Attributes
+    ----------
+    network : SwitchingSequence
+        The sensing/communication matrices with dwell times and delays.
+    agents : tuple of AgentModel
+        One model per agent (empty when the file describes only a network).
+    initial : (N, n) ndarray or None
+        Initial states, when the agents give them.
+    policies : tuple of (tuple of Expression or None)
+        Optional initial feedback policy per agent.
+    cost : Cost or None
+    pinning : (N,) ndarray or None
+        ``b_i0 >= 0``: which agents see the leader, and how strongly.
+    leader_signal : tuple of Expression or None
+        The leader's trajectory x_0(t), one expression in t per state.
+    window : int or None
+        Default window for the completeness check.
+    source : str
+        Where the problem came from (a file path, or ``"<dict>"``).
+    """
+
+    network: SwitchingSequence
+    agents: tuple[AgentModel, ...] = ()
+    initial: FloatArray | None = None
+    policies: tuple[tuple[Expression, ...] | None, ...] = ()
+    cost: Cost | None = None
+    pinning: FloatArray | None = None
+    leader_signal: tuple[Expression, ...] | None = None
+    window: int | None = None
+    source: str = "<dict>"
+
+    @property
+    def n_agents(self) -> int:
+        """Number of agents N."""
+        return self.network.n_agents

@@ -1,0 +1,453 @@
+"""Problem files (TOML or JSON) -> :class:`~optcoord.problem.MultiagentProblem`.
+
+The schema is documented key by key in ``docs/problem-files.md``.  Every rule is checked here
+with the key path in the message (``network.matrices[1][2][2]``), so that the command line can
+print one line naming the file, the key and what was expected.  Unknown keys are errors.
+Expression strings go through :mod:`optcoord.expressions`; nothing in a file is executed.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from optcoord.agents import PRESETS, AgentModel, preset
+from optcoord.errors import DimensionError, ExpressionError, OptcoordError, SpecError
+from optcoord.expressions import Expression, parse_expression
+from optcoord.network import SwitchingSequence, Topology, union
+from optcoord.problem import Cost, MultiagentProblem
+
+__all__ = ["SCHEMA", "load_problem", "problem_from_dict"]
+
+SCHEMA: dict[str, frozenset[str]] = {
+    "": frozenset({"network", "leader_signal", "agents", "cost"}),
+    "network": frozenset(
+        {"matrices", "edges", "agents", "dwell", "periodic", "delay", "leader",
+         "dwell_lower", "dwell_upper", "t0", "window"}
+    ),
+    "leader_signal": frozenset({"x0"}),
+    "agents": frozenset({"preset", "params", "state", "input", "f", "g", "initial", "policy",
+                         "count"}),
+    "cost": frozenset({"Q", "R"}),
+}
+"""The keys allowed in each table of a problem file."""
+
+FloatArray = NDArray[np.float64]
+
+
+def load_problem(path: str | Path) -> MultiagentProblem:
+    """Read a TOML (``.toml``) or JSON (``.json``) problem file.
+
+    Raises
+    ------
+    SpecError
+        For anything that makes the file unusable; the message names the file and the key.
+    """
+    name = str(path)
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise SpecError(name, "", f"cannot read the file ({exc.strerror or exc})") from exc
+    suffix = p.suffix.lower()
+    try:
+        if suffix == ".json":
+            data = json.loads(raw.decode("utf-8"))
+        elif suffix == ".toml":
+            data = tomllib.loads(raw.decode("utf-8"))
+        else:
+            raise SpecError(name, "", "expected a .toml or .json problem file")
+    except UnicodeDecodeError as exc:
+        raise SpecError(name, "", "the file is not UTF-8 text") from exc
+    except json.JSONDecodeError as exc:
+        raise SpecError(name, "", f"not valid JSON: {exc.msg} (line {exc.lineno})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(name, "", f"not valid TOML: {exc}") from exc
+    return problem_from_dict(data, source=name)
+
+
+def problem_from_dict(data: Any, *, source: str = "<dict>") -> MultiagentProblem:
+    """Build a problem from the parsed contents of a problem file (see :func:`load_problem`)."""
+    return _Reader(source).problem(data)
+
+
+class _Reader:
+    """Validates one file's contents, raising SpecError with the key path."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, key: str, expected: str) -> SpecError:
+        return SpecError(self.source, key, expected)
+
+    # -- generic values ---------------------------------------------------------------------
+    def table(self, value: Any, key: str, schema: str) -> Mapping[str, Any]:
+        if not isinstance(value, Mapping):
+            raise self.fail(key or "(top level)", f"expected a table, got {_kind(value)}")
+        unknown = sorted(set(value) - SCHEMA[schema])
+        if unknown:
+            prefix = f"{key}." if key else ""
+            allowed = ", ".join(sorted(SCHEMA[schema]))
+            raise self.fail(f"{prefix}{unknown[0]}", f"unknown key (allowed here: {allowed})")
+        return value
+
+    def number(self, value: Any, key: str, *, minimum: float | None = None,
+               strict: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(key, f"expected a number, got {_kind(value)}")
+        x = float(value)
+        if not np.isfinite(x):
+            raise self.fail(key, f"expected a finite number, got {x}")
+        if minimum is not None and (x < minimum or (strict and x == minimum)):
+            raise self.fail(key, f"expected a number {'>' if strict else '>='} {minimum:g}, got {x:g}")
+        return x
+
+    def integer(self, value: Any, key: str, *, minimum: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise self.fail(key, f"expected an integer >= {minimum}, got {value!r}")
+        return value
+
+    def boolean(self, value: Any, key: str) -> bool:
+        if not isinstance(value, bool):
+            raise self.fail(key, f"expected true or false, got {_kind(value)}")
+        return value
+
+    def array(self, value: Any, key: str, shape: Sequence[int | None]) -> FloatArray:
+        """A nested list of finite numbers of the given shape (None: any length)."""
+        def walk(v: Any, k: str, depth: int) -> list[Any]:
+            want = shape[depth]
+            if not isinstance(v, list):
+                raise self.fail(k, f"expected a list{_len_text(want)}, got {_kind(v)}")
+            if want is not None and len(v) != want:
+                raise self.fail(k, f"expected a list{_len_text(want)}, got {len(v)} entries")
+            if depth == len(shape) - 1:
+                return [self.number(x, f"{k}[{i}]") for i, x in enumerate(v)]
+            return [walk(x, f"{k}[{i}]", depth + 1) for i, x in enumerate(v)]
+
+        rows = walk(value, key, 0)
+        arr = np.asarray(rows, dtype=np.float64)
+        if arr.ndim != len(shape):  # ragged nested lists of unspecified length
+            raise self.fail(key, "expected rows of equal length")
+        return arr
+
+    def expression(self, text: Any, key: str, allowed: frozenset[str], *,
+                   indexable: frozenset[str] = frozenset(), max_index: int | None = None
+                   ) -> Expression:
+        if not isinstance(text, str):
+            raise self.fail(key, f"expected an expression string, got {_kind(text)}")
+        try:
+            return parse_expression(text, allowed, indexable=indexable, max_index=max_index)
+        except ExpressionError as exc:
+            raise self.fail(key, str(exc)) from exc
+
+    # -- the file ---------------------------------------------------------------------------
+    def problem(self, data: Any) -> MultiagentProblem:
+        top = self.table(data, "", "")
+        if "network" not in top:
+            raise self.fail("network", "missing: every problem file needs a [network] table")
+        network, window, pinning_gains = self.network(top["network"])
+        n_agents = network.n_agents
+        agents: tuple[AgentModel, ...] = ()
+        initial: FloatArray | None = None
+        policies: tuple[tuple[Expression, ...] | None, ...] = ()
+        if "agents" in top:
+            agents, initial, policies = self.agents(top["agents"], n_agents)
+        leader_signal = None
+        if "leader_signal" in top:
+            n_states = agents[0].n_states if agents else None
+            leader_signal = self.leader_signal(top["leader_signal"], n_states)
+        cost = None
+        if "cost" in top:
+            if not agents:
+                raise self.fail("cost", "a [cost] table needs the [[agents]] it weighs")
+            cost = self.cost(top["cost"], network, agents)
+        return MultiagentProblem(
+            network=network, agents=agents, initial=initial, policies=policies, cost=cost,
+            pinning=pinning_gains, leader_signal=leader_signal, window=window,
+            source=self.source,
+        )
+
+    def network(self, value: Any) -> tuple[SwitchingSequence, int | None, FloatArray | None]:
+        net = self.table(value, "network", "network")
+        if ("matrices" in net) == ("edges" in net):
+            raise self.fail("network.matrices", "give exactly one of `matrices` or `edges`")
+        if "matrices" in net:
+            if "agents" in net:
+                raise self.fail("network.agents", "only used with `edges` (matrices give N)")
+            tops = self.matrices(net["matrices"])
+        else:
+            if "agents" not in net:
+                raise self.fail("network.agents", "missing: `edges` needs the number of agents")
+            tops = self.edge_lists(net["edges"], self.integer(net["agents"], "network.agents",
+                                                              minimum=1))
+        n, k = tops[0].n_agents, len(tops)
+        dwell: Any = 1.0
+        if "dwell" in net:
+            raw = net["dwell"]
+            dwell = (self.array(raw, "network.dwell", [k]) if isinstance(raw, list)
+                     else self.number(raw, "network.dwell"))
+            for i, d in enumerate(np.atleast_1d(dwell)):
+                if d <= 0:
+                    at = f"network.dwell[{i}]" if isinstance(raw, list) else "network.dwell"
+                    raise self.fail(at, f"dwell times must be > 0 seconds, got {d:g}")
+        delay: Any = 0.0
+        if "delay" in net:
+            raw = net["delay"]
+            delay = (self.array(raw, "network.delay", [n, n]) if isinstance(raw, list)
+                     else self.number(raw, "network.delay"))
+            bad = np.argwhere(np.atleast_2d(delay) < 0)
+            if bad.size:
+                at = "network.delay" + ("".join(f"[{i}]" for i in bad[0]) if isinstance(raw, list)
+                                        else "")
+                raise self.fail(at, "delays must be >= 0 seconds")
+        bounds = {b: self.number(net[b], f"network.{b}", minimum=0.0, strict=True)
+                  for b in ("dwell_lower", "dwell_upper") if b in net}
+        t0 = self.number(net.get("t0", 0.0), "network.t0", minimum=0.0)
+        periodic = self.boolean(net.get("periodic", False), "network.periodic")
+        window = None
+        if "window" in net:
+            window = self.integer(net["window"], "network.window", minimum=1)
+            if not periodic and window > k:
+                raise self.fail("network.window", f"a window of {window} is longer than the "
+                                                  f"{k} matrices of a finite sequence")
+        gains = None
+        if "leader" in net:
+            gains = self.array(net["leader"], "network.leader", [n])
+            if np.any(gains < 0):
+                i = int(np.flatnonzero(gains < 0)[0])
+                raise self.fail(f"network.leader[{i}]", "pinning gains b_i0 must be >= 0")
+        try:
+            seq = SwitchingSequence(tops, dwell, periodic=periodic, delay=delay, t0=t0, **bounds)
+        except OptcoordError as exc:
+            key, _, text = str(exc).partition(": ")
+            raise self.fail(f"network.{key}", text) from exc
+        return seq, window, gains
+
+    def matrices(self, value: Any) -> list[Topology]:
+        key = "network.matrices"
+        if not isinstance(value, list) or not value:
+            raise self.fail(key, f"expected a non-empty list of N x N matrices, got {_kind(value)}")
+        first = value[0]
+        n = len(first) if isinstance(first, list) else 0
+        if n == 0:
+            raise self.fail(f"{key}[0]", "expected an N x N matrix (a list of N rows)")
+        tops = []
+        for k, m in enumerate(value):
+            arr = self.array(m, f"{key}[{k}]", [n, n])
+            bad = np.argwhere((arr != 0) & (arr != 1))
+            if bad.size:
+                i, j = bad[0]
+                raise self.fail(f"{key}[{k}][{i}][{j}]", f"expected 0 or 1, got {arr[i, j]:g}")
+            missing = np.flatnonzero(np.diag(arr) != 1)
+            if missing.size:
+                i = int(missing[0])
+                raise self.fail(f"{key}[{k}][{i}][{i}]",
+                                "expected 1: s_ii = 1 (every agent knows its own state)")
+            tops.append(Topology(arr))
+        return tops
+
+    def edge_lists(self, value: Any, n: int) -> list[Topology]:
+        key = "network.edges"
+        if not isinstance(value, list) or not value:
+            raise self.fail(key, "expected a non-empty list (one list of [i, j] pairs per matrix)")
+        tops = []
+        for k, pairs in enumerate(value):
+            if not isinstance(pairs, list):
+                raise self.fail(f"{key}[{k}]", f"expected a list of [i, j] pairs, got {_kind(pairs)}")
+            for e, pair in enumerate(pairs):
+                ok = (isinstance(pair, list) and len(pair) == 2
+                      and all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v < n
+                              for v in pair))
+                if not ok:
+                    raise self.fail(f"{key}[{k}][{e}]",
+                                    f"expected a pair [i, j] of agent indices in 0..{n - 1}, "
+                                    f"got {pair!r}")
+            tops.append(Topology.from_edges(n, np.asarray(pairs, dtype=np.intp).reshape(-1, 2)))
+        return tops
+
+    def agents(self, value: Any, n_agents: int
+               ) -> tuple[tuple[AgentModel, ...], FloatArray | None, tuple[Any, ...]]:
+        tables = [value] if isinstance(value, Mapping) else value
+        if not isinstance(tables, list) or not tables:
+            raise self.fail("agents", "expected one [[agents]] table per agent (or with count)")
+        models: list[AgentModel] = []
+        initial: list[FloatArray | None] = []
+        policies: list[tuple[Expression, ...] | None] = []
+        for a, raw in enumerate(tables):
+            key = f"agents[{a}]"
+            entry = self.table(raw, key, "agents")
+            count = self.integer(entry.get("count", 1), f"{key}.count", minimum=1)
+            model = self.agent_model(entry, key)
+            models += [model] * count
+            initial += self.initial(entry, key, model.n_states, count)
+            policy = (self.policy(entry["policy"], f"{key}.policy", model, n_agents)
+                      if "policy" in entry else None)
+            policies += [policy] * count
+        if len(models) != n_agents:
+            raise self.fail("agents", f"expected {n_agents} agents to match the {n_agents} x "
+                                      f"{n_agents} network, got {len(models)}")
+        dims = {m.n_states for m in models}
+        if len(dims) > 1:
+            raise self.fail("agents", f"every agent needs the same state dimension, got {sorted(dims)}")
+        given = [x for x in initial if x is not None]
+        if given and len(given) != len(initial):
+            i = next(i for i, x in enumerate(initial) if x is None)
+            raise self.fail("agents", f"give `initial` for every agent or for none (agent {i} "
+                                      "has none)")
+        states = np.vstack(given) if given else None
+        return tuple(models), states, tuple(policies)
+
+    def agent_model(self, entry: Mapping[str, Any], key: str) -> AgentModel:
+        custom = [k for k in ("state", "input", "f", "g") if k in entry]
+        params: dict[str, float] = {}
+        if "params" in entry:
+            raw = entry["params"]
+            if not isinstance(raw, Mapping):
+                raise self.fail(f"{key}.params", f"expected a table of numbers, got {_kind(raw)}")
+            params = {str(k): self.number(v, f"{key}.params.{k}") for k, v in raw.items()}
+        try:
+            if "preset" in entry:
+                if custom:
+                    raise self.fail(f"{key}.{custom[0]}", "give either `preset` or the model keys")
+                name = entry["preset"]
+                if not isinstance(name, str) or name not in PRESETS:
+                    raise self.fail(f"{key}.preset", f"expected one of {', '.join(PRESETS)}, "
+                                                     f"got {name!r}")
+                return preset(name, params=params)
+            missing = [k for k in ("state", "input", "f", "g") if k not in entry]
+            if missing:
+                raise self.fail(f"{key}.{missing[0]}", "missing: give `preset`, or all of "
+                                                       "state, input, f and g")
+            state = self.names(entry["state"], f"{key}.state")
+            inputs = self.names(entry["input"], f"{key}.input")
+            f = self.strings(entry["f"], f"{key}.f", len(state))
+            g_raw = entry["g"]
+            if not isinstance(g_raw, list) or len(g_raw) != len(state):
+                raise self.fail(f"{key}.g", f"expected {len(state)} rows of {len(inputs)} "
+                                            "expressions")
+            g = [self.strings(row, f"{key}.g[{i}]", len(inputs)) for i, row in enumerate(g_raw)]
+            return AgentModel.from_strings(state, inputs, f, g, params=params)
+        except (ExpressionError, DimensionError) as exc:
+            sub, _, text = str(exc).partition(": ")
+            raise self.fail(f"{key}.{sub}", text) from exc
+
+    def names(self, value: Any, key: str) -> list[str]:
+        if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
+            raise self.fail(key, "expected a non-empty list of variable names")
+        return list(value)
+
+    def strings(self, value: Any, key: str, length: int) -> list[str]:
+        if not isinstance(value, list) or len(value) != length:
+            raise self.fail(key, f"expected a list of {length} expression strings")
+        for i, v in enumerate(value):
+            if not isinstance(v, str):
+                raise self.fail(f"{key}[{i}]", f"expected an expression string, got {_kind(v)}")
+        return list(value)
+
+    def initial(self, entry: Mapping[str, Any], key: str, n: int, count: int
+                ) -> list[FloatArray | None]:
+        if "initial" not in entry:
+            return [None] * count
+        raw = entry["initial"]
+        if count > 1 and isinstance(raw, list) and raw and isinstance(raw[0], list):
+            arr = self.array(raw, f"{key}.initial", [count, n])
+            return list(arr)
+        return [self.array(raw, f"{key}.initial", [n])] * count
+
+    def policy(self, value: Any, key: str, model: AgentModel, n_agents: int
+               ) -> tuple[Expression, ...]:
+        texts = self.strings(value, key, model.n_inputs)
+        allowed = frozenset(model.state) | frozenset(model.params)
+        return tuple(self.expression(t, f"{key}[{i}]", allowed, indexable=frozenset(model.state),
+                                     max_index=n_agents) for i, t in enumerate(texts))
+
+    def leader_signal(self, value: Any, n_states: int | None) -> tuple[Expression, ...]:
+        sig = self.table(value, "leader_signal", "leader_signal")
+        if "x0" not in sig:
+            raise self.fail("leader_signal.x0", "missing: the leader's trajectory, expressions in t")
+        raw = sig["x0"]
+        if not isinstance(raw, list) or not raw or (n_states is not None and len(raw) != n_states):
+            want = f"{n_states}" if n_states is not None else "n"
+            raise self.fail("leader_signal.x0", f"expected a list of {want} expressions in t")
+        return tuple(self.expression(t, f"leader_signal.x0[{i}]", frozenset({"t"}))
+                     for i, t in enumerate(raw))
+
+    def cost(self, value: Any, network: SwitchingSequence, agents: Sequence[AgentModel]) -> Cost:
+        table = self.table(value, "cost", "cost")
+        n, m_of = agents[0].n_states, [a.n_inputs for a in agents]
+        links = [tuple(int(v) for v in e) for e in union(list(network.matrices)).edges()]
+        q = self.link_weights(table.get("Q", 1.0), "cost.Q", n, links)
+        r = self.input_weights(table.get("R", 1.0), "cost.R", m_of)
+        return Cost(link_weights=q, input_weights=r)
+
+    def weight(self, value: Any, key: str, size: int, *, definite: bool) -> FloatArray:
+        mat = (self.number(value, key) * np.eye(size) if not isinstance(value, list)
+               else self.array(value, key, [size, size]))
+        if not np.allclose(mat, mat.T, rtol=0, atol=1e-12 * max(1.0, np.abs(mat).max())):
+            raise self.fail(key, "expected a symmetric matrix")
+        smallest = float(np.linalg.eigvalsh(mat).min())
+        if (definite and smallest <= 0) or (not definite and smallest < 0):
+            kind = "positive definite" if definite else "positive semidefinite"
+            raise self.fail(key, f"expected a {kind} weight, smallest eigenvalue {smallest:g}")
+        return mat
+
+    def link_weights(self, value: Any, key: str, n: int, links: list[tuple[int, ...]]
+                     ) -> dict[tuple[int, int], FloatArray]:
+        if not isinstance(value, Mapping):
+            w = self.weight(value, key, n, definite=False)
+            return {(i, j): w for i, j in links}
+        per_link: dict[tuple[int, int], FloatArray] = {}
+        for name, v in value.items():
+            if name == "default":
+                continue
+            parts = str(name).split(",")
+            if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+                raise self.fail(f"{key}.{name}", "expected a link key \"i,j\" or `default`")
+            link = (int(parts[0]), int(parts[1]))
+            if link not in links:
+                raise self.fail(f"{key}.{name}", f"agent {link[0]} never receives from agent "
+                                                 f"{link[1]} in this network")
+            per_link[link] = self.weight(v, f"{key}.{name}", n, definite=False)
+        default = (self.weight(value["default"], f"{key}.default", n, definite=False)
+                   if "default" in value else None)
+        for i, j in links:
+            if (i, j) not in per_link:
+                if default is None:
+                    raise self.fail(key, f"no weight for link \"{i},{j}\" and no `default`")
+                per_link[(i, j)] = default
+        return per_link
+
+    def input_weights(self, value: Any, key: str, m_of: Sequence[int]) -> tuple[FloatArray, ...]:
+        per_agent = isinstance(value, list) and len(value) > 0 and (
+            not isinstance(value[0], list) or (value[0] and isinstance(value[0][0], list)))
+        if per_agent:
+            if len(value) != len(m_of):
+                raise self.fail(key, f"expected one weight per agent ({len(m_of)}), "
+                                     f"got {len(value)}")
+            return tuple(self.weight(v, f"{key}[{i}]", m, definite=True)
+                         for i, (v, m) in enumerate(zip(value, m_of, strict=True)))
+        return tuple(self.weight(value, key, m, definite=True) for m in m_of)
+
+
+def _kind(value: Any) -> str:
+    if isinstance(value, bool):
+        return f"the boolean {str(value).lower()}"
+    if isinstance(value, (int, float)):
+        return f"the number {value!r}"
+    if isinstance(value, str):
+        return f"the string {value!r}"
+    if isinstance(value, list):
+        return f"a list of {len(value)}"
+    if isinstance(value, Mapping):
+        return "a table"
+    return type(value).__name__
+
+
+def _len_text(n: int | None) -> str:
+    return "" if n is None else f" of {n}"

@@ -1,0 +1,92 @@
+"""The result of every checker: :class:`Verdict`."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Verdict", "to_jsonable"]
+
+
+def to_jsonable(value: Any) -> Any:
+    """Convert numpy scalars/arrays, tuples and nested mappings to JSON-safe Python values.
+
+    Non-finite floats become the strings ``"inf"``, ``"-inf"`` and ``"nan"`` so that the output
+    is strict JSON.
+    """
+    if isinstance(value, Mapping):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return to_jsonable(value.tolist())
+    if isinstance(value, (list, tuple)):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        f = float(value)
+        return f if math.isfinite(f) else str(f)
+    if value is None or isinstance(value, str):
+        return value
+    raise TypeError(f"cannot convert {type(value).__name__} to JSON")
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Whether a condition holds, by how much, and the evidence.
+
+    Attributes
+    ----------
+    condition : str
+        Name of the condition checked, e.g. ``"sequential completeness"``.
+    holds : bool
+        True when the condition holds.
+    margin : float
+        How far inside the condition, in its own units; negative when violated.
+    tolerance : float
+        The tolerance the decision used (0 for exact, structural conditions).
+    witness : mapping or None
+        What proves the condition when it holds.
+    counterexample : mapping or None
+        Where the condition first fails when it does not hold.
+    message : str
+        One sentence for a person.
+    """
+
+    condition: str
+    holds: bool
+    margin: float
+    tolerance: float
+    witness: Mapping[str, Any] | None
+    counterexample: Mapping[str, Any] | None
+    message: str
+
+    def __bool__(self) -> bool:
+        return self.holds
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dictionary with the keys of the fields (``holds`` among them).
+
+        Entries of the counterexample that say where the condition first fails (keys starting
+        with ``first_``, such as ``first_failing_window``) are repeated at the top level, so a
+        script can read ``d["first_failing_window"]`` without knowing the checker.
+        """
+        firsts = {k: v for k, v in (self.counterexample or {}).items() if k.startswith("first_")}
+        result: dict[str, Any] = to_jsonable(
+            {
+                **firsts,
+                "condition": self.condition,
+                "holds": self.holds,
+                "margin": self.margin,
+                "tolerance": self.tolerance,
+                "witness": self.witness,
+                "counterexample": self.counterexample,
+                "message": self.message,
+            }
+        )
+        return result
