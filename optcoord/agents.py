@@ -27,7 +27,11 @@ _PRESET_TABLE: dict[str, dict[str, Any]] = {
     "single_integrator": {"state": ["x"], "input": ["u"], "f": ["0"], "g": [["1"]]},
     # x' = a x + u, the agents of report Sec. 5.3 (a from params, default 0)
     "scalar_linear": {
-        "state": ["x"], "input": ["u"], "f": ["a*x"], "g": [["1"]], "params": {"a": 0.0},
+        "state": ["x"],
+        "input": ["u"],
+        "f": ["a*x"],
+        "g": [["1"]],
+        "params": {"a": 0.0},
     },
     # report Sec. 5.1.3, agents 1-3
     "report_nonlinear_1": {"state": ["x"], "input": ["u"], "f": ["-x + sin(x)"], "g": [["1"]]},

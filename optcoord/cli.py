@@ -37,15 +37,23 @@ def _build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     demo = commands.add_parser("demo", help="run the built-in examples, write DIR/index.html")
-    demo.add_argument("--out", default="optcoord-demo", metavar="DIR",
-                      help="output directory (default: ./optcoord-demo)")
+    demo.add_argument(
+        "--out",
+        default="optcoord-demo",
+        metavar="DIR",
+        help="output directory (default: ./optcoord-demo)",
+    )
 
     check = commands.add_parser("check", help="check a condition of a problem file")
     checks = check.add_subparsers(dest="condition", required=True, parser_class=_Parser)
     comp = checks.add_parser("completeness", help="sequential completeness (Definitions 2-3)")
     comp.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
-    comp.add_argument("--window", type=_positive_int, metavar="W",
-                      help="check every window of W consecutive matrices (overrides the file)")
+    comp.add_argument(
+        "--window",
+        type=_positive_int,
+        metavar="W",
+        help="check every window of W consecutive matrices (overrides the file)",
+    )
     comp.add_argument("--json", action="store_true", help="print Verdict.to_dict() as JSON")
     return parser
 
@@ -85,8 +93,10 @@ def _demo(args: argparse.Namespace) -> int:
     from optcoord.demo import run_demo
 
     agrees = run_demo(args.out)
-    print(f"wrote {args.out}/index.html ({'all verdicts agree' if agrees else 'DISAGREEMENT'} "
-          "with the report)")
+    print(
+        f"wrote {args.out}/index.html ({'all verdicts agree' if agrees else 'DISAGREEMENT'} "
+        "with the report)"
+    )
     return EXIT_HOLDS if agrees else EXIT_FAILS
 
 
@@ -97,8 +107,12 @@ def _check_completeness(args: argparse.Namespace) -> int:
     problem = load_problem(args.file)
     window = args.window if args.window is not None else problem.window
     if window is not None and not problem.network.periodic and window > len(problem.network):
-        raise SpecError(args.file, "--window", f"a window of {window} is longer than the "
-                        f"{len(problem.network)} matrices of a finite sequence")
+        raise SpecError(
+            args.file,
+            "--window",
+            f"a window of {window} is longer than the "
+            f"{len(problem.network)} matrices of a finite sequence",
+        )
     verdict = check_sequence(problem.network, window=window)
     if args.json:
         print(json.dumps(verdict.to_dict(), indent=2))
@@ -113,18 +127,26 @@ def _describe(d: dict[str, Any]) -> str:
         for w in d["witness"]["windows"][:3]:
             tree = w["tree"]
             shown = ", ".join(f"{s}->{r}@S[{k}]" for s, r, k in tree[:_SHOWN_TREE_EDGES])
-            more = f" (+{len(tree) - _SHOWN_TREE_EDGES} more)" if len(tree) > _SHOWN_TREE_EDGES else ""
-            lines.append(f"  window from {w['start']}: root block {w['root_block']}; "
-                         f"spanning tree {shown or '(single agent)'}{more}")
+            more = (
+                f" (+{len(tree) - _SHOWN_TREE_EDGES} more)" if len(tree) > _SHOWN_TREE_EDGES else ""
+            )
+            lines.append(
+                f"  window from {w['start']}: root block {w['root_block']}; "
+                f"spanning tree {shown or '(single agent)'}{more}"
+            )
         extra = len(d["witness"]["windows"]) - 3
         if extra > 0:
             lines.append(f"  ... and {extra} more windows (use --json for all)")
     if d["counterexample"]:
         c = d["counterexample"]
-        lines.append(f"  first failing window: start {c['first_failing_window']['start']}, "
-                     f"matrices {c['first_failing_window']['matrices']}")
-        lines.append("  groups that receive from nobody outside themselves: "
-                     + "; ".join(str(g) for g in c["groups"]))
+        lines.append(
+            f"  first failing window: start {c['first_failing_window']['start']}, "
+            f"matrices {c['first_failing_window']['matrices']}"
+        )
+        lines.append(
+            "  groups that receive from nobody outside themselves: "
+            + "; ".join(str(g) for g in c["groups"])
+        )
     return "\n".join(lines)
 
 

@@ -34,14 +34,27 @@ class DemoCase:
 
 
 DEMO_CASES = (
-    DemoCase("report_sequence_7.toml", "Sequence (7): S1, S2, S3, S4 repeating", True,
-             "report Sec. 4.1"),
-    DemoCase("report_sequence_5.toml", "Sequence (5) of Example 1", True,
-             "discontinuous-control paper, Remark 3.1"),
-    DemoCase("report_sequence_5_sub_0_2.toml", "Subsequence {S(t_3k), S(t_3k+2)} of (5)", True,
-             "discontinuous-control paper, Remark 3.1"),
-    DemoCase("report_sequence_5_sub_1.toml", "Subsequence {S(t_3k+1)} of (5)", False,
-             "implied: agent 1 receives from nobody"),
+    DemoCase(
+        "report_sequence_7.toml", "Sequence (7): S1, S2, S3, S4 repeating", True, "report Sec. 4.1"
+    ),
+    DemoCase(
+        "report_sequence_5.toml",
+        "Sequence (5) of Example 1",
+        True,
+        "discontinuous-control paper, Remark 3.1",
+    ),
+    DemoCase(
+        "report_sequence_5_sub_0_2.toml",
+        "Subsequence {S(t_3k), S(t_3k+2)} of (5)",
+        True,
+        "discontinuous-control paper, Remark 3.1",
+    ),
+    DemoCase(
+        "report_sequence_5_sub_1.toml",
+        "Subsequence {S(t_3k+1)} of (5)",
+        False,
+        "implied: agent 1 receives from nobody",
+    ),
 )
 
 
@@ -62,15 +75,36 @@ def run_demo(out_dir: str | Path) -> bool:
         whole = union(list(problem.network.matrices))
         form = canonical_form(whole)
         tree = verdict.witness["windows"][0]["tree"] if verdict.witness else np.empty((0, 3))
-        fig = draw_information_graph(whole, blocks=form.blocks, tree=tree,
-                                     title="union of the sequence")
+        fig = draw_information_graph(
+            whole,
+            blocks=form.blocks,
+            tree=tree,
+            outline_first=form.complete,
+            title="union of the sequence",
+        )
         agrees = verdict.holds == case.report_says_complete
-        summary.append({"file": case.file, "title": case.title, "holds": verdict.holds,
-                        "report_says_complete": case.report_says_complete, "agrees": agrees,
-                        "verdict": verdict.to_dict()})
-        rows.append(_case_html(case, verdict.message, verdict.holds, agrees,
-                               png_data_uri(figure_png(fig)), form.permuted(whole),
-                               form.permutation, tree))
+        summary.append(
+            {
+                "file": case.file,
+                "title": case.title,
+                "holds": verdict.holds,
+                "report_says_complete": case.report_says_complete,
+                "agrees": agrees,
+                "verdict": verdict.to_dict(),
+            }
+        )
+        rows.append(
+            _case_html(
+                case,
+                verdict.message,
+                verdict.holds,
+                agrees,
+                png_data_uri(figure_png(fig)),
+                form.permuted(whole),
+                form.permutation,
+                tree,
+            )
+        )
     all_agree = all(s["agrees"] for s in summary)
     with staged_directory(out_dir) as stage:
         (stage / "index.html").write_text(_page(rows, all_agree))
@@ -78,8 +112,16 @@ def run_demo(out_dir: str | Path) -> bool:
     return all_agree
 
 
-def _case_html(case: DemoCase, message: str, holds: bool, agrees: bool, image: str,
-               permuted: np.ndarray, permutation: np.ndarray, tree: np.ndarray) -> str:
+def _case_html(
+    case: DemoCase,
+    message: str,
+    holds: bool,
+    agrees: bool,
+    image: str,
+    permuted: np.ndarray,
+    permutation: np.ndarray,
+    tree: np.ndarray,
+) -> str:
     matrix = "\n".join(" ".join(str(int(v)) for v in row) for row in permuted)
     tree_text = ", ".join(f"{s}&rarr;{r} (S[{k}])" for s, r, k in tree) or "none"
     badge = "complete" if holds else "not complete"
@@ -102,8 +144,11 @@ def _case_html(case: DemoCase, message: str, holds: bool, agrees: bool, image: s
 
 
 def _page(rows: list[str], all_agree: bool) -> str:
-    status = ("Every verdict agrees with the report." if all_agree
-              else "Some verdicts disagree with the report; see below.")
+    status = (
+        "Every verdict agrees with the report."
+        if all_agree
+        else "Some verdicts disagree with the report; see below."
+    )
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>optcoord demo</title>
 <style>
@@ -117,6 +162,6 @@ def _page(rows: list[str], all_agree: bool) -> str:
 <p>{status} Arrows point from the agent that sends to the agent that receives
 (<code>S[i][j] = 1</code>: i receives from j); bold arrows form the spanning tree of the
 witness; the outlined agents are the root block.</p>
-{''.join(rows)}
+{"".join(rows)}
 </body></html>
 """

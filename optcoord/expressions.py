@@ -18,7 +18,7 @@ import ast
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import Any, ClassVar
 
 import casadi as ca
 import sympy
@@ -50,8 +50,6 @@ MAX_EXPONENT = 1_000
 
 _BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
 _UNARY = {ast.USub: "-", ast.UAdd: "+"}
-
-T = TypeVar("T")
 
 
 def _describe(node: ast.AST) -> str:
@@ -195,7 +193,9 @@ class _Checker:
         base, index = node.value, node.slice
         if not isinstance(base, ast.Name) or base.id not in self.indexable:
             allowed = ", ".join(sorted(self.indexable)) or "none here"
-            raise self.reject(node, f"only neighbour variables may be indexed (indexable: {allowed})")
+            raise self.reject(
+                node, f"only neighbour variables may be indexed (indexable: {allowed})"
+            )
         if not (
             isinstance(index, ast.Constant)
             and isinstance(index.value, int)
@@ -212,35 +212,41 @@ class _Checker:
         exponent = node.right
         if isinstance(exponent, ast.UnaryOp) and isinstance(exponent.operand, ast.Constant):
             exponent = exponent.operand
-        if isinstance(exponent, ast.Constant) and abs(exponent.value) > MAX_EXPONENT:
+        if (
+            isinstance(exponent, ast.Constant)
+            and isinstance(exponent.value, (int, float))
+            and abs(exponent.value) > MAX_EXPONENT
+        ):
             raise self.reject(node, f"constant exponents are limited to |p| <= {MAX_EXPONENT}")
         if isinstance(exponent, ast.BinOp) and isinstance(exponent.op, ast.Pow):
             raise self.reject(node, "nested powers a**b**c are not allowed; use parentheses")
 
 
-class _Backend(Generic[T]):
-    functions: Mapping[str, Callable[[T], T]]
+class _Backend:
+    """The operations a checked tree folds into; numbers and names differ per backend."""
+
+    functions: ClassVar[Mapping[str, Callable[[Any], Any]]] = {}
 
     def __init__(self, symbols: Mapping[str, Any]) -> None:
         self.symbols = symbols
 
-    def number(self, value: float | int) -> T:
+    def number(self, value: float | int) -> Any:
         raise NotImplementedError
 
-    def name(self, key: str) -> T:
+    def name(self, key: str) -> Any:
         if key in CONSTANTS:
             return self.constant(key)
         try:
-            return self.symbols[key]  # type: ignore[no-any-return]
+            return self.symbols[key]
         except KeyError:
             raise ExpressionError(f"no value was given for {key!r}", token=key) from None
 
-    def constant(self, key: str) -> T:
+    def constant(self, key: str) -> Any:
         return self.number(CONSTANTS[key])
 
 
-class _SympyBackend(_Backend[Any]):
-    functions = {
+class _SympyBackend(_Backend):
+    functions: ClassVar[Mapping[str, Callable[[Any], Any]]] = {
         "sin": sympy.sin,
         "cos": sympy.cos,
         "tan": sympy.tan,
@@ -259,8 +265,8 @@ class _SympyBackend(_Backend[Any]):
         return sympy.pi
 
 
-class _CasadiBackend(_Backend[Any]):
-    functions = {
+class _CasadiBackend(_Backend):
+    functions: ClassVar[Mapping[str, Callable[[Any], Any]]] = {
         "sin": ca.sin,
         "cos": ca.cos,
         "tan": ca.tan,
@@ -276,14 +282,18 @@ class _CasadiBackend(_Backend[Any]):
         return ca.DM(float(value))
 
 
-def _fold(node: ast.AST, backend: _Backend[Any]) -> Any:
+def _fold(node: ast.AST, backend: _Backend) -> Any:
     """Evaluate a checked tree with the backend's operations."""
-    if isinstance(node, ast.Constant):
+    if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)):
         return backend.number(node.value)
     if isinstance(node, ast.Name):
         return backend.name(node.id)
-    if isinstance(node, ast.Subscript):
-        assert isinstance(node.value, ast.Name) and isinstance(node.slice, ast.Constant)
+    if (
+        isinstance(node, ast.Subscript)
+        and isinstance(node.value, ast.Name)
+        and isinstance(node.slice, ast.Constant)
+        and isinstance(node.slice.value, int)
+    ):
         return backend.name(f"{node.value.id}[{node.slice.value}]")
     if isinstance(node, ast.UnaryOp):
         operand = _fold(node.operand, backend)

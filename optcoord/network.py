@@ -53,7 +53,9 @@ def _to_csr(matrix: Any, name: str) -> sp.csr_array:
         try:
             dense = np.asarray(matrix, dtype=np.float64)
         except (TypeError, ValueError) as exc:
-            raise TopologyError(f"{name}: expected a matrix of zeros and ones, got {matrix!r}") from exc
+            raise TopologyError(
+                f"{name}: expected a matrix of zeros and ones, got {matrix!r}"
+            ) from exc
         if dense.ndim != 2:
             raise DimensionError(f"{name}: expected a square 2-D matrix, got shape {dense.shape}")
         values = dense.ravel()
@@ -228,7 +230,9 @@ def delay_matrix(delay: ArrayLike, n_agents: int) -> FloatArray:
         nonzero = np.flatnonzero(np.diag(out) != 0)
         if nonzero.size:
             i = int(nonzero[0])
-            raise TopologyError(f"delay[{i}][{i}] must be 0: an agent reads its own state undelayed")
+            raise TopologyError(
+                f"delay[{i}][{i}] must be 0: an agent reads its own state undelayed"
+            )
     else:
         raise DimensionError(
             f"delay: expected one number or a {n_agents} x {n_agents} matrix, got shape {tau.shape}"
@@ -298,7 +302,9 @@ class SwitchingSequence:
                 f"[{lower:g}, {upper:g}]"
             )
         if not np.isfinite(t0) or t0 < 0:
-            raise TopologyError(f"t0: the first switching instant must be finite and >= 0, got {t0}")
+            raise TopologyError(
+                f"t0: the first switching instant must be finite and >= 0, got {t0}"
+            )
         object.__setattr__(self, "matrices", tops)
         object.__setattr__(self, "dwell", dwells)
         object.__setattr__(self, "periodic", bool(periodic))
@@ -367,10 +373,14 @@ def _dwell_array(dwell: ArrayLike, k: int) -> FloatArray:
     if d.ndim == 0:
         d = np.full(k, float(d))
     elif d.shape != (k,):
-        raise DimensionError(f"dwell: expected one number or {k} numbers (one per matrix), got shape {d.shape}")
+        raise DimensionError(
+            f"dwell: expected one number or {k} numbers (one per matrix), got shape {d.shape}"
+        )
     if not np.all(np.isfinite(d)) or np.any(d <= 0):
         bad = int(np.flatnonzero(~np.isfinite(d) | (d <= 0))[0])
-        raise TopologyError(f"dwell[{bad}]: dwell times must be finite and > 0 seconds, got {d[bad]:g}")
+        raise TopologyError(
+            f"dwell[{bad}]: dwell times must be finite and > 0 seconds, got {d[bad]:g}"
+        )
     return d
 
 

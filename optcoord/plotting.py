@@ -10,6 +10,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import FancyArrowPatch
+from numpy.typing import ArrayLike
 
 from optcoord.network import Topology
 
@@ -35,14 +36,15 @@ def png_data_uri(png: bytes) -> str:
 def draw_information_graph(
     topology: Topology,
     *,
-    blocks: Sequence[Sequence[int]] = (),
-    tree: Sequence[Sequence[int]] = (),
+    blocks: Sequence[ArrayLike] = (),
+    tree: ArrayLike = (),
+    outline_first: bool = True,
     title: str = "",
 ) -> Figure:
     """Draw the information graph of S: an arrow j -> i for every ``S[i, j] = 1``.
 
-    Agents sit on a circle, coloured by block of the canonical form; the first block (the
-    root block when S is complete) is outlined.  Edges of ``tree`` (rows ``[sender,
+    Agents sit on a circle, coloured by block of the canonical form; with ``outline_first``
+    the first block (the root block, when S is complete) is outlined.  Edges of ``tree`` (rows ``[sender,
     receiver, ...]``) are drawn bold.
     """
     n = topology.n_agents
@@ -52,26 +54,48 @@ def draw_information_graph(
     pos = np.column_stack([np.cos(angles), np.sin(angles)])
     colour = np.zeros(n, dtype=int)
     for b, members in enumerate(blocks):
-        colour[list(members)] = b
+        colour[np.asarray(members, dtype=np.intp)] = b
     fig = Figure(figsize=(3.2, 3.2))
     ax = fig.add_subplot()
-    bold = {(int(r[0]), int(r[1])) for r in tree}
+    bold = {(int(r[0]), int(r[1])) for r in np.asarray(tree, dtype=np.intp).reshape(-1, 3)}
     for receiver, sender in topology.edges():
         in_tree = (int(sender), int(receiver)) in bold
         ax.add_patch(
             FancyArrowPatch(
-                pos[sender], pos[receiver], arrowstyle="-|>", mutation_scale=14,
-                shrinkA=13, shrinkB=13, connectionstyle="arc3,rad=0.12",
-                linewidth=2.4 if in_tree else 1.0, color="black" if in_tree else "0.55",
+                pos[sender],
+                pos[receiver],
+                arrowstyle="-|>",
+                mutation_scale=14,
+                shrinkA=13,
+                shrinkB=13,
+                connectionstyle="arc3,rad=0.12",
+                linewidth=2.4 if in_tree else 1.0,
+                color="black" if in_tree else "0.55",
             )
         )
     palette = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3"]
     for i in range(n):
-        root = bool(blocks) and i in set(blocks[0])
-        ax.scatter(*pos[i], s=420, color=palette[colour[i] % len(palette)], zorder=3,
-                   edgecolors="black" if root else "white", linewidths=2.5 if root else 1.0)
-        ax.text(*pos[i], str(i), ha="center", va="center", color="white", zorder=4,
-                fontsize=10, fontweight="bold")
+        root = outline_first and len(blocks) > 0 and i in set(np.asarray(blocks[0]).tolist())
+        ax.scatter(
+            pos[i, 0],
+            pos[i, 1],
+            s=420,
+            color=palette[colour[i] % len(palette)],
+            zorder=3,
+            edgecolors="black" if root else "white",
+            linewidths=2.5 if root else 1.0,
+        )
+        ax.text(
+            pos[i, 0],
+            pos[i, 1],
+            str(i),
+            ha="center",
+            va="center",
+            color="white",
+            zorder=4,
+            fontsize=10,
+            fontweight="bold",
+        )
     ax.set_xlim(-1.35, 1.35)
     ax.set_ylim(-1.35, 1.35)
     ax.set_aspect("equal")

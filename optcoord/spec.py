@@ -28,12 +28,24 @@ __all__ = ["SCHEMA", "load_problem", "problem_from_dict"]
 SCHEMA: dict[str, frozenset[str]] = {
     "": frozenset({"network", "leader_signal", "agents", "cost"}),
     "network": frozenset(
-        {"matrices", "edges", "agents", "dwell", "periodic", "delay", "leader",
-         "dwell_lower", "dwell_upper", "t0", "window"}
+        {
+            "matrices",
+            "edges",
+            "agents",
+            "dwell",
+            "periodic",
+            "delay",
+            "leader",
+            "dwell_lower",
+            "dwell_upper",
+            "t0",
+            "window",
+        }
     ),
     "leader_signal": frozenset({"x0"}),
-    "agents": frozenset({"preset", "params", "state", "input", "f", "g", "initial", "policy",
-                         "count"}),
+    "agents": frozenset(
+        {"preset", "params", "state", "input", "f", "g", "initial", "policy", "count"}
+    ),
     "cost": frozenset({"Q", "R"}),
 }
 """The keys allowed in each table of a problem file."""
@@ -97,15 +109,18 @@ class _Reader:
             raise self.fail(f"{prefix}{unknown[0]}", f"unknown key (allowed here: {allowed})")
         return value
 
-    def number(self, value: Any, key: str, *, minimum: float | None = None,
-               strict: bool = False) -> float:
+    def number(
+        self, value: Any, key: str, *, minimum: float | None = None, strict: bool = False
+    ) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(key, f"expected a number, got {_kind(value)}")
         x = float(value)
         if not np.isfinite(x):
             raise self.fail(key, f"expected a finite number, got {x}")
         if minimum is not None and (x < minimum or (strict and x == minimum)):
-            raise self.fail(key, f"expected a number {'>' if strict else '>='} {minimum:g}, got {x:g}")
+            raise self.fail(
+                key, f"expected a number {'>' if strict else '>='} {minimum:g}, got {x:g}"
+            )
         return x
 
     def integer(self, value: Any, key: str, *, minimum: int) -> int:
@@ -120,6 +135,7 @@ class _Reader:
 
     def array(self, value: Any, key: str, shape: Sequence[int | None]) -> FloatArray:
         """A nested list of finite numbers of the given shape (None: any length)."""
+
         def walk(v: Any, k: str, depth: int) -> list[Any]:
             want = shape[depth]
             if not isinstance(v, list):
@@ -136,9 +152,15 @@ class _Reader:
             raise self.fail(key, "expected rows of equal length")
         return arr
 
-    def expression(self, text: Any, key: str, allowed: frozenset[str], *,
-                   indexable: frozenset[str] = frozenset(), max_index: int | None = None
-                   ) -> Expression:
+    def expression(
+        self,
+        text: Any,
+        key: str,
+        allowed: frozenset[str],
+        *,
+        indexable: frozenset[str] = frozenset(),
+        max_index: int | None = None,
+    ) -> Expression:
         if not isinstance(text, str):
             raise self.fail(key, f"expected an expression string, got {_kind(text)}")
         try:
@@ -168,8 +190,14 @@ class _Reader:
                 raise self.fail("cost", "a [cost] table needs the [[agents]] it weighs")
             cost = self.cost(top["cost"], network, agents)
         return MultiagentProblem(
-            network=network, agents=agents, initial=initial, policies=policies, cost=cost,
-            pinning=pinning_gains, leader_signal=leader_signal, window=window,
+            network=network,
+            agents=agents,
+            initial=initial,
+            policies=policies,
+            cost=cost,
+            pinning=pinning_gains,
+            leader_signal=leader_signal,
+            window=window,
             source=self.source,
         )
 
@@ -184,14 +212,18 @@ class _Reader:
         else:
             if "agents" not in net:
                 raise self.fail("network.agents", "missing: `edges` needs the number of agents")
-            tops = self.edge_lists(net["edges"], self.integer(net["agents"], "network.agents",
-                                                              minimum=1))
+            tops = self.edge_lists(
+                net["edges"], self.integer(net["agents"], "network.agents", minimum=1)
+            )
         n, k = tops[0].n_agents, len(tops)
         dwell: Any = 1.0
         if "dwell" in net:
             raw = net["dwell"]
-            dwell = (self.array(raw, "network.dwell", [k]) if isinstance(raw, list)
-                     else self.number(raw, "network.dwell"))
+            dwell = (
+                self.array(raw, "network.dwell", [k])
+                if isinstance(raw, list)
+                else self.number(raw, "network.dwell")
+            )
             for i, d in enumerate(np.atleast_1d(dwell)):
                 if d <= 0:
                     at = f"network.dwell[{i}]" if isinstance(raw, list) else "network.dwell"
@@ -199,23 +231,32 @@ class _Reader:
         delay: Any = 0.0
         if "delay" in net:
             raw = net["delay"]
-            delay = (self.array(raw, "network.delay", [n, n]) if isinstance(raw, list)
-                     else self.number(raw, "network.delay"))
+            delay = (
+                self.array(raw, "network.delay", [n, n])
+                if isinstance(raw, list)
+                else self.number(raw, "network.delay")
+            )
             bad = np.argwhere(np.atleast_2d(delay) < 0)
             if bad.size:
-                at = "network.delay" + ("".join(f"[{i}]" for i in bad[0]) if isinstance(raw, list)
-                                        else "")
+                at = "network.delay" + (
+                    "".join(f"[{i}]" for i in bad[0]) if isinstance(raw, list) else ""
+                )
                 raise self.fail(at, "delays must be >= 0 seconds")
-        bounds = {b: self.number(net[b], f"network.{b}", minimum=0.0, strict=True)
-                  for b in ("dwell_lower", "dwell_upper") if b in net}
+        bounds = {
+            b: self.number(net[b], f"network.{b}", minimum=0.0, strict=True)
+            for b in ("dwell_lower", "dwell_upper")
+            if b in net
+        }
         t0 = self.number(net.get("t0", 0.0), "network.t0", minimum=0.0)
         periodic = self.boolean(net.get("periodic", False), "network.periodic")
         window = None
         if "window" in net:
             window = self.integer(net["window"], "network.window", minimum=1)
             if not periodic and window > k:
-                raise self.fail("network.window", f"a window of {window} is longer than the "
-                                                  f"{k} matrices of a finite sequence")
+                raise self.fail(
+                    "network.window",
+                    f"a window of {window} is longer than the {k} matrices of a finite sequence",
+                )
         gains = None
         if "leader" in net:
             gains = self.array(net["leader"], "network.leader", [n])
@@ -239,6 +280,7 @@ class _Reader:
             raise self.fail(f"{key}[0]", "expected an N x N matrix (a list of N rows)")
         tops = []
         for k, m in enumerate(value):
+            self.square(m, f"{key}[{k}]", n)
             arr = self.array(m, f"{key}[{k}]", [n, n])
             bad = np.argwhere((arr != 0) & (arr != 1))
             if bad.size:
@@ -247,10 +289,21 @@ class _Reader:
             missing = np.flatnonzero(np.diag(arr) != 1)
             if missing.size:
                 i = int(missing[0])
-                raise self.fail(f"{key}[{k}][{i}][{i}]",
-                                "expected 1: s_ii = 1 (every agent knows its own state)")
+                raise self.fail(
+                    f"{key}[{k}][{i}][{i}]",
+                    "expected 1: s_ii = 1 (every agent knows its own state)",
+                )
             tops.append(Topology(arr))
         return tops
+
+    def square(self, value: Any, key: str, n: int) -> None:
+        """Check that ``value`` is a list of n rows of n entries, with a message saying so."""
+        if not isinstance(value, list) or not all(isinstance(r, list) for r in value):
+            raise self.fail(key, f"expected an N x N matrix (a list of rows), got {_kind(value)}")
+        lengths = sorted({len(r) for r in value})
+        if len(value) != n or lengths != [n]:
+            got = f"{len(value)} rows of {', '.join(map(str, lengths)) or 0} entries"
+            raise self.fail(key, f"expected a square {n} x {n} matrix (as matrices[0]), got {got}")
 
     def edge_lists(self, value: Any, n: int) -> list[Topology]:
         key = "network.edges"
@@ -259,20 +312,28 @@ class _Reader:
         tops = []
         for k, pairs in enumerate(value):
             if not isinstance(pairs, list):
-                raise self.fail(f"{key}[{k}]", f"expected a list of [i, j] pairs, got {_kind(pairs)}")
+                raise self.fail(
+                    f"{key}[{k}]", f"expected a list of [i, j] pairs, got {_kind(pairs)}"
+                )
             for e, pair in enumerate(pairs):
-                ok = (isinstance(pair, list) and len(pair) == 2
-                      and all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v < n
-                              for v in pair))
+                ok = (
+                    isinstance(pair, list)
+                    and len(pair) == 2
+                    and all(
+                        isinstance(v, int) and not isinstance(v, bool) and 0 <= v < n for v in pair
+                    )
+                )
                 if not ok:
-                    raise self.fail(f"{key}[{k}][{e}]",
-                                    f"expected a pair [i, j] of agent indices in 0..{n - 1}, "
-                                    f"got {pair!r}")
+                    raise self.fail(
+                        f"{key}[{k}][{e}]",
+                        f"expected a pair [i, j] of agent indices in 0..{n - 1}, got {pair!r}",
+                    )
             tops.append(Topology.from_edges(n, np.asarray(pairs, dtype=np.intp).reshape(-1, 2)))
         return tops
 
-    def agents(self, value: Any, n_agents: int
-               ) -> tuple[tuple[AgentModel, ...], FloatArray | None, tuple[Any, ...]]:
+    def agents(
+        self, value: Any, n_agents: int
+    ) -> tuple[tuple[AgentModel, ...], FloatArray | None, tuple[Any, ...]]:
         tables = [value] if isinstance(value, Mapping) else value
         if not isinstance(tables, list) or not tables:
             raise self.fail("agents", "expected one [[agents]] table per agent (or with count)")
@@ -286,20 +347,29 @@ class _Reader:
             model = self.agent_model(entry, key)
             models += [model] * count
             initial += self.initial(entry, key, model.n_states, count)
-            policy = (self.policy(entry["policy"], f"{key}.policy", model, n_agents)
-                      if "policy" in entry else None)
+            policy = (
+                self.policy(entry["policy"], f"{key}.policy", model, n_agents)
+                if "policy" in entry
+                else None
+            )
             policies += [policy] * count
         if len(models) != n_agents:
-            raise self.fail("agents", f"expected {n_agents} agents to match the {n_agents} x "
-                                      f"{n_agents} network, got {len(models)}")
+            raise self.fail(
+                "agents",
+                f"expected {n_agents} agents to match the {n_agents} x "
+                f"{n_agents} network, got {len(models)}",
+            )
         dims = {m.n_states for m in models}
         if len(dims) > 1:
-            raise self.fail("agents", f"every agent needs the same state dimension, got {sorted(dims)}")
+            raise self.fail(
+                "agents", f"every agent needs the same state dimension, got {sorted(dims)}"
+            )
         given = [x for x in initial if x is not None]
         if given and len(given) != len(initial):
             i = next(i for i, x in enumerate(initial) if x is None)
-            raise self.fail("agents", f"give `initial` for every agent or for none (agent {i} "
-                                      "has none)")
+            raise self.fail(
+                "agents", f"give `initial` for every agent or for none (agent {i} has none)"
+            )
         states = np.vstack(given) if given else None
         return tuple(models), states, tuple(policies)
 
@@ -317,20 +387,23 @@ class _Reader:
                     raise self.fail(f"{key}.{custom[0]}", "give either `preset` or the model keys")
                 name = entry["preset"]
                 if not isinstance(name, str) or name not in PRESETS:
-                    raise self.fail(f"{key}.preset", f"expected one of {', '.join(PRESETS)}, "
-                                                     f"got {name!r}")
+                    raise self.fail(
+                        f"{key}.preset", f"expected one of {', '.join(PRESETS)}, got {name!r}"
+                    )
                 return preset(name, params=params)
             missing = [k for k in ("state", "input", "f", "g") if k not in entry]
             if missing:
-                raise self.fail(f"{key}.{missing[0]}", "missing: give `preset`, or all of "
-                                                       "state, input, f and g")
+                raise self.fail(
+                    f"{key}.{missing[0]}", "missing: give `preset`, or all of state, input, f and g"
+                )
             state = self.names(entry["state"], f"{key}.state")
             inputs = self.names(entry["input"], f"{key}.input")
             f = self.strings(entry["f"], f"{key}.f", len(state))
             g_raw = entry["g"]
             if not isinstance(g_raw, list) or len(g_raw) != len(state):
-                raise self.fail(f"{key}.g", f"expected {len(state)} rows of {len(inputs)} "
-                                            "expressions")
+                raise self.fail(
+                    f"{key}.g", f"expected {len(state)} rows of {len(inputs)} expressions"
+                )
             g = [self.strings(row, f"{key}.g[{i}]", len(inputs)) for i, row in enumerate(g_raw)]
             return AgentModel.from_strings(state, inputs, f, g, params=params)
         except (ExpressionError, DimensionError) as exc:
@@ -350,8 +423,9 @@ class _Reader:
                 raise self.fail(f"{key}[{i}]", f"expected an expression string, got {_kind(v)}")
         return list(value)
 
-    def initial(self, entry: Mapping[str, Any], key: str, n: int, count: int
-                ) -> list[FloatArray | None]:
+    def initial(
+        self, entry: Mapping[str, Any], key: str, n: int, count: int
+    ) -> list[FloatArray | None]:
         if "initial" not in entry:
             return [None] * count
         raw = entry["initial"]
@@ -360,23 +434,32 @@ class _Reader:
             return list(arr)
         return [self.array(raw, f"{key}.initial", [n])] * count
 
-    def policy(self, value: Any, key: str, model: AgentModel, n_agents: int
-               ) -> tuple[Expression, ...]:
+    def policy(
+        self, value: Any, key: str, model: AgentModel, n_agents: int
+    ) -> tuple[Expression, ...]:
         texts = self.strings(value, key, model.n_inputs)
         allowed = frozenset(model.state) | frozenset(model.params)
-        return tuple(self.expression(t, f"{key}[{i}]", allowed, indexable=frozenset(model.state),
-                                     max_index=n_agents) for i, t in enumerate(texts))
+        return tuple(
+            self.expression(
+                t, f"{key}[{i}]", allowed, indexable=frozenset(model.state), max_index=n_agents
+            )
+            for i, t in enumerate(texts)
+        )
 
     def leader_signal(self, value: Any, n_states: int | None) -> tuple[Expression, ...]:
         sig = self.table(value, "leader_signal", "leader_signal")
         if "x0" not in sig:
-            raise self.fail("leader_signal.x0", "missing: the leader's trajectory, expressions in t")
+            raise self.fail(
+                "leader_signal.x0", "missing: the leader's trajectory, expressions in t"
+            )
         raw = sig["x0"]
         if not isinstance(raw, list) or not raw or (n_states is not None and len(raw) != n_states):
             want = f"{n_states}" if n_states is not None else "n"
             raise self.fail("leader_signal.x0", f"expected a list of {want} expressions in t")
-        return tuple(self.expression(t, f"leader_signal.x0[{i}]", frozenset({"t"}))
-                     for i, t in enumerate(raw))
+        return tuple(
+            self.expression(t, f"leader_signal.x0[{i}]", frozenset({"t"}))
+            for i, t in enumerate(raw)
+        )
 
     def cost(self, value: Any, network: SwitchingSequence, agents: Sequence[AgentModel]) -> Cost:
         table = self.table(value, "cost", "cost")
@@ -387,8 +470,11 @@ class _Reader:
         return Cost(link_weights=q, input_weights=r)
 
     def weight(self, value: Any, key: str, size: int, *, definite: bool) -> FloatArray:
-        mat = (self.number(value, key) * np.eye(size) if not isinstance(value, list)
-               else self.array(value, key, [size, size]))
+        mat = (
+            self.number(value, key) * np.eye(size)
+            if not isinstance(value, list)
+            else self.array(value, key, [size, size])
+        )
         if not np.allclose(mat, mat.T, rtol=0, atol=1e-12 * max(1.0, np.abs(mat).max())):
             raise self.fail(key, "expected a symmetric matrix")
         smallest = float(np.linalg.eigvalsh(mat).min())
@@ -397,8 +483,9 @@ class _Reader:
             raise self.fail(key, f"expected a {kind} weight, smallest eigenvalue {smallest:g}")
         return mat
 
-    def link_weights(self, value: Any, key: str, n: int, links: list[tuple[int, ...]]
-                     ) -> dict[tuple[int, int], FloatArray]:
+    def link_weights(
+        self, value: Any, key: str, n: int, links: list[tuple[int, ...]]
+    ) -> dict[tuple[int, int], FloatArray]:
         if not isinstance(value, Mapping):
             w = self.weight(value, key, n, definite=False)
             return {(i, j): w for i, j in links}
@@ -408,30 +495,41 @@ class _Reader:
                 continue
             parts = str(name).split(",")
             if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
-                raise self.fail(f"{key}.{name}", "expected a link key \"i,j\" or `default`")
+                raise self.fail(f"{key}.{name}", 'expected a link key "i,j" or `default`')
             link = (int(parts[0]), int(parts[1]))
             if link not in links:
-                raise self.fail(f"{key}.{name}", f"agent {link[0]} never receives from agent "
-                                                 f"{link[1]} in this network")
+                raise self.fail(
+                    f"{key}.{name}",
+                    f"agent {link[0]} never receives from agent {link[1]} in this network",
+                )
             per_link[link] = self.weight(v, f"{key}.{name}", n, definite=False)
-        default = (self.weight(value["default"], f"{key}.default", n, definite=False)
-                   if "default" in value else None)
+        default = (
+            self.weight(value["default"], f"{key}.default", n, definite=False)
+            if "default" in value
+            else None
+        )
         for i, j in links:
             if (i, j) not in per_link:
                 if default is None:
-                    raise self.fail(key, f"no weight for link \"{i},{j}\" and no `default`")
+                    raise self.fail(key, f'no weight for link "{i},{j}" and no `default`')
                 per_link[(i, j)] = default
         return per_link
 
     def input_weights(self, value: Any, key: str, m_of: Sequence[int]) -> tuple[FloatArray, ...]:
-        per_agent = isinstance(value, list) and len(value) > 0 and (
-            not isinstance(value[0], list) or (value[0] and isinstance(value[0][0], list)))
+        per_agent = (
+            isinstance(value, list)
+            and len(value) > 0
+            and (not isinstance(value[0], list) or (value[0] and isinstance(value[0][0], list)))
+        )
         if per_agent:
             if len(value) != len(m_of):
-                raise self.fail(key, f"expected one weight per agent ({len(m_of)}), "
-                                     f"got {len(value)}")
-            return tuple(self.weight(v, f"{key}[{i}]", m, definite=True)
-                         for i, (v, m) in enumerate(zip(value, m_of, strict=True)))
+                raise self.fail(
+                    key, f"expected one weight per agent ({len(m_of)}), got {len(value)}"
+                )
+            return tuple(
+                self.weight(v, f"{key}[{i}]", m, definite=True)
+                for i, (v, m) in enumerate(zip(value, m_of, strict=True))
+            )
         return tuple(self.weight(value, key, m, definite=True) for m in m_of)
 
 

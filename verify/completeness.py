@@ -114,7 +114,9 @@ def _topological_labels(n_comp: int, labels: IntArray, src: IntArray, dst: IntAr
     """
     order_out: list[list[int]] = [[] for _ in range(n_comp)]
     indegree = np.zeros(n_comp, dtype=np.intp)
-    pairs = np.unique(np.column_stack([src, dst]), axis=0) if src.size else np.empty((0, 2), np.intp)
+    pairs = (
+        np.unique(np.column_stack([src, dst]), axis=0) if src.size else np.empty((0, 2), np.intp)
+    )
     for a, b in pairs:
         order_out[int(a)].append(int(b))
         indegree[b] += 1
@@ -197,7 +199,9 @@ class _LinkIndex:
             self._keys[k] = rows * n + m.indices.astype(np.int64)  # sorted: canonical CSR
         return self._keys[k]
 
-    def first_holder(self, receivers: IntArray, senders: IntArray, window: Sequence[int]) -> IntArray:
+    def first_holder(
+        self, receivers: IntArray, senders: IntArray, window: Sequence[int]
+    ) -> IntArray:
         """For each link sender -> receiver, the first matrix index in ``window`` holding it."""
         n = np.int64(self._tops[0].n_agents)
         query = receivers.astype(np.int64) * n + senders.astype(np.int64)
@@ -361,9 +365,7 @@ def _window_witness(
     }
 
 
-def _sliding_unions(
-    tops: Sequence[Topology], length: int, starts: Sequence[int]
-) -> Any:
+def _sliding_unions(tops: Sequence[Topology], length: int, starts: Sequence[int]) -> Any:
     """Yield ``(start, member indices, union CSR)`` for each window, updating counts by one
     matrix in and one out per step instead of re-summing the window."""
     k = len(tops)

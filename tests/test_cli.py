@@ -1,0 +1,126 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from optcoord.cli import main
+from optcoord.demo import example_path
+
+EXAMPLES = {
+    "report_sequence_7.toml": 0,
+    "report_sequence_5.toml": 0,
+    "report_sequence_5_sub_0_2.toml": 0,
+    "report_sequence_5_sub_1.toml": 1,
+}
+
+
+@pytest.mark.parametrize(("name", "status"), sorted(EXAMPLES.items()))
+def test_check_completeness_exit_status_and_json(name, status, capsys):
+    assert main(["check", "completeness", str(example_path(name)), "--json"]) == status
+    out = json.loads(capsys.readouterr().out)
+    assert out["holds"] is (status == 0)
+    if status == 1:
+        assert out["first_failing_window"] == {"start": 0, "matrices": [0]}
+        assert out["counterexample"]["groups"] == [[2], [1]]
+    else:
+        assert out["witness"]["windows"][0]["tree"]
+
+
+def test_window_option_overrides_and_reports_the_failing_window(capsys):
+    path = str(example_path("report_sequence_7.toml"))
+    assert main(["check", "completeness", path, "--window", "3", "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["first_failing_window"]["matrices"] == [3, 0, 1]
+    assert main(["check", "completeness", path, "--window", "4"]) == 0
+    assert "HOLDS" in capsys.readouterr().out
+
+
+BAD_FILES = {
+    "nonbinary.toml": ("[network]\nmatrices = [[[1, 2], [0, 1]]]\n", "network.matrices[0][0][1]"),
+    "diagonal.toml": ("[network]\nmatrices = [[[1, 0], [0, 0]]]\n", "network.matrices[0][1][1]"),
+    "shape.toml": ("[network]\nmatrices = [[[1, 0, 0], [0, 1, 0]]]\n", "network.matrices[0]"),
+    "nan.toml": ("[network]\nmatrices = [[[1, nan], [0, 1]]]\n", "network.matrices[0][0][1]"),
+    "negative.toml": ("[network]\nmatrices = [[[1]]]\ndwell = -0.5\n", "network.dwell"),
+    "delay.toml": ("[network]\nmatrices = [[[1]]]\ndelay = -1\n", "network.delay"),
+    "unknown.toml": ("[network]\nmatrices = [[[1]]]\nmatrix = 1\n", "network.matrix"),
+    "syntax.toml": ("[network\n", ""),
+    "import.toml": (
+        "[network]\nmatrices = [[[1]]]\n[leader_signal]\n"
+        "x0 = [\"__import__('os').system('touch PWNED')\"]\n",
+        "leader_signal.x0[0]",
+    ),
+    "attribute.toml": (
+        '[network]\nmatrices = [[[1]]]\n[leader_signal]\nx0 = ["t.real"]\n',
+        "leader_signal.x0[0]",
+    ),
+    "lambda.toml": (
+        '[network]\nmatrices = [[[1]]]\n[leader_signal]\nx0 = ["(lambda: 1)()"]\n',
+        "leader_signal.x0[0]",
+    ),
+    "window.toml": ("[network]\nmatrices = [[[1]]]\nwindow = 3\n", "network.window"),
+    "bad.json": ('{"network": {"matrices": [[[1, 0], [0, 1]]], "dwell": "fast"}}', "network.dwell"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_FILES))
+def test_bad_files_exit_2_with_one_line_naming_file_and_key(name, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    text, key = BAD_FILES[name]
+    path = tmp_path / name
+    path.write_text(text)
+    assert main(["check", "completeness", str(path)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert str(path) in lines[0] and key in lines[0]
+    assert "Traceback" not in captured.err
+    assert not (tmp_path / "PWNED").exists()
+
+
+def test_window_longer_than_finite_sequence_is_unusable(tmp_path, capsys):
+    path = tmp_path / "p.toml"
+    path.write_text("[network]\nmatrices = [[[1]]]\n")
+    assert main(["check", "completeness", str(path), "--window", "2"]) == 2
+    assert "--window" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["check"],
+        ["check", "completeness"],
+        ["frobnicate"],
+        ["check", "completeness", "f.toml", "--window", "-1"],
+    ],
+)
+def test_usage_errors_exit_2_with_one_line(argv, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_console_script_runs_without_traceback(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[network]\nmatrices = [[[1, 0], [1, 1]], [[1]]]\n")
+    exe = Path(sys.executable).with_name("optcoord")
+    command = [str(exe)] if exe.exists() else [sys.executable, "-m", "optcoord.cli"]
+    result = subprocess.run(
+        [*command, "check", "completeness", str(bad)], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and "network.matrices[1]" in result.stderr
+
+
+def test_demo_writes_a_page_that_agrees_with_the_report(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out)]) == 0
+    page = (out / "index.html").read_text()
+    assert page.count("<img") == 4 and "data:image/png;base64," in page
+    summary = json.loads((out / "demo.json").read_text())
+    assert summary["all_agree_with_report"] is True
+    assert [c["holds"] for c in summary["cases"]] == [True, True, True, False]
+    assert "index.html" in capsys.readouterr().out

@@ -1,0 +1,231 @@
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from conftest import has_spanning_tree, reach_closure
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from optcoord.errors import DimensionError, TopologyError
+from optcoord.network import SwitchingSequence
+from verify import completeness
+from verify.completeness import (
+    _canonical,
+    canonical_form,
+    check_matrix,
+    check_sequence,
+    minimal_complete_subsequence,
+)
+
+# report (7)
+S7 = [
+    [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
+    [[1, 1, 0], [0, 1, 0], [0, 0, 1]],
+    [[1, 0, 0], [0, 1, 0], [1, 0, 1]],
+    [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
+]
+# discontinuous-control paper (5), Example 1
+S5 = [
+    [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
+    [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
+    [[1, 0, 0], [0, 1, 0], [0, 1, 1]],
+]
+
+
+def test_report_sequence_7_is_complete_with_the_reports_block_structure():
+    v = check_sequence(S7, periodic=True)
+    assert v.holds and v.margin == 0.0
+    window = v.witness["windows"][0]
+    # the report's union has blocks {1, 2} and {3} (1-based): root block {0, 1}
+    assert window["root_block"].tolist() == [0, 1]
+    assert window["block_sizes"].tolist() == [2, 1]
+    form = canonical_form(np.maximum.reduce([np.array(m) for m in S7]))
+    assert [b.tolist() for b in form.blocks] == [[0, 1], [2]]
+
+
+def test_report_sequence_5_and_its_subsequences():
+    assert check_sequence(S5, periodic=True).holds
+    assert check_sequence([S5[0], S5[2]], periodic=True).holds
+    alone = check_sequence([S5[1]], periodic=True)
+    assert not alone.holds
+    groups = sorted(g.tolist() for g in alone.counterexample["groups"])
+    assert groups == [[1], [2]]  # agent 1 and agent 2 (0-based) hear nobody from outside
+    assert alone.counterexample["first_failing_window"] == {"start": 0, "matrices": [0]}
+    assert alone.margin == -1.0
+
+
+def test_windowed_uniform_completeness_on_sequence_7():
+    # windows of 3 consecutive matrices of (7), cyclically: {S4, S1, S2} misses agent 2's link
+    v = check_sequence(S7, window=3, periodic=True)
+    assert not v.holds
+    assert v.counterexample["first_failing_window"]["matrices"] == [3, 0, 1]
+    assert check_sequence(S7, window=4, periodic=True).holds
+    assert check_sequence(S7, window=3).holds  # finite: windows [0,1,2] and [1,2,3] only
+    finite = check_sequence(S7[2:] + S7[:2], window=3)  # S3 S4 S1 S2: second window fails
+    assert not finite.holds
+    assert finite.to_dict()["first_failing_window"] == {"start": 1, "matrices": [1, 2, 3]}
+
+
+def witness_is_valid(witness, mats, n):
+    """Re-check a witness from the matrices alone."""
+    dense = [np.asarray(sp.csr_array(m).toarray() if sp.issparse(m) else m) for m in mats]
+    for w in witness["windows"]:
+        tree = np.asarray(w["tree"]).reshape(-1, 3)
+        members = set(w["matrices"])
+        root = int(w["root_block"][0])
+        for sender, receiver, k in tree:
+            assert k in members
+            assert dense[k][receiver][sender] == 1, "tree edge absent from its named matrix"
+        assert len(tree) == n - 1
+        assert sorted(tree[:, 1].tolist()) == sorted(set(range(n)) - {root})
+        parent = {int(r): int(s) for s, r, _ in tree}
+        for agent in range(n):  # every agent reaches the root through the tree
+            seen, a = set(), agent
+            while a != root:
+                assert a not in seen
+                seen.add(a)
+                a = parent[a]
+        perm = np.asarray(w["permutation"])
+        assert sorted(perm.tolist()) == list(range(n))
+        union = np.maximum.reduce([dense[k] for k in w["matrices"]])
+        assert_block_lower_triangular(union, perm, np.asarray(w["block_sizes"]))
+        closure = reach_closure(union)
+        assert all(closure[root, :]), "root block does not reach every agent"
+    return True
+
+
+def assert_block_lower_triangular(union, perm, sizes):
+    p = union[np.ix_(perm, perm)]
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    closure = reach_closure(union)
+    for b in range(len(sizes)):
+        lo, hi = offsets[b], offsets[b + 1]
+        assert not p[lo:hi, hi:].any(), "a block receives from a later block"
+        members = perm[lo:hi]
+        assert closure[np.ix_(members, members)].all(), "a block is not strongly connected"
+        outside = np.setdiff1d(perm, members)
+        # blocks are maximal: no agent outside both reaches and is reached by the block
+        both = closure[np.ix_(outside, members)].any(axis=1) & closure[
+            np.ix_(members, outside)
+        ].any(axis=0)
+        assert not both.any()
+
+
+@st.composite
+def sequences(draw):
+    n = draw(st.integers(1, 7))
+    k = draw(st.integers(1, 5))
+    p = draw(st.floats(0.0, 0.5))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    mats = []
+    for _ in range(k):
+        m = (rng.random((n, n)) < p).astype(np.int64)
+        np.fill_diagonal(m, 1)
+        mats.append(m)
+    return mats
+
+
+@settings(max_examples=300, deadline=None)
+@given(sequences(), st.booleans())
+def test_whole_list_verdict_equals_brute_force(mats, sparse_input):
+    union = np.maximum.reduce(mats)
+    given_mats = [sp.csr_array(m) for m in mats] if sparse_input else mats
+    v = check_sequence(given_mats)
+    assert v.holds == has_spanning_tree(union)
+    if v.holds:
+        assert witness_is_valid(v.witness, mats, union.shape[0])
+    else:
+        groups = v.counterexample["groups"]
+        assert len(groups) >= 2 and v.margin == 1 - len(groups)
+        # each group receives from nobody outside itself, and every agent is reached by one
+        reached = np.zeros(union.shape[0], dtype=bool)
+        closure = reach_closure(union)
+        for g in groups:
+            outside = np.setdiff1d(np.arange(union.shape[0]), g)
+            assert not union[np.ix_(g, outside)].any()
+            reached |= closure[g].any(axis=0)
+        assert reached.all()
+
+
+@settings(max_examples=200, deadline=None)
+@given(sequences(), st.integers(1, 5), st.booleans())
+def test_windowed_verdict_equals_brute_force(mats, window, periodic):
+    k = len(mats)
+    if not periodic and window > k:
+        with pytest.raises(DimensionError):
+            check_sequence(mats, window=window, periodic=periodic)
+        return
+    starts = range(k) if periodic else range(k - window + 1)
+    expected_fail = None
+    for s in starts:
+        members = [(s + w) % k for w in range(window)]
+        if not has_spanning_tree(np.maximum.reduce([mats[m] for m in members])):
+            expected_fail = {"start": s, "matrices": members}
+            break
+    v = check_sequence(mats, window=window, periodic=periodic)
+    assert v.holds == (expected_fail is None)
+    if v.holds:
+        assert len(v.witness["windows"]) == len(starts)
+        assert witness_is_valid(v.witness, mats, mats[0].shape[0])
+    else:
+        assert v.counterexample["first_failing_window"] == expected_fail
+
+
+@settings(max_examples=200, deadline=None)
+@given(sequences())
+def test_canonical_form_without_scipys_order_agrees(mats):
+    """The Kahn fallback and the fast path give valid canonical forms of the same blocks."""
+    union = np.maximum.reduce(mats)
+    csr = sp.csr_array(union.astype(np.int8))
+    fast, slow = _canonical(csr), _canonical(csr, trust_scipy_order=False)
+    for form in (fast, slow):
+        assert_block_lower_triangular(union, form.permutation, form.block_sizes)
+        assert form.complete == has_spanning_tree(union)
+    assert sorted(map(sorted, (b.tolist() for b in fast.blocks))) == sorted(
+        map(sorted, (b.tolist() for b in slow.blocks))
+    )
+
+
+def test_minimal_complete_subsequence():
+    keep = minimal_complete_subsequence(S5)
+    assert keep is not None and check_sequence([S5[i] for i in keep]).holds
+    for drop in keep:  # minimal: no index can be removed
+        rest = [S5[i] for i in keep if i != drop]
+        assert not rest or not check_sequence(rest).holds
+    assert minimal_complete_subsequence([S5[1]]) is None
+
+
+def test_inputs_accepted_and_rejected():
+    seq = SwitchingSequence(S5, 0.1, periodic=True)
+    assert check_sequence(seq).holds  # periodic flag taken from the sequence
+    assert not check_sequence(seq, periodic=False, window=1).holds
+    assert check_sequence(np.array(S5)).holds
+    assert check_matrix(S5[0]).holds is False
+    assert check_matrix(np.eye(1)).holds
+    with pytest.raises(DimensionError, match="same size"):
+        check_sequence([S5[0], np.eye(2)])
+    with pytest.raises(TopologyError):
+        check_sequence([[[0, 0], [0, 1]]])
+    with pytest.raises(DimensionError, match="window"):
+        check_sequence(S5, window=0)
+    with pytest.raises(DimensionError):
+        check_sequence([])
+
+
+def test_large_sparse_chain_is_decided_and_witnessed():
+    n = 5000
+    chain = sp.csr_array(sp.eye_array(n) + sp.eye_array(n, k=-1))  # i receives from i - 1
+    v = check_sequence([chain])
+    assert v.holds
+    tree = v.witness["windows"][0]["tree"]
+    assert len(tree) == n - 1 and v.witness["windows"][0]["root_block"].tolist() == [0]
+    assert (tree[:, 0] == tree[:, 1] - 1).all()
+    broken = chain.tolil()
+    broken[n // 2, n // 2 - 1] = 0
+    v = check_sequence([sp.csr_array(broken)])
+    assert not v.holds
+    assert sorted(g[0] for g in v.counterexample["groups"]) == [0, n // 2]
+
+
+def test_module_names_its_condition():
+    assert completeness.CONDITION == "sequential completeness"
