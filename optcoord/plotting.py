@@ -44,8 +44,8 @@ def draw_information_graph(
     """Draw the information graph of S: an arrow j -> i for every ``S[i, j] = 1``.
 
     Agents sit on a circle, coloured by block of the canonical form; with ``outline_first``
-    the first block (the root block, when S is complete) is outlined.  Edges of ``tree`` (rows ``[sender,
-    receiver, ...]``) are drawn bold.
+    the first block (the root block, when S is complete) is outlined.  Edges of ``tree``
+    (rows ``[sender, receiver, ...]``) are drawn bold.
     """
     n = topology.n_agents
     if n > MAX_DRAWN_AGENTS:
@@ -75,7 +75,7 @@ def draw_information_graph(
         )
     palette = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3"]
     for i in range(n):
-        root = outline_first and len(blocks) > 0 and i in set(np.asarray(blocks[0]).tolist())
+        root = outline_first and len(blocks) > 0 and i in np.asarray(blocks[0])
         ax.scatter(
             pos[i, 0],
             pos[i, 1],
