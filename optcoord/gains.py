@@ -1,0 +1,594 @@
+"""Gains of the discontinuous cooperative control (report Sec. 4.2): Theorem 1 and Theorem 2.
+
+The control of report (12)/(16) is ``u_l = sum_j alpha_lj sgn(x_j(t - tau_lj) - x_l(t))`` with
+gains held on ``[t_k, t_{k+1})``.  At each switching instant every agent l classifies itself
+against the values it has of its neighbours N_l (``x_j(t_k - tau_lj)``; no delay under
+Theorem 1) and gets a bound B_l on its total gain:
+
+====  =====================================  =============================================
+case  condition                              bound B_l (report (13)-(15); (17)-(19))
+====  =====================================  =============================================
+1     x_l = max_N x_j = min_N x_j            none: any bounded positive value
+2     x_l >= max_N x_j                       (x_l - min_N x_j) / D
+3     x_l <= min_N x_j                       (max_N x_j - x_l) / D
+4     min_N x_j < x_l < max_N x_j            min(max_N x_j - x_l, x_l - min_N x_j) / D
+====  =====================================  =============================================
+
+with ``D = c_upper`` (Theorem 1) or ``D = max(c_upper, r)`` (Theorem 2).  The inequality is
+strict, so the synthesis keeps ``sum_j alpha_lj <= (1 - margin) B_l``.  Case 1 agents get the
+total ``equal_gain``.  For vector states (one sign per coordinate, report (57)-(58)) the same
+gains must satisfy the inequality in every coordinate: B_l is the minimum over the coordinates
+that are not in case 1.  An agent with no neighbours has no gains.
+
+Objectives (:data:`OBJECTIVES`) distribute the total over the links present in S(t_k):
+
+* ``balanced`` (default): maximise the smallest weighted gain ``min_j alpha_lj / w_lj``, as a
+  max-min fair (water-filling) allocation, so every present link stays active;
+* ``fastest``: maximise ``sum_j w_lj alpha_lj`` (may leave links at zero gain, which removes
+  them from the effective topology);
+* ``report``: the paper's simple choice (12), ``alpha_lj = B_l / (|N_l| + 1)``;
+* ``standard``: gain (11), ``alpha_lj = 1 / (|N_l| + 1)``, which ignores the theorem and is the
+  one Example 1 shows can fail.
+
+``balanced`` and ``fastest`` are linear programs, solved in cvxpy by Clarabel from one
+parametrised (DPP) problem built once; both also have an exact closed form (the default path,
+tested against the LP).  ``report`` and ``standard`` are formulas: per-link caps and ``u_max``
+clip them; link lower bounds apply to the two LP objectives only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+
+from optcoord.errors import DimensionError
+from optcoord.network import SwitchingSequence, union
+
+__all__ = [
+    "CASES",
+    "METHODS",
+    "OBJECTIVES",
+    "STATUSES",
+    "THEOREMS",
+    "GainResult",
+    "GainSettings",
+    "GainSynthesizer",
+    "theorem_bounds",
+]
+
+FloatArray = NDArray[np.float64]
+
+OBJECTIVES = ("balanced", "fastest", "report", "standard")
+"""Names of the gain objectives; the first is the default."""
+
+METHODS = ("auto", "closed_form", "lp")
+"""``auto``: the closed form where one exists (balanced, fastest), else the formula."""
+
+THEOREMS = (1, 2)
+
+OPTIMAL, INACCURATE, INFEASIBLE, SOLVER_ERROR = (
+    "optimal",
+    "inaccurate",
+    "infeasible",
+    "solver_error",
+)
+STATUSES = (OPTIMAL, INACCURATE, INFEASIBLE, SOLVER_ERROR)
+"""Statuses of a :class:`GainResult`; only ``optimal`` is a success."""
+
+CASE_NO_NEIGHBOURS, CASE_EQUAL, CASE_ABOVE, CASE_BELOW, CASE_BETWEEN = 0, 1, 2, 3, 4
+CASES = {
+    0: "no neighbours",
+    1: "equal to all neighbours",
+    2: "at or above all neighbours",
+    3: "at or below all neighbours",
+    4: "between neighbours",
+}
+
+
+def theorem_bounds(
+    x: FloatArray, seen: FloatArray, links: NDArray[np.bool_], denominator: float
+) -> tuple[FloatArray, NDArray[np.int8]]:
+    """Each agent's bound B_l on its total gain and its case per coordinate.
+
+    Parameters
+    ----------
+    x : (N, n) ndarray
+        ``x_l(t_k)``.
+    seen : (N, N, n) ndarray
+        ``seen[l, j] = x_j(t_k - tau_lj)``, the value agent l has of agent j.
+    links : (N, N) bool ndarray
+        ``links[l, j]``: j is a neighbour of l in S(t_k) (diagonal False).
+    denominator : float
+        ``c_upper`` (Theorem 1) or ``max(c_upper, r)`` (Theorem 2).
+
+    Returns
+    -------
+    bound : (N,) ndarray
+        ``inf`` when every coordinate is in case 1; 0 for an agent without neighbours.
+    cases : (N, n) int8 ndarray
+        Case 0-4 of the module table, per coordinate.
+    """
+    mask = links[:, :, None]
+    high = np.where(mask, seen, -np.inf).max(axis=1)
+    low = np.where(mask, seen, np.inf).min(axis=1)
+    has = links.any(axis=1)[:, None] & np.ones_like(x, dtype=bool)
+    equal = has & (x == high) & (x == low)
+    above = has & ~equal & (x >= high)
+    below = has & ~equal & ~above & (x <= low)
+    between = has & ~equal & ~above & ~below
+    cases = np.select(
+        [equal, above, below, between],
+        [CASE_EQUAL, CASE_ABOVE, CASE_BELOW, CASE_BETWEEN],
+        CASE_NO_NEIGHBOURS,
+    )
+    with np.errstate(invalid="ignore"):
+        per = (
+            np.select(
+                [above, below, between],
+                [x - low, high - x, np.minimum(high - x, x - low)],
+                np.inf,
+            )
+            / denominator
+        )
+    bound = per.min(axis=1)
+    bound[~links.any(axis=1)] = 0.0
+    return bound, cases.astype(np.int8)
+
+
+def _link_matrix(value: Any, n: int, name: str, *, minimum: float, strict: bool) -> FloatArray:
+    arr = np.asarray(value, dtype=np.float64)
+    arr = np.full((n, n), float(arr)) if arr.ndim == 0 else arr
+    if arr.shape != (n, n):
+        raise DimensionError(f"{name}: expected one number or an {n} x {n} matrix, got {arr.shape}")
+    bad = np.isnan(arr) | (arr <= minimum if strict else arr < minimum)
+    if np.any(bad):
+        i, j = np.argwhere(bad)[0]
+        op = ">" if strict else ">="
+        raise DimensionError(
+            f"{name}[{i}][{j}]: expected a number {op} {minimum:g}, got {arr[i, j]}"
+        )
+    return arr
+
+
+@dataclass(frozen=True)
+class GainSettings:
+    """Settings of the gain synthesis.
+
+    Attributes
+    ----------
+    objective : str
+        One of :data:`OBJECTIVES`.
+    margin : float
+        Keep ``sum_j alpha_lj <= (1 - margin) B_l``; in (0, 1).
+    equal_gain : float
+        Total gain of an agent in case 1 (equal to all its neighbours); > 0.
+    u_max : float
+        Actuator limit ``sum_j alpha_lj <= u_max``; > 0, default unlimited.
+    link_cap : float or (N, N) array_like
+        Per-link caps ``alpha_lj <= cap_lj`` (> 0; inf for none).
+    link_lower : float or (N, N) array_like
+        Per-link lower bounds ``alpha_lj >= lower_lj`` on present links (balanced, fastest).
+    link_weights : float or (N, N) array_like
+        Positive link weights ``w_lj`` of the objectives.
+    method : str
+        One of :data:`METHODS`.
+    """
+
+    objective: str = "balanced"
+    margin: float = 0.05
+    equal_gain: float = 1.0
+    u_max: float = math.inf
+    link_cap: Any = math.inf
+    link_lower: Any = 0.0
+    link_weights: Any = 1.0
+    method: str = "auto"
+
+    def __post_init__(self) -> None:
+        if self.objective not in OBJECTIVES:
+            raise ValueError(
+                f"objective: unknown {self.objective!r}; known: {', '.join(OBJECTIVES)}"
+            )
+        if self.method not in METHODS:
+            raise ValueError(f"method: unknown {self.method!r}; known: {', '.join(METHODS)}")
+        if self.method == "lp" and self.objective not in ("balanced", "fastest"):
+            raise ValueError(f"method: objective {self.objective!r} is a formula, not an LP")
+        if not (0.0 < self.margin < 1.0):
+            raise ValueError(f"margin: expected a number in (0, 1), got {self.margin}")
+        if not (math.isfinite(self.equal_gain) and self.equal_gain > 0):
+            raise ValueError(f"equal_gain: expected a finite number > 0, got {self.equal_gain}")
+        if math.isnan(self.u_max) or self.u_max <= 0:
+            raise ValueError(f"u_max: expected a number > 0, got {self.u_max}")
+
+
+@dataclass(frozen=True)
+class GainResult:
+    """Gains at one switching instant.
+
+    Attributes
+    ----------
+    status, success, message
+        ``status`` in :data:`STATUSES`; ``success`` only for ``optimal``.
+    instant : int
+        k of t_k.
+    time : float
+        t_k.
+    alpha : (N, N) ndarray
+        ``alpha[l, j]`` on the links of S(t_k), zero elsewhere.
+    bound : (N,) ndarray
+        B_l (inf: case 1 in every coordinate).
+    budget : (N,) ndarray
+        The total each agent may use: ``min((1 - margin) B_l, u_max)`` or the case-1 value.
+    cases : (N, n) int8 ndarray
+        Case per agent and coordinate.
+    agent : int or None
+        The first infeasible agent, when infeasible.
+    """
+
+    status: str
+    success: bool
+    message: str
+    instant: int
+    time: float
+    alpha: FloatArray
+    bound: FloatArray
+    budget: FloatArray
+    cases: NDArray[np.int8]
+    agent: int | None = None
+    diagnostics: dict[str, Any] = field(default_factory=dict)
+
+
+class GainSynthesizer:
+    """Synthesise Theorem 1/2 gains at every switching instant of one network.
+
+    The cvxpy problem (for the LP path) is built once over every link of the sequence, with
+    the bounds, budgets and present links as DPP parameters, and re-solved per instant.
+
+    Parameters
+    ----------
+    sequence : SwitchingSequence
+        Matrices, ``dwell_upper`` (c_upper) and delays (r = ``delay_bound``).
+    theorem : {1, 2}
+    settings : GainSettings
+    """
+
+    def __init__(
+        self, sequence: SwitchingSequence, *, theorem: int = 1, settings: GainSettings | None = None
+    ) -> None:
+        if theorem not in THEOREMS:
+            raise ValueError(f"theorem: expected 1 or 2, got {theorem!r}")
+        self.sequence = sequence
+        self.theorem = theorem
+        self.settings = settings or GainSettings()
+        n = sequence.n_agents
+        s = self.settings
+        self.cap = _link_matrix(s.link_cap, n, "link_cap", minimum=0.0, strict=True)
+        self.lower = _link_matrix(s.link_lower, n, "link_lower", minimum=0.0, strict=False)
+        self.weights = _link_matrix(s.link_weights, n, "link_weights", minimum=0.0, strict=True)
+        self.denominator = (
+            sequence.dwell_upper
+            if theorem == 1
+            else max(sequence.dwell_upper, sequence.delay_bound)
+        )
+        universe = union(list(sequence.matrices)).edges()  # (E, 2) rows (l, j)
+        self.receiver = universe[:, 0]
+        self.sender = universe[:, 1]
+        self._lp: _LinkLP | None = None
+
+    @property
+    def n_links(self) -> int:
+        """Number of links in the union of the sequence."""
+        return int(self.receiver.size)
+
+    def links_at(self, k: int) -> NDArray[np.bool_]:
+        """``(N, N)`` bool: the links of S(t_k), diagonal excluded."""
+        present = self.sequence.matrices[self.sequence.index_at_instant(k)].to_dense() != 0
+        np.fill_diagonal(present, False)
+        return present
+
+    def synthesize(
+        self, k: int, time: float, x: ArrayLike, seen: ArrayLike | None = None
+    ) -> GainResult:
+        """Gains for instant k from the states (and the delayed values agents have).
+
+        Parameters
+        ----------
+        k : int
+            Index of the switching instant.
+        time : float
+            t_k (reported only).
+        x : (N,) or (N, n) array_like
+            ``x(t_k)``.
+        seen : (N, N, n) array_like, optional
+            ``seen[l, j] = x_j(t_k - tau_lj)``; default ``x_j(t_k)`` (no delay).
+        """
+        xs = np.asarray(x, dtype=np.float64)
+        xs = xs[:, None] if xs.ndim == 1 else xs
+        n_agents = self.sequence.n_agents
+        if xs.ndim != 2 or xs.shape[0] != n_agents:
+            raise DimensionError(
+                f"x: expected shape ({n_agents},) or ({n_agents}, n), got {xs.shape}"
+            )
+        values = (
+            np.broadcast_to(xs[None, :, :], (n_agents, *xs.shape))
+            if seen is None
+            else np.asarray(seen, dtype=np.float64)
+        )
+        if values.shape != (n_agents, *xs.shape):
+            raise DimensionError(
+                f"seen: expected shape {(n_agents, *xs.shape)}, got {values.shape}"
+            )
+        if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(values))):
+            raise DimensionError("x/seen: states must be finite")
+        links = self.links_at(k)
+        bound, cases = theorem_bounds(xs, values, links, self.denominator)
+        s = self.settings
+        all_equal = links.any(axis=1) & np.all((cases == CASE_EQUAL), axis=1)
+        budget = np.where(all_equal, s.equal_gain, (1.0 - s.margin) * bound)
+        budget = np.minimum(budget, s.u_max)
+        budget[~links.any(axis=1)] = 0.0
+        common = {
+            "instant": k,
+            "time": float(time),
+            "bound": bound,
+            "budget": budget,
+            "cases": cases,
+        }
+        if s.objective in ("report", "standard"):
+            alpha = self._formula(links, bound, all_equal)
+            return GainResult(
+                OPTIMAL, True, f"gains ({s.objective}) at instant {k}", alpha=alpha, **common
+            )
+        infeasible = self._check_feasible(links, budget, bound, k, time)
+        if infeasible is not None:
+            agent, message = infeasible
+            return GainResult(
+                INFEASIBLE, False, message, alpha=np.zeros_like(links, float), agent=agent, **common
+            )
+        if s.method == "lp":
+            return self._solve_lp(links, budget, common)
+        alpha = self._closed_form(links, budget)
+        return GainResult(
+            OPTIMAL,
+            True,
+            f"gains ({s.objective}, closed form) at instant {k}",
+            alpha=alpha,
+            **common,
+        )
+
+    # -- pieces --------------------------------------------------------------------------------
+    def _check_feasible(
+        self, links: NDArray[np.bool_], budget: FloatArray, bound: FloatArray, k: int, time: float
+    ) -> tuple[int, str] | None:
+        lower = np.where(links, self.lower, 0.0)
+        over_cap = links & (self.lower > self.cap)
+        if over_cap.any():
+            l, j = np.argwhere(over_cap)[0]
+            return int(l), (
+                f"infeasible at instant {k} (t = {time:g} s): agent {l}: lower bound "
+                f"{self.lower[l, j]:g} on link from {j} exceeds its cap {self.cap[l, j]:g}"
+            )
+        need = lower.sum(axis=1)
+        short = np.flatnonzero(need > budget)
+        if short.size == 0:
+            return None
+        l = int(short[0])
+        what = (
+            f"u_max = {self.settings.u_max:g}"
+            if budget[l] == self.settings.u_max
+            else f"(1 - margin) x Theorem {self.theorem} bound = {budget[l]:g} (bound {bound[l]:g})"
+        )
+        return l, (
+            f"infeasible at instant {k} (t = {time:g} s): agent {l}: its link lower bounds "
+            f"sum to {need[l]:g}, above {what}"
+        )
+
+    def _formula(
+        self, links: NDArray[np.bool_], bound: FloatArray, all_equal: NDArray[np.bool_]
+    ) -> FloatArray:
+        degree = links.sum(axis=1).astype(float)
+        s = self.settings
+        if s.objective == "standard":  # report (11): s_lj / sum_i s_li, the diagonal included
+            per = 1.0 / (degree + 1.0)
+        else:  # report (12), the same selection for cases 3 and 4; case 1: equal_gain shared
+            with np.errstate(divide="ignore", invalid="ignore"):
+                per = np.where(
+                    all_equal, s.equal_gain / np.maximum(degree, 1.0), bound / (degree + 1.0)
+                )
+        alpha = np.where(links, per[:, None], 0.0)
+        alpha = np.minimum(alpha, np.where(links, self.cap, 0.0))
+        total = alpha.sum(axis=1)
+        scale = np.where(total > s.u_max, s.u_max / np.where(total > 0, total, 1.0), 1.0)
+        return np.asarray(alpha * scale[:, None], dtype=np.float64)
+
+    def _closed_form(self, links: NDArray[np.bool_], budget: FloatArray) -> FloatArray:
+        lower = np.where(links, self.lower, 0.0)
+        upper = np.where(links, np.minimum(self.cap, budget[:, None]), 0.0)
+        if self.settings.objective == "fastest":
+            return _greedy_fill(lower, upper, self.weights, budget, links)
+        return _water_fill(lower, upper, self.weights, budget, links)
+
+    def _solve_lp(
+        self, links: NDArray[np.bool_], budget: FloatArray, common: dict[str, Any]
+    ) -> GainResult:
+        if self._lp is None:
+            self._lp = _LinkLP(
+                self.sequence.n_agents,
+                self.receiver,
+                self.sender,
+                self.weights[self.receiver, self.sender],
+                self.settings.objective,
+            )
+        present = links[self.receiver, self.sender]
+        lower = np.where(present, self.lower[self.receiver, self.sender], 0.0)
+        upper = np.where(
+            present, np.minimum(self.cap[self.receiver, self.sender], budget[self.receiver]), 0.0
+        )
+        values, status = self._lp.solve(lower, upper, budget, present, links.any(axis=1))
+        k = common["instant"]
+        if values is None:
+            return GainResult(
+                SOLVER_ERROR if status != "infeasible" else INFEASIBLE,
+                False,
+                f"LP at instant {k}: cvxpy/Clarabel status {status}",
+                alpha=np.zeros_like(links, float),
+                **common,
+            )
+        alpha = np.zeros(links.shape)
+        alpha[self.receiver, self.sender] = np.clip(values, lower, upper)
+        if status == "optimal":
+            return GainResult(
+                OPTIMAL,
+                True,
+                f"gains ({self.settings.objective}, LP) at instant {k}",
+                alpha=alpha,
+                **common,
+            )
+        return GainResult(
+            INACCURATE, False, f"LP at instant {k}: cvxpy status {status}", alpha=alpha, **common
+        )
+
+
+def _padded(
+    links: NDArray[np.bool_], *arrays: FloatArray
+) -> tuple[NDArray[np.intp], list[FloatArray]]:
+    """Per-agent padded copies (N, D) of link arrays, D = the largest degree."""
+    n = links.shape[0]
+    degree = links.sum(axis=1)
+    width = max(int(degree.max()) if n else 0, 1)
+    rows, cols = np.nonzero(links)
+    slot = np.arange(rows.size) - np.repeat(np.concatenate([[0], np.cumsum(degree)[:-1]]), degree)
+    index = np.full((n, width), -1, dtype=np.intp)
+    index[rows, slot] = cols
+    out = []
+    for arr in arrays:
+        pad = np.zeros((n, width))
+        pad[rows, slot] = arr[rows, cols]
+        out.append(pad)
+    return index, out
+
+
+def _unpad(index: NDArray[np.intp], padded: FloatArray) -> FloatArray:
+    n = index.shape[0]
+    alpha = np.zeros((n, n))
+    rows, slots = np.nonzero(index >= 0)
+    alpha[rows, index[rows, slots]] = padded[rows, slots]
+    return alpha
+
+
+def _water_fill(
+    lower: FloatArray,
+    upper: FloatArray,
+    weights: FloatArray,
+    budget: FloatArray,
+    links: NDArray[np.bool_],
+) -> FloatArray:
+    """Exact max-min fair allocation ``alpha = clip(t w, lower, upper)`` with sum = budget.
+
+    ``f(t) = sum_j clip(t w_j, lo_j, hi_j)`` is piecewise linear with breakpoints lo/w, hi/w;
+    it is evaluated at every breakpoint and inverted on the right segment.
+    """
+    index, (lo, hi, w) = _padded(links, lower, upper, np.where(links, weights, 1.0))
+    w = np.where(index >= 0, w, 1.0)
+    breaks = np.sort(np.concatenate([lo / w, hi / w], axis=1), axis=1)  # (N, 2D)
+    f = np.clip(breaks[:, :, None] * w[:, None, :], lo[:, None, :], hi[:, None, :]).sum(axis=2)
+    target = budget[:, None]
+    first = np.argmax(f >= target - 1e-15 * np.abs(target), axis=1)
+    reach = f[:, -1] >= target[:, 0]
+    rows = np.arange(breaks.shape[0])
+    b_hi, f_hi = breaks[rows, first], f[rows, first]
+    prev = np.maximum(first - 1, 0)
+    b_lo, f_lo = breaks[rows, prev], f[rows, prev]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(f_hi > f_lo, b_lo + (budget - f_lo) * (b_hi - b_lo) / (f_hi - f_lo), b_hi)
+    t = np.where(reach, t, np.inf)
+    alloc = np.where(np.isfinite(t)[:, None], np.clip(t[:, None] * w, lo, hi), hi)
+    return _unpad(index, alloc)
+
+
+def _greedy_fill(
+    lower: FloatArray,
+    upper: FloatArray,
+    weights: FloatArray,
+    budget: FloatArray,
+    links: NDArray[np.bool_],
+) -> FloatArray:
+    """Exact maximiser of ``sum w alpha`` (a fractional knapsack): lower bounds first, then the
+    remaining budget to the heaviest links in turn, each up to its cap."""
+    index, (lo, hi, w) = _padded(links, lower, upper, np.where(links, weights, 0.0))
+    order = np.argsort(-w, axis=1, kind="stable")
+    lo_s, room = np.take_along_axis(lo, order, 1), np.take_along_axis(hi - lo, order, 1)
+    left = (budget - lo.sum(axis=1))[:, None]
+    before = np.cumsum(room, axis=1) - room
+    fill = np.clip(left - before, 0.0, room)
+    alloc = np.empty_like(lo)
+    np.put_along_axis(alloc, order, lo_s + fill, axis=1)
+    return _unpad(index, alloc)
+
+
+class _LinkLP:
+    """One cvxpy problem over every link of the sequence; bounds and budgets are parameters."""
+
+    def __init__(
+        self,
+        n: int,
+        receiver: NDArray[np.intp],
+        sender: NDArray[np.intp],
+        weights: FloatArray,
+        objective: str,
+    ) -> None:
+        e = receiver.size
+        self.n = n
+        self.lower = cp.Parameter(e, nonneg=True)
+        self.upper = cp.Parameter(e, nonneg=True)
+        self.budget = cp.Parameter(n, nonneg=True)
+        self.alpha = cp.Variable(e)
+        incidence = sp.csr_array((np.ones(e), (receiver, np.arange(e))), shape=(n, e))
+        cons = [
+            self.alpha >= self.lower,
+            self.alpha <= self.upper,
+            incidence @ self.alpha <= self.budget,
+        ]
+        self.relax = cp.Parameter(e, nonneg=True)
+        self.t_max = cp.Parameter(n, nonneg=True)
+        if objective == "balanced":
+            t = cp.Variable(n)
+            pick = sp.csr_array((np.ones(e), (np.arange(e), receiver)), shape=(e, n))
+            cons += [cp.multiply(weights, pick @ t) <= self.alpha + self.relax, t <= self.t_max]
+            goal = cp.Maximize(cp.sum(t))
+        else:
+            goal = cp.Maximize(weights @ self.alpha)
+        self.problem = cp.Problem(goal, cons)
+        if not self.problem.is_dcp(dpp=True):  # pragma: no cover - construction guarantees it
+            raise RuntimeError("gain LP is not DPP")
+        self.weights = weights
+
+    def solve(
+        self,
+        lower: FloatArray,
+        upper: FloatArray,
+        budget: FloatArray,
+        present: NDArray[np.bool_],
+        has_links: NDArray[np.bool_],
+    ) -> tuple[FloatArray | None, str]:
+        big = 10.0 * (
+            1.0 + float(np.max(upper, initial=0.0)) / float(np.min(self.weights, initial=1.0))
+        )
+        self.lower.value, self.upper.value, self.budget.value = lower, upper, budget
+        self.relax.value = np.where(present, 0.0, big)
+        self.t_max.value = np.where(has_links, big, 0.0)
+        try:
+            self.problem.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError as exc:
+            return None, f"solver error: {exc}"
+        status = self.problem.status
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and self.alpha.value is not None:
+            return np.asarray(self.alpha.value, dtype=np.float64), (
+                "optimal" if status == cp.OPTIMAL else "optimal_inaccurate"
+            )
+        return None, str(status)
