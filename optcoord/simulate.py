@@ -1,0 +1,413 @@
+"""Hybrid simulation of sign consensus with switching topologies and delays (report (12), (16)).
+
+``x_l' = sum_j alpha_lj sgn(x_j(t - tau_lj) - x_l(t))``, with the gains ``alpha`` held on each
+``[t_k, t_{k+1})`` and chosen at ``t_k`` by a gain rule (a :class:`~optcoord.gains.GainSynthesizer`
+or any callable returning a :class:`~optcoord.gains.GainResult`).
+
+**Event-driven (exact).**  Between events every velocity is constant, so trajectories are
+piecewise linear and the next event is found in closed form: an agent meeting the (delayed)
+value of a neighbour it listens to, a breakpoint of a delayed signal (a corner of x_j reaching
+agent l after tau_lj), or a switching instant.  At a contact the sliding convention of
+:mod:`optcoord.contacts` decides the velocities.  Coordinates of vector states are independent
+given the gains and are simulated one by one, then merged on the union of their breakpoints
+(exact, as each is linear between its own).
+
+**History.**  ``x_j(s)`` for ``s < t0`` is ``x_j(t0)`` (a constant initial history).
+
+**Fixed step.**  :func:`simulate_fixed_step` is explicit Euler with ``sgn(0) = 0`` literally
+and linear interpolation of its own history for delays: a plain cross-check, which chatters
+where the event-driven simulation slides.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.sparse.csgraph import connected_components
+import scipy.sparse as sp
+
+from optcoord.contacts import Contact, contact_velocities
+from optcoord.errors import DimensionError
+from optcoord.gains import GainResult
+from optcoord.network import SwitchingSequence
+
+__all__ = [
+    "SIM_STATUSES",
+    "Trajectory",
+    "interpolate",
+    "simulate_event_driven",
+    "simulate_fixed_step",
+]
+
+FloatArray = NDArray[np.float64]
+GainRule = Callable[[int, float, FloatArray, FloatArray], GainResult]
+
+COMPLETED, GAIN_FAILED, EVENT_LIMIT = "completed", "gain_failed", "event_limit"
+SIM_STATUSES = (COMPLETED, GAIN_FAILED, EVENT_LIMIT)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A simulated closed loop.
+
+    Attributes
+    ----------
+    t : (T,) ndarray
+        Breakpoint times (event-driven: x is linear between them) or grid times (fixed step).
+    x : (T, N, n) ndarray
+        States at ``t``.
+    switch_times : (K,) ndarray
+        The instants t_k at which gains were chosen.
+    alpha : (K, N, N) ndarray
+        Gains used on ``[t_k, t_{k+1})``.
+    matrix_index : (K,) int ndarray
+        Index into the sequence's matrices of S(t_k).
+    gain_results : tuple of GainResult
+        What the gain rule returned at each instant.
+    status, success, message
+        ``status`` in :data:`SIM_STATUSES`.
+    events : int
+        Number of events (event-driven) or steps (fixed step).
+    """
+
+    t: FloatArray
+    x: FloatArray
+    switch_times: FloatArray
+    alpha: FloatArray
+    matrix_index: NDArray[np.intp]
+    gain_results: tuple[GainResult, ...]
+    status: str
+    success: bool
+    message: str
+    events: int
+    horizon: float
+    method: str = "event"
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def at(self, times: ArrayLike) -> FloatArray:
+        """States at arbitrary times by linear interpolation; before t[0], x[0]."""
+        return interpolate(self.t, self.x, times)
+
+    @property
+    def spread(self) -> FloatArray:
+        """(T, n): ``max_l x_l - min_l x_l`` per coordinate."""
+        return np.asarray(self.x.max(axis=1) - self.x.min(axis=1), dtype=np.float64)
+
+
+def interpolate(t: FloatArray, x: FloatArray, times: ArrayLike) -> FloatArray:
+    """Piecewise-linear interpolation of samples ``x`` (T, ...) at ``times``; constant outside."""
+    q = np.atleast_1d(np.asarray(times, dtype=np.float64))
+    i = np.clip(np.searchsorted(t, q, side="right") - 1, 0, len(t) - 1)
+    j = np.minimum(i + 1, len(t) - 1)
+    span = t[j] - t[i]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.where(span > 0, (q - t[i]) / span, 0.0)
+    w = np.clip(w, 0.0, 1.0)
+    shape = (-1,) + (1,) * (x.ndim - 1)
+    return np.asarray(x[i] + w.reshape(shape) * (x[j] - x[i]), dtype=np.float64)
+
+
+class _History:
+    """Growable piecewise-linear record of one coordinate of all agents."""
+
+    def __init__(self, t0: float, x0: FloatArray) -> None:
+        self._t = np.empty(64)
+        self._x = np.empty((64, x0.size))
+        self.size = 0
+        self.max_speed = 0.0  # the largest |velocity| recorded: bounds every delayed slope
+        self._velocity = np.zeros(x0.size)
+        self._kinks: list[list[float]] = [[] for _ in range(x0.size)]
+        self._kink_arrays: list[FloatArray | None] = [None] * x0.size
+        self.append(t0, x0)
+
+    def set_velocity(self, t: float, v: FloatArray) -> None:
+        """Record the velocities from t on; an agent whose velocity changes has a kink at t."""
+        changed = np.flatnonzero(np.abs(v - self._velocity) > 1e-14 * (1.0 + np.abs(v)))
+        for a in changed:
+            self._kinks[a].append(t)
+            self._kink_arrays[a] = None
+        self._velocity = v.copy()
+        self.max_speed = max(self.max_speed, float(np.abs(v).max(initial=0.0)))
+
+    def next_kink(self, agents: NDArray[np.intp], times: FloatArray) -> FloatArray:
+        """For each (agent, time), the first recorded kink strictly after time (inf if none)."""
+        out = np.full(times.size, np.inf)
+        for i, (a, s) in enumerate(zip(agents, times, strict=True)):
+            arr = self._kink_arrays[a]
+            if arr is None:
+                arr = self._kink_arrays[a] = np.asarray(self._kinks[a])
+            k = np.searchsorted(arr, s + 1e-12 * (1.0 + abs(s)), side="right")
+            if k < arr.size:
+                out[i] = arr[k]
+        return out
+
+    def append(self, t: float, x: FloatArray) -> None:
+        if self.size and t == self._t[self.size - 1]:
+            self._x[self.size - 1] = x
+            return
+        if self.size == self._t.size:
+            self._t = np.concatenate([self._t, np.empty(self._t.size)])
+            self._x = np.concatenate([self._x, np.empty_like(self._x)])
+        self._t[self.size] = t
+        self._x[self.size] = x
+        self.size += 1
+
+    @property
+    def t(self) -> FloatArray:
+        return self._t[: self.size]
+
+    @property
+    def x(self) -> FloatArray:
+        return self._x[: self.size]
+
+    def signal(self, agents: NDArray[np.intp], times: FloatArray
+               ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Value, right slope and next breakpoint time of ``x_agents`` at ``times`` (past)."""
+        t, x = self.t, self.x
+        # a time within rounding of a breakpoint is at the breakpoint (t_k - tau + tau != t_k)
+        eps = 1e-12 * (1.0 + np.abs(times))
+        i = np.searchsorted(t, times + eps, side="right") - 1
+        before = i < 0
+        i = np.clip(i, 0, t.size - 1)
+        j = np.minimum(i + 1, t.size - 1)
+        span = t[j] - t[i]
+        has_next = j > i
+        slope = np.where(has_next & ~before,
+                         (x[j, agents] - x[i, agents]) / np.where(has_next, span, 1.0), 0.0)
+        value = np.where(before, x[0, agents], x[i, agents] + slope * (times - t[i]))
+        nxt = np.where(before, t[0], self.next_kink(agents, times))
+        return value, slope, nxt
+
+
+def _velocities(x: FloatArray, alpha: FloatArray, delay: FloatArray, hist: _History, t: float,
+                tol: float) -> tuple[FloatArray, FloatArray, dict[str, FloatArray]]:
+    """Velocities at time t (one coordinate) and the data for the next-event search."""
+    n = x.size
+    recv, send = np.nonzero(alpha > 0)
+    gains = alpha[recv, send]
+    tau = delay[recv, send]
+    delayed = tau > 0
+    y = x[send].copy()
+    slope = np.zeros(recv.size)
+    nxt = np.full(recv.size, np.inf)
+    if delayed.any():
+        vals, slp, nb = hist.signal(send[delayed], t - tau[delayed])
+        y[delayed], slope[delayed], nxt[delayed] = vals, slp, nb + tau[delayed]
+    gap = y - x[recv]
+    touching = np.abs(gap) <= tol
+    external = np.zeros(n)
+    np.add.at(external, recv[~touching], gains[~touching] * np.sign(gap[~touching]))
+    v = external.copy()
+    if touching.any():
+        _solve_contacts(v, external, recv[touching], send[touching], gains[touching],
+                        delayed[touching], slope[touching], alpha, n)
+    return v, slope, {"recv": recv, "send": send, "gap": gap, "delayed": delayed,
+                      "touching": touching, "next_break": nxt}
+
+
+def _solve_contacts(v: FloatArray, external: FloatArray, recv: NDArray[np.intp],
+                    send: NDArray[np.intp], gains: FloatArray, delayed: NDArray[np.bool_],
+                    slope: FloatArray, alpha: FloatArray, n: int) -> None:
+    """Fill ``v`` for the agents in contact, group by group (undelayed contacts couple).
+
+    An undelayed contact of a with b means ``x_a = x_b``, so b's link to a (if any) is in
+    contact too: the pair is one surface with gains ``alpha[a, b]`` and ``alpha[b, a]``.
+    """
+    und = ~delayed
+    graph = sp.csr_array((np.ones(int(und.sum())), (recv[und], send[und])), shape=(n, n))
+    _, group = connected_components(graph, directed=True, connection="weak")
+    involved = np.unique(np.concatenate([recv, send[und]]))
+    pairs = {(min(int(a), int(b)), max(int(a), int(b))) for a, b in zip(recv[und], send[und],
+                                                                        strict=True)}
+    for g in np.unique(group[involved]):
+        members = involved[group[involved] == g]
+        local = {int(a): i for i, a in enumerate(members)}
+        contacts = [Contact(local[a], local[b], float(alpha[a, b]), float(alpha[b, a]))
+                    for a, b in sorted(pairs) if a in local]
+        contacts += [Contact(local[int(r)], -1, float(a), slope=float(q))
+                     for r, a, d, q in zip(recv, gains, delayed, slope, strict=True)
+                     if d and int(r) in local]
+        v[members] = contact_velocities(external[members], contacts)
+
+
+def _next_event(t: float, t_end: float, v: FloatArray, slope: FloatArray,
+                data: dict[str, FloatArray], speed_bound: float) -> float:
+    """The next event: a crossing, a delayed breakpoint that matters, or the interval's end.
+
+    A delayed signal is linear only up to its next breakpoint.  A crossing predicted before it
+    is exact.  Otherwise the link is looked at again at the breakpoint - but not before the gap
+    could possibly close (``|gap| / (|v_l| + speed_bound)``), which skips the breakpoints of
+    signals far from the agent listening to them.  A sliding contact always re-evaluates at the
+    breakpoint, where the slope it follows changes.
+    """
+    recv, send, gap = data["recv"], data["send"], data["gap"]
+    delayed, touching = data["delayed"], data["touching"]
+    rate = np.where(delayed, slope, v[send]) - v[recv]
+    closing = ~touching & (gap * rate < 0)
+    cross = np.where(closing, t - gap / np.where(closing, rate, 1.0), np.inf)
+    nb = np.where(delayed & (data["next_break"] > t + 1e-12 * (1.0 + abs(t))),
+                  data["next_break"], np.inf)
+    earliest = t + np.abs(gap) / (np.abs(v[recv]) + speed_bound + 1e-300)
+    revisit = np.where(touching, nb, np.where(cross <= nb, np.inf, np.maximum(nb, earliest)))
+    candidate = np.minimum(np.where(cross <= nb, cross, np.inf), revisit)
+    return float(min(candidate.min(initial=np.inf), t_end))
+
+
+def _advance_coordinate(hist: _History, x: FloatArray, alpha: FloatArray, delay: FloatArray,
+                        t: float, t_end: float, budget: int) -> tuple[FloatArray, int]:
+    """Event-driven integration of one coordinate over [t, t_end); returns x(t_end), events."""
+    events = 0
+    own_speed = float(alpha.sum(axis=1).max(initial=0.0))
+    while t < t_end and events < budget:
+        tol = 1e-12 * (1.0 + float(np.abs(x).max()))
+        v, slope, data = _velocities(x, alpha, delay, hist, t, tol)
+        hist.set_velocity(t, v)  # a velocity change now is a kink the listeners meet later
+        delayed = data["delayed"]
+        if delayed.any():
+            lag = delay[data["recv"][delayed], data["send"][delayed]]
+            data["next_break"][delayed] = hist.next_kink(data["send"][delayed], t - lag) + lag
+        t_next = _next_event(t, t_end, v, slope, data, max(own_speed, hist.max_speed))
+        if t_end - t_next <= 1e-13 * max(1.0, abs(t_end)):
+            t_next = t_end
+        x = x + v * (t_next - t)
+        t = t_next
+        hist.append(t, x)
+        events += 1
+    return x, events
+
+
+def _seen(histories: list[_History], x: FloatArray, delay: FloatArray, t: float) -> FloatArray:
+    """``seen[l, j, d] = x_j^d(t - tau_lj)`` from the histories."""
+    n, dims = x.shape
+    out = np.broadcast_to(x[None, :, :], (n, n, dims)).copy()
+    rows, cols = np.nonzero(delay > 0)
+    for d, hist in enumerate(histories):
+        if rows.size:
+            out[rows, cols, d] = hist.signal(cols, t - delay[rows, cols])[0]
+    return out
+
+
+def _check_inputs(sequence: SwitchingSequence, x0: ArrayLike, horizon: float) -> FloatArray:
+    x = np.asarray(x0, dtype=np.float64)
+    x = x[:, None] if x.ndim == 1 else x
+    if x.ndim != 2 or x.shape[0] != sequence.n_agents:
+        raise DimensionError(f"x0: expected shape ({sequence.n_agents},) or "
+                             f"({sequence.n_agents}, n), got {np.shape(x0)}")
+    if not np.all(np.isfinite(x)):
+        raise DimensionError("x0: initial states must be finite")
+    if not np.isfinite(horizon) or horizon <= sequence.t0:
+        raise DimensionError(f"horizon: expected a finite time > t0 = {sequence.t0:g}, got {horizon}")
+    return x
+
+
+def simulate_event_driven(sequence: SwitchingSequence, x0: ArrayLike, gain_rule: GainRule | Any,
+                          *, horizon: float, max_events: int = 1_000_000,
+                          progress: Callable[[float], None] | None = None) -> Trajectory:
+    """Exact event-driven simulation of the closed loop on ``[t0, horizon]``.
+
+    Parameters
+    ----------
+    sequence : SwitchingSequence
+        Matrices, dwell times and delays.
+    x0 : (N,) or (N, n) array_like
+        Initial states (and constant history before t0).
+    gain_rule : GainSynthesizer or callable ``(k, t_k, x(t_k), seen) -> GainResult``
+        Chooses the gains at each switching instant.
+    horizon : float
+        End time.
+    max_events : int
+        Stop with status ``event_limit`` after this many events (guards Zeno behaviour).
+    progress : callable, optional
+        Called with the current time after each switching interval.
+    """
+    return _closed_loop(sequence, x0, gain_rule, horizon, progress,
+                        lambda hists, x, alpha, t, t_end, left: _interval_event(
+                            hists, x, alpha, sequence.delay, t, t_end, left),
+                        max_events, "event")
+
+
+def _interval_event(hists: list[_History], x: FloatArray, alpha: FloatArray, delay: FloatArray,
+                    t: float, t_end: float, left: int) -> tuple[FloatArray, int]:
+    out = np.empty_like(x)
+    total = 0
+    for d, hist in enumerate(hists):
+        out[:, d], events = _advance_coordinate(hist, x[:, d], alpha, delay, t, t_end, left)
+        total += events
+    return out, total
+
+
+def simulate_fixed_step(sequence: SwitchingSequence, x0: ArrayLike, gain_rule: GainRule | Any,
+                        *, horizon: float, step: float,
+                        progress: Callable[[float], None] | None = None) -> Trajectory:
+    """Explicit Euler with ``sgn(0) = 0`` and step ``step`` (aligned to switching instants)."""
+    if not np.isfinite(step) or step <= 0:
+        raise DimensionError(f"step: expected a number > 0, got {step}")
+    delay = sequence.delay
+
+    def interval(hists: list[_History], x: FloatArray, alpha: FloatArray, t: float,
+                 t_end: float, left: int) -> tuple[FloatArray, int]:
+        steps = max(1, int(np.ceil((t_end - t) / step - 1e-9)))
+        grid = np.linspace(t, t_end, steps + 1)
+        recv, send = np.nonzero(alpha > 0)
+        gains, tau = alpha[recv, send], delay[recv, send]
+        for a, b in zip(grid[:-1], grid[1:], strict=True):
+            new = np.empty_like(x)
+            for d, hist in enumerate(hists):
+                y = np.where(tau > 0, hist.signal(send, a - tau)[0], x[send, d])
+                u = np.zeros(x.shape[0])
+                np.add.at(u, recv, gains * np.sign(y - x[recv, d]))
+                new[:, d] = x[:, d] + (b - a) * u
+            x = new
+            for d, hist in enumerate(hists):
+                hist.append(float(b), x[:, d])
+        return x, steps
+
+    return _closed_loop(sequence, x0, gain_rule, horizon, progress, interval, 10**12, "fixed_step")
+
+
+def _closed_loop(sequence: SwitchingSequence, x0: ArrayLike, gain_rule: Any, horizon: float,
+                 progress: Callable[[float], None] | None, interval: Any, max_events: int,
+                 method: str) -> Trajectory:
+    x = _check_inputs(sequence, x0, horizon)
+    rule = gain_rule.synthesize if hasattr(gain_rule, "synthesize") else gain_rule
+    n, dims = x.shape
+    hists = [_History(sequence.t0, x[:, d].copy()) for d in range(dims)]
+    times = sequence.switching_times(horizon)
+    ends = np.append(times[1:], horizon)
+    alphas, results, index = [], [], []
+    status, message, events = COMPLETED, "", 0
+    for k, (t_k, t_end) in enumerate(zip(times, ends, strict=True)):
+        result = rule(k, float(t_k), x.copy(), _seen(hists, x, sequence.delay, float(t_k)))
+        results.append(result)
+        if not result.success and result.status in ("infeasible", "solver_error"):
+            status, message = GAIN_FAILED, result.message
+            break
+        alphas.append(np.asarray(result.alpha, dtype=np.float64))
+        index.append(sequence.index_at_instant(k))
+        x, used = interval(hists, x, alphas[-1], float(t_k), float(t_end), max_events - events)
+        events += used
+        if events >= max_events:
+            status, message = EVENT_LIMIT, f"stopped after {events} events at t = {hists[0].t[-1]:g}"
+            break
+        if progress is not None:
+            progress(float(t_end))
+    t_all, x_all = _merge(hists)
+    if status == COMPLETED:
+        message = f"simulated to t = {horizon:g} s ({events} {'events' if method == 'event' else 'steps'})"
+    return Trajectory(
+        t=t_all, x=x_all, switch_times=np.asarray(times[: len(alphas)]),
+        alpha=np.asarray(alphas).reshape(len(alphas), n, n),
+        matrix_index=np.asarray(index, dtype=np.intp), gain_results=tuple(results),
+        status=status, success=status == COMPLETED, message=message, events=events,
+        horizon=float(horizon), method=method,
+    )
+
+
+def _merge(hists: list[_History]) -> tuple[FloatArray, FloatArray]:
+    times = np.unique(np.concatenate([h.t for h in hists]))
+    x = np.stack([interpolate(h.t, h.x, times) for h in hists], axis=-1)
+    return times, np.asarray(x, dtype=np.float64)
