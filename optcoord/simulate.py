@@ -126,7 +126,7 @@ class _History:
 
     def set_velocity(self, t: float, v: FloatArray) -> None:
         """Record the velocities from t on; an agent whose velocity changes has a kink at t."""
-        changed = np.flatnonzero(np.abs(v - self._velocity) > 1e-14 * (1.0 + np.abs(v)))
+        changed = np.flatnonzero(np.abs(v - self._velocity) > 1e-10 * (1.0 + np.abs(v)))
         for a in changed:
             self._kinks[a].append(t)
             self._kink_arrays[a] = None

@@ -1,0 +1,135 @@
+"""Lyapunov-type checks of sign consensus along a trajectory (discontinuous-control paper,
+proof of Theorem 1, points (a) and (b)).
+
+* (a) ``max_j x_j(t)`` never increases and ``min_j x_j(t)`` never decreases (per coordinate);
+* (b) contraction (18)-(19): over every window of consecutive switching intervals whose union
+  of matrices is complete, the spread ``max_j x_j - min_j x_j`` shrinks by a factor < 1.
+
+For vector states the spread is the largest over coordinates (the max-norm of (18)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from verify.completeness import check_sequence
+from verify.verdict import Verdict
+
+__all__ = ["check_contraction", "check_extremes_monotone", "check_sign_consensus_lyapunov"]
+
+
+def _states(x: ArrayLike) -> NDArray[np.float64]:
+    xs = np.asarray(x, dtype=np.float64)
+    return xs[:, :, None] if xs.ndim == 2 else xs
+
+
+def check_extremes_monotone(t: ArrayLike, x: ArrayLike, *, tolerance: float | None = None
+                            ) -> Verdict:
+    """Point (a): the maximum never increases and the minimum never decreases.
+
+    ``tolerance`` defaults to ``1e-9 * (1 + max |x|)`` (rounding of a long run).  ``margin`` is
+    minus the largest increase of a maximum or decrease of a minimum between samples.
+    """
+    ts, xs = np.asarray(t, dtype=np.float64), _states(x)
+    tol = 1e-9 * (1.0 + float(np.abs(xs).max())) if tolerance is None else float(tolerance)
+    rise = np.diff(xs.max(axis=1), axis=0)          # (T-1, n), should be <= 0
+    fall = -np.diff(xs.min(axis=1), axis=0)         # should be <= 0
+    worst_step = np.maximum(rise, fall).max(axis=1) if rise.size else np.zeros(0)
+    worst = float(worst_step.max(initial=-np.inf)) if worst_step.size else 0.0
+    if worst > tol:
+        i = int(np.argmax(worst_step > tol))
+        return Verdict(
+            condition="extremes monotone (proof point (a))", holds=False, margin=-worst,
+            tolerance=tol, witness=None,
+            counterexample={"first_time": float(ts[i + 1]), "first_step": i,
+                            "increase": float(worst_step[i])},
+            message=f"a maximum rose or a minimum fell by {worst_step[i]:.3g} at t = {ts[i + 1]:g}",
+        )
+    return Verdict(
+        condition="extremes monotone (proof point (a))", holds=True, margin=-worst,
+        tolerance=tol, witness={"samples": int(ts.size)}, counterexample=None,
+        message=f"max never rose and min never fell over {ts.size} samples",
+    )
+
+
+def check_contraction(t: ArrayLike, x: ArrayLike, switch_times: ArrayLike, matrices: ArrayLike,
+                      *, spread_floor: float | None = None) -> Verdict:
+    """Point (b): every complete window contracts the spread, (18)-(19).
+
+    For each instant k the window is the shortest run k..k+W-1 of matrices whose union is
+    complete and that ends before the last instant; its factor is
+    ``spread(t_{k+W}) / spread(t_k)``.  Windows starting at a spread below ``spread_floor``
+    (default ``1e-9`` of the initial spread) are at consensus and skipped.
+    """
+    ts, xs = np.asarray(t, dtype=np.float64), _states(x)
+    tk = np.asarray(switch_times, dtype=np.float64)
+    mats = list(np.asarray(matrices))
+
+    def spread(times: NDArray[np.float64]) -> NDArray[np.float64]:
+        idx = np.clip(np.searchsorted(ts, times, side="right") - 1, 0, ts.size - 1)
+        nxt = np.minimum(idx + 1, ts.size - 1)
+        w = np.where(ts[nxt] > ts[idx], (times - ts[idx]) / np.where(
+            ts[nxt] > ts[idx], ts[nxt] - ts[idx], 1.0), 0.0)
+        w = np.clip(w, 0, 1)[:, None, None]
+        at = xs[idx] + w * (xs[nxt] - xs[idx])
+        return np.asarray((at.max(axis=1) - at.min(axis=1)).max(axis=1))
+
+    floor = 1e-9 * float(spread(ts[:1])[0]) if spread_floor is None else spread_floor
+    windows, factors = [], []
+    for k in range(tk.size):
+        for end in range(k + 1, tk.size):  # window k..end-1, closed by instant `end`
+            if check_sequence(mats[k:end], witness=False).holds:
+                windows.append((k, end))
+                break
+    if windows:
+        starts = np.array([w[0] for w in windows])
+        ends = np.array([w[1] for w in windows])
+        before, after = spread(tk[starts]), spread(tk[ends])
+        live = before > floor
+        factors = np.where(live, after / np.where(live, before, 1.0), np.nan)
+    checked = [(w, f) for w, f in zip(windows, factors, strict=True) if np.isfinite(f)]
+    if not checked:
+        return Verdict(
+            condition="contraction of the spread (18)-(19)", holds=False, margin=float("nan"),
+            tolerance=float(floor), witness=None,
+            counterexample={"first_window": None, "reason": "no complete window to check"},
+            message="no complete window with a spread above the floor: nothing was checked",
+        )
+    worst = max(f for _, f in checked)
+    failing = [(w, f) for w, f in checked if f >= 1.0]
+    if failing:
+        (k, end), f = failing[0]
+        return Verdict(
+            condition="contraction of the spread (18)-(19)", holds=False, margin=1.0 - worst,
+            tolerance=float(floor), witness=None,
+            counterexample={"first_instant": k, "first_window": [k, end - 1], "factor": f,
+                            "failing_windows": len(failing)},
+            message=(f"no contraction over the complete window of instants {k}..{end - 1}: "
+                     f"spread factor {f:.6g} >= 1 ({len(failing)} of {len(checked)} windows)"),
+        )
+    return Verdict(
+        condition="contraction of the spread (18)-(19)", holds=True, margin=1.0 - worst,
+        tolerance=float(floor),
+        witness={"windows": len(checked), "largest_factor": worst,
+                 "skipped_at_consensus": len(windows) - len(checked)},
+        counterexample=None,
+        message=f"all {len(checked)} complete windows contract the spread (largest factor {worst:.6g})",
+    )
+
+
+def check_sign_consensus_lyapunov(t: ArrayLike, x: ArrayLike, switch_times: ArrayLike,
+                                  matrices: ArrayLike) -> Verdict:
+    """Both points (a) and (b); the witness or counterexample holds the two verdicts."""
+    a = check_extremes_monotone(t, x)
+    b = check_contraction(t, x, switch_times, matrices)
+    parts = {"monotone": a.to_dict(), "contraction": b.to_dict()}
+    holds = a.holds and b.holds
+    failed = [p for p, v in (("monotone", a), ("contraction", b)) if not v.holds]
+    return Verdict(
+        condition="Lyapunov decrease and contraction", holds=holds,
+        margin=min(a.margin, b.margin) if np.isfinite(b.margin) else a.margin,
+        tolerance=a.tolerance, witness=parts if holds else None,
+        counterexample=None if holds else {**parts, "first_failure": failed[0]},
+        message="; ".join([a.message, b.message]),
+    )
