@@ -9,11 +9,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from optcoord import __version__
 from optcoord.errors import OptcoordError, SpecError
+from optcoord.gains import OBJECTIVES
 
 __all__ = ["EXIT_FAILS", "EXIT_HOLDS", "EXIT_UNUSABLE", "main"]
 
@@ -55,7 +57,35 @@ def _build_parser() -> argparse.ArgumentParser:
         help="check every window of W consecutive matrices (overrides the file)",
     )
     comp.add_argument("--json", action="store_true", help="print Verdict.to_dict() as JSON")
+
+    gains = checks.add_parser("gains", help="re-check a run directory (Theorem 1/2 conditions)")
+    gains.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
+    gains.add_argument("run_dir", metavar="RUN_DIR", help="directory with run.npz (and run.json)")
+    gains.add_argument("--theorem", type=int, choices=(1, 2),
+                       help="default: run.json's theorem, else the file's [gains] theorem, else 1")
+    gains.add_argument("--json", action="store_true", help="print both verdicts as JSON")
+
+    synth = commands.add_parser("synth", help="synthesise controller gains")
+    synths = synth.add_subparsers(dest="what", required=True, parser_class=_Parser)
+    sg = synths.add_parser("gains", help="Theorem 1/2 sign-consensus gains, simulated and checked")
+    sg.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
+    sg.add_argument("--theorem", type=int, choices=(1, 2), help="default: [gains] theorem, or 1")
+    sg.add_argument("--objective", choices=OBJECTIVES, help="default: [gains] objective, or "
+                    f"{OBJECTIVES[0]}")
+    sg.add_argument("--horizon", type=_positive_float, metavar="T",
+                    help="seconds to simulate (default: [gains] horizon, or 100 periods)")
+    sg.add_argument("--out", required=True, metavar="DIR", help="run directory to write")
     return parser
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text}")
+    return value
 
 
 def _positive_int(text: str) -> int:
@@ -74,12 +104,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "demo":
             return _demo(args)
+        if args.command == "synth":
+            return _synth_gains(args)
+        if args.condition == "gains":
+            return _check_gains(args)
         return _check_completeness(args)
     except SpecError as exc:
         return _unusable(str(exc))
     except OptcoordError as exc:
         where = getattr(args, "file", None)
         return _unusable(f"{where}: {exc}" if where else str(exc))
+    except BrokenPipeError:  # the reader of stdout went away (e.g. `| head`)
+        sys.stderr.close()
+        return EXIT_UNUSABLE
     except OSError as exc:
         return _unusable(f"{exc.filename or ''}: {exc.strerror or exc}")
 
@@ -119,6 +156,49 @@ def _check_completeness(args: argparse.Namespace) -> int:
     else:
         print(_describe(verdict.to_dict()))
     return EXIT_HOLDS if verdict.holds else EXIT_FAILS
+
+
+def _synth_gains(args: argparse.Namespace) -> int:
+    from optcoord.sign_consensus import run_sign_consensus, write_run
+    from optcoord.spec import load_problem
+
+    problem = load_problem(args.file)
+    last = [time.monotonic()]
+
+    def progress(t: float) -> None:  # long runs report every few seconds of wall time
+        now = time.monotonic()
+        if now - last[0] >= 3.0:
+            last[0] = now
+            print(f"  simulated to t = {t:g} s", file=sys.stderr)
+
+    run = run_sign_consensus(problem, theorem=args.theorem, objective=args.objective,
+                             horizon=args.horizon, progress=progress)
+    info = write_run(args.out, problem, run)
+    print(f"{run.trajectory.message}; final spread {info['spread_final']}")
+    print(("HOLDS: " if run.gain_conditions.holds else "VIOLATED: ") + run.gain_conditions.message)
+    print(("HOLDS: " if run.lyapunov.holds else "VIOLATED: ") + run.lyapunov.message)
+    if not run.trajectory.success:
+        print(f"STOPPED: {run.trajectory.status}: {run.trajectory.message}")
+    print(f"wrote {args.out}/run.npz, run.json, run.png")
+    return EXIT_HOLDS if run.holds else EXIT_FAILS
+
+
+def _check_gains(args: argparse.Namespace) -> int:
+    from optcoord.rundir import read_run
+    from optcoord.sign_consensus import check_run
+    from optcoord.spec import load_problem
+
+    problem = load_problem(args.file)
+    data = read_run(args.run_dir, problem.n_agents)
+    gains, lyapunov = check_run(problem, data, theorem=args.theorem)
+    if args.json:
+        print(json.dumps({"holds": gains.holds and lyapunov.holds,
+                          "gain_conditions": gains.to_dict(), "lyapunov": lyapunov.to_dict()},
+                         indent=2))
+    else:
+        for v in (gains, lyapunov):
+            print(("HOLDS: " if v.holds else "VIOLATED: ") + f"{v.condition}: {v.message}")
+    return EXIT_HOLDS if gains.holds and lyapunov.holds else EXIT_FAILS
 
 
 def _describe(d: dict[str, Any]) -> str:

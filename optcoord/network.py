@@ -359,6 +359,10 @@ class SwitchingSequence:
         local = t - self.t0
         if self.periodic:
             local = local % float(edges[-1])
+        # an instant within rounding of a switch belongs to the matrix that starts there
+        local += 1e-9 * float(self.dwell.min())
+        if self.periodic and local >= edges[-1]:
+            local -= float(edges[-1])
         k = int(np.searchsorted(edges, local, side="right"))
         return min(k, len(self.matrices) - 1)
 

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,6 +56,8 @@ class MultiagentProblem:
         The leader's trajectory x_0(t), one expression in t per state.
     window : int or None
         Default window for the completeness check.
+    gains : mapping
+        The validated ``[gains]`` table (settings of the sign-consensus synthesis).
     source : str
         Where the problem came from (a file path, or ``"<dict>"``).
     """
@@ -67,6 +70,7 @@ class MultiagentProblem:
     pinning: FloatArray | None = None
     leader_signal: tuple[Expression, ...] | None = None
     window: int | None = None
+    gains: Mapping[str, Any] = field(default_factory=dict)
     source: str = "<dict>"
 
     @property

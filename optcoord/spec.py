@@ -26,7 +26,7 @@ from optcoord.problem import Cost, MultiagentProblem
 __all__ = ["SCHEMA", "load_problem", "problem_from_dict"]
 
 SCHEMA: dict[str, frozenset[str]] = {
-    "": frozenset({"network", "leader_signal", "agents", "cost"}),
+    "": frozenset({"network", "leader_signal", "agents", "cost", "gains"}),
     "network": frozenset(
         {
             "matrices",
@@ -47,6 +47,10 @@ SCHEMA: dict[str, frozenset[str]] = {
         {"preset", "params", "state", "input", "f", "g", "initial", "policy", "count"}
     ),
     "cost": frozenset({"Q", "R"}),
+    "gains": frozenset(
+        {"theorem", "objective", "horizon", "margin", "equal_gain", "u_max", "link_cap",
+         "link_lower", "link_weights", "method"}
+    ),
 }
 """The keys allowed in each table of a problem file."""
 
@@ -184,6 +188,9 @@ class _Reader:
         if "leader_signal" in top:
             n_states = agents[0].n_states if agents else None
             leader_signal = self.leader_signal(top["leader_signal"], n_states)
+        gains: dict[str, Any] = {}
+        if "gains" in top:
+            gains = self.gains(top["gains"], n_agents)
         cost = None
         if "cost" in top:
             if not agents:
@@ -198,6 +205,7 @@ class _Reader:
             pinning=pinning_gains,
             leader_signal=leader_signal,
             window=window,
+            gains=gains,
             source=self.source,
         )
 
@@ -460,6 +468,39 @@ class _Reader:
             self.expression(t, f"leader_signal.x0[{i}]", frozenset({"t"}))
             for i, t in enumerate(raw)
         )
+
+    def gains(self, value: Any, n: int) -> dict[str, Any]:
+        """The [gains] table: settings of the sign-consensus gain synthesis (report Sec. 4.2)."""
+        from optcoord.gains import METHODS, OBJECTIVES
+
+        table = self.table(value, "gains", "gains")
+        out: dict[str, Any] = {}
+        for key, raw in table.items():
+            at = f"gains.{key}"
+            if key == "theorem":
+                if raw not in (1, 2) or isinstance(raw, bool):
+                    raise self.fail(at, f"expected 1 or 2, got {raw!r}")
+                out[key] = raw
+            elif key in ("objective", "method"):
+                names = OBJECTIVES if key == "objective" else METHODS
+                if raw not in names:
+                    raise self.fail(at, f"expected one of {', '.join(names)}, got {raw!r}")
+                out[key] = raw
+            elif key == "margin":
+                out[key] = self.number(raw, at, minimum=0.0, strict=True)
+                if out[key] >= 1:
+                    raise self.fail(at, f"expected a number in (0, 1), got {out[key]:g}")
+            elif key in ("horizon", "equal_gain", "u_max"):
+                out[key] = self.number(raw, at, minimum=0.0, strict=True)
+            else:  # link_cap, link_lower, link_weights: one number or an N x N matrix
+                arr = (self.array(raw, at, [n, n]) if isinstance(raw, list)
+                       else self.number(raw, at))
+                low = np.min(arr)
+                if (key == "link_lower" and low < 0) or (key != "link_lower" and low <= 0):
+                    rel = ">= 0" if key == "link_lower" else "> 0"
+                    raise self.fail(at, f"expected numbers {rel}, got {low:g}")
+                out[key] = arr
+        return out
 
     def cost(self, value: Any, network: SwitchingSequence, agents: Sequence[AgentModel]) -> Cost:
         table = self.table(value, "cost", "cost")

@@ -1,0 +1,174 @@
+"""The sign-consensus job: problem file -> gains + simulation -> verdicts -> run directory.
+
+Used by ``optcoord synth gains`` and ``optcoord check gains`` and by the studies.  The checks
+come from :mod:`verify` and see only the numbers the run wrote.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import sympy
+from matplotlib.figure import Figure
+
+from optcoord.errors import SpecError
+from optcoord.gains import GainSettings, GainSynthesizer
+from optcoord.outputs import staged_directory, write_json
+from optcoord.plotting import figure_png
+from optcoord.problem import MultiagentProblem
+from optcoord.rundir import RunData
+from optcoord.simulate import Trajectory, simulate_event_driven
+from verify.gain_conditions import check_gain_conditions
+from verify.lyapunov import check_sign_consensus_lyapunov
+from verify.verdict import Verdict
+
+__all__ = ["SignConsensusRun", "check_run", "default_horizon", "run_sign_consensus", "write_run"]
+
+
+@dataclass(frozen=True)
+class SignConsensusRun:
+    """A closed-loop run with its verdicts."""
+
+    trajectory: Trajectory
+    theorem: int
+    objective: str
+    gain_conditions: Verdict
+    lyapunov: Verdict
+
+    @property
+    def holds(self) -> bool:
+        """The run completed and both verdicts hold."""
+        return self.trajectory.success and self.gain_conditions.holds and self.lyapunov.holds
+
+
+def require_single_integrators(problem: MultiagentProblem) -> np.ndarray:
+    """The initial states, after checking every agent is ``x' = u`` (report (8))."""
+    if not problem.agents or problem.initial is None:
+        raise SpecError(problem.source, "agents", "sign consensus needs [[agents]] with `initial`")
+    for i, agent in enumerate(problem.agents):
+        _, _, f, g = agent.sympy_model()
+        if agent.n_states != agent.n_inputs or any(sympy.simplify(e) != 0 for e in f) or \
+                sympy.simplify(g - sympy.eye(agent.n_states)) != sympy.zeros(*g.shape):
+            raise SpecError(problem.source, f"agents[{i}]",
+                            "sign consensus (report (8)) needs single integrators x' = u "
+                            "(f = 0, g = identity)")
+    return np.asarray(problem.initial, dtype=np.float64)
+
+
+def default_horizon(problem: MultiagentProblem) -> float:
+    """``[gains] horizon``, else 100 dwell periods of the list."""
+    explicit = problem.gains.get("horizon")
+    if explicit is not None:
+        return float(explicit)
+    return problem.network.t0 + 100.0 * float(problem.network.dwell.sum())
+
+
+def run_sign_consensus(problem: MultiagentProblem, *, theorem: int | None = None,
+                       objective: str | None = None, horizon: float | None = None,
+                       progress: Callable[[float], None] | None = None) -> SignConsensusRun:
+    """Synthesise gains at every switching instant, simulate exactly, and check the result."""
+    x0 = require_single_integrators(problem)
+    options = dict(problem.gains)
+    chosen_theorem = int(theorem or options.pop("theorem", 1))
+    options.pop("theorem", None)
+    options.pop("horizon", None)
+    if objective is not None:
+        options["objective"] = objective
+    try:
+        settings = GainSettings(**options)
+        synth = GainSynthesizer(problem.network, theorem=chosen_theorem, settings=settings)
+    except ValueError as exc:
+        key, _, text = str(exc).partition(": ")
+        raise SpecError(problem.source, f"gains.{key}", text) from exc
+    end = default_horizon(problem) if horizon is None else horizon
+    if not math.isfinite(end) or end <= problem.network.t0:
+        raise SpecError(problem.source, "--horizon",
+                        f"expected a time after t0 = {problem.network.t0:g} s, got {end}")
+    traj = simulate_event_driven(problem.network, x0, synth, horizon=end, progress=progress)
+    mats = _matrices(problem, traj.matrix_index)
+    return SignConsensusRun(
+        trajectory=traj, theorem=chosen_theorem, objective=settings.objective,
+        gain_conditions=check_gain_conditions(
+            traj.t, traj.x, traj.switch_times, mats, traj.alpha,
+            dwell_upper=problem.network.dwell_upper, delay=problem.network.delay,
+            theorem=chosen_theorem),
+        lyapunov=check_sign_consensus_lyapunov(traj.t, traj.x, traj.switch_times, mats),
+    )
+
+
+def _matrices(problem: MultiagentProblem, index: np.ndarray) -> np.ndarray:
+    n = problem.n_agents
+    dense = [m.to_dense() for m in problem.network.matrices]
+    return np.asarray([dense[i] for i in index]).reshape(len(index), n, n)
+
+
+def write_run(out_dir: str | Path, problem: MultiagentProblem, run: SignConsensusRun) -> dict[str, Any]:
+    """Write run.npz, run.json and run.png, whole or not at all; returns the run.json data."""
+    traj = run.trajectory
+    info = {
+        "problem": problem.source,
+        "theorem": run.theorem,
+        "objective": run.objective,
+        "status": traj.status,
+        "success": traj.success,
+        "message": traj.message,
+        "events": traj.events,
+        "horizon": traj.horizon,
+        "final_state": traj.x[-1],
+        "spread_final": traj.spread[-1],
+        "spread_initial": traj.spread[0],
+        "gain_statuses": sorted({r.status for r in traj.gain_results}),
+        "gain_conditions": run.gain_conditions.to_dict(),
+        "lyapunov": run.lyapunov.to_dict(),
+        "holds": run.holds,
+    }
+    with staged_directory(out_dir) as stage:
+        np.savez_compressed(stage / "run.npz", t=traj.t, x=traj.x, switch_times=traj.switch_times,
+                            alpha=traj.alpha, matrix_index=traj.matrix_index,
+                            matrices=_matrices(problem, traj.matrix_index))
+        write_json(stage / "run.json", info)
+        title = ("standard gains (11), which ignore the theorem" if run.objective == "standard"
+                 else f"Theorem {run.theorem} gains, objective {run.objective}")
+        (stage / "run.png").write_bytes(figure_png(plot_run(traj, title=title)))
+    return json.loads(json.dumps(info, default=str))
+
+
+def plot_run(traj: Trajectory, *, title: str = "") -> Figure:
+    """States over time per coordinate, and the spread on a log scale."""
+    dims = traj.x.shape[2]
+    fig = Figure(figsize=(7.0, 2.6 * (dims + 1)))
+    axes = fig.subplots(dims + 1, 1, sharex=True, squeeze=False)[:, 0]
+    for d in range(dims):
+        for a in range(traj.x.shape[1]):
+            axes[d].plot(traj.t, traj.x[:, a, d], label=f"agent {a}", linewidth=1.2)
+        axes[d].set_ylabel(f"x (coordinate {d})" if dims > 1 else "x")
+    if traj.x.shape[1] <= 10:
+        axes[0].legend(fontsize=7, ncol=min(5, traj.x.shape[1]))
+    spread = traj.spread.max(axis=1)
+    axes[-1].semilogy(traj.t, np.maximum(spread, 1e-16), color="black")
+    axes[-1].set_ylabel("spread max - min")
+    axes[-1].set_xlabel("t (s)")
+    if title:
+        axes[0].set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def check_run(problem: MultiagentProblem, data: RunData, *, theorem: int | None = None
+              ) -> tuple[Verdict, Verdict]:
+    """Re-check a run directory written by anyone against the problem's network."""
+    chosen = theorem or int(data.info.get("theorem", problem.gains.get("theorem", 1)))
+    net = problem.network
+    index = np.asarray([net.index_at_time(float(t)) for t in data.switch_times], dtype=np.intp)
+    mats = _matrices(problem, index)
+    return (
+        check_gain_conditions(data.t, data.x, data.switch_times, mats, data.alpha,
+                              dwell_upper=net.dwell_upper, delay=net.delay, theorem=chosen),
+        check_sign_consensus_lyapunov(data.t, data.x, data.switch_times, mats),
+    )
