@@ -14,9 +14,11 @@ rules:
 
 The equations ``v_l = e_l + sum_c alpha_c s_c`` (``e_l`` the constant terms) with those rules can
 have several solutions; among them the simulator takes the one that keeps the most together
-(least total separation rate ``sum_c |d_c|``), and among those the one closest to ``e`` (least
-``sum_l |v_l - e_l|``).  The consistency rule is a complementarity condition, so the selection is
-a small mixed-integer linear program, solved by HiGHS through :func:`scipy.optimize.milp`.
+(least total separation rate ``sum_c |d_c|``), and, with each contact's side so fixed, the one
+closest to ``e`` (least ``sum_l |v_l - e_l|``).  The consistency rule is a complementarity
+condition, so the first selection is a small mixed-integer linear program, solved by HiGHS
+through :func:`scipy.optimize.milp`; the second is an LP solved to tight tolerances
+(:func:`scipy.optimize.linprog`).
 
 ``sgn(0) = 0`` itself (report (12)) is what a term contributes at an isolated instant of
 equality that is not a contact in this sense - for example the fixed-step integrator uses it
@@ -30,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.optimize import Bounds, LinearConstraint, milp
+from scipy.optimize import Bounds, LinearConstraint, linprog, milp
 
 __all__ = ["Contact", "ContactError", "contact_velocities"]
 
@@ -90,12 +92,9 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
         abs(c.gain) + abs(c.gain_back) + abs(c.slope) for c in contacts
     )
     big = 4.0 * scale + 1.0
-    v, spread = _solve(external, contacts, big, None)
-    try:  # the tie-break; its cap leaves room for HiGHS's feasibility tolerances
-        v, _ = _solve(external, contacts, big, spread * (1 + 1e-7) + 1e-7 * big)
-    except ContactError:
-        pass  # keep the least-separation solution of the first stage
-    return v
+    v, structure = _solve(external, contacts, big)
+    polished = _polish(external, contacts, structure)
+    return v if polished is None else polished
 
 
 def _single_agent(external: float, contacts: list[Contact]) -> float:
@@ -118,15 +117,66 @@ def _single_agent(external: float, contacts: list[Contact]) -> float:
     raise ContactError("no consistent sliding velocity for a single agent")  # pragma: no cover
 
 
-def _solve(external: FloatArray, contacts: list[Contact], big: float, spread_cap: float | None
-           ) -> tuple[FloatArray, float]:
-    """One MILP: minimise separation (``spread_cap`` None) or, within a separation cap, the
-    distance of v from e.  Variables: v (m), s, d+, d-, up, down (p each), r (m)."""
+def _polish(external: FloatArray, contacts: list[Contact], structure: NDArray[np.int8]
+            ) -> FloatArray | None:
+    """With each contact's side fixed (+1 apart upwards, -1 downwards, 0 sliding), the
+    velocities solve an LP: the tie-break ``min sum |v - e|`` under the dynamics.  Solved by
+    HiGHS's simplex with tight tolerances, so that sliding agents move at exactly one speed
+    (the MILP's big-M tolerances would leave ~1e-8 errors)."""
     m, p = external.size, len(contacts)
-    iv, is_, idp, idm, iu, iw, ir = (np.arange(m), m + np.arange(p), m + p + np.arange(p),
-                                     m + 2 * p + np.arange(p), m + 3 * p + np.arange(p),
-                                     m + 4 * p + np.arange(p), m + 5 * p + np.arange(m))
-    nvar = 5 * p + 2 * m
+    nvar = 2 * m + p  # v, r, s
+    a_eq, b_eq, a_ub, b_ub = [], [], [], []
+    for a in range(m):
+        row = np.zeros(nvar)
+        row[a] = 1.0
+        for c, con in enumerate(contacts):
+            if con.agent == a:
+                row[2 * m + c] -= con.gain
+            if con.other == a:
+                row[2 * m + c] += con.gain_back
+        a_eq.append(row)
+        b_eq.append(external[a])
+    for c, con in enumerate(contacts):
+        d = np.zeros(nvar)  # d = v_other (or slope) - v_agent
+        d[con.agent] = -1.0
+        shift = -con.slope
+        if con.other >= 0:
+            d[con.other] += 1.0
+            shift = 0.0
+        if structure[c] == 0:
+            a_eq.append(d)
+            b_eq.append(shift)
+        else:
+            a_ub.append(-structure[c] * d)  # structure * d >= 0
+            b_ub.append(structure[c] * shift)
+    for a in range(m):
+        for sign in (1.0, -1.0):  # r >= +-(v - e)
+            row = np.zeros(nvar)
+            row[a], row[m + a] = sign, -1.0
+            a_ub.append(row)
+            b_ub.append(sign * external[a])
+    bounds = [(None, None)] * m + [(0, None)] * m + [
+        (float(st), float(st)) if st != 0 else (-1.0, 1.0) for st in structure]
+    cost = np.concatenate([np.zeros(m), np.ones(m), np.zeros(p)])
+    result = linprog(cost, A_ub=np.array(a_ub), b_ub=np.array(b_ub), A_eq=np.array(a_eq),
+                     b_eq=np.array(b_eq), bounds=bounds, method="highs-ds",
+                     options={"primal_feasibility_tolerance": 1e-10,
+                              "dual_feasibility_tolerance": 1e-10})
+    if result.status != 0 or result.x is None:
+        return None
+    return np.asarray(result.x[:m], dtype=np.float64)
+
+
+def _solve(external: FloatArray, contacts: list[Contact], big: float
+           ) -> tuple[FloatArray, NDArray[np.int8]]:
+    """The MILP: minimise the separation ``sum |d|`` over consistent assignments.  Returns the
+    velocities and each contact's side (+1, -1, 0).  Variables: v (m), s, d+, d-, up, down
+    (p each)."""
+    m, p = external.size, len(contacts)
+    iv, is_, idp, idm, iu, iw = (np.arange(m), m + np.arange(p), m + p + np.arange(p),
+                                 m + 2 * p + np.arange(p), m + 3 * p + np.arange(p),
+                                 m + 4 * p + np.arange(p))
+    nvar = 5 * p + m
     rows: list[dict[int, float]] = []
     lo: list[float] = []
     hi: list[float] = []
@@ -156,14 +206,8 @@ def _solve(external: FloatArray, contacts: list[Contact], big: float, spread_cap
         add({s: 1.0, int(iw[c]): 2.0}, -np.inf, 1.0)                  # down => s = -1
     for a in range(m):
         add(dynamics[a], float(external[a]), float(external[a]))
-        add({int(ir[a]): 1.0, int(iv[a]): -1.0}, -float(external[a]), np.inf)  # r >= v - e
-        add({int(ir[a]): 1.0, int(iv[a]): 1.0}, float(external[a]), np.inf)   # r >= e - v
     cost = np.zeros(nvar)
-    if spread_cap is None:
-        cost[idp] = cost[idm] = 1.0
-    else:
-        cost[ir] = 1.0
-        add({int(i): 1.0 for i in np.concatenate([idp, idm])}, -np.inf, spread_cap)
+    cost[idp] = cost[idm] = 1.0
     matrix = sp.lil_array((len(rows), nvar))
     for r, coeffs in enumerate(rows):
         for col, val in coeffs.items():
@@ -171,7 +215,7 @@ def _solve(external: FloatArray, contacts: list[Contact], big: float, spread_cap
     lower = np.full(nvar, -np.inf)
     upper = np.full(nvar, np.inf)
     lower[is_], upper[is_] = -1.0, 1.0
-    lower[np.concatenate([idp, idm, ir])] = 0.0
+    lower[np.concatenate([idp, idm])] = 0.0
     lower[np.concatenate([iu, iw])], upper[np.concatenate([iu, iw])] = 0.0, 1.0
     integrality = np.zeros(nvar)
     integrality[np.concatenate([iu, iw])] = 1
@@ -181,4 +225,7 @@ def _solve(external: FloatArray, contacts: list[Contact], big: float, spread_cap
     if result.x is None:
         raise ContactError(f"no consistent sliding velocities: {result.message}")
     x = result.x
-    return np.asarray(x[iv], dtype=np.float64), float(x[idp].sum() + x[idm].sum())
+    side = np.where(x[iu] > 0.5, 1, np.where(x[iw] > 0.5, -1, 0)).astype(np.int8)
+    # a contact marked "apart" whose rate is zero slides
+    side[np.abs(x[idp] - x[idm]) <= 1e-9 * big] = 0
+    return np.asarray(x[iv], dtype=np.float64), side

@@ -98,7 +98,9 @@ def run_sign_consensus(problem: MultiagentProblem, *, theorem: int | None = None
             traj.t, traj.x, traj.switch_times, mats, traj.alpha,
             dwell_upper=problem.network.dwell_upper, delay=problem.network.delay,
             theorem=chosen_theorem),
-        lyapunov=check_sign_consensus_lyapunov(traj.t, traj.x, traj.switch_times, mats),
+        lyapunov=check_sign_consensus_lyapunov(
+            traj.t, traj.x, traj.switch_times, mats,
+            delay_bound=problem.network.delay_bound if chosen_theorem == 2 else 0.0),
     )
 
 
@@ -170,5 +172,6 @@ def check_run(problem: MultiagentProblem, data: RunData, *, theorem: int | None 
     return (
         check_gain_conditions(data.t, data.x, data.switch_times, mats, data.alpha,
                               dwell_upper=net.dwell_upper, delay=net.delay, theorem=chosen),
-        check_sign_consensus_lyapunov(data.t, data.x, data.switch_times, mats),
+        check_sign_consensus_lyapunov(data.t, data.x, data.switch_times, mats,
+                                      delay_bound=net.delay_bound if chosen == 2 else 0.0),
     )

@@ -1,7 +1,8 @@
 """Lyapunov-type checks of sign consensus along a trajectory (discontinuous-control paper,
 proof of Theorem 1, points (a) and (b)).
 
-* (a) ``max_j x_j(t)`` never increases and ``min_j x_j(t)`` never decreases (per coordinate);
+* (a) ``max_j x_j(t)`` never increases and ``min_j x_j(t)`` never decreases (per coordinate;
+  with delays, the extremes over the window [t - r, t]);
 * (b) contraction (18)-(19): over every window of consecutive switching intervals whose union
   of matrices is complete, the spread ``max_j x_j - min_j x_j`` shrinks by a factor < 1.
 
@@ -24,31 +25,63 @@ def _states(x: ArrayLike) -> NDArray[np.float64]:
     return xs[:, :, None] if xs.ndim == 2 else xs
 
 
-def check_extremes_monotone(t: ArrayLike, x: ArrayLike, *, tolerance: float | None = None
-                            ) -> Verdict:
+def _window_extremes(ts: NDArray[np.float64], xs: NDArray[np.float64], r: float
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """max and min over agents and over the window [t_i - r, t_i], at each sample t_i.
+
+    x is piecewise linear between samples, so the extremes over a window are at samples or at
+    the window's left end (interpolated)."""
+    hi, lo = xs.max(axis=1), xs.min(axis=1)  # (T, n)
+    if r <= 0:
+        return hi, lo
+    out_hi, out_lo = hi.copy(), lo.copy()
+    starts = np.searchsorted(ts, ts - r, side="left")
+    for i, s in enumerate(starts):
+        left = ts[i] - r
+        seg = slice(s, i + 1)
+        out_hi[i] = hi[seg].max(axis=0)
+        out_lo[i] = lo[seg].min(axis=0)
+        if s > 0 and left > ts[0]:  # the window's left end, between samples s - 1 and s
+            w = (left - ts[s - 1]) / (ts[s] - ts[s - 1]) if ts[s] > ts[s - 1] else 0.0
+            edge = xs[s - 1] + w * (xs[s] - xs[s - 1])
+            out_hi[i] = np.maximum(out_hi[i], edge.max(axis=0))
+            out_lo[i] = np.minimum(out_lo[i], edge.min(axis=0))
+    return out_hi, out_lo
+
+
+def check_extremes_monotone(t: ArrayLike, x: ArrayLike, *, delay_bound: float = 0.0,
+                            tolerance: float | None = None) -> Verdict:
     """Point (a): the maximum never increases and the minimum never decreases.
+
+    Without delays these are ``max_j x_j(t)`` and ``min_j x_j(t)``.  With delays (Theorem 2) an
+    agent at the maximum may move towards an older, higher value of a neighbour, so the
+    quantities that are monotone are the extremes over the delay window,
+    ``max_{s in [t - r, t]} max_j x_j(s)`` (and the min likewise), r = ``delay_bound``: this is
+    the reading of point (a) used for Theorem 2.
 
     ``tolerance`` defaults to ``1e-9 * (1 + max |x|)`` (rounding of a long run).  ``margin`` is
     minus the largest increase of a maximum or decrease of a minimum between samples.
     """
     ts, xs = np.asarray(t, dtype=np.float64), _states(x)
     tol = 1e-9 * (1.0 + float(np.abs(xs).max())) if tolerance is None else float(tolerance)
-    rise = np.diff(xs.max(axis=1), axis=0)          # (T-1, n), should be <= 0
-    fall = -np.diff(xs.min(axis=1), axis=0)         # should be <= 0
+    hi, lo = _window_extremes(ts, xs, float(delay_bound))
+    rise = np.diff(hi, axis=0)          # (T-1, n), should be <= 0
+    fall = -np.diff(lo, axis=0)         # should be <= 0
     worst_step = np.maximum(rise, fall).max(axis=1) if rise.size else np.zeros(0)
     worst = float(worst_step.max(initial=-np.inf)) if worst_step.size else 0.0
+    name = ("extremes monotone (proof point (a))" if delay_bound <= 0
+            else f"extremes over the delay window r = {delay_bound:g} monotone (point (a))")
     if worst > tol:
         i = int(np.argmax(worst_step > tol))
         return Verdict(
-            condition="extremes monotone (proof point (a))", holds=False, margin=-worst,
-            tolerance=tol, witness=None,
+            condition=name, holds=False, margin=-worst, tolerance=tol, witness=None,
             counterexample={"first_time": float(ts[i + 1]), "first_step": i,
                             "increase": float(worst_step[i])},
             message=f"a maximum rose or a minimum fell by {worst_step[i]:.3g} at t = {ts[i + 1]:g}",
         )
     return Verdict(
-        condition="extremes monotone (proof point (a))", holds=True, margin=-worst,
-        tolerance=tol, witness={"samples": int(ts.size)}, counterexample=None,
+        condition=name, holds=True, margin=-worst, tolerance=tol,
+        witness={"samples": int(ts.size), "delay_bound": float(delay_bound)}, counterexample=None,
         message=f"max never rose and min never fell over {ts.size} samples",
     )
 
@@ -119,9 +152,9 @@ def check_contraction(t: ArrayLike, x: ArrayLike, switch_times: ArrayLike, matri
 
 
 def check_sign_consensus_lyapunov(t: ArrayLike, x: ArrayLike, switch_times: ArrayLike,
-                                  matrices: ArrayLike) -> Verdict:
+                                  matrices: ArrayLike, *, delay_bound: float = 0.0) -> Verdict:
     """Both points (a) and (b); the witness or counterexample holds the two verdicts."""
-    a = check_extremes_monotone(t, x)
+    a = check_extremes_monotone(t, x, delay_bound=delay_bound)
     b = check_contraction(t, x, switch_times, matrices)
     parts = {"monotone": a.to_dict(), "contraction": b.to_dict()}
     holds = a.holds and b.holds
