@@ -75,6 +75,15 @@ def _build_parser() -> argparse.ArgumentParser:
     sg.add_argument("--horizon", type=_positive_float, metavar="T",
                     help="seconds to simulate (default: [gains] horizon, or 100 periods)")
     sg.add_argument("--out", required=True, metavar="DIR", help="run directory to write")
+
+    from studies import STUDIES
+
+    study = commands.add_parser("study", help="reproduce a simulation of the report")
+    study.add_argument("name", choices=[*STUDIES, "all"], metavar="NAME|all",
+                       help=f"one of {', '.join(STUDIES)}, or all")
+    study.add_argument("--quick", action="store_true", help="reduced size (as the tests run it)")
+    study.add_argument("--out", required=True, metavar="DIR",
+                       help="output directory (all: one subdirectory per study)")
     return parser
 
 
@@ -106,6 +115,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _demo(args)
         if args.command == "synth":
             return _synth_gains(args)
+        if args.command == "study":
+            return _study(args)
         if args.condition == "gains":
             return _check_gains(args)
         return _check_completeness(args)
@@ -181,6 +192,21 @@ def _synth_gains(args: argparse.Namespace) -> int:
         print(f"STOPPED: {run.trajectory.status}: {run.trajectory.message}")
     print(f"wrote {args.out}/run.npz, run.json, run.png")
     return EXIT_HOLDS if run.holds else EXIT_FAILS
+
+
+def _study(args: argparse.Namespace) -> int:
+    import importlib
+    from pathlib import Path
+
+    from studies import STUDIES
+
+    names = list(STUDIES) if args.name == "all" else [args.name]
+    for name in names:
+        out = Path(args.out) / name if args.name == "all" else Path(args.out)
+        print(f"study {name}{' (quick)' if args.quick else ''} -> {out}", file=sys.stderr)
+        importlib.import_module(STUDIES[name]).run(out, quick=args.quick)
+        print(f"wrote {out}/summary.json")
+    return EXIT_HOLDS
 
 
 def _check_gains(args: argparse.Namespace) -> int:

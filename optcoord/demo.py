@@ -107,9 +107,47 @@ def run_demo(out_dir: str | Path) -> bool:
         )
     all_agree = all(s["agrees"] for s in summary)
     with staged_directory(out_dir) as stage:
-        (stage / "index.html").write_text(_page(rows, all_agree))
-        write_json(stage / "demo.json", {"all_agree_with_report": all_agree, "cases": summary})
+        studies = _run_studies(stage)
+        page = _page(rows, all_agree).replace("</body>", _studies_html(stage, studies) + "</body>")
+        (stage / "index.html").write_text(page)
+        write_json(stage / "demo.json", {"all_agree_with_report": all_agree, "cases": summary,
+                                         "studies": studies})
     return all_agree
+
+
+def _run_studies(stage: Path) -> dict[str, dict[str, object]]:
+    """The sign-consensus studies at full size (each takes seconds), in ``stage/studies``."""
+    import importlib
+
+    from studies import STUDIES
+
+    results = {}
+    for name, module in STUDIES.items():
+        out = stage / "studies" / name
+        results[name] = importlib.import_module(module).run(out, quick=False)
+    return results
+
+
+def _studies_html(stage: Path, studies: dict[str, dict[str, object]]) -> str:
+    """A section per study: its figures (linked files beside the page) and its summary."""
+    parts = ["<h1>Studies: discontinuous cooperative control (report Sec. 4.2)</h1>"]
+    for name, summary in studies.items():
+        folder = Path("studies") / name
+        parts.append(f"<section><h2>{html.escape(name)}</h2>")
+        parts.append(f'<p><a href="{folder}/summary.json">summary.json</a></p>')
+        for png in sorted((stage / folder).glob("*.png")):
+            parts.append(f'<img style="max-width:100%" alt="{html.escape(png.stem)}" '
+                         f'src="{folder}/{png.name}">')
+        parts.append(f"<pre>{html.escape(_brief(summary))}</pre></section>")
+    return "\n".join(parts)
+
+
+def _brief(summary: dict[str, object]) -> str:
+    import json
+
+    text = json.dumps(summary, indent=1, default=str)
+    return text if len(text) < 4000 else text[:4000] + "\n..."
+
 
 
 def _case_html(

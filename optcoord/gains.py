@@ -91,6 +91,13 @@ CASES = {
 }
 
 
+def snap_ties(x: FloatArray, seen: FloatArray, tolerance: float) -> FloatArray:
+    """Neighbour values within ``tolerance * (1 + max |x|)`` of the agent's own are taken as
+    equal to it (the exact simulation meets agents up to rounding)."""
+    scale = tolerance * (1.0 + float(np.abs(x).max(initial=0.0)))
+    return np.where(np.abs(seen - x[:, None, :]) <= scale, x[:, None, :], seen)
+
+
 def theorem_bounds(
     x: FloatArray, seen: FloatArray, links: NDArray[np.bool_], denominator: float
 ) -> tuple[FloatArray, NDArray[np.int8]]:
@@ -178,6 +185,15 @@ class GainSettings:
         Positive link weights ``w_lj`` of the objectives.
     method : str
         One of :data:`METHODS`.
+    exclude_ties : bool
+        ``balanced``/``fastest``: give zero gain to a link whose neighbour value equals the
+        agent's at t_k (in every coordinate), unless the agent is in case 1.  Such a term is
+        ``sgn(0) = 0`` at t_k but resists as soon as the agent moves: with equal gains it
+        cancels the pull of the other neighbours and the agent sticks (a Filippov equilibrium
+        that is not consensus; see docs/sign-consensus.md).  The proof of Theorem 1 (its (21))
+        assumes tied neighbours do not resist; zero gains on them are allowed by (13)-(15).
+    tie_tolerance : float
+        Values within ``tie_tolerance * (1 + max |x|)`` count as equal (cases 1-3, ties).
     """
 
     objective: str = "balanced"
@@ -188,6 +204,8 @@ class GainSettings:
     link_lower: Any = 0.0
     link_weights: Any = 1.0
     method: str = "auto"
+    exclude_ties: bool = True
+    tie_tolerance: float = 1e-12
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -202,6 +220,8 @@ class GainSettings:
             raise ValueError(f"margin: expected a number in (0, 1), got {self.margin}")
         if not (math.isfinite(self.equal_gain) and self.equal_gain > 0):
             raise ValueError(f"equal_gain: expected a finite number > 0, got {self.equal_gain}")
+        if not (0.0 <= self.tie_tolerance < 1e-3):
+            raise ValueError(f"tie_tolerance: expected a number in [0, 1e-3), got {self.tie_tolerance}")
         if math.isnan(self.u_max) or self.u_max <= 0:
             raise ValueError(f"u_max: expected a number > 0, got {self.u_max}")
 
@@ -326,6 +346,7 @@ class GainSynthesizer:
         if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(values))):
             raise DimensionError("x/seen: states must be finite")
         links = self.links_at(k)
+        values = snap_ties(xs, values, self.settings.tie_tolerance)
         bound, cases = theorem_bounds(xs, values, links, self.denominator)
         s = self.settings
         all_equal = links.any(axis=1) & np.all((cases == CASE_EQUAL), axis=1)
@@ -350,6 +371,11 @@ class GainSynthesizer:
             return GainResult(
                 INFEASIBLE, False, message, alpha=np.zeros_like(links, float), agent=agent, **common
             )
+        if s.exclude_ties:
+            tied = links & np.all(values == xs[:, None, :], axis=2)
+            active = links & ~(tied & ~all_equal[:, None])
+            keep = active.any(axis=1) | ~links.any(axis=1)
+            links = np.where(keep[:, None], active, links)  # never leave an agent without links
         if s.method == "lp":
             return self._solve_lp(links, budget, common)
         alpha = self._closed_form(links, budget)

@@ -41,6 +41,7 @@ __all__ = [
     "interpolate",
     "simulate_event_driven",
     "simulate_fixed_step",
+    "simulate_linear_consensus",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -411,3 +412,48 @@ def _merge(hists: list[_History]) -> tuple[FloatArray, FloatArray]:
     times = np.unique(np.concatenate([h.t for h in hists]))
     x = np.stack([interpolate(h.t, h.x, times) for h in hists], axis=-1)
     return times, np.asarray(x, dtype=np.float64)
+
+
+def simulate_linear_consensus(sequence: SwitchingSequence, x0: ArrayLike, gain_rule: Any, *,
+                              horizon: float, samples_per_interval: int = 20) -> Trajectory:
+    """The linear cooperative control (10), ``u_l = sum_j alpha_lj (x_j - x_l)``, for comparison.
+
+    Exact: on each interval ``x' = -L_alpha x`` with ``L_alpha = diag(alpha 1) - alpha``, so
+    ``x(t) = expm(-L_alpha (t - t_k)) x(t_k)`` (scipy.linalg.expm), sampled
+    ``samples_per_interval`` times per interval.  Delays are not supported (a delay-differential
+    equation); a sequence with delays is an error.
+    """
+    from scipy.linalg import expm
+
+    if sequence.delay_bound > 0:
+        raise DimensionError("simulate_linear_consensus: delays are not supported")
+    x = _check_inputs(sequence, x0, horizon)
+    rule = gain_rule.synthesize if hasattr(gain_rule, "synthesize") else gain_rule
+    n = x.shape[0]
+    times = sequence.switching_times(horizon)
+    ends = np.append(times[1:], horizon)
+    t_out, x_out, alphas, results, index = [np.array([times[0]])], [x[None]], [], [], []
+    status, message = COMPLETED, f"simulated to t = {horizon:g} s (exact matrix exponentials)"
+    for k, (t_k, t_end) in enumerate(zip(times, ends, strict=True)):
+        seen = np.broadcast_to(x[None], (n, *x.shape)).copy()
+        result = rule(k, float(t_k), x.copy(), seen)
+        results.append(result)
+        if not result.success and result.status in ("infeasible", "solver_error"):
+            status, message = GAIN_FAILED, result.message
+            break
+        alpha = np.asarray(result.alpha, dtype=np.float64)
+        lap = np.diag(alpha.sum(axis=1)) - alpha
+        grid = np.linspace(t_k, t_end, samples_per_interval + 1)[1:]
+        states = np.stack([expm(-lap * (g - t_k)) @ x for g in grid])
+        t_out.append(grid)
+        x_out.append(states)
+        x = states[-1]
+        alphas.append(alpha)
+        index.append(sequence.index_at_instant(k))
+    return Trajectory(
+        t=np.concatenate(t_out), x=np.concatenate(x_out), switch_times=np.asarray(times[: len(alphas)]),
+        alpha=np.asarray(alphas).reshape(len(alphas), n, n),
+        matrix_index=np.asarray(index, dtype=np.intp), gain_results=tuple(results),
+        status=status, success=status == COMPLETED, message=message, events=len(alphas),
+        horizon=float(horizon), method="linear",
+    )

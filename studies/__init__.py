@@ -1,5 +1,14 @@
 """Reproductions of the report's simulations, one module per figure group.
 
-Each study is a module with ``run(out_dir, *, quick=False)`` and a ``main()`` guard; tests run
-them with ``quick=True``.  Added by later capabilities.
+Each study is a module with ``run(out_dir, *, quick=False)`` returning its summary and a
+``main()`` guard; tests run them with ``quick=True``.  :data:`STUDIES` names them.
 """
+
+from __future__ import annotations
+
+STUDIES = {
+    "example1": "studies.example1",
+    "delay_consensus": "studies.delay_consensus",
+    "four_robots": "studies.four_robots",
+}
+"""Study name -> module."""

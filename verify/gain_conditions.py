@@ -9,6 +9,7 @@ Readings of the report (docstring of :func:`check_gain_conditions`):
 
 * the inequalities are strict: a total equal to the bound violates;
 * case 1 ("any bounded positive value") requires finite gains with a positive total;
+* values equal up to rounding (``tie_tolerance``, relative 1e-12) are equal;
 * vector states: the total must satisfy the inequality of every coordinate not in case 1;
   an agent in case 1 in every coordinate is in case 1;
 * gains must be >= 0, and zero off the links of S(t_k) and on the diagonal.
@@ -42,7 +43,7 @@ def _interp(t: NDArray[np.float64], x: NDArray[np.float64], q: NDArray[np.float6
 
 def gain_condition_table(
     t: ArrayLike, x: ArrayLike, switch_times: ArrayLike, matrices: ArrayLike, alpha: ArrayLike,
-    *, dwell_upper: float, delay: ArrayLike = 0.0, theorem: int = 1,
+    *, dwell_upper: float, delay: ArrayLike = 0.0, theorem: int = 1, tie_tolerance: float = 1e-12,
 ) -> dict[str, NDArray[Any]]:
     """Per instant and agent: ``case`` (K, N, n), ``bound`` (K, N), ``total`` (K, N),
     ``margin`` (K, N) and ``violation`` (K, N) codes (0 none, 1 inequality, 2 case 1 not
@@ -69,6 +70,8 @@ def gain_condition_table(
             if nb.size == 0:
                 continue
             vals, me = seen[l, nb], own[k, l]
+            scale = tie_tolerance * (1.0 + float(np.abs(own[k]).max()))
+            vals = np.where(np.abs(vals - me) <= scale, me, vals)  # equal up to rounding
             hi, lo = vals.max(axis=0), vals.min(axis=0)
             per = np.full(me.shape, np.inf)
             for d in range(me.size):
@@ -103,7 +106,7 @@ _REASONS = {1: "total gain not below the bound", 2: "case 1 needs a positive, fi
 
 def check_gain_conditions(
     t: ArrayLike, x: ArrayLike, switch_times: ArrayLike, matrices: ArrayLike, alpha: ArrayLike,
-    *, dwell_upper: float, delay: ArrayLike = 0.0, theorem: int = 1,
+    *, dwell_upper: float, delay: ArrayLike = 0.0, theorem: int = 1, tie_tolerance: float = 1e-12,
 ) -> Verdict:
     """Verdict on the gain conditions of Theorem ``theorem`` at every instant and agent.
 
@@ -124,6 +127,9 @@ def check_gain_conditions(
     delay : float or (N, N) array_like
         tau_lj (Theorem 2); ignored under Theorem 1.
     theorem : {1, 2}
+    tie_tolerance : float
+        Neighbour values within ``tie_tolerance * (1 + max_l |x_l(t_k)|)`` of the agent's own
+        count as equal to it (the reading shared with the synthesis: ties up to rounding).
 
     Returns
     -------
@@ -133,7 +139,7 @@ def check_gain_conditions(
         ``first_agent``, ``total``, ``bound``, ``reason``.
     """
     table = gain_condition_table(t, x, switch_times, matrices, alpha, dwell_upper=dwell_upper,
-                                 delay=delay, theorem=theorem)
+                                 delay=delay, theorem=theorem, tie_tolerance=tie_tolerance)
     margin, violation = table["margin"], table["violation"]
     finite = np.isfinite(margin)
     worst = float(margin[finite].min()) if finite.any() else float("inf")

@@ -1,0 +1,66 @@
+"""Helpers shared by the studies: figures and the summary, written whole or not at all."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from optcoord.outputs import staged_directory, write_json
+from optcoord.plotting import figure_png
+from optcoord.simulate import Trajectory
+
+__all__ = ["consensus_time", "save_study", "spread_figure"]
+
+
+def consensus_time(traj: Trajectory, *, fraction: float = 0.01) -> float | None:
+    """First time after which the spread (max over coordinates) stays below ``fraction`` of
+    its initial value; None if it never does."""
+    spread = traj.spread.max(axis=1)
+    above = np.flatnonzero(spread > fraction * spread[0])
+    if above.size == 0:
+        return float(traj.t[0])
+    last = int(above[-1])
+    if last == spread.size - 1:
+        return None
+    # the spread is piecewise linear: interpolate the crossing on the last segment above
+    t0, t1, s0, s1 = traj.t[last], traj.t[last + 1], spread[last], spread[last + 1]
+    level = fraction * spread[0]
+    return float(t0 + (s0 - level) * (t1 - t0) / (s0 - s1)) if s0 != s1 else float(t1)
+
+
+def spread_figure(runs: Mapping[str, Trajectory], *, title: str, coordinate_names: tuple[str, ...]
+                  = ()) -> Figure:
+    """One panel of states per run and a shared panel of spreads (log scale)."""
+    fig = Figure(figsize=(7.5, 2.4 * (len(runs) + 1)))
+    axes = fig.subplots(len(runs) + 1, 1, sharex=True, squeeze=False)[:, 0]
+    for ax, (name, traj) in zip(axes, runs.items(), strict=False):
+        for a in range(traj.x.shape[1]):
+            for d in range(traj.x.shape[2]):
+                label = f"x{a}" + (f".{coordinate_names[d]}" if coordinate_names else "")
+                ax.plot(traj.t, traj.x[:, a, d], linewidth=1.1, label=label)
+        ax.set_title(name, fontsize=9)
+        ax.set_ylabel("state")
+        if traj.x.shape[1] * traj.x.shape[2] <= 8:
+            ax.legend(fontsize=6, ncol=4)
+    for name, traj in runs.items():
+        axes[-1].semilogy(traj.t, np.maximum(traj.spread.max(axis=1), 1e-16), label=name)
+    axes[-1].set_ylabel("spread")
+    axes[-1].set_xlabel("t (s)")
+    axes[-1].legend(fontsize=7)
+    axes[0].figure.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def save_study(out_dir: str | Path, figures: Mapping[str, Figure], summary: Mapping[str, Any]
+               ) -> Path:
+    """Write ``<name>.png`` for each figure and ``summary.json``; returns the directory."""
+    with staged_directory(out_dir) as stage:
+        for name, fig in figures.items():
+            (stage / f"{name}.png").write_bytes(figure_png(fig))
+        write_json(stage / "summary.json", summary)
+    return Path(out_dir)

@@ -1,0 +1,96 @@
+"""Theorem 2 (report Sec. 4.2.2, (16)-(19)): sign consensus with transmission delays.
+
+Report Example 1's sequence (5) with every link delayed by tau, for a delay shorter than the
+dwell (tau = 0.05 s < c_upper = 0.1 s) and a longer one (tau = 0.3 s, so max(c_upper, r) = r),
+with the standard gains (11) and with Theorem 2 gains; and a random five-agent network with
+per-link delays.  Each run is checked by the independent verifiers.
+
+    python -m studies.delay_consensus --out out/delay_consensus [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from optcoord.gains import GainSettings, GainSynthesizer
+from optcoord.network import SwitchingSequence
+from optcoord.simulate import simulate_event_driven
+from studies._common import save_study, spread_figure
+from studies.example1 import SEQUENCE_5, X0
+from verify.completeness import check_sequence
+from verify.gain_conditions import check_gain_conditions
+from verify.lyapunov import check_sign_consensus_lyapunov
+
+
+def _random_network(seed: int) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    while True:
+        mats = []
+        for _ in range(4):
+            m = (rng.random((5, 5)) < 0.35).astype(int)
+            np.fill_diagonal(m, 1)
+            mats.append(m)
+        if check_sequence(mats, periodic=True).holds:
+            break
+    tau = rng.uniform(0.0, 0.2, (5, 5))
+    np.fill_diagonal(tau, 0.0)
+    return mats, tau, rng.normal(size=5)
+
+
+def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
+    """Run every case; write one figure per network and summary.json."""
+    horizon = 6.0 if quick else 30.0
+    mats, tau_random, x_random = _random_network(7)
+    networks = {
+        "example1_tau0.05": (SEQUENCE_5, 0.05, X0),
+        "example1_tau0.3": (SEQUENCE_5, 0.3, X0),
+        "random5_tau_up_to_0.2": (mats, tau_random, x_random),
+    }
+    summary: dict[str, Any] = {"horizon": horizon, "cases": {}}
+    figures = {}
+    for name, (matrices, tau, x0) in networks.items():
+        seq = SwitchingSequence(matrices, 0.1, periodic=True, delay=tau)
+        runs = {}
+        for label, objective in (("standard gains (11)", "standard"),
+                                 ("Theorem 2 gains", "balanced")):
+            synth = GainSynthesizer(seq, theorem=2, settings=GainSettings(objective=objective))
+            traj = simulate_event_driven(seq, x0, synth, horizon=horizon)
+            used = [np.asarray(matrices[i]) for i in traj.matrix_index]
+            gains = check_gain_conditions(traj.t, traj.x, traj.switch_times, used, traj.alpha,
+                                          dwell_upper=seq.dwell_upper, delay=seq.delay,
+                                          theorem=2)
+            lyap = check_sign_consensus_lyapunov(traj.t, traj.x, traj.switch_times, used,
+                                                 delay_bound=seq.delay_bound)
+            runs[label] = traj
+            summary["cases"].setdefault(name, {})[label] = {
+                "delay_bound": seq.delay_bound,
+                "spread_initial": float(traj.spread[0, 0]),
+                "spread_end": float(traj.spread[-1, 0]),
+                "events": traj.events,
+                "gain_conditions_hold": gains.holds,
+                "lyapunov_holds": lyap.holds,
+                "lyapunov_message": lyap.message,
+            }
+        figures[name] = spread_figure(runs, title=f"{name}: delayed sign consensus")
+    save_study(out_dir, figures, summary)
+    return summary
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="out/delay_consensus")
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    summary = run(args.out, quick=args.quick)
+    for case, runs in summary["cases"].items():
+        for label, r in runs.items():
+            print(f"{case:24s} {label:20s} spread {r['spread_initial']:.3g} -> {r['spread_end']:.3g}")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

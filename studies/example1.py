@@ -1,0 +1,82 @@
+"""Report Example 1 (Sec. 4.2.1, Figures 1-2): sign consensus under sequence (5).
+
+Three agents, dwell 0.1 s, x(0) = (0.01, -0.01, 0.1) (the report's values; the paper has
+(0, 0, 0.1)).  With the standard gains (11) the spread stays bounded away from zero forever
+(Figure 1); with Theorem 1 gains it goes to zero (Figure 2).
+
+    python -m studies.example1 --out out/example1 [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from optcoord.gains import GainSettings, GainSynthesizer
+from optcoord.network import SwitchingSequence
+from optcoord.simulate import simulate_event_driven
+from studies._common import consensus_time, save_study, spread_figure
+from verify.gain_conditions import check_gain_conditions
+from verify.lyapunov import check_sign_consensus_lyapunov
+
+SEQUENCE_5 = [
+    [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
+    [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
+    [[1, 0, 0], [0, 1, 0], [0, 1, 1]],
+]
+X0 = (0.01, -0.01, 0.1)
+
+
+def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
+    """Simulate both designs; write fig1_standard.png, fig2_theorem1.png and summary.json."""
+    seq = SwitchingSequence(SEQUENCE_5, 0.1, periodic=True)
+    horizon = 6.0 if quick else 30.0
+    runs, summary = {}, {"horizon": horizon, "x0": X0, "dwell": 0.1, "runs": {}}
+    for objective in ("standard", "balanced", "report"):
+        synth = GainSynthesizer(seq, theorem=1, settings=GainSettings(objective=objective))
+        traj = simulate_event_driven(seq, X0, synth, horizon=horizon)
+        mats = [SEQUENCE_5[i] for i in traj.matrix_index]
+        gains = check_gain_conditions(traj.t, traj.x, traj.switch_times, mats, traj.alpha,
+                                      dwell_upper=seq.dwell_upper)
+        lyap = check_sign_consensus_lyapunov(traj.t, traj.x, traj.switch_times, mats)
+        late = traj.spread[traj.t >= horizon / 2, 0]
+        runs[objective] = traj
+        summary["runs"][objective] = {
+            "spread_end": float(traj.spread[-1, 0]),
+            "spread_min_second_half": float(late.min()),
+            "final_state": traj.x[-1, :, 0],
+            "events": traj.events,
+            "consensus_time_1pct": consensus_time(traj),
+            "gain_conditions_hold": gains.holds,
+            "lyapunov_holds": lyap.holds,
+            "lyapunov_message": lyap.message,
+        }
+    figures = {
+        "fig1_standard": spread_figure({"standard gains (11)": runs["standard"]},
+                                       title="Example 1, standard gains (11): no consensus"),
+        "fig2_theorem1": spread_figure(
+            {"Theorem 1 gains, balanced": runs["balanced"],
+             "Theorem 1 gains, report's choice (12)": runs["report"]},
+            title="Example 1, Theorem 1 gains: consensus"),
+    }
+    save_study(out_dir, figures, summary)
+    return summary
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="out/example1")
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    summary = run(args.out, quick=args.quick)
+    for name, r in summary["runs"].items():
+        print(f"{name:9s} spread at t = {summary['horizon']:g}: {r['spread_end']:.3g} "
+              f"(min over the second half {r['spread_min_second_half']:.3g})")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

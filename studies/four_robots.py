@@ -1,0 +1,115 @@
+"""Experimental-validation paper, Sec. IV-A: four agents under the switching sequence (18).
+
+Sign control (13) against the linear control (10), time to consensus measured.  The paper
+uses the gain (14) (= report (11)) for its directed topology and quotes 3.6 s with the sign
+function and 4.7 s without it, for its own initial positions, which are not given: this study
+uses generic positions (stated in the summary), and adds Theorem 1 gains.  From the corners
+of a square, sign control with equal gains does not move at all (recorded in the summary).  The
+update time t_s = 0.05 s is the dwell; the fourth matrix of (18), printed "s2" again, is s4.
+Positions are the 2-D off-centre points of the robots (experimental-validation paper (10)),
+each coordinate with its own sign.
+
+    python -m studies.four_robots --out out/four_robots [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from optcoord.gains import GainSettings, GainSynthesizer
+from optcoord.network import SwitchingSequence
+from optcoord.simulate import Trajectory, simulate_event_driven, simulate_linear_consensus
+from studies._common import consensus_time, save_study, spread_figure
+from verify.completeness import check_sequence
+from verify.lyapunov import check_extremes_monotone
+
+SEQUENCE_18 = [
+    [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [1, 0, 1, 1]],
+    [[1, 1, 0, 1], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
+    [[1, 0, 0, 0], [1, 1, 1, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
+    [[1, 0, 0, 0], [0, 1, 0, 0], [0, 1, 1, 1], [0, 0, 0, 1]],
+]
+X0 = ((0.0, 0.0), (2.1, 0.3), (1.7, 2.2), (-0.2, 1.6))
+SQUARE = ((0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0))
+DWELL = 0.05
+
+
+def _per_coordinate(seq: SwitchingSequence, x0: np.ndarray, make: Any, horizon: float) -> Trajectory:
+    """x and y as two scalar consensus problems with their own gains (as the paper's x and y
+    domains), merged into one (T, N, 2) trajectory on the union of the breakpoints."""
+    parts = [make(seq, x0[:, d], horizon) for d in range(x0.shape[1])]
+    times = np.unique(np.concatenate([p.t for p in parts]))
+    x = np.concatenate([p.at(times) for p in parts], axis=2)
+    return replace(parts[0], t=times, x=x, events=sum(p.events for p in parts))
+
+
+def _sign(settings: GainSettings) -> Any:
+    return lambda seq, x0, h: simulate_event_driven(seq, x0, GainSynthesizer(
+        seq, settings=settings), horizon=h)
+
+
+def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
+    """Sign (gain (14), Theorem 1) and linear control; writes figures and summary.json."""
+    seq = SwitchingSequence(SEQUENCE_18, DWELL, periodic=True)
+    horizon = 8.0 if quick else 15.0
+    standard = GainSettings(objective="standard")
+    designs: dict[str, Any] = {
+        "sign control, gain (14)": _sign(standard),
+        "sign control, Theorem 1 gains (balanced)": _sign(GainSettings()),
+        "sign control, Theorem 1 gains (balanced, ties not excluded)":
+            _sign(GainSettings(exclude_ties=False)),
+        "sign control, Theorem 1 report's choice (12)": _sign(GainSettings(objective="report")),
+        "linear control (10), gain (14)": lambda sq, x0, h: simulate_linear_consensus(
+            sq, x0, GainSynthesizer(sq, settings=standard), horizon=h),
+    }
+    summary: dict[str, Any] = {
+        "x0": X0, "dwell": DWELL, "horizon": horizon,
+        "sequence_complete": check_sequence(SEQUENCE_18, periodic=True).holds,
+        "paper_quotes_s": {"sign": 3.6, "linear": 4.7},
+        "consensus_definition": "spread (max over x and y) stays below 1% of its initial value",
+        "coordinates": "x and y are separate scalar problems, each with its own gains",
+        "runs": {},
+    }
+    runs = {}
+    for name, make in designs.items():
+        traj = _per_coordinate(seq, np.asarray(X0), make, horizon)
+        runs[name] = traj
+        summary["runs"][name] = {
+            "consensus_time_s": consensus_time(traj),
+            "spread_end": traj.spread[-1],
+            "final_state": traj.x[-1],
+            "extremes_monotone": check_extremes_monotone(traj.t, traj.x).holds,
+        }
+    square = _per_coordinate(seq, np.asarray(SQUARE), designs["sign control, gain (14)"], 2.0)
+    summary["square_corners"] = {
+        "x0": SQUARE,
+        "spread_end": square.spread[-1],
+        "note": ("from the corners of a square every listening agent is tied with one "
+                 "neighbour and pulled by the other with an equal gain: sign control does not "
+                 "move (a Filippov equilibrium that is not consensus)"),
+    }
+    shown = {k: v for k, v in runs.items() if "not excluded" not in k}
+    fig = spread_figure(shown, title="Four agents, sequence (18): sign vs linear control",
+                        coordinate_names=("x", "y"))
+    save_study(out_dir, {"four_robots": fig}, summary)
+    return summary
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="out/four_robots")
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    summary = run(args.out, quick=args.quick)
+    for name, r in summary["runs"].items():
+        print(f"{name:60s} time to consensus: {r['consensus_time_s']}")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
