@@ -61,8 +61,12 @@ def _build_parser() -> argparse.ArgumentParser:
     gains = checks.add_parser("gains", help="re-check a run directory (Theorem 1/2 conditions)")
     gains.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
     gains.add_argument("run_dir", metavar="RUN_DIR", help="directory with run.npz (and run.json)")
-    gains.add_argument("--theorem", type=int, choices=(1, 2),
-                       help="default: run.json's theorem, else the file's [gains] theorem, else 1")
+    gains.add_argument(
+        "--theorem",
+        type=int,
+        choices=(1, 2),
+        help="default: run.json's theorem, else the file's [gains] theorem, else 1",
+    )
     gains.add_argument("--json", action="store_true", help="print both verdicts as JSON")
 
     synth = commands.add_parser("synth", help="synthesise controller gains")
@@ -70,20 +74,33 @@ def _build_parser() -> argparse.ArgumentParser:
     sg = synths.add_parser("gains", help="Theorem 1/2 sign-consensus gains, simulated and checked")
     sg.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
     sg.add_argument("--theorem", type=int, choices=(1, 2), help="default: [gains] theorem, or 1")
-    sg.add_argument("--objective", choices=OBJECTIVES, help="default: [gains] objective, or "
-                    f"{OBJECTIVES[0]}")
-    sg.add_argument("--horizon", type=_positive_float, metavar="T",
-                    help="seconds to simulate (default: [gains] horizon, or 100 periods)")
+    sg.add_argument(
+        "--objective", choices=OBJECTIVES, help=f"default: [gains] objective, or {OBJECTIVES[0]}"
+    )
+    sg.add_argument(
+        "--horizon",
+        type=_positive_float,
+        metavar="T",
+        help="seconds to simulate (default: [gains] horizon, or 100 periods)",
+    )
     sg.add_argument("--out", required=True, metavar="DIR", help="run directory to write")
 
     from studies import STUDIES
 
     study = commands.add_parser("study", help="reproduce a simulation of the report")
-    study.add_argument("name", choices=[*STUDIES, "all"], metavar="NAME|all",
-                       help=f"one of {', '.join(STUDIES)}, or all")
+    study.add_argument(
+        "name",
+        choices=[*STUDIES, "all"],
+        metavar="NAME|all",
+        help=f"one of {', '.join(STUDIES)}, or all",
+    )
     study.add_argument("--quick", action="store_true", help="reduced size (as the tests run it)")
-    study.add_argument("--out", required=True, metavar="DIR",
-                       help="output directory (all: one subdirectory per study)")
+    study.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="output directory (all: one subdirectory per study)",
+    )
     return parser
 
 
@@ -182,8 +199,13 @@ def _synth_gains(args: argparse.Namespace) -> int:
             last[0] = now
             print(f"  simulated to t = {t:g} s", file=sys.stderr)
 
-    run = run_sign_consensus(problem, theorem=args.theorem, objective=args.objective,
-                             horizon=args.horizon, progress=progress)
+    run = run_sign_consensus(
+        problem,
+        theorem=args.theorem,
+        objective=args.objective,
+        horizon=args.horizon,
+        progress=progress,
+    )
     info = write_run(args.out, problem, run)
     print(f"{run.trajectory.message}; final spread {info['spread_final']}")
     print(("HOLDS: " if run.gain_conditions.holds else "VIOLATED: ") + run.gain_conditions.message)
@@ -218,9 +240,16 @@ def _check_gains(args: argparse.Namespace) -> int:
     data = read_run(args.run_dir, problem.n_agents)
     gains, lyapunov = check_run(problem, data, theorem=args.theorem)
     if args.json:
-        print(json.dumps({"holds": gains.holds and lyapunov.holds,
-                          "gain_conditions": gains.to_dict(), "lyapunov": lyapunov.to_dict()},
-                         indent=2))
+        print(
+            json.dumps(
+                {
+                    "holds": gains.holds and lyapunov.holds,
+                    "gain_conditions": gains.to_dict(),
+                    "lyapunov": lyapunov.to_dict(),
+                },
+                indent=2,
+            )
+        )
     else:
         for v in (gains, lyapunov):
             print(("HOLDS: " if v.holds else "VIOLATED: ") + f"{v.condition}: {v.message}")

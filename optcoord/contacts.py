@@ -117,8 +117,9 @@ def _single_agent(external: float, contacts: list[Contact]) -> float:
     raise ContactError("no consistent sliding velocity for a single agent")  # pragma: no cover
 
 
-def _polish(external: FloatArray, contacts: list[Contact], structure: NDArray[np.int8]
-            ) -> FloatArray | None:
+def _polish(
+    external: FloatArray, contacts: list[Contact], structure: NDArray[np.int8]
+) -> FloatArray | None:
     """With each contact's side fixed (+1 apart upwards, -1 downwards, 0 sliding), the
     velocities solve an LP: the tie-break ``min sum |v - e|`` under the dynamics.  Solved by
     HiGHS's simplex with tight tolerances, so that sliding agents move at exactly one speed
@@ -155,27 +156,42 @@ def _polish(external: FloatArray, contacts: list[Contact], structure: NDArray[np
             row[a], row[m + a] = sign, -1.0
             a_ub.append(row)
             b_ub.append(sign * external[a])
-    bounds = [(None, None)] * m + [(0, None)] * m + [
-        (float(st), float(st)) if st != 0 else (-1.0, 1.0) for st in structure]
+    bounds = (
+        [(None, None)] * m
+        + [(0, None)] * m
+        + [(float(st), float(st)) if st != 0 else (-1.0, 1.0) for st in structure]
+    )
     cost = np.concatenate([np.zeros(m), np.ones(m), np.zeros(p)])
-    result = linprog(cost, A_ub=np.array(a_ub), b_ub=np.array(b_ub), A_eq=np.array(a_eq),
-                     b_eq=np.array(b_eq), bounds=bounds, method="highs-ds",
-                     options={"primal_feasibility_tolerance": 1e-10,
-                              "dual_feasibility_tolerance": 1e-10})
+    result = linprog(
+        cost,
+        A_ub=np.array(a_ub),
+        b_ub=np.array(b_ub),
+        A_eq=np.array(a_eq),
+        b_eq=np.array(b_eq),
+        bounds=bounds,
+        method="highs-ds",
+        options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
+    )
     if result.status != 0 or result.x is None:
         return None
     return np.asarray(result.x[:m], dtype=np.float64)
 
 
-def _solve(external: FloatArray, contacts: list[Contact], big: float
-           ) -> tuple[FloatArray, NDArray[np.int8]]:
+def _solve(
+    external: FloatArray, contacts: list[Contact], big: float
+) -> tuple[FloatArray, NDArray[np.int8]]:
     """The MILP: minimise the separation ``sum |d|`` over consistent assignments.  Returns the
     velocities and each contact's side (+1, -1, 0).  Variables: v (m), s, d+, d-, up, down
     (p each)."""
     m, p = external.size, len(contacts)
-    iv, is_, idp, idm, iu, iw = (np.arange(m), m + np.arange(p), m + p + np.arange(p),
-                                 m + 2 * p + np.arange(p), m + 3 * p + np.arange(p),
-                                 m + 4 * p + np.arange(p))
+    iv, is_, idp, idm, iu, iw = (
+        np.arange(m),
+        m + np.arange(p),
+        m + p + np.arange(p),
+        m + 2 * p + np.arange(p),
+        m + 3 * p + np.arange(p),
+        m + 4 * p + np.arange(p),
+    )
     nvar = 5 * p + m
     rows: list[dict[int, float]] = []
     lo: list[float] = []
@@ -193,17 +209,28 @@ def _solve(external: FloatArray, contacts: list[Contact], big: float
         if con.other >= 0:
             dynamics[con.other][s] = dynamics[con.other].get(s, 0.0) + con.gain_back
             # d = v_other - v_agent = d+ - d-
-            add({int(iv[con.other]): 1.0, int(iv[con.agent]): -1.0, int(idp[c]): -1.0,
-                 int(idm[c]): 1.0}, 0.0, 0.0)
+            add(
+                {
+                    int(iv[con.other]): 1.0,
+                    int(iv[con.agent]): -1.0,
+                    int(idp[c]): -1.0,
+                    int(idm[c]): 1.0,
+                },
+                0.0,
+                0.0,
+            )
         else:
             # d = slope - v_agent = d+ - d-
-            add({int(iv[con.agent]): -1.0, int(idp[c]): -1.0, int(idm[c]): 1.0},
-                -con.slope, -con.slope)
-        add({int(idp[c]): 1.0, int(iu[c]): -big}, -np.inf, 0.0)      # d+ > 0 only if up
-        add({int(idm[c]): 1.0, int(iw[c]): -big}, -np.inf, 0.0)      # d- > 0 only if down
-        add({int(iu[c]): 1.0, int(iw[c]): 1.0}, -np.inf, 1.0)         # not both
-        add({s: 1.0, int(iu[c]): -2.0}, -1.0, np.inf)                 # up   => s = +1
-        add({s: 1.0, int(iw[c]): 2.0}, -np.inf, 1.0)                  # down => s = -1
+            add(
+                {int(iv[con.agent]): -1.0, int(idp[c]): -1.0, int(idm[c]): 1.0},
+                -con.slope,
+                -con.slope,
+            )
+        add({int(idp[c]): 1.0, int(iu[c]): -big}, -np.inf, 0.0)  # d+ > 0 only if up
+        add({int(idm[c]): 1.0, int(iw[c]): -big}, -np.inf, 0.0)  # d- > 0 only if down
+        add({int(iu[c]): 1.0, int(iw[c]): 1.0}, -np.inf, 1.0)  # not both
+        add({s: 1.0, int(iu[c]): -2.0}, -1.0, np.inf)  # up   => s = +1
+        add({s: 1.0, int(iw[c]): 2.0}, -np.inf, 1.0)  # down => s = -1
     for a in range(m):
         add(dynamics[a], float(external[a]), float(external[a]))
     cost = np.zeros(nvar)
@@ -219,9 +246,13 @@ def _solve(external: FloatArray, contacts: list[Contact], big: float
     lower[np.concatenate([iu, iw])], upper[np.concatenate([iu, iw])] = 0.0, 1.0
     integrality = np.zeros(nvar)
     integrality[np.concatenate([iu, iw])] = 1
-    result = milp(cost, constraints=LinearConstraint(matrix.tocsr(), lo, hi),
-                  bounds=Bounds(lower, upper), integrality=integrality,
-                  options={"mip_rel_gap": 0.0})
+    result = milp(
+        cost,
+        constraints=LinearConstraint(matrix.tocsr(), lo, hi),
+        bounds=Bounds(lower, upper),
+        integrality=integrality,
+        options={"mip_rel_gap": 0.0},
+    )
     if result.x is None:
         raise ContactError(f"no consistent sliding velocities: {result.message}")
     x = result.x

@@ -110,8 +110,10 @@ def run_demo(out_dir: str | Path) -> bool:
         studies = _run_studies(stage)
         page = _page(rows, all_agree).replace("</body>", _studies_html(stage, studies) + "</body>")
         (stage / "index.html").write_text(page)
-        write_json(stage / "demo.json", {"all_agree_with_report": all_agree, "cases": summary,
-                                         "studies": studies})
+        write_json(
+            stage / "demo.json",
+            {"all_agree_with_report": all_agree, "cases": summary, "studies": studies},
+        )
     return all_agree
 
 
@@ -136,8 +138,10 @@ def _studies_html(stage: Path, studies: dict[str, dict[str, object]]) -> str:
         parts.append(f"<section><h2>{html.escape(name)}</h2>")
         parts.append(f'<p><a href="{folder}/summary.json">summary.json</a></p>')
         for png in sorted((stage / folder).glob("*.png")):
-            parts.append(f'<img style="max-width:100%" alt="{html.escape(png.stem)}" '
-                         f'src="{folder}/{png.name}">')
+            parts.append(
+                f'<img style="max-width:100%" alt="{html.escape(png.stem)}" '
+                f'src="{folder}/{png.name}">'
+            )
         parts.append(f"<pre>{html.escape(_brief(summary))}</pre></section>")
     return "\n".join(parts)
 
@@ -147,7 +151,6 @@ def _brief(summary: dict[str, object]) -> str:
 
     text = json.dumps(summary, indent=1, default=str)
     return text if len(text) < 4000 else text[:4000] + "\n..."
-
 
 
 def _case_html(

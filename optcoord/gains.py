@@ -30,8 +30,9 @@ Objectives (:data:`OBJECTIVES`) distribute the total over the links present in S
 * ``standard``: gain (11), ``alpha_lj = 1 / (|N_l| + 1)``, which ignores the theorem and is the
   one Example 1 shows can fail.
 
-``balanced`` and ``fastest`` are linear programs, solved in cvxpy by Clarabel from one
-parametrised (DPP) problem built once; both also have an exact closed form (the default path,
+``balanced`` and ``fastest`` are linear programs, solved in cvxpy by Clarabel from
+parametrised (DPP) problems built once - one per distinct matrix of the sequence, re-solved
+whenever that matrix is in force; both also have an exact closed form (the default path,
 tested against the LP).  ``report`` and ``standard`` are formulas: per-link caps and ``u_max``
 clip them; link lower bounds apply to the two LP objectives only.
 """
@@ -48,7 +49,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from optcoord.errors import DimensionError
-from optcoord.network import SwitchingSequence, union
+from optcoord.network import SwitchingSequence
 
 __all__ = [
     "CASES",
@@ -124,7 +125,7 @@ def theorem_bounds(
     mask = links[:, :, None]
     high = np.where(mask, seen, -np.inf).max(axis=1)
     low = np.where(mask, seen, np.inf).min(axis=1)
-    has = links.any(axis=1)[:, None] & np.ones_like(x, dtype=bool)
+    has = np.asarray(links.any(axis=1))[:, None] & np.ones_like(x, dtype=bool)
     equal = has & (x == high) & (x == low)
     above = has & ~equal & (x >= high)
     below = has & ~equal & ~above & (x <= low)
@@ -221,7 +222,9 @@ class GainSettings:
         if not (math.isfinite(self.equal_gain) and self.equal_gain > 0):
             raise ValueError(f"equal_gain: expected a finite number > 0, got {self.equal_gain}")
         if not (0.0 <= self.tie_tolerance < 1e-3):
-            raise ValueError(f"tie_tolerance: expected a number in [0, 1e-3), got {self.tie_tolerance}")
+            raise ValueError(
+                f"tie_tolerance: expected a number in [0, 1e-3), got {self.tie_tolerance}"
+            )
         if math.isnan(self.u_max) or self.u_max <= 0:
             raise ValueError(f"u_max: expected a number > 0, got {self.u_max}")
 
@@ -266,8 +269,9 @@ class GainResult:
 class GainSynthesizer:
     """Synthesise Theorem 1/2 gains at every switching instant of one network.
 
-    The cvxpy problem (for the LP path) is built once over every link of the sequence, with
-    the bounds, budgets and present links as DPP parameters, and re-solved per instant.
+    For the LP path, one cvxpy problem per distinct matrix of the sequence is built on first
+    use, with the bounds, budgets and active links as DPP parameters, and re-solved at every
+    instant that matrix is in force.
 
     Parameters
     ----------
@@ -295,15 +299,7 @@ class GainSynthesizer:
             if theorem == 1
             else max(sequence.dwell_upper, sequence.delay_bound)
         )
-        universe = union(list(sequence.matrices)).edges()  # (E, 2) rows (l, j)
-        self.receiver = universe[:, 0]
-        self.sender = universe[:, 1]
-        self._lp: _LinkLP | None = None
-
-    @property
-    def n_links(self) -> int:
-        """Number of links in the union of the sequence."""
-        return int(self.receiver.size)
+        self._lps: dict[int, _LinkLP] = {}  # one parametrised LP per distinct matrix
 
     def links_at(self, k: int) -> NDArray[np.bool_]:
         """``(N, N)`` bool: the links of S(t_k), diagonal excluded."""
@@ -353,7 +349,7 @@ class GainSynthesizer:
         budget = np.where(all_equal, s.equal_gain, (1.0 - s.margin) * bound)
         budget = np.minimum(budget, s.u_max)
         budget[~links.any(axis=1)] = 0.0
-        common = {
+        common: dict[str, Any] = {
             "instant": k,
             "time": float(time),
             "bound": bound,
@@ -377,7 +373,7 @@ class GainSynthesizer:
             keep = active.any(axis=1) | ~links.any(axis=1)
             links = np.where(keep[:, None], active, links)  # never leave an agent without links
         if s.method == "lp":
-            return self._solve_lp(links, budget, common)
+            return self._solve_lp(self.sequence.index_at_instant(k), links, budget, common)
         alpha = self._closed_form(links, budget)
         return GainResult(
             OPTIMAL,
@@ -440,22 +436,27 @@ class GainSynthesizer:
         return _water_fill(lower, upper, self.weights, budget, links)
 
     def _solve_lp(
-        self, links: NDArray[np.bool_], budget: FloatArray, common: dict[str, Any]
+        self, index: int, links: NDArray[np.bool_], budget: FloatArray, common: dict[str, Any]
     ) -> GainResult:
-        if self._lp is None:
-            self._lp = _LinkLP(
+        """Solve the LP of matrix ``index``: built on first use, then only re-parametrised.
+
+        Its variables are the links of that matrix; links switched off at this instant (ties
+        excluded) get zero bounds through the parameters."""
+        lp = self._lps.get(index)
+        if lp is None:
+            full = self.sequence.matrices[index].edges()
+            lp = self._lps[index] = _LinkLP(
                 self.sequence.n_agents,
-                self.receiver,
-                self.sender,
-                self.weights[self.receiver, self.sender],
+                full[:, 0],
+                full[:, 1],
+                self.weights[full[:, 0], full[:, 1]],
                 self.settings.objective,
             )
-        present = links[self.receiver, self.sender]
-        lower = np.where(present, self.lower[self.receiver, self.sender], 0.0)
-        upper = np.where(
-            present, np.minimum(self.cap[self.receiver, self.sender], budget[self.receiver]), 0.0
-        )
-        values, status = self._lp.solve(lower, upper, budget, present, links.any(axis=1))
+        receiver, sender = lp.receiver, lp.sender
+        present = links[receiver, sender]
+        lower = np.where(present, self.lower[receiver, sender], 0.0)
+        upper = np.where(present, np.minimum(self.cap[receiver, sender], budget[receiver]), 0.0)
+        values, status = lp.solve(lower, upper, budget, present, np.asarray(links.any(axis=1)))
         k = common["instant"]
         if values is None:
             return GainResult(
@@ -466,7 +467,7 @@ class GainSynthesizer:
                 **common,
             )
         alpha = np.zeros(links.shape)
-        alpha[self.receiver, self.sender] = np.clip(values, lower, upper)
+        alpha[receiver, sender] = np.clip(values, lower, upper)
         if status == "optimal":
             return GainResult(
                 OPTIMAL,
@@ -558,7 +559,7 @@ def _greedy_fill(
 
 
 class _LinkLP:
-    """One cvxpy problem over every link of the sequence; bounds and budgets are parameters."""
+    """One cvxpy problem over the links of one matrix; bounds and budgets are parameters."""
 
     def __init__(
         self,
@@ -570,6 +571,7 @@ class _LinkLP:
     ) -> None:
         e = receiver.size
         self.n = n
+        self.receiver, self.sender = receiver, sender
         self.lower = cp.Parameter(e, nonneg=True)
         self.upper = cp.Parameter(e, nonneg=True)
         self.budget = cp.Parameter(n, nonneg=True)

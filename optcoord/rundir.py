@@ -76,8 +76,9 @@ def read_run(directory: str | Path, n_agents: int) -> RunData:
     if tk.ndim != 1 or np.any(np.diff(tk) <= 0) or (tk.size and tk[0] < 0):
         raise SpecError(name, "switch_times", "expected increasing times >= 0, shape (K,)")
     if alpha.shape != (tk.size, n_agents, n_agents):
-        raise SpecError(name, "alpha", f"expected shape ({tk.size}, {n_agents}, {n_agents}), "
-                                       f"got {alpha.shape}")
+        raise SpecError(
+            name, "alpha", f"expected shape ({tk.size}, {n_agents}, {n_agents}), got {alpha.shape}"
+        )
     info: dict[str, Any] = {}
     meta = Path(directory) / "run.json"
     if meta.exists():

@@ -53,11 +53,16 @@ def require_single_integrators(problem: MultiagentProblem) -> np.ndarray:
         raise SpecError(problem.source, "agents", "sign consensus needs [[agents]] with `initial`")
     for i, agent in enumerate(problem.agents):
         _, _, f, g = agent.sympy_model()
-        if agent.n_states != agent.n_inputs or any(sympy.simplify(e) != 0 for e in f) or \
-                sympy.simplify(g - sympy.eye(agent.n_states)) != sympy.zeros(*g.shape):
-            raise SpecError(problem.source, f"agents[{i}]",
-                            "sign consensus (report (8)) needs single integrators x' = u "
-                            "(f = 0, g = identity)")
+        if (
+            agent.n_states != agent.n_inputs
+            or any(sympy.simplify(e) != 0 for e in f)
+            or sympy.simplify(g - sympy.eye(agent.n_states)) != sympy.zeros(*g.shape)
+        ):
+            raise SpecError(
+                problem.source,
+                f"agents[{i}]",
+                "sign consensus (report (8)) needs single integrators x' = u (f = 0, g = identity)",
+            )
     return np.asarray(problem.initial, dtype=np.float64)
 
 
@@ -69,9 +74,14 @@ def default_horizon(problem: MultiagentProblem) -> float:
     return problem.network.t0 + 100.0 * float(problem.network.dwell.sum())
 
 
-def run_sign_consensus(problem: MultiagentProblem, *, theorem: int | None = None,
-                       objective: str | None = None, horizon: float | None = None,
-                       progress: Callable[[float], None] | None = None) -> SignConsensusRun:
+def run_sign_consensus(
+    problem: MultiagentProblem,
+    *,
+    theorem: int | None = None,
+    objective: str | None = None,
+    horizon: float | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> SignConsensusRun:
     """Synthesise gains at every switching instant, simulate exactly, and check the result."""
     x0 = require_single_integrators(problem)
     options = dict(problem.gains)
@@ -88,19 +98,34 @@ def run_sign_consensus(problem: MultiagentProblem, *, theorem: int | None = None
         raise SpecError(problem.source, f"gains.{key}", text) from exc
     end = default_horizon(problem) if horizon is None else horizon
     if not math.isfinite(end) or end <= problem.network.t0:
-        raise SpecError(problem.source, "--horizon",
-                        f"expected a time after t0 = {problem.network.t0:g} s, got {end}")
+        raise SpecError(
+            problem.source,
+            "--horizon",
+            f"expected a time after t0 = {problem.network.t0:g} s, got {end}",
+        )
     traj = simulate_event_driven(problem.network, x0, synth, horizon=end, progress=progress)
     mats = _matrices(problem, traj.matrix_index)
     return SignConsensusRun(
-        trajectory=traj, theorem=chosen_theorem, objective=settings.objective,
+        trajectory=traj,
+        theorem=chosen_theorem,
+        objective=settings.objective,
         gain_conditions=check_gain_conditions(
-            traj.t, traj.x, traj.switch_times, mats, traj.alpha,
-            dwell_upper=problem.network.dwell_upper, delay=problem.network.delay,
-            theorem=chosen_theorem),
+            traj.t,
+            traj.x,
+            traj.switch_times,
+            mats,
+            traj.alpha,
+            dwell_upper=problem.network.dwell_upper,
+            delay=problem.network.delay,
+            theorem=chosen_theorem,
+        ),
         lyapunov=check_sign_consensus_lyapunov(
-            traj.t, traj.x, traj.switch_times, mats,
-            delay_bound=problem.network.delay_bound if chosen_theorem == 2 else 0.0),
+            traj.t,
+            traj.x,
+            traj.switch_times,
+            mats,
+            delay_bound=problem.network.delay_bound if chosen_theorem == 2 else 0.0,
+        ),
     )
 
 
@@ -110,7 +135,9 @@ def _matrices(problem: MultiagentProblem, index: np.ndarray) -> np.ndarray:
     return np.asarray([dense[i] for i in index]).reshape(len(index), n, n)
 
 
-def write_run(out_dir: str | Path, problem: MultiagentProblem, run: SignConsensusRun) -> dict[str, Any]:
+def write_run(
+    out_dir: str | Path, problem: MultiagentProblem, run: SignConsensusRun
+) -> dict[str, Any]:
     """Write run.npz, run.json and run.png, whole or not at all; returns the run.json data."""
     traj = run.trajectory
     info = {
@@ -131,12 +158,21 @@ def write_run(out_dir: str | Path, problem: MultiagentProblem, run: SignConsensu
         "holds": run.holds,
     }
     with staged_directory(out_dir) as stage:
-        np.savez_compressed(stage / "run.npz", t=traj.t, x=traj.x, switch_times=traj.switch_times,
-                            alpha=traj.alpha, matrix_index=traj.matrix_index,
-                            matrices=_matrices(problem, traj.matrix_index))
+        np.savez_compressed(
+            stage / "run.npz",
+            t=traj.t,
+            x=traj.x,
+            switch_times=traj.switch_times,
+            alpha=traj.alpha,
+            matrix_index=traj.matrix_index,
+            matrices=_matrices(problem, traj.matrix_index),
+        )
         write_json(stage / "run.json", info)
-        title = ("standard gains (11), which ignore the theorem" if run.objective == "standard"
-                 else f"Theorem {run.theorem} gains, objective {run.objective}")
+        title = (
+            "standard gains (11), which ignore the theorem"
+            if run.objective == "standard"
+            else f"Theorem {run.theorem} gains, objective {run.objective}"
+        )
         (stage / "run.png").write_bytes(figure_png(plot_run(traj, title=title)))
     return json.loads(json.dumps(info, default=str))
 
@@ -162,16 +198,30 @@ def plot_run(traj: Trajectory, *, title: str = "") -> Figure:
     return fig
 
 
-def check_run(problem: MultiagentProblem, data: RunData, *, theorem: int | None = None
-              ) -> tuple[Verdict, Verdict]:
+def check_run(
+    problem: MultiagentProblem, data: RunData, *, theorem: int | None = None
+) -> tuple[Verdict, Verdict]:
     """Re-check a run directory written by anyone against the problem's network."""
     chosen = theorem or int(data.info.get("theorem", problem.gains.get("theorem", 1)))
     net = problem.network
     index = np.asarray([net.index_at_time(float(t)) for t in data.switch_times], dtype=np.intp)
     mats = _matrices(problem, index)
     return (
-        check_gain_conditions(data.t, data.x, data.switch_times, mats, data.alpha,
-                              dwell_upper=net.dwell_upper, delay=net.delay, theorem=chosen),
-        check_sign_consensus_lyapunov(data.t, data.x, data.switch_times, mats,
-                                      delay_bound=net.delay_bound if chosen == 2 else 0.0),
+        check_gain_conditions(
+            data.t,
+            data.x,
+            data.switch_times,
+            mats,
+            data.alpha,
+            dwell_upper=net.dwell_upper,
+            delay=net.delay,
+            theorem=chosen,
+        ),
+        check_sign_consensus_lyapunov(
+            data.t,
+            data.x,
+            data.switch_times,
+            mats,
+            delay_bound=net.delay_bound if chosen == 2 else 0.0,
+        ),
     )

@@ -21,14 +21,15 @@ where the event-driven simulation slides.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
-import scipy.sparse as sp
 
 from optcoord.contacts import Contact, contact_velocities
 from optcoord.errors import DimensionError
@@ -165,8 +166,9 @@ class _History:
     def x(self) -> FloatArray:
         return self._x[: self.size]
 
-    def signal(self, agents: NDArray[np.intp], times: FloatArray
-               ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def signal(
+        self, agents: NDArray[np.intp], times: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Value, right slope and next breakpoint time of ``x_agents`` at ``times`` (past)."""
         t, x = self.t, self.x
         # a time within rounding of a breakpoint is at the breakpoint (t_k - tau + tau != t_k)
@@ -177,15 +179,17 @@ class _History:
         j = np.minimum(i + 1, t.size - 1)
         span = t[j] - t[i]
         has_next = j > i
-        slope = np.where(has_next & ~before,
-                         (x[j, agents] - x[i, agents]) / np.where(has_next, span, 1.0), 0.0)
+        slope = np.where(
+            has_next & ~before, (x[j, agents] - x[i, agents]) / np.where(has_next, span, 1.0), 0.0
+        )
         value = np.where(before, x[0, agents], x[i, agents] + slope * (times - t[i]))
         nxt = np.where(before, t[0], self.next_kink(agents, times))
         return value, slope, nxt
 
 
-def _velocities(x: FloatArray, alpha: FloatArray, delay: FloatArray, hist: _History, t: float,
-                tol: float) -> tuple[FloatArray, FloatArray, dict[str, FloatArray]]:
+def _velocities(
+    x: FloatArray, alpha: FloatArray, delay: FloatArray, hist: _History, t: float, tol: float
+) -> tuple[FloatArray, FloatArray, dict[str, Any]]:
     """Velocities at time t (one coordinate) and the data for the next-event search."""
     n = x.size
     recv, send = np.nonzero(alpha > 0)
@@ -204,15 +208,42 @@ def _velocities(x: FloatArray, alpha: FloatArray, delay: FloatArray, hist: _Hist
     np.add.at(external, recv[~touching], gains[~touching] * np.sign(gap[~touching]))
     v = external.copy()
     if touching.any():
-        _solve_contacts(v, external, recv[touching], send[touching], gains[touching],
-                        delayed[touching], slope[touching], alpha, n)
-    return v, slope, {"recv": recv, "send": send, "gap": gap, "delayed": delayed,
-                      "touching": touching, "next_break": nxt}
+        _solve_contacts(
+            v,
+            external,
+            recv[touching],
+            send[touching],
+            gains[touching],
+            delayed[touching],
+            slope[touching],
+            alpha,
+            n,
+        )
+    return (
+        v,
+        slope,
+        {
+            "recv": recv,
+            "send": send,
+            "gap": gap,
+            "delayed": delayed,
+            "touching": touching,
+            "next_break": nxt,
+        },
+    )
 
 
-def _solve_contacts(v: FloatArray, external: FloatArray, recv: NDArray[np.intp],
-                    send: NDArray[np.intp], gains: FloatArray, delayed: NDArray[np.bool_],
-                    slope: FloatArray, alpha: FloatArray, n: int) -> None:
+def _solve_contacts(
+    v: FloatArray,
+    external: FloatArray,
+    recv: NDArray[np.intp],
+    send: NDArray[np.intp],
+    gains: FloatArray,
+    delayed: NDArray[np.bool_],
+    slope: FloatArray,
+    alpha: FloatArray,
+    n: int,
+) -> None:
     """Fill ``v`` for the agents in contact, group by group (undelayed contacts couple).
 
     An undelayed contact of a with b means ``x_a = x_b``, so b's link to a (if any) is in
@@ -222,21 +253,34 @@ def _solve_contacts(v: FloatArray, external: FloatArray, recv: NDArray[np.intp],
     graph = sp.csr_array((np.ones(int(und.sum())), (recv[und], send[und])), shape=(n, n))
     _, group = connected_components(graph, directed=True, connection="weak")
     involved = np.unique(np.concatenate([recv, send[und]]))
-    pairs = {(min(int(a), int(b)), max(int(a), int(b))) for a, b in zip(recv[und], send[und],
-                                                                        strict=True)}
+    pairs = {
+        (min(int(a), int(b)), max(int(a), int(b)))
+        for a, b in zip(recv[und], send[und], strict=True)
+    }
     for g in np.unique(group[involved]):
         members = involved[group[involved] == g]
         local = {int(a): i for i, a in enumerate(members)}
-        contacts = [Contact(local[a], local[b], float(alpha[a, b]), float(alpha[b, a]))
-                    for a, b in sorted(pairs) if a in local]
-        contacts += [Contact(local[int(r)], -1, float(a), slope=float(q))
-                     for r, a, d, q in zip(recv, gains, delayed, slope, strict=True)
-                     if d and int(r) in local]
+        contacts = [
+            Contact(local[a], local[b], float(alpha[a, b]), float(alpha[b, a]))
+            for a, b in sorted(pairs)
+            if a in local
+        ]
+        contacts += [
+            Contact(local[int(r)], -1, float(a), slope=float(q))
+            for r, a, d, q in zip(recv, gains, delayed, slope, strict=True)
+            if d and int(r) in local
+        ]
         v[members] = contact_velocities(external[members], contacts)
 
 
-def _next_event(t: float, t_end: float, v: FloatArray, slope: FloatArray,
-                data: dict[str, FloatArray], speed_bound: float) -> float:
+def _next_event(
+    t: float,
+    t_end: float,
+    v: FloatArray,
+    slope: FloatArray,
+    data: dict[str, Any],
+    speed_bound: float,
+) -> float:
     """The next event: a crossing, a delayed breakpoint that matters, or the interval's end.
 
     A delayed signal is linear only up to its next breakpoint.  A crossing predicted before it
@@ -250,16 +294,24 @@ def _next_event(t: float, t_end: float, v: FloatArray, slope: FloatArray,
     rate = np.where(delayed, slope, v[send]) - v[recv]
     closing = ~touching & (gap * rate < 0)
     cross = np.where(closing, t - gap / np.where(closing, rate, 1.0), np.inf)
-    nb = np.where(delayed & (data["next_break"] > t + 1e-12 * (1.0 + abs(t))),
-                  data["next_break"], np.inf)
+    nb = np.where(
+        delayed & (data["next_break"] > t + 1e-12 * (1.0 + abs(t))), data["next_break"], np.inf
+    )
     earliest = t + np.abs(gap) / (np.abs(v[recv]) + speed_bound + 1e-300)
     revisit = np.where(touching, nb, np.where(cross <= nb, np.inf, np.maximum(nb, earliest)))
     candidate = np.minimum(np.where(cross <= nb, cross, np.inf), revisit)
     return float(min(candidate.min(initial=np.inf), t_end))
 
 
-def _advance_coordinate(hist: _History, x: FloatArray, alpha: FloatArray, delay: FloatArray,
-                        t: float, t_end: float, budget: int) -> tuple[FloatArray, int]:
+def _advance_coordinate(
+    hist: _History,
+    x: FloatArray,
+    alpha: FloatArray,
+    delay: FloatArray,
+    t: float,
+    t_end: float,
+    budget: int,
+) -> tuple[FloatArray, int]:
     """Event-driven integration of one coordinate over [t, t_end); returns x(t_end), events."""
     events = 0
     own_speed = float(alpha.sum(axis=1).max(initial=0.0))
@@ -296,18 +348,28 @@ def _check_inputs(sequence: SwitchingSequence, x0: ArrayLike, horizon: float) ->
     x = np.asarray(x0, dtype=np.float64)
     x = x[:, None] if x.ndim == 1 else x
     if x.ndim != 2 or x.shape[0] != sequence.n_agents:
-        raise DimensionError(f"x0: expected shape ({sequence.n_agents},) or "
-                             f"({sequence.n_agents}, n), got {np.shape(x0)}")
+        raise DimensionError(
+            f"x0: expected shape ({sequence.n_agents},) or "
+            f"({sequence.n_agents}, n), got {np.shape(x0)}"
+        )
     if not np.all(np.isfinite(x)):
         raise DimensionError("x0: initial states must be finite")
     if not np.isfinite(horizon) or horizon <= sequence.t0:
-        raise DimensionError(f"horizon: expected a finite time > t0 = {sequence.t0:g}, got {horizon}")
+        raise DimensionError(
+            f"horizon: expected a finite time > t0 = {sequence.t0:g}, got {horizon}"
+        )
     return x
 
 
-def simulate_event_driven(sequence: SwitchingSequence, x0: ArrayLike, gain_rule: GainRule | Any,
-                          *, horizon: float, max_events: int = 1_000_000,
-                          progress: Callable[[float], None] | None = None) -> Trajectory:
+def simulate_event_driven(
+    sequence: SwitchingSequence,
+    x0: ArrayLike,
+    gain_rule: GainRule | Any,
+    *,
+    horizon: float,
+    max_events: int = 1_000_000,
+    progress: Callable[[float], None] | None = None,
+) -> Trajectory:
     """Exact event-driven simulation of the closed loop on ``[t0, horizon]``.
 
     Parameters
@@ -325,14 +387,29 @@ def simulate_event_driven(sequence: SwitchingSequence, x0: ArrayLike, gain_rule:
     progress : callable, optional
         Called with the current time after each switching interval.
     """
-    return _closed_loop(sequence, x0, gain_rule, horizon, progress,
-                        lambda hists, x, alpha, t, t_end, left: _interval_event(
-                            hists, x, alpha, sequence.delay, t, t_end, left),
-                        max_events, "event")
+    return _closed_loop(
+        sequence,
+        x0,
+        gain_rule,
+        horizon,
+        progress,
+        lambda hists, x, alpha, t, t_end, left: _interval_event(
+            hists, x, alpha, sequence.delay, t, t_end, left
+        ),
+        max_events,
+        "event",
+    )
 
 
-def _interval_event(hists: list[_History], x: FloatArray, alpha: FloatArray, delay: FloatArray,
-                    t: float, t_end: float, left: int) -> tuple[FloatArray, int]:
+def _interval_event(
+    hists: list[_History],
+    x: FloatArray,
+    alpha: FloatArray,
+    delay: FloatArray,
+    t: float,
+    t_end: float,
+    left: int,
+) -> tuple[FloatArray, int]:
     out = np.empty_like(x)
     total = 0
     for d, hist in enumerate(hists):
@@ -341,21 +418,28 @@ def _interval_event(hists: list[_History], x: FloatArray, alpha: FloatArray, del
     return out, total
 
 
-def simulate_fixed_step(sequence: SwitchingSequence, x0: ArrayLike, gain_rule: GainRule | Any,
-                        *, horizon: float, step: float,
-                        progress: Callable[[float], None] | None = None) -> Trajectory:
+def simulate_fixed_step(
+    sequence: SwitchingSequence,
+    x0: ArrayLike,
+    gain_rule: GainRule | Any,
+    *,
+    horizon: float,
+    step: float,
+    progress: Callable[[float], None] | None = None,
+) -> Trajectory:
     """Explicit Euler with ``sgn(0) = 0`` and step ``step`` (aligned to switching instants)."""
     if not np.isfinite(step) or step <= 0:
         raise DimensionError(f"step: expected a number > 0, got {step}")
     delay = sequence.delay
 
-    def interval(hists: list[_History], x: FloatArray, alpha: FloatArray, t: float,
-                 t_end: float, left: int) -> tuple[FloatArray, int]:
+    def interval(
+        hists: list[_History], x: FloatArray, alpha: FloatArray, t: float, t_end: float, left: int
+    ) -> tuple[FloatArray, int]:
         steps = max(1, int(np.ceil((t_end - t) / step - 1e-9)))
         grid = np.linspace(t, t_end, steps + 1)
         recv, send = np.nonzero(alpha > 0)
         gains, tau = alpha[recv, send], delay[recv, send]
-        for a, b in zip(grid[:-1], grid[1:], strict=True):
+        for a, b in itertools.pairwise(grid):
             new = np.empty_like(x)
             for d, hist in enumerate(hists):
                 y = np.where(tau > 0, hist.signal(send, a - tau)[0], x[send, d])
@@ -370,9 +454,16 @@ def simulate_fixed_step(sequence: SwitchingSequence, x0: ArrayLike, gain_rule: G
     return _closed_loop(sequence, x0, gain_rule, horizon, progress, interval, 10**12, "fixed_step")
 
 
-def _closed_loop(sequence: SwitchingSequence, x0: ArrayLike, gain_rule: Any, horizon: float,
-                 progress: Callable[[float], None] | None, interval: Any, max_events: int,
-                 method: str) -> Trajectory:
+def _closed_loop(
+    sequence: SwitchingSequence,
+    x0: ArrayLike,
+    gain_rule: Any,
+    horizon: float,
+    progress: Callable[[float], None] | None,
+    interval: Any,
+    max_events: int,
+    method: str,
+) -> Trajectory:
     x = _check_inputs(sequence, x0, horizon)
     rule = gain_rule.synthesize if hasattr(gain_rule, "synthesize") else gain_rule
     n, dims = x.shape
@@ -392,19 +483,30 @@ def _closed_loop(sequence: SwitchingSequence, x0: ArrayLike, gain_rule: Any, hor
         x, used = interval(hists, x, alphas[-1], float(t_k), float(t_end), max_events - events)
         events += used
         if events >= max_events:
-            status, message = EVENT_LIMIT, f"stopped after {events} events at t = {hists[0].t[-1]:g}"
+            status, message = (
+                EVENT_LIMIT,
+                f"stopped after {events} events at t = {hists[0].t[-1]:g}",
+            )
             break
         if progress is not None:
             progress(float(t_end))
     t_all, x_all = _merge(hists)
     if status == COMPLETED:
-        message = f"simulated to t = {horizon:g} s ({events} {'events' if method == 'event' else 'steps'})"
+        unit = "events" if method == "event" else "steps"
+        message = f"simulated to t = {horizon:g} s ({events} {unit})"
     return Trajectory(
-        t=t_all, x=x_all, switch_times=np.asarray(times[: len(alphas)]),
+        t=t_all,
+        x=x_all,
+        switch_times=np.asarray(times[: len(alphas)]),
         alpha=np.asarray(alphas).reshape(len(alphas), n, n),
-        matrix_index=np.asarray(index, dtype=np.intp), gain_results=tuple(results),
-        status=status, success=status == COMPLETED, message=message, events=events,
-        horizon=float(horizon), method=method,
+        matrix_index=np.asarray(index, dtype=np.intp),
+        gain_results=tuple(results),
+        status=status,
+        success=status == COMPLETED,
+        message=message,
+        events=events,
+        horizon=float(horizon),
+        method=method,
     )
 
 
@@ -414,8 +516,14 @@ def _merge(hists: list[_History]) -> tuple[FloatArray, FloatArray]:
     return times, np.asarray(x, dtype=np.float64)
 
 
-def simulate_linear_consensus(sequence: SwitchingSequence, x0: ArrayLike, gain_rule: Any, *,
-                              horizon: float, samples_per_interval: int = 20) -> Trajectory:
+def simulate_linear_consensus(
+    sequence: SwitchingSequence,
+    x0: ArrayLike,
+    gain_rule: Any,
+    *,
+    horizon: float,
+    samples_per_interval: int = 20,
+) -> Trajectory:
     """The linear cooperative control (10), ``u_l = sum_j alpha_lj (x_j - x_l)``, for comparison.
 
     Exact: on each interval ``x' = -L_alpha x`` with ``L_alpha = diag(alpha 1) - alpha``, so
@@ -451,9 +559,16 @@ def simulate_linear_consensus(sequence: SwitchingSequence, x0: ArrayLike, gain_r
         alphas.append(alpha)
         index.append(sequence.index_at_instant(k))
     return Trajectory(
-        t=np.concatenate(t_out), x=np.concatenate(x_out), switch_times=np.asarray(times[: len(alphas)]),
+        t=np.concatenate(t_out),
+        x=np.concatenate(x_out),
+        switch_times=np.asarray(times[: len(alphas)]),
         alpha=np.asarray(alphas).reshape(len(alphas), n, n),
-        matrix_index=np.asarray(index, dtype=np.intp), gain_results=tuple(results),
-        status=status, success=status == COMPLETED, message=message, events=len(alphas),
-        horizon=float(horizon), method="linear",
+        matrix_index=np.asarray(index, dtype=np.intp),
+        gain_results=tuple(results),
+        status=status,
+        success=status == COMPLETED,
+        message=message,
+        events=len(alphas),
+        horizon=float(horizon),
+        method="linear",
     )

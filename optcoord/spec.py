@@ -48,8 +48,18 @@ SCHEMA: dict[str, frozenset[str]] = {
     ),
     "cost": frozenset({"Q", "R"}),
     "gains": frozenset(
-        {"theorem", "objective", "horizon", "margin", "equal_gain", "u_max", "link_cap",
-         "link_lower", "link_weights", "method"}
+        {
+            "theorem",
+            "objective",
+            "horizon",
+            "margin",
+            "equal_gain",
+            "u_max",
+            "link_cap",
+            "link_lower",
+            "link_weights",
+            "method",
+        }
     ),
 }
 """The keys allowed in each table of a problem file."""
@@ -493,8 +503,7 @@ class _Reader:
             elif key in ("horizon", "equal_gain", "u_max"):
                 out[key] = self.number(raw, at, minimum=0.0, strict=True)
             else:  # link_cap, link_lower, link_weights: one number or an N x N matrix
-                arr = (self.array(raw, at, [n, n]) if isinstance(raw, list)
-                       else self.number(raw, at))
+                arr = self.array(raw, at, [n, n]) if isinstance(raw, list) else self.number(raw, at)
                 low = np.min(arr)
                 if (key == "link_lower" and low < 0) or (key != "link_lower" and low <= 0):
                     rel = ">= 0" if key == "link_lower" else "> 0"

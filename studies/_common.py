@@ -32,8 +32,9 @@ def consensus_time(traj: Trajectory, *, fraction: float = 0.01) -> float | None:
     return float(t0 + (s0 - level) * (t1 - t0) / (s0 - s1)) if s0 != s1 else float(t1)
 
 
-def spread_figure(runs: Mapping[str, Trajectory], *, title: str, coordinate_names: tuple[str, ...]
-                  = ()) -> Figure:
+def spread_figure(
+    runs: Mapping[str, Trajectory], *, title: str, coordinate_names: tuple[str, ...] = ()
+) -> Figure:
     """One panel of states per run and a shared panel of spreads (log scale)."""
     fig = Figure(figsize=(7.5, 2.4 * (len(runs) + 1)))
     axes = fig.subplots(len(runs) + 1, 1, sharex=True, squeeze=False)[:, 0]
@@ -56,8 +57,9 @@ def spread_figure(runs: Mapping[str, Trajectory], *, title: str, coordinate_name
     return fig
 
 
-def save_study(out_dir: str | Path, figures: Mapping[str, Figure], summary: Mapping[str, Any]
-               ) -> Path:
+def save_study(
+    out_dir: str | Path, figures: Mapping[str, Figure], summary: Mapping[str, Any]
+) -> Path:
     """Write ``<name>.png`` for each figure and ``summary.json``; returns the directory."""
     with staged_directory(out_dir) as stage:
         for name, fig in figures.items():

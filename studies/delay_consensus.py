@@ -43,9 +43,9 @@ def _random_network(seed: int) -> tuple[list[np.ndarray], np.ndarray, np.ndarray
 
 def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     """Run every case; write one figure per network and summary.json."""
-    horizon = 6.0 if quick else 30.0
+    horizon = 15.0 if quick else 30.0
     mats, tau_random, x_random = _random_network(7)
-    networks = {
+    networks: dict[str, tuple[Any, Any, Any]] = {
         "example1_tau0.05": (SEQUENCE_5, 0.05, X0),
         "example1_tau0.3": (SEQUENCE_5, 0.3, X0),
         "random5_tau_up_to_0.2": (mats, tau_random, x_random),
@@ -55,16 +55,26 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     for name, (matrices, tau, x0) in networks.items():
         seq = SwitchingSequence(matrices, 0.1, periodic=True, delay=tau)
         runs = {}
-        for label, objective in (("standard gains (11)", "standard"),
-                                 ("Theorem 2 gains", "balanced")):
+        for label, objective in (
+            ("standard gains (11)", "standard"),
+            ("Theorem 2 gains", "balanced"),
+        ):
             synth = GainSynthesizer(seq, theorem=2, settings=GainSettings(objective=objective))
             traj = simulate_event_driven(seq, x0, synth, horizon=horizon)
             used = [np.asarray(matrices[i]) for i in traj.matrix_index]
-            gains = check_gain_conditions(traj.t, traj.x, traj.switch_times, used, traj.alpha,
-                                          dwell_upper=seq.dwell_upper, delay=seq.delay,
-                                          theorem=2)
-            lyap = check_sign_consensus_lyapunov(traj.t, traj.x, traj.switch_times, used,
-                                                 delay_bound=seq.delay_bound)
+            gains = check_gain_conditions(
+                traj.t,
+                traj.x,
+                traj.switch_times,
+                used,
+                traj.alpha,
+                dwell_upper=seq.dwell_upper,
+                delay=seq.delay,
+                theorem=2,
+            )
+            lyap = check_sign_consensus_lyapunov(
+                traj.t, traj.x, traj.switch_times, used, delay_bound=seq.delay_bound
+            )
             runs[label] = traj
             summary["cases"].setdefault(name, {})[label] = {
                 "delay_bound": seq.delay_bound,
@@ -88,7 +98,9 @@ def main() -> None:
     summary = run(args.out, quick=args.quick)
     for case, runs in summary["cases"].items():
         for label, r in runs.items():
-            print(f"{case:24s} {label:20s} spread {r['spread_initial']:.3g} -> {r['spread_end']:.3g}")
+            print(
+                f"{case:24s} {label:20s} spread {r['spread_initial']:.3g} -> {r['spread_end']:.3g}"
+            )
     print(f"wrote {args.out}")
 
 

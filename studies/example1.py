@@ -13,8 +13,6 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from optcoord.gains import GainSettings, GainSynthesizer
 from optcoord.network import SwitchingSequence
 from optcoord.simulate import simulate_event_driven
@@ -33,14 +31,16 @@ X0 = (0.01, -0.01, 0.1)
 def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     """Simulate both designs; write fig1_standard.png, fig2_theorem1.png and summary.json."""
     seq = SwitchingSequence(SEQUENCE_5, 0.1, periodic=True)
-    horizon = 6.0 if quick else 30.0
-    runs, summary = {}, {"horizon": horizon, "x0": X0, "dwell": 0.1, "runs": {}}
+    horizon = 15.0 if quick else 30.0
+    runs: dict[str, Any] = {}
+    summary: dict[str, Any] = {"horizon": horizon, "x0": X0, "dwell": 0.1, "runs": {}}
     for objective in ("standard", "balanced", "report"):
         synth = GainSynthesizer(seq, theorem=1, settings=GainSettings(objective=objective))
         traj = simulate_event_driven(seq, X0, synth, horizon=horizon)
         mats = [SEQUENCE_5[i] for i in traj.matrix_index]
-        gains = check_gain_conditions(traj.t, traj.x, traj.switch_times, mats, traj.alpha,
-                                      dwell_upper=seq.dwell_upper)
+        gains = check_gain_conditions(
+            traj.t, traj.x, traj.switch_times, mats, traj.alpha, dwell_upper=seq.dwell_upper
+        )
         lyap = check_sign_consensus_lyapunov(traj.t, traj.x, traj.switch_times, mats)
         late = traj.spread[traj.t >= horizon / 2, 0]
         runs[objective] = traj
@@ -55,12 +55,17 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
             "lyapunov_message": lyap.message,
         }
     figures = {
-        "fig1_standard": spread_figure({"standard gains (11)": runs["standard"]},
-                                       title="Example 1, standard gains (11): no consensus"),
+        "fig1_standard": spread_figure(
+            {"standard gains (11)": runs["standard"]},
+            title="Example 1, standard gains (11): no consensus",
+        ),
         "fig2_theorem1": spread_figure(
-            {"Theorem 1 gains, balanced": runs["balanced"],
-             "Theorem 1 gains, report's choice (12)": runs["report"]},
-            title="Example 1, Theorem 1 gains: consensus"),
+            {
+                "Theorem 1 gains, balanced": runs["balanced"],
+                "Theorem 1 gains, report's choice (12)": runs["report"],
+            },
+            title="Example 1, Theorem 1 gains: consensus",
+        ),
     }
     save_study(out_dir, figures, summary)
     return summary
@@ -73,8 +78,10 @@ def main() -> None:
     args = parser.parse_args()
     summary = run(args.out, quick=args.quick)
     for name, r in summary["runs"].items():
-        print(f"{name:9s} spread at t = {summary['horizon']:g}: {r['spread_end']:.3g} "
-              f"(min over the second half {r['spread_min_second_half']:.3g})")
+        print(
+            f"{name:9s} spread at t = {summary['horizon']:g}: {r['spread_end']:.3g} "
+            f"(min over the second half {r['spread_min_second_half']:.3g})"
+        )
     print(f"wrote {args.out}")
 
 

@@ -15,8 +15,8 @@ each coordinate with its own sign.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -39,7 +39,9 @@ SQUARE = ((0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0))
 DWELL = 0.05
 
 
-def _per_coordinate(seq: SwitchingSequence, x0: np.ndarray, make: Any, horizon: float) -> Trajectory:
+def _per_coordinate(
+    seq: SwitchingSequence, x0: np.ndarray, make: Any, horizon: float
+) -> Trajectory:
     """x and y as two scalar consensus problems with their own gains (as the paper's x and y
     domains), merged into one (T, N, 2) trajectory on the union of the breakpoints."""
     parts = [make(seq, x0[:, d], horizon) for d in range(x0.shape[1])]
@@ -49,8 +51,9 @@ def _per_coordinate(seq: SwitchingSequence, x0: np.ndarray, make: Any, horizon: 
 
 
 def _sign(settings: GainSettings) -> Any:
-    return lambda seq, x0, h: simulate_event_driven(seq, x0, GainSynthesizer(
-        seq, settings=settings), horizon=h)
+    return lambda seq, x0, h: simulate_event_driven(
+        seq, x0, GainSynthesizer(seq, settings=settings), horizon=h
+    )
 
 
 def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
@@ -61,14 +64,18 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     designs: dict[str, Any] = {
         "sign control, gain (14)": _sign(standard),
         "sign control, Theorem 1 gains (balanced)": _sign(GainSettings()),
-        "sign control, Theorem 1 gains (balanced, ties not excluded)":
-            _sign(GainSettings(exclude_ties=False)),
+        "sign control, Theorem 1 gains (balanced, ties not excluded)": _sign(
+            GainSettings(exclude_ties=False)
+        ),
         "sign control, Theorem 1 report's choice (12)": _sign(GainSettings(objective="report")),
         "linear control (10), gain (14)": lambda sq, x0, h: simulate_linear_consensus(
-            sq, x0, GainSynthesizer(sq, settings=standard), horizon=h),
+            sq, x0, GainSynthesizer(sq, settings=standard), horizon=h
+        ),
     }
     summary: dict[str, Any] = {
-        "x0": X0, "dwell": DWELL, "horizon": horizon,
+        "x0": X0,
+        "dwell": DWELL,
+        "horizon": horizon,
         "sequence_complete": check_sequence(SEQUENCE_18, periodic=True).holds,
         "paper_quotes_s": {"sign": 3.6, "linear": 4.7},
         "consensus_definition": "spread (max over x and y) stays below 1% of its initial value",
@@ -89,13 +96,18 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     summary["square_corners"] = {
         "x0": SQUARE,
         "spread_end": square.spread[-1],
-        "note": ("from the corners of a square every listening agent is tied with one "
-                 "neighbour and pulled by the other with an equal gain: sign control does not "
-                 "move (a Filippov equilibrium that is not consensus)"),
+        "note": (
+            "from the corners of a square every listening agent is tied with one "
+            "neighbour and pulled by the other with an equal gain: sign control does not "
+            "move (a Filippov equilibrium that is not consensus)"
+        ),
     }
     shown = {k: v for k, v in runs.items() if "not excluded" not in k}
-    fig = spread_figure(shown, title="Four agents, sequence (18): sign vs linear control",
-                        coordinate_names=("x", "y"))
+    fig = spread_figure(
+        shown,
+        title="Four agents, sequence (18): sign vs linear control",
+        coordinate_names=("x", "y"),
+    )
     save_study(out_dir, {"four_robots": fig}, summary)
     return summary
 

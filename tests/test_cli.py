@@ -1,4 +1,5 @@
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -119,8 +120,12 @@ def test_demo_writes_a_page_that_agrees_with_the_report(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out)]) == 0
     page = (out / "index.html").read_text()
-    assert page.count("<img") == 4 and "data:image/png;base64," in page
+    assert page.count("data:image/png;base64,") == 4  # the four union graphs, embedded
     summary = json.loads((out / "demo.json").read_text())
     assert summary["all_agree_with_report"] is True
     assert [c["holds"] for c in summary["cases"]] == [True, True, True, False]
+    # the studies' figures sit beside the page and every one it links exists
+    linked = re.findall(r'src="(studies/[^"]+\.png)"', page)
+    assert len(linked) >= 6 and all((out / p).is_file() for p in linked)
+    assert set(summary["studies"]) == {"example1", "delay_consensus", "four_robots"}
     assert "index.html" in capsys.readouterr().out

@@ -67,10 +67,13 @@ def test_bounds_match_the_reports_cases(inst):
 def test_closed_form_equals_the_lp_optimum(inst, objective):
     mats, x, dwell, rng = inst
     n = len(x)
-    options = {"objective": objective, "margin": 0.1,
-               "link_weights": rng.uniform(0.5, 2.0, (n, n)),
-               "link_cap": rng.choice([np.inf, 0.8, 3.0], size=(n, n)),
-               "link_lower": rng.choice([0.0, 0.01], size=(n, n))}
+    options = {
+        "objective": objective,
+        "margin": 0.1,
+        "link_weights": rng.uniform(0.5, 2.0, (n, n)),
+        "link_cap": rng.choice([np.inf, 0.8, 3.0], size=(n, n)),
+        "link_lower": rng.choice([0.0, 0.01], size=(n, n)),
+    }
     seq = SwitchingSequence(mats, dwell)
     closed = GainSynthesizer(seq, settings=GainSettings(**options)).synthesize(0, 0.0, x)
     lp = GainSynthesizer(seq, settings=GainSettings(method="lp", **options)).synthesize(0, 0.0, x)
@@ -86,13 +89,17 @@ def test_closed_form_equals_the_lp_optimum(inst, objective):
         assert (w * closed.alpha).sum() == pytest.approx((w * lp.alpha).sum(), rel=1e-6, abs=1e-8)
     else:
         for l in np.flatnonzero(links.any(axis=1)):
-            ratio = lambda a: (a[l, links[l]] / w[l, links[l]]).min()  # noqa: E731
-            assert ratio(closed.alpha) == pytest.approx(ratio(lp.alpha), rel=1e-6, abs=1e-8)
+            mask, weights = links[l], w[l, links[l]]
+            got, want = (closed.alpha[l, mask] / weights).min(), (lp.alpha[l, mask] / weights).min()
+            assert got == pytest.approx(want, rel=1e-6, abs=1e-8)
 
 
 @settings(max_examples=120, deadline=None)
-@given(instances(), st.sampled_from([o for o in OBJECTIVES if o != "standard"]),
-       st.sampled_from([1, 2]))
+@given(
+    instances(),
+    st.sampled_from([o for o in OBJECTIVES if o != "standard"]),
+    st.sampled_from([1, 2]),
+)
 def test_every_objective_passes_the_independent_checker(inst, objective, theorem):
     mats, x_now, dwell, rng = inst
     n, dim = x_now.shape
@@ -109,8 +116,9 @@ def test_every_objective_passes_the_independent_checker(inst, objective, theorem
     synth = GainSynthesizer(seq, theorem=theorem, settings=GainSettings(objective=objective))
     result = synth.synthesize(0, 1.0, x_now, seen)
     assert result.status == OPTIMAL
-    verdict = check_gain_conditions(t, x, [1.0], [mats[0]], [result.alpha], dwell_upper=dwell,
-                                    delay=tau, theorem=theorem)
+    verdict = check_gain_conditions(
+        t, x, [1.0], [mats[0]], [result.alpha], dwell_upper=dwell, delay=tau, theorem=theorem
+    )
     assert verdict.holds, verdict.message
 
 
@@ -127,9 +135,9 @@ def test_checker_catches_any_excess(inst, excess, exactly):
     alpha = result.alpha.copy()
     alpha[l] = 0.0  # the whole total on one link, so the sum is exactly the value set
     alpha[l, np.flatnonzero(mats[0][l] * (np.arange(len(x)) != l))[0]] = result.bound[l] * (
-        1.0 if exactly else 1.0 + excess)
-    verdict = check_gain_conditions([0.0], x[None], [0.0], [mats[0]], [alpha],
-                                    dwell_upper=dwell)
+        1.0 if exactly else 1.0 + excess
+    )
+    verdict = check_gain_conditions([0.0], x[None], [0.0], [mats[0]], [alpha], dwell_upper=dwell)
     assert not verdict.holds
     assert verdict.counterexample["first_agent"] <= l
     assert verdict.margin <= 0.0
@@ -202,25 +210,29 @@ def test_lp_is_built_once_and_is_dpp():
         m = (rng.random((6, 6)) < 0.5).astype(int)
         np.fill_diagonal(m, 1)
         mats.append(m)
-    synth = GainSynthesizer(SwitchingSequence(mats, 0.1, periodic=True),
-                            settings=GainSettings(method="lp"))
+    synth = GainSynthesizer(
+        SwitchingSequence(mats, 0.1, periodic=True), settings=GainSettings(method="lp")
+    )
     synth.synthesize(0, 0.0, rng.normal(size=6))
-    first = synth._lp
-    assert first is not None and first.problem.is_dcp(dpp=True)
-    for k in range(1, 6):
+    first = synth._lps[0]
+    assert first.problem.is_dcp(dpp=True)
+    for k in range(1, 9):
         assert synth.synthesize(k, 0.1 * k, rng.normal(size=6)).success
-    assert synth._lp is first
+    assert synth._lps[0] is first and sorted(synth._lps) == [0, 1, 2, 3]  # one per matrix
 
 
-@pytest.mark.parametrize(("options", "fragment"), [
-    ({"objective": "slowest"}, "objective"),
-    ({"margin": 0.0}, "margin"),
-    ({"margin": 1.0}, "margin"),
-    ({"equal_gain": -1.0}, "equal_gain"),
-    ({"u_max": 0.0}, "u_max"),
-    ({"method": "simplex"}, "method"),
-    ({"method": "lp", "objective": "report"}, "formula"),
-])
+@pytest.mark.parametrize(
+    ("options", "fragment"),
+    [
+        ({"objective": "slowest"}, "objective"),
+        ({"margin": 0.0}, "margin"),
+        ({"margin": 1.0}, "margin"),
+        ({"equal_gain": -1.0}, "equal_gain"),
+        ({"u_max": 0.0}, "u_max"),
+        ({"method": "simplex"}, "method"),
+        ({"method": "lp", "objective": "report"}, "formula"),
+    ],
+)
 def test_settings_are_validated(options, fragment):
     with pytest.raises(ValueError, match=fragment):
         GainSettings(**options)
@@ -229,5 +241,8 @@ def test_settings_are_validated(options, fragment):
 def test_every_objective_name_runs():
     seq = SwitchingSequence([np.array([[1, 1], [1, 1]])], 0.1)
     for name in OBJECTIVES:
-        assert GainSynthesizer(seq, settings=GainSettings(objective=name)).synthesize(
-            0, 0.0, [0.0, 1.0]).success
+        assert (
+            GainSynthesizer(seq, settings=GainSettings(objective=name))
+            .synthesize(0, 0.0, [0.0, 1.0])
+            .success
+        )

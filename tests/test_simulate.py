@@ -10,8 +10,11 @@ from optcoord.simulate import simulate_event_driven, simulate_fixed_step
 from verify.completeness import check_sequence
 from verify.lyapunov import check_extremes_monotone, check_sign_consensus_lyapunov
 
-S5 = [[[1, 0, 0], [1, 1, 0], [0, 0, 1]], [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
-      [[1, 0, 0], [0, 1, 0], [0, 1, 1]]]
+S5 = [
+    [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
+    [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
+    [[1, 0, 0], [0, 1, 0], [0, 1, 1]],
+]
 EXAMPLE_1 = SwitchingSequence(S5, 0.1, periodic=True)
 X0 = [0.01, -0.01, 0.1]
 
@@ -22,8 +25,9 @@ def fixed(alpha):
 
     def rule(k, t, x, seen):
         n = len(x)
-        return GainResult("optimal", True, "fixed", k, t, a, np.zeros(n), np.zeros(n),
-                          np.zeros((n, 1), np.int8))
+        return GainResult(
+            "optimal", True, "fixed", k, t, a, np.zeros(n), np.zeros(n), np.zeros((n, 1), np.int8)
+        )
 
     return rule
 
@@ -40,8 +44,9 @@ def test_follower_reaches_leader_in_closed_form_time_and_slides():
 def test_a_slow_follower_cannot_stick_to_a_fast_leader():
     # 0 follows 2 upwards at speed 1; 1 follows 0 with gain 0.5 < 1: after meeting, 1 falls behind
     seq = SwitchingSequence([[[1, 0, 1], [1, 1, 0], [0, 0, 1]]], 10.0)
-    tr = simulate_event_driven(seq, [0.0, 0.5, 10.0], fixed([[0, 0, 1.0], [0.5, 0, 0], [0, 0, 0]]),
-                               horizon=3.0)
+    tr = simulate_event_driven(
+        seq, [0.0, 0.5, 10.0], fixed([[0, 0, 1.0], [0.5, 0, 0], [0, 0, 0]]), horizon=3.0
+    )
     # 1 moves down to meet 0 moving up: 0.5 = 1.5 t -> t = 1/3 at x = 1/3; then 1 moves up at 0.5
     np.testing.assert_allclose(tr.at([1 / 3])[0, :2, 0], [1 / 3, 1 / 3], atol=1e-12)
     np.testing.assert_allclose(tr.at([3.0])[0, :2, 0], [3.0, 1 / 3 + 0.5 * (3 - 1 / 3)], atol=1e-12)
@@ -49,20 +54,29 @@ def test_a_slow_follower_cannot_stick_to_a_fast_leader():
 
 def test_contact_conventions():
     # a follower keeps up with a leader slower than its gain: equivalent control s = e / a
-    np.testing.assert_allclose(contact_velocities(np.array([0.5, 0.0]), [Contact(1, 0, 1.0)]),
-                               [0.5, 0.5])
+    np.testing.assert_allclose(
+        contact_velocities(np.array([0.5, 0.0]), [Contact(1, 0, 1.0)]), [0.5, 0.5]
+    )
     # a mutual pair shares one surface: s_10 = -s_01, the pair moves at the mean drive
     np.testing.assert_allclose(
-        contact_velocities(np.array([0.6, 0.0]), [Contact(0, 1, 1.0, 1.0)]), [0.3, 0.3])
+        contact_velocities(np.array([0.6, 0.0]), [Contact(0, 1, 1.0, 1.0)]), [0.3, 0.3]
+    )
     # pushed apart harder than the pair can hold: they separate, each feeling the other's sign
     np.testing.assert_allclose(
-        contact_velocities(np.array([3.0, 0.0]), [Contact(0, 1, 1.0, 1.0)]), [2.0, 1.0])
+        contact_velocities(np.array([3.0, 0.0]), [Contact(0, 1, 1.0, 1.0)]), [2.0, 1.0]
+    )
     # sliding along a delayed signal of slope 0.3 with gain 1
-    np.testing.assert_allclose(contact_velocities(np.array([0.0]), [Contact(0, -1, 1.0,
-                                                                            slope=0.3)]), [0.3])
+    np.testing.assert_allclose(
+        contact_velocities(np.array([0.0]), [Contact(0, -1, 1.0, slope=0.3)]), [0.3]
+    )
     # a directed cycle at rest stays at rest (the least-motion tie-break)
-    np.testing.assert_allclose(contact_velocities(
-        np.zeros(3), [Contact(0, 1, 1.0), Contact(1, 2, 1.0), Contact(2, 0, 1.0)]), 0.0, atol=1e-9)
+    np.testing.assert_allclose(
+        contact_velocities(
+            np.zeros(3), [Contact(0, 1, 1.0), Contact(1, 2, 1.0), Contact(2, 0, 1.0)]
+        ),
+        0.0,
+        atol=1e-9,
+    )
 
 
 def test_example_1_standard_gains_never_reach_consensus():
@@ -70,8 +84,9 @@ def test_example_1_standard_gains_never_reach_consensus():
     tr = simulate_event_driven(EXAMPLE_1, X0, synth, horizon=30.0)
     late = tr.spread[tr.t >= 3.0]
     assert late.min() >= 0.01 - 1e-12  # bounded away from zero forever (the report's Figure 1)
-    verdict = check_sign_consensus_lyapunov(tr.t, tr.x, tr.switch_times,
-                                            [S5[i] for i in tr.matrix_index])
+    verdict = check_sign_consensus_lyapunov(
+        tr.t, tr.x, tr.switch_times, [S5[i] for i in tr.matrix_index]
+    )
     assert not verdict.holds and verdict.counterexample["first_failure"] == "contraction"
     assert check_extremes_monotone(tr.t, tr.x).holds
 
@@ -81,8 +96,9 @@ def test_example_1_theorem_1_gains_reach_consensus(objective):
     synth = GainSynthesizer(EXAMPLE_1, settings=GainSettings(objective=objective))
     tr = simulate_event_driven(EXAMPLE_1, X0, synth, horizon=30.0)
     assert tr.success and tr.spread[-1, 0] < 1e-7 * tr.spread[0, 0]
-    verdict = check_sign_consensus_lyapunov(tr.t, tr.x, tr.switch_times,
-                                            [S5[i] for i in tr.matrix_index])
+    verdict = check_sign_consensus_lyapunov(
+        tr.t, tr.x, tr.switch_times, [S5[i] for i in tr.matrix_index]
+    )
     assert verdict.holds, verdict.message
 
 
@@ -137,8 +153,9 @@ def test_extremes_are_monotone_on_every_run(seed, objective):
         mats.append(m)
     seq = SwitchingSequence(mats, rng.uniform(0.05, 0.3, len(mats)), periodic=True)
     x0 = rng.normal(size=(n, 2))
-    tr = simulate_event_driven(seq, x0, GainSynthesizer(seq, settings=GainSettings(
-        objective=objective)), horizon=3.0)
+    tr = simulate_event_driven(
+        seq, x0, GainSynthesizer(seq, settings=GainSettings(objective=objective)), horizon=3.0
+    )
     assert tr.success
     assert check_extremes_monotone(tr.t, tr.x).holds
     assert np.all(np.diff(tr.t) >= 0) and tr.x.shape == (tr.t.size, n, 2)

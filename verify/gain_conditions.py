@@ -29,8 +29,9 @@ __all__ = ["CONDITION", "check_gain_conditions", "gain_condition_table"]
 CONDITION = "Theorem {theorem} gain conditions"
 
 
-def _interp(t: NDArray[np.float64], x: NDArray[np.float64], q: NDArray[np.float64]
-            ) -> NDArray[np.float64]:
+def _interp(
+    t: NDArray[np.float64], x: NDArray[np.float64], q: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """Linear interpolation of x (T, N, n) at times q (any shape) for every agent (written here,
     not imported, so the checker shares no code with the simulator)."""
     flat = q.ravel()
@@ -42,8 +43,16 @@ def _interp(t: NDArray[np.float64], x: NDArray[np.float64], q: NDArray[np.float6
 
 
 def gain_condition_table(
-    t: ArrayLike, x: ArrayLike, switch_times: ArrayLike, matrices: ArrayLike, alpha: ArrayLike,
-    *, dwell_upper: float, delay: ArrayLike = 0.0, theorem: int = 1, tie_tolerance: float = 1e-12,
+    t: ArrayLike,
+    x: ArrayLike,
+    switch_times: ArrayLike,
+    matrices: ArrayLike,
+    alpha: ArrayLike,
+    *,
+    dwell_upper: float,
+    delay: ArrayLike = 0.0,
+    theorem: int = 1,
+    tie_tolerance: float = 1e-12,
 ) -> dict[str, NDArray[Any]]:
     """Per instant and agent: ``case`` (K, N, n), ``bound`` (K, N), ``total`` (K, N),
     ``margin`` (K, N) and ``violation`` (K, N) codes (0 none, 1 inequality, 2 case 1 not
@@ -52,18 +61,19 @@ def gain_condition_table(
     xs = xs[:, :, None] if xs.ndim == 2 else xs
     tk, s_k, a_k = np.asarray(switch_times, float), np.asarray(matrices), np.asarray(alpha, float)
     k_count, n = tk.size, xs.shape[1]
-    tau = np.full((n, n), float(delay)) if np.ndim(delay) == 0 else np.asarray(delay, float)
+    given = np.asarray(delay, dtype=np.float64)
+    tau = np.full((n, n), float(given)) if given.ndim == 0 else given.copy()
     np.fill_diagonal(tau, 0.0)
     if theorem == 1:
         tau = np.zeros((n, n))
     denominator = dwell_upper if theorem == 1 else max(dwell_upper, float(tau.max()))
-    own = _interp(ts, xs, tk)                                          # (K, N, n)
+    own = _interp(ts, xs, tk)  # (K, N, n)
     links = (s_k != 0) & ~np.eye(n, dtype=bool)[None]
     case = np.zeros((k_count, n, xs.shape[2]), dtype=np.int8)
     bound = np.full((k_count, n), np.inf)
     cols = np.arange(n)
     for k in range(k_count):
-        lagged = _interp(ts, xs, tk[k] - tau)                          # (l, j, N, n)
+        lagged = _interp(ts, xs, tk[k] - tau)  # (l, j, N, n)
         seen = lagged[np.arange(n)[:, None], cols[None, :], cols[None, :]]  # x_j(t_k - tau_lj)
         for l in range(n):
             nb = np.flatnonzero(links[k, l])
@@ -96,17 +106,28 @@ def gain_condition_table(
     violation[((a_k != 0) & ~links).any(axis=2)] = 4
     margin = np.where(all_equal, np.where(violation == 0, np.inf, -1.0), margin)
     margin = np.where(has, margin, np.inf)
-    return {"case": case, "bound": bound, "total": total, "margin": margin,
-            "violation": violation}
+    return {"case": case, "bound": bound, "total": total, "margin": margin, "violation": violation}
 
 
-_REASONS = {1: "total gain not below the bound", 2: "case 1 needs a positive, finite total",
-            3: "negative gain", 4: "gain on a link absent from S(t_k)"}
+_REASONS = {
+    1: "total gain not below the bound",
+    2: "case 1 needs a positive, finite total",
+    3: "negative gain",
+    4: "gain on a link absent from S(t_k)",
+}
 
 
 def check_gain_conditions(
-    t: ArrayLike, x: ArrayLike, switch_times: ArrayLike, matrices: ArrayLike, alpha: ArrayLike,
-    *, dwell_upper: float, delay: ArrayLike = 0.0, theorem: int = 1, tie_tolerance: float = 1e-12,
+    t: ArrayLike,
+    x: ArrayLike,
+    switch_times: ArrayLike,
+    matrices: ArrayLike,
+    alpha: ArrayLike,
+    *,
+    dwell_upper: float,
+    delay: ArrayLike = 0.0,
+    theorem: int = 1,
+    tie_tolerance: float = 1e-12,
 ) -> Verdict:
     """Verdict on the gain conditions of Theorem ``theorem`` at every instant and agent.
 
@@ -138,12 +159,31 @@ def check_gain_conditions(
         agents with a finite bound.  Counterexample: ``first_instant``, ``first_time``,
         ``first_agent``, ``total``, ``bound``, ``reason``.
     """
-    table = gain_condition_table(t, x, switch_times, matrices, alpha, dwell_upper=dwell_upper,
-                                 delay=delay, theorem=theorem, tie_tolerance=tie_tolerance)
+    name = CONDITION.format(theorem=theorem)
+    if np.asarray(switch_times).size == 0:
+        return Verdict(
+            condition=name,
+            holds=False,
+            margin=float("nan"),
+            tolerance=0.0,
+            witness=None,
+            counterexample={"first_instant": None, "reason": "no switching instants"},
+            message="no switching instants with gains: nothing was checked",
+        )
+    table = gain_condition_table(
+        t,
+        x,
+        switch_times,
+        matrices,
+        alpha,
+        dwell_upper=dwell_upper,
+        delay=delay,
+        theorem=theorem,
+        tie_tolerance=tie_tolerance,
+    )
     margin, violation = table["margin"], table["violation"]
     finite = np.isfinite(margin)
     worst = float(margin[finite].min()) if finite.any() else float("inf")
-    name = CONDITION.format(theorem=theorem)
     bad = np.argwhere(violation > 0)
     cases = table["case"]
     counts = {str(c): int((cases == c).sum()) for c in range(5)}
@@ -152,23 +192,42 @@ def check_gain_conditions(
         tk = float(np.asarray(switch_times, float)[k])
         reason = _REASONS[int(violation[k, l])]
         return Verdict(
-            condition=name, holds=False, margin=min(worst, float(margin[k, l])), tolerance=0.0,
+            condition=name,
+            holds=False,
+            margin=min(worst, float(margin[k, l])),
+            tolerance=0.0,
             witness=None,
-            counterexample={"first_instant": k, "first_time": tk, "first_agent": l,
-                            "total": float(table["total"][k, l]),
-                            "bound": float(table["bound"][k, l]), "reason": reason,
-                            "violations": int(bad.shape[0])},
-            message=(f"violated at instant {k} (t = {tk:g} s), agent {l}: {reason} "
-                     f"(total {table['total'][k, l]:.6g}, bound {table['bound'][k, l]:.6g}); "
-                     f"{bad.shape[0]} violation(s) in all"),
+            counterexample={
+                "first_instant": k,
+                "first_time": tk,
+                "first_agent": l,
+                "total": float(table["total"][k, l]),
+                "bound": float(table["bound"][k, l]),
+                "reason": reason,
+                "violations": int(bad.shape[0]),
+            },
+            message=(
+                f"violated at instant {k} (t = {tk:g} s), agent {l}: {reason} "
+                f"(total {table['total'][k, l]:.6g}, bound {table['bound'][k, l]:.6g}); "
+                f"{bad.shape[0]} violation(s) in all"
+            ),
         )
     where = np.unravel_index(np.argmin(np.where(finite, margin, np.inf)), margin.shape)
     return Verdict(
-        condition=name, holds=True, margin=worst, tolerance=0.0,
-        witness={"instants": int(margin.shape[0]), "agents": int(margin.shape[1]),
-                 "worst_instant": int(where[0]), "worst_agent": int(where[1]),
-                 "case_counts": counts},
+        condition=name,
+        holds=True,
+        margin=worst,
+        tolerance=0.0,
+        witness={
+            "instants": int(margin.shape[0]),
+            "agents": int(margin.shape[1]),
+            "worst_instant": int(where[0]),
+            "worst_agent": int(where[1]),
+            "case_counts": counts,
+        },
         counterexample=None,
-        message=(f"held at all {margin.shape[0]} instants for all {margin.shape[1]} agents; "
-                 f"smallest margin {worst:.6g}"),
+        message=(
+            f"held at all {margin.shape[0]} instants for all {margin.shape[1]} agents; "
+            f"smallest margin {worst:.6g}"
+        ),
     )

@@ -25,8 +25,9 @@ def _states(x: ArrayLike) -> NDArray[np.float64]:
     return xs[:, :, None] if xs.ndim == 2 else xs
 
 
-def _window_extremes(ts: NDArray[np.float64], xs: NDArray[np.float64], r: float
-                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _window_extremes(
+    ts: NDArray[np.float64], xs: NDArray[np.float64], r: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """max and min over agents and over the window [t_i - r, t_i], at each sample t_i.
 
     x is piecewise linear between samples, so the extremes over a window are at samples or at
@@ -49,8 +50,9 @@ def _window_extremes(ts: NDArray[np.float64], xs: NDArray[np.float64], r: float
     return out_hi, out_lo
 
 
-def check_extremes_monotone(t: ArrayLike, x: ArrayLike, *, delay_bound: float = 0.0,
-                            tolerance: float | None = None) -> Verdict:
+def check_extremes_monotone(
+    t: ArrayLike, x: ArrayLike, *, delay_bound: float = 0.0, tolerance: float | None = None
+) -> Verdict:
     """Point (a): the maximum never increases and the minimum never decreases.
 
     Without delays these are ``max_j x_j(t)`` and ``min_j x_j(t)``.  With delays (Theorem 2) an
@@ -65,55 +67,91 @@ def check_extremes_monotone(t: ArrayLike, x: ArrayLike, *, delay_bound: float = 
     ts, xs = np.asarray(t, dtype=np.float64), _states(x)
     tol = 1e-9 * (1.0 + float(np.abs(xs).max())) if tolerance is None else float(tolerance)
     hi, lo = _window_extremes(ts, xs, float(delay_bound))
-    rise = np.diff(hi, axis=0)          # (T-1, n), should be <= 0
-    fall = -np.diff(lo, axis=0)         # should be <= 0
+    rise = np.diff(hi, axis=0)  # (T-1, n), should be <= 0
+    fall = -np.diff(lo, axis=0)  # should be <= 0
     worst_step = np.maximum(rise, fall).max(axis=1) if rise.size else np.zeros(0)
     worst = float(worst_step.max(initial=-np.inf)) if worst_step.size else 0.0
-    name = ("extremes monotone (proof point (a))" if delay_bound <= 0
-            else f"extremes over the delay window r = {delay_bound:g} monotone (point (a))")
+    name = (
+        "extremes monotone (proof point (a))"
+        if delay_bound <= 0
+        else f"extremes over the delay window r = {delay_bound:g} monotone (point (a))"
+    )
     if worst > tol:
         i = int(np.argmax(worst_step > tol))
         return Verdict(
-            condition=name, holds=False, margin=-worst, tolerance=tol, witness=None,
-            counterexample={"first_time": float(ts[i + 1]), "first_step": i,
-                            "increase": float(worst_step[i])},
+            condition=name,
+            holds=False,
+            margin=-worst,
+            tolerance=tol,
+            witness=None,
+            counterexample={
+                "first_time": float(ts[i + 1]),
+                "first_step": i,
+                "increase": float(worst_step[i]),
+            },
             message=f"a maximum rose or a minimum fell by {worst_step[i]:.3g} at t = {ts[i + 1]:g}",
         )
     return Verdict(
-        condition=name, holds=True, margin=-worst, tolerance=tol,
-        witness={"samples": int(ts.size), "delay_bound": float(delay_bound)}, counterexample=None,
+        condition=name,
+        holds=True,
+        margin=-worst,
+        tolerance=tol,
+        witness={"samples": int(ts.size), "delay_bound": float(delay_bound)},
+        counterexample=None,
         message=f"max never rose and min never fell over {ts.size} samples",
     )
 
 
-def check_contraction(t: ArrayLike, x: ArrayLike, switch_times: ArrayLike, matrices: ArrayLike,
-                      *, spread_floor: float | None = None) -> Verdict:
+def check_contraction(
+    t: ArrayLike,
+    x: ArrayLike,
+    switch_times: ArrayLike,
+    matrices: ArrayLike,
+    *,
+    delay_bound: float = 0.0,
+    spread_floor: float | None = None,
+) -> Verdict:
     """Point (b): every complete window contracts the spread, (18)-(19).
 
-    For each instant k the window is the shortest run k..k+W-1 of matrices whose union is
-    complete and that ends before the last instant; its factor is
-    ``spread(t_{k+W}) / spread(t_k)``.  Windows starting at a spread below ``spread_floor``
-    (default ``1e-9`` of the initial spread) are at consensus and skipped.
+    For each instant k the window is the shortest run k..e-1 of matrices whose union is
+    complete; it is closed at the first instant e' >= e with ``t_e' >= t_e + r`` (r the
+    delay bound: what agents see lags by up to r) that is still a switching instant of the
+    run.  Its factor is ``spread(t_e') / spread(t_k)``, the spread being taken over the delay
+    window ``[t - r, t]`` (the instantaneous spread when r = 0).  Windows starting at a spread
+    below ``spread_floor`` (default ``1e-9`` of the initial spread) are at consensus and
+    skipped.
     """
     ts, xs = np.asarray(t, dtype=np.float64), _states(x)
     tk = np.asarray(switch_times, dtype=np.float64)
     mats = list(np.asarray(matrices))
+    r = float(delay_bound)
+    hi, lo = _window_extremes(ts, xs, r)
+    sample_spread = (hi - lo).max(axis=1)
 
     def spread(times: NDArray[np.float64]) -> NDArray[np.float64]:
+        if r > 0:  # switching instants are samples of the run: read them off exactly
+            idx = np.clip(np.searchsorted(ts, times, side="left"), 0, ts.size - 1)
+            return np.asarray(sample_spread[idx])
         idx = np.clip(np.searchsorted(ts, times, side="right") - 1, 0, ts.size - 1)
         nxt = np.minimum(idx + 1, ts.size - 1)
-        w = np.where(ts[nxt] > ts[idx], (times - ts[idx]) / np.where(
-            ts[nxt] > ts[idx], ts[nxt] - ts[idx], 1.0), 0.0)
+        w = np.where(
+            ts[nxt] > ts[idx],
+            (times - ts[idx]) / np.where(ts[nxt] > ts[idx], ts[nxt] - ts[idx], 1.0),
+            0.0,
+        )
         w = np.clip(w, 0, 1)[:, None, None]
         at = xs[idx] + w * (xs[nxt] - xs[idx])
         return np.asarray((at.max(axis=1) - at.min(axis=1)).max(axis=1))
 
     floor = 1e-9 * float(spread(ts[:1])[0]) if spread_floor is None else spread_floor
-    windows, factors = [], []
+    windows: list[tuple[int, int]] = []
+    factors: NDArray[np.float64] = np.zeros(0)
     for k in range(tk.size):
         for end in range(k + 1, tk.size):  # window k..end-1, closed by instant `end`
             if check_sequence(mats[k:end], witness=False).holds:
-                windows.append((k, end))
+                later = np.flatnonzero(tk >= tk[end] + r - 1e-12)
+                if later.size:
+                    windows.append((k, int(later[0])))
                 break
     if windows:
         starts = np.array([w[0] for w in windows])
@@ -124,8 +162,11 @@ def check_contraction(t: ArrayLike, x: ArrayLike, switch_times: ArrayLike, matri
     checked = [(w, f) for w, f in zip(windows, factors, strict=True) if np.isfinite(f)]
     if not checked:
         return Verdict(
-            condition="contraction of the spread (18)-(19)", holds=False, margin=float("nan"),
-            tolerance=float(floor), witness=None,
+            condition="contraction of the spread (18)-(19)",
+            holds=False,
+            margin=float("nan"),
+            tolerance=float(floor),
+            witness=None,
             counterexample={"first_window": None, "reason": "no complete window to check"},
             message="no complete window with a spread above the floor: nothing was checked",
         )
@@ -134,35 +175,59 @@ def check_contraction(t: ArrayLike, x: ArrayLike, switch_times: ArrayLike, matri
     if failing:
         (k, end), f = failing[0]
         return Verdict(
-            condition="contraction of the spread (18)-(19)", holds=False, margin=1.0 - worst,
-            tolerance=float(floor), witness=None,
-            counterexample={"first_instant": k, "first_window": [k, end - 1], "factor": f,
-                            "failing_windows": len(failing)},
-            message=(f"no contraction over the complete window of instants {k}..{end - 1}: "
-                     f"spread factor {f:.6g} >= 1 ({len(failing)} of {len(checked)} windows)"),
+            condition="contraction of the spread (18)-(19)",
+            holds=False,
+            margin=1.0 - worst,
+            tolerance=float(floor),
+            witness=None,
+            counterexample={
+                "first_instant": k,
+                "first_window": [k, end - 1],
+                "factor": f,
+                "failing_windows": len(failing),
+            },
+            message=(
+                f"no contraction over the complete window of instants {k}..{end - 1}: "
+                f"spread factor {f:.6g} >= 1 ({len(failing)} of {len(checked)} windows)"
+            ),
         )
     return Verdict(
-        condition="contraction of the spread (18)-(19)", holds=True, margin=1.0 - worst,
+        condition="contraction of the spread (18)-(19)",
+        holds=True,
+        margin=1.0 - worst,
         tolerance=float(floor),
-        witness={"windows": len(checked), "largest_factor": worst,
-                 "skipped_at_consensus": len(windows) - len(checked)},
+        witness={
+            "windows": len(checked),
+            "largest_factor": worst,
+            "skipped_at_consensus": len(windows) - len(checked),
+        },
         counterexample=None,
-        message=f"all {len(checked)} complete windows contract the spread (largest factor {worst:.6g})",
+        message=(
+            f"all {len(checked)} complete windows contract the spread (largest factor {worst:.6g})"
+        ),
     )
 
 
-def check_sign_consensus_lyapunov(t: ArrayLike, x: ArrayLike, switch_times: ArrayLike,
-                                  matrices: ArrayLike, *, delay_bound: float = 0.0) -> Verdict:
+def check_sign_consensus_lyapunov(
+    t: ArrayLike,
+    x: ArrayLike,
+    switch_times: ArrayLike,
+    matrices: ArrayLike,
+    *,
+    delay_bound: float = 0.0,
+) -> Verdict:
     """Both points (a) and (b); the witness or counterexample holds the two verdicts."""
     a = check_extremes_monotone(t, x, delay_bound=delay_bound)
-    b = check_contraction(t, x, switch_times, matrices)
+    b = check_contraction(t, x, switch_times, matrices, delay_bound=delay_bound)
     parts = {"monotone": a.to_dict(), "contraction": b.to_dict()}
     holds = a.holds and b.holds
     failed = [p for p, v in (("monotone", a), ("contraction", b)) if not v.holds]
     return Verdict(
-        condition="Lyapunov decrease and contraction", holds=holds,
+        condition="Lyapunov decrease and contraction",
+        holds=holds,
         margin=min(a.margin, b.margin) if np.isfinite(b.margin) else a.margin,
-        tolerance=a.tolerance, witness=parts if holds else None,
+        tolerance=a.tolerance,
+        witness=parts if holds else None,
         counterexample=None if holds else {**parts, "first_failure": failed[0]},
         message="; ".join([a.message, b.message]),
     )

@@ -1,0 +1,44 @@
+import json
+
+import pytest
+
+from studies import STUDIES, delay_consensus, example1, four_robots
+
+
+def test_example_1_outcomes(tmp_path):
+    summary = example1.run(tmp_path / "ex1", quick=True)
+    standard, theorem = summary["runs"]["standard"], summary["runs"]["balanced"]
+    assert standard["spread_min_second_half"] == pytest.approx(0.01, abs=1e-12)
+    assert not standard["lyapunov_holds"] and not standard["gain_conditions_hold"]
+    assert theorem["spread_end"] < 1e-3 * 0.11
+    assert theorem["gain_conditions_hold"] and theorem["lyapunov_holds"]
+    assert summary["runs"]["report"]["gain_conditions_hold"]
+    files = {p.name for p in (tmp_path / "ex1").iterdir()}
+    assert files == {"fig1_standard.png", "fig2_theorem1.png", "summary.json"}
+
+
+def test_delay_study_theorem_2_gains_reach_consensus(tmp_path):
+    summary = delay_consensus.run(tmp_path / "d", quick=True)
+    for runs in summary["cases"].values():
+        t2 = runs["Theorem 2 gains"]
+        assert t2["gain_conditions_hold"] and t2["lyapunov_holds"]
+        assert t2["spread_end"] < 1e-2 * t2["spread_initial"]
+    assert json.loads((tmp_path / "d" / "summary.json").read_text())["cases"]
+
+
+def test_four_robots(tmp_path):
+    summary = four_robots.run(tmp_path / "r", quick=True)
+    assert summary["sequence_complete"]
+    theorem = summary["runs"]["sign control, Theorem 1 gains (balanced)"]
+    assert theorem["consensus_time_s"] is not None and theorem["extremes_monotone"]
+    assert (
+        summary["runs"]["sign control, Theorem 1 gains (balanced, ties not excluded)"][
+            "consensus_time_s"
+        ]
+        is None
+    )  # the stall that exclude_ties removes
+    assert max(summary["square_corners"]["spread_end"]) == pytest.approx(2.0)
+
+
+def test_every_study_is_registered():
+    assert set(STUDIES) == {"example1", "delay_consensus", "four_robots"}
