@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 
 from optcoord.errors import SpecError
 from optcoord.gains import GainSettings, GainSynthesizer
+from optcoord.network import SwitchingSequence
 from optcoord.outputs import staged_directory, write_json
 from optcoord.plotting import figure_png
 from optcoord.problem import MultiagentProblem
@@ -28,7 +29,14 @@ from verify.gain_conditions import check_gain_conditions
 from verify.lyapunov import check_sign_consensus_lyapunov
 from verify.verdict import Verdict
 
-__all__ = ["SignConsensusRun", "check_run", "default_horizon", "run_sign_consensus", "write_run"]
+__all__ = [
+    "SignConsensusRun",
+    "check_run",
+    "default_horizon",
+    "run_sign_consensus",
+    "verify_trajectory",
+    "write_run",
+]
 
 
 @dataclass(frozen=True)
@@ -105,27 +113,43 @@ def run_sign_consensus(
         )
     traj = simulate_event_driven(problem.network, x0, synth, horizon=end, progress=progress)
     mats = _matrices(problem, traj.matrix_index)
+    gains, lyapunov = verify_trajectory(
+        problem.network, traj.t, traj.x, traj.switch_times, mats, traj.alpha, theorem=chosen_theorem
+    )
     return SignConsensusRun(
         trajectory=traj,
         theorem=chosen_theorem,
         objective=settings.objective,
-        gain_conditions=check_gain_conditions(
-            traj.t,
-            traj.x,
-            traj.switch_times,
-            mats,
-            traj.alpha,
-            dwell_upper=problem.network.dwell_upper,
-            delay=problem.network.delay,
-            theorem=chosen_theorem,
+        gain_conditions=gains,
+        lyapunov=lyapunov,
+    )
+
+
+def verify_trajectory(
+    sequence: SwitchingSequence,
+    t: np.ndarray,
+    x: np.ndarray,
+    switch_times: np.ndarray,
+    matrices: np.ndarray,
+    alpha: np.ndarray,
+    *,
+    theorem: int,
+) -> tuple[Verdict, Verdict]:
+    """The two independent verdicts on a sign-consensus run: the Theorem 1/2 gain conditions
+    and the Lyapunov checks (with the delay window r under Theorem 2)."""
+    r = sequence.delay_bound if theorem == 2 else 0.0
+    return (
+        check_gain_conditions(
+            t,
+            x,
+            switch_times,
+            matrices,
+            alpha,
+            dwell_upper=sequence.dwell_upper,
+            delay=sequence.delay,
+            theorem=theorem,
         ),
-        lyapunov=check_sign_consensus_lyapunov(
-            traj.t,
-            traj.x,
-            traj.switch_times,
-            mats,
-            delay_bound=problem.network.delay_bound if chosen_theorem == 2 else 0.0,
-        ),
+        check_sign_consensus_lyapunov(t, x, switch_times, matrices, delay_bound=r),
     )
 
 
@@ -205,23 +229,12 @@ def check_run(
     chosen = theorem or int(data.info.get("theorem", problem.gains.get("theorem", 1)))
     net = problem.network
     index = np.asarray([net.index_at_time(float(t)) for t in data.switch_times], dtype=np.intp)
-    mats = _matrices(problem, index)
-    return (
-        check_gain_conditions(
-            data.t,
-            data.x,
-            data.switch_times,
-            mats,
-            data.alpha,
-            dwell_upper=net.dwell_upper,
-            delay=net.delay,
-            theorem=chosen,
-        ),
-        check_sign_consensus_lyapunov(
-            data.t,
-            data.x,
-            data.switch_times,
-            mats,
-            delay_bound=net.delay_bound if chosen == 2 else 0.0,
-        ),
+    return verify_trajectory(
+        net,
+        data.t,
+        data.x,
+        data.switch_times,
+        _matrices(problem, index),
+        data.alpha,
+        theorem=chosen,
     )

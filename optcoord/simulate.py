@@ -492,7 +492,7 @@ def _closed_loop(
             progress(float(t_end))
     t_all, x_all = _merge(hists)
     if status == COMPLETED:
-        unit = "events" if method == "event" else "steps"
+        unit = {"event": "events", "fixed_step": "steps"}.get(method, "intervals")
         message = f"simulated to t = {horizon:g} s ({events} {unit})"
     return Trajectory(
         t=t_all,
@@ -535,40 +535,15 @@ def simulate_linear_consensus(
 
     if sequence.delay_bound > 0:
         raise DimensionError("simulate_linear_consensus: delays are not supported")
-    x = _check_inputs(sequence, x0, horizon)
-    rule = gain_rule.synthesize if hasattr(gain_rule, "synthesize") else gain_rule
-    n = x.shape[0]
-    times = sequence.switching_times(horizon)
-    ends = np.append(times[1:], horizon)
-    t_out, x_out, alphas, results, index = [np.array([times[0]])], [x[None]], [], [], []
-    status, message = COMPLETED, f"simulated to t = {horizon:g} s (exact matrix exponentials)"
-    for k, (t_k, t_end) in enumerate(zip(times, ends, strict=True)):
-        seen = np.broadcast_to(x[None], (n, *x.shape)).copy()
-        result = rule(k, float(t_k), x.copy(), seen)
-        results.append(result)
-        if not result.success and result.status in ("infeasible", "solver_error"):
-            status, message = GAIN_FAILED, result.message
-            break
-        alpha = np.asarray(result.alpha, dtype=np.float64)
+
+    def interval(
+        hists: list[_History], x: FloatArray, alpha: FloatArray, t: float, t_end: float, left: int
+    ) -> tuple[FloatArray, int]:
         lap = np.diag(alpha.sum(axis=1)) - alpha
-        grid = np.linspace(t_k, t_end, samples_per_interval + 1)[1:]
-        states = np.stack([expm(-lap * (g - t_k)) @ x for g in grid])
-        t_out.append(grid)
-        x_out.append(states)
-        x = states[-1]
-        alphas.append(alpha)
-        index.append(sequence.index_at_instant(k))
-    return Trajectory(
-        t=np.concatenate(t_out),
-        x=np.concatenate(x_out),
-        switch_times=np.asarray(times[: len(alphas)]),
-        alpha=np.asarray(alphas).reshape(len(alphas), n, n),
-        matrix_index=np.asarray(index, dtype=np.intp),
-        gain_results=tuple(results),
-        status=status,
-        success=status == COMPLETED,
-        message=message,
-        events=len(alphas),
-        horizon=float(horizon),
-        method="linear",
-    )
+        for g in np.linspace(t, t_end, samples_per_interval + 1)[1:]:
+            state = expm(-lap * (g - t)) @ x
+            for d, hist in enumerate(hists):
+                hist.append(float(g), state[:, d])
+        return expm(-lap * (t_end - t)) @ x, 1
+
+    return _closed_loop(sequence, x0, gain_rule, horizon, None, interval, 10**12, "linear")

@@ -18,12 +18,11 @@ import numpy as np
 
 from optcoord.gains import GainSettings, GainSynthesizer
 from optcoord.network import SwitchingSequence
+from optcoord.sign_consensus import verify_trajectory
 from optcoord.simulate import simulate_event_driven
 from studies._common import save_study, spread_figure
 from studies.example1 import SEQUENCE_5, X0
 from verify.completeness import check_sequence
-from verify.gain_conditions import check_gain_conditions
-from verify.lyapunov import check_sign_consensus_lyapunov
 
 
 def _random_network(seed: int) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
@@ -62,18 +61,8 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
             synth = GainSynthesizer(seq, theorem=2, settings=GainSettings(objective=objective))
             traj = simulate_event_driven(seq, x0, synth, horizon=horizon)
             used = [np.asarray(matrices[i]) for i in traj.matrix_index]
-            gains = check_gain_conditions(
-                traj.t,
-                traj.x,
-                traj.switch_times,
-                used,
-                traj.alpha,
-                dwell_upper=seq.dwell_upper,
-                delay=seq.delay,
-                theorem=2,
-            )
-            lyap = check_sign_consensus_lyapunov(
-                traj.t, traj.x, traj.switch_times, used, delay_bound=seq.delay_bound
+            gains, lyap = verify_trajectory(
+                seq, traj.t, traj.x, traj.switch_times, np.asarray(used), traj.alpha, theorem=2
             )
             runs[label] = traj
             summary["cases"].setdefault(name, {})[label] = {

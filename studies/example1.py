@@ -13,12 +13,13 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from optcoord.gains import GainSettings, GainSynthesizer
 from optcoord.network import SwitchingSequence
+from optcoord.sign_consensus import verify_trajectory
 from optcoord.simulate import simulate_event_driven
 from studies._common import consensus_time, save_study, spread_figure
-from verify.gain_conditions import check_gain_conditions
-from verify.lyapunov import check_sign_consensus_lyapunov
 
 SEQUENCE_5 = [
     [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
@@ -38,10 +39,9 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
         synth = GainSynthesizer(seq, theorem=1, settings=GainSettings(objective=objective))
         traj = simulate_event_driven(seq, X0, synth, horizon=horizon)
         mats = [SEQUENCE_5[i] for i in traj.matrix_index]
-        gains = check_gain_conditions(
-            traj.t, traj.x, traj.switch_times, mats, traj.alpha, dwell_upper=seq.dwell_upper
+        gains, lyap = verify_trajectory(
+            seq, traj.t, traj.x, traj.switch_times, np.asarray(mats), traj.alpha, theorem=1
         )
-        lyap = check_sign_consensus_lyapunov(traj.t, traj.x, traj.switch_times, mats)
         late = traj.spread[traj.t >= horizon / 2, 0]
         runs[objective] = traj
         summary["runs"][objective] = {
