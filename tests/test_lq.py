@@ -1,0 +1,163 @@
+import control
+import numpy as np
+import pytest
+import scipy.linalg as sla
+from scipy.integrate import solve_ivp
+
+from optcoord.lq import (
+    LQNetwork,
+    best_response,
+    joint_policy_cost,
+    kleinman,
+    nash_equilibrium,
+)
+
+RING = np.array([[1, 1, 0], [0, 1, 1], [1, 0, 1]])  # report Sec. 5.1.3
+
+
+def ring_network(q=1.0, r=0.25):
+    return LQNetwork.build([[[0.0]]] * 3, [[[1.0]]] * 3, RING, q=q, r=r)
+
+
+def difference_gains(k):
+    """u_i = -k (x_i - x_{i+1}) on the ring: K_i as rows of the stacked state."""
+    rows = []
+    for i in range(3):
+        row = np.zeros((1, 3))
+        row[0, i], row[0, (i + 1) % 3] = k, -k
+        rows.append(row)
+    return rows
+
+
+def integrated_costs(a_cl, weights, x0, horizon=60.0):
+    """Slow reference: integrate x' = A_cl x with the running costs x^T W_i x appended."""
+    n = a_cl.shape[0]
+
+    def rhs(_, z):
+        x = z[:n]
+        return np.concatenate([a_cl @ x, [x @ w @ x for w in weights]])
+
+    sol = solve_ivp(
+        rhs,
+        (0, horizon),
+        np.concatenate([x0, np.zeros(len(weights))]),
+        rtol=1e-11,
+        atol=1e-13,
+        method="DOP853",
+    )
+    return sol.y[n:, -1]
+
+
+def test_joint_policy_cost_matches_integration_on_the_ring():
+    net = ring_network()
+    gains = difference_gains(1.5)
+    result = joint_policy_cost(net, gains)
+    assert result.success and result.spectral_abscissa < 0
+    a_cl = -np.vstack(gains)
+    weights = []
+    for i in range(3):
+        j = (i + 1) % 3
+        w = np.zeros((3, 3))
+        w[i, i] = w[j, j] = 1.0
+        w[i, j] = w[j, i] = -1.0
+        weights.append(w + 0.25 * gains[i].T @ gains[i])
+    x0 = np.array([0.5, 0.2, 0.3])
+    expected = integrated_costs(a_cl, weights, x0)
+    got = [result.cost(i, x0) for i in range(3)]
+    np.testing.assert_allclose(got, expected, rtol=1e-8)
+
+
+def test_joint_policy_cost_reports_divergence_and_rejects_non_consensus_policies():
+    net = ring_network()
+    unstable = joint_policy_cost(net, difference_gains(-1.0))
+    assert unstable.status == "unstable" and not unstable.success
+    from optcoord.errors import DimensionError
+
+    with pytest.raises(DimensionError, match="consensus subspace"):
+        joint_policy_cost(net, [np.array([[1.0, 0, 0]])] * 3)
+
+
+def test_heterogeneous_stable_agents_use_full_coordinates():
+    net = LQNetwork.build([[[-1.0]], [[-2.0]]], [[[1.0]], [[1.0]]], [[1, 1], [1, 1]], q=1.0, r=1.0)
+    assert net.disagreement_basis() is None
+    gains = [np.array([[0.5, -0.2]]), np.array([[0.0, 0.3]])]
+    res = joint_policy_cost(net, gains)
+    a_cl = np.diag([-1.0, -2.0]) - np.vstack(gains)
+    w0 = np.array([[1.0, -1.0], [-1.0, 1.0]])
+    expected = integrated_costs(
+        a_cl,
+        [w0 + gains[0].T @ gains[0], w0 + gains[1].T @ gains[1]],
+        np.array([1.0, -0.5]),
+        horizon=40.0,
+    )
+    np.testing.assert_allclose(
+        [res.cost(0, [1.0, -0.5]), res.cost(1, [1.0, -0.5])], expected, rtol=1e-8
+    )
+
+
+def reduced(net, others_gains, i):
+    """Independent construction of agent i's reduced Riccati data (orthonormal complement)."""
+    w = sla.orth(np.eye(3) - np.ones((3, 3)) / 3)  # 3 x 2, columns orthogonal to 1
+    a = -sum(np.eye(3)[:, [j]] @ others_gains[j] for j in range(3) if j != i)
+    m = np.zeros((3, 3))
+    for (l, j), q in net.q.items():
+        if l == i:
+            d = np.zeros(3)
+            d[l], d[j] = 1, -1
+            m += q[0, 0] * np.outer(d, d)
+    return w, w.T @ a @ w, w.T @ np.eye(3)[:, [i]], w.T @ m @ w
+
+
+def test_best_response_solves_the_reduced_riccati_equation():
+    net = ring_network()
+    gains = difference_gains(1.0)
+    res = best_response(net, 0, gains)
+    assert res.success
+    w, a, b, q = reduced(net, gains, 0)
+    p_ref = sla.solve_continuous_are(a, b, q, np.array([[0.25]]))  # scipy, not python-control
+    np.testing.assert_allclose(w.T @ res.p @ w, p_ref, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(res.k @ np.ones(3), 0.0, atol=1e-12)  # uses differences only
+    # optimal: no other consensus policy of agent 0 does better from a random state
+    x0 = np.array([0.5, 0.2, 0.3])
+    best = joint_policy_cost(net, [res.k, *gains[1:]]).cost(0, x0)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        d = rng.normal(size=(1, 3))
+        d -= d.mean()
+        other = joint_policy_cost(net, [res.k + 0.1 * d, *gains[1:]])
+        if other.success:
+            assert other.cost(0, x0) >= best - 1e-12
+
+
+def test_nash_equilibrium_satisfies_the_coupled_riccati_equations():
+    net = ring_network()
+    nash = nash_equilibrium(net, difference_gains(1.0))
+    assert nash.success, nash.message
+    for i in range(3):
+        w, a, b, q = reduced(net, list(nash.gains), i)
+        p = w.T @ nash.values[i] @ w
+        residual = a.T @ p + p @ a - p @ b @ b.T @ p / 0.25 + q
+        assert np.abs(residual).max() < 1e-9
+        np.testing.assert_allclose(nash.gains[i], (b.T @ p / 0.25) @ w.T, atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_kleinman_equals_care(seed):
+    rng = np.random.default_rng(seed)
+    n, m = int(rng.integers(1, 11)), int(rng.integers(1, 4))
+    a = rng.normal(size=(n, n))
+    b = rng.normal(size=(n, m))
+    q = np.eye(n) + 0.1 * np.diag(rng.random(n))
+    r = np.eye(m) * rng.uniform(0.5, 2.0)
+    # a stabilising start from a different (heavier-state) LQR, solved by scipy
+    p0 = sla.solve_continuous_are(a, b, 100 * np.eye(n), np.eye(m))
+    k0 = b.T @ p0
+    result = kleinman(a, b, q, r, k0)
+    reference, _, _ = control.care(a, b, q, r)
+    assert result.success and result.iterations <= 15
+    np.testing.assert_allclose(result.p, reference, rtol=1e-9, atol=1e-10 * np.abs(reference).max())
+
+
+def test_kleinman_from_a_destabilising_start_is_a_status():
+    result = kleinman([[1.0]], [[1.0]], [[1.0]], [[1.0]], [[0.5]])  # 1 - 0.5 > 0
+    assert result.status == "unstable" and not result.success
