@@ -122,6 +122,21 @@ class AgentModel:
             name=name,
         )
 
+    @classmethod
+    def linear(cls, a: Any, b: Any, *, name: str = "linear") -> AgentModel:
+        """The linear agent ``x' = A x + B u`` (states ``x0..``, inputs ``u0..``)."""
+        am = np.atleast_2d(np.asarray(a, dtype=np.float64))
+        bm = np.atleast_2d(np.asarray(b, dtype=np.float64))
+        n, m = bm.shape
+        if am.shape != (n, n) or not (np.all(np.isfinite(am)) and np.all(np.isfinite(bm))):
+            raise DimensionError(
+                f"linear: expected finite A (n x n) and B (n x m), got {am.shape} and {bm.shape}"
+            )
+        state = [f"x{k}" for k in range(n)]
+        f = [" + ".join(f"({float(am[i, j])!r})*x{j}" for j in range(n)) for i in range(n)]
+        g = [[repr(float(bm[i, j])) for j in range(m)] for i in range(n)]
+        return cls.from_strings(state, [f"u{k}" for k in range(m)], f, g, name=name)
+
     @property
     def n_states(self) -> int:
         """State dimension n."""

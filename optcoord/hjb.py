@@ -1,0 +1,209 @@
+"""Symbolic multiagent Hamiltonians and residuals (report (24)-(33); approximate-PI paper).
+
+A :class:`NetworkOCP` holds the agents ``x_i' = f_i(x_i) + g_i(x_i) u_i`` on a fixed topology S,
+the costs of (22) and an optional static leader x_0 (agents with ``b_i0 > 0`` pay
+``b_i0 (x_i - x_0)^T Q_0 (x_i - x_0)``; one agent regulated to the origin is N = 1 with a leader
+at 0).  :class:`Residuals` derives with CasADi, for value approximators
+``V_i = Phi_i(X)^T theta_i`` (X the stacked network state):
+
+* the Hamiltonian ``H_i = r_i(X, u_i) + dV_i/dX . X'(X, U)`` (report (11)/(24));
+* the minimising control ``u_i* = -1/2 R_i^{-1} g_i(x_i)^T dV_i/dx_i`` ((13), (27), (30));
+* the HJB residual ((14)/(28)) - H_i with u_i = u_i* and the neighbours at their policies;
+* the policy-evaluation regression of (15)/(29): ``H_i = row(X) . theta_i - target(X)``, linear
+  in theta_i, where ``dV_i/dX . X'`` includes the coupling terms ``dV_i/dx_j (f_j + g_j u_j)``
+  (the reading of (24), (28) listed in the report's README: dV_i/dx_j, not dV_i/dx_i);
+* the integral Bellman regression of (19)/(33): ``z = int_t^{t+T} r_i dt`` and
+  ``Psi = Phi_i(X(t)) - Phi_i(X(t+T))`` along the closed loop (CasADi's CVODES integrator).
+
+All are CasADi Functions of one sample; ``.map(S)`` evaluates batches (columns).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from optcoord.agents import AgentModel
+from optcoord.basis import Basis
+from optcoord.errors import DimensionError
+from optcoord.problem import MultiagentProblem
+
+__all__ = ["NetworkOCP", "Residuals"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class NetworkOCP:
+    """Agents, a fixed topology and the costs of report (22).
+
+    Attributes
+    ----------
+    agents : tuple of AgentModel
+    links : (N, N) bool ndarray
+        ``links[i, j]``: agent i receives from j (diagonal False).
+    q : dict (i, j) -> (n, n) ndarray
+    r : tuple of (m_i, m_i) ndarray
+    pinning : (N,) ndarray
+        ``b_i0``.
+    leader : (n,) ndarray
+        The static leader state x_0.
+    q_leader : (n, n) ndarray
+        Weight of the leader term.
+    """
+
+    agents: tuple[AgentModel, ...]
+    links: NDArray[np.bool_]
+    q: dict[tuple[int, int], FloatArray]
+    r: tuple[FloatArray, ...]
+    pinning: FloatArray
+    leader: FloatArray
+    q_leader: FloatArray
+
+    @classmethod
+    def from_problem(cls, problem: MultiagentProblem) -> NetworkOCP:
+        """From a problem file: the first matrix of its network, its [cost] and leader."""
+        if not problem.agents or problem.cost is None:
+            raise DimensionError("policy iteration needs [[agents]] and [cost]")
+        s = problem.network.matrices[0].to_dense().astype(bool)
+        np.fill_diagonal(s, False)
+        n = problem.agents[0].n_states
+        pin = np.zeros(problem.n_agents) if problem.pinning is None else np.asarray(problem.pinning)
+        q = {k: v for k, v in problem.cost.link_weights.items() if s[k]}
+        q0 = next(iter(q.values())) if q else np.eye(n)
+        return cls(
+            agents=problem.agents,
+            links=s,
+            q=q,
+            r=problem.cost.input_weights,
+            pinning=pin.astype(float),
+            leader=np.zeros(n),
+            q_leader=q0,
+        )
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.agents)
+
+    @property
+    def n_states(self) -> int:
+        return self.agents[0].n_states
+
+    def neighbours(self, i: int) -> list[int]:
+        return [int(j) for j in np.flatnonzero(self.links[i])]
+
+    def agent_state(self, x: ca.SX, i: int) -> ca.SX:
+        n = self.n_states
+        return x[i * n : (i + 1) * n]
+
+    def dynamics(self, x: ca.SX, u: Sequence[ca.SX]) -> ca.SX:
+        """X' for the stacked state and the inputs of every agent."""
+        parts = []
+        for i, agent in enumerate(self.agents):
+            f, g = agent.casadi_functions()
+            xi = self.agent_state(x, i)
+            parts.append(f(xi) + g(xi) @ u[i])
+        return ca.vertcat(*parts)
+
+    def running_cost(self, i: int, x: ca.SX, u_i: ca.SX) -> ca.SX:
+        """``sum_j (x_i - x_j)^T Q_ij (x_i - x_j) + b_i0 (x_i - x_0)^T Q_0 (x_i - x_0)
+        + u_i^T R_i u_i`` (report (22))."""
+        xi = self.agent_state(x, i)
+        cost = ca.mtimes([u_i.T, ca.DM(self.r[i]), u_i])
+        for j in self.neighbours(i):
+            d = xi - self.agent_state(x, j)
+            cost += ca.mtimes([d.T, ca.DM(self.q[(i, j)]), d])
+        if self.pinning[i] > 0:
+            d = xi - ca.DM(self.leader)
+            cost += self.pinning[i] * ca.mtimes([d.T, ca.DM(self.q_leader), d])
+        return cost
+
+
+class Residuals:
+    """CasADi Functions of the residuals for one OCP and one basis per agent."""
+
+    def __init__(self, ocp: NetworkOCP, bases: Sequence[Basis]) -> None:
+        if len(bases) != ocp.n_agents:
+            raise DimensionError(f"bases: expected {ocp.n_agents}, got {len(bases)}")
+        self.ocp = ocp
+        self.bases = tuple(bases)
+        self.x = ca.SX.sym("X", ocp.n_agents * ocp.n_states)
+        self.phi = [b.casadi(self.x, ocp.leader) for b in bases]
+        self.dphi = [ca.jacobian(p, self.x) for p in self.phi]  # (l_i, Nn)
+
+    def value(self, i: int) -> ca.Function:
+        """``(X, theta_i) -> V_i``."""
+        theta = ca.SX.sym("theta", self.bases[i].size)
+        return ca.Function(f"V{i}", [self.x, theta], [ca.dot(self.phi[i], theta)])
+
+    def features(self, i: int) -> ca.Function:
+        """``X -> Phi_i(X)``."""
+        return ca.Function(f"Phi{i}", [self.x], [self.phi[i]])
+
+    def minimizer(self, i: int) -> ca.Function:
+        """``(X, theta_i) -> u_i* = -1/2 R_i^{-1} g_i(x_i)^T dV_i/dx_i`` (report (30))."""
+        ocp = self.ocp
+        theta = ca.SX.sym("theta", self.bases[i].size)
+        n = ocp.n_states
+        grad_own = (self.dphi[i].T @ theta)[i * n : (i + 1) * n]
+        _, g = ocp.agents[i].casadi_functions()
+        u = -0.5 * ca.solve(ca.DM(ocp.r[i]), g(ocp.agent_state(self.x, i)).T @ grad_own)
+        return ca.Function(f"u{i}", [self.x, theta], [u])
+
+    def _inputs(self, policies: Sequence[ca.Function]) -> list[ca.SX]:
+        return [p(self.x) for p in policies]
+
+    def hamiltonian(self, i: int) -> ca.Function:
+        """``(X, U..., theta_i) -> H_i``: every agent's input free."""
+        ocp = self.ocp
+        us = [ca.SX.sym(f"u{j}", a.n_inputs) for j, a in enumerate(ocp.agents)]
+        theta = ca.SX.sym("theta", self.bases[i].size)
+        h = ocp.running_cost(i, self.x, us[i]) + ca.dot(
+            self.dphi[i].T @ theta, ocp.dynamics(self.x, us)
+        )
+        return ca.Function(f"H{i}", [self.x, *us, theta], [h])
+
+    def hjb_residual(self, i: int, policies: Sequence[ca.Function]) -> ca.Function:
+        """``(X, theta_i) -> H_i(X, u_i*(X, theta_i), u_{-i}(X))`` (report (14)/(28))."""
+        theta = ca.SX.sym("theta", self.bases[i].size)
+        us = self._inputs(policies)
+        us[i] = self.minimizer(i)(self.x, theta)
+        h = self.hamiltonian(i)(self.x, *us, theta)
+        return ca.Function(f"hjb{i}", [self.x, theta], [h])
+
+    def evaluation_regression(self, i: int, policies: Sequence[ca.Function]) -> ca.Function:
+        """``X -> (row, target)`` with the policy-evaluation residual (15)/(29)
+        ``H_i = row . theta_i - target`` for the joint policy ``policies``."""
+        ocp = self.ocp
+        us = self._inputs(policies)
+        row = self.dphi[i] @ ocp.dynamics(self.x, us)
+        target = -ocp.running_cost(i, self.x, us[i])
+        return ca.Function(f"eval{i}", [self.x], [row, target])
+
+    def integral_regression(
+        self, i: int, policies: Sequence[ca.Function], horizon: float
+    ) -> ca.Function:
+        """``X(t) -> (Psi, z, X(t + T))`` of the integral Bellman equation (19)/(33) over
+        [t, t + T].
+
+        ``z = int r_i dt`` and ``Psi = Phi_i(X(t)) - Phi_i(X(t + T))``, integrated by CVODES
+        (tolerances 1e-12) along the closed loop of ``policies``.
+        """
+        ocp = self.ocp
+        us = self._inputs(policies)
+        cost = ca.SX.sym("c")
+        ode = {
+            "x": ca.vertcat(self.x, cost),
+            "ode": ca.vertcat(ocp.dynamics(self.x, us), ocp.running_cost(i, self.x, us[i])),
+        }
+        flow = ca.integrator(
+            f"flow{i}", "cvodes", ode, 0.0, horizon, {"abstol": 1e-13, "reltol": 1e-12}
+        )
+        end = flow(x0=ca.vertcat(self.x, 0))["xf"]
+        nx = self.x.shape[0]
+        psi = self.phi[i] - ca.substitute(self.phi[i], self.x, end[:nx])
+        return ca.Function(f"bellman{i}", [self.x], [psi, end[nx], end[:nx]])

@@ -1,0 +1,260 @@
+import casadi as ca
+import control
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import sympy
+
+from optcoord.agents import AgentModel, preset
+from optcoord.basis import BASES, make_basis
+from optcoord.hjb import NetworkOCP, Residuals
+from optcoord.lq import LQNetwork, nash_equilibrium
+from optcoord.policy_iteration import PI_STATUSES, PISettings, policy_iteration
+
+# The converse-HJB problem (Nevistic-Primbs): V* = x1^2/2 + x2^2, u* = -(cos(2 x1) + 2) x2
+CONVERSE = AgentModel.from_strings(
+    ["x1", "x2"],
+    ["u"],
+    ["-x1 + x2", "-0.5*x1 - 0.5*x2*(1 - (cos(2*x1) + 2)**2)"],
+    [["0"], ["cos(2*x1) + 2"]],
+)
+THETA_STAR = np.array([0.5, 0.0, 1.0])  # on the basis x1^2, x1 x2, x2^2
+
+
+def single_agent(model, q=None, r=1.0):
+    n, m = model.n_states, model.n_inputs
+    return NetworkOCP(
+        agents=(model,),
+        links=np.zeros((1, 1), bool),
+        q={},
+        r=(np.eye(m) * r,),
+        pinning=np.ones(1),
+        leader=np.zeros(n),
+        q_leader=np.eye(n) if q is None else q,
+    )
+
+
+def quadratic_to_matrix(theta, n):
+    p, idx = np.zeros((n, n)), 0
+    for a in range(n):
+        for b in range(a, n):
+            p[a, b] = p[b, a] = theta[idx] if a == b else theta[idx] / 2
+            idx += 1
+    return p
+
+
+def random_linear(seed, n=None):
+    rng = np.random.default_rng(seed)
+    n, m = int(n or rng.integers(1, 11)), int(rng.integers(1, 3))
+    a, b = rng.normal(size=(n, n)), rng.normal(size=(n, m))
+    k0 = b.T @ sla.solve_continuous_are(a, b, 100 * np.eye(n), np.eye(m))  # stabilising
+    return a, b, k0
+
+
+def gain_policy(k):
+    return lambda x: -ca.mtimes(ca.DM(k), x)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_one_linear_agent_model_based_pi_equals_care(seed):
+    a, b, k0 = random_linear(seed)
+    n = a.shape[0]
+    ocp = single_agent(AgentModel.linear(a, b))
+    basis = [make_basis("quadratic", 0, [], n, pinned=1.0)]
+    result = policy_iteration(
+        ocp, basis, [gain_policy(k0)], settings=PISettings(samples=4 * basis[0].size)
+    )
+    reference, _, _ = control.care(a, b, np.eye(n), np.eye(b.shape[1]))
+    assert result.success and result.iterations <= 15
+    np.testing.assert_allclose(
+        quadratic_to_matrix(result.theta[0], n),
+        reference,
+        rtol=1e-9,
+        atol=1e-9 * np.abs(reference).max(),
+    )
+
+
+def test_one_linear_agent_data_driven_pi_exact_and_trapezoid():
+    a, b, k0 = random_linear(3, n=4)
+    n = a.shape[0]
+    ocp = single_agent(AgentModel.linear(a, b))
+    basis = [make_basis("quadratic", 0, [], n, pinned=1.0)]
+    reference, _, _ = control.care(a, b, np.eye(n), np.eye(b.shape[1]))
+    exact = policy_iteration(
+        ocp,
+        basis,
+        [gain_policy(k0)],
+        settings=PISettings(method="data", samples=3 * basis[0].size, period=0.1, epsilon=1e-10),
+    )
+    assert exact.success, exact.message  # epsilon above CVODES's 1e-12 noise floor
+    np.testing.assert_allclose(
+        quadratic_to_matrix(exact.theta[0], n),
+        reference,
+        rtol=1e-7,
+        atol=1e-7 * np.abs(reference).max(),
+    )
+    errors = []
+    for steps in (4, 8, 16):
+        approx = policy_iteration(
+            ocp,
+            basis,
+            [gain_policy(k0)],
+            settings=PISettings(
+                method="data",
+                integral="trapezoid",
+                steps=steps,
+                samples=3 * basis[0].size,
+                period=0.1,
+                epsilon=1e-10,
+            ),
+        )
+        errors.append(np.abs(quadratic_to_matrix(approx.theta[0], n) - reference).max())
+    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
+    assert all(3.0 < r < 5.0 for r in ratios), (errors, ratios)  # O(h^2): halving h gives /4
+
+
+@pytest.mark.parametrize("method", ["model", "data"])
+def test_converse_hjb_reaches_the_known_weights(method):
+    ocp = single_agent(CONVERSE)
+    basis = [make_basis("quadratic", 0, [], 2, pinned=1.0)]
+    result = policy_iteration(
+        ocp, basis, [lambda x: -3 * x[1]], settings=PISettings(method=method, samples=60)
+    )
+    assert result.success
+    np.testing.assert_allclose(result.theta[0], THETA_STAR, atol=1e-6)
+    residuals = Residuals(ocp, basis)
+    policy = ca.Function("u", [residuals.x], [residuals.minimizer(0)(residuals.x, result.theta[0])])
+    hjb = residuals.hjb_residual(0, [policy]).map(500)
+    samples = np.random.default_rng(1).uniform(-1, 1, (2, 500))
+    assert np.abs(np.asarray(hjb(samples, np.tile(result.theta[0][:, None], 500)))).max() < 1e-8
+
+
+def test_non_admissible_start_is_a_status():
+    ocp = single_agent(CONVERSE)
+    basis = [make_basis("quadratic", 0, [], 2, pinned=1.0)]
+    result = policy_iteration(ocp, basis, [lambda x: 0 * x[1]])
+    assert result.status == "not_admissible" and not result.success
+    assert "real part" in result.message
+
+
+def test_lost_excitation_names_agent_and_iteration():
+    ocp = single_agent(CONVERSE)
+    basis = [make_basis("quadratic", 0, [], 2, pinned=1.0)]
+    result = policy_iteration(
+        ocp, basis, [lambda x: -3 * x[1]], settings=PISettings(method="data", samples=2)
+    )
+    assert result.status == "excitation_lost" and result.agent == 0
+    assert "agent 0, iteration 1" in result.message
+
+
+RING = np.array([[1, 1, 0], [0, 1, 1], [1, 0, 1]])
+
+
+def ring_ocp(model=None):
+    agents = tuple([model or preset("single_integrator")] * 3)
+    links = RING.astype(bool) & ~np.eye(3, dtype=bool)
+    q = {(i, j): np.eye(1) for i, j in np.argwhere(links)}
+    return NetworkOCP(
+        agents=agents,
+        links=links,
+        q=q,
+        r=(0.25 * np.eye(1),) * 3,
+        pinning=np.zeros(3),
+        leader=np.zeros(1),
+        q_leader=np.eye(1),
+    )
+
+
+def difference_policy(i, k=1.0):
+    return lambda x: -k * (x[i] - x[(i + 1) % 3])
+
+
+def test_full_information_pi_fixed_point_is_the_coupled_riccati_nash():
+    ocp = ring_ocp()
+    bases = [make_basis("quadratic", i, [j for j in range(3) if j != i], 1) for i in range(3)]
+    result = policy_iteration(
+        ocp,
+        bases,
+        [difference_policy(i) for i in range(3)],
+        settings=PISettings(samples=80, max_iterations=60, epsilon=1e-20),
+    )
+    assert result.status in ("converged", "max_iterations")
+    residuals = Residuals(ocp, bases)
+    gains = []
+    for i in range(3):
+        u = residuals.minimizer(i)(residuals.x, result.theta[i])
+        gains.append(np.asarray(ca.evalf(ca.jacobian(u, residuals.x))).reshape(1, 3))
+    net = LQNetwork.build([[[0.0]]] * 3, [[[1.0]]] * 3, RING, q=1.0, r=0.25)
+    start = [
+        np.array([[1.0 if c == i else -1.0 if c == (i + 1) % 3 else 0.0 for c in range(3)]])
+        for i in range(3)
+    ]
+    nash = nash_equilibrium(net, start)
+    assert nash.success
+    for got, want in zip(gains, nash.gains, strict=True):
+        np.testing.assert_allclose(-got, want, atol=1e-6)
+
+
+@pytest.mark.parametrize("basis_name", ["report", "quadratic", "polynomial"])
+def test_report_ring_and_nonlinear_agents_run_end_to_end(basis_name):
+    for agents in (None, "nonlinear"):
+        ocp = (
+            ring_ocp()
+            if agents is None
+            else NetworkOCP(
+                agents=tuple(preset(f"report_nonlinear_{k}") for k in (1, 2, 3)),
+                links=ring_ocp().links,
+                q=ring_ocp().q,
+                r=ring_ocp().r,
+                pinning=np.zeros(3),
+                leader=np.zeros(1),
+                q_leader=np.eye(1),
+            )
+        )
+        bases = [make_basis(basis_name, i, ocp.neighbours(i), 1) for i in range(3)]
+        result = policy_iteration(
+            ocp,
+            bases,
+            [difference_policy(i, 2.0) for i in range(3)],
+            settings=PISettings(samples=60, max_iterations=15),
+        )
+        assert result.status in PI_STATUSES
+        if result.status != "not_admissible":
+            assert all(np.all(np.isfinite(t)) for t in result.theta)
+            assert len(result.history[-1].residual_norm) == 3  # reported, not hidden
+
+
+def test_hamiltonian_agrees_with_an_independent_sympy_derivation():
+    ocp = ring_ocp(preset("report_nonlinear_1"))
+    bases = [make_basis("quadratic", i, ocp.neighbours(i), 1) for i in range(3)]
+    residuals = Residuals(ocp, bases)
+    xs = sympy.symbols("x0_0 x1_0 x2_0", real=True)
+    us = sympy.symbols("u0 u1 u2", real=True)
+    i = 1
+    theta = np.array([0.7, -0.2, 1.3])[: bases[i].size]
+    table = {
+        s: x
+        for s, x in zip(bases[i].symbols(), [xs[a] for _, a, _ in bases[i].variables], strict=True)
+    }
+    v = sum(float(t) * e.subs(table) for t, e in zip(theta, bases[i].expressions, strict=True))
+    f = [-x + sympy.sin(x) + u for x, u in zip(xs, us, strict=True)]  # report agent 1
+    j = ocp.neighbours(i)[0]
+    h = (
+        (xs[i] - xs[j]) ** 2
+        + 0.25 * us[i] ** 2
+        + sum(sympy.diff(v, xk) * fk for xk, fk in zip(xs, f, strict=True))
+    )
+    fun = residuals.hamiltonian(i)
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        point, inputs = rng.normal(size=3), rng.normal(size=3)
+        want = float(h.subs(dict(zip(xs, point, strict=True)) | dict(zip(us, inputs, strict=True))))
+        got = float(fun(point, *inputs, theta))
+        assert got == pytest.approx(want, rel=1e-12, abs=1e-12)
+
+
+def test_basis_names_and_errors():
+    assert set(BASES) >= {"report", "quadratic", "polynomial"}
+    assert make_basis("report", 0, [1], 1).strings() == ["(x0_0 - x1_0)**2"]
+    with pytest.raises(ValueError, match="unknown"):
+        make_basis("fourier", 0, [1], 1)
