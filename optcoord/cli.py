@@ -13,6 +13,8 @@ import time
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
+import numpy as np
+
 from optcoord import __version__
 from optcoord.errors import OptcoordError, SpecError
 from optcoord.gains import OBJECTIVES
@@ -85,6 +87,20 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     sg.add_argument("--out", required=True, metavar="DIR", help="run directory to write")
 
+    from optcoord.basis import BASES
+    from optcoord.policy_iteration import METHODS
+
+    pi = commands.add_parser("pi", help="multiagent policy iteration (report Sec. 5.1)")
+    pi.add_argument("file", metavar="FILE", help="problem file with [[agents]] and [cost]")
+    pi.add_argument(
+        "--method",
+        choices=METHODS,
+        default="model",
+        help="model: policy evaluation (29); data: Algorithm 1 (33)/(38)",
+    )
+    pi.add_argument("--basis", choices=BASES, default="quadratic", help="value basis")
+    pi.add_argument("--out", required=True, metavar="DIR", help="output directory")
+
     from studies import STUDIES
 
     study = commands.add_parser("study", help="reproduce a simulation of the report")
@@ -134,6 +150,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _synth_gains(args)
         if args.command == "study":
             return _study(args)
+        if args.command == "pi":
+            return _pi(args)
         if args.condition == "gains":
             return _check_gains(args)
         return _check_completeness(args)
@@ -214,6 +232,21 @@ def _synth_gains(args: argparse.Namespace) -> int:
         print(f"STOPPED: {run.trajectory.status}: {run.trajectory.message}")
     print(f"wrote {args.out}/run.npz, run.json, run.png")
     return EXIT_HOLDS if run.holds else EXIT_FAILS
+
+
+def _pi(args: argparse.Namespace) -> int:
+    from optcoord.pi_job import run_pi, write_pi
+    from optcoord.spec import load_problem
+
+    problem = load_problem(args.file)
+    result, origin = run_pi(problem, method=args.method, basis=args.basis)
+    write_pi(args.out, result, method=args.method, origin=origin)
+    print(f"{result.status.upper()}: {result.message}")
+    print(f"initial policy: {origin}")
+    for i, theta in enumerate(result.theta):
+        print(f"  agent {i}: theta = {np.array2string(theta, precision=6)}")
+    print(f"wrote {args.out}/pi.json")
+    return EXIT_HOLDS if result.success else EXIT_FAILS
 
 
 def _study(args: argparse.Namespace) -> int:

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from optcoord.agents import AgentModel
 from optcoord.basis import Basis
-from optcoord.errors import DimensionError
+from optcoord.errors import DimensionError, SpecError
 from optcoord.problem import MultiagentProblem
 
 __all__ = ["NetworkOCP", "Residuals"]
@@ -66,24 +66,65 @@ class NetworkOCP:
 
     @classmethod
     def from_problem(cls, problem: MultiagentProblem) -> NetworkOCP:
-        """From a problem file: the first matrix of its network, its [cost] and leader."""
+        """From a problem file: the first matrix of its network (policy iteration assumes a
+        fixed topology, approximate-PI paper Sec. 2), its [cost] and a static leader.
+
+        A ``leader_signal`` must be constant (no ``t``); without one the leader is at 0.
+        """
         if not problem.agents or problem.cost is None:
-            raise DimensionError("policy iteration needs [[agents]] and [cost]")
+            raise SpecError(
+                problem.source, "agents", "policy iteration needs [[agents]] and [cost]"
+            )
+        if len(problem.network) > 1:
+            raise SpecError(
+                problem.source,
+                "network.matrices",
+                "policy iteration needs one fixed matrix (the approximate-PI paper's fixed S)",
+            )
         s = problem.network.matrices[0].to_dense().astype(bool)
         np.fill_diagonal(s, False)
         n = problem.agents[0].n_states
         pin = np.zeros(problem.n_agents) if problem.pinning is None else np.asarray(problem.pinning)
+        leader = np.zeros(n)
+        if problem.leader_signal is not None:
+            if any("t" in e.names for e in problem.leader_signal):
+                raise SpecError(
+                    problem.source,
+                    "leader_signal.x0",
+                    "policy iteration needs a static leader (expressions without t)",
+                )
+            leader = np.array([float(e.to_casadi({})) for e in problem.leader_signal])
         q = {k: v for k, v in problem.cost.link_weights.items() if s[k]}
-        q0 = next(iter(q.values())) if q else np.eye(n)
+        q0 = problem.cost.leader_weight if problem.cost.leader_weight is not None else np.eye(n)
         return cls(
             agents=problem.agents,
             links=s,
             q=q,
             r=problem.cost.input_weights,
             pinning=pin.astype(float),
-            leader=np.zeros(n),
+            leader=leader,
             q_leader=q0,
         )
+
+    def policy_functions(self, problem: MultiagentProblem) -> list[ca.Function] | None:
+        """The problem file's initial policies as CasADi Functions of X; None if any is absent.
+
+        In agent i's ``policy``, its own state names are its variables and ``name[j]`` is
+        agent j's."""
+        if not problem.policies or any(p is None for p in problem.policies):
+            return None
+        x = ca.SX.sym("X", self.n_agents * self.n_states)
+        out = []
+        for i, (agent, exprs) in enumerate(zip(self.agents, problem.policies, strict=True)):
+            table: dict[str, object] = {k: ca.DM(v) for k, v in agent.params.items()}
+            for k, name in enumerate(agent.state):
+                table[name] = x[i * self.n_states + k]
+                for j in range(self.n_agents):
+                    table[f"{name}[{j}]"] = x[j * self.n_states + k]
+            out.append(
+                ca.Function(f"u{i}", [x], [ca.vertcat(*[e.to_casadi(table) for e in exprs or ()])])
+            )
+        return out
 
     @property
     def n_agents(self) -> int:

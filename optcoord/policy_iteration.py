@@ -221,8 +221,10 @@ def policy_iteration(
     history: list[IterationRecord] = []
     minimizers = [res.minimizer(i) for i in range(ocp.n_agents)]
     values = [res.value(i) for i in range(ocp.n_agents)]
+    # one batch of sample states for all iterations (as least-squares policy iteration does):
+    # the iteration is then a fixed map, which converges even when V is not representable
+    states = centre + rng.uniform(-s.box, s.box, (s.samples, dim))
     for it in range(1, s.max_iterations + 1):
-        states = centre + rng.uniform(-s.box, s.box, (s.samples, dim))
         new, ranks, conds, norms = [], [], [], []
         for i in range(ocp.n_agents):
             rows, targets = _regression(res, i, policies, states, s, rng)
@@ -304,7 +306,7 @@ def _regression(
     if s.method == "model":
         rows, targets = res.evaluation_regression(i, policies).map(states.shape[0])(states.T)
         return np.asarray(rows).T, np.asarray(targets).ravel()
-    starts = states + s.probing * rng.standard_normal(states.shape)
+    starts = states + s.probing * np.random.default_rng(s.seed + 1).standard_normal(states.shape)
     psi_all, z_all = [], []
     if s.integral == "exact":
         step = res.integral_regression(i, policies, s.period).map(starts.shape[0])
@@ -355,3 +357,44 @@ def _solve(
                 theta += psi * (z - psi @ theta) / (1.0 + psi @ psi)
     norm = float(np.linalg.norm(rows @ theta - targets))
     return theta, rank, cond, norm
+
+
+def default_policies(
+    ocp: NetworkOCP, residuals: Residuals | None = None
+) -> tuple[list[ca.Function] | None, str]:
+    """An admissible initial joint policy when the problem gives none, or the reason why not.
+
+    Tries the neighbourhood consensus feedback ``u_i = -c g_i(x_i)^T (sum_{j in N_i}
+    (x_i - x_j) + b_i0 (x_i - x_0))`` for c = 0.5, 1, 2, 4, 8, 16 and returns the first whose
+    linearised closed loop is Hurwitz (see :func:`admissibility`).
+    """
+    x = ca.SX.sym("X", ocp.n_agents * ocp.n_states) if residuals is None else residuals.x
+    res = residuals
+    reason = "no candidate tried"
+    for c in (0.5, 1.0, 2.0, 4.0, 8.0, 16.0):
+        policies = []
+        for i, agent in enumerate(ocp.agents):
+            xi = ocp.agent_state(x, i)
+            error = ca.DM.zeros(ocp.n_states)
+            for j in ocp.neighbours(i):
+                error = error + xi - ocp.agent_state(x, j)
+            if ocp.pinning[i] > 0:
+                error = error + ocp.pinning[i] * (xi - ca.DM(ocp.leader))
+            _, g = agent.casadi_functions()
+            policies.append(ca.Function(f"u{i}", [x], [-c * g(xi).T @ error]))
+        if res is None:
+            from optcoord.basis import make_basis
+
+            res = Residuals(
+                ocp,
+                [
+                    make_basis(
+                        "report", i, ocp.neighbours(i), ocp.n_states, pinned=float(ocp.pinning[i])
+                    )
+                    for i in range(ocp.n_agents)
+                ],
+            )
+        ok, reason = admissibility(ocp, res, policies)
+        if ok:
+            return policies, f"consensus feedback with gain {c:g}: {reason}"
+    return None, f"no admissible consensus feedback found (last: {reason}); give `policy`"

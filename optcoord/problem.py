@@ -29,10 +29,14 @@ class Cost:
         (symmetric positive semidefinite).
     input_weights : tuple of (m_i, m_i) ndarray
         ``R_i`` per agent (symmetric positive definite).
+    leader_weight : (n, n) ndarray
+        ``Q_0`` of the leader term ``b_i0 (x_i - x_0)^T Q_0 (x_i - x_0)``: a uniform ``Q``, or
+        the ``default`` of a per-link table, else the identity.
     """
 
     link_weights: Mapping[tuple[int, int], FloatArray]
     input_weights: tuple[FloatArray, ...]
+    leader_weight: FloatArray | None = None
 
 
 @dataclass(frozen=True)

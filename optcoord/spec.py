@@ -515,9 +515,18 @@ class _Reader:
         table = self.table(value, "cost", "cost")
         n, m_of = agents[0].n_states, [a.n_inputs for a in agents]
         links = [tuple(int(v) for v in e) for e in union(list(network.matrices)).edges()]
-        q = self.link_weights(table.get("Q", 1.0), "cost.Q", n, links)
+        raw_q = table.get("Q", 1.0)
+        q = self.link_weights(raw_q, "cost.Q", n, links)
         r = self.input_weights(table.get("R", 1.0), "cost.R", m_of)
-        return Cost(link_weights=q, input_weights=r)
+        if isinstance(raw_q, Mapping):
+            q0 = (
+                self.weight(raw_q["default"], "cost.Q.default", n, definite=False)
+                if "default" in raw_q
+                else np.eye(n)
+            )
+        else:
+            q0 = self.weight(raw_q, "cost.Q", n, definite=False)
+        return Cost(link_weights=q, input_weights=r, leader_weight=q0)
 
     def weight(self, value: Any, key: str, size: int, *, definite: bool) -> FloatArray:
         mat = (

@@ -1,0 +1,131 @@
+"""The policy-iteration job behind ``optcoord pi``: problem -> PI -> pi.json and plots.
+
+``pi.json`` (docs/pi-json.md) holds at least ``status``, ``iterations``, ``agents`` (per agent
+``variables`` as ``[name, agent_index, state_index]`` (agent -1: the leader), ``basis`` as
+sympy-parsable strings in those names, ``theta`` in the same order) and ``history`` (per
+iteration: the change and, per agent, theta, rank and condition number of Xi^T Xi, residual
+norm, values on the probe states).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from optcoord.basis import BASES, make_basis
+from optcoord.errors import SpecError
+from optcoord.hjb import NetworkOCP
+from optcoord.outputs import staged_directory, write_json
+from optcoord.plotting import figure_png
+from optcoord.policy_iteration import PIResult, PISettings, default_policies, policy_iteration
+from optcoord.problem import MultiagentProblem
+
+__all__ = ["pi_summary", "run_pi", "write_pi"]
+
+
+def run_pi(
+    problem: MultiagentProblem,
+    *,
+    method: str = "model",
+    basis: str = "quadratic",
+    settings: PISettings | None = None,
+) -> tuple[PIResult, str]:
+    """Policy iteration on a problem file's agents, network, costs and (static) leader.
+
+    Returns the result and a sentence on where the initial policy came from.
+    """
+    if basis not in BASES:
+        raise SpecError(problem.source, "--basis", f"expected one of {', '.join(BASES)}")
+    ocp = NetworkOCP.from_problem(problem)
+    bases = [
+        make_basis(basis, i, ocp.neighbours(i), ocp.n_states, pinned=float(ocp.pinning[i]))
+        for i in range(ocp.n_agents)
+    ]
+    policies = ocp.policy_functions(problem)
+    origin = "the problem file's `policy`"
+    if policies is None:
+        found, origin = default_policies(ocp)
+        if found is None:
+            return PIResult("not_admissible", False, origin, (), 0, (), tuple(bases)), origin
+        policies = found
+    s = settings or PISettings(method=method)
+    return policy_iteration(ocp, bases, policies, settings=s), origin
+
+
+def pi_summary(result: PIResult, *, method: str, origin: str) -> dict[str, Any]:
+    """The pi.json contract."""
+    return {
+        "status": result.status,
+        "success": result.success,
+        "message": result.message,
+        "method": method,
+        "initial_policy": origin,
+        "iterations": result.iterations,
+        "monotone": result.monotone,
+        "agents": [
+            {
+                "agent": b.agent,
+                "basis_name": b.name,
+                "variables": [list(v) for v in b.variables],
+                "basis": b.strings(),
+                "theta": (result.theta[i].tolist() if i < len(result.theta) else None),
+            }
+            for i, b in enumerate(result.bases)
+        ],
+        "history": [
+            {
+                "iteration": k + 1,
+                "change": rec.change,
+                "agents": [
+                    {
+                        "theta": rec.theta[i],
+                        "rank": rec.rank[i],
+                        "condition": rec.condition[i],
+                        "residual_norm": rec.residual_norm[i],
+                        "probe_values": rec.probe_values[i],
+                    }
+                    for i in range(len(rec.theta))
+                ],
+            }
+            for k, rec in enumerate(result.history)
+        ],
+    }
+
+
+def plot_convergence(result: PIResult) -> Figure:
+    """theta per agent over the iterations, and the change on a log scale."""
+    fig = Figure(figsize=(7.0, 5.0))
+    ax_theta, ax_change = fig.subplots(2, 1, sharex=True)
+    iters = np.arange(1, len(result.history) + 1)
+    for i in range(len(result.bases)):
+        values = np.array([rec.theta[i] for rec in result.history])
+        for k in range(values.shape[1] if values.size else 0):
+            ax_theta.plot(
+                iters,
+                values[:, k],
+                marker="o",
+                markersize=3,
+                label=f"theta[{i}][{k}]" if values.shape[1] * len(result.bases) <= 12 else None,
+            )
+    ax_theta.set_ylabel("weights")
+    if ax_theta.get_legend_handles_labels()[0]:
+        ax_theta.legend(fontsize=6, ncol=3)
+    ax_change.semilogy(iters, [max(rec.change, 1e-300) for rec in result.history], marker="o")
+    ax_change.set_ylabel("max ||theta_{l+1} - theta_l||^2")
+    ax_change.set_xlabel("iteration")
+    ax_theta.set_title(f"policy iteration: {result.status}", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def write_pi(out_dir: str | Path, result: PIResult, *, method: str, origin: str) -> dict[str, Any]:
+    """Write pi.json and convergence.png, whole or not at all."""
+    summary = pi_summary(result, method=method, origin=origin)
+    with staged_directory(out_dir) as stage:
+        write_json(stage / "pi.json", summary)
+        if result.history:
+            (stage / "convergence.png").write_bytes(figure_png(plot_convergence(result)))
+    return summary
