@@ -375,7 +375,7 @@ def default_policies(
         policies = []
         for i, agent in enumerate(ocp.agents):
             xi = ocp.agent_state(x, i)
-            error = ca.DM.zeros(ocp.n_states)
+            error: Any = ca.DM.zeros(ocp.n_states)
             for j in ocp.neighbours(i):
                 error = error + xi - ocp.agent_state(x, j)
             if ocp.pinning[i] > 0:
