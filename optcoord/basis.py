@@ -12,7 +12,11 @@ Names (:data:`BASES`):
 * ``quadratic``: every monomial of degree 2 in the differences ``x_i - x_j`` (j in N_i) and
   ``x_i - x_0``;
 * ``quadratic_full``: every monomial of degree 2 in the neighbourhood states themselves;
-* ``polynomial``: every even-degree monomial of degree 2..``degree`` in the differences.
+* ``polynomial``: every even-degree monomial of degree 2..``degree`` in the differences;
+* ``rbf``: the ``quadratic`` terms plus Gaussian radial basis functions of the differences d,
+  ``exp(-|d - c|^2 / (2 w^2)) - exp(-|c|^2 / (2 w^2))`` (shifted so that V vanishes at
+  consensus, the boundary condition of (29)), centres c on the grid {-w, 0, w}^dim(d) without
+  the origin, w = ``width``.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from optcoord.errors import DimensionError
 
 __all__ = ["BASES", "Basis", "make_basis"]
 
-BASES = ("report", "quadratic", "quadratic_full", "polynomial")
+BASES = ("report", "quadratic", "quadratic_full", "polynomial", "rbf")
 """Names of the value bases."""
 
 
@@ -87,7 +91,7 @@ class Basis:
 
 
 def _to_casadi(expr: sympy.Expr, table: dict[sympy.Symbol, Any]) -> Any:
-    """A polynomial sympy expression in CasADi (Add, Mul, integer Pow, symbols, numbers)."""
+    """A sympy expression in CasADi (Add, Mul, Pow, exp, symbols, numbers)."""
     if expr.is_Symbol:
         return table[expr]
     if expr.is_Number:
@@ -105,6 +109,8 @@ def _to_casadi(expr: sympy.Expr, table: dict[sympy.Symbol, Any]) -> Any:
         return out
     if expr.is_Pow:
         return args[0] ** args[1]
+    if isinstance(expr, sympy.exp):
+        return ca.exp(args[0])
     raise DimensionError(f"basis: cannot compile {expr} to CasADi")
 
 
@@ -116,6 +122,7 @@ def make_basis(
     *,
     pinned: float = 0.0,
     degree: int = 4,
+    width: float = 1.0,
 ) -> Basis:
     """Build the named basis for ``agent`` with ``neighbours`` (agent indices, excluding itself).
 
@@ -125,11 +132,15 @@ def make_basis(
         ``b_i0``; > 0 adds the difference to the leader.
     degree : int
         Highest (even) degree of ``polynomial``.
+    width : float
+        Width and grid spacing of the ``rbf`` centres.
     """
     if name not in BASES:
         raise ValueError(f"basis: unknown {name!r}; known: {', '.join(BASES)}")
     if degree < 2 or degree % 2:
         raise ValueError(f"degree: expected an even number >= 2, got {degree}")
+    if not width > 0:
+        raise ValueError(f"width: expected a number > 0, got {width}")
     others = [int(j) for j in neighbours if j != agent]
     variables = [(f"x{a}_{k}", a, k) for a in [agent, *others] for k in range(n_states)]
     if pinned > 0:
@@ -149,6 +160,18 @@ def make_basis(
         expressions = _monomials(states, 2)
     elif name == "quadratic":
         expressions = _monomials(diffs, 2)
+    elif name == "rbf":
+        if len(diffs) > 4:
+            raise DimensionError(
+                f"basis 'rbf' of agent {agent}: {len(diffs)} differences would "
+                "need 3^d centres; use quadratic or polynomial"
+            )
+        expressions = _monomials(diffs, 2)
+        for centre in itertools.product((-width, 0.0, width), repeat=len(diffs)):
+            if any(centre):
+                dist = sum((d - c) ** 2 for d, c in zip(diffs, centre, strict=True))
+                shift = sympy.exp(-sympy.Float(sum(c * c for c in centre)) / (2 * width**2))
+                expressions.append(sympy.exp(-dist / (2 * width**2)) - shift)
     else:
         expressions = [m for d in range(2, degree + 1, 2) for m in _monomials(diffs, d)]
     if not expressions:

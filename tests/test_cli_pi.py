@@ -1,0 +1,122 @@
+import json
+
+import numpy as np
+import pytest
+import sympy
+
+from optcoord.cli import main
+from optcoord.demo import example_path
+
+CONVERSE = """
+[network]
+matrices = [[[1]]]
+leader = [1.0]
+
+[[agents]]
+state = ["x1", "x2"]
+input = ["u"]
+f = ["-x1 + x2", "-0.5*x1 - 0.5*x2*(1 - (cos(2*x1) + 2)**2)"]
+g = [["0"], ["cos(2*x1) + 2"]]
+policy = ["-3*x2"]
+
+[cost]
+Q = 1.0
+R = 1.0
+"""
+
+
+def test_pi_on_the_converse_problem_writes_the_contract(tmp_path, capsys):
+    path = tmp_path / "converse.toml"
+    path.write_text(CONVERSE)
+    out = tmp_path / "pi"
+    assert main(["pi", str(path), "--basis", "quadratic", "--out", str(out)]) == 0
+    data = json.loads((out / "pi.json").read_text())
+    assert data["status"] == "converged" and data["iterations"] >= 2
+    assert data["initial_policy"] == "the problem file's `policy`"
+    agent = data["agents"][0]
+    names = [v[0] for v in agent["variables"]]
+    assert [v[1] for v in agent["variables"]] == [0, 0, -1, -1]  # the leader is agent -1
+    # the basis strings parse with sympy; with the leader at 0 they evaluate V* = x1^2/2 + x2^2
+    symbols = sympy.symbols(names)
+    v = sum(
+        t * sympy.sympify(b, locals=dict(zip(names, symbols, strict=True)))
+        for t, b in zip(agent["theta"], agent["basis"], strict=True)
+    )
+    point = {symbols[0]: 0.3, symbols[1]: -0.7, symbols[2]: 0.0, symbols[3]: 0.0}
+    assert float(v.subs(point)) == pytest.approx(0.5 * 0.09 + 0.49, abs=1e-6)
+    assert len(data["history"]) == data["iterations"]
+    assert {"theta", "rank", "condition", "residual_norm", "probe_values"} <= set(
+        data["history"][0]["agents"][0]
+    )
+    assert (out / "convergence.png").stat().st_size > 1000
+
+
+def test_pi_non_admissible_policy_exits_1_with_the_reason(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text(CONVERSE.replace('policy = ["-3*x2"]', 'policy = ["3*x2"]'))
+    assert main(["pi", str(path), "--out", str(tmp_path / "o")]) == 1
+    out = capsys.readouterr().out
+    assert "NOT_ADMISSIBLE" in out and "real part" in out
+    assert json.loads((tmp_path / "o" / "pi.json").read_text())["status"] == "not_admissible"
+
+
+@pytest.mark.parametrize("basis", ["report", "quadratic", "polynomial", "rbf"])
+@pytest.mark.parametrize("method", ["model", "data"])
+def test_pi_on_the_report_ring(tmp_path, basis, method, capsys):
+    out = tmp_path / f"{basis}-{method}"
+    status = main(
+        [
+            "pi",
+            str(example_path("report_mpi_ring.toml")),
+            "--basis",
+            basis,
+            "--method",
+            method,
+            "--out",
+            str(out),
+        ]
+    )
+    data = json.loads((out / "pi.json").read_text())
+    assert status == (0 if data["success"] else 1)
+    assert data["status"] in ("converged", "max_iterations")
+    assert all(np.all(np.isfinite(a["theta"])) for a in data["agents"])
+    # residuals reported as they are
+    assert all(np.isfinite(a["residual_norm"]) for a in data["history"][-1]["agents"])
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        (CONVERSE.replace("[cost]\nQ = 1.0\nR = 1.0\n", ""), "agents"),
+        (CONVERSE.replace('policy = ["-3*x2"]', 'policy = ["-3*x3"]'), "agents[0].policy[0]"),
+        (CONVERSE.replace("matrices = [[[1]]]", "matrices = [[[1]], [[1]]]"), "network.matrices"),
+        (CONVERSE + '[leader_signal]\nx0 = ["sin(t)", "0"]\n', "leader_signal.x0"),
+    ],
+)
+def test_pi_unusable_problems_exit_2(tmp_path, capsys, text, key):
+    path = tmp_path / "p.toml"
+    path.write_text(text)
+    assert main(["pi", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and key in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_neighbour_indexed_policy_from_the_file(tmp_path, capsys):
+    text = """
+[network]
+matrices = [[[1, 1, 0], [0, 1, 1], [1, 0, 1]]]
+[[agents]]
+preset = "single_integrator"
+count = 3
+policy = ["-(x - x[1])"]
+[cost]
+Q = 1.0
+R = 0.25
+"""
+    path = tmp_path / "ring.toml"
+    path.write_text(text)
+    # every agent follows agent 1 only: agent 1 then has no feedback (u_1 = -(x_1 - x_1) = 0)
+    assert main(["pi", str(path), "--out", str(tmp_path / "o")]) in (0, 1)
+    data = json.loads((tmp_path / "o" / "pi.json").read_text())
+    assert data["initial_policy"] == "the problem file's `policy`"
