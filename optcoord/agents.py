@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from optcoord.errors import DimensionError, ExpressionError
 from optcoord.expressions import Expression, parse_expression
 
-__all__ = ["PRESETS", "AgentModel", "preset"]
+__all__ = ["PRESETS", "AgentModel", "DiscreteAgentModel", "preset"]
 
 _PRESET_TABLE: dict[str, dict[str, Any]] = {
     # x' = u
@@ -208,3 +208,51 @@ def preset(name: str, *, params: Mapping[str, float] | None = None) -> AgentMode
     return AgentModel.from_strings(
         entry["state"], entry["input"], entry["f"], entry["g"], params=merged, name=name
     )
+
+
+@dataclass(frozen=True)
+class DiscreteAgentModel:
+    """A discrete-time agent ``x(k+1) = f(x(k), u(k))`` (report (2), Sec. 5.2.1), not
+    necessarily affine in u.  ``f`` may use the state and input names and ``params``."""
+
+    state: tuple[str, ...]
+    inputs: tuple[str, ...]
+    f: tuple[Expression, ...]
+    params: Mapping[str, float] = field(default_factory=dict)
+
+    @classmethod
+    def from_strings(
+        cls,
+        state: Sequence[str],
+        inputs: Sequence[str],
+        f: Sequence[str],
+        *,
+        params: Mapping[str, float] | None = None,
+    ) -> DiscreteAgentModel:
+        """Parse and check ``f`` (one expression per state)."""
+        params = dict(params or {})
+        if len(f) != len(state):
+            raise DimensionError(f"f: expected {len(state)} expressions (one per state)")
+        allowed = frozenset(state) | frozenset(inputs) | frozenset(params)
+        return cls(
+            tuple(state),
+            tuple(inputs),
+            tuple(_parse(t, allowed, f"f[{i}]") for i, t in enumerate(f)),
+            params,
+        )
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state)
+
+    @property
+    def n_inputs(self) -> int:
+        return len(self.inputs)
+
+    def casadi_step(self) -> ca.Function:
+        """``(x, u) -> x(k+1)``."""
+        x, u = ca.SX.sym("x", self.n_states), ca.SX.sym("u", self.n_inputs)
+        table: dict[str, Any] = {k: ca.DM(v) for k, v in self.params.items()}
+        table.update({n: x[i] for i, n in enumerate(self.state)})
+        table.update({n: u[i] for i, n in enumerate(self.inputs)})
+        return ca.Function("step", [x, u], [ca.vertcat(*[e.to_casadi(table) for e in self.f])])

@@ -33,11 +33,20 @@ import numpy as np
 import sympy
 from numpy.typing import NDArray
 
+from optcoord.agents import DiscreteAgentModel
 from optcoord.basis import _to_casadi
 from optcoord.errors import DimensionError
 from optcoord.hjb import NetworkOCP
 
-__all__ = ["Q_BASES", "QBasis", "QResult", "make_q_basis", "q_policy_iteration", "td_q_learning"]
+__all__ = [
+    "Q_BASES",
+    "QBasis",
+    "QResult",
+    "make_q_basis",
+    "q_bellman_function",
+    "q_policy_iteration",
+    "td_q_learning",
+]
 
 FloatArray = NDArray[np.float64]
 Q_BASES = ("report", "quadratic")
@@ -108,13 +117,28 @@ class QResult:
 class _QModel:
     """CasADi pieces: the Euler step, costs, phi and the greedy control of each agent."""
 
-    def __init__(self, ocp: NetworkOCP, bases: Sequence[QBasis], step: float) -> None:
+    def __init__(
+        self,
+        ocp: NetworkOCP,
+        bases: Sequence[QBasis],
+        step: float,
+        discrete: Sequence[DiscreteAgentModel] | None = None,
+    ) -> None:
         self.ocp, self.bases, self.step = ocp, tuple(bases), step
         self.x = ca.SX.sym("X", ocp.n_agents * ocp.n_states)
         self.u = [ca.SX.sym(f"u{i}", a.n_inputs) for i, a in enumerate(ocp.agents)]
-        self.next = ca.Function(
-            "step", [self.x, *self.u], [self.x + step * ocp.dynamics(self.x, self.u)]
-        )
+        if discrete is None:  # the Euler step of the continuous agents
+            nxt = self.x + step * ocp.dynamics(self.x, self.u)
+        else:
+            if len(discrete) != ocp.n_agents or any(d.n_states != ocp.n_states for d in discrete):
+                raise DimensionError("discrete: one model per agent, with the agents' n")
+            nxt = ca.vertcat(
+                *[
+                    d.casadi_step()(ocp.agent_state(self.x, i), self.u[i])
+                    for i, d in enumerate(discrete)
+                ]
+            )
+        self.next = ca.Function("step", [self.x, *self.u], [nxt])
         self.phi, self.greedy = [], []
         n = ocp.n_states
         for i, b in enumerate(bases):
@@ -137,6 +161,30 @@ class _QModel:
             ca.Function(f"r{i}", [self.x, self.u[i]], [ocp.running_cost(i, self.x, self.u[i])])
             for i in range(ocp.n_agents)
         ]
+
+
+def q_bellman_function(
+    ocp: NetworkOCP,
+    bases: Sequence[QBasis],
+    i: int,
+    *,
+    step: float,
+    gamma: float,
+    discrete: Sequence[DiscreteAgentModel] | None = None,
+) -> ca.Function:
+    """The discrete Q-Bellman residual of Sec. 5.2 for agent i as a CasADi Function
+    ``(X, u_0..u_{N-1}, u_i', theta_i) -> r_i(X, u_i) + gamma Q_i(X', u_i') - Q_i(X, u_i)``,
+    X' the step under the inputs; ``.map(S)`` evaluates batches."""
+    model = _QModel(ocp, bases, step, discrete)
+    theta = ca.SX.sym("theta", bases[i].size)
+    u_next = ca.SX.sym("u_next", ocp.agents[i].n_inputs)
+    x_next = model.next(model.x, *model.u)
+    q_now = ca.dot(model.phi[i](model.x, model.u[i]), theta)
+    q_next = ca.dot(model.phi[i](x_next, u_next), theta)
+    r = model.costs[i](model.x, model.u[i])
+    return ca.Function(
+        f"qbellman{i}", [model.x, *model.u, u_next, theta], [r + gamma * q_next - q_now]
+    )
 
 
 def _argmin(model: _QModel, i: int, x: FloatArray, theta: FloatArray) -> FloatArray | None:
@@ -172,18 +220,20 @@ def q_policy_iteration(
     max_iterations: int = 30,
     epsilon: float = 1e-14,
     seed: int = 0,
+    discrete: Sequence[DiscreteAgentModel] | None = None,
 ) -> QResult:
     """Q-function policy iteration (report 5.2.2) with batch least squares as the projection.
 
     Policy evaluation: theta_i solves, in least squares over sample pairs (X, u_i),
     ``phi_i(X, u_i)^T theta_i = r_i(X, u_i) + gamma phi_i(X', pi_i(X'))^T theta_i`` with X' the
-    Euler step under u_i (explored: the greedy action plus noise) and the others' greedy actions.
+    step under u_i (explored: the greedy action plus noise) and the others' greedy actions - the
+    Euler step of the agents, or ``discrete`` models ``x(k+1) = f(x(k), u(k))`` when given.
     Policy improvement: ``pi_i = argmin_u phi_i^T theta_i``.  ``initial`` are starting thetas
     whose greedy policies should be stabilising.
     """
     if not (0 < gamma <= 1) or step <= 0:
         raise ValueError("gamma must be in (0, 1] and step > 0")
-    model = _QModel(ocp, bases, step)
+    model = _QModel(ocp, bases, step, discrete)
     rng = np.random.default_rng(seed)
     theta = [np.asarray(t, dtype=np.float64) for t in initial]
     dim = ocp.n_agents * ocp.n_states
@@ -242,6 +292,7 @@ def td_q_learning(
     exploration: float = 0.0,
     initial: Sequence[FloatArray] | None = None,
     seed: int = 0,
+    discrete: Sequence[DiscreteAgentModel] | None = None,
 ) -> tuple[QResult, FloatArray, FloatArray]:
     """Steps 1-8 of report 5.2.2: the TD rule (41) with the parametric Q-function, online.
 

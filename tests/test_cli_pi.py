@@ -60,14 +60,15 @@ def test_pi_non_admissible_policy_exits_1_with_the_reason(tmp_path, capsys):
     assert json.loads((tmp_path / "o" / "pi.json").read_text())["status"] == "not_admissible"
 
 
+@pytest.mark.parametrize("example", ["report_mpi_ring.toml", "report_mpi_nonlinear.toml"])
 @pytest.mark.parametrize("basis", ["report", "quadratic", "polynomial", "rbf"])
 @pytest.mark.parametrize("method", ["model", "data"])
-def test_pi_on_the_report_ring(tmp_path, basis, method, capsys):
+def test_pi_on_the_reports_examples(tmp_path, example, basis, method, capsys):
     out = tmp_path / f"{basis}-{method}"
     status = main(
         [
             "pi",
-            str(example_path("report_mpi_ring.toml")),
+            str(example_path(example)),
             "--basis",
             basis,
             "--method",

@@ -258,3 +258,16 @@ def test_basis_names_and_errors():
     assert make_basis("report", 0, [1], 1).strings() == ["(x0_0 - x1_0)**2"]
     with pytest.raises(ValueError, match="unknown"):
         make_basis("fourier", 0, [1], 1)
+
+
+def test_kaczmarz_rule_31_reaches_the_least_squares_weights():
+    ocp = single_agent(CONVERSE)
+    basis = [make_basis("quadratic", 0, [], 2, pinned=1.0)]
+    result = policy_iteration(
+        ocp,
+        basis,
+        [lambda x: -3 * x[1]],
+        settings=PISettings(method="data", update="kaczmarz", samples=40, epsilon=1e-16),
+    )
+    assert result.success
+    np.testing.assert_allclose(result.theta[0], THETA_STAR, atol=1e-6)

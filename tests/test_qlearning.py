@@ -103,3 +103,57 @@ def test_q_basis_names():
     assert set(Q_BASES) == {"report", "quadratic"}
     with pytest.raises(ValueError, match="unknown"):
         make_q_basis("cubic", one_agent(), 0)
+
+
+def test_non_affine_discrete_model_and_the_q_bellman_function():
+    from optcoord.agents import DiscreteAgentModel
+    from optcoord.qlearning import q_bellman_function
+
+    ocp = one_agent()
+    # the same Euler step written as a discrete model: Q-PI must give the same answer
+    ad, bd = np.eye(2) + T * A, T * B
+    model = DiscreteAgentModel.from_strings(
+        ["x0", "x1"],
+        ["u"],
+        [
+            f"({float(ad[0, 0])!r})*x0 + ({float(ad[0, 1])!r})*x1 + ({float(bd[0, 0])!r})*u",
+            f"({float(ad[1, 0])!r})*x0 + ({float(ad[1, 1])!r})*x1 + ({float(bd[1, 0])!r})*u",
+        ],
+    )
+    basis = [make_q_basis("quadratic", ocp, 0)]
+    p_star, _, _ = control.dare(np.sqrt(GAMMA) * ad, np.sqrt(GAMMA) * bd, np.eye(2), np.eye(1))
+    result = q_policy_iteration(
+        ocp,
+        basis,
+        [to_theta(q_matrix(5 * np.eye(2)))],
+        step=T,
+        gamma=GAMMA,
+        samples=60,
+        discrete=[model],
+    )
+    np.testing.assert_allclose(result.theta[0], to_theta(q_matrix(p_star)), rtol=1e-9, atol=1e-12)
+    # at the optimum the Q-Bellman residual vanishes for the greedy next action
+    h = q_matrix(p_star)
+    fun = q_bellman_function(ocp, basis, 0, step=T, gamma=GAMMA, discrete=[model])
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        x, u = rng.normal(size=2), rng.normal(size=1)
+        x_next = ad @ x + bd @ u
+        u_next = -np.linalg.solve(h[2:, 2:], h[2:, :2] @ x_next)
+        assert abs(float(fun(x, u, u_next, to_theta(h)))) < 1e-10
+    # a genuinely non-affine step is accepted and run
+    bent = DiscreteAgentModel.from_strings(
+        ["x0", "x1"], ["u"], ["x0 + 0.1*x1", "x1 + 0.1*tanh(u) - 0.1*x0"]
+    )
+    res, xs, _ = td_q_learning(
+        ocp,
+        basis,
+        np.array([0.5, 0.0]),
+        step=T,
+        steps=50,
+        gamma=GAMMA,
+        alpha=0.01,
+        initial=[to_theta(q_matrix(p_star))],
+        discrete=[bent],
+    )
+    assert res.status == "completed" and xs.shape == (51, 2)
