@@ -226,25 +226,38 @@ class Residuals:
         return ca.Function(f"eval{i}", [self.x], [row, target])
 
     def integral_regression(
-        self, i: int, policies: Sequence[ca.Function], horizon: float
+        self, i: int, policies: Sequence[ca.Function], horizon: float, *, probing: float = 0.0
     ) -> ca.Function:
-        """``X(t) -> (Psi, z, X(t + T))`` of the integral Bellman equation (19)/(33) over
-        [t, t + T].
+        """``(X(t), phases) -> (Psi, z, X(t + T))`` of the integral Bellman equation (19)/(33)
+        over [t, t + T].
 
         ``z = int r_i dt`` and ``Psi = Phi_i(X(t)) - Phi_i(X(t + T))``, integrated by CVODES
-        (tolerances 1e-12) along the closed loop of ``policies``.
+        (tolerances 1e-12) along the closed loop of ``policies``.  With ``probing`` > 0 every
+        input gets the probing signal ``probing * sum_k sin(w_k s + phase_{j,k})`` (s the time
+        since t, w = 1, 3.7, 7.3, 11.1 rad/s; ``phases`` is (N * 4,), one set per agent): the
+        data then come from the probed behaviour and the fit is biased by O(probing^2) - the
+        usual price of probing noise in on-policy integral RL.
         """
         ocp = self.ocp
         us = self._inputs(policies)
-        cost = ca.SX.sym("c")
+        cost, clock = ca.SX.sym("c"), ca.SX.sym("s")
+        phases = ca.SX.sym("phases", 4 * ocp.n_agents)
+        if probing > 0:
+            omegas = (1.0, 3.7, 7.3, 11.1)
+            us = [
+                u
+                + probing * sum(ca.sin(w * clock + phases[4 * j + k]) for k, w in enumerate(omegas))
+                for j, u in enumerate(us)
+            ]
         ode = {
-            "x": ca.vertcat(self.x, cost),
-            "ode": ca.vertcat(ocp.dynamics(self.x, us), ocp.running_cost(i, self.x, us[i])),
+            "x": ca.vertcat(self.x, cost, clock),
+            "p": phases,
+            "ode": ca.vertcat(ocp.dynamics(self.x, us), ocp.running_cost(i, self.x, us[i]), 1),
         }
         flow = ca.integrator(
             f"flow{i}", "cvodes", ode, 0.0, horizon, {"abstol": 1e-13, "reltol": 1e-12}
         )
-        end = flow(x0=ca.vertcat(self.x, 0))["xf"]
+        end = flow(x0=ca.vertcat(self.x, 0, 0), p=phases)["xf"]
         nx = self.x.shape[0]
         psi = self.phi[i] - ca.substitute(self.phi[i], self.x, end[:nx])
-        return ca.Function(f"bellman{i}", [self.x], [psi, end[nx], end[:nx]])
+        return ca.Function(f"bellman{i}", [self.x, phases], [psi, end[nx], end[:nx]])

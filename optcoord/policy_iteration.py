@@ -83,8 +83,9 @@ class PISettings:
         Stop when ``max_i ||theta_{l+1} - theta_l||^2 <= epsilon``.
     max_iterations : int
     probing : float
-        ``data``: amplitude of the probing noise added to the initial states of trajectories
-        (a spread of starting points rather than an input signal).
+        ``data``: amplitude of the probing signal (a sum of four sinusoids with random phases)
+        added to every input while the data are collected (exact integrals only); biases the
+        evaluation by O(probing^2).
     rank_tolerance : float
         Relative threshold on the singular values of Xi for its rank (the rank of Xi^T Xi).
     seed : int
@@ -306,18 +307,22 @@ def _regression(
     if s.method == "model":
         rows, targets = res.evaluation_regression(i, policies).map(states.shape[0])(states.T)
         return np.asarray(rows).T, np.asarray(targets).ravel()
-    starts = states + s.probing * np.random.default_rng(s.seed + 1).standard_normal(states.shape)
+    starts = states
+    count = starts.shape[0]
+    phases = np.random.default_rng(s.seed + 1).uniform(0, 2 * np.pi, (4 * res.ocp.n_agents, count))
     psi_all, z_all = [], []
     if s.integral == "exact":
-        step = res.integral_regression(i, policies, s.period).map(starts.shape[0])
+        step = res.integral_regression(i, policies, s.period, probing=s.probing).map(count)
         current: Any = starts.T
         for _ in range(s.intervals):
-            psi, z, end = step(current)
+            psi, z, end = step(current, phases)
             psi_all.append(np.asarray(psi).T)
             z_all.append(np.asarray(z).ravel())
             current = end
     else:
-        flow = res.integral_regression(i, policies, s.period / s.steps).map(starts.shape[0])
+        if s.probing > 0:
+            raise ValueError("probing: combine probing noise with integral='exact'")
+        flow = res.integral_regression(i, policies, s.period / s.steps).map(count)
         feats = res.features(i).map(starts.shape[0])
         cost = _cost_function(res, i, policies).map(starts.shape[0])
         current = starts.T
@@ -325,7 +330,7 @@ def _regression(
         for _ in range(s.intervals):
             samples = [current]
             for _ in range(s.steps):
-                samples.append(flow(current)[2])
+                samples.append(flow(current, phases)[2])
                 current = samples[-1]
             r = np.stack([np.asarray(cost(c)).ravel() for c in samples])  # (steps+1, S)
             h = s.period / s.steps

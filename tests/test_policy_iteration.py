@@ -271,3 +271,21 @@ def test_kaczmarz_rule_31_reaches_the_least_squares_weights():
     )
     assert result.success
     np.testing.assert_allclose(result.theta[0], THETA_STAR, atol=1e-6)
+
+
+def test_probing_noise_biases_the_fit_by_its_square():
+    ocp = single_agent(CONVERSE)
+    basis = [make_basis("quadratic", 0, [], 2, pinned=1.0)]
+    errors = []
+    for amplitude in (0.02, 0.04):
+        result = policy_iteration(
+            ocp,
+            basis,
+            [lambda x: -3 * x[1]],
+            settings=PISettings(
+                method="data", samples=40, probing=amplitude, epsilon=1e-12, max_iterations=40
+            ),
+        )
+        errors.append(np.abs(result.theta[0] - THETA_STAR).max())
+    assert 0 < errors[0] < errors[1] < 1e-1
+    assert 2.5 < errors[1] / errors[0] < 5.5  # O(a^2): doubling a roughly quadruples the bias
