@@ -1,0 +1,80 @@
+"""Benchmark: a best-response solve by direct collocation, and re-solves for new initial states.
+
+The converse-HJB agent (known optimum V* = x1^2/2 + x2^2) over 25 s, 250 intervals, degree 3.
+Named baseline: rebuilding the NLP (transcription + IPOPT set-up) for every initial state,
+against the NLP built once and re-solved with the initial state as a parameter and a warm
+start.  Prints the times and the ratio.
+
+    python benchmarks/collocation.py [--solves 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import casadi as ca
+import numpy as np
+
+from optcoord.agents import AgentModel
+from optcoord.collocation import CollocationBestResponse, CollocationSettings
+from optcoord.hjb import NetworkOCP
+
+MODEL = AgentModel.from_strings(
+    ["x1", "x2"],
+    ["u"],
+    ["-x1 + x2", "-0.5*x1 - 0.5*x2*(1 - (cos(2*x1) + 2)**2)"],
+    [["0"], ["cos(2*x1) + 2"]],
+)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--solves", type=int, default=10)
+    args = parser.parse_args()
+    ocp = NetworkOCP(
+        agents=(MODEL,),
+        links=np.zeros((1, 1), bool),
+        q={},
+        r=(np.eye(1),),
+        pinning=np.ones(1),
+        leader=np.zeros(2),
+        q_leader=np.eye(2),
+    )
+    x = ca.SX.sym("X", 2)
+    policies = [ca.Function("u", [x], [0 * x[0]])]
+    settings = CollocationSettings(horizon=25, intervals=250)
+    states = np.random.default_rng(0).uniform(-0.8, 0.8, (args.solves, 2))
+    start = time.perf_counter()
+    once = CollocationBestResponse(ocp, 0, policies, settings=settings)
+    build = time.perf_counter() - start
+    first = once.solve(states[0])
+    t_first = time.perf_counter() - start
+    errors = []
+    start = time.perf_counter()
+    for x0 in states:
+        r = once.solve(x0)
+        errors.append(abs(r.cost - (0.5 * x0[0] ** 2 + x0[1] ** 2)))
+    t_reuse = time.perf_counter() - start
+    start = time.perf_counter()
+    for x0 in states:
+        CollocationBestResponse(ocp, 0, policies, settings=settings).solve(x0)
+    t_rebuild = time.perf_counter() - start
+    print(
+        f"build {build:.2f} s; first solve {first.status} ({first.iterations} IPOPT iterations), "
+        f"{t_first:.2f} s with the build"
+    )
+    print(
+        f"{args.solves} re-solves, NLP built once, warm-started: {t_reuse / args.solves * 1e3:.1f}"
+        " ms each"
+    )
+    print(
+        f"{args.solves} solves, NLP rebuilt each time (baseline): "
+        f"{t_rebuild / args.solves * 1e3:.1f} ms each"
+    )
+    print(f"ratio rebuilt / built once: {t_rebuild / t_reuse:.1f}x")
+    print(f"largest |cost - V*(x0)|: {max(errors):.2e}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,109 @@
+import casadi as ca
+import numpy as np
+import pytest
+
+from optcoord.agents import AgentModel, preset
+from optcoord.collocation import CollocationBestResponse, CollocationSettings
+from optcoord.hjb import NetworkOCP
+from optcoord.lq import LQNetwork, best_response
+
+RING = np.array([[1, 1, 0], [0, 1, 1], [1, 0, 1]])
+LINKS = RING.astype(bool) & ~np.eye(3, dtype=bool)
+
+
+def ring(model=None):
+    return NetworkOCP(
+        agents=(model or preset("single_integrator"),) * 3,
+        links=LINKS,
+        q={(i, j): np.eye(1) for i, j in np.argwhere(LINKS)},
+        r=(0.25 * np.eye(1),) * 3,
+        pinning=np.zeros(3),
+        leader=np.zeros(1),
+        q_leader=np.eye(1),
+    )
+
+
+def difference_policies(k=1.0):
+    x = ca.SX.sym("X", 3)
+    return [ca.Function(f"u{i}", [x], [-k * (x[i] - x[(i + 1) % 3])]) for i in range(3)]
+
+
+@pytest.mark.parametrize("scheme", ["legendre", "radau"])
+@pytest.mark.parametrize("agent", [0, 2])
+def test_lq_collocation_best_response_equals_riccati(scheme, agent):
+    solver = CollocationBestResponse(
+        ring(),
+        agent,
+        difference_policies(),
+        settings=CollocationSettings(horizon=30, intervals=300, scheme=scheme),
+    )
+    net = LQNetwork.build([[[0.0]]] * 3, [[[1.0]]] * 3, RING, q=1.0, r=0.25)
+    gains = [
+        np.array([[1.0 if c == i else -1.0 if c == (i + 1) % 3 else 0.0 for c in range(3)]])
+        for i in range(3)
+    ]
+    riccati = best_response(net, agent, gains)
+    for x0 in ([0.5, 0.2, 0.3], [0.1, -0.4, 0.7]):  # the second solve reuses the NLP
+        result = solver.solve(x0)
+        want = float(np.asarray(x0) @ riccati.p @ np.asarray(x0))
+        assert result.success and result.status == "Solve_Succeeded"
+        assert result.cost == pytest.approx(want, rel=1e-5)
+        assert result.final_running_cost < 1e-12  # the neglected tail is negligible
+
+
+CONVERSE = AgentModel.from_strings(
+    ["x1", "x2"],
+    ["u"],
+    ["-x1 + x2", "-0.5*x1 - 0.5*x2*(1 - (cos(2*x1) + 2)**2)"],
+    [["0"], ["cos(2*x1) + 2"]],
+)
+
+
+def converse():
+    return NetworkOCP(
+        agents=(CONVERSE,),
+        links=np.zeros((1, 1), bool),
+        q={},
+        r=(np.eye(1),),
+        pinning=np.ones(1),
+        leader=np.zeros(2),
+        q_leader=np.eye(2),
+    )
+
+
+def test_converse_hjb_collocation_cost_equals_the_known_value():
+    x = ca.SX.sym("X", 2)
+    solver = CollocationBestResponse(
+        converse(),
+        0,
+        [ca.Function("u", [x], [0 * x[0]])],
+        settings=CollocationSettings(horizon=25, intervals=250),
+    )
+    iterations = []
+    for x0 in ([0.5, -0.3], [0.4, -0.2], [-0.6, 0.8]):
+        result = solver.solve(x0)
+        assert result.success, result.message
+        assert result.cost == pytest.approx(0.5 * x0[0] ** 2 + x0[1] ** 2, rel=1e-5)
+        iterations.append(result.iterations)
+    cold = solver.solve([0.4, -0.2], warm_start=False)
+    assert cold.success and cold.iterations >= iterations[1]
+
+
+def test_a_failed_ipopt_solve_is_reported_not_a_number():
+    x = ca.SX.sym("X", 2)
+    solver = CollocationBestResponse(
+        converse(),
+        0,
+        [ca.Function("u", [x], [0 * x[0]])],
+        settings=CollocationSettings(horizon=25, intervals=100, max_iterations=1),
+    )
+    result = solver.solve([1.5, -1.0], warm_start=False)
+    assert not result.success and result.status != "Solve_Succeeded"
+    assert np.isnan(result.cost) and result.status in result.message
+
+
+def test_settings_are_validated():
+    with pytest.raises(ValueError, match="scheme"):
+        CollocationSettings(scheme="chebyshev")
+    with pytest.raises(ValueError):
+        CollocationSettings(intervals=0)
