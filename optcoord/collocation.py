@@ -106,7 +106,7 @@ class CollocationBestResponse:
         h = s.horizon / s.intervals
         x0 = ca.MX.sym("X0", nx)
         w, g, lbg, ubg = [], [], [], []
-        cost = 0
+        cost: Any = 0
         xk = ca.MX.sym("X_0", nx)
         w.append(xk)
         g.append(xk - x0)
