@@ -1,0 +1,101 @@
+import numpy as np
+import pytest
+
+from optcoord.agents import AgentModel, preset
+from optcoord.basis import make_basis
+from optcoord.collocation import CollocationSettings
+from optcoord.hjb import NetworkOCP
+from optcoord.lq import LQNetwork
+from optcoord.policy_iteration import PISettings, policy_iteration
+from verify.optimality import compare_iterates
+
+CONVERSE = AgentModel.from_strings(
+    ["x1", "x2"],
+    ["u"],
+    ["-x1 + x2", "-0.5*x1 - 0.5*x2*(1 - (cos(2*x1) + 2)**2)"],
+    [["0"], ["cos(2*x1) + 2"]],
+)
+FAST = CollocationSettings(horizon=25, intervals=150)
+
+
+def converse():
+    return NetworkOCP(
+        agents=(CONVERSE,),
+        links=np.zeros((1, 1), bool),
+        q={},
+        r=(np.eye(1),),
+        pinning=np.ones(1),
+        leader=np.zeros(2),
+        q_leader=np.eye(2),
+    )
+
+
+def test_optimal_policy_has_no_gap_and_a_suboptimal_one_a_positive_gap():
+    basis = [make_basis("quadratic", 0, [], 2, pinned=1.0)]
+    x0s = [[0.5, -0.3], [-0.4, 0.6]]
+    comparison = compare_iterates(
+        converse(),
+        basis,
+        [[[1.0, 0.0, 2.0]], [[0.5, 0.0, 1.0]]],
+        x0s,
+        collocation=FAST,
+        horizon=30.0,
+    )
+    suboptimal, optimal = comparison.iteration(0), comparison.iteration(1)
+    for row, x0 in zip(optimal, x0s, strict=True):
+        v_star = 0.5 * x0[0] ** 2 + x0[1] ** 2
+        assert row.best_response == pytest.approx(v_star, rel=1e-5)
+        assert row.actual == pytest.approx(v_star, rel=1e-8)
+        assert row.claimed == pytest.approx(v_star, rel=1e-12)
+        assert abs(row.gap) < 1e-5 * v_star and row.hjb_max < 1e-10
+    assert all(r.gap > 1e-3 * r.best_response for r in suboptimal)
+    assert comparison.nash_gap.holds and comparison.monotone.holds
+    assert comparison.converged.holds is False  # the two iterates differ
+
+
+def test_a_failed_best_response_is_a_status_in_the_verdict():
+    basis = [make_basis("quadratic", 0, [], 2, pinned=1.0)]
+    bad = CollocationSettings(horizon=25, intervals=60, max_iterations=1)
+    comparison = compare_iterates(
+        converse(), basis, [[[0.5, 0.0, 1.0]]], [[1.5, -1.0]], collocation=bad, horizon=30.0
+    )
+    row = comparison.rows[0]
+    assert row.status != "Solve_Succeeded" and np.isnan(row.best_response) and np.isnan(row.gap)
+    assert not comparison.nash_gap.holds and "failed" in comparison.nash_gap.message
+
+
+def test_lq_ring_references_agree_and_pi_iterates_are_compared():
+    ring = np.array([[1, 1, 0], [0, 1, 1], [1, 0, 1]])
+    links = ring.astype(bool) & ~np.eye(3, dtype=bool)
+    ocp = NetworkOCP(
+        agents=(preset("single_integrator"),) * 3,
+        links=links,
+        q={(i, j): np.eye(1) for i, j in np.argwhere(links)},
+        r=(0.25 * np.eye(1),) * 3,
+        pinning=np.zeros(3),
+        leader=np.zeros(1),
+        q_leader=np.eye(1),
+    )
+    bases = [make_basis("quadratic", i, [j for j in range(3) if j != i], 1) for i in range(3)]
+    result = policy_iteration(
+        ocp,
+        bases,
+        [lambda x, i=i: -(x[i] - x[(i + 1) % 3]) for i in range(3)],
+        settings=PISettings(samples=60, max_iterations=40, epsilon=1e-20),
+    )
+    iterates = [rec.theta for rec in result.history][-2:]
+    lq = LQNetwork.build([[[0.0]]] * 3, [[[1.0]]] * 3, ring, q=1.0, r=0.25)
+    comparison = compare_iterates(
+        ocp,
+        bases,
+        iterates,
+        [[0.5, 0.2, 0.3]],
+        collocation=CollocationSettings(horizon=30, intervals=200),
+        lq=lq,
+    )
+    for row in comparison.iteration(1):
+        assert row.best_response == pytest.approx(row.riccati_best_response, rel=1e-5)
+        # full information at the PI fixed point: the policy is the Nash equilibrium
+        assert row.actual == pytest.approx(row.nash_value, rel=1e-6)
+        assert row.gap == pytest.approx(0.0, abs=1e-6)
+    assert comparison.nash_gap.holds
