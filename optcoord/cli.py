@@ -101,6 +101,14 @@ def _build_parser() -> argparse.ArgumentParser:
     pi.add_argument("--basis", choices=BASES, default="quadratic", help="value basis")
     pi.add_argument("--out", required=True, metavar="DIR", help="output directory")
 
+    opt = commands.add_parser("optimality", help="policy iteration + the optimality report")
+    opt.add_argument(
+        "file", metavar="FILE", help="problem file with [[agents]] (initial) and [cost]"
+    )
+    opt.add_argument("--method", choices=METHODS, default="model")
+    opt.add_argument("--basis", choices=BASES, default="quadratic")
+    opt.add_argument("--out", required=True, metavar="DIR", help="output directory")
+
     from studies import STUDIES
 
     study = commands.add_parser("study", help="reproduce a simulation of the report")
@@ -152,6 +160,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _study(args)
         if args.command == "pi":
             return _pi(args)
+        if args.command == "optimality":
+            return _optimality(args)
         if args.condition == "gains":
             return _check_gains(args)
         return _check_completeness(args)
@@ -247,6 +257,32 @@ def _pi(args: argparse.Namespace) -> int:
         print(f"  agent {i}: theta = {np.array2string(theta, precision=6)}")
     print(f"wrote {args.out}/pi.json")
     return EXIT_HOLDS if result.success else EXIT_FAILS
+
+
+def _optimality(args: argparse.Namespace) -> int:
+    from optcoord.pi_job import run_optimality, write_pi
+    from optcoord.report import closed_loop, write_report
+    from optcoord.spec import load_problem
+
+    problem = load_problem(args.file)
+
+    def progress(done: int, total: int) -> None:
+        print(f"  compared iterate {done}/{total}", file=sys.stderr)
+
+    result, comparison, ocp, x0 = run_optimality(
+        problem, method=args.method, basis=args.basis, progress=progress
+    )
+    print(f"policy iteration: {result.status.upper()}: {result.message}")
+    if comparison is None:
+        write_pi(args.out, result, method=args.method, origin="")
+        print(f"no iterates to compare; wrote {args.out}/pi.json")
+        return EXIT_FAILS
+    write_report(args.out, problem.source, result, comparison, closed_loop(ocp, result, x0))
+    for v in (comparison.converged, comparison.monotone, comparison.nash_gap):
+        print(("HOLDS: " if v.holds else "DOES NOT HOLD: ") + f"{v.condition}: {v.message}")
+    print(f"wrote {args.out}/report.html, report.md, report.json")
+    verdicts = comparison.converged.holds and comparison.nash_gap.holds
+    return EXIT_HOLDS if result.success and verdicts else EXIT_FAILS
 
 
 def _study(args: argparse.Namespace) -> int:

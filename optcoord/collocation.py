@@ -80,6 +80,9 @@ class CollocationBestResponse:
     settings : CollocationSettings
     tail : CasADi Function ``X -> V``, optional
         A terminal value (e.g. the current V_i) added at T.
+    policy_parameters : int
+        When > 0, the policies are Functions ``(X, P) -> u_j`` with P of that size, a parameter
+        of the NLP: one NLP then serves every value of P (``solve(..., parameters=P)``).
     """
 
     def __init__(
@@ -90,21 +93,28 @@ class CollocationBestResponse:
         *,
         settings: CollocationSettings | None = None,
         tail: ca.Function | None = None,
+        policy_parameters: int = 0,
     ) -> None:
         s = settings or CollocationSettings()
         self.settings, self.ocp, self.agent = s, ocp, agent
         nx, nu = ocp.n_agents * ocp.n_states, ocp.agents[agent].n_inputs
         x_sym, u_sym = ca.SX.sym("X", nx), ca.SX.sym("u", nu)
-        inputs = [u_sym if j == agent else p(x_sym) for j, p in enumerate(policies)]
+        p_sym = ca.SX.sym("P", policy_parameters)
+        if policy_parameters:  # policies (X, P) -> u_j: one NLP for every value of P
+            inputs = [u_sym if j == agent else p(x_sym, p_sym) for j, p in enumerate(policies)]
+        else:
+            inputs = [u_sym if j == agent else p(x_sym) for j, p in enumerate(policies)]
         rhs = ca.Function(
             "rhs",
-            [x_sym, u_sym],
+            [x_sym, u_sym, p_sym],
             [ocp.dynamics(x_sym, inputs), ocp.running_cost(agent, x_sym, u_sym)],
         )
+        self._n_p = policy_parameters
         tau = [0.0, *ca.collocation_points(s.degree, s.scheme)]
         c_mat, d_vec, b_vec = _coefficients(tau)
         h = s.horizon / s.intervals
         x0 = ca.MX.sym("X0", nx)
+        pp = ca.MX.sym("P", policy_parameters)
         w, g, lbg, ubg = [], [], [], []
         cost: Any = 0
         xk = ca.MX.sym("X_0", nx)
@@ -123,7 +133,7 @@ class CollocationBestResponse:
             end = d_vec[0] * xk
             for j in range(1, s.degree + 1):
                 slope = sum(c_mat[r][j] * points[r] for r in range(s.degree + 1))
-                f_j, q_j = rhs(points[j], uc[j - 1])
+                f_j, q_j = rhs(points[j], uc[j - 1], pp)
                 g.append(h * f_j - slope)
                 lbg += [0.0] * nx
                 ubg += [0.0] * nx
@@ -137,7 +147,12 @@ class CollocationBestResponse:
             ubg += [0.0] * nx
         running = cost
         tail_term = tail(xk) if tail is not None else ca.MX(0)
-        nlp = {"x": ca.vertcat(*w), "f": running + tail_term, "g": ca.vertcat(*g), "p": x0}
+        nlp = {
+            "x": ca.vertcat(*w),
+            "f": running + tail_term,
+            "g": ca.vertcat(*g),
+            "p": ca.vertcat(x0, pp),
+        }
         self._solver = ca.nlpsol(
             "best_response",
             "ipopt",
@@ -151,7 +166,9 @@ class CollocationBestResponse:
             },
         )
         self._parts = ca.Function(
-            "parts", [nlp["x"], x0], [running, tail_term, ca.horzcat(*xs_start), ca.horzcat(*us)]
+            "parts",
+            [nlp["x"], x0, pp],
+            [running, tail_term, ca.horzcat(*xs_start), ca.horzcat(*us)],
         )
         self._final_cost = ca.Function(
             "final", [x_sym, u_sym], [ocp.running_cost(agent, x_sym, u_sym)]
@@ -161,18 +178,25 @@ class CollocationBestResponse:
         self._nx, self._nu = nx, nu
         self._warm: Any = None
 
-    def solve(self, x0: ArrayLike, *, warm_start: bool = True) -> BestResponseResult:
-        """Solve from the stacked initial state ``x0``; warm-started from the last solution."""
+    def solve(
+        self, x0: ArrayLike, *, warm_start: bool = True, parameters: ArrayLike | None = None
+    ) -> BestResponseResult:
+        """Solve from the stacked initial state ``x0``; warm-started from the last solution.
+
+        ``parameters`` are the values of P for policies built with ``policy_parameters``."""
         x0v = np.asarray(x0, dtype=np.float64).ravel()
         if x0v.size != self._nx or not np.all(np.isfinite(x0v)):
             raise DimensionError(f"x0: expected {self._nx} finite numbers, got {x0v.size}")
+        pv = np.zeros(0) if parameters is None else np.asarray(parameters, float).ravel()
+        if pv.size != self._n_p:
+            raise DimensionError(f"parameters: expected {self._n_p} numbers, got {pv.size}")
         guess = self._warm if (warm_start and self._warm is not None) else self._initial(x0v)
-        sol = self._solver(x0=guess, p=x0v, lbg=self._lbg, ubg=self._ubg)
+        sol = self._solver(x0=guess, p=np.concatenate([x0v, pv]), lbg=self._lbg, ubg=self._ubg)
         stats = self._solver.stats()
         status = str(stats.get("return_status", "unknown"))
         success = status == "Solve_Succeeded"
         w = np.asarray(sol["x"]).ravel()
-        parts = self._parts(w, x0v)
+        parts = self._parts(w, x0v, pv)
         running, tail = float(parts[0]), float(parts[1])
         xs, us = (np.asarray(v, dtype=np.float64) for v in parts[2:])
         t = np.linspace(0.0, self.settings.horizon, self.settings.intervals + 1)

@@ -77,21 +77,26 @@ class OptimalityComparison:
 class _Pieces:
     """The policies, closed loop and HJB residual of one iterate, derived here."""
 
-    def __init__(self, ocp: NetworkOCP, bases: Sequence[Basis], thetas: Sequence[FloatArray]):
+    def __init__(self, ocp: NetworkOCP, bases: Sequence[Basis], thetas: Sequence[Any]) -> None:
         self.ocp = ocp
         n = ocp.n_states
         self.x = ca.SX.sym("X", ocp.n_agents * n)
         self.values, self.grads, self.inputs = [], [], []
+        symbolic = any(isinstance(t, ca.SX) for t in thetas)
         for i, (basis, theta) in enumerate(zip(bases, thetas, strict=True)):
-            v = ca.dot(basis.casadi(self.x, ocp.leader), ca.DM(theta))
+            weights = theta if isinstance(theta, ca.SX) else ca.DM(theta)
+            v = ca.dot(basis.casadi(self.x, ocp.leader), weights)
             grad = ca.gradient(v, self.x)
             _, g = ocp.agents[i].casadi_functions()
             u = -0.5 * ca.solve(
                 ca.DM(ocp.r[i]), g(self.x[i * n : (i + 1) * n]).T @ grad[i * n : (i + 1) * n]
             )
-            self.values.append(ca.Function(f"V{i}", [self.x], [v]))
+            if not symbolic:
+                self.values.append(ca.Function(f"V{i}", [self.x], [v]))
             self.grads.append(grad)
             self.inputs.append(u)
+        if symbolic:  # only the inputs are wanted (as functions of the weights)
+            return
         self.policies = [ca.Function(f"u{i}", [self.x], [u]) for i, u in enumerate(self.inputs)]
         xdot = ocp.dynamics(self.x, self.inputs)
         self.hjb = [
@@ -134,6 +139,7 @@ def compare_iterates(
     change_tolerance: float = 1e-10,
     lq: Any = None,
     seed: int = 0,
+    progress: Any = None,
 ) -> OptimalityComparison:
     """Compare every iterate with the references (module docstring).
 
@@ -145,6 +151,8 @@ def compare_iterates(
         For linear agents: adds the Riccati best response and the Nash value.
     gap_tolerance : float
         Relative: the final iterate passes when ``gap <= tol * (1 + best_response)``.
+    progress : callable, optional
+        Called with (iterate, count) after each iterate (long reports show progress).
     """
     x0s = np.atleast_2d(np.asarray(initial_states, dtype=np.float64))
     dim = ocp.n_agents * ocp.n_states
@@ -156,16 +164,18 @@ def compare_iterates(
     settings = collocation or CollocationSettings()
     rows: list[AgentComparison] = []
     nash = _nash(lq) if lq is not None else None
+    solvers = _parametric_solvers(ocp, bases, settings)
     for l, thetas in enumerate(iterates):
         pieces = _Pieces(ocp, bases, [np.asarray(t, dtype=np.float64) for t in thetas])
         gains = _linear_gains(pieces) if lq is not None else None
+        flat = np.concatenate([np.asarray(t, dtype=np.float64).ravel() for t in thetas])
         for i in range(ocp.n_agents):
             hjb = np.asarray(pieces.hjb[i].map(samples)(sample_states.T)).ravel()
-            solver = CollocationBestResponse(ocp, i, pieces.policies, settings=settings)
+            solver = solvers[i]
             riccati = _riccati(lq, i, gains) if gains is not None else None
             for s, x0 in enumerate(x0s):
                 actual, tail = pieces.actual_costs(x0, horizon)
-                br = solver.solve(x0)
+                br = solver.solve(x0, parameters=flat)
                 best = br.cost if br.success else float("nan")
                 rows.append(
                     AgentComparison(
@@ -193,6 +203,25 @@ def compare_iterates(
         monotone=_monotone(rows, len(iterates)),
         nash_gap=_gap_verdict(rows, len(iterates) - 1, gap_tolerance),
     )
+
+
+def _parametric_solvers(
+    ocp: NetworkOCP, bases: Sequence[Basis], settings: CollocationSettings
+) -> list[CollocationBestResponse]:
+    """One best-response NLP per agent with every agent's weights as a parameter, built once
+    for all iterates (the policies are -1/2 R_j^{-1} g_j^T dPhi_j/dx_j theta_j)."""
+    sizes = [b.size for b in bases]
+    p = ca.SX.sym("P", sum(sizes))
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    thetas = [p[int(offsets[j]) : int(offsets[j + 1])] for j in range(len(bases))]
+    pieces = _Pieces(ocp, bases, thetas)  # symbolic weights
+    policies = [ca.Function(f"u{j}", [pieces.x, p], [u]) for j, u in enumerate(pieces.inputs)]
+    return [
+        CollocationBestResponse(
+            ocp, i, policies, settings=settings, policy_parameters=int(p.shape[0])
+        )
+        for i in range(ocp.n_agents)
+    ]
 
 
 def _linear_gains(pieces: _Pieces) -> list[FloatArray]:
