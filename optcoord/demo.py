@@ -126,13 +126,22 @@ def _run_studies(stage: Path) -> dict[str, dict[str, object]]:
     results = {}
     for name, module in STUDIES.items():
         out = stage / "studies" / name
-        results[name] = importlib.import_module(module).run(out, quick=False)
+        # the optimality studies run at reduced size in the demo (their full size is minutes)
+        quick = name in ("mpi_linear", "mpi_nonlinear", "qlearning")
+        results[name] = importlib.import_module(module).run(out, quick=quick)
     return results
 
 
 def _studies_html(stage: Path, studies: dict[str, dict[str, object]]) -> str:
     """A section per study: its figures (linked files beside the page) and its summary."""
-    parts = ["<h1>Studies: discontinuous cooperative control (report Sec. 4.2)</h1>"]
+    parts = [
+        "<h1>Studies (report Sec. 4.2 and 5.1-5.2)</h1>",
+        "<p>The optimality reports of the policy-iteration studies: "
+        '<a href="studies/mpi_linear/report/report.html">ring, report\'s bases</a>, '
+        '<a href="studies/mpi_linear/quadratic_full_information/report.html">ring, '
+        "full-information quadratic bases</a>, "
+        '<a href="studies/mpi_nonlinear/report/report.html">nonlinear agents</a>.</p>',
+    ]
     for name, summary in studies.items():
         folder = Path("studies") / name
         parts.append(f"<section><h2>{html.escape(name)}</h2>")

@@ -187,8 +187,15 @@ def write_report(
         f"<td>{html.escape(v.message)}</td></tr>"
         for v in verdicts
     )
+    captions = {
+        "x": "states x_i(t) (as the report's Figures 6, 10)",
+        "u": "controls u_i(t) (Figures 8, 11)",
+        "cost": "instantaneous costs r_i(t) (Figures 7, 12)",
+        "theta": "weights over the iterations (Figures 9, 13)",
+    }
     images = "".join(
-        f'<figure><img alt="{k}" src="{png_data_uri(p)}"><figcaption>{k}</figcaption></figure>'
+        f'<figure><img alt="{captions[k]}" src="{png_data_uri(p)}">'
+        f"<figcaption>{captions[k]}</figcaption></figure>"
         for k, p in pngs.items()
     )
     page = f"""<!DOCTYPE html>

@@ -10,5 +10,8 @@ STUDIES = {
     "example1": "studies.example1",
     "delay_consensus": "studies.delay_consensus",
     "four_robots": "studies.four_robots",
+    "mpi_linear": "studies.mpi_linear",
+    "mpi_nonlinear": "studies.mpi_nonlinear",
+    "qlearning": "studies.qlearning",
 }
 """Study name -> module."""

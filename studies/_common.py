@@ -66,3 +66,68 @@ def save_study(
             (stage / f"{name}.png").write_bytes(figure_png(fig))
         write_json(stage / "summary.json", summary)
     return Path(out_dir)
+
+
+def optimality_study(
+    out_dir: str | Path, example: str, *, quick: bool, full_information: bool
+) -> dict[str, Any]:
+    """Policy iteration on a shipped example with several bases, an optimality report each."""
+    from optcoord.basis import make_basis
+    from optcoord.collocation import CollocationSettings
+    from optcoord.demo import example_path
+    from optcoord.hjb import NetworkOCP
+    from optcoord.pi_job import linear_network
+    from optcoord.policy_iteration import PISettings, default_policies, policy_iteration
+    from optcoord.report import closed_loop, write_report
+    from optcoord.spec import load_problem
+    from verify.optimality import compare_iterates
+
+    problem = load_problem(example_path(example))
+    ocp = NetworkOCP.from_problem(problem)
+    x0 = np.asarray(problem.initial, dtype=np.float64).ravel()
+    policies, why = default_policies(ocp)
+    if policies is None:
+        raise RuntimeError(f"{example}: {why}")
+    cases: dict[str, list[Any]] = {
+        "report": [
+            make_basis("report", i, ocp.neighbours(i), ocp.n_states) for i in range(ocp.n_agents)
+        ],
+        "polynomial": [
+            make_basis("polynomial", i, ocp.neighbours(i), ocp.n_states)
+            for i in range(ocp.n_agents)
+        ],
+    }
+    if full_information:
+        everyone = [[j for j in range(ocp.n_agents) if j != i] for i in range(ocp.n_agents)]
+        cases["quadratic_full_information"] = [
+            make_basis("quadratic", i, everyone[i], ocp.n_states) for i in range(ocp.n_agents)
+        ]
+    settings = PISettings(
+        samples=60 if quick else 200, max_iterations=12 if quick else 40, epsilon=1e-14
+    )
+    colloc = CollocationSettings(horizon=20 if quick else 30, intervals=100 if quick else 300)
+    summary: dict[str, Any] = {"example": example, "x0": x0, "cases": {}}
+    lq = linear_network(ocp)
+    for name, bases in cases.items():
+        result = policy_iteration(ocp, bases, policies, settings=settings)
+        iterates = [rec.theta for rec in result.history]
+        if quick:
+            iterates = iterates[:1] + iterates[-1:]
+        comparison = compare_iterates(ocp, bases, iterates, [x0], collocation=colloc, lq=lq)
+        data = write_report(
+            Path(out_dir) / name, problem.source, result, comparison, closed_loop(ocp, result, x0)
+        )
+        final = data["iterations"][-1]["agents"]
+        summary["cases"][name] = {
+            "status": result.status,
+            "iterations": result.iterations,
+            "final_gaps": [a["gap"] for a in final],
+            "final_claimed": [a["claimed"] for a in final],
+            "final_actual": [a["actual"] for a in final],
+            "final_best_response": [a["best_response"] for a in final],
+            "nash_gap_holds": comparison.nash_gap.holds,
+            "monotone": comparison.monotone.holds,
+        }
+    with staged_directory(out_dir) as stage:  # beside the reports, which stay as they are
+        write_json(stage / "summary.json", summary)
+    return summary

@@ -127,5 +127,5 @@ def test_demo_writes_a_page_that_agrees_with_the_report(tmp_path, capsys):
     # the studies' figures sit beside the page and every one it links exists
     linked = re.findall(r'src="(studies/[^"]+\.png)"', page)
     assert len(linked) >= 6 and all((out / p).is_file() for p in linked)
-    assert set(summary["studies"]) == {"example1", "delay_consensus", "four_robots"}
+    assert set(summary["studies"]) >= {"example1", "delay_consensus", "four_robots"}
     assert "index.html" in capsys.readouterr().out

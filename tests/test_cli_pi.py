@@ -121,3 +121,30 @@ R = 0.25
     assert main(["pi", str(path), "--out", str(tmp_path / "o")]) in (0, 1)
     data = json.loads((tmp_path / "o" / "pi.json").read_text())
     assert data["initial_policy"] == "the problem file's `policy`"
+
+
+def test_optimality_report_on_the_converse_problem(tmp_path, capsys):
+    path = tmp_path / "converse.toml"
+    path.write_text(
+        CONVERSE.replace('policy = ["-3*x2"]', 'policy = ["-3*x2"]\ninitial = [0.5, -0.3]')
+    )
+    out = tmp_path / "report"
+    assert main(["optimality", str(path), "--out", str(out)]) == 0
+    data = json.loads((out / "report.json").read_text())
+    assert data["initial_states"] == [[0.5, -0.3]]
+    final = data["iterations"][-1]["agents"][0]
+    v_star = 0.5 * 0.25 + 0.09
+    assert final["best_response"] == pytest.approx(v_star, rel=1e-5)
+    assert final["claimed"] == pytest.approx(v_star, rel=1e-6)
+    assert abs(final["gap"]) < 1e-5 and final["status"] == "Solve_Succeeded"
+    assert data["nash_gap"]["holds"] and data["converged"]["holds"]
+    page = (out / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 4 and f"{final['gap']:.6g}" in page
+    assert (out / "report.md").read_text().count("Solve_Succeeded") == len(data["iterations"])
+
+
+def test_optimality_needs_initial_states(tmp_path, capsys):
+    path = tmp_path / "converse.toml"
+    path.write_text(CONVERSE)
+    assert main(["optimality", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert "initial" in capsys.readouterr().err

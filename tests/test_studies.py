@@ -41,4 +41,35 @@ def test_four_robots(tmp_path):
 
 
 def test_every_study_is_registered():
-    assert set(STUDIES) == {"example1", "delay_consensus", "four_robots"}
+    assert set(STUDIES) == {
+        "example1",
+        "delay_consensus",
+        "four_robots",
+        "mpi_linear",
+        "mpi_nonlinear",
+        "qlearning",
+    }
+
+
+def test_mpi_linear_reports(tmp_path):
+    from studies import mpi_linear
+
+    summary = mpi_linear.run(tmp_path / "m", quick=True)
+    full = summary["cases"]["quadratic_full_information"]
+    assert max(abs(g) for g in full["final_gaps"]) < 1e-6  # full information: Nash, no gap
+    assert all(g is not None and g > -1e-9 for g in summary["cases"]["report"]["final_gaps"])
+    for name in summary["cases"]:
+        data = json.loads((tmp_path / "m" / name / "report.json").read_text())
+        page = (tmp_path / "m" / name / "report.html").read_text()
+        for row in data["iterations"][-1]["agents"]:  # the HTML shows the JSON's numbers
+            assert f"{row['gap']:.6g}" in page and f"{row['claimed']:.6g}" in page
+    assert (tmp_path / "m" / "summary.json").exists()
+
+
+def test_qlearning_study(tmp_path):
+    from studies import qlearning
+
+    summary = qlearning.run(tmp_path / "q", quick=True)
+    assert summary["report_q_td"]["status"] == "diverged"
+    assert summary["quadratic_q_batch"]["spread_after_rollout"] < 1e-3
+    assert summary["dare_reference_single_agent"]["relative_error"] < 1e-9
