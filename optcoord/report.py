@@ -101,6 +101,8 @@ def _figures(result: PIResult, loop: dict[str, np.ndarray]) -> dict[str, bytes]:
     fig = Figure(figsize=(6.0, 2.6))
     ax = fig.add_subplot()
     for i in range(len(result.bases)):
+        if not result.history:
+            break
         values = np.array([rec.theta[i] for rec in result.history])
         for k in range(values.shape[1]):
             ax.plot(

@@ -99,3 +99,31 @@ def test_lq_ring_references_agree_and_pi_iterates_are_compared():
         assert row.actual == pytest.approx(row.nash_value, rel=1e-6)
         assert row.gap == pytest.approx(0.0, abs=1e-6)
     assert comparison.nash_gap.holds
+
+
+def test_a_failed_solve_is_failed_in_the_report_table_and_null_in_the_json(tmp_path):
+    import json
+
+    from optcoord.policy_iteration import PIResult
+    from optcoord.report import write_report
+
+    basis = [make_basis("quadratic", 0, [], 2, pinned=1.0)]
+    bad = CollocationSettings(horizon=25, intervals=60, max_iterations=1)
+    comparison = compare_iterates(
+        converse(), basis, [[[0.5, 0.0, 1.0]]], [[1.5, -1.0]], collocation=bad, horizon=30.0
+    )
+    result = PIResult("converged", True, "given", (np.array([0.5, 0.0, 1.0]),), 1, (), tuple(basis))
+    loop = {
+        "t": np.linspace(0, 1, 3),
+        "x": np.zeros((3, 2)),
+        "u": np.zeros((3, 1)),
+        "cost": np.zeros((3, 1)),
+    }
+    data = write_report(tmp_path / "r", "converse", result, comparison, loop)
+    row = data["iterations"][0]["agents"][0]
+    assert row["best_response"] is None and row["gap"] is None
+    saved = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert saved["iterations"][0]["agents"][0]["gap"] is None
+    assert saved["iterations"][0]["agents"][0]["status"] != "Solve_Succeeded"
+    page = (tmp_path / "r" / "report.html").read_text()
+    assert "<td>failed</td>" in page and "nan" not in page.lower().replace("nash", "")
