@@ -127,3 +127,12 @@ def test_a_failed_solve_is_failed_in_the_report_table_and_null_in_the_json(tmp_p
     assert saved["iterations"][0]["agents"][0]["status"] != "Solve_Succeeded"
     page = (tmp_path / "r" / "report.html").read_text()
     assert "<td>failed</td>" in page and "nan" not in page.lower().replace("nash", "")
+
+
+def test_a_horizon_too_short_for_the_tail_fails_the_gap_verdict():
+    basis = [make_basis("quadratic", 0, [], 2, pinned=1.0)]
+    short = CollocationSettings(horizon=2.0, intervals=40)
+    comparison = compare_iterates(
+        converse(), basis, [[[0.5, 0.0, 1.0]]], [[0.5, -0.3]], collocation=short, horizon=2.0
+    )
+    assert not comparison.nash_gap.holds and "lengthen the horizon" in comparison.nash_gap.message

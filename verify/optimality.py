@@ -50,6 +50,7 @@ class AgentComparison:
     gap: float
     status: str
     tail: float
+    best_response_tail: float
     hjb_max: float
     hjb_rms: float
     riccati_best_response: float | None = None
@@ -136,6 +137,7 @@ def compare_iterates(
     horizon: float = 40.0,
     samples: int = 200,
     gap_tolerance: float = 1e-4,
+    tail_tolerance: float = 1e-9,
     change_tolerance: float = 1e-10,
     lq: Any = None,
     seed: int = 0,
@@ -151,6 +153,10 @@ def compare_iterates(
         For linear agents: adds the Riccati best response and the Nash value.
     gap_tolerance : float
         Relative: the final iterate passes when ``gap <= tol * (1 + best_response)``.
+    tail_tolerance : float
+        The stated bound on the neglected tail: the running cost left at the end of the
+        horizons (of the actual closed loop and of the best response) must be below
+        ``tail_tolerance * (1 + best_response)``, else the gap verdict fails and says so.
     progress : callable, optional
         Called with (iterate, count) after each iterate (long reports show progress).
     """
@@ -188,6 +194,7 @@ def compare_iterates(
                         gap=float(actual[i] - best) if br.success else float("nan"),
                         status=br.status,
                         tail=float(tail[i]),
+                        best_response_tail=float(br.final_running_cost),
                         hjb_max=float(np.abs(hjb).max()),
                         hjb_rms=float(np.sqrt(np.mean(hjb**2))),
                         riccati_best_response=(
@@ -201,7 +208,7 @@ def compare_iterates(
         initial_states=x0s,
         converged=_converged(iterates, change_tolerance),
         monotone=_monotone(rows, len(iterates)),
-        nash_gap=_gap_verdict(rows, len(iterates) - 1, gap_tolerance),
+        nash_gap=_gap_verdict(rows, len(iterates) - 1, gap_tolerance, tail_tolerance),
     )
 
 
@@ -320,8 +327,29 @@ def _monotone(rows: Sequence[AgentComparison], count: int) -> Verdict:
     )
 
 
-def _gap_verdict(rows: Sequence[AgentComparison], last: int, tol: float) -> Verdict:
+def _gap_verdict(
+    rows: Sequence[AgentComparison], last: int, tol: float, tail_tol: float
+) -> Verdict:
     final = [r for r in rows if r.iteration == last]
+    long_tail = [
+        r
+        for r in final
+        if r.status == "Solve_Succeeded"
+        and max(r.tail, r.best_response_tail) > tail_tol * (1 + abs(r.best_response))
+    ]
+    if long_tail:
+        r = long_tail[0]
+        return Verdict(
+            "epsilon-Nash gap",
+            False,
+            float("nan"),
+            tol,
+            None,
+            {"first_agent": r.agent, "state": r.state, "tail": max(r.tail, r.best_response_tail)},
+            f"agent {r.agent}: the running cost left at the end of the horizon "
+            f"({max(r.tail, r.best_response_tail):.3g}) is above the stated bound "
+            f"{tail_tol:g} x (1 + cost): lengthen the horizon",
+        )
     failed = [r for r in final if r.status != "Solve_Succeeded"]
     if failed:
         r = failed[0]
