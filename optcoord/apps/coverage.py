@@ -1,0 +1,162 @@
+"""Coverage control by the gradient law (report (73)-(80); deployment paper (4)-(10), Alg. 1).
+
+Unicycles (report (71)) drive their off-centre points ``p_i = (x_i + b cos th_i,
+y_i + b sin th_i)`` (74)-(75), for which ``p_i' = T(th_i) [v_i, w_i]`` (76).  At every sampling
+instant k T_s each robot computes its Voronoi cell from the robots within its range
+(:mod:`optcoord.apps.coverage_geometry`), its mass and centroid, and applies, held over the
+sampling interval,
+
+    u_i = min(k M_i, 1/T_s) (C_i - p_i),   [v_i, w_i] = T(th_i)^{-1} u_i,
+
+the negative gradient of the cost (73), its step capped so that no robot passes its centroid
+within a sampling interval (the reading under which the sampled law provably decreases (73)).
+The linearising loop runs continuously with u_i held, so the off-centre points move on straight
+segments (:func:`follow_point`, exact).  (The report's (77) writes ``-int (q - p_i) phi dq``,
+whose sign points away from the centroid: dJ/dp_i = int (p_i - q) phi dq = M_i (p_i - C_i), so
+the descent direction is M_i (C_i - p_i); that is the reading used.)  The run stops by
+Algorithm 1's rule: every centroid moved by at most sqrt(epsilon) since the last step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from optcoord.apps.coverage_geometry import (
+    ConvexPolygon,
+    Density,
+    cell_moments,
+    coverage_cost,
+    voronoi_cells,
+)
+from optcoord.errors import DimensionError
+
+__all__ = ["DeploymentResult", "deploy_gradient", "follow_point", "off_centre", "unicycle_arc"]
+
+FloatArray = NDArray[np.float64]
+
+
+def off_centre(poses: FloatArray, offset: float) -> FloatArray:
+    """The off-centre points (74)-(75) of poses (N, 3) = (x, y, theta)."""
+    return np.column_stack(
+        [poses[:, 0] + offset * np.cos(poses[:, 2]), poses[:, 1] + offset * np.sin(poses[:, 2])]
+    )
+
+
+def unicycle_arc(poses: FloatArray, v: FloatArray, w: FloatArray, dt: float) -> FloatArray:
+    """Exact unicycle motion (71) over dt with constant (v, w): arcs, or lines when w = 0."""
+    x, y, th = poses[:, 0], poses[:, 1], poses[:, 2]
+    th_new = th + w * dt
+    straight = np.abs(w) < 1e-12
+    safe = np.where(straight, 1.0, w)
+    x_new = np.where(
+        straight, x + v * dt * np.cos(th), x + v / safe * (np.sin(th_new) - np.sin(th))
+    )
+    y_new = np.where(
+        straight, y + v * dt * np.sin(th), y - v / safe * (np.cos(th_new) - np.cos(th))
+    )
+    return np.column_stack([x_new, y_new, th_new])
+
+
+def follow_point(poses: FloatArray, u: FloatArray, offset: float, dt: float) -> FloatArray:
+    """The unicycles over dt under the continuous linearising loop ``[v, w] = T(th)^{-1} u``
+    with u held: the off-centre points move exactly by ``u dt``, and the heading obeys
+    ``th' = (|u|/b) sin(phi - th)`` (phi the direction of u), solved in closed form by
+    ``tan((th - phi)/2) = tan((th0 - phi)/2) exp(-|u| t / b)``."""
+    p_new = off_centre(poses, offset) + u * dt
+    speed = np.linalg.norm(u, axis=1)
+    phi = np.arctan2(u[:, 1], u[:, 0])
+    delta = np.angle(np.exp(1j * (poses[:, 2] - phi)))  # in (-pi, pi]
+    moving = speed > 0
+    decay = np.exp(-speed * dt / offset)
+    # delta = +-pi is the unstable equilibrium (heading exactly backwards): it stays there
+    new_delta = np.where(
+        np.abs(np.abs(delta) - np.pi) < 1e-15, delta, 2 * np.arctan(np.tan(delta / 2) * decay)
+    )
+    theta = np.where(moving, phi + new_delta, poses[:, 2])
+    centre = p_new - offset * np.column_stack([np.cos(theta), np.sin(theta)])
+    return np.column_stack([centre, theta])
+
+
+@dataclass(frozen=True)
+class DeploymentResult:
+    """A deployment run, sampled at the sampling instants."""
+
+    status: str
+    success: bool
+    message: str
+    t: FloatArray
+    poses: FloatArray  # (K+1, N, 3)
+    points: FloatArray  # (K+1, N, 2) off-centre points
+    centroids: FloatArray  # (K+1, N, 2)
+    cost: FloatArray  # (K+1,) the cost (73) of the cells used at each instant
+    cells: tuple[FloatArray, ...]  # the final cells
+
+
+def deploy_gradient(
+    region: ConvexPolygon,
+    poses: ArrayLike,
+    *,
+    offset: float = 0.1,
+    gain: float = 1.0,
+    sample_time: float = 0.1,
+    max_steps: int = 2000,
+    epsilon: float = 1e-12,
+    comm_range: float = np.inf,
+    density: Density | None = None,
+) -> DeploymentResult:
+    """Run the sampled gradient deployment from unicycle poses (N, 3).
+
+    Statuses: ``converged`` (Algorithm 1's stopping rule) or ``max_steps``.
+    """
+    q = np.asarray(poses, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != 3 or not np.all(np.isfinite(q)):
+        raise DimensionError(f"poses: expected finite (N, 3) (x, y, theta), got {q.shape}")
+    if not (offset > 0 and gain > 0 and sample_time > 0):
+        raise DimensionError("offset, gain and sample_time must be > 0")
+    ts, all_poses, all_points, all_centroids, costs = [], [], [], [], []
+    previous = None
+    status, cells = "max_steps", []
+    for k in range(max_steps + 1):
+        p = off_centre(q, offset)
+        cells = voronoi_cells(p, region, comm_range=comm_range)
+        moments = [cell_moments(c, density) for c in cells]
+        centroids = np.array([m.centroid for m in moments])
+        masses = np.array([m.mass for m in moments])
+        ts.append(k * sample_time)
+        all_poses.append(q)
+        all_points.append(p)
+        all_centroids.append(centroids)
+        costs.append(coverage_cost(p, cells, density))
+        if (
+            previous is not None
+            and float(np.max(np.sum((centroids - previous) ** 2, axis=1))) <= epsilon
+        ):
+            status = "converged"
+            break
+        if k == max_steps:
+            break
+        previous = centroids
+        # (77) with the step capped at the centroid: k M_i T_s <= 1 keeps every step a descent
+        # step of (73) (a relaxed Lloyd step), whatever the gain
+        rate = np.minimum(gain * masses, 1.0 / sample_time)
+        u = rate[:, None] * (centroids - p)
+        q = follow_point(q, u, offset, sample_time)
+    message = (
+        f"centroids settled after {len(ts) - 1} steps"
+        if status == "converged"
+        else f"no convergence in {max_steps} steps"
+    )
+    return DeploymentResult(
+        status,
+        status == "converged",
+        message,
+        np.asarray(ts),
+        np.asarray(all_poses),
+        np.asarray(all_points),
+        np.asarray(all_centroids),
+        np.asarray(costs),
+        tuple(cells),
+    )

@@ -1,0 +1,61 @@
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from optcoord.apps.coverage import deploy_gradient, follow_point, off_centre
+from optcoord.apps.coverage_geometry import ConvexPolygon
+from verify.coverage import check_centroidal, check_cost_nonincreasing
+
+SQUARE = ConvexPolygon([[0, 0], [4, 0], [4, 4], [0, 4]])
+
+
+def test_follow_point_is_the_exact_linearised_unicycle():
+    rng = np.random.default_rng(0)
+    poses = np.column_stack([rng.normal(size=(4, 2)), rng.uniform(-3, 3, 4)])
+    u = rng.normal(size=(4, 2))
+    b, dt = 0.2, 0.7
+    got = follow_point(poses, u, b, dt)
+    for k in range(4):  # reference: integrate (71) with [v, w] = T(theta)^{-1} u numerically
+
+        def rhs(_, z, uk=u[k]):
+            c, s = np.cos(z[2]), np.sin(z[2])
+            v, w = c * uk[0] + s * uk[1], (-s * uk[0] + c * uk[1]) / b
+            return [v * c, v * s, w]
+
+        ref = solve_ivp(rhs, (0, dt), poses[k], rtol=1e-12, atol=1e-12).y[:, -1]
+        np.testing.assert_allclose(got[k, :2], ref[:2], atol=1e-9)
+        assert np.angle(np.exp(1j * (got[k, 2] - ref[2]))) == pytest.approx(0.0, abs=1e-9)
+    np.testing.assert_allclose(off_centre(got, b), off_centre(poses, b) + u * dt, atol=1e-12)
+
+
+def grid_centroids(points, n=400):
+    """Slow reference: the centroid of the grid points nearest each robot (full range)."""
+    g = (np.arange(n) + 0.5) * 4.0 / n
+    q = np.column_stack([np.repeat(g, n), np.tile(g, n)])
+    nearest = np.argmin(np.linalg.norm(q[:, None] - points[None], axis=-1), axis=1)
+    return np.array([q[nearest == i].mean(axis=0) for i in range(len(points))])
+
+
+@pytest.mark.parametrize("gain", [1.0, 50.0])
+def test_full_communication_deployment_decreases_the_cost_and_ends_centroidal(gain):
+    rng = np.random.default_rng(1)
+    poses = np.column_stack([rng.uniform(0.2, 1.5, (5, 2)), rng.uniform(-3, 3, 5)])
+    result = deploy_gradient(SQUARE, poses, sample_time=0.05, gain=gain)
+    assert result.success
+    assert check_cost_nonincreasing(result.t, result.cost).holds
+    final = result.points[-1]
+    assert check_centroidal(final, result.centroids[-1], tolerance=1e-4).holds
+    np.testing.assert_allclose(final, grid_centroids(final), atol=2e-2)  # independent check
+
+
+def test_limited_range_deployment_runs_and_reports():
+    rng = np.random.default_rng(2)
+    poses = np.column_stack([rng.uniform(1.0, 3.0, (10, 2)), rng.uniform(-3, 3, 10)])
+    result = deploy_gradient(SQUARE, poses, sample_time=0.05, comm_range=1.5, max_steps=400)
+    assert result.status in ("converged", "max_steps")
+    assert np.all(np.isfinite(result.cost))
+
+
+def test_the_checkers_catch_violations():
+    assert not check_cost_nonincreasing([0, 1, 2], [3.0, 2.0, 2.5]).holds
+    assert not check_centroidal([[0, 0]], [[0.1, 0]], tolerance=1e-3).holds
