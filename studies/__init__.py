@@ -13,5 +13,6 @@ STUDIES = {
     "mpi_linear": "studies.mpi_linear",
     "mpi_nonlinear": "studies.mpi_nonlinear",
     "qlearning": "studies.qlearning",
+    "adaptive": "studies.adaptive",
 }
 """Study name -> module."""

@@ -59,3 +59,20 @@ def test_limited_range_deployment_runs_and_reports():
 def test_the_checkers_catch_violations():
     assert not check_cost_nonincreasing([0, 1, 2], [3.0, 2.0, 2.5]).holds
     assert not check_centroidal([[0, 0]], [[0.1, 0]], tolerance=1e-3).holds
+
+
+def test_unicycle_arc_is_exact():
+    from optcoord.apps.coverage import unicycle_arc
+
+    poses = np.array([[0.3, -0.2, 0.4], [1.0, 1.0, -2.0]])
+    v, w, dt = np.array([0.7, -0.3]), np.array([1.3, 0.0]), 0.9
+    got = unicycle_arc(poses, v, w, dt)
+    for k in range(2):
+        ref = solve_ivp(
+            lambda _, z, k=k: [v[k] * np.cos(z[2]), v[k] * np.sin(z[2]), w[k]],
+            (0, dt),
+            poses[k],
+            rtol=1e-12,
+            atol=1e-12,
+        ).y[:, -1]
+        np.testing.assert_allclose(got[k], ref, atol=1e-9)

@@ -48,6 +48,7 @@ def test_every_study_is_registered():
         "mpi_linear",
         "mpi_nonlinear",
         "qlearning",
+        "adaptive",
     }
 
 
@@ -73,3 +74,12 @@ def test_qlearning_study(tmp_path):
     assert summary["report_q_td"]["status"] == "diverged"
     assert summary["quadratic_q_batch"]["spread_after_rollout"] < 1e-3
     assert summary["dare_reference_single_agent"]["relative_error"] < 1e-9
+
+
+def test_adaptive_study(tmp_path):
+    from studies import adaptive
+
+    summary = adaptive.run(tmp_path / "a", quick=True)
+    assert summary["conditions"]["holds"] and summary["identity_N3"]
+    assert summary["lyapunov_nonincreasing"]["holds"]
+    assert summary["max_tracking_error_last_10s"] < 0.1 * summary["max_tracking_error_initial"]

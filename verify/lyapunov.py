@@ -17,7 +17,14 @@ from numpy.typing import ArrayLike, NDArray
 from verify.completeness import check_sequence
 from verify.verdict import Verdict
 
-__all__ = ["check_contraction", "check_extremes_monotone", "check_sign_consensus_lyapunov"]
+__all__ = [
+    "adaptive_lyapunov_identity",
+    "check_contraction",
+    "check_extremes_monotone",
+    "check_nonincreasing",
+    "check_sign_consensus_lyapunov",
+    "check_theorem4_conditions",
+]
 
 
 def _states(x: ArrayLike) -> NDArray[np.float64]:
@@ -230,4 +237,132 @@ def check_sign_consensus_lyapunov(
         witness=parts if holds else None,
         counterexample=None if holds else {**parts, "first_failure": failed[0]},
         message="; ".join([a.message, b.message]),
+    )
+
+
+def adaptive_lyapunov_identity(
+    n_agents: int, n_basis: int = 2, *, symmetric: bool = True
+) -> Verdict:
+    """Theorem 4 (report (46)-(52)) by sympy: V' - a_0 X~^T (L+B) X~ along (46) under (50)-(51).
+
+    Symbols: M = L + B (symmetric when ``symmetric``, else general), X~, a~, w~, x_i, phi_j,
+    a_0, Gamma.  With e = -M X~ (the reading of (47)), the adaptive laws
+    ``a~_i' = x_i e_i / Gamma_a_i`` and ``w~_ij' = phi_j e_i / Gamma_w_ij`` and
+    ``X~' = a_0 X~ + diag(x) a~ + sum_j phi_j w~_(.j)``; returns whether the remainder
+    simplifies to 0 (the remainder is in the witness or counterexample, as a string).
+    """
+    import sympy
+
+    n, m = n_agents, n_basis
+    if symmetric:
+        mat = sympy.Matrix(n, n, lambda i, j: sympy.Symbol(f"m{min(i, j)}{max(i, j)}"))
+    else:
+        mat = sympy.Matrix(n, n, lambda i, j: sympy.Symbol(f"m{i}{j}"))
+    xt = sympy.Matrix(sympy.symbols(f"xt0:{n}"))
+    at = sympy.Matrix(sympy.symbols(f"at0:{n}"))
+    xs = sympy.Matrix(sympy.symbols(f"x0:{n}"))
+    phi = sympy.Matrix(sympy.symbols(f"phi0:{m}"))
+    wt = sympy.Matrix(n, m, lambda i, j: sympy.Symbol(f"wt{i}_{j}"))
+    ga = sympy.symbols(f"ga0:{n}", positive=True)
+    gw = sympy.Matrix(n, m, lambda i, j: sympy.Symbol(f"gw{i}_{j}", positive=True))
+    a0 = sympy.Symbol("a0")
+    e = -mat * xt
+    xt_dot = a0 * xt + sympy.diag(*xs) * at + wt * phi
+    at_dot = [xs[i] * e[i] / ga[i] for i in range(n)]
+    wt_dot = [[phi[j] * e[i] / gw[i, j] for j in range(m)] for i in range(n)]
+    v_dot = (xt.T * mat * xt_dot)[0, 0] * sympy.Rational(1, 2) + (xt_dot.T * mat * xt)[
+        0, 0
+    ] * sympy.Rational(1, 2)
+    v_dot += sum(ga[i] * at[i] * at_dot[i] for i in range(n))
+    v_dot += sum(gw[i, j] * wt[i, j] * wt_dot[i][j] for i in range(n) for j in range(m))
+    remainder = sympy.expand(v_dot - a0 * (xt.T * mat * xt)[0, 0])
+    holds = remainder == 0
+    name = f"Theorem 4 Lyapunov identity (52), N = {n}, l = {m}, " + (
+        "symmetric L + B" if symmetric else "general (directed) L + B"
+    )
+    return Verdict(
+        name,
+        bool(holds),
+        0.0 if holds else -1.0,
+        0.0,
+        {"remainder": "0"} if holds else None,
+        None if holds else {"remainder": str(remainder)[:2000]},
+        "V' = a_0 X~^T (L+B) X~ identically"
+        if holds
+        else "the identity fails: V' has cross terms in (L+B) - (L+B)^T",
+    )
+
+
+def check_theorem4_conditions(s: ArrayLike, pinning: ArrayLike) -> Verdict:
+    """Theorem 4's conditions on S and B: S connected, B non-zero, and L + B symmetric positive
+    definite (needed by (52): with a directed S the Lyapunov argument does not apply)."""
+    sm = np.asarray(s, dtype=np.float64)
+    b = np.asarray(pinning, dtype=np.float64)
+    n = sm.shape[0]
+    lap = np.diag(sm.sum(axis=1)) - sm
+    m = lap + np.diag(b)
+    symmetric = bool(np.allclose(sm, sm.T))
+    undirected = ((sm + sm.T) > 0).astype(float)
+    reach = undirected.copy()
+    for _ in range(n):
+        reach = ((reach @ undirected) > 0).astype(float)
+    connected = bool(reach.all())
+    pinned = bool(np.any(b > 0))
+    eig = np.linalg.eigvalsh(0.5 * (m + m.T))
+    definite = bool(symmetric and eig.min() > 0)
+    problems = [
+        text
+        for ok, text in (
+            (connected, "S is not connected"),
+            (pinned, "no agent sees the leader (B = 0)"),
+            (
+                symmetric,
+                "S is directed: L + B is not symmetric, so "
+                "the identity (52) does not hold and "
+                "Theorem 4's proof does not apply",
+            ),
+            (definite or not symmetric, "L + B is not positive definite"),
+        )
+        if not ok
+    ]
+    return Verdict(
+        "Theorem 4 conditions",
+        not problems,
+        float(eig.min()),
+        0.0,
+        {"smallest_eigenvalue": float(eig.min())} if not problems else None,
+        {"problems": problems} if problems else None,
+        "connected, pinned, L + B symmetric positive definite"
+        if not problems
+        else "; ".join(problems),
+    )
+
+
+def check_nonincreasing(
+    t: ArrayLike, values: ArrayLike, *, rtol: float = 1e-7, name: str = "V non-increasing"
+) -> Verdict:
+    """A sampled function never rises by more than ``rtol * (1 + |values[0]|)``."""
+    ts, v = np.asarray(t, dtype=np.float64), np.asarray(values, dtype=np.float64)
+    tol = rtol * (1.0 + abs(float(v[0])))
+    rise = np.diff(v)
+    worst = float(rise.max(initial=-np.inf))
+    if worst > tol:
+        k = int(np.argmax(rise > tol))
+        return Verdict(
+            name,
+            False,
+            -worst,
+            tol,
+            None,
+            {"first_time": float(ts[k + 1]), "rise": float(rise[k])},
+            f"rose by {rise[k]:.3g} at t = {ts[k + 1]:g}",
+        )
+    return Verdict(
+        name,
+        True,
+        -worst,
+        tol,
+        {"samples": int(v.size)},
+        None,
+        f"never rose over {v.size} samples ({v[0]:.6g} -> {v[-1]:.6g})",
     )
