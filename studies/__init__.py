@@ -14,5 +14,6 @@ STUDIES = {
     "mpi_nonlinear": "studies.mpi_nonlinear",
     "qlearning": "studies.qlearning",
     "adaptive": "studies.adaptive",
+    "coverage": "studies.coverage",
 }
 """Study name -> module."""

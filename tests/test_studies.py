@@ -83,3 +83,15 @@ def test_adaptive_study(tmp_path):
     assert summary["conditions"]["holds"] and summary["identity_N3"]
     assert summary["lyapunov_nonincreasing"]["holds"]
     assert summary["max_tracking_error_last_10s"] < 0.1 * summary["max_tracking_error_initial"]
+
+
+def test_coverage_study(tmp_path):
+    from studies import coverage
+
+    summary = coverage.run(tmp_path / "c", quick=True)
+    five = summary["five_full_communication"]
+    assert five["status"] == "converged"
+    assert five["cost_nonincreasing"]["holds"] and five["centroidal"]["holds"]
+    ring = summary["ten_limited_range"]["initial_topology"]
+    assert all(ring[i][(i + 1) % 10] == 1 for i in range(10))  # contains C(0)
+    assert summary["ten_limited_range"]["status"] in ("converged", "max_steps", "collision")

@@ -109,7 +109,8 @@ def deploy_gradient(
 ) -> DeploymentResult:
     """Run the sampled gradient deployment from unicycle poses (N, 3).
 
-    Statuses: ``converged`` (Algorithm 1's stopping rule) or ``max_steps``.
+    Statuses: ``converged`` (Algorithm 1's stopping rule), ``max_steps``, or ``collision``
+    (two off-centre points met: the message names the robots and the time).
     """
     q = np.asarray(poses, dtype=np.float64)
     if q.ndim != 2 or q.shape[1] != 3 or not np.all(np.isfinite(q)):
@@ -118,9 +119,18 @@ def deploy_gradient(
         raise DimensionError("offset, gain and sample_time must be > 0")
     ts, all_poses, all_points, all_centroids, costs = [], [], [], [], []
     previous = None
-    status, cells = "max_steps", []
+    status, cells, message = "max_steps", [], ""
     for k in range(max_steps + 1):
         p = off_centre(q, offset)
+        gaps = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1) + np.eye(len(p))
+        if gaps.min() < 1e-9 * (1.0 + float(np.abs(p).max())):
+            i, j = (int(v) for v in np.argwhere(gaps == gaps.min())[0])
+            status = "collision"
+            message = (
+                f"robots {i} and {j} reached the same point at t = {k * sample_time:g} s "
+                "(with a limited range they may not see each other in time)"
+            )
+            break
         cells = voronoi_cells(p, region, comm_range=comm_range)
         moments = [cell_moments(c, density) for c in cells]
         centroids = np.array([m.centroid for m in moments])
@@ -144,11 +154,10 @@ def deploy_gradient(
         rate = np.minimum(gain * masses, 1.0 / sample_time)
         u = rate[:, None] * (centroids - p)
         q = follow_point(q, u, offset, sample_time)
-    message = (
-        f"centroids settled after {len(ts) - 1} steps"
-        if status == "converged"
-        else f"no convergence in {max_steps} steps"
-    )
+    if status == "converged":
+        message = f"centroids settled after {len(ts) - 1} steps"
+    elif status == "max_steps":
+        message = f"no convergence in {max_steps} steps"
     return DeploymentResult(
         status,
         status == "converged",

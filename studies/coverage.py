@@ -1,0 +1,127 @@
+"""Report Sec. 6.2.3 / deployment paper Sec. IV, Figures 28-33: coverage of the 4 x 4 square
+by the gradient law (77) through the off-centre point.
+
+* five robots with full communication (Figures 28-30);
+* ten robots with a limited communication range r_c, started in a chain so that their initial
+  range topology contains the ring C(0) of the deployment paper (robot i hears i+1, robot 10
+  hears robot 1) - the paper's C(0) is directed, a range rule is symmetric, so the initial
+  topology here is the symmetric closure of C(0) (Figures 31-33).
+
+Initial poses are not given in the report; they are stated in the summary.  The cost (73) is
+checked non-increasing with full communication and the final configurations centroidal.
+
+    python -m studies.coverage --out out/coverage [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
+
+from optcoord.apps.coverage import deploy_gradient
+from optcoord.apps.coverage_geometry import ConvexPolygon, voronoi_cells
+from optcoord.network import range_topology
+from studies._common import save_study
+from verify.coverage import check_centroidal, check_cost_nonincreasing
+
+SQUARE = ConvexPolygon([[0, 0], [4, 0], [4, 4], [0, 4]])
+
+
+def _figure(result: Any, title: str, comm_range: float) -> Figure:
+    fig = Figure(figsize=(10, 3.4))
+    axes = fig.subplots(1, 3)
+    for ax, k, label in ((axes[0], 0, "initial"), (axes[1], -1, "final")):
+        cells = voronoi_cells(result.points[k], SQUARE, comm_range=comm_range)
+        for cell in cells:
+            ax.add_patch(Polygon(cell, fill=False, linewidth=0.8))
+        ax.plot(result.points[k][:, 0], result.points[k][:, 1], "o", markersize=4)
+        ax.set_xlim(0, 4)
+        ax.set_ylim(0, 4)
+        ax.set_aspect("equal")
+        ax.set_title(f"{label} positions and cells", fontsize=8)
+    for i in range(result.points.shape[1]):
+        axes[2].plot(result.points[:, i, 0], result.points[:, i, 1], linewidth=0.8)
+    axes[2].set_xlim(0, 4)
+    axes[2].set_ylim(0, 4)
+    axes[2].set_aspect("equal")
+    axes[2].set_title("evolution", fontsize=8)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
+    """Both cases; figures and summary.json."""
+    steps = 300 if quick else 3000
+    five = np.array(
+        [[0.5, 0.5, 0.0], [1.0, 0.6, 1.0], [0.6, 1.2, 2.0], [1.3, 1.3, -1.0], [0.9, 0.3, 0.5]]
+    )
+    full = deploy_gradient(SQUARE, five, sample_time=0.05, gain=2.0, max_steps=steps)
+    angles = np.linspace(0, 2 * np.pi, 11)[:-1]
+    ring = np.column_stack([2 + 0.8 * np.cos(angles), 2 + 0.8 * np.sin(angles), angles])
+    r_c = 0.7  # off-centre points on a circle of radius 0.9: neighbours 0.56 apart are in
+    # range, the next ones (1.06) are not
+    initial_topology = range_topology(
+        ring[:, :2] + 0.1 * np.column_stack([np.cos(ring[:, 2]), np.sin(ring[:, 2])]), r_c
+    ).to_dense()
+    limited = deploy_gradient(
+        SQUARE, ring, sample_time=0.05, gain=0.2, max_steps=steps, comm_range=r_c
+    )
+    summary = {
+        "five_full_communication": {
+            "x0": five,
+            "status": full.status,
+            "steps": int(full.t.size - 1),
+            "cost_initial": float(full.cost[0]),
+            "cost_final": float(full.cost[-1]),
+            "cost_nonincreasing": check_cost_nonincreasing(full.t, full.cost).to_dict(),
+            "centroidal": check_centroidal(full.points[-1], full.centroids[-1]).to_dict(),
+        },
+        "ten_limited_range": {
+            "x0": ring,
+            "comm_range": r_c,
+            "initial_topology": initial_topology,
+            "status": limited.status,
+            "steps": int(limited.t.size - 1),
+            "cost_initial": float(limited.cost[0]),
+            "cost_final": float(limited.cost[-1]),
+            "centroidal_with_local_cells": check_centroidal(
+                limited.points[-1], limited.centroids[-1]
+            ).to_dict(),
+        },
+    }
+    save_study(
+        out_dir,
+        {
+            "five_full_communication": _figure(
+                full, "5 robots, full communication (Figures 28-30)", np.inf
+            ),
+            "ten_limited_range": _figure(limited, f"10 robots, r_c = {r_c} (Figures 31-33)", r_c),
+        },
+        summary,
+    )
+    return summary
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="out/coverage")
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    summary = run(args.out, quick=args.quick)
+    for case, data in summary.items():
+        print(
+            case,
+            data["status"],
+            data["steps"],
+            f"{data['cost_initial']:.4g} -> {data['cost_final']:.4g}",
+        )
+
+
+if __name__ == "__main__":
+    main()
