@@ -49,6 +49,7 @@ def test_every_study_is_registered():
         "mpi_nonlinear",
         "qlearning",
         "adaptive",
+        "coverage",
     }
 
 
