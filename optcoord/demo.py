@@ -127,7 +127,14 @@ def _run_studies(stage: Path) -> dict[str, dict[str, object]]:
     for name, module in STUDIES.items():
         out = stage / "studies" / name
         # the optimality studies run at reduced size in the demo (their full size is minutes)
-        quick = name in ("mpi_linear", "mpi_nonlinear", "qlearning", "coverage", "adaptive")
+        quick = name in (
+            "mpi_linear",
+            "mpi_nonlinear",
+            "qlearning",
+            "coverage",
+            "adaptive",
+            "formation_sign",
+        )
         results[name] = importlib.import_module(module).run(out, quick=quick)
     return results
 

@@ -15,5 +15,6 @@ STUDIES = {
     "qlearning": "studies.qlearning",
     "adaptive": "studies.adaptive",
     "coverage": "studies.coverage",
+    "formation_sign": "studies.formation_sign",
 }
 """Study name -> module."""

@@ -96,3 +96,12 @@ def test_coverage_study(tmp_path):
     ring = summary["ten_limited_range"]["initial_topology"]
     assert all(ring[i][(i + 1) % 10] == 1 for i in range(10))  # contains C(0)
     assert summary["ten_limited_range"]["status"] in ("converged", "max_steps", "collision")
+
+
+def test_formation_sign_study(tmp_path):
+    from studies import formation_sign
+
+    summary = formation_sign.run(tmp_path / "f", quick=True)
+    assert summary["status"] == "completed"
+    assert max(summary["formation_error_at_end"].values()) < 1e-9
+    assert summary["formation_error_initial"] > 0.5

@@ -1,0 +1,57 @@
+import numpy as np
+import pytest
+
+from optcoord.apps.coverage import off_centre
+from optcoord.apps.formation import MovingFrame, sign_formation, unicycle_inputs
+from optcoord.network import SwitchingSequence
+
+RING4 = [[1, 1, 0, 0], [0, 1, 1, 0], [0, 0, 1, 1], [1, 0, 0, 1]]
+
+
+def circle_frame():
+    return MovingFrame(
+        q0=lambda t: [np.sin(0.2 * t), -np.cos(0.2 * t)],
+        q0_dot=lambda t: [0.2 * np.cos(0.2 * t), 0.2 * np.sin(0.2 * t)],
+    )
+
+
+def test_moving_frame_is_orthonormal_and_follows_the_tangent():
+    frame = circle_frame()
+    for t in (0.0, 1.3, 7.9):
+        e1, e2 = frame.axes(t)
+        assert e1 @ e2 == pytest.approx(0.0, abs=1e-15)
+        assert np.linalg.norm(e1) == pytest.approx(1.0)
+        assert e1[0] * e2[1] - e1[1] * e2[0] == pytest.approx(1.0)  # right-handed
+        np.testing.assert_allclose(e1, [np.cos(0.2 * t), np.sin(0.2 * t)], atol=1e-15)
+
+
+def test_inverse_linearisation_recovers_the_off_centre_velocity():
+    rng = np.random.default_rng(0)
+    theta, u, r = rng.uniform(-3, 3, 5), rng.normal(size=(5, 2)), 0.15
+    vw = unicycle_inputs(theta, u, r)
+    # z' = [[cos, -R sin], [sin, R cos]] [v, w] (report (76) with b = R)
+    back = np.column_stack(
+        [
+            np.cos(theta) * vw[:, 0] - r * np.sin(theta) * vw[:, 1],
+            np.sin(theta) * vw[:, 0] + r * np.cos(theta) * vw[:, 1],
+        ]
+    )
+    np.testing.assert_allclose(back, u, atol=1e-14)
+
+
+def test_sign_formation_reaches_the_shape_on_a_moving_circle():
+    seq = SwitchingSequence([RING4], 0.1, periodic=True)
+    alpha = np.array([[0.5, 0.0], [0.0, 0.5], [-0.5, 0.0], [0.0, -0.5]])
+    z0 = np.array([[0.4, -0.2], [-0.6, -1.4], [0.2, 0.3], [1.0, -1.6]])
+    run = sign_formation(
+        seq, circle_frame(), [(0.0, alpha)], z0, np.zeros(4), horizon=8.0, samples=400
+    )
+    assert run.success and run.formation_error[-1] < 1e-9
+    # the error coordinates obey sign consensus: the extremes never move outwards
+    hi, lo = run.w.max(axis=1), run.w.min(axis=1)
+    assert np.all(np.diff(hi, axis=0) <= 1e-12) and np.all(np.diff(lo, axis=0) >= -1e-12)
+    # z is desired + w, and the reconstructed headings make the off-centre point move with z
+    np.testing.assert_allclose(run.z, run.desired + run.w, atol=1e-14)
+    centres = run.z[-1] - 0.1 * np.column_stack([np.cos(run.theta[-1]), np.sin(run.theta[-1])])
+    poses = np.column_stack([centres, run.theta[-1]])
+    np.testing.assert_allclose(off_centre(poses, 0.1), run.z[-1], atol=1e-12)
