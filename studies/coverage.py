@@ -2,6 +2,7 @@
 by the gradient law (77) through the off-centre point.
 
 * five robots with full communication (Figures 28-30);
+* the same five robots under the consensus-based centroid control (15)-(20) in chained form;
 * ten robots with a limited communication range r_c, started in a chain so that their initial
   range topology contains the ring C(0) of the deployment paper (robot i hears i+1, robot 10
   hears robot 1) - the paper's C(0) is directed, a range rule is symmetric, so the initial
@@ -23,7 +24,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
-from optcoord.apps.coverage import deploy_gradient
+from optcoord.apps.coverage import deploy_chained, deploy_gradient
 from optcoord.apps.coverage_geometry import ConvexPolygon, voronoi_cells
 from optcoord.network import range_topology
 from studies._common import save_study
@@ -72,7 +73,25 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     limited = deploy_gradient(
         SQUARE, ring, sample_time=0.05, gain=0.2, max_steps=steps, comm_range=r_c
     )
+    # the chained form needs |theta| < pi/2: robot 2's heading 2.0 is singular for it
+    singular_start = deploy_chained(SQUARE, five, sample_time=0.1, max_steps=steps)
+    facing = five.copy()
+    facing[2, 2] = 0.3
+    chained = deploy_chained(SQUARE, facing, sample_time=0.1, max_steps=steps)
+    offsets = chained.poses[-1][:, :2] - chained.centroids[-1]
     summary = {
+        "five_consensus_based_chained": {
+            "status": chained.status,
+            "steps": int(chained.t.size - 1),
+            "cost_initial": float(chained.cost[0]),
+            "cost_final": float(chained.cost[-1]),
+            "final_offsets_from_centroids": offsets,
+            "largest_distance_to_centroid": float(np.linalg.norm(offsets, axis=1).max()),
+            "min_cos_theta": chained.min_cos_theta,
+            "from_the_gradient_case_start": singular_start.message,
+            "note": "(17)-(19) are consensus steps on x_i - C_i: the robots agree on a common "
+            "offset from their centroids, which need not be zero",
+        },
         "five_full_communication": {
             "x0": five,
             "status": full.status,

@@ -76,3 +76,45 @@ def test_unicycle_arc_is_exact():
             atol=1e-12,
         ).y[:, -1]
         np.testing.assert_allclose(got[k], ref, atol=1e-9)
+
+
+def test_chained_period_is_exact():
+    from optcoord.apps.coverage import chained_period
+
+    z = np.array([[0.3, 0.2, -0.1], [1.0, -0.5, 0.4]])
+    a1, a2, b1, b2, period = (
+        np.array([0.7, -0.2]),
+        0.5,
+        np.array([-0.4, 0.9]),
+        np.array([1.3, -0.6]),
+        0.1,
+    )
+    w = 2 * np.pi / period
+    for k in range(2):
+
+        def rhs(t, y, k=k):
+            u1 = a1[k] + a2 * np.sin(w * t)
+            return [u1, b1[k] + b2[k] * np.cos(w * t), y[1] * u1]
+
+        for tau in (0.037, period):
+            ref = solve_ivp(rhs, (0, tau), z[k], rtol=1e-12, atol=1e-14).y[:, -1]
+            np.testing.assert_allclose(
+                chained_period(z, a1, a2, b1, b2, period, tau)[k], ref, atol=1e-11
+            )
+
+
+def test_consensus_based_centroid_control_agrees_on_offsets_and_detects_the_singularity():
+    from optcoord.apps.coverage import deploy_chained
+
+    five = np.array(
+        [[0.5, 0.5, 0.0], [1.0, 0.6, 1.0], [0.6, 1.2, 0.3], [1.3, 1.3, -1.0], [0.9, 0.3, 0.5]]
+    )
+    result = deploy_chained(SQUARE, five, max_steps=2000)
+    assert result.success
+    offsets = result.poses[-1][:, :2] - result.centroids[-1]
+    # (17)-(19) are consensus steps on x_i - C_i: the offsets agree ...
+    np.testing.assert_allclose(offsets - offsets.mean(axis=0), 0.0, atol=1e-5)
+    # ... the headings too (tan theta in consensus)
+    assert np.ptp(result.poses[-1][:, 2]) < 1e-5
+    singular = deploy_chained(SQUARE, np.array([[1.0, 1.0, 2.0], [2.0, 2.0, 0.0]]))
+    assert singular.status == "singular" and "robot 0" in singular.message

@@ -33,7 +33,16 @@ from optcoord.apps.coverage_geometry import (
 )
 from optcoord.errors import DimensionError
 
-__all__ = ["DeploymentResult", "deploy_gradient", "follow_point", "off_centre", "unicycle_arc"]
+__all__ = [
+    "ChainedDeploymentResult",
+    "DeploymentResult",
+    "chained_period",
+    "deploy_chained",
+    "deploy_gradient",
+    "follow_point",
+    "off_centre",
+    "unicycle_arc",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -168,4 +177,149 @@ def deploy_gradient(
         np.asarray(all_centroids),
         np.asarray(costs),
         tuple(cells),
+    )
+
+
+@dataclass(frozen=True)
+class ChainedDeploymentResult:
+    """A run of the consensus-based centroid control (deployment paper (15)-(20))."""
+
+    status: str
+    success: bool
+    message: str
+    t: FloatArray
+    poses: FloatArray  # (K+1, N, 3) (x, y, theta), theta in (-pi/2, pi/2)
+    centroids: FloatArray  # (K+1, N, 2)
+    cost: FloatArray  # (K+1,)
+    min_cos_theta: float
+
+
+def chained_period(
+    z: FloatArray,
+    a1: FloatArray,
+    a2: float,
+    b1: FloatArray,
+    b2: FloatArray,
+    period: float,
+    tau: float | None = None,
+) -> FloatArray:
+    """Exact chained-form state after ``tau`` (default one period) of (15)-(16):
+    z1' = u1, z2' = u2, z3' = z2 u1 with u1 = a1 + a2 sin(w s), u2 = b1 + b2 cos(w s), w = 2pi/T.
+    """
+    t = period if tau is None else tau
+    w = 2 * np.pi / period
+    z1 = z[:, 0] + a1 * t + a2 / w * (1 - np.cos(w * t))
+    z2 = z[:, 1] + b1 * t + b2 / w * np.sin(w * t)
+    # z3' = (z2_0 + b1 s + (b2/w) sin ws)(a1 + a2 sin ws), integrated term by term
+    s, c = np.sin(w * t), np.cos(w * t)
+    i_sin = (1 - c) / w  # int sin
+    i_s_sin = (s / w - t * c) / w  # int s sin
+    i_sin2 = t / 2 - np.sin(2 * w * t) / (4 * w)  # int sin^2
+    z3 = (
+        z[:, 2]
+        + z[:, 1] * (a1 * t + a2 * i_sin)
+        + b1 * (a1 * t * t / 2 + a2 * i_s_sin)
+        + (b2 / w) * (a1 * i_sin + a2 * i_sin2)
+    )
+    return np.column_stack([z1, z2, z3])
+
+
+def deploy_chained(
+    region: ConvexPolygon,
+    poses: ArrayLike,
+    *,
+    sample_time: float = 0.1,
+    a2: float = 0.5,
+    max_steps: int = 500,
+    epsilon: float = 1e-12,
+    comm_range: float = np.inf,
+    density: Density | None = None,
+    singular_cos: float = 1e-3,
+) -> ChainedDeploymentResult:
+    """The deployment paper's consensus-based centroid control in chained form (12)-(20).
+
+    ``z = (x, tan th, y)``; per sampling period T_s, (17)-(19) with the row-stochastic
+    G_ij = c_ij / sum_eta c_i,eta of the range topology (c_ii = 1); the period map is exact
+    (:func:`chained_period`).  Over a period it is a consensus step on (x_i - C_i,x),
+    tan(th_i) and (y_i - C_i,y) - so the robots agree on their offsets from their centroids,
+    which need not be zero (reported by the studies, not hidden).
+
+    The chained form is singular at th = +-pi/2 (z2 = tan th): a start with cos th <= 0 is the
+    status ``singular`` (this form cannot represent a robot facing backwards); along the run
+    the smallest cos th is reported, and ``singular`` when it falls below ``singular_cos``.
+    """
+    q = np.asarray(poses, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != 3:
+        raise DimensionError(f"poses: expected (N, 3), got {q.shape}")
+    n = q.shape[0]
+    bad = np.flatnonzero(np.cos(q[:, 2]) <= singular_cos)
+    empty = np.zeros((0, n, 2))
+    if bad.size:
+        i = int(bad[0])
+        return ChainedDeploymentResult(
+            "singular",
+            False,
+            f"robot {i} starts at theta = {q[i, 2]:.3g}: the chained form "
+            "z2 = tan(theta) needs |theta| < pi/2",
+            np.zeros(1),
+            q[None],
+            empty,
+            np.zeros(1),
+            float(np.cos(q[:, 2]).min()),
+        )
+    z = np.column_stack([q[:, 0], np.tan(q[:, 2]), q[:, 1]])
+    ts, all_poses, all_centroids, costs = [], [], [], []
+    w = 2 * np.pi / sample_time
+    status, message, min_cos, previous = "max_steps", "", 1.0, None
+    for k in range(max_steps + 1):
+        pos = np.column_stack([z[:, 0], z[:, 2]])
+        theta = np.arctan(z[:, 1])
+        cells = voronoi_cells(pos, region, comm_range=comm_range)
+        centroids = np.array([cell_moments(c, density).centroid for c in cells])
+        ts.append(k * sample_time)
+        all_poses.append(np.column_stack([pos, theta]))
+        all_centroids.append(centroids)
+        costs.append(coverage_cost(pos, cells, density))
+        min_cos = min(min_cos, float(np.cos(theta).min()))
+        if min_cos < singular_cos:
+            status, message = "singular", f"cos(theta) fell to {min_cos:.3g} at t = {ts[-1]:g}"
+            break
+        if (
+            previous is not None
+            and float(np.max(np.sum((centroids - previous) ** 2, axis=1))) <= epsilon
+        ):
+            status, message = "converged", f"centroids settled after {k} steps"
+            break
+        if k == max_steps:
+            message = f"no convergence in {max_steps} steps"
+            break
+        previous = centroids
+        d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+        c_mat = (d <= comm_range).astype(float)
+        g = c_mat / c_mat.sum(axis=1, keepdims=True)  # (20)
+        off_x, off_y = z[:, 0] - centroids[:, 0], z[:, 2] - centroids[:, 1]
+        a1 = (g @ off_x - off_x) / sample_time  # (17)
+        b1 = (g @ z[:, 1] - z[:, 1]) / sample_time  # (18)
+        target3 = g @ off_y - off_y
+        b2 = (
+            2
+            * w
+            / (a2 * sample_time)
+            * (
+                target3
+                - a1 * b1 * sample_time**2 / 2
+                - a1 * z[:, 1] * sample_time
+                + a2 * b1 * sample_time / w
+            )
+        )  # (19)
+        z = chained_period(z, a1, a2, b1, b2, sample_time)
+    return ChainedDeploymentResult(
+        status,
+        status == "converged",
+        message,
+        np.asarray(ts),
+        np.asarray(all_poses),
+        np.asarray(all_centroids),
+        np.asarray(costs),
+        min_cos,
     )
