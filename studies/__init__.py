@@ -16,5 +16,6 @@ STUDIES = {
     "adaptive": "studies.adaptive",
     "coverage": "studies.coverage",
     "formation_sign": "studies.formation_sign",
+    "formation_chained": "studies.formation_chained",
 }
 """Study name -> module."""

@@ -55,3 +55,41 @@ def test_sign_formation_reaches_the_shape_on_a_moving_circle():
     centres = run.z[-1] - 0.1 * np.column_stack([np.cos(run.theta[-1]), np.sin(run.theta[-1])])
     poses = np.column_stack([centres, run.theta[-1]])
     np.testing.assert_allclose(off_centre(poses, 0.1), run.z[-1], atol=1e-12)
+
+
+def test_observer_gains_meet_12_13_where_links_exist():
+    from optcoord.apps.formation import check_observer_gains, observer_gains
+
+    links = np.array([[False, False, False], [True, False, False], [True, True, False]])
+    lead = np.array([True, False, False])
+    for mode in ("tree", "equal"):
+        a, a0 = observer_gains(links, lead, 0.2, mode=mode)
+        ok, text = check_observer_gains(a, a0, lead, 0.2)
+        assert ok, text
+        assert a.sum(axis=1)[1] == pytest.approx(0.3)
+    tree, _ = observer_gains(links, lead, 0.2)
+    assert tree[2, 0] == pytest.approx(0.3) and tree[2, 1] == 0.0  # follows its parent only
+    lonely = np.zeros((3, 3), bool)
+    ok, text = check_observer_gains(*observer_gains(lonely, lead, 0.2), lead, 0.2)
+    assert not ok and "agent 1" in text
+
+
+def test_observers_converge_in_finite_time_to_a_sampling_neighbourhood():
+    from optcoord.apps.formation import chained_formation
+
+    full = [[1, 1, 1], [1, 1, 1], [1, 1, 1]]
+    seq = SwitchingSequence([full], 0.1, periodic=True)
+    run = chained_formation(
+        seq,
+        lambda t: [0.1 * t, 0.0, 0.0],
+        0.1,
+        [True, False, False],
+        [[0, 0], [-1, 0], [-2, 0]],
+        [[0, 0, 0], [-1, 0.5, 0], [-2, -0.5, 0]],
+        horizon=30.0,
+    )
+    assert run.success
+    late = run.t >= 20
+    # finite-time convergence to a neighbourhood set by the sampling: a few steps of size
+    # T_s x (largest total gain)
+    assert run.observer_error[late].max() < 0.2

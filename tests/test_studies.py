@@ -105,3 +105,14 @@ def test_formation_sign_study(tmp_path):
     assert summary["status"] == "completed"
     assert max(summary["formation_error_at_end"].values()) < 1e-9
     assert summary["formation_error_initial"] > 0.5
+
+
+def test_formation_chained_study(tmp_path):
+    from studies import formation_chained
+
+    summary = formation_chained.run(tmp_path / "fc", quick=True)
+    for v in summary["variants"].values():
+        assert v["status"] in ("completed", "singular")
+        assert v["instants_violating_12_13"] > 0  # sequence (8) leaves robots without links
+    tree = summary["variants"]["tree gains, margin 4, plain chained form"]
+    assert tree["observer_error_last_10s"] < 0.5

@@ -32,7 +32,17 @@ from optcoord.gains import GainSettings, GainSynthesizer
 from optcoord.network import SwitchingSequence
 from optcoord.simulate import simulate_event_driven
 
-__all__ = ["FormationRun", "MovingFrame", "sign_formation", "unicycle_inputs"]
+__all__ = [
+    "OBSERVER_GAINS",
+    "ChainedFormationRun",
+    "FormationRun",
+    "MovingFrame",
+    "chained_formation",
+    "check_observer_gains",
+    "observer_gains",
+    "sign_formation",
+    "unicycle_inputs",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -181,3 +191,224 @@ def _headings(times: FloatArray, z: FloatArray, theta0: FloatArray, radius: floa
         th = solve_ivp(rhs, (0.0, dt), th, method="DOP853", rtol=1e-9, atol=1e-12).y[:, -1]
         out.append(th)
     return np.asarray(out)
+
+
+OBSERVER_GAINS = ("tree", "equal")
+"""How observer gains are spread: ``tree`` (default) or ``equal`` (the formation paper)."""
+
+
+def observer_gains(
+    links: NDArray[np.bool_],
+    sees_leader: NDArray[np.bool_],
+    bound: float,
+    *,
+    margin: float = 0.5,
+    mode: str = "tree",
+) -> tuple[FloatArray, FloatArray]:
+    """Gains of the distributed observers (59)-(61) meeting the formation paper's (12)-(13).
+
+    ``equal``: an agent's links share ``(1 + margin) d`` equally (d bounds |x_0'|, |y_0'|,
+    |th_0'|) and an informed agent's leader term is ``(1 + margin)(d + sum_j a_ij)``.  This
+    meets (12)-(13), but they are not enough: an agent between a neighbour ahead and one behind
+    gets cancelling sign terms and stays put (the proof's (16) assumes all terms push one way),
+    and an informed agent's lagging neighbours pull against the leader.
+
+    ``tree`` (default): informed agents use only the leader term, ``(1 + margin) d``; every other
+    agent puts ``(1 + margin) d`` on its parent in a breadth-first tree grown from the informed
+    agents over the links present now, so each follows a neighbour nearer the leader faster
+    than the leader moves.  Both meet (12)-(13) wherever they can be met; an agent with no path
+    to an informed agent at this instant gets nothing (:func:`check_observer_gains` says so).
+    """
+    if mode not in OBSERVER_GAINS:
+        raise ValueError(f"mode: unknown {mode!r}; known: {', '.join(OBSERVER_GAINS)}")
+    total = (1 + margin) * bound
+    if mode == "equal":
+        degree = links.sum(axis=1)
+        per = np.where(degree > 0, total / np.maximum(degree, 1), 0.0)
+        alpha = np.where(links, per[:, None], 0.0)
+        alpha0 = np.where(sees_leader, (1 + margin) * (bound + alpha.sum(axis=1)), 0.0)
+        return alpha, alpha0
+    n = links.shape[0]
+    alpha = np.zeros((n, n))
+    reached = sees_leader.copy()
+    frontier = [int(v) for v in np.flatnonzero(reached)]
+    while frontier:
+        nxt = []
+        for j in frontier:
+            for i in np.flatnonzero(links[:, j] & ~reached):  # i receives from j
+                alpha[i, j] = total
+                reached[i] = True
+                nxt.append(int(i))
+        frontier = nxt
+    return alpha, np.where(sees_leader, total, 0.0)
+
+
+def check_observer_gains(
+    alpha: FloatArray, alpha0: FloatArray, sees_leader: NDArray[np.bool_], bound: float
+) -> tuple[bool, str]:
+    """(12)-(13) at one instant: every agent's total observer gain exceeds the bound d."""
+    total = alpha.sum(axis=1) + np.where(sees_leader, alpha0, 0.0)
+    bad = np.flatnonzero(total <= bound)
+    if bad.size:
+        i = int(bad[0])
+        return False, f"agent {i}: total observer gain {total[i]:.3g} <= d = {bound:g}"
+    return True, f"every total observer gain exceeds d = {bound:g} (smallest {total.min():.3g})"
+
+
+@dataclass(frozen=True)
+class ChainedFormationRun:
+    """Theorem 5 run at the sampling instants."""
+
+    status: str
+    success: bool
+    message: str
+    t: FloatArray
+    poses: FloatArray  # (K+1, N, 3)
+    estimates: FloatArray  # (K+1, N, 3) (x_i0, y_i0, th_i0)
+    leader: FloatArray  # (K+1, 3) (x_0, y_0, th_0)
+    formation_error: FloatArray  # (K+1,) max_i |p_i - q_0 - P_i| with the true frame
+    observer_error: FloatArray  # (K+1,) max_i |estimate_i - leader|
+    min_cos_theta: float
+    gain_checks: tuple[str, ...]
+
+
+def chained_formation(
+    sequence: SwitchingSequence,
+    leader: Callable[[float], ArrayLike],
+    leader_rates: float,
+    sees_leader: ArrayLike,
+    alpha: ArrayLike,
+    poses: ArrayLike,
+    *,
+    sample_time: float = 0.1,
+    a2: float = 0.2,
+    horizon: float = 60.0,
+    singular_cos: float = 1e-3,
+    rebase: bool = False,
+    observer_margin: float = 0.5,
+    observer_mode: str = "tree",
+) -> ChainedFormationRun:
+    """Theorem 5 (report (62)-(70)) with the distributed finite-time observers.
+
+    ``leader(t) -> (x_0, y_0, th_0)``; ``leader_rates`` bounds |x_0'|, |y_0'|, |th_0'| (the d
+    of (12)-(13)); ``alpha`` (N, 2) the formation parameters of (67).  Observers update by
+    (68)-(70) with :func:`observer_gains`; the chained form ``z = (x, tan th, y)`` moves by the
+    exact period map (:func:`optcoord.apps.coverage.chained_period`).
+
+    The chained form is singular at th = +-pi/2.  The run stops with status ``singular`` (its
+    time in the message) when cos th falls below ``singular_cos`` for some robot.  With
+    ``rebase=True`` each robot's chained form is written in a frame rotated by the current
+    estimate th_i0 at every sampling instant (the documented remedy): the headings the form
+    sees are then relative to the estimated path direction.
+
+    ``observer_margin``: the observer gains total ``(1 + margin) d``.  (12)-(13) ask for more
+    than d at every instant; an agent with no neighbour at an instant cannot meet (13) and
+    falls behind the leader there, so with intermittent links the margin must outweigh the
+    time spent disconnected (the checks of every instant are in ``gain_checks``).
+    """
+    from optcoord.apps.coverage import chained_period
+
+    q = np.asarray(poses, dtype=np.float64)
+    a_form = np.asarray(alpha, dtype=np.float64)
+    s_lead = np.asarray(sees_leader, dtype=bool)
+    n = q.shape[0]
+    est = np.tile(np.zeros(3), (n, 1))
+    est[s_lead] = np.asarray(leader(0.0), dtype=np.float64)  # informed agents start informed
+    steps = round(horizon / sample_time)
+    w = 2 * np.pi / sample_time
+    ts, all_poses, all_est, all_lead, f_err, o_err, checks = [], [], [], [], [], [], []
+    status, message, min_cos = "completed", f"simulated to t = {horizon:g} s", 1.0
+    for k in range(steps + 1):
+        t = k * sample_time
+        lead = np.asarray(leader(t), dtype=np.float64)
+        e1 = np.array([np.cos(lead[2]), np.sin(lead[2])])
+        e2 = np.array([-np.sin(lead[2]), np.cos(lead[2])])
+        desired = lead[:2] + a_form[:, :1] * e1 + a_form[:, 1:] * e2
+        ts.append(t)
+        all_poses.append(q.copy())
+        all_est.append(est.copy())
+        all_lead.append(lead)
+        f_err.append(float(np.linalg.norm(q[:, :2] - desired, axis=1).max()))
+        o_err.append(float(np.abs(est - lead).max()))
+        if k == steps:
+            break
+        links = sequence.matrices[sequence.index_at_time(t)].to_dense().astype(bool)
+        np.fill_diagonal(links, False)
+        a_obs, a_lead = observer_gains(
+            links, s_lead, leader_rates, margin=observer_margin, mode=observer_mode
+        )
+        _, text = check_observer_gains(a_obs, a_lead, s_lead, leader_rates)
+        checks.append(text)
+        # observers (68)-(70): sgn at t_k, held over the interval
+        drive = (a_obs[:, :, None] * np.sign(est[None, :, :] - est[:, None, :])).sum(axis=1)
+        drive += (a_lead * s_lead)[:, None] * np.sign(lead[None, :] - est)
+        est_next = est + sample_time * drive
+
+        def targets(e: FloatArray) -> FloatArray:
+            c, s = np.cos(e[:, 2]), np.sin(e[:, 2])
+            return np.column_stack(
+                [
+                    e[:, 0] + a_form[:, 0] * c - a_form[:, 1] * s,
+                    e[:, 1] + a_form[:, 0] * s + a_form[:, 1] * c,
+                ]
+            )  # (67)
+
+        d_now, d_next = targets(est), targets(est_next)
+        g = (links | np.eye(n, dtype=bool)).astype(float)
+        g /= g.sum(axis=1, keepdims=True)
+        rot = est[:, 2] if rebase else np.zeros(n)
+        c, s = np.cos(rot), np.sin(rot)
+
+        heading = q[:, 2] - rot
+        cos_h = np.cos(heading)
+        min_cos = min(min_cos, float(np.abs(cos_h).min()))
+        if float(np.abs(cos_h).min()) < singular_cos:
+            status = "singular"
+            i = int(np.argmin(np.abs(cos_h)))
+            message = (
+                f"robot {i}: cos(theta) = {cos_h[i]:.2g} at t = {t:g} s - the chained form "
+                "z2 = tan(theta) is singular at theta = +-pi/2"
+            )
+            break
+        err = _rotate(q[:, :2] - d_now, c, -s)  # x_j - x_j^d(k), in the local frames
+        move = _rotate(d_next - q[:, :2], c, -s)  # x_i^d(k+1) - x_i
+        # sum_j G_ij [x_j - x_i - x_j^d(k) + x_i^d(k+1)] = (G err)_i + x_i^d(k+1) - x_i, as G
+        # is row-stochastic (64), (66)
+        delta = g @ err + move
+        z = np.column_stack([np.zeros(n), np.tan(heading), np.zeros(n)])
+        a1 = delta[:, 0] / sample_time  # (64)
+        b1 = (g @ np.tan(heading) - np.tan(heading)) / sample_time  # (65)
+        b2 = (
+            2
+            * w
+            / (a2 * sample_time)
+            * (
+                delta[:, 1]
+                - a1 * b1 * sample_time**2 / 2
+                - a1 * z[:, 1] * sample_time
+                + a2 * b1 * sample_time / w
+            )
+        )  # (66)
+        zn = chained_period(z, a1, a2, b1, b2, sample_time)
+        step_local = np.column_stack([zn[:, 0], zn[:, 2]])
+        step = _rotate(step_local, c, s)
+        q = np.column_stack([q[:, :2] + step, rot + np.arctan(zn[:, 1])])
+        est = est_next
+    return ChainedFormationRun(
+        status,
+        status == "completed",
+        message,
+        np.asarray(ts),
+        np.asarray(all_poses),
+        np.asarray(all_est),
+        np.asarray(all_lead),
+        np.asarray(f_err),
+        np.asarray(o_err),
+        min_cos,
+        tuple(checks),
+    )
+
+
+def _rotate(v: FloatArray, c: FloatArray, s: FloatArray) -> FloatArray:
+    """Rotate each row of v by the angle with cosine c and sine s."""
+    return np.column_stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]])

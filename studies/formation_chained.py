@@ -1,0 +1,114 @@
+"""Report Sec. 6.1.5 / formation paper, Figure 27: Theorem 5 with distributed observers.
+
+Three robots on q_0(t) = (sin 0.2t, -cos 0.2t) (heading th_0 = 0.2 t; the report's e_1 has a
+sign typo), right-triangle offsets (0, 0), (-1, 1), (-1, -1), initial poses (0.1, 0.2, pi/4),
+(1, -2, pi/6), (-1, -1.5, 0), T_s = 0.1 s, a_i2 = 0.2; robot 1 (index 0) is the only one that
+sees q_0; the topology switches by the formation paper's sequence (8) (= report (7)).
+
+What is measured and reported (not hidden): the observer errors, the formation error, whether
+(12)-(13) hold at each instant (with (8) some robot has no neighbour at every instant, so (13)
+fails), what the chained form does where the heading passes +-pi/2 (the plain form keeps
+|theta| < pi/2 by construction; the re-based form, rotated by the estimated path direction,
+meets the singularity unless the observers track closely), for the paper's equal observer
+gains and for the tree gains of :func:`optcoord.apps.formation.observer_gains`, with margin
+0.5 and a margin large enough to make up for the time robots spend disconnected.
+
+    python -m studies.formation_chained --out out/formation_chained [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from optcoord.apps.formation import chained_formation
+from optcoord.network import SwitchingSequence
+from studies._common import save_study
+
+SEQUENCE_8 = [
+    [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
+    [[1, 1, 0], [0, 1, 0], [0, 0, 1]],
+    [[1, 0, 0], [0, 1, 0], [1, 0, 1]],
+    [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
+]
+ALPHA = [[0.0, 0.0], [-1.0, 1.0], [-1.0, -1.0]]
+POSES = [[0.1, 0.2, np.pi / 4], [1.0, -2.0, np.pi / 6], [-1.0, -1.5, 0.0]]
+
+
+def leader(t: float) -> list[float]:
+    return [np.sin(0.2 * t), -np.cos(0.2 * t), 0.2 * t]
+
+
+def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
+    """Four variants (margin 0.5 / 4, plain / re-based chained form); figure, summary.json."""
+    horizon = 20.0 if quick else 60.0
+    seq = SwitchingSequence(SEQUENCE_8, 0.1, periodic=True)
+    summary: dict[str, Any] = {"horizon": horizon, "variants": {}}
+    runs = {}
+    for mode, margin in (("equal", 0.5), ("tree", 0.5), ("tree", 4.0)):
+        for rebase in (False, True):
+            name = (
+                f"{mode} gains, margin {margin:g}, {'re-based' if rebase else 'plain'} chained form"
+            )
+            r = chained_formation(
+                seq,
+                leader,
+                0.2,
+                [True, False, False],
+                ALPHA,
+                POSES,
+                horizon=horizon,
+                rebase=rebase,
+                observer_margin=margin,
+                observer_mode=mode,
+            )
+            late = r.t >= r.t[-1] - 10.0
+            runs[name] = r
+            summary["variants"][name] = {
+                "status": r.status,
+                "message": r.message,
+                "ran_until_s": float(r.t[-1]),
+                "formation_error_end": float(r.formation_error[-1]),
+                "observer_error_last_10s": float(r.observer_error[late].max()),
+                "min_cos_theta": r.min_cos_theta,
+                "instants_violating_12_13": sum("<=" in c for c in r.gain_checks),
+                "instants": len(r.gain_checks),
+            }
+    fig = Figure(figsize=(8, 6))
+    ax_path, ax_err = fig.subplots(2, 1)
+    best = runs["tree gains, margin 4, plain chained form"]
+    for i in range(3):
+        ax_path.plot(best.poses[:, i, 0], best.poses[:, i, 1], linewidth=0.8, label=f"robot {i}")
+    ax_path.plot(best.leader[:, 0], best.leader[:, 1], "k--", linewidth=0.8, label="q_0")
+    ax_path.set_aspect("equal")
+    ax_path.legend(fontsize=7)
+    ax_path.set_title("tree gains, margin 4, plain chained form (Figure 27)", fontsize=9)
+    for name, r in runs.items():
+        ax_err.plot(r.t, r.formation_error, label=name)
+    ax_err.set_xlabel("t (s)")
+    ax_err.set_ylabel("formation error")
+    ax_err.legend(fontsize=6)
+    fig.tight_layout()
+    save_study(out_dir, {"formation_chained": fig}, summary)
+    return summary
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="out/formation_chained")
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    for name, v in run(args.out, quick=args.quick)["variants"].items():
+        print(
+            f"{name:40s} {v['status']:10s} until {v['ran_until_s']:5.1f} s, formation "
+            f"error {v['formation_error_end']:.3g}, "
+            f"observer error {v['observer_error_last_10s']:.3g}"
+        )
+
+
+if __name__ == "__main__":
+    main()
