@@ -41,7 +41,7 @@ def test_four_robots(tmp_path):
 
 
 def test_every_study_is_registered():
-    assert set(STUDIES) == {
+    expected = {
         "example1",
         "delay_consensus",
         "four_robots",
@@ -50,7 +50,10 @@ def test_every_study_is_registered():
         "qlearning",
         "adaptive",
         "coverage",
+        "formation_sign",
+        "formation_chained",
     }
+    assert set(STUDIES) == expected
 
 
 def test_mpi_linear_reports(tmp_path):
