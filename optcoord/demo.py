@@ -127,14 +127,7 @@ def _run_studies(stage: Path) -> dict[str, dict[str, object]]:
     for name, module in STUDIES.items():
         out = stage / "studies" / name
         # the optimality studies run at reduced size in the demo (their full size is minutes)
-        quick = name in (
-            "mpi_linear",
-            "mpi_nonlinear",
-            "qlearning",
-            "coverage",
-            "adaptive",
-            "formation_sign",
-        )
+        quick = name not in ("example1", "delay_consensus", "four_robots")
         results[name] = importlib.import_module(module).run(out, quick=quick)
     return results
 

@@ -13,9 +13,10 @@ STUDIES = {
     "mpi_linear": "studies.mpi_linear",
     "mpi_nonlinear": "studies.mpi_nonlinear",
     "qlearning": "studies.qlearning",
-    "adaptive": "studies.adaptive",
-    "coverage": "studies.coverage",
-    "formation_sign": "studies.formation_sign",
-    "formation_chained": "studies.formation_chained",
+    "adaptive_tracking": "studies.adaptive_tracking",
+    "formation_shapes": "studies.formation_shapes",
+    "formation_observers": "studies.formation_observers",
+    "coverage_full": "studies.coverage_full",
+    "coverage_limited": "studies.coverage_limited",
 }
 """Study name -> module."""

@@ -3,7 +3,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from optcoord.apps.coverage import deploy_gradient, follow_point, off_centre
-from optcoord.apps.coverage_geometry import ConvexPolygon
+from optcoord.apps.coverage_geometry import ConvexPolygon, voronoi_cells
 from verify.coverage import check_centroidal, check_cost_nonincreasing
 
 SQUARE = ConvexPolygon([[0, 0], [4, 0], [4, 4], [0, 4]])
@@ -118,3 +118,33 @@ def test_consensus_based_centroid_control_agrees_on_offsets_and_detects_the_sing
     assert np.ptp(result.poses[-1][:, 2]) < 1e-5
     singular = deploy_chained(SQUARE, np.array([[1.0, 1.0, 2.0], [2.0, 2.0, 0.0]]))
     assert singular.status == "singular" and "robot 0" in singular.message
+
+
+def test_four_robots_reach_the_quadrant_centres_with_cost_16_over_3():
+    poses = np.array([[0.7, 0.4, 0.3], [1.9, 0.6, -1.0], [0.5, 1.7, 2.0], [2.2, 2.4, 0.1]])
+    result = deploy_gradient(
+        SQUARE, poses, sample_time=0.05, gain=1.0, max_steps=5000, epsilon=1e-20
+    )
+    final = result.points[-1]
+    order = np.lexsort((final[:, 0], final[:, 1]))
+    np.testing.assert_allclose(final[order], [[1, 1], [3, 1], [1, 3], [3, 3]], atol=1e-5)
+    # J (73) = 4 x 1/2 int over a 2 x 2 square of |q - centre|^2 = 4 x 1/2 x 8/3 = 16/3
+    assert result.cost[-1] == pytest.approx(16 / 3, rel=1e-8)
+
+
+def test_centroid_against_the_exact_polygon_formula():
+    from optcoord.apps.coverage_geometry import cell_moments
+
+    rng = np.random.default_rng(5)
+    cell = voronoi_cells(rng.uniform(0.5, 3.5, (6, 2)), SQUARE)[0]
+    x, y = cell[:, 0], cell[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    a = 0.5 * np.sum(x * yn - xn * y)
+    cx = np.sum((x + xn) * (x * yn - xn * y)) / (6 * a)
+    cy = np.sum((y + yn) * (x * yn - xn * y)) / (6 * a)
+    m = cell_moments(cell)
+    assert m.mass == pytest.approx(a, rel=1e-14)
+    np.testing.assert_allclose(m.centroid, [cx, cy], rtol=1e-13)
+    # the quadrature path agrees with the exact one on a constant density
+    q = cell_moments(cell, lambda xx, yy: np.ones_like(xx))
+    np.testing.assert_allclose(q.centroid, [cx, cy], rtol=1e-12)

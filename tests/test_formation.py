@@ -93,3 +93,59 @@ def test_observers_converge_in_finite_time_to_a_sampling_neighbourhood():
     # finite-time convergence to a neighbourhood set by the sampling: a few steps of size
     # T_s x (largest total gain)
     assert run.observer_error[late].max() < 0.2
+
+
+def test_off_centre_and_chained_transformations_round_trip_and_report_singularities():
+    from optcoord.apps.formation import (
+        chained_inputs,
+        from_chained,
+        to_chained,
+        unicycle_from_chained_inputs,
+    )
+    from optcoord.errors import DimensionError
+
+    rng = np.random.default_rng(4)
+    poses = np.column_stack([rng.normal(size=(20, 2)), rng.uniform(-1.4, 1.4, 20)])
+    np.testing.assert_allclose(from_chained(to_chained(poses)), poses, atol=1e-13)
+    v, w = rng.normal(size=20), rng.normal(size=20)
+    back = unicycle_from_chained_inputs(poses[:, 2], chained_inputs(poses[:, 2], v, w))
+    np.testing.assert_allclose(back, np.column_stack([v, w]), atol=1e-12)
+    # the off-centre point (56) and its inverse
+    r = 0.2
+    p = off_centre(poses, r)
+    centre = p - r * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
+    np.testing.assert_allclose(centre, poses[:, :2], atol=1e-14)
+    u = rng.normal(size=(20, 2))
+    vw = unicycle_inputs(poses[:, 2], u, r)
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    np.testing.assert_allclose(
+        np.column_stack([c * vw[:, 0] - r * s * vw[:, 1], s * vw[:, 0] + r * c * vw[:, 1]]),
+        u,
+        atol=1e-13,
+    )
+    with pytest.raises(DimensionError, match="robot 1"):
+        to_chained([[0, 0, 0.3], [1, 1, np.pi / 2]])
+    with pytest.raises(DimensionError, match="singularity"):
+        chained_inputs([np.pi / 2], [1.0], [0.0])
+
+
+def test_observers_fail_to_track_when_12_13_are_violated():
+    from optcoord.apps.formation import chained_formation
+
+    full = [[1, 1, 1], [1, 1, 1], [1, 1, 1]]
+    seq = SwitchingSequence([full], 0.1, periodic=True)
+    args = (
+        seq,
+        lambda t: [0.1 * t, 0.0, 0.0],
+        0.1,
+        [True, False, False],
+        [[0, 0], [-1, 0], [-2, 0]],
+        [[0, 0, 0], [-1, 0.5, 0], [-2, -0.5, 0]],
+    )
+    good = chained_formation(*args, horizon=30.0)
+    bad = chained_formation(*args, horizon=30.0, observer_margin=-0.5)  # total 0.5 d < d
+    assert all("exceeds" in c for c in good.gain_checks)
+    assert all("<=" in c for c in bad.gain_checks)
+    assert good.observer_error[-1] < 0.2
+    assert bad.observer_error[-1] > 10 * good.observer_error[-1]
+    assert np.all(np.diff(bad.observer_error[-100:]) >= -1e-12)  # falling further behind

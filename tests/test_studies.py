@@ -48,10 +48,11 @@ def test_every_study_is_registered():
         "mpi_linear",
         "mpi_nonlinear",
         "qlearning",
-        "adaptive",
-        "coverage",
-        "formation_sign",
-        "formation_chained",
+        "adaptive_tracking",
+        "formation_shapes",
+        "formation_observers",
+        "coverage_full",
+        "coverage_limited",
     }
     assert set(STUDIES) == expected
 
@@ -81,18 +82,19 @@ def test_qlearning_study(tmp_path):
 
 
 def test_adaptive_study(tmp_path):
-    from studies import adaptive
+    from studies import adaptive_tracking
 
-    summary = adaptive.run(tmp_path / "a", quick=True)
+    summary = adaptive_tracking.run(tmp_path / "a", quick=True)
     assert summary["conditions"]["holds"] and summary["identity_N3"]
     assert summary["lyapunov_nonincreasing"]["holds"]
     assert summary["max_tracking_error_last_10s"] < 0.1 * summary["max_tracking_error_initial"]
 
 
 def test_coverage_study(tmp_path):
-    from studies import coverage
+    from studies import coverage_full, coverage_limited
 
-    summary = coverage.run(tmp_path / "c", quick=True)
+    summary = coverage_full.run(tmp_path / "c", quick=True)
+    summary.update(coverage_limited.run(tmp_path / "l", quick=True))
     five = summary["five_full_communication"]
     assert five["status"] == "converged"
     assert five["cost_nonincreasing"]["holds"] and five["centroidal"]["holds"]
@@ -101,19 +103,19 @@ def test_coverage_study(tmp_path):
     assert summary["ten_limited_range"]["status"] in ("converged", "max_steps", "collision")
 
 
-def test_formation_sign_study(tmp_path):
-    from studies import formation_sign
+def test_formation_shapes_study(tmp_path):
+    from studies import formation_shapes
 
-    summary = formation_sign.run(tmp_path / "f", quick=True)
+    summary = formation_shapes.run(tmp_path / "f", quick=True)
     assert summary["status"] == "completed"
     assert max(summary["formation_error_at_end"].values()) < 1e-9
     assert summary["formation_error_initial"] > 0.5
 
 
-def test_formation_chained_study(tmp_path):
-    from studies import formation_chained
+def test_formation_observers_study(tmp_path):
+    from studies import formation_observers
 
-    summary = formation_chained.run(tmp_path / "fc", quick=True)
+    summary = formation_observers.run(tmp_path / "fc", quick=True)
     for v in summary["variants"].values():
         assert v["status"] in ("completed", "singular")
         assert v["instants_violating_12_13"] > 0  # sequence (8) leaves robots without links

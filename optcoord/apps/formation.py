@@ -38,9 +38,13 @@ __all__ = [
     "FormationRun",
     "MovingFrame",
     "chained_formation",
+    "chained_inputs",
     "check_observer_gains",
+    "from_chained",
     "observer_gains",
     "sign_formation",
+    "to_chained",
+    "unicycle_from_chained_inputs",
     "unicycle_inputs",
 ]
 
@@ -412,3 +416,49 @@ def chained_formation(
 def _rotate(v: FloatArray, c: FloatArray, s: FloatArray) -> FloatArray:
     """Rotate each row of v by the angle with cosine c and sine s."""
     return np.column_stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]])
+
+
+def to_chained(poses: ArrayLike, *, tol: float = 1e-6) -> FloatArray:
+    """The chained-form state ``(x, tan th, y)`` of unicycle poses (N, 3).
+
+    Singular at th = +-pi/2 (and it represents only headings in (-pi/2, pi/2)): a pose with
+    ``cos th < tol`` is a :class:`DimensionError` naming the robot.
+    """
+    q = np.atleast_2d(np.asarray(poses, dtype=np.float64))
+    bad = np.flatnonzero(np.cos(q[:, 2]) < tol)
+    if bad.size:
+        i = int(bad[0])
+        raise DimensionError(
+            f"robot {i}: theta = {q[i, 2]:.6g} is at or beyond the chained "
+            "form's singularity theta = +-pi/2"
+        )
+    return np.column_stack([q[:, 0], np.tan(q[:, 2]), q[:, 1]])
+
+
+def from_chained(z: ArrayLike) -> FloatArray:
+    """Unicycle poses (x, y, arctan z2) from the chained-form state."""
+    zz = np.atleast_2d(np.asarray(z, dtype=np.float64))
+    return np.column_stack([zz[:, 0], zz[:, 2], np.arctan(zz[:, 1])])
+
+
+def chained_inputs(
+    theta: ArrayLike, v: ArrayLike, w: ArrayLike, *, tol: float = 1e-6
+) -> FloatArray:
+    """(u1, u2) = (v cos th, w / cos^2 th), the chained-form inputs; singular at cos th = 0."""
+    th = np.asarray(theta, dtype=np.float64)
+    c = np.cos(th)
+    if np.any(np.abs(c) < tol):
+        raise DimensionError("chained inputs: cos(theta) = 0 is the singularity of the form")
+    return np.column_stack([np.asarray(v) * c, np.asarray(w) / c**2])
+
+
+def unicycle_from_chained_inputs(
+    theta: ArrayLike, u: ArrayLike, *, tol: float = 1e-6
+) -> FloatArray:
+    """(v, w) = (u1 / cos th, u2 cos^2 th), the inverse of :func:`chained_inputs`."""
+    th = np.asarray(theta, dtype=np.float64)
+    uu = np.asarray(u, dtype=np.float64)
+    c = np.cos(th)
+    if np.any(np.abs(c) < tol):
+        raise DimensionError("chained inputs: cos(theta) = 0 is the singularity of the form")
+    return np.column_stack([uu[:, 0] / c, uu[:, 1] * c**2])

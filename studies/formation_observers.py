@@ -13,7 +13,7 @@ meets the singularity unless the observers track closely), for the paper's equal
 gains and for the tree gains of :func:`optcoord.apps.formation.observer_gains`, with margin
 0.5 and a margin large enough to make up for the time robots spend disconnected.
 
-    python -m studies.formation_chained --out out/formation_chained [--quick]
+    python -m studies.formation_observers --out out/formation_observers [--quick]
 """
 
 from __future__ import annotations
@@ -99,7 +99,7 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/formation_chained")
+    parser.add_argument("--out", default="out/formation_observers")
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     for name, v in run(args.out, quick=args.quick)["variants"].items():

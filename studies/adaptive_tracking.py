@@ -7,7 +7,7 @@ k; Gamma = 1/k; k = 1 also tracks, more slowly: error 0.93 over 50-60 s against 
 k = 5).  Initial states x(0) = (1, -1, 0.5), x_0(0) = 0, estimates 0 (not given in the
 report either).  The tracking error is measured; V (48) is checked non-increasing.
 
-    python -m studies.adaptive --out out/adaptive [--quick]
+    python -m studies.adaptive_tracking --out out/adaptive_tracking [--quick]
 """
 
 from __future__ import annotations
@@ -86,7 +86,7 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/adaptive")
+    parser.add_argument("--out", default="out/adaptive_tracking")
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     summary = run(args.out, quick=args.quick)

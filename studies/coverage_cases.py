@@ -11,12 +11,12 @@ by the gradient law (77) through the off-centre point.
 Initial poses are not given in the report; they are stated in the summary.  The cost (73) is
 checked non-increasing with full communication and the final configurations centroidal.
 
-    python -m studies.coverage --out out/coverage [--quick]
+    python -m studies.coverage_full --out out/coverage_full [--quick]
+    python -m studies.coverage_limited --out out/coverage_limited [--quick]
 """
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
@@ -56,30 +56,39 @@ def _figure(result: Any, title: str, comm_range: float) -> Figure:
     return fig
 
 
-def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
-    """Both cases; figures and summary.json."""
+def run(out_dir: str | Path, *, quick: bool = False, case: str = "full") -> dict[str, Any]:
+    """One case (``full`` or ``limited``); figures and summary.json."""
     steps = 300 if quick else 3000
-    five = np.array(
-        [[0.5, 0.5, 0.0], [1.0, 0.6, 1.0], [0.6, 1.2, 2.0], [1.3, 1.3, -1.0], [0.9, 0.3, 0.5]]
-    )
-    full = deploy_gradient(SQUARE, five, sample_time=0.05, gain=2.0, max_steps=steps)
-    angles = np.linspace(0, 2 * np.pi, 11)[:-1]
-    ring = np.column_stack([2 + 0.8 * np.cos(angles), 2 + 0.8 * np.sin(angles), angles])
-    r_c = 0.7  # off-centre points on a circle of radius 0.9: neighbours 0.56 apart are in
-    # range, the next ones (1.06) are not
-    initial_topology = range_topology(
-        ring[:, :2] + 0.1 * np.column_stack([np.cos(ring[:, 2]), np.sin(ring[:, 2])]), r_c
-    ).to_dense()
-    limited = deploy_gradient(
-        SQUARE, ring, sample_time=0.05, gain=0.2, max_steps=steps, comm_range=r_c
-    )
+    if case == "full":
+        return _full(out_dir, steps)
+    if case == "limited":
+        return _limited(out_dir, steps)
+    raise ValueError(f"case: expected full or limited, got {case!r}")
+
+
+FIVE = np.array(
+    [[0.5, 0.5, 0.0], [1.0, 0.6, 1.0], [0.6, 1.2, 2.0], [1.3, 1.3, -1.0], [0.9, 0.3, 0.5]]
+)
+
+
+def _full(out_dir: str | Path, steps: int) -> dict[str, Any]:
+    full = deploy_gradient(SQUARE, FIVE, sample_time=0.05, gain=2.0, max_steps=steps)
     # the chained form needs |theta| < pi/2: robot 2's heading 2.0 is singular for it
-    singular_start = deploy_chained(SQUARE, five, sample_time=0.1, max_steps=steps)
-    facing = five.copy()
+    singular_start = deploy_chained(SQUARE, FIVE, sample_time=0.1, max_steps=steps)
+    facing = FIVE.copy()
     facing[2, 2] = 0.3
     chained = deploy_chained(SQUARE, facing, sample_time=0.1, max_steps=steps)
     offsets = chained.poses[-1][:, :2] - chained.centroids[-1]
     summary = {
+        "five_full_communication": {
+            "x0": FIVE,
+            "status": full.status,
+            "steps": int(full.t.size - 1),
+            "cost_initial": float(full.cost[0]),
+            "cost_final": float(full.cost[-1]),
+            "cost_nonincreasing": check_cost_nonincreasing(full.t, full.cost).to_dict(),
+            "centroidal": check_centroidal(full.points[-1], full.centroids[-1]).to_dict(),
+        },
         "five_consensus_based_chained": {
             "status": chained.status,
             "steps": int(chained.t.size - 1),
@@ -92,15 +101,31 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
             "note": "(17)-(19) are consensus steps on x_i - C_i: the robots agree on a common "
             "offset from their centroids, which need not be zero",
         },
-        "five_full_communication": {
-            "x0": five,
-            "status": full.status,
-            "steps": int(full.t.size - 1),
-            "cost_initial": float(full.cost[0]),
-            "cost_final": float(full.cost[-1]),
-            "cost_nonincreasing": check_cost_nonincreasing(full.t, full.cost).to_dict(),
-            "centroidal": check_centroidal(full.points[-1], full.centroids[-1]).to_dict(),
+    }
+    save_study(
+        out_dir,
+        {
+            "five_full_communication": _figure(
+                full, "5 robots, full communication (Figures 28-30)", np.inf
+            )
         },
+        summary,
+    )
+    return summary
+
+
+def _limited(out_dir: str | Path, steps: int) -> dict[str, Any]:
+    angles = np.linspace(0, 2 * np.pi, 11)[:-1]
+    ring = np.column_stack([2 + 0.8 * np.cos(angles), 2 + 0.8 * np.sin(angles), angles])
+    r_c = 0.7  # off-centre points on a circle of radius 0.9: neighbours 0.56 apart are in
+    # range, the next ones (1.06) are not
+    initial_topology = range_topology(
+        ring[:, :2] + 0.1 * np.column_stack([np.cos(ring[:, 2]), np.sin(ring[:, 2])]), r_c
+    ).to_dense()
+    limited = deploy_gradient(
+        SQUARE, ring, sample_time=0.05, gain=0.2, max_steps=steps, comm_range=r_c
+    )
+    summary = {
         "ten_limited_range": {
             "x0": ring,
             "comm_range": r_c,
@@ -116,31 +141,7 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     }
     save_study(
         out_dir,
-        {
-            "five_full_communication": _figure(
-                full, "5 robots, full communication (Figures 28-30)", np.inf
-            ),
-            "ten_limited_range": _figure(limited, f"10 robots, r_c = {r_c} (Figures 31-33)", r_c),
-        },
+        {"ten_limited_range": _figure(limited, f"10 robots, r_c = {r_c} (Figures 31-33)", r_c)},
         summary,
     )
     return summary
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/coverage")
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args()
-    summary = run(args.out, quick=args.quick)
-    for case, data in summary.items():
-        print(
-            case,
-            data["status"],
-            data["steps"],
-            f"{data['cost_initial']:.4g} -> {data['cost_final']:.4g}",
-        )
-
-
-if __name__ == "__main__":
-    main()
