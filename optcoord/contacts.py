@@ -94,7 +94,37 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
     big = 4.0 * scale + 1.0
     v, structure = _solve(external, contacts, big)
     polished = _polish(external, contacts, structure)
-    return v if polished is None else polished
+    return _snap(v, contacts, structure) if polished is None else polished
+
+
+def _snap(v: FloatArray, contacts: list[Contact], structure: NDArray[np.int8]) -> FloatArray:
+    """When the LP polish fails: make the sliding groups of the MILP's answer move at exactly one
+    velocity - the slope of a delayed signal they slide along, else their mean - so that
+    tolerance noise cannot separate agents that slide together."""
+    m = v.size
+    parent = list(range(m))
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for con, side in zip(contacts, structure, strict=True):
+        if side == 0 and con.other >= 0:
+            parent[find(con.agent)] = find(con.other)
+    out = v.copy()
+    groups: dict[int, list[int]] = {}
+    for a in range(m):
+        groups.setdefault(find(a), []).append(a)
+    for members in groups.values():
+        slopes = [
+            c.slope
+            for c, side in zip(contacts, structure, strict=True)
+            if side == 0 and c.other < 0 and c.agent in members
+        ]
+        out[members] = slopes[0] if slopes else float(np.mean(v[members]))
+    return out
 
 
 def _single_agent(external: float, contacts: list[Contact]) -> float:

@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
+from hypothesis import settings
+
+# CI runs the same examples every time (reproducible); local runs explore new ones.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 
 def reach_closure(s: np.ndarray) -> np.ndarray:
