@@ -32,15 +32,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--solves", type=int, default=10)
     args = parser.parse_args()
-    ocp = NetworkOCP(
-        agents=(MODEL,),
-        links=np.zeros((1, 1), bool),
-        q={},
-        r=(np.eye(1),),
-        pinning=np.ones(1),
-        leader=np.zeros(2),
-        q_leader=np.eye(2),
-    )
+    ocp = NetworkOCP.build([MODEL], [[1]], pinning=[1.0])
     x = ca.SX.sym("X", 2)
     policies = [ca.Function("u", [x], [0 * x[0]])]
     settings = CollocationSettings(horizon=25, intervals=250)

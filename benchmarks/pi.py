@@ -34,15 +34,7 @@ def main() -> None:
         s[i, (i + 1) % n] = 1
         s[i, (i + 3) % n] = 1
     links = s.astype(bool) & ~np.eye(n, dtype=bool)
-    ocp = NetworkOCP(
-        agents=(preset("single_integrator"),) * n,
-        links=links,
-        q={(i, j): np.eye(1) for i, j in np.argwhere(links)},
-        r=(0.25 * np.eye(1),) * n,
-        pinning=np.zeros(n),
-        leader=np.zeros(1),
-        q_leader=np.eye(1),
-    )
+    ocp = NetworkOCP.build([preset("single_integrator")] * n, links, r=0.25)
     bases = [make_basis("quadratic", i, [j for j in range(n) if j != i], 1) for i in range(n)]
 
     def initial(i: int):  # type: ignore[no-untyped-def]

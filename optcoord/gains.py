@@ -40,7 +40,7 @@ clip them; link lower bounds apply to the two LP objectives only.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import cvxpy as cp
@@ -263,7 +263,6 @@ class GainResult:
     budget: FloatArray
     cases: NDArray[np.int8]
     agent: int | None = None
-    diagnostics: dict[str, Any] = field(default_factory=dict)
 
 
 class GainSynthesizer:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from optcoord.agents import AgentModel
 from optcoord.basis import Basis
@@ -63,6 +63,44 @@ class NetworkOCP:
     pinning: FloatArray
     leader: FloatArray
     q_leader: FloatArray
+
+    @classmethod
+    def build(
+        cls,
+        agents: Sequence[AgentModel],
+        links: ArrayLike,
+        *,
+        q: ArrayLike = 1.0,
+        r: ArrayLike = 1.0,
+        pinning: ArrayLike | None = None,
+        leader: ArrayLike | None = None,
+        q_leader: ArrayLike | None = None,
+    ) -> NetworkOCP:
+        """From a 0/1 matrix S (diagonal ignored) and uniform weights: ``q`` (a number or n x n)
+        for every link, ``r`` (a number or m x m) for every agent, ``q_leader`` (default ``q``)
+        for the leader term of the agents with ``pinning`` b_i0 > 0."""
+        s = np.asarray(links) != 0
+        n_agents = len(agents)
+        if s.shape != (n_agents, n_agents):
+            raise DimensionError(f"links: expected {n_agents} x {n_agents}, got {s.shape}")
+        np.fill_diagonal(s, False)
+        n = agents[0].n_states
+        qm = np.asarray(q, dtype=np.float64)
+        q_link = qm * np.eye(n) if qm.ndim == 0 else qm
+        rm = np.asarray(r, dtype=np.float64)
+        r_agent = tuple(rm * np.eye(a.n_inputs) if rm.ndim == 0 else rm for a in agents)
+        q0 = q_link if q_leader is None else np.asarray(q_leader, dtype=np.float64)
+        return cls(
+            agents=tuple(agents),
+            links=s,
+            q={(int(i), int(j)): q_link for i, j in np.argwhere(s)},
+            r=r_agent,
+            pinning=(
+                np.zeros(n_agents) if pinning is None else np.asarray(pinning, dtype=np.float64)
+            ),
+            leader=np.zeros(n) if leader is None else np.asarray(leader, dtype=np.float64),
+            q_leader=q0 * np.eye(n) if q0.ndim == 0 else q0,
+        )
 
     @classmethod
     def from_problem(cls, problem: MultiagentProblem) -> NetworkOCP:

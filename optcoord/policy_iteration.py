@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -144,7 +144,6 @@ class PIResult:
     bases: tuple[Basis, ...]
     agent: int | None = None
     monotone: bool | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 def _equilibrium(ocp: NetworkOCP) -> FloatArray:

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -88,7 +88,6 @@ class Trajectory:
     events: int
     horizon: float
     method: str = "event"
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def at(self, times: ArrayLike) -> FloatArray:
         """States at arbitrary times by linear interpolation; before t[0], x[0]."""

@@ -34,15 +34,7 @@ X0 = np.array([0.5, 0.2, 0.3])
 
 
 def _ring() -> NetworkOCP:
-    return NetworkOCP(
-        agents=(preset("single_integrator"),) * 3,
-        links=RING,
-        q={(i, j): Q_D * np.eye(1) for i, j in np.argwhere(RING)},
-        r=(R_D * np.eye(1),) * 3,
-        pinning=np.zeros(3),
-        leader=np.zeros(1),
-        q_leader=np.eye(1),
-    )
+    return NetworkOCP.build([preset("single_integrator")] * 3, RING, q=Q_D, r=R_D)
 
 
 def _greedy_rollout(ocp: NetworkOCP, bases: Any, theta: Any, steps: int) -> np.ndarray:
@@ -65,15 +57,7 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     batch = q_policy_iteration(ring, quad, start, step=T, gamma=GAMMA, samples=60 if quick else 200)
     xs_batch = _greedy_rollout(ring, quad, batch.theta, steps)
     # DARE reference: one agent regulated to 0, x+ = x + T u, cost Q_D x^2 + R_D u^2
-    single = NetworkOCP(
-        agents=(preset("single_integrator"),),
-        links=np.zeros((1, 1), bool),
-        q={},
-        r=(R_D * np.eye(1),),
-        pinning=np.ones(1),
-        leader=np.zeros(1),
-        q_leader=Q_D * np.eye(1),
-    )
+    single = NetworkOCP.build([preset("single_integrator")], [[1]], q=Q_D, r=R_D, pinning=[1.0])
     one = [make_q_basis("quadratic", single, 0)]
     learned = q_policy_iteration(
         single, one, [np.array([Q_D, 0.0, R_D + 1.0])], step=T, gamma=GAMMA, samples=60

@@ -7,6 +7,9 @@ import os
 import numpy as np
 from hypothesis import settings
 
+from optcoord.agents import AgentModel
+from optcoord.hjb import NetworkOCP
+
 # CI runs the same examples every time (reproducible); local runs explore new ones.
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):
@@ -28,3 +31,17 @@ def reach_closure(s: np.ndarray) -> np.ndarray:
 def has_spanning_tree(s: np.ndarray) -> bool:
     """Some agent reaches every agent (brute force)."""
     return bool(reach_closure(s).all(axis=1).any())
+
+
+# The converse-HJB problem (Nevistic-Primbs): V* = x1^2/2 + x2^2, u* = -(cos(2 x1) + 2) x2
+CONVERSE = AgentModel.from_strings(
+    ["x1", "x2"],
+    ["u"],
+    ["-x1 + x2", "-0.5*x1 - 0.5*x2*(1 - (cos(2*x1) + 2)**2)"],
+    [["0"], ["cos(2*x1) + 2"]],
+)
+
+
+def converse() -> NetworkOCP:
+    """The converse-HJB problem as a single agent pinned to a leader at the origin."""
+    return NetworkOCP.build([CONVERSE], [[1]], pinning=[1.0])

@@ -1,8 +1,9 @@
 import casadi as ca
 import numpy as np
 import pytest
+from conftest import converse
 
-from optcoord.agents import AgentModel, preset
+from optcoord.agents import preset
 from optcoord.collocation import CollocationBestResponse, CollocationSettings
 from optcoord.hjb import NetworkOCP
 from optcoord.lq import LQNetwork, best_response
@@ -12,15 +13,7 @@ LINKS = RING.astype(bool) & ~np.eye(3, dtype=bool)
 
 
 def ring(model=None):
-    return NetworkOCP(
-        agents=(model or preset("single_integrator"),) * 3,
-        links=LINKS,
-        q={(i, j): np.eye(1) for i, j in np.argwhere(LINKS)},
-        r=(0.25 * np.eye(1),) * 3,
-        pinning=np.zeros(3),
-        leader=np.zeros(1),
-        q_leader=np.eye(1),
-    )
+    return NetworkOCP.build([model or preset("single_integrator")] * 3, LINKS, r=0.25)
 
 
 def difference_policies(k=1.0):
@@ -49,26 +42,6 @@ def test_lq_collocation_best_response_equals_riccati(scheme, agent):
         assert result.success and result.status == "Solve_Succeeded"
         assert result.cost == pytest.approx(want, rel=1e-5)
         assert result.final_running_cost < 1e-12  # the neglected tail is negligible
-
-
-CONVERSE = AgentModel.from_strings(
-    ["x1", "x2"],
-    ["u"],
-    ["-x1 + x2", "-0.5*x1 - 0.5*x2*(1 - (cos(2*x1) + 2)**2)"],
-    [["0"], ["cos(2*x1) + 2"]],
-)
-
-
-def converse():
-    return NetworkOCP(
-        agents=(CONVERSE,),
-        links=np.zeros((1, 1), bool),
-        q={},
-        r=(np.eye(1),),
-        pinning=np.ones(1),
-        leader=np.zeros(2),
-        q_leader=np.eye(2),
-    )
 
 
 def test_converse_hjb_collocation_cost_equals_the_known_value():

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
+from conftest import converse
 
-from optcoord.agents import AgentModel, preset
+from optcoord.agents import preset
 from optcoord.basis import make_basis
 from optcoord.collocation import CollocationSettings
 from optcoord.hjb import NetworkOCP
@@ -9,25 +10,7 @@ from optcoord.lq import LQNetwork
 from optcoord.policy_iteration import PISettings, policy_iteration
 from verify.optimality import compare_iterates
 
-CONVERSE = AgentModel.from_strings(
-    ["x1", "x2"],
-    ["u"],
-    ["-x1 + x2", "-0.5*x1 - 0.5*x2*(1 - (cos(2*x1) + 2)**2)"],
-    [["0"], ["cos(2*x1) + 2"]],
-)
 FAST = CollocationSettings(horizon=25, intervals=150)
-
-
-def converse():
-    return NetworkOCP(
-        agents=(CONVERSE,),
-        links=np.zeros((1, 1), bool),
-        q={},
-        r=(np.eye(1),),
-        pinning=np.ones(1),
-        leader=np.zeros(2),
-        q_leader=np.eye(2),
-    )
 
 
 def test_optimal_policy_has_no_gap_and_a_suboptimal_one_a_positive_gap():
@@ -66,16 +49,7 @@ def test_a_failed_best_response_is_a_status_in_the_verdict():
 
 def test_lq_ring_references_agree_and_pi_iterates_are_compared():
     ring = np.array([[1, 1, 0], [0, 1, 1], [1, 0, 1]])
-    links = ring.astype(bool) & ~np.eye(3, dtype=bool)
-    ocp = NetworkOCP(
-        agents=(preset("single_integrator"),) * 3,
-        links=links,
-        q={(i, j): np.eye(1) for i, j in np.argwhere(links)},
-        r=(0.25 * np.eye(1),) * 3,
-        pinning=np.zeros(3),
-        leader=np.zeros(1),
-        q_leader=np.eye(1),
-    )
+    ocp = NetworkOCP.build([preset("single_integrator")] * 3, ring, r=0.25)
     bases = [make_basis("quadratic", i, [j for j in range(3) if j != i], 1) for i in range(3)]
     result = policy_iteration(
         ocp,

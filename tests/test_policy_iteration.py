@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 import sympy
+from conftest import CONVERSE
 
 from optcoord.agents import AgentModel, preset
 from optcoord.basis import BASES, make_basis
@@ -11,27 +12,11 @@ from optcoord.hjb import NetworkOCP, Residuals
 from optcoord.lq import LQNetwork, nash_equilibrium
 from optcoord.policy_iteration import PI_STATUSES, PISettings, policy_iteration
 
-# The converse-HJB problem (Nevistic-Primbs): V* = x1^2/2 + x2^2, u* = -(cos(2 x1) + 2) x2
-CONVERSE = AgentModel.from_strings(
-    ["x1", "x2"],
-    ["u"],
-    ["-x1 + x2", "-0.5*x1 - 0.5*x2*(1 - (cos(2*x1) + 2)**2)"],
-    [["0"], ["cos(2*x1) + 2"]],
-)
 THETA_STAR = np.array([0.5, 0.0, 1.0])  # on the basis x1^2, x1 x2, x2^2
 
 
 def single_agent(model, q=None, r=1.0):
-    n, m = model.n_states, model.n_inputs
-    return NetworkOCP(
-        agents=(model,),
-        links=np.zeros((1, 1), bool),
-        q={},
-        r=(np.eye(m) * r,),
-        pinning=np.ones(1),
-        leader=np.zeros(n),
-        q_leader=np.eye(n) if q is None else q,
-    )
+    return NetworkOCP.build([model], [[1]], r=r, pinning=[1.0], q_leader=q)
 
 
 def quadratic_to_matrix(theta, n):
@@ -151,18 +136,7 @@ RING = np.array([[1, 1, 0], [0, 1, 1], [1, 0, 1]])
 
 
 def ring_ocp(model=None):
-    agents = tuple([model or preset("single_integrator")] * 3)
-    links = RING.astype(bool) & ~np.eye(3, dtype=bool)
-    q = {(i, j): np.eye(1) for i, j in np.argwhere(links)}
-    return NetworkOCP(
-        agents=agents,
-        links=links,
-        q=q,
-        r=(0.25 * np.eye(1),) * 3,
-        pinning=np.zeros(3),
-        leader=np.zeros(1),
-        q_leader=np.eye(1),
-    )
+    return NetworkOCP.build([model or preset("single_integrator")] * 3, RING, r=0.25)
 
 
 def difference_policy(i, k=1.0):
@@ -201,14 +175,8 @@ def test_report_ring_and_nonlinear_agents_run_end_to_end(basis_name):
         ocp = (
             ring_ocp()
             if agents is None
-            else NetworkOCP(
-                agents=tuple(preset(f"report_nonlinear_{k}") for k in (1, 2, 3)),
-                links=ring_ocp().links,
-                q=ring_ocp().q,
-                r=ring_ocp().r,
-                pinning=np.zeros(3),
-                leader=np.zeros(1),
-                q_leader=np.eye(1),
+            else NetworkOCP.build(
+                [preset(f"report_nonlinear_{k}") for k in (1, 2, 3)], RING, r=0.25
             )
         )
         bases = [make_basis(basis_name, i, ocp.neighbours(i), 1) for i in range(3)]

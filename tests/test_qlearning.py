@@ -12,15 +12,7 @@ T, GAMMA = 0.1, 0.95
 
 
 def one_agent():
-    return NetworkOCP(
-        agents=(AgentModel.linear(A, B),),
-        links=np.zeros((1, 1), bool),
-        q={},
-        r=(np.eye(1),),
-        pinning=np.ones(1),
-        leader=np.zeros(2),
-        q_leader=np.eye(2),
-    )
+    return NetworkOCP.build([AgentModel.linear(A, B)], [[1]], pinning=[1.0])
 
 
 def q_matrix(p):
@@ -81,15 +73,7 @@ def test_td_rule_41_one_step_by_hand():
 
 def test_reports_one_parameter_q_function_moves_agents_apart():
     ring = np.array([[1, 1, 0], [0, 1, 1], [1, 0, 1]]).astype(bool) & ~np.eye(3, dtype=bool)
-    ocp = NetworkOCP(
-        agents=(preset("single_integrator"),) * 3,
-        links=ring,
-        q={(i, j): 10 * np.eye(1) for i, j in np.argwhere(ring)},
-        r=(5 * np.eye(1),) * 3,
-        pinning=np.zeros(3),
-        leader=np.zeros(1),
-        q_leader=np.eye(1),
-    )
+    ocp = NetworkOCP.build([preset("single_integrator")] * 3, ring, q=10.0, r=5.0)
     bases = [make_q_basis("report", ocp, i) for i in range(3)]
     assert bases[0].strings() == ["u0_0**2 + u0_0*(-x0_0 + x1_0) + (-x0_0 + x1_0)**2"]
     res, xs, _ = td_q_learning(

@@ -20,7 +20,7 @@ values non-increasing over the iterations), ``nash_gap`` (final gap within toler
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -69,7 +69,6 @@ class OptimalityComparison:
     converged: Verdict
     monotone: Verdict
     nash_gap: Verdict
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def iteration(self, l: int) -> list[AgentComparison]:
         return [r for r in self.rows if r.iteration == l]
