@@ -16,9 +16,9 @@ import time
 import casadi as ca
 import numpy as np
 
-from optcoord.agents import AgentModel
-from optcoord.collocation import CollocationBestResponse, CollocationSettings
-from optcoord.hjb import NetworkOCP
+from optcoord.model.agents import AgentModel
+from optcoord.optimal.collocation import CollocationBestResponse, CollocationSettings
+from optcoord.optimal.network_ocp import NetworkOCP
 
 MODEL = AgentModel.from_strings(
     ["x1", "x2"],

@@ -20,8 +20,8 @@ import time
 import cvxpy as cp
 import numpy as np
 
-from optcoord.gains import GainSettings, GainSynthesizer
-from optcoord.network import SwitchingSequence
+from optcoord.consensus.gains import GainSettings, GainSynthesizer
+from optcoord.model.network import SwitchingSequence
 
 
 def rebuild_each_time(synth: GainSynthesizer, k: int, x: np.ndarray) -> np.ndarray:

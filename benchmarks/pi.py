@@ -3,8 +3,9 @@
 Ten single integrators on a directed ring with chords, Q_ij = 1, R_i = 0.25; every agent's
 value basis is quadratic in its differences to all agents (full information), so the PI fixed
 point is the full-information Nash equilibrium.  The named baseline is that oracle: the coupled
-Riccati equations solved by best responses (python-control ``care``, optcoord.lq).  Prints
-iterations, times, their ratio, and the largest gain difference.
+Riccati equations solved by best responses (python-control ``care``,
+optcoord.optimal.lq_oracles).  Prints iterations, times, their ratio, and the largest gain
+difference.
 
     python benchmarks/pi.py [--agents 10]
 """
@@ -17,11 +18,12 @@ import time
 import casadi as ca
 import numpy as np
 
-from optcoord.agents import preset
-from optcoord.basis import make_basis
-from optcoord.hjb import NetworkOCP, Residuals
-from optcoord.lq import LQNetwork, nash_equilibrium
-from optcoord.policy_iteration import PISettings, policy_iteration
+from optcoord.model.agents import preset
+from optcoord.optimal.bases import make_basis
+from optcoord.optimal.lq_oracles import LQNetwork, nash_equilibrium
+from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.policy_iteration import PISettings, policy_iteration
+from optcoord.optimal.residuals import Residuals
 
 
 def main() -> None:

@@ -14,9 +14,9 @@ import time
 
 import numpy as np
 
-from optcoord.gains import GainSettings, GainSynthesizer
-from optcoord.network import SwitchingSequence
-from optcoord.simulate import simulate_event_driven, simulate_fixed_step
+from optcoord.consensus.gains import GainSettings, GainSynthesizer
+from optcoord.consensus.simulation import simulate_event_driven, simulate_fixed_step
+from optcoord.model.network import SwitchingSequence
 
 S5 = [
     [[1, 0, 0], [1, 1, 0], [0, 0, 1]],

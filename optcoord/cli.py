@@ -15,9 +15,9 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from optcoord import __version__
+from optcoord._version import __version__
+from optcoord.consensus.gains import OBJECTIVES
 from optcoord.errors import OptcoordError, SpecError
-from optcoord.gains import OBJECTIVES
 
 __all__ = ["EXIT_FAILS", "EXIT_HOLDS", "EXIT_UNUSABLE", "main"]
 
@@ -87,8 +87,8 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     sg.add_argument("--out", required=True, metavar="DIR", help="run directory to write")
 
-    from optcoord.basis import BASES
-    from optcoord.policy_iteration import METHODS
+    from optcoord.optimal.bases import BASES
+    from optcoord.optimal.policy_iteration import METHODS
 
     pi = commands.add_parser("pi", help="multiagent policy iteration (report Sec. 5.1)")
     pi.add_argument("file", metavar="FILE", help="problem file with [[agents]] and [cost]")
@@ -183,7 +183,7 @@ def _unusable(message: str) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from optcoord.demo import run_demo
+    from studies.demo import run_demo
 
     agrees = run_demo(args.out)
     print(
@@ -194,7 +194,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _check_completeness(args: argparse.Namespace) -> int:
-    from optcoord.spec import load_problem
+    from optcoord.io.problem_file import load_problem
     from verify.completeness import check_sequence
 
     problem = load_problem(args.file)
@@ -215,8 +215,8 @@ def _check_completeness(args: argparse.Namespace) -> int:
 
 
 def _synth_gains(args: argparse.Namespace) -> int:
-    from optcoord.sign_consensus import run_sign_consensus, write_run
-    from optcoord.spec import load_problem
+    from optcoord.io.problem_file import load_problem
+    from optcoord.jobs.synth_gains import run_sign_consensus, write_run
 
     problem = load_problem(args.file)
     last = [time.monotonic()]
@@ -245,8 +245,8 @@ def _synth_gains(args: argparse.Namespace) -> int:
 
 
 def _pi(args: argparse.Namespace) -> int:
-    from optcoord.pi_job import run_pi, write_pi
-    from optcoord.spec import load_problem
+    from optcoord.io.problem_file import load_problem
+    from optcoord.jobs.pi import run_pi, write_pi
 
     problem = load_problem(args.file)
     result, origin = run_pi(problem, method=args.method, basis=args.basis)
@@ -260,9 +260,10 @@ def _pi(args: argparse.Namespace) -> int:
 
 
 def _optimality(args: argparse.Namespace) -> int:
-    from optcoord.pi_job import run_optimality, write_pi
-    from optcoord.report import closed_loop, write_report
-    from optcoord.spec import load_problem
+    from optcoord.io.optimality_report import closed_loop, write_report
+    from optcoord.io.problem_file import load_problem
+    from optcoord.jobs.optimality import run_optimality
+    from optcoord.jobs.pi import write_pi
 
     problem = load_problem(args.file)
 
@@ -301,9 +302,9 @@ def _study(args: argparse.Namespace) -> int:
 
 
 def _check_gains(args: argparse.Namespace) -> int:
-    from optcoord.rundir import read_run
-    from optcoord.sign_consensus import check_run
-    from optcoord.spec import load_problem
+    from optcoord.io.problem_file import load_problem
+    from optcoord.io.run_directory import read_run
+    from optcoord.jobs.check_gains import check_run
 
     problem = load_problem(args.file)
     data = read_run(args.run_dir, problem.n_agents)

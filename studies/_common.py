@@ -9,9 +9,9 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from optcoord.outputs import staged_directory, write_json
-from optcoord.plotting import figure_png
-from optcoord.simulate import Trajectory
+from optcoord.consensus.simulation import Trajectory
+from optcoord.io.figures import figure_png
+from optcoord.io.staged_output import staged_directory, write_json
 
 __all__ = ["consensus_time", "save_study", "spread_figure"]
 
@@ -72,14 +72,14 @@ def optimality_study(
     out_dir: str | Path, example: str, *, quick: bool, full_information: bool
 ) -> dict[str, Any]:
     """Policy iteration on a shipped example with several bases, an optimality report each."""
-    from optcoord.basis import make_basis
-    from optcoord.collocation import CollocationSettings
-    from optcoord.demo import example_path
-    from optcoord.hjb import NetworkOCP
-    from optcoord.pi_job import linear_network
-    from optcoord.policy_iteration import PISettings, default_policies, policy_iteration
-    from optcoord.report import closed_loop, write_report
-    from optcoord.spec import load_problem
+    from optcoord.io.examples import example_path
+    from optcoord.io.optimality_report import closed_loop, write_report
+    from optcoord.io.problem_file import load_problem
+    from optcoord.optimal.bases import make_basis
+    from optcoord.optimal.collocation import CollocationSettings
+    from optcoord.optimal.lq_oracles import linear_network
+    from optcoord.optimal.network_ocp import NetworkOCP
+    from optcoord.optimal.policy_iteration import PISettings, default_policies, policy_iteration
     from verify.optimality import compare_iterates
 
     problem = load_problem(example_path(example))

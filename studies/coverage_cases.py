@@ -26,7 +26,7 @@ from matplotlib.patches import Polygon
 
 from optcoord.apps.coverage import deploy_chained, deploy_gradient
 from optcoord.apps.coverage_geometry import ConvexPolygon, voronoi_cells
-from optcoord.network import range_topology
+from optcoord.model.network import range_topology
 from studies._common import save_study
 from verify.coverage import check_centroidal, check_cost_nonincreasing
 

@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from optcoord.gains import GainSettings, GainSynthesizer
-from optcoord.network import SwitchingSequence
-from optcoord.sign_consensus import verify_trajectory
-from optcoord.simulate import simulate_event_driven
+from optcoord.consensus.gains import GainSettings, GainSynthesizer
+from optcoord.consensus.simulation import simulate_event_driven
+from optcoord.jobs.synth_gains import verify_trajectory
+from optcoord.model.network import SwitchingSequence
 from studies._common import consensus_time, save_study, spread_figure
 
 SEQUENCE_5 = [

@@ -26,7 +26,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from optcoord.apps.formation import chained_formation
-from optcoord.network import SwitchingSequence
+from optcoord.model.network import SwitchingSequence
 from studies._common import save_study
 
 SEQUENCE_8 = [

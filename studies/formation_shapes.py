@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from optcoord.apps.formation import MovingFrame, sign_formation
-from optcoord.network import SwitchingSequence
+from optcoord.model.network import SwitchingSequence
 from studies._common import save_study
 
 S = [[1, 1, 0, 0], [0, 1, 1, 0], [0, 0, 1, 1], [1, 0, 0, 1]]

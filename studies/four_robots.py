@@ -21,9 +21,13 @@ from typing import Any
 
 import numpy as np
 
-from optcoord.gains import GainSettings, GainSynthesizer
-from optcoord.network import SwitchingSequence
-from optcoord.simulate import Trajectory, simulate_event_driven, simulate_linear_consensus
+from optcoord.consensus.gains import GainSettings, GainSynthesizer
+from optcoord.consensus.simulation import (
+    Trajectory,
+    simulate_event_driven,
+    simulate_linear_consensus,
+)
+from optcoord.model.network import SwitchingSequence
 from studies._common import consensus_time, save_study, spread_figure
 from verify.completeness import check_sequence
 from verify.lyapunov import check_extremes_monotone

@@ -23,9 +23,9 @@ import control
 import numpy as np
 from matplotlib.figure import Figure
 
-from optcoord.agents import preset
-from optcoord.hjb import NetworkOCP
-from optcoord.qlearning import make_q_basis, q_policy_iteration, td_q_learning
+from optcoord.model.agents import preset
+from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.qlearning import make_q_basis, q_policy_iteration, td_q_learning
 from studies._common import save_study
 
 T, Q_D, R_D, GAMMA, ALPHA = 0.05, 10.0, 5.0, 0.98, 0.5

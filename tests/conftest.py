@@ -7,8 +7,8 @@ import os
 import numpy as np
 from hypothesis import settings
 
-from optcoord.agents import AgentModel
-from optcoord.hjb import NetworkOCP
+from optcoord.model.agents import AgentModel
+from optcoord.optimal.network_ocp import NetworkOCP
 
 # CI runs the same examples every time (reproducible); local runs explore new ones.
 settings.register_profile("ci", derandomize=True, print_blob=True)

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from optcoord.cli import main
-from optcoord.demo import example_path
+from optcoord.io.examples import example_path
 
 EXAMPLES = {
     "report_sequence_7.toml": 0,

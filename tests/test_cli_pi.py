@@ -5,7 +5,7 @@ import pytest
 import sympy
 
 from optcoord.cli import main
-from optcoord.demo import example_path
+from optcoord.io.examples import example_path
 
 CONVERSE = """
 [network]

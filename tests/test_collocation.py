@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 from conftest import converse
 
-from optcoord.agents import preset
-from optcoord.collocation import CollocationBestResponse, CollocationSettings
-from optcoord.hjb import NetworkOCP
-from optcoord.lq import LQNetwork, best_response
+from optcoord.model.agents import preset
+from optcoord.optimal.collocation import CollocationBestResponse, CollocationSettings
+from optcoord.optimal.lq_oracles import LQNetwork, best_response
+from optcoord.optimal.network_ocp import NetworkOCP
 
 RING = np.array([[1, 1, 0], [0, 1, 1], [1, 0, 1]])
 LINKS = RING.astype(bool) & ~np.eye(3, dtype=bool)

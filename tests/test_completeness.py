@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from optcoord.errors import DimensionError, TopologyError
-from optcoord.network import SwitchingSequence
+from optcoord.model.network import SwitchingSequence
 from verify import completeness
 from verify.completeness import (
     _canonical,

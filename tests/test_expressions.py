@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 import sympy
 
-from optcoord.agents import PRESETS, AgentModel, preset
 from optcoord.errors import DimensionError, ExpressionError
-from optcoord.expressions import FUNCTIONS, parse_expression
+from optcoord.model.agents import PRESETS, AgentModel, preset
+from optcoord.model.expressions import FUNCTIONS, parse_expression
 
 X = frozenset({"x1", "x2"})
 

@@ -3,7 +3,7 @@ import pytest
 
 from optcoord.apps.coverage import off_centre
 from optcoord.apps.formation import MovingFrame, sign_formation, unicycle_inputs
-from optcoord.network import SwitchingSequence
+from optcoord.model.network import SwitchingSequence
 
 RING4 = [[1, 1, 0, 0], [0, 1, 1, 0], [0, 0, 1, 1], [1, 0, 0, 1]]
 

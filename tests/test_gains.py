@@ -5,15 +5,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from optcoord.gains import (
+from optcoord.consensus.bounds import theorem_bounds
+from optcoord.consensus.gains import (
     INFEASIBLE,
     OBJECTIVES,
     OPTIMAL,
     GainSettings,
     GainSynthesizer,
-    theorem_bounds,
 )
-from optcoord.network import SwitchingSequence
+from optcoord.model.network import SwitchingSequence
 from verify.gain_conditions import check_gain_conditions
 
 

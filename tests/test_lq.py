@@ -4,7 +4,7 @@ import pytest
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
 
-from optcoord.lq import (
+from optcoord.optimal.lq_oracles import (
     LQNetwork,
     best_response,
     joint_policy_cost,

@@ -4,7 +4,7 @@ import scipy.sparse as sp
 from numpy.testing import assert_allclose, assert_array_equal
 
 from optcoord.errors import DimensionError, TopologyError
-from optcoord.network import (
+from optcoord.model.network import (
     SwitchingSequence,
     Topology,
     delay_matrix,

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from optcoord.agents import AgentModel
 from optcoord.errors import DimensionError
-from optcoord.hjb import NetworkOCP
+from optcoord.model.agents import AgentModel
+from optcoord.optimal.network_ocp import NetworkOCP
 
 DOUBLE_INTEGRATOR = AgentModel.from_strings(["x1", "x2"], ["u"], ["x2", "0"], [["0"], ["1"]])
 

@@ -2,12 +2,12 @@ import numpy as np
 import pytest
 from conftest import converse
 
-from optcoord.agents import preset
-from optcoord.basis import make_basis
-from optcoord.collocation import CollocationSettings
-from optcoord.hjb import NetworkOCP
-from optcoord.lq import LQNetwork
-from optcoord.policy_iteration import PISettings, policy_iteration
+from optcoord.model.agents import preset
+from optcoord.optimal.bases import make_basis
+from optcoord.optimal.collocation import CollocationSettings
+from optcoord.optimal.lq_oracles import LQNetwork
+from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.policy_iteration import PISettings, policy_iteration
 from verify.optimality import compare_iterates
 
 FAST = CollocationSettings(horizon=25, intervals=150)
@@ -78,8 +78,8 @@ def test_lq_ring_references_agree_and_pi_iterates_are_compared():
 def test_a_failed_solve_is_failed_in_the_report_table_and_null_in_the_json(tmp_path):
     import json
 
-    from optcoord.policy_iteration import PIResult
-    from optcoord.report import write_report
+    from optcoord.io.optimality_report import write_report
+    from optcoord.optimal.policy_iteration import PIResult
 
     basis = [make_basis("quadratic", 0, [], 2, pinned=1.0)]
     bad = CollocationSettings(horizon=25, intervals=60, max_iterations=1)

@@ -1,6 +1,6 @@
 import pytest
 
-from optcoord.outputs import staged_directory
+from optcoord.io.staged_output import staged_directory
 
 
 def test_staged_directory_is_all_or_nothing(tmp_path):

@@ -6,11 +6,12 @@ import scipy.linalg as sla
 import sympy
 from conftest import CONVERSE
 
-from optcoord.agents import AgentModel, preset
-from optcoord.basis import BASES, make_basis
-from optcoord.hjb import NetworkOCP, Residuals
-from optcoord.lq import LQNetwork, nash_equilibrium
-from optcoord.policy_iteration import PI_STATUSES, PISettings, policy_iteration
+from optcoord.model.agents import AgentModel, preset
+from optcoord.optimal.bases import BASES, make_basis
+from optcoord.optimal.lq_oracles import LQNetwork, nash_equilibrium
+from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.policy_iteration import PI_STATUSES, PISettings, policy_iteration
+from optcoord.optimal.residuals import Residuals
 
 THETA_STAR = np.array([0.5, 0.0, 1.0])  # on the basis x1^2, x1 x2, x2^2
 

@@ -3,10 +3,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from optcoord.contacts import Contact, contact_velocities
-from optcoord.gains import GainResult, GainSettings, GainSynthesizer
-from optcoord.network import SwitchingSequence
-from optcoord.simulate import simulate_event_driven, simulate_fixed_step
+from optcoord.consensus.contacts import Contact, contact_velocities
+from optcoord.consensus.gains import GainResult, GainSettings, GainSynthesizer
+from optcoord.consensus.simulation import simulate_event_driven, simulate_fixed_step
+from optcoord.model.network import SwitchingSequence
 from verify.completeness import check_sequence
 from verify.lyapunov import check_extremes_monotone, check_sign_consensus_lyapunov
 

@@ -5,7 +5,7 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from optcoord.errors import SpecError
-from optcoord.spec import SCHEMA, load_problem, problem_from_dict
+from optcoord.io.problem_file import SCHEMA, load_problem, problem_from_dict
 
 GOOD = {
     "network": {

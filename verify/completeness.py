@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from optcoord.errors import DimensionError
-from optcoord.network import SwitchingSequence, Topology, as_topology
+from optcoord.model.network import SwitchingSequence, Topology, as_topology
 from verify.verdict import Verdict
 
 __all__ = [

@@ -1,16 +1,16 @@
 """How close to optimal are the iterates of policy iteration? (report Sec. 5.1, Theorem 3)
 
 For each iterate l, agent i and initial state x0 this module computes, from the iterate's
-weights and the problem alone (it never imports ``optcoord.policy_iteration``):
+weights and the problem alone (it never imports ``optcoord.optimal.policy_iteration``):
 
 * ``claimed``: the learner's own value ``V_{i,l}(x0) = Phi_i(x0)^T theta_{i,l}``;
 * ``actual``: the cost J_i of the joint policy ``u_{j,l+1} = -1/2 R_j^{-1} g_j^T dV_{j,l}/dx_j``
   from x0, by CVODES over a long horizon (tolerances 1e-12; the running cost left at the end is
   reported as the tail);
 * ``best_response``: agent i's optimal cost with the others at their policies, by direct
-  collocation (:mod:`optcoord.collocation`, IPOPT; a failed solve is a status, never a number);
+  collocation (:mod:`optcoord.optimal.collocation`, IPOPT; a failed solve is a status, never a number);
 * ``gap = actual - best_response``: agent i's epsilon-Nash gap;
-* in the LQ case, the Riccati best response and the Nash value (:mod:`optcoord.lq`);
+* in the LQ case, the Riccati best response and the Nash value (:mod:`optcoord.optimal.lq_oracles`);
 * the HJB residual ``H_i(X, u_i*, u_{-i})`` on sample states (max and RMS).
 
 Verdicts: ``converged`` (the weights stopped moving), ``monotone`` (Theorem 3 (31): claimed
@@ -27,9 +27,9 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from optcoord.basis import Basis
-from optcoord.collocation import CollocationBestResponse, CollocationSettings
-from optcoord.hjb import NetworkOCP
+from optcoord.optimal.bases import Basis
+from optcoord.optimal.collocation import CollocationBestResponse, CollocationSettings
+from optcoord.optimal.network_ocp import NetworkOCP
 from verify.verdict import Verdict
 
 __all__ = ["AgentComparison", "OptimalityComparison", "compare_iterates"]
@@ -148,7 +148,7 @@ def compare_iterates(
     ----------
     iterates : per iteration, one theta per agent (e.g. ``[rec.theta for rec in history]``)
     initial_states : (S, N n) array_like
-    lq : optcoord.lq.LQNetwork, optional
+    lq : optcoord.optimal.lq_oracles.LQNetwork, optional
         For linear agents: adds the Riccati best response and the Nash value.
     gap_tolerance : float
         Relative: the final iterate passes when ``gap <= tol * (1 + best_response)``.
@@ -239,14 +239,14 @@ def _linear_gains(pieces: _Pieces) -> list[FloatArray]:
 
 
 def _riccati(lq: Any, i: int, gains: Sequence[FloatArray]) -> FloatArray | None:
-    from optcoord.lq import best_response
+    from optcoord.optimal.lq_oracles import best_response
 
     result = best_response(lq, i, gains)
     return result.p if result.success else None
 
 
 def _nash(lq: Any) -> tuple[FloatArray, ...] | None:
-    from optcoord.lq import nash_equilibrium
+    from optcoord.optimal.lq_oracles import nash_equilibrium
 
     n = lq.n_agents * lq.n_states
     start = [np.zeros((b.shape[1], n)) for b in lq.b]

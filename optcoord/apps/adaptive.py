@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
 from optcoord.errors import DimensionError
-from optcoord.network import Topology
+from optcoord.model.network import Topology
 
 __all__ = ["AdaptiveRun", "AdaptiveTracking"]
 

@@ -8,7 +8,7 @@
   componentwise.  In the error coordinates ``w_i = z_i - q_0 - P_i`` this is exactly the
   vector sign consensus ``w_i' = sum_j alpha_ij sgn(w_j - w_i)`` of report (12), so the
   formation is simulated by the exact event-driven simulator with the Theorem 1 gains of
-  :mod:`optcoord.gains` (the same alpha in both coordinates, report's guideline 1-4).
+  :mod:`optcoord.consensus.gains` (the same alpha in both coordinates, report's guideline 1-4).
   The shape is reached up to a common translation (no robot in (57)-(58) measures q_0 itself).
 * Shape changes (rectangle -> line -> rhombus -> point, Figure 26) are segments with new
   offsets; w jumps with P at a change, z is continuous.
@@ -27,10 +27,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
+from optcoord.consensus.gains import GainSettings, GainSynthesizer
+from optcoord.consensus.simulation import simulate_event_driven
 from optcoord.errors import DimensionError
-from optcoord.gains import GainSettings, GainSynthesizer
-from optcoord.network import SwitchingSequence
-from optcoord.simulate import simulate_event_driven
+from optcoord.model.network import SwitchingSequence
 
 __all__ = [
     "OBSERVER_GAINS",

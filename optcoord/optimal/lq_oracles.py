@@ -27,9 +27,11 @@ from dataclasses import dataclass
 import control
 import numpy as np
 import scipy.linalg as sla
+import sympy
 from numpy.typing import ArrayLike, NDArray
 
 from optcoord.errors import DimensionError
+from optcoord.optimal.network_ocp import NetworkOCP
 
 __all__ = [
     "LQ_STATUSES",
@@ -40,6 +42,7 @@ __all__ = [
     "best_response",
     "joint_policy_cost",
     "kleinman",
+    "linear_network",
     "nash_equilibrium",
 ]
 
@@ -391,3 +394,20 @@ def kleinman(
         p,
         max_iterations,
     )
+
+
+def linear_network(ocp: NetworkOCP) -> LQNetwork | None:
+    """The LQNetwork of the problem when every agent is x' = A x + B u with no leader, else
+    None (the Riccati/Nash references then do not apply)."""
+    if ocp.pinning.any():
+        return None
+    a_list, b_list = [], []
+    for agent in ocp.agents:
+        x, _, f, g = agent.sympy_model()
+        jac = f.jacobian(x)
+        if jac.free_symbols or g.free_symbols or any(sympy.simplify(e) != 0 for e in f - jac * x):
+            return None
+        a_list.append(np.array(jac.evalf(), dtype=float))
+        b_list.append(np.array(g.evalf(), dtype=float))
+    links = ocp.links.astype(int) + np.eye(ocp.n_agents, dtype=int)
+    return LQNetwork.build(a_list, b_list, links, q=dict(ocp.q), r=list(ocp.r))

@@ -9,9 +9,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from optcoord.agents import AgentModel
-from optcoord.expressions import Expression
-from optcoord.network import SwitchingSequence
+from optcoord.model.agents import AgentModel
+from optcoord.model.expressions import Expression
+from optcoord.model.network import SwitchingSequence
 
 __all__ = ["Cost", "MultiagentProblem"]
 

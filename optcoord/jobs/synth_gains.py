@@ -1,7 +1,8 @@
-"""The sign-consensus job: problem file -> gains + simulation -> verdicts -> run directory.
+"""The job behind ``optcoord synth gains``: problem file -> gains + simulation -> verdicts -> run
+directory (docs/run-directory.md).
 
-Used by ``optcoord synth gains`` and ``optcoord check gains`` and by the studies.  The checks
-come from :mod:`verify` and see only the numbers the run wrote.
+Also used by the studies and by :mod:`optcoord.jobs.check_gains`.  The checks come from
+:mod:`verify` and see only the numbers the run wrote.
 """
 
 from __future__ import annotations
@@ -17,22 +18,21 @@ import numpy as np
 import sympy
 from matplotlib.figure import Figure
 
+from optcoord.consensus.gains import GainSettings, GainSynthesizer
+from optcoord.consensus.simulation import Trajectory, simulate_event_driven
 from optcoord.errors import SpecError
-from optcoord.gains import GainSettings, GainSynthesizer
-from optcoord.network import SwitchingSequence
-from optcoord.outputs import staged_directory, write_json
-from optcoord.plotting import figure_png
-from optcoord.problem import MultiagentProblem
-from optcoord.rundir import RunData
-from optcoord.simulate import Trajectory, simulate_event_driven
+from optcoord.io.figures import figure_png
+from optcoord.io.staged_output import staged_directory, write_json
+from optcoord.model.network import SwitchingSequence
+from optcoord.model.problem import MultiagentProblem
 from verify.gain_conditions import check_gain_conditions
 from verify.lyapunov import check_sign_consensus_lyapunov
 from verify.verdict import Verdict
 
 __all__ = [
     "SignConsensusRun",
-    "check_run",
     "default_horizon",
+    "instant_matrices",
     "run_sign_consensus",
     "verify_trajectory",
     "write_run",
@@ -112,7 +112,7 @@ def run_sign_consensus(
             f"expected a time after t0 = {problem.network.t0:g} s, got {end}",
         )
     traj = simulate_event_driven(problem.network, x0, synth, horizon=end, progress=progress)
-    mats = _matrices(problem, traj.matrix_index)
+    mats = instant_matrices(problem, traj.matrix_index)
     gains, lyapunov = verify_trajectory(
         problem.network, traj.t, traj.x, traj.switch_times, mats, traj.alpha, theorem=chosen_theorem
     )
@@ -153,7 +153,8 @@ def verify_trajectory(
     )
 
 
-def _matrices(problem: MultiagentProblem, index: np.ndarray) -> np.ndarray:
+def instant_matrices(problem: MultiagentProblem, index: np.ndarray) -> np.ndarray:
+    """The dense matrices S(t_k) of the problem's network at the given sequence indices."""
     n = problem.n_agents
     dense = [m.to_dense() for m in problem.network.matrices]
     return np.asarray([dense[i] for i in index]).reshape(len(index), n, n)
@@ -189,7 +190,7 @@ def write_run(
             switch_times=traj.switch_times,
             alpha=traj.alpha,
             matrix_index=traj.matrix_index,
-            matrices=_matrices(problem, traj.matrix_index),
+            matrices=instant_matrices(problem, traj.matrix_index),
         )
         write_json(stage / "run.json", info)
         title = (
@@ -220,21 +221,3 @@ def plot_run(traj: Trajectory, *, title: str = "") -> Figure:
         axes[0].set_title(title, fontsize=10)
     fig.tight_layout()
     return fig
-
-
-def check_run(
-    problem: MultiagentProblem, data: RunData, *, theorem: int | None = None
-) -> tuple[Verdict, Verdict]:
-    """Re-check a run directory written by anyone against the problem's network."""
-    chosen = theorem or int(data.info.get("theorem", problem.gains.get("theorem", 1)))
-    net = problem.network
-    index = np.asarray([net.index_at_time(float(t)) for t in data.switch_times], dtype=np.intp)
-    return verify_trajectory(
-        net,
-        data.t,
-        data.x,
-        data.switch_times,
-        _matrices(problem, index),
-        data.alpha,
-        theorem=chosen,
-    )

@@ -21,10 +21,11 @@ import casadi as ca
 import numpy as np
 from matplotlib.figure import Figure
 
-from optcoord.hjb import NetworkOCP, Residuals
-from optcoord.outputs import staged_directory, write_json
-from optcoord.plotting import figure_png, png_data_uri
-from optcoord.policy_iteration import PIResult
+from optcoord.io.figures import figure_png, png_data_uri
+from optcoord.io.staged_output import staged_directory, write_json
+from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.policy_iteration import PIResult
+from optcoord.optimal.residuals import Residuals
 from verify.optimality import OptimalityComparison
 
 __all__ = ["closed_loop", "report_data", "write_report"]

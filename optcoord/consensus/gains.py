@@ -1,24 +1,10 @@
-"""Gains of the discontinuous cooperative control (report Sec. 4.2): Theorem 1 and Theorem 2.
+"""Gain synthesis for the discontinuous cooperative control (report Sec. 4.2): Theorems 1 and 2.
 
 The control of report (12)/(16) is ``u_l = sum_j alpha_lj sgn(x_j(t - tau_lj) - x_l(t))`` with
-gains held on ``[t_k, t_{k+1})``.  At each switching instant every agent l classifies itself
-against the values it has of its neighbours N_l (``x_j(t_k - tau_lj)``; no delay under
-Theorem 1) and gets a bound B_l on its total gain:
-
-====  =====================================  =============================================
-case  condition                              bound B_l (report (13)-(15); (17)-(19))
-====  =====================================  =============================================
-1     x_l = max_N x_j = min_N x_j            none: any bounded positive value
-2     x_l >= max_N x_j                       (x_l - min_N x_j) / D
-3     x_l <= min_N x_j                       (max_N x_j - x_l) / D
-4     min_N x_j < x_l < max_N x_j            min(max_N x_j - x_l, x_l - min_N x_j) / D
-====  =====================================  =============================================
-
-with ``D = c_upper`` (Theorem 1) or ``D = max(c_upper, r)`` (Theorem 2).  The inequality is
-strict, so the synthesis keeps ``sum_j alpha_lj <= (1 - margin) B_l``.  Case 1 agents get the
-total ``equal_gain``.  For vector states (one sign per coordinate, report (57)-(58)) the same
-gains must satisfy the inequality in every coordinate: B_l is the minimum over the coordinates
-that are not in case 1.  An agent with no neighbours has no gains.
+gains held on ``[t_k, t_{k+1})``.  At each switching instant every agent gets the bound B_l of
+:func:`optcoord.consensus.bounds.theorem_bounds` on its total gain.  The inequality is strict,
+so the synthesis keeps ``sum_j alpha_lj <= (1 - margin) B_l``.  Case 1 agents get the total
+``equal_gain``.  An agent with no neighbours has no gains.
 
 Objectives (:data:`OBJECTIVES`) distribute the total over the links present in S(t_k):
 
@@ -43,24 +29,26 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
+from optcoord.consensus.allocation import LinkLP, greedy_fill, water_fill
+from optcoord.consensus.bounds import (
+    CASE_EQUAL,
+    THEOREMS,
+    snap_ties,
+    theorem_bounds,
+)
 from optcoord.errors import DimensionError
-from optcoord.network import SwitchingSequence
+from optcoord.model.network import SwitchingSequence
 
 __all__ = [
-    "CASES",
     "METHODS",
     "OBJECTIVES",
     "STATUSES",
-    "THEOREMS",
     "GainResult",
     "GainSettings",
     "GainSynthesizer",
-    "theorem_bounds",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -71,8 +59,6 @@ OBJECTIVES = ("balanced", "fastest", "report", "standard")
 METHODS = ("auto", "closed_form", "lp")
 """``auto``: the closed form where one exists (balanced, fastest), else the formula."""
 
-THEOREMS = (1, 2)
-
 OPTIMAL, INACCURATE, INFEASIBLE, SOLVER_ERROR = (
     "optimal",
     "inaccurate",
@@ -81,72 +67,6 @@ OPTIMAL, INACCURATE, INFEASIBLE, SOLVER_ERROR = (
 )
 STATUSES = (OPTIMAL, INACCURATE, INFEASIBLE, SOLVER_ERROR)
 """Statuses of a :class:`GainResult`; only ``optimal`` is a success."""
-
-CASE_NO_NEIGHBOURS, CASE_EQUAL, CASE_ABOVE, CASE_BELOW, CASE_BETWEEN = 0, 1, 2, 3, 4
-CASES = {
-    0: "no neighbours",
-    1: "equal to all neighbours",
-    2: "at or above all neighbours",
-    3: "at or below all neighbours",
-    4: "between neighbours",
-}
-
-
-def snap_ties(x: FloatArray, seen: FloatArray, tolerance: float) -> FloatArray:
-    """Neighbour values within ``tolerance * (1 + max |x|)`` of the agent's own are taken as
-    equal to it (the exact simulation meets agents up to rounding)."""
-    scale = tolerance * (1.0 + float(np.abs(x).max(initial=0.0)))
-    return np.where(np.abs(seen - x[:, None, :]) <= scale, x[:, None, :], seen)
-
-
-def theorem_bounds(
-    x: FloatArray, seen: FloatArray, links: NDArray[np.bool_], denominator: float
-) -> tuple[FloatArray, NDArray[np.int8]]:
-    """Each agent's bound B_l on its total gain and its case per coordinate.
-
-    Parameters
-    ----------
-    x : (N, n) ndarray
-        ``x_l(t_k)``.
-    seen : (N, N, n) ndarray
-        ``seen[l, j] = x_j(t_k - tau_lj)``, the value agent l has of agent j.
-    links : (N, N) bool ndarray
-        ``links[l, j]``: j is a neighbour of l in S(t_k) (diagonal False).
-    denominator : float
-        ``c_upper`` (Theorem 1) or ``max(c_upper, r)`` (Theorem 2).
-
-    Returns
-    -------
-    bound : (N,) ndarray
-        ``inf`` when every coordinate is in case 1; 0 for an agent without neighbours.
-    cases : (N, n) int8 ndarray
-        Case 0-4 of the module table, per coordinate.
-    """
-    mask = links[:, :, None]
-    high = np.where(mask, seen, -np.inf).max(axis=1)
-    low = np.where(mask, seen, np.inf).min(axis=1)
-    has = np.asarray(links.any(axis=1))[:, None] & np.ones_like(x, dtype=bool)
-    equal = has & (x == high) & (x == low)
-    above = has & ~equal & (x >= high)
-    below = has & ~equal & ~above & (x <= low)
-    between = has & ~equal & ~above & ~below
-    cases = np.select(
-        [equal, above, below, between],
-        [CASE_EQUAL, CASE_ABOVE, CASE_BELOW, CASE_BETWEEN],
-        CASE_NO_NEIGHBOURS,
-    )
-    with np.errstate(invalid="ignore"):
-        per = (
-            np.select(
-                [above, below, between],
-                [x - low, high - x, np.minimum(high - x, x - low)],
-                np.inf,
-            )
-            / denominator
-        )
-    bound = per.min(axis=1)
-    bound[~links.any(axis=1)] = 0.0
-    return bound, cases.astype(np.int8)
 
 
 def _link_matrix(value: Any, n: int, name: str, *, minimum: float, strict: bool) -> FloatArray:
@@ -298,7 +218,7 @@ class GainSynthesizer:
             if theorem == 1
             else max(sequence.dwell_upper, sequence.delay_bound)
         )
-        self._lps: dict[int, _LinkLP] = {}  # one parametrised LP per distinct matrix
+        self._lps: dict[int, LinkLP] = {}  # one parametrised LP per distinct matrix
 
     def links_at(self, k: int) -> NDArray[np.bool_]:
         """``(N, N)`` bool: the links of S(t_k), diagonal excluded."""
@@ -431,8 +351,8 @@ class GainSynthesizer:
         lower = np.where(links, self.lower, 0.0)
         upper = np.where(links, np.minimum(self.cap, budget[:, None]), 0.0)
         if self.settings.objective == "fastest":
-            return _greedy_fill(lower, upper, self.weights, budget, links)
-        return _water_fill(lower, upper, self.weights, budget, links)
+            return greedy_fill(lower, upper, self.weights, budget, links)
+        return water_fill(lower, upper, self.weights, budget, links)
 
     def _solve_lp(
         self, index: int, links: NDArray[np.bool_], budget: FloatArray, common: dict[str, Any]
@@ -444,7 +364,7 @@ class GainSynthesizer:
         lp = self._lps.get(index)
         if lp is None:
             full = self.sequence.matrices[index].edges()
-            lp = self._lps[index] = _LinkLP(
+            lp = self._lps[index] = LinkLP(
                 self.sequence.n_agents,
                 full[:, 0],
                 full[:, 1],
@@ -478,144 +398,3 @@ class GainSynthesizer:
         return GainResult(
             INACCURATE, False, f"LP at instant {k}: cvxpy status {status}", alpha=alpha, **common
         )
-
-
-def _padded(
-    links: NDArray[np.bool_], *arrays: FloatArray
-) -> tuple[NDArray[np.intp], list[FloatArray]]:
-    """Per-agent padded copies (N, D) of link arrays, D = the largest degree."""
-    n = links.shape[0]
-    degree = links.sum(axis=1)
-    width = max(int(degree.max()) if n else 0, 1)
-    rows, cols = np.nonzero(links)
-    slot = np.arange(rows.size) - np.repeat(np.concatenate([[0], np.cumsum(degree)[:-1]]), degree)
-    index = np.full((n, width), -1, dtype=np.intp)
-    index[rows, slot] = cols
-    out = []
-    for arr in arrays:
-        pad = np.zeros((n, width))
-        pad[rows, slot] = arr[rows, cols]
-        out.append(pad)
-    return index, out
-
-
-def _unpad(index: NDArray[np.intp], padded: FloatArray) -> FloatArray:
-    n = index.shape[0]
-    alpha = np.zeros((n, n))
-    rows, slots = np.nonzero(index >= 0)
-    alpha[rows, index[rows, slots]] = padded[rows, slots]
-    return alpha
-
-
-def _water_fill(
-    lower: FloatArray,
-    upper: FloatArray,
-    weights: FloatArray,
-    budget: FloatArray,
-    links: NDArray[np.bool_],
-) -> FloatArray:
-    """Exact max-min fair allocation ``alpha = clip(t w, lower, upper)`` with sum = budget.
-
-    ``f(t) = sum_j clip(t w_j, lo_j, hi_j)`` is piecewise linear with breakpoints lo/w, hi/w;
-    it is evaluated at every breakpoint and inverted on the right segment.
-    """
-    index, (lo, hi, w) = _padded(links, lower, upper, np.where(links, weights, 1.0))
-    w = np.where(index >= 0, w, 1.0)
-    breaks = np.sort(np.concatenate([lo / w, hi / w], axis=1), axis=1)  # (N, 2D)
-    f = np.clip(breaks[:, :, None] * w[:, None, :], lo[:, None, :], hi[:, None, :]).sum(axis=2)
-    target = budget[:, None]
-    first = np.argmax(f >= target - 1e-15 * np.abs(target), axis=1)
-    reach = f[:, -1] >= target[:, 0]
-    rows = np.arange(breaks.shape[0])
-    b_hi, f_hi = breaks[rows, first], f[rows, first]
-    prev = np.maximum(first - 1, 0)
-    b_lo, f_lo = breaks[rows, prev], f[rows, prev]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(f_hi > f_lo, b_lo + (budget - f_lo) * (b_hi - b_lo) / (f_hi - f_lo), b_hi)
-    t = np.where(reach, t, np.inf)
-    alloc = np.where(np.isfinite(t)[:, None], np.clip(t[:, None] * w, lo, hi), hi)
-    return _unpad(index, alloc)
-
-
-def _greedy_fill(
-    lower: FloatArray,
-    upper: FloatArray,
-    weights: FloatArray,
-    budget: FloatArray,
-    links: NDArray[np.bool_],
-) -> FloatArray:
-    """Exact maximiser of ``sum w alpha`` (a fractional knapsack): lower bounds first, then the
-    remaining budget to the heaviest links in turn, each up to its cap."""
-    index, (lo, hi, w) = _padded(links, lower, upper, np.where(links, weights, 0.0))
-    order = np.argsort(-w, axis=1, kind="stable")
-    lo_s, room = np.take_along_axis(lo, order, 1), np.take_along_axis(hi - lo, order, 1)
-    left = (budget - lo.sum(axis=1))[:, None]
-    before = np.cumsum(room, axis=1) - room
-    fill = np.clip(left - before, 0.0, room)
-    alloc = np.empty_like(lo)
-    np.put_along_axis(alloc, order, lo_s + fill, axis=1)
-    return _unpad(index, alloc)
-
-
-class _LinkLP:
-    """One cvxpy problem over the links of one matrix; bounds and budgets are parameters."""
-
-    def __init__(
-        self,
-        n: int,
-        receiver: NDArray[np.intp],
-        sender: NDArray[np.intp],
-        weights: FloatArray,
-        objective: str,
-    ) -> None:
-        e = receiver.size
-        self.n = n
-        self.receiver, self.sender = receiver, sender
-        self.lower = cp.Parameter(e, nonneg=True)
-        self.upper = cp.Parameter(e, nonneg=True)
-        self.budget = cp.Parameter(n, nonneg=True)
-        self.alpha = cp.Variable(e)
-        incidence = sp.csr_array((np.ones(e), (receiver, np.arange(e))), shape=(n, e))
-        cons = [
-            self.alpha >= self.lower,
-            self.alpha <= self.upper,
-            incidence @ self.alpha <= self.budget,
-        ]
-        self.relax = cp.Parameter(e, nonneg=True)
-        self.t_max = cp.Parameter(n, nonneg=True)
-        if objective == "balanced":
-            t = cp.Variable(n)
-            pick = sp.csr_array((np.ones(e), (np.arange(e), receiver)), shape=(e, n))
-            cons += [cp.multiply(weights, pick @ t) <= self.alpha + self.relax, t <= self.t_max]
-            goal = cp.Maximize(cp.sum(t))
-        else:
-            goal = cp.Maximize(weights @ self.alpha)
-        self.problem = cp.Problem(goal, cons)
-        if not self.problem.is_dcp(dpp=True):  # pragma: no cover - construction guarantees it
-            raise RuntimeError("gain LP is not DPP")
-        self.weights = weights
-
-    def solve(
-        self,
-        lower: FloatArray,
-        upper: FloatArray,
-        budget: FloatArray,
-        present: NDArray[np.bool_],
-        has_links: NDArray[np.bool_],
-    ) -> tuple[FloatArray | None, str]:
-        big = 10.0 * (
-            1.0 + float(np.max(upper, initial=0.0)) / float(np.min(self.weights, initial=1.0))
-        )
-        self.lower.value, self.upper.value, self.budget.value = lower, upper, budget
-        self.relax.value = np.where(present, 0.0, big)
-        self.t_max.value = np.where(has_links, big, 0.0)
-        try:
-            self.problem.solve(solver=cp.CLARABEL)
-        except cp.error.SolverError as exc:
-            return None, f"solver error: {exc}"
-        status = self.problem.status
-        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and self.alpha.value is not None:
-            return np.asarray(self.alpha.value, dtype=np.float64), (
-                "optimal" if status == cp.OPTIMAL else "optimal_inaccurate"
-            )
-        return None, str(status)

@@ -1,7 +1,7 @@
 """Agent models ``x_i' = f_i(x_i) + g_i(x_i) u_i`` (report (20)), from presets or expressions.
 
 An :class:`AgentModel` keeps its right-hand side as checked expression strings (see
-:mod:`optcoord.expressions`) and builds the CasADi and sympy forms from them on request, so a
+:mod:`optcoord.model.expressions`) and builds the CasADi and sympy forms from them on request, so a
 model read from a problem file and a preset are the same kind of object.
 """
 
@@ -18,7 +18,7 @@ import sympy
 from numpy.typing import NDArray
 
 from optcoord.errors import DimensionError, ExpressionError
-from optcoord.expressions import Expression, parse_expression
+from optcoord.model.expressions import Expression, parse_expression
 
 __all__ = ["PRESETS", "AgentModel", "DiscreteAgentModel", "preset"]
 

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from optcoord.errors import DimensionError
-from optcoord.hjb import NetworkOCP
+from optcoord.optimal.network_ocp import NetworkOCP
 
 __all__ = ["SCHEMES", "BestResponseResult", "CollocationBestResponse", "CollocationSettings"]
 

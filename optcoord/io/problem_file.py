@@ -1,9 +1,9 @@
-"""Problem files (TOML or JSON) -> :class:`~optcoord.problem.MultiagentProblem`.
+"""Problem files (TOML or JSON) -> :class:`~optcoord.model.problem.MultiagentProblem`.
 
 The schema is documented key by key in ``docs/problem-files.md``.  Every rule is checked here
 with the key path in the message (``network.matrices[1][2][2]``), so that the command line can
 print one line naming the file, the key and what was expected.  Unknown keys are errors.
-Expression strings go through :mod:`optcoord.expressions`; nothing in a file is executed.
+Expression strings go through :mod:`optcoord.model.expressions`; nothing in a file is executed.
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from optcoord.agents import PRESETS, AgentModel, preset
 from optcoord.errors import DimensionError, ExpressionError, OptcoordError, SpecError
-from optcoord.expressions import Expression, parse_expression
-from optcoord.network import SwitchingSequence, Topology, union
-from optcoord.problem import Cost, MultiagentProblem
+from optcoord.model.agents import PRESETS, AgentModel, preset
+from optcoord.model.expressions import Expression, parse_expression
+from optcoord.model.network import SwitchingSequence, Topology, union
+from optcoord.model.problem import Cost, MultiagentProblem
 
 __all__ = ["SCHEMA", "load_problem", "problem_from_dict"]
 
@@ -481,7 +481,7 @@ class _Reader:
 
     def gains(self, value: Any, n: int) -> dict[str, Any]:
         """The [gains] table: settings of the sign-consensus gain synthesis (report Sec. 4.2)."""
-        from optcoord.gains import METHODS, OBJECTIVES
+        from optcoord.consensus.gains import METHODS, OBJECTIVES
 
         table = self.table(value, "gains", "gains")
         out: dict[str, Any] = {}

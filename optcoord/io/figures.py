@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import FancyArrowPatch
 from numpy.typing import ArrayLike
 
-from optcoord.network import Topology
+from optcoord.model.network import Topology
 
 __all__ = ["MAX_DRAWN_AGENTS", "draw_information_graph", "figure_png", "png_data_uri"]
 

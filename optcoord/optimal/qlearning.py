@@ -33,10 +33,10 @@ import numpy as np
 import sympy
 from numpy.typing import NDArray
 
-from optcoord.agents import DiscreteAgentModel
-from optcoord.basis import _to_casadi
 from optcoord.errors import DimensionError
-from optcoord.hjb import NetworkOCP
+from optcoord.model.agents import DiscreteAgentModel
+from optcoord.optimal.bases import _to_casadi
+from optcoord.optimal.network_ocp import NetworkOCP
 
 __all__ = [
     "Q_BASES",

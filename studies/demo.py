@@ -9,15 +9,15 @@ from __future__ import annotations
 
 import html
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from optcoord.network import union
-from optcoord.outputs import staged_directory, write_json
-from optcoord.plotting import draw_information_graph, figure_png, png_data_uri
-from optcoord.spec import load_problem
+from optcoord.io.examples import example_path
+from optcoord.io.figures import draw_information_graph, figure_png, png_data_uri
+from optcoord.io.problem_file import load_problem
+from optcoord.io.staged_output import staged_directory, write_json
+from optcoord.model.network import union
 from verify.completeness import canonical_form, check_sequence
 
 __all__ = ["DEMO_CASES", "DemoCase", "run_demo"]
@@ -56,11 +56,6 @@ DEMO_CASES = (
         "implied: agent 1 receives from nobody",
     ),
 )
-
-
-def example_path(name: str) -> Path:
-    """Path of a problem file shipped in ``optcoord/examples``."""
-    return Path(str(resources.files("optcoord") / "examples" / name))
 
 
 def run_demo(out_dir: str | Path) -> bool:

@@ -15,13 +15,18 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from optcoord.basis import BASES, make_basis
 from optcoord.errors import SpecError
-from optcoord.hjb import NetworkOCP
-from optcoord.outputs import staged_directory, write_json
-from optcoord.plotting import figure_png
-from optcoord.policy_iteration import PIResult, PISettings, default_policies, policy_iteration
-from optcoord.problem import MultiagentProblem
+from optcoord.io.figures import figure_png
+from optcoord.io.staged_output import staged_directory, write_json
+from optcoord.model.problem import MultiagentProblem
+from optcoord.optimal.bases import BASES, make_basis
+from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.policy_iteration import (
+    PIResult,
+    PISettings,
+    default_policies,
+    policy_iteration,
+)
 
 __all__ = ["pi_summary", "run_pi", "write_pi"]
 
@@ -129,49 +134,3 @@ def write_pi(out_dir: str | Path, result: PIResult, *, method: str, origin: str)
         if result.history:
             (stage / "convergence.png").write_bytes(figure_png(plot_convergence(result)))
     return summary
-
-
-def linear_network(ocp: NetworkOCP) -> Any:
-    """The LQNetwork of the problem when every agent is x' = A x + B u with no leader, else
-    None (the Riccati/Nash references then do not apply)."""
-    import sympy
-
-    from optcoord.lq import LQNetwork
-
-    if ocp.pinning.any():
-        return None
-    a_list, b_list = [], []
-    for agent in ocp.agents:
-        x, _, f, g = agent.sympy_model()
-        jac = f.jacobian(x)
-        if jac.free_symbols or g.free_symbols or any(sympy.simplify(e) != 0 for e in f - jac * x):
-            return None
-        a_list.append(np.array(jac.evalf(), dtype=float))
-        b_list.append(np.array(g.evalf(), dtype=float))
-    links = ocp.links.astype(int) + np.eye(ocp.n_agents, dtype=int)
-    return LQNetwork.build(a_list, b_list, links, q=dict(ocp.q), r=list(ocp.r))
-
-
-def run_optimality(
-    problem: MultiagentProblem,
-    *,
-    method: str = "model",
-    basis: str = "quadratic",
-    progress: Any = None,
-) -> tuple[PIResult, Any, NetworkOCP, np.ndarray]:
-    """Policy iteration, then every iterate compared with the references of
-    :mod:`verify.optimality` from the problem's initial states."""
-    from verify.optimality import compare_iterates
-
-    if problem.initial is None:
-        raise SpecError(problem.source, "agents", "the optimality report needs `initial` states")
-    result, _ = run_pi(problem, method=method, basis=basis)
-    ocp = NetworkOCP.from_problem(problem)
-    x0 = np.asarray(problem.initial, dtype=np.float64).ravel()
-    iterates = [rec.theta for rec in result.history]
-    comparison = None
-    if iterates:
-        comparison = compare_iterates(
-            ocp, result.bases, iterates, [x0], lq=linear_network(ocp), progress=progress
-        )
-    return result, comparison, ocp, x0

@@ -33,9 +33,10 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
-from optcoord.basis import Basis
 from optcoord.errors import DimensionError
-from optcoord.hjb import NetworkOCP, Residuals
+from optcoord.optimal.bases import Basis
+from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.residuals import Residuals
 
 __all__ = [
     "METHODS",
@@ -387,7 +388,7 @@ def default_policies(
             _, g = agent.casadi_functions()
             policies.append(ca.Function(f"u{i}", [x], [-c * g(xi).T @ error]))
         if res is None:
-            from optcoord.basis import make_basis
+            from optcoord.optimal.bases import make_basis
 
             res = Residuals(
                 ocp,

@@ -1,16 +1,17 @@
 """Hybrid simulation of sign consensus with switching topologies and delays (report (12), (16)).
 
 ``x_l' = sum_j alpha_lj sgn(x_j(t - tau_lj) - x_l(t))``, with the gains ``alpha`` held on each
-``[t_k, t_{k+1})`` and chosen at ``t_k`` by a gain rule (a :class:`~optcoord.gains.GainSynthesizer`
-or any callable returning a :class:`~optcoord.gains.GainResult`).
+``[t_k, t_{k+1})`` and chosen at ``t_k`` by a gain rule (a
+:class:`~optcoord.consensus.gains.GainSynthesizer` or any callable returning a
+:class:`~optcoord.consensus.gains.GainResult`).
 
 **Event-driven (exact).**  Between events every velocity is constant, so trajectories are
 piecewise linear and the next event is found in closed form: an agent meeting the (delayed)
 value of a neighbour it listens to, a breakpoint of a delayed signal (a corner of x_j reaching
 agent l after tau_lj), or a switching instant.  At a contact the sliding convention of
-:mod:`optcoord.contacts` decides the velocities.  Coordinates of vector states are independent
-given the gains and are simulated one by one, then merged on the union of their breakpoints
-(exact, as each is linear between its own).
+:mod:`optcoord.consensus.contacts` decides the velocities.  Coordinates of vector states are
+independent given the gains and are simulated one by one, then merged on the union of their
+breakpoints (exact, as each is linear between its own).
 
 **History.**  ``x_j(s)`` for ``s < t0`` is ``x_j(t0)`` (a constant initial history).
 
@@ -31,10 +32,10 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 
-from optcoord.contacts import Contact, contact_velocities
+from optcoord.consensus.contacts import Contact, contact_velocities
+from optcoord.consensus.gains import GainResult
 from optcoord.errors import DimensionError
-from optcoord.gains import GainResult
-from optcoord.network import SwitchingSequence
+from optcoord.model.network import SwitchingSequence
 
 __all__ = [
     "SIM_STATUSES",

@@ -1,0 +1,160 @@
+"""Distributing an agent's total gain over its links (the objectives of
+:mod:`optcoord.consensus.gains`).
+
+Two exact closed forms, vectorised over agents with per-agent padded link arrays:
+the max-min fair (water-filling) allocation of ``balanced`` and the fractional knapsack of
+``fastest``; and the same two problems as linear programs in cvxpy, parametrised (DPP) so that
+each distinct matrix of a switching sequence is built once and re-solved by Clarabel.
+"""
+
+from __future__ import annotations
+
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+__all__ = ["LinkLP", "greedy_fill", "water_fill"]
+
+FloatArray = NDArray[np.float64]
+
+
+def _padded(
+    links: NDArray[np.bool_], *arrays: FloatArray
+) -> tuple[NDArray[np.intp], list[FloatArray]]:
+    """Per-agent padded copies (N, D) of link arrays, D = the largest degree."""
+    n = links.shape[0]
+    degree = links.sum(axis=1)
+    width = max(int(degree.max()) if n else 0, 1)
+    rows, cols = np.nonzero(links)
+    slot = np.arange(rows.size) - np.repeat(np.concatenate([[0], np.cumsum(degree)[:-1]]), degree)
+    index = np.full((n, width), -1, dtype=np.intp)
+    index[rows, slot] = cols
+    out = []
+    for arr in arrays:
+        pad = np.zeros((n, width))
+        pad[rows, slot] = arr[rows, cols]
+        out.append(pad)
+    return index, out
+
+
+def _unpad(index: NDArray[np.intp], padded: FloatArray) -> FloatArray:
+    n = index.shape[0]
+    alpha = np.zeros((n, n))
+    rows, slots = np.nonzero(index >= 0)
+    alpha[rows, index[rows, slots]] = padded[rows, slots]
+    return alpha
+
+
+def water_fill(
+    lower: FloatArray,
+    upper: FloatArray,
+    weights: FloatArray,
+    budget: FloatArray,
+    links: NDArray[np.bool_],
+) -> FloatArray:
+    """Exact max-min fair allocation ``alpha = clip(t w, lower, upper)`` with sum = budget.
+
+    ``f(t) = sum_j clip(t w_j, lo_j, hi_j)`` is piecewise linear with breakpoints lo/w, hi/w;
+    it is evaluated at every breakpoint and inverted on the right segment.
+    """
+    index, (lo, hi, w) = _padded(links, lower, upper, np.where(links, weights, 1.0))
+    w = np.where(index >= 0, w, 1.0)
+    breaks = np.sort(np.concatenate([lo / w, hi / w], axis=1), axis=1)  # (N, 2D)
+    f = np.clip(breaks[:, :, None] * w[:, None, :], lo[:, None, :], hi[:, None, :]).sum(axis=2)
+    target = budget[:, None]
+    first = np.argmax(f >= target - 1e-15 * np.abs(target), axis=1)
+    reach = f[:, -1] >= target[:, 0]
+    rows = np.arange(breaks.shape[0])
+    b_hi, f_hi = breaks[rows, first], f[rows, first]
+    prev = np.maximum(first - 1, 0)
+    b_lo, f_lo = breaks[rows, prev], f[rows, prev]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(f_hi > f_lo, b_lo + (budget - f_lo) * (b_hi - b_lo) / (f_hi - f_lo), b_hi)
+    t = np.where(reach, t, np.inf)
+    alloc = np.where(np.isfinite(t)[:, None], np.clip(t[:, None] * w, lo, hi), hi)
+    return _unpad(index, alloc)
+
+
+def greedy_fill(
+    lower: FloatArray,
+    upper: FloatArray,
+    weights: FloatArray,
+    budget: FloatArray,
+    links: NDArray[np.bool_],
+) -> FloatArray:
+    """Exact maximiser of ``sum w alpha`` (a fractional knapsack): lower bounds first, then the
+    remaining budget to the heaviest links in turn, each up to its cap."""
+    index, (lo, hi, w) = _padded(links, lower, upper, np.where(links, weights, 0.0))
+    order = np.argsort(-w, axis=1, kind="stable")
+    lo_s, room = np.take_along_axis(lo, order, 1), np.take_along_axis(hi - lo, order, 1)
+    left = (budget - lo.sum(axis=1))[:, None]
+    before = np.cumsum(room, axis=1) - room
+    fill = np.clip(left - before, 0.0, room)
+    alloc = np.empty_like(lo)
+    np.put_along_axis(alloc, order, lo_s + fill, axis=1)
+    return _unpad(index, alloc)
+
+
+class LinkLP:
+    """One cvxpy problem over the links of one matrix; bounds and budgets are parameters."""
+
+    def __init__(
+        self,
+        n: int,
+        receiver: NDArray[np.intp],
+        sender: NDArray[np.intp],
+        weights: FloatArray,
+        objective: str,
+    ) -> None:
+        e = receiver.size
+        self.n = n
+        self.receiver, self.sender = receiver, sender
+        self.lower = cp.Parameter(e, nonneg=True)
+        self.upper = cp.Parameter(e, nonneg=True)
+        self.budget = cp.Parameter(n, nonneg=True)
+        self.alpha = cp.Variable(e)
+        incidence = sp.csr_array((np.ones(e), (receiver, np.arange(e))), shape=(n, e))
+        cons = [
+            self.alpha >= self.lower,
+            self.alpha <= self.upper,
+            incidence @ self.alpha <= self.budget,
+        ]
+        self.relax = cp.Parameter(e, nonneg=True)
+        self.t_max = cp.Parameter(n, nonneg=True)
+        if objective == "balanced":
+            t = cp.Variable(n)
+            pick = sp.csr_array((np.ones(e), (np.arange(e), receiver)), shape=(e, n))
+            cons += [cp.multiply(weights, pick @ t) <= self.alpha + self.relax, t <= self.t_max]
+            goal = cp.Maximize(cp.sum(t))
+        else:
+            goal = cp.Maximize(weights @ self.alpha)
+        self.problem = cp.Problem(goal, cons)
+        if not self.problem.is_dcp(dpp=True):  # pragma: no cover - construction guarantees it
+            raise RuntimeError("gain LP is not DPP")
+        self.weights = weights
+
+    def solve(
+        self,
+        lower: FloatArray,
+        upper: FloatArray,
+        budget: FloatArray,
+        present: NDArray[np.bool_],
+        has_links: NDArray[np.bool_],
+    ) -> tuple[FloatArray | None, str]:
+        big = 10.0 * (
+            1.0 + float(np.max(upper, initial=0.0)) / float(np.min(self.weights, initial=1.0))
+        )
+        self.lower.value, self.upper.value, self.budget.value = lower, upper, budget
+        self.relax.value = np.where(present, 0.0, big)
+        self.t_max.value = np.where(has_links, big, 0.0)
+        try:
+            self.problem.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError as exc:
+            return None, f"solver error: {exc}"
+        status = self.problem.status
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and self.alpha.value is not None:
+            return np.asarray(self.alpha.value, dtype=np.float64), (
+                "optimal" if status == cp.OPTIMAL else "optimal_inaccurate"
+            )
+        return None, str(status)

@@ -1,0 +1,98 @@
+"""The bounds of Theorems 1 and 2 (report (13)-(15) and (17)-(19)) on an agent's total gain.
+
+At each switching instant every agent l classifies itself against the values it has of its
+neighbours N_l (``x_j(t_k - tau_lj)``; no delay under Theorem 1) and gets a bound B_l on its
+total gain:
+
+====  =====================================  =============================================
+case  condition                              bound B_l (report (13)-(15); (17)-(19))
+====  =====================================  =============================================
+1     x_l = max_N x_j = min_N x_j            none: any bounded positive value
+2     x_l >= max_N x_j                       (x_l - min_N x_j) / D
+3     x_l <= min_N x_j                       (max_N x_j - x_l) / D
+4     min_N x_j < x_l < max_N x_j            min(max_N x_j - x_l, x_l - min_N x_j) / D
+====  =====================================  =============================================
+
+with ``D = c_upper`` (Theorem 1) or ``D = max(c_upper, r)`` (Theorem 2).  For vector states
+(one sign per coordinate, report (57)-(58)) B_l is the minimum over the coordinates that are
+not in case 1.  An agent with no neighbours has bound 0.  The independent checker of the same
+inequalities is :func:`verify.gain_conditions.check_gain_conditions`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["CASES", "THEOREMS", "snap_ties", "theorem_bounds"]
+
+FloatArray = NDArray[np.float64]
+
+THEOREMS = (1, 2)
+"""The theorems whose bounds :func:`theorem_bounds` computes (1: no delay, 2: delays)."""
+
+CASE_NO_NEIGHBOURS, CASE_EQUAL, CASE_ABOVE, CASE_BELOW, CASE_BETWEEN = 0, 1, 2, 3, 4
+CASES = {
+    0: "no neighbours",
+    1: "equal to all neighbours",
+    2: "at or above all neighbours",
+    3: "at or below all neighbours",
+    4: "between neighbours",
+}
+
+
+def snap_ties(x: FloatArray, seen: FloatArray, tolerance: float) -> FloatArray:
+    """Neighbour values within ``tolerance * (1 + max |x|)`` of the agent's own are taken as
+    equal to it (the exact simulation meets agents up to rounding)."""
+    scale = tolerance * (1.0 + float(np.abs(x).max(initial=0.0)))
+    return np.where(np.abs(seen - x[:, None, :]) <= scale, x[:, None, :], seen)
+
+
+def theorem_bounds(
+    x: FloatArray, seen: FloatArray, links: NDArray[np.bool_], denominator: float
+) -> tuple[FloatArray, NDArray[np.int8]]:
+    """Each agent's bound B_l on its total gain and its case per coordinate.
+
+    Parameters
+    ----------
+    x : (N, n) ndarray
+        ``x_l(t_k)``.
+    seen : (N, N, n) ndarray
+        ``seen[l, j] = x_j(t_k - tau_lj)``, the value agent l has of agent j.
+    links : (N, N) bool ndarray
+        ``links[l, j]``: j is a neighbour of l in S(t_k) (diagonal False).
+    denominator : float
+        ``c_upper`` (Theorem 1) or ``max(c_upper, r)`` (Theorem 2).
+
+    Returns
+    -------
+    bound : (N,) ndarray
+        ``inf`` when every coordinate is in case 1; 0 for an agent without neighbours.
+    cases : (N, n) int8 ndarray
+        Case 0-4 of the module table, per coordinate.
+    """
+    mask = links[:, :, None]
+    high = np.where(mask, seen, -np.inf).max(axis=1)
+    low = np.where(mask, seen, np.inf).min(axis=1)
+    has = np.asarray(links.any(axis=1))[:, None] & np.ones_like(x, dtype=bool)
+    equal = has & (x == high) & (x == low)
+    above = has & ~equal & (x >= high)
+    below = has & ~equal & ~above & (x <= low)
+    between = has & ~equal & ~above & ~below
+    cases = np.select(
+        [equal, above, below, between],
+        [CASE_EQUAL, CASE_ABOVE, CASE_BELOW, CASE_BETWEEN],
+        CASE_NO_NEIGHBOURS,
+    )
+    with np.errstate(invalid="ignore"):
+        per = (
+            np.select(
+                [above, below, between],
+                [x - low, high - x, np.minimum(high - x, x - low)],
+                np.inf,
+            )
+            / denominator
+        )
+    bound = per.min(axis=1)
+    bound[~links.any(axis=1)] = 0.0
+    return bound, cases.astype(np.int8)

@@ -1,0 +1,141 @@
+"""The layers import downwards only (DESIGN.md, docs/architecture.md), and verify/ imports
+nothing of optcoord, transitively."""
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+
+# Layer ranks, from the bottom.  A module may import modules of a strictly lower rank, and
+# modules of its own subpackage; two subpackages of the same rank may not import each other.
+RANKS = {
+    "optcoord.errors": 0,
+    "optcoord._exports": 0,
+    "optcoord._version": 0,
+    "optcoord.model": 1,
+    "optcoord.consensus": 2,
+    "optcoord.optimal": 2,
+    "optcoord.apps": 3,
+    "verify": 4,  # the checkers: used by io (to write verdicts) and above
+    "optcoord.io": 5,
+    "optcoord.jobs": 6,
+    "studies": 7,  # the studies, the demo and `optcoord study`
+    "optcoord.cli": 8,
+    "optcoord": 9,  # the public facade (lazy names), imported by scripts only
+}
+
+
+def layer(module: str) -> str:
+    """The longest RANKS key that is ``module`` or a package above it."""
+    parts = module.split(".")
+    for k in range(len(parts), 0, -1):
+        name = ".".join(parts[:k])
+        if name in RANKS:
+            return name
+    raise KeyError(module)
+
+
+def module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def imports(path: Path) -> set[str]:
+    """Every module imported anywhere in the file (function-level imports included)."""
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            out.add(node.module)
+            out.update(f"{node.module}.{a.name}" for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level:
+            raise AssertionError(f"{path}: relative import; use absolute imports")
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+    return {m for m in out if m.split(".")[0] in ("optcoord", "verify", "studies")}
+
+
+SOURCES = sorted(p for pkg in ("optcoord", "verify", "studies") for p in (ROOT / pkg).rglob("*.py"))
+
+
+def upward_imports(path: Path) -> list[str]:
+    me = module_name(path)
+    mine = layer(me)
+    bad = []
+    for target in sorted(imports(path)):
+        try:
+            theirs = layer(target)
+        except KeyError:
+            continue  # `from optcoord.x import name` adds "optcoord.x.name"; x itself is listed
+        if theirs == mine or me == "optcoord":
+            continue
+        if theirs == "optcoord" and target != "optcoord":
+            continue  # a submodule path resolved to the facade only through a missing key
+        if RANKS[theirs] >= RANKS[mine]:
+            bad.append(f"{me} ({mine}) imports {target} ({theirs})")
+    return bad
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: module_name(p))
+def test_no_upward_import(path):
+    assert upward_imports(path) == []
+
+
+def test_every_module_has_a_layer():
+    unplaced = [module_name(p) for p in SOURCES if layer(module_name(p)) == "optcoord"]
+    assert unplaced == ["optcoord"], f"modules outside every layer: {unplaced}"
+
+
+def test_the_check_fails_on_an_upward_import(tmp_path, monkeypatch):
+    planted = ROOT / "optcoord" / "model" / "planted_for_test.py"
+    monkeypatch.setattr(Path, "read_text", lambda self: "from optcoord.jobs.pi import run_pi\n")
+    assert upward_imports(planted) == [
+        "optcoord.model.planted_for_test (optcoord.model) imports optcoord.jobs.pi (optcoord.jobs)",
+        "optcoord.model.planted_for_test (optcoord.model) imports optcoord.jobs.pi.run_pi "
+        "(optcoord.jobs)",
+    ]
+    monkeypatch.setattr(Path, "read_text", lambda self: "import optcoord.optimal.lq_oracles\n")
+    sibling = ROOT / "optcoord" / "consensus" / "planted_for_test.py"
+    assert upward_imports(sibling) == [
+        "optcoord.consensus.planted_for_test (optcoord.consensus) imports "
+        "optcoord.optimal.lq_oracles (optcoord.optimal)"
+    ]
+
+
+VERIFY_MODULES = sorted(module_name(p) for p in (ROOT / "verify").glob("*.py"))
+
+_PROBE = """
+import importlib, json, sys
+for name in {names!r}:
+    importlib.import_module(name)
+print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in ('optcoord', 'studies'))))
+"""
+
+
+def loaded_by(names: list[str]) -> list[str]:
+    """The optcoord/studies modules a fresh interpreter has loaded after importing ``names``."""
+    out = subprocess.run(
+        [sys.executable, "-c", _PROBE.format(names=names)],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+    )
+    return json.loads(out.stdout)
+
+
+def test_verify_imports_nothing_of_optcoord_transitively():
+    assert len(VERIFY_MODULES) >= 8
+    assert loaded_by(VERIFY_MODULES) == []
+
+
+def test_the_independence_probe_sees_a_transitive_import():
+    # the probe is not vacuous: a module known to pull optcoord in is reported
+    assert "optcoord.errors" in loaded_by(["optcoord.model.network"])
