@@ -18,6 +18,7 @@ import numpy as np
 from optcoord._version import __version__
 from optcoord.consensus.gains import OBJECTIVES
 from optcoord.errors import OptcoordError, SpecError
+from verify.inputs import InvalidInput
 
 __all__ = ["EXIT_FAILS", "EXIT_HOLDS", "EXIT_UNUSABLE", "main"]
 
@@ -167,7 +168,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _check_completeness(args)
     except SpecError as exc:
         return _unusable(str(exc))
-    except OptcoordError as exc:
+    except (OptcoordError, InvalidInput) as exc:
         where = getattr(args, "file", None)
         return _unusable(f"{where}: {exc}" if where else str(exc))
     except BrokenPipeError:  # the reader of stdout went away (e.g. `| head`)
@@ -206,7 +207,8 @@ def _check_completeness(args: argparse.Namespace) -> int:
             f"a window of {window} is longer than the "
             f"{len(problem.network)} matrices of a finite sequence",
         )
-    verdict = check_sequence(problem.network, window=window)
+    net = problem.network
+    verdict = check_sequence(net.sparse_matrices(), window=window, periodic=net.periodic)
     if args.json:
         print(json.dumps(verdict.to_dict(), indent=2))
     else:

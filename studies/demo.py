@@ -66,9 +66,12 @@ def run_demo(out_dir: str | Path) -> bool:
     rows, summary = [], []
     for case in DEMO_CASES:
         problem = load_problem(example_path(case.file))
-        verdict = check_sequence(problem.network, window=problem.window)
+        net = problem.network
+        verdict = check_sequence(
+            net.sparse_matrices(), window=problem.window, periodic=net.periodic
+        )
         whole = union(list(problem.network.matrices))
-        form = canonical_form(whole)
+        form = canonical_form(whole.matrix)
         tree = verdict.witness["windows"][0]["tree"] if verdict.witness else np.empty((0, 3))
         fig = draw_information_graph(
             whole,
@@ -95,7 +98,7 @@ def run_demo(out_dir: str | Path) -> bool:
                 verdict.holds,
                 agrees,
                 png_data_uri(figure_png(fig)),
-                form.permuted(whole),
+                form.permuted(whole.matrix),
                 form.permutation,
                 tree,
             )

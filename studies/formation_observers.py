@@ -28,6 +28,7 @@ from matplotlib.figure import Figure
 from optcoord.apps.formation import chained_formation
 from optcoord.model.network import SwitchingSequence
 from studies._common import save_study
+from verify.observers import check_observer_gains
 
 SEQUENCE_8 = [
     [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
@@ -67,6 +68,9 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
                 observer_mode=mode,
             )
             late = r.t >= r.t[-1] - 10.0
+            observers = check_observer_gains(
+                r.observer_gains, r.leader_gains, r.sees_leader, r.leader_rates
+            )
             runs[name] = r
             summary["variants"][name] = {
                 "status": r.status,
@@ -75,8 +79,11 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
                 "formation_error_end": float(r.formation_error[-1]),
                 "observer_error_last_10s": float(r.observer_error[late].max()),
                 "min_cos_theta": r.min_cos_theta,
-                "instants_violating_12_13": sum("<=" in c for c in r.gain_checks),
-                "instants": len(r.gain_checks),
+                "observer_gains_12_13": observers.to_dict(),
+                "instants_violating_12_13": (
+                    0 if observers.holds else observers.counterexample["instants_violating"]
+                ),
+                "instants": len(r.observer_gains),
             }
     fig = Figure(figsize=(8, 6))
     ax_path, ax_err = fig.subplots(2, 1)

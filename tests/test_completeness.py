@@ -5,7 +5,6 @@ from conftest import has_spanning_tree, reach_closure
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from optcoord.errors import DimensionError, TopologyError
 from optcoord.model.network import SwitchingSequence
 from verify import completeness
 from verify.completeness import (
@@ -15,6 +14,7 @@ from verify.completeness import (
     check_sequence,
     minimal_complete_subsequence,
 )
+from verify.inputs import InvalidInput
 
 # report (7)
 S7 = [
@@ -152,7 +152,7 @@ def test_whole_list_verdict_equals_brute_force(mats, sparse_input):
 def test_windowed_verdict_equals_brute_force(mats, window, periodic):
     k = len(mats)
     if not periodic and window > k:
-        with pytest.raises(DimensionError):
+        with pytest.raises(InvalidInput):
             check_sequence(mats, window=window, periodic=periodic)
         return
     starts = range(k) if periodic else range(k - window + 1)
@@ -197,18 +197,18 @@ def test_minimal_complete_subsequence():
 
 def test_inputs_accepted_and_rejected():
     seq = SwitchingSequence(S5, 0.1, periodic=True)
-    assert check_sequence(seq).holds  # periodic flag taken from the sequence
-    assert not check_sequence(seq, periodic=False, window=1).holds
+    assert check_sequence(seq.sparse_matrices(), periodic=seq.periodic).holds
+    assert not check_sequence(seq.sparse_matrices(), window=1).holds
     assert check_sequence(np.array(S5)).holds
     assert check_matrix(S5[0]).holds is False
     assert check_matrix(np.eye(1)).holds
-    with pytest.raises(DimensionError, match="same size"):
+    with pytest.raises(InvalidInput, match="same size"):
         check_sequence([S5[0], np.eye(2)])
-    with pytest.raises(TopologyError):
+    with pytest.raises(InvalidInput):
         check_sequence([[[0, 0], [0, 1]]])
-    with pytest.raises(DimensionError, match="window"):
+    with pytest.raises(InvalidInput, match="window"):
         check_sequence(S5, window=0)
-    with pytest.raises(DimensionError):
+    with pytest.raises(InvalidInput):
         check_sequence([])
 
 

@@ -4,6 +4,7 @@ import pytest
 from optcoord.apps.coverage import off_centre
 from optcoord.apps.formation import MovingFrame, sign_formation, unicycle_inputs
 from optcoord.model.network import SwitchingSequence
+from verify.observers import check_observer_gains
 
 RING4 = [[1, 1, 0, 0], [0, 1, 1, 0], [0, 0, 1, 1], [1, 0, 0, 1]]
 
@@ -58,20 +59,21 @@ def test_sign_formation_reaches_the_shape_on_a_moving_circle():
 
 
 def test_observer_gains_meet_12_13_where_links_exist():
-    from optcoord.apps.formation import check_observer_gains, observer_gains
+    from optcoord.apps.formation import observer_gains
 
     links = np.array([[False, False, False], [True, False, False], [True, True, False]])
     lead = np.array([True, False, False])
     for mode in ("tree", "equal"):
         a, a0 = observer_gains(links, lead, 0.2, mode=mode)
-        ok, text = check_observer_gains(a, a0, lead, 0.2)
-        assert ok, text
+        verdict = check_observer_gains(a, a0, lead, 0.2)
+        assert verdict.holds, verdict.message
         assert a.sum(axis=1)[1] == pytest.approx(0.3)
     tree, _ = observer_gains(links, lead, 0.2)
     assert tree[2, 0] == pytest.approx(0.3) and tree[2, 1] == 0.0  # follows its parent only
     lonely = np.zeros((3, 3), bool)
-    ok, text = check_observer_gains(*observer_gains(lonely, lead, 0.2), lead, 0.2)
-    assert not ok and "agent 1" in text
+    verdict = check_observer_gains(*observer_gains(lonely, lead, 0.2), lead, 0.2)
+    assert not verdict.holds and verdict.counterexample["agent"] == 1
+    assert verdict.counterexample["total"] == 0.0 and verdict.margin == pytest.approx(-0.2)
 
 
 def test_observers_converge_in_finite_time_to_a_sampling_neighbourhood():
@@ -144,8 +146,28 @@ def test_observers_fail_to_track_when_12_13_are_violated():
     )
     good = chained_formation(*args, horizon=30.0)
     bad = chained_formation(*args, horizon=30.0, observer_margin=-0.5)  # total 0.5 d < d
-    assert all("exceeds" in c for c in good.gain_checks)
-    assert all("<=" in c for c in bad.gain_checks)
+    v_good = check_observer_gains(
+        good.observer_gains, good.leader_gains, good.sees_leader, good.leader_rates
+    )
+    v_bad = check_observer_gains(bad.observer_gains, bad.leader_gains, bad.sees_leader, 0.1)
+    assert v_good.holds and v_good.margin == pytest.approx(0.5 * 0.1)  # tree gains: 1.5 d
+    assert not v_bad.holds and v_bad.counterexample["instants_violating"] == len(bad.t) - 1
+    assert v_bad.margin == pytest.approx(-0.5 * 0.1)
     assert good.observer_error[-1] < 0.2
     assert bad.observer_error[-1] > 10 * good.observer_error[-1]
     assert np.all(np.diff(bad.observer_error[-100:]) >= -1e-12)  # falling further behind
+
+
+def test_observer_check_rejects_a_crafted_violation_and_names_it():
+    # robot 2 at instant 1 gets 0.19 < d = 0.2; diagonal entries are not links
+    alpha = np.zeros((3, 3, 3))
+    alpha[:, 1, 0] = alpha[:, 2, 1] = 0.25
+    alpha[:, 2, 2] = 5.0
+    alpha[1, 2, 1] = 0.19
+    v = check_observer_gains(alpha, [0.3, 0, 0], [True, False, False], 0.2)
+    assert not v.holds
+    assert (v.counterexample["instant"], v.counterexample["agent"]) == (1, 2)
+    assert v.counterexample["total"] == pytest.approx(0.19)
+    assert v.margin == pytest.approx(-0.01) and v.counterexample["instants_violating"] == 1
+    # equality is a violation: (12)-(13) are strict
+    assert not check_observer_gains(alpha[:1], [0.2, 0, 0], [True, False, False], 0.2).holds

@@ -2,13 +2,13 @@ import numpy as np
 import pytest
 from conftest import converse
 
+from optcoord.jobs.optimality import compare_iterates
 from optcoord.model.agents import preset
 from optcoord.optimal.bases import make_basis
 from optcoord.optimal.collocation import CollocationSettings
 from optcoord.optimal.lq_oracles import LQNetwork
 from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.policy_iteration import PISettings, policy_iteration
-from verify.optimality import compare_iterates
 
 FAST = CollocationSettings(horizon=25, intervals=150)
 
@@ -110,3 +110,103 @@ def test_a_horizon_too_short_for_the_tail_fails_the_gap_verdict():
         converse(), basis, [[[0.5, 0.0, 1.0]]], [[0.5, -0.3]], collocation=short, horizon=2.0
     )
     assert not comparison.nash_gap.holds and "lengthen the horizon" in comparison.nash_gap.message
+
+
+# --- verify is independent: a bug planted in optcoord's model is seen by the checker ---------
+
+
+def _pinned_integrator():
+    """x' = u, cost 2 (x - 0)^2 + 0.5 u^2: V* = P x^2 with P = sqrt(2 * 0.5) = 1 (care)."""
+    return NetworkOCP.build([preset("single_integrator")], [[1]], q=2.0, r=0.5, pinning=[1.0])
+
+
+def _learn_and_compare():
+    ocp = _pinned_integrator()
+    basis = [make_basis("quadratic", 0, [], 1, pinned=1.0)]
+    result = policy_iteration(
+        ocp, basis, [lambda x: -x[0]], settings=PISettings(samples=20, max_iterations=30)
+    )
+    iterates = [rec.theta for rec in result.history][-2:]
+    return compare_iterates(
+        ocp, basis, iterates, [[0.8]], collocation=CollocationSettings(horizon=30, intervals=200)
+    )
+
+
+def test_the_unpatched_pipeline_finds_the_riccati_optimum():
+    import control
+
+    p, _, _ = control.care(np.array([[0.0]]), np.array([[1.0]]), np.array([[2.0]]), 0.5)
+    comparison = _learn_and_compare()
+    row = comparison.iteration(1)[0]
+    assert row.actual == pytest.approx(p[0, 0] * 0.64, rel=1e-8)
+    assert row.best_response == pytest.approx(p[0, 0] * 0.64, rel=1e-5)
+    assert comparison.nash_gap.holds
+
+
+def test_a_cost_bug_planted_in_optcoord_is_caught_by_verify(monkeypatch):
+    original = NetworkOCP.running_cost
+
+    def half_pinning(self, i, x, u_i):  # the learner's cost loses half of b_i0 (x_i - x_0)^2
+        cost = original(self, i, x, u_i)
+        d = self.agent_state(x, i) - self.leader
+        return cost - 0.5 * self.pinning[i] * (d.T @ self.q_leader @ d)
+
+    monkeypatch.setattr(NetworkOCP, "running_cost", half_pinning)
+    comparison = _learn_and_compare()
+    row = comparison.iteration(1)[0]
+    # the buggy learner's world is self-consistent: its best response equals its own value
+    assert row.best_response == pytest.approx(row.claimed, rel=1e-5)
+    # but the checker prices the policy with the problem's cost: (2 + 0.5 K^2) / (2 K) x0^2
+    k = np.sqrt(1.0 / 0.5)  # the buggy optimum: P = sqrt(1 * 0.5), K = P / R
+    assert row.actual == pytest.approx((2 + 0.5 * k**2) / (2 * k) * 0.64, rel=1e-8)
+    assert not comparison.nash_gap.holds
+    assert comparison.nash_gap.counterexample["gap"] == pytest.approx(row.gap)
+
+
+def test_a_dynamics_bug_planted_in_optcoord_is_caught_by_verify(monkeypatch):
+    original = NetworkOCP.dynamics
+    monkeypatch.setattr(
+        NetworkOCP, "dynamics", lambda self, x, u: original(self, x, [2 * v for v in u])
+    )
+    comparison = _learn_and_compare()
+    row = comparison.iteration(1)[0]
+    # the learner's best response is priced in its doubled-input world (P = 0.5: 0.32 from
+    # x0 = 0.8); the checker integrates the problem's own x' = u under the same policy
+    assert row.best_response == pytest.approx(0.5 * 0.64, rel=1e-5)
+    assert row.gap > 0.05 * row.best_response
+    assert not comparison.nash_gap.holds
+
+
+def test_a_best_response_dearer_than_the_policy_is_an_inconsistent_reference():
+    from optcoord.optimal.references import basis_data, problem_data
+    from verify.optimality import compare_iterates as check
+
+    ocp = _pinned_integrator()
+    basis = [make_basis("quadratic", 0, [], 1, pinned=1.0)]
+    theta = [[1.0]]  # V = x^2: the optimum, actual cost 0.64 from x0 = 0.8
+    ref = {"best_response": 0.70, "status": "Solve_Succeeded", "best_response_tail": 0.0}
+    comparison = check(problem_data(ocp), basis_data(basis), [theta], [[0.8]], [ref], horizon=30)
+    row = comparison.rows[0]
+    assert row.actual == pytest.approx(0.64, rel=1e-8) and row.gap == pytest.approx(-0.06)
+    assert not comparison.nash_gap.holds and "costs more" in comparison.nash_gap.message
+    ref["best_response"] = 0.64
+    assert check(
+        problem_data(ocp), basis_data(basis), [theta], [[0.8]], [ref], horizon=30
+    ).nash_gap.holds
+
+
+def test_verify_rejects_plain_data_it_cannot_use():
+    from optcoord.optimal.references import basis_data, problem_data
+    from verify.inputs import InvalidInput
+    from verify.optimality import compare_iterates as check
+
+    data = problem_data(_pinned_integrator())
+    basis = basis_data([make_basis("quadratic", 0, [], 1, pinned=1.0)])
+    ref = [{"best_response": 0.64, "status": "Solve_Succeeded", "best_response_tail": 0.0}]
+    with pytest.raises(InvalidInput, match="references"):
+        check(data, basis, [[[1.0]]], [[0.8]], ref * 2)
+    with pytest.raises(InvalidInput, match="initial_states"):
+        check(data, basis, [[[1.0]]], [[0.8, 0.1]], ref)
+    data["agents"][0]["f"] = ["__import__('os').getcwd()"]
+    with pytest.raises(InvalidInput, match="not allowed"):
+        check(data, basis, [[[1.0]]], [[0.8]], ref)

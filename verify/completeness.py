@@ -34,8 +34,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
-from optcoord.errors import DimensionError
-from optcoord.model.network import SwitchingSequence, Topology, as_topology
+from verify.inputs import InvalidInput, sensing_matrices, sensing_matrix
 from verify.verdict import Verdict
 
 __all__ = [
@@ -102,7 +101,7 @@ class CanonicalForm:
 
     def permuted(self, matrix: Any) -> NDArray[np.int8]:
         """``matrix`` in canonical order (dense), block lower triangular."""
-        dense = as_topology(matrix).to_dense()
+        dense = sensing_matrix(matrix).toarray()
         return dense[np.ix_(self.permutation, self.permutation)]
 
 
@@ -164,7 +163,7 @@ def canonical_form(matrix: Any) -> CanonicalForm:
 
     Parameters
     ----------
-    matrix : (N, N) array_like, scipy.sparse matrix or Topology
+    matrix : (N, N) array_like or scipy.sparse matrix
         A valid S (zeros and ones, unit diagonal).
 
     Examples
@@ -173,7 +172,7 @@ def canonical_form(matrix: Any) -> CanonicalForm:
     >>> [b.tolist() for b in cf.blocks], cf.complete
     ([[0, 1], [2]], True)
     """
-    return _canonical(as_topology(matrix).matrix)
+    return _canonical(sensing_matrix(matrix))
 
 
 def _spanning_tree(csr: sp.csr_array, root: int) -> tuple[IntArray, IntArray]:
@@ -187,13 +186,13 @@ def _spanning_tree(csr: sp.csr_array, root: int) -> tuple[IntArray, IntArray]:
 class _LinkIndex:
     """Sorted link keys ``i * N + j`` of each matrix, to find which matrix holds a link."""
 
-    def __init__(self, tops: Sequence[Topology]) -> None:
+    def __init__(self, tops: Sequence[sp.csr_array]) -> None:
         self._tops = tops
         self._keys: dict[int, NDArray[np.int64]] = {}
 
     def keys(self, k: int) -> NDArray[np.int64]:
         if k not in self._keys:
-            m = self._tops[k].matrix
+            m = self._tops[k]
             n = np.int64(m.shape[0])
             rows = np.repeat(np.arange(m.shape[0], dtype=np.int64), np.diff(m.indptr))
             self._keys[k] = rows * n + m.indices.astype(np.int64)  # sorted: canonical CSR
@@ -203,7 +202,7 @@ class _LinkIndex:
         self, receivers: IntArray, senders: IntArray, window: Sequence[int]
     ) -> IntArray:
         """For each link sender -> receiver, the first matrix index in ``window`` holding it."""
-        n = np.int64(self._tops[0].n_agents)
+        n = np.int64(self._tops[0].shape[0])
         query = receivers.astype(np.int64) * n + senders.astype(np.int64)
         holder = np.full(query.size, -1, dtype=np.intp)
         for k in dict.fromkeys(window):  # each index once, in window order
@@ -218,44 +217,17 @@ class _LinkIndex:
         return holder
 
 
-def _as_topologies(matrices: Any) -> list[Topology]:
-    if isinstance(matrices, SwitchingSequence):
-        return list(matrices.matrices)
-    if isinstance(matrices, np.ndarray) and matrices.ndim == 3:
-        matrices = list(matrices)
-    if sp.issparse(matrices) or isinstance(matrices, Topology):
-        matrices = [matrices]
-    if isinstance(matrices, np.ndarray) and matrices.ndim == 2:
-        matrices = [matrices]
-    try:
-        items = list(matrices)
-    except TypeError as exc:
-        raise DimensionError("matrices: expected a sequence of (N, N) matrices") from exc
-    if not items:
-        raise DimensionError("matrices: expected at least one matrix")
-    tops = [as_topology(m, name=f"S[{k}]") for k, m in enumerate(items)]
-    sizes = {t.n_agents for t in tops}
-    if len(sizes) > 1:
-        bad = next(k for k, t in enumerate(tops) if t.n_agents != tops[0].n_agents)
-        raise DimensionError(
-            f"S[{bad}]: every matrix of a sequence must have the same size; "
-            f"S[0] is {tops[0].n_agents} x {tops[0].n_agents}, S[{bad}] is "
-            f"{tops[bad].n_agents} x {tops[bad].n_agents}"
-        )
-    return tops
-
-
 def _windows(k: int, window: int | None, periodic: bool) -> tuple[str, int, list[int]]:
     """Mode, window length and start positions."""
     if window is None:
         return ("periodic" if periodic else "union"), k, [0]
     if isinstance(window, bool) or int(window) != window or window < 1:
-        raise DimensionError(f"window: expected a positive integer, got {window!r}")
+        raise InvalidInput(f"window: expected a positive integer, got {window!r}")
     w = int(window)
     if periodic:
         return "window", w, list(range(k))
     if w > k:
-        raise DimensionError(f"window: {w} is longer than the sequence of {k} matrices")
+        raise InvalidInput(f"window: {w} is longer than the sequence of {k} matrices")
     return "window", w, list(range(k - w + 1))
 
 
@@ -267,7 +239,7 @@ def check_matrix(matrix: Any) -> Verdict:
 def check_sequence(
     matrices: Any,
     window: int | None = None,
-    periodic: bool | None = None,
+    periodic: bool = False,
     *,
     witness: bool = True,
 ) -> Verdict:
@@ -275,13 +247,13 @@ def check_sequence(
 
     Parameters
     ----------
-    matrices : sequence of (N, N) matrices, (K, N, N) ndarray, or SwitchingSequence
+    matrices : sequence of (N, N) array_like or scipy.sparse matrices, or (K, N, N) ndarray
         Dense arrays, nested lists or scipy.sparse matrices, each a valid S.
     window : int, optional
         Check uniform completeness: the union of every ``window`` consecutive matrices
         (cyclically when periodic) must be complete.
     periodic : bool, optional
-        The list repeats forever.  Default: the SwitchingSequence's own flag, else False.
+        The list repeats forever.
     witness : bool
         Build the witness (root block, labelled spanning tree and permutation per window).
 
@@ -304,9 +276,7 @@ def check_sequence(
     >>> check_sequence(s, periodic=True).holds, check_sequence(s[1:2]).holds
     (True, False)
     """
-    if periodic is None:
-        periodic = matrices.periodic if isinstance(matrices, SwitchingSequence) else False
-    tops = _as_topologies(matrices)
+    tops = sensing_matrices(matrices)
     k = len(tops)
     mode, length, starts = _windows(k, window, bool(periodic))
     links = _LinkIndex(tops)
@@ -365,7 +335,7 @@ def _window_witness(
     }
 
 
-def _sliding_unions(tops: Sequence[Topology], length: int, starts: Sequence[int]) -> Any:
+def _sliding_unions(tops: Sequence[sp.csr_array], length: int, starts: Sequence[int]) -> Any:
     """Yield ``(start, member indices, union CSR)`` for each window, updating counts by one
     matrix in and one out per step instead of re-summing the window."""
     k = len(tops)
@@ -374,12 +344,12 @@ def _sliding_unions(tops: Sequence[Topology], length: int, starts: Sequence[int]
     for start in starts:
         members = [(start + w) % k for w in range(length)]
         if counts is None or previous is None or start != previous + 1:
-            counts = sp.csr_array(tops[members[0]].matrix, dtype=np.int32)
+            counts = sp.csr_array(tops[members[0]], dtype=np.int32)
             for m in members[1:]:
-                counts = counts + tops[m].matrix
+                counts = counts + tops[m]
         else:
-            leaving = tops[previous % k].matrix
-            entering = tops[members[-1]].matrix
+            leaving = tops[previous % k]
+            entering = tops[members[-1]]
             counts = counts - leaving + entering
             counts.eliminate_zeros()
         previous = start
@@ -396,7 +366,7 @@ def minimal_complete_subsequence(matrices: Any) -> list[int] | None:
     Returns None when the union of all of them is not complete.  For report sequence (5) it
     returns the subsequence {S(t_3k), S(t_3k+2)} = ``[0, 2]``.
     """
-    tops = _as_topologies(matrices)
+    tops = sensing_matrices(matrices)
     if not check_sequence(tops, witness=False).holds:
         return None
     keep = list(range(len(tops)))

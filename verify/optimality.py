@@ -1,40 +1,50 @@
 """How close to optimal are the iterates of policy iteration? (report Sec. 5.1, Theorem 3)
 
-For each iterate l, agent i and initial state x0 this module computes, from the iterate's
-weights and the problem alone (it never imports ``optcoord.optimal.policy_iteration``):
+The checker takes plain data only: the problem (agents' dynamics as expression strings, the
+links, the weights of report (22), the leader), the value bases as strings, the weights of
+every iterate, and the references computed elsewhere (best responses, Riccati and Nash
+values; see :func:`optcoord.optimal.references.reference_rows`).  With its own code
+(:mod:`verify.expressions`, sympy, scipy's DOP853) it derives for each iterate l, agent i and
+initial state x0:
 
-* ``claimed``: the learner's own value ``V_{i,l}(x0) = Phi_i(x0)^T theta_{i,l}``;
-* ``actual``: the cost J_i of the joint policy ``u_{j,l+1} = -1/2 R_j^{-1} g_j^T dV_{j,l}/dx_j``
-  from x0, by CVODES over a long horizon (tolerances 1e-12; the running cost left at the end is
-  reported as the tail);
-* ``best_response``: agent i's optimal cost with the others at their policies, by direct
-  collocation (:mod:`optcoord.optimal.collocation`, IPOPT; a failed solve is a status, never a number);
-* ``gap = actual - best_response``: agent i's epsilon-Nash gap;
-* in the LQ case, the Riccati best response and the Nash value (:mod:`optcoord.optimal.lq_oracles`);
-* the HJB residual ``H_i(X, u_i*, u_{-i})`` on sample states (max and RMS).
+* ``claimed``: the learner's value ``V_{i,l}(x0) = Phi_i(x0)^T theta_{i,l}``;
+* ``actual``: the cost J_i of the joint policy ``u_{j} = -1/2 R_j^{-1} g_j^T dV_{j,l}/dx_j``
+  from x0, integrated with the running cost of (22) over ``horizon`` (relative tolerance
+  1e-12); the running cost left at the end is reported as the tail;
+* ``gap = actual - best_response``: agent i's epsilon-Nash gap against the given reference;
+* the HJB residual ``H_i = r_i + dV_i/dX . X'`` with every agent at its policy, on sample
+  states (max and RMS).
+
+A bug in the learner's costs or dynamics therefore shows here: ``actual`` is computed from the
+problem's own strings, not from the learner's model.
 
 Verdicts: ``converged`` (the weights stopped moving), ``monotone`` (Theorem 3 (31): claimed
-values non-increasing over the iterations), ``nash_gap`` (final gap within tolerance).
+values non-increasing over the iterations), ``nash_gap`` (final gap within tolerance, in both
+directions: a best response that costs more than the policy it answers is an inconsistent
+reference, not a small gap).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import casadi as ca
 import numpy as np
+import sympy
 from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import solve_ivp
 
-from optcoord.optimal.bases import Basis
-from optcoord.optimal.collocation import CollocationBestResponse, CollocationSettings
-from optcoord.optimal.network_ocp import NetworkOCP
+from verify.expressions import to_sympy
+from verify.inputs import InvalidInput
 from verify.verdict import Verdict
 
 __all__ = ["AgentComparison", "OptimalityComparison", "compare_iterates"]
 
 FloatArray = NDArray[np.float64]
+
+SOLVED = "Solve_Succeeded"
+"""The only IPOPT status a best-response reference counts as solved with."""
 
 
 @dataclass(frozen=True)
@@ -74,132 +84,219 @@ class OptimalityComparison:
         return [r for r in self.rows if r.iteration == l]
 
 
-class _Pieces:
-    """The policies, closed loop and HJB residual of one iterate, derived here."""
+class ClosedLoop:
+    """The network of report (22) under value-gradient policies, derived from plain data.
 
-    def __init__(self, ocp: NetworkOCP, bases: Sequence[Basis], thetas: Sequence[Any]) -> None:
-        self.ocp = ocp
-        n = ocp.n_states
-        self.x = ca.SX.sym("X", ocp.n_agents * n)
-        self.values, self.grads, self.inputs = [], [], []
-        symbolic = any(isinstance(t, ca.SX) for t in thetas)
-        for i, (basis, theta) in enumerate(zip(bases, thetas, strict=True)):
-            weights = theta if isinstance(theta, ca.SX) else ca.DM(theta)
-            v = ca.dot(basis.casadi(self.x, ocp.leader), weights)
-            grad = ca.gradient(v, self.x)
-            _, g = ocp.agents[i].casadi_functions()
-            u = -0.5 * ca.solve(
-                ca.DM(ocp.r[i]), g(self.x[i * n : (i + 1) * n]).T @ grad[i * n : (i + 1) * n]
-            )
-            if not symbolic:
-                self.values.append(ca.Function(f"V{i}", [self.x], [v]))
-            self.grads.append(grad)
-            self.inputs.append(u)
-        if symbolic:  # only the inputs are wanted (as functions of the weights)
-            return
-        self.policies = [ca.Function(f"u{i}", [self.x], [u]) for i, u in enumerate(self.inputs)]
-        xdot = ocp.dynamics(self.x, self.inputs)
-        self.hjb = [
-            ca.Function(
-                f"H{i}",
-                [self.x],
-                [ocp.running_cost(i, self.x, self.inputs[i]) + ca.dot(self.grads[i], xdot)],
-            )
-            for i in range(ocp.n_agents)
-        ]
+    Parameters
+    ----------
+    problem : mapping
+        ``agents`` (each ``state``, ``input``, ``f``, ``g``, optional ``params``), ``links``
+        (N, N), ``q`` (N, N, n, n), ``r`` (N of (m, m)), ``pinning`` (N,), ``leader`` (n,),
+        ``q_leader`` (n, n): the keys of :func:`optcoord.optimal.references.problem_data`.
+    bases : sequence of mapping
+        Per agent ``variables`` ([name, agent, state index]; agent -1: the leader) and
+        ``functions`` (strings).
+    """
 
-    def actual_costs(self, x0: FloatArray, horizon: float) -> tuple[FloatArray, FloatArray]:
-        """J_i of the joint policy from x0 (CVODES), and the running costs left at the end."""
-        ocp = self.ocp
-        costs = ca.SX.sym("c", ocp.n_agents)
-        rates = [ocp.running_cost(i, self.x, self.inputs[i]) for i in range(ocp.n_agents)]
-        ode = {
-            "x": ca.vertcat(self.x, costs),
-            "ode": ca.vertcat(ocp.dynamics(self.x, self.inputs), *rates),
-        }
-        flow = ca.integrator(
-            "closed_loop", "cvodes", ode, 0.0, horizon, {"abstol": 1e-13, "reltol": 1e-12}
+    def __init__(self, problem: Mapping[str, Any], bases: Sequence[Mapping[str, Any]]) -> None:
+        agents = list(problem["agents"])
+        self.n_agents = len(agents)
+        self.n_states = len(agents[0]["state"])
+        if len(bases) != self.n_agents:
+            raise InvalidInput(f"bases: expected {self.n_agents}, got {len(bases)}")
+        n, big_n = self.n_states, self.n_agents
+        self.x = sympy.Matrix(big_n * n, 1, lambda k, _: sympy.Symbol(f"X_{k}", real=True))
+        leader = np.asarray(problem["leader"], dtype=np.float64).reshape(n)
+        self.sizes = [len(b["functions"]) for b in bases]
+        self.theta = sympy.Matrix(
+            sum(self.sizes), 1, lambda k, _: sympy.Symbol(f"W_{k}", real=True)
         )
-        end = np.asarray(flow(x0=np.concatenate([x0, np.zeros(ocp.n_agents)]))["xf"]).ravel()
-        nx = self.x.shape[0]
-        tail = np.asarray(ca.Function("r", [self.x], [ca.vertcat(*rates)])(end[:nx])).ravel()
-        return end[nx:], tail
+        offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
+        values, inputs, xdot = [], [], []
+        dyn = [self._agent(a, i, f"agents[{i}]") for i, a in enumerate(agents)]
+        for i, basis in enumerate(bases):
+            phi = self._basis(basis, leader, f"bases[{i}]")
+            weights = self.theta[int(offsets[i]) : int(offsets[i + 1]), 0]
+            v = (phi.T * weights)[0, 0]
+            grad_own = sympy.Matrix([sympy.diff(v, self.x[i * n + k]) for k in range(n)])
+            r_i = sympy.Matrix(np.asarray(problem["r"][i], dtype=np.float64))
+            values.append(v)
+            inputs.append(-sympy.Rational(1, 2) * r_i.inv() * dyn[i][1].T * grad_own)
+        for i in range(big_n):
+            xdot.extend(list(dyn[i][0] + dyn[i][1] * inputs[i]))
+        xdot_m = sympy.Matrix(xdot)
+        q = np.asarray(problem["q"], dtype=np.float64)
+        links = np.asarray(problem["links"]) != 0
+        pin = np.asarray(problem["pinning"], dtype=np.float64)
+        q0 = np.asarray(problem["q_leader"], dtype=np.float64)
+        costs, hamiltonians = [], []
+        for i in range(big_n):
+            xi = self.x[i * n : (i + 1) * n, 0]
+            r_i = sympy.Matrix(np.asarray(problem["r"][i], dtype=np.float64))
+            cost = (inputs[i].T * r_i * inputs[i])[0, 0]
+            for j in range(big_n):
+                if j != i and links[i, j]:
+                    d = xi - self.x[j * n : (j + 1) * n, 0]
+                    cost += (d.T * sympy.Matrix(q[i, j]) * d)[0, 0]
+            if pin[i] > 0:
+                d = xi - sympy.Matrix(leader)
+                cost += pin[i] * (d.T * sympy.Matrix(q0) * d)[0, 0]
+            costs.append(cost)
+            grad = sympy.Matrix([values[i]]).jacobian(self.x)
+            hamiltonians.append(cost + (grad * xdot_m)[0, 0])
+        args = [list(self.x), list(self.theta)]
+        self._flow = _vector(args, [*xdot, *costs])
+        self._costs = _vector(args, costs)
+        self._values = _vector(args, values)
+        self._hamiltonians = _vector(args, hamiltonians)
+
+    def _agent(self, agent: Mapping[str, Any], i: int, key: str) -> tuple[Any, Any]:
+        n = self.n_states
+        state, names = list(agent["state"]), dict(agent.get("params", {}))
+        if len(state) != n:
+            raise InvalidInput(f"{key}.state: expected {n} names, got {len(state)}")
+        names.update({s: self.x[i * n + k] for k, s in enumerate(state)})
+        f = sympy.Matrix([to_sympy(e, names, key=f"{key}.f") for e in agent["f"]])
+        g = sympy.Matrix([[to_sympy(e, names, key=f"{key}.g") for e in row] for row in agent["g"]])
+        if f.shape != (n, 1) or g.shape[0] != n or g.shape[1] != len(agent["input"]):
+            raise InvalidInput(f"{key}: f must have {n} rows and g must be {n} x m")
+        return f, g
+
+    def _basis(self, basis: Mapping[str, Any], leader: FloatArray, key: str) -> Any:
+        names: dict[str, Any] = {}
+        for name, agent, k in basis["variables"]:
+            if int(agent) == -1:
+                names[str(name)] = sympy.Float(leader[int(k)])
+            elif 0 <= int(agent) < self.n_agents and 0 <= int(k) < self.n_states:
+                names[str(name)] = self.x[int(agent) * self.n_states + int(k)]
+            else:
+                raise InvalidInput(f"{key}.variables: no agent {agent} state {k}")
+        return sympy.Matrix(
+            [to_sympy(e, names, key=f"{key}.functions") for e in basis["functions"]]
+        )
+
+    def values(self, x: FloatArray, theta: FloatArray) -> FloatArray:
+        """``V_i(x)`` for every agent: (N,)."""
+        return self._values(x[:, None], theta)[:, 0]
+
+    def hjb(self, samples: FloatArray, theta: FloatArray) -> FloatArray:
+        """The HJB residuals H_i at sample states (S, N n): (N, S)."""
+        return self._hamiltonians(samples.T, theta)
+
+    def actual_costs(
+        self, x0: FloatArray, theta: FloatArray, horizon: float
+    ) -> tuple[FloatArray, FloatArray]:
+        """J_i of the joint policy from x0 over ``horizon``, and the running costs at the end."""
+        dim = x0.size
+
+        def rhs(_t: float, z: FloatArray) -> FloatArray:
+            return self._flow(z[:dim, None], theta)[:, 0]
+
+        sol = solve_ivp(
+            rhs,
+            (0.0, horizon),
+            np.concatenate([x0, np.zeros(self.n_agents)]),
+            method="DOP853",
+            rtol=1e-12,
+            atol=1e-13,
+        )
+        if not sol.success:
+            nan = np.full(self.n_agents, np.nan)
+            return nan, nan
+        end = sol.y[:, -1]
+        return end[dim:], self._costs(end[:dim, None], theta)[:, 0]
+
+
+def _vector(args: list[Any], exprs: Sequence[Any]) -> Callable[[FloatArray, FloatArray], Any]:
+    """``(X (d, S), theta) -> (len(exprs), S)``: one lambdified call, constants broadcast."""
+    fn = sympy.lambdify(args, list(exprs), modules="numpy", cse=True)
+
+    def evaluate(x: FloatArray, theta: FloatArray) -> FloatArray:
+        out = fn(list(x), list(np.asarray(theta, dtype=np.float64)))
+        return np.array(
+            [np.broadcast_to(np.asarray(v, dtype=np.float64), x.shape[1:]) for v in out]
+        )
+
+    return evaluate
 
 
 def compare_iterates(
-    ocp: NetworkOCP,
-    bases: Sequence[Basis],
+    problem: Mapping[str, Any],
+    bases: Sequence[Mapping[str, Any]],
     iterates: Sequence[Sequence[ArrayLike]],
     initial_states: ArrayLike,
+    references: Sequence[Mapping[str, Any]],
     *,
-    collocation: CollocationSettings | None = None,
     horizon: float = 40.0,
     samples: int = 200,
     gap_tolerance: float = 1e-4,
     tail_tolerance: float = 1e-9,
     change_tolerance: float = 1e-10,
-    lq: Any = None,
     seed: int = 0,
-    progress: Any = None,
 ) -> OptimalityComparison:
     """Compare every iterate with the references (module docstring).
 
     Parameters
     ----------
+    problem, bases : mapping, sequence of mapping
+        Plain data, as described in :class:`ClosedLoop`.
     iterates : per iteration, one theta per agent (e.g. ``[rec.theta for rec in history]``)
     initial_states : (S, N n) array_like
-    lq : optcoord.optimal.lq_oracles.LQNetwork, optional
-        For linear agents: adds the Riccati best response and the Nash value.
+    references : sequence of mapping
+        One per (iterate, agent, initial state), in that nesting order, with
+        ``best_response`` (NaN when the solve failed), ``status`` (IPOPT's),
+        ``best_response_tail`` and optionally ``riccati_best_response`` and ``nash_value``.
     gap_tolerance : float
-        Relative: the final iterate passes when ``gap <= tol * (1 + best_response)``.
+        Relative: the final iterate passes when ``|gap| <= tol * (1 + best_response)``.
     tail_tolerance : float
         The stated bound on the neglected tail: the running cost left at the end of the
         horizons (of the actual closed loop and of the best response) must be below
         ``tail_tolerance * (1 + best_response)``, else the gap verdict fails and says so.
-    progress : callable, optional
-        Called with (iterate, count) after each iterate (long reports show progress).
     """
+    loop = ClosedLoop(problem, bases)
     x0s = np.atleast_2d(np.asarray(initial_states, dtype=np.float64))
-    dim = ocp.n_agents * ocp.n_states
+    dim = loop.n_agents * loop.n_states
     if x0s.shape[1] != dim:
-        raise ValueError(f"initial_states: expected rows of {dim} numbers, got {x0s.shape}")
+        raise InvalidInput(f"initial_states: expected rows of {dim} numbers, got {x0s.shape}")
+    expected = len(iterates) * loop.n_agents * len(x0s)
+    if len(references) != expected:
+        raise InvalidInput(f"references: expected {expected} rows, got {len(references)}")
     rng = np.random.default_rng(seed)
-    centre = np.tile(ocp.leader if ocp.pinning.any() else np.zeros(ocp.n_states), ocp.n_agents)
+    leader = np.asarray(problem["leader"], dtype=np.float64)
+    pinned = np.asarray(problem["pinning"], dtype=np.float64).any()
+    centre = np.tile(leader if pinned else np.zeros(loop.n_states), loop.n_agents)
     sample_states = centre + rng.uniform(-1, 1, (samples, dim))
-    settings = collocation or CollocationSettings()
     rows: list[AgentComparison] = []
-    nash = _nash(lq) if lq is not None else None
-    solvers = _parametric_solvers(ocp, bases, settings)
+    refs = iter(references)
     for l, thetas in enumerate(iterates):
-        pieces = _Pieces(ocp, bases, [np.asarray(t, dtype=np.float64) for t in thetas])
-        gains = _linear_gains(pieces) if lq is not None else None
-        flat = np.concatenate([np.asarray(t, dtype=np.float64).ravel() for t in thetas])
-        for i in range(ocp.n_agents):
-            hjb = np.asarray(pieces.hjb[i].map(samples)(sample_states.T)).ravel()
-            solver = solvers[i]
-            riccati = _riccati(lq, i, gains) if gains is not None else None
-            for s, x0 in enumerate(x0s):
-                actual, tail = pieces.actual_costs(x0, horizon)
-                br = solver.solve(x0, parameters=flat)
-                best = br.cost if br.success else float("nan")
+        theta = np.concatenate([np.asarray(t, dtype=np.float64).ravel() for t in thetas])
+        if theta.size != sum(loop.sizes):
+            raise InvalidInput(f"iterates[{l}]: expected {sum(loop.sizes)} weights")
+        hjb = loop.hjb(sample_states, theta)
+        runs = [loop.actual_costs(x0, theta, horizon) for x0 in x0s]
+        claimed = [loop.values(x0, theta) for x0 in x0s]
+        for i in range(loop.n_agents):
+            for s in range(len(x0s)):
+                ref = next(refs)
+                best = float(ref["best_response"])
+                solved = ref["status"] == SOLVED and np.isfinite(best)
+                actual, tail = runs[s]
                 rows.append(
                     AgentComparison(
                         iteration=l,
                         agent=i,
                         state=s,
-                        claimed=float(pieces.values[i](x0)),
+                        claimed=float(claimed[s][i]),
                         actual=float(actual[i]),
-                        best_response=best,
-                        gap=float(actual[i] - best) if br.success else float("nan"),
-                        status=br.status,
+                        best_response=best if solved else float("nan"),
+                        gap=float(actual[i] - best) if solved else float("nan"),
+                        status=str(ref["status"]),
                         tail=float(tail[i]),
-                        best_response_tail=float(br.final_running_cost),
-                        hjb_max=float(np.abs(hjb).max()),
-                        hjb_rms=float(np.sqrt(np.mean(hjb**2))),
-                        riccati_best_response=(
-                            float(x0 @ riccati @ x0) if riccati is not None else None
-                        ),
-                        nash_value=(float(x0 @ nash[i] @ x0) if nash is not None else None),
+                        best_response_tail=float(ref["best_response_tail"]),
+                        hjb_max=float(np.abs(hjb[i]).max()),
+                        hjb_rms=float(np.sqrt(np.mean(hjb[i] ** 2))),
+                        riccati_best_response=_optional(ref.get("riccati_best_response")),
+                        nash_value=_optional(ref.get("nash_value")),
                     )
                 )
     return OptimalityComparison(
@@ -211,52 +308,8 @@ def compare_iterates(
     )
 
 
-def _parametric_solvers(
-    ocp: NetworkOCP, bases: Sequence[Basis], settings: CollocationSettings
-) -> list[CollocationBestResponse]:
-    """One best-response NLP per agent with every agent's weights as a parameter, built once
-    for all iterates (the policies are -1/2 R_j^{-1} g_j^T dPhi_j/dx_j theta_j)."""
-    sizes = [b.size for b in bases]
-    p = ca.SX.sym("P", sum(sizes))
-    offsets = np.concatenate([[0], np.cumsum(sizes)])
-    thetas = [p[int(offsets[j]) : int(offsets[j + 1])] for j in range(len(bases))]
-    pieces = _Pieces(ocp, bases, thetas)  # symbolic weights
-    policies = [ca.Function(f"u{j}", [pieces.x, p], [u]) for j, u in enumerate(pieces.inputs)]
-    return [
-        CollocationBestResponse(
-            ocp, i, policies, settings=settings, policy_parameters=int(p.shape[0])
-        )
-        for i in range(ocp.n_agents)
-    ]
-
-
-def _linear_gains(pieces: _Pieces) -> list[FloatArray]:
-    zero = np.zeros(pieces.x.shape[0])
-    return [
-        -np.asarray(ca.Function("K", [pieces.x], [ca.jacobian(u, pieces.x)])(zero))
-        for u in pieces.inputs
-    ]
-
-
-def _riccati(lq: Any, i: int, gains: Sequence[FloatArray]) -> FloatArray | None:
-    from optcoord.optimal.lq_oracles import best_response
-
-    result = best_response(lq, i, gains)
-    return result.p if result.success else None
-
-
-def _nash(lq: Any) -> tuple[FloatArray, ...] | None:
-    from optcoord.optimal.lq_oracles import nash_equilibrium
-
-    n = lq.n_agents * lq.n_states
-    start = [np.zeros((b.shape[1], n)) for b in lq.b]
-    for i, b in enumerate(lq.b):  # a stabilising consensus start: follow every neighbour
-        for (l, j), _ in lq.q.items():
-            if l == i:
-                start[i][:, i * lq.n_states : (i + 1) * lq.n_states] += b.T
-                start[i][:, j * lq.n_states : (j + 1) * lq.n_states] -= b.T
-    result = nash_equilibrium(lq, start)
-    return result.values if result.success else None
+def _optional(value: Any) -> float | None:
+    return None if value is None else float(value)
 
 
 def _converged(iterates: Sequence[Sequence[ArrayLike]], tol: float) -> Verdict:
@@ -289,14 +342,11 @@ def _converged(iterates: Sequence[Sequence[ArrayLike]], tol: float) -> Verdict:
 def _monotone(rows: Sequence[AgentComparison], count: int) -> Verdict:
     """Theorem 3 (31): claimed V_{i,l+1}(x0) <= V_{i,l}(x0)."""
     worst, where = 0.0, None
+    previous = {(r.iteration, r.agent, r.state): r for r in rows}
     for r in rows:
         if r.iteration == 0:
             continue
-        prev = next(
-            p
-            for p in rows
-            if (p.iteration, p.agent, p.state) == (r.iteration - 1, r.agent, r.state)
-        )
+        prev = previous[(r.iteration - 1, r.agent, r.state)]
         rise = r.claimed - prev.claimed
         if rise > worst + 1e-12 * (1 + abs(prev.claimed)):
             worst, where = rise, r
@@ -330,16 +380,29 @@ def _gap_verdict(
     rows: Sequence[AgentComparison], last: int, tol: float, tail_tol: float
 ) -> Verdict:
     final = [r for r in rows if r.iteration == last]
+    name = "epsilon-Nash gap"
+    unfinished = [r for r in final if not np.isfinite(r.actual)]
+    if unfinished:
+        r = unfinished[0]
+        return Verdict(
+            name,
+            False,
+            float("nan"),
+            tol,
+            None,
+            {"first_agent": r.agent, "state": r.state},
+            f"agent {r.agent}: the closed loop could not be integrated over the horizon",
+        )
     long_tail = [
         r
         for r in final
-        if r.status == "Solve_Succeeded"
+        if r.status == SOLVED
         and max(r.tail, r.best_response_tail) > tail_tol * (1 + abs(r.best_response))
     ]
     if long_tail:
         r = long_tail[0]
         return Verdict(
-            "epsilon-Nash gap",
+            name,
             False,
             float("nan"),
             tol,
@@ -349,11 +412,11 @@ def _gap_verdict(
             f"({max(r.tail, r.best_response_tail):.3g}) is above the stated bound "
             f"{tail_tol:g} x (1 + cost): lengthen the horizon",
         )
-    failed = [r for r in final if r.status != "Solve_Succeeded"]
+    failed = [r for r in final if r.status != SOLVED]
     if failed:
         r = failed[0]
         return Verdict(
-            "epsilon-Nash gap",
+            name,
             False,
             float("nan"),
             tol,
@@ -361,16 +424,24 @@ def _gap_verdict(
             {"first_agent": r.agent, "state": r.state, "status": r.status},
             f"best response of agent {r.agent} failed: IPOPT {r.status}",
         )
-    margins = [tol * (1 + abs(r.best_response)) - r.gap for r in final]
+    margins = [tol * (1 + abs(r.best_response)) - abs(r.gap) for r in final]
     worst = int(np.argmin(margins))
     r = final[worst]
     holds = margins[worst] >= 0
+    inconsistent = not holds and r.gap < 0
     return Verdict(
-        "epsilon-Nash gap",
+        name,
         holds,
         float(margins[worst]),
         tol,
         {"largest_gap": r.gap, "agent": r.agent} if holds else None,
         None if holds else {"first_agent": r.agent, "state": r.state, "gap": r.gap},
-        f"largest gap {r.gap:.3g} (agent {r.agent}, state {r.state}); tolerance {tol:g} relative",
+        (
+            f"agent {r.agent}, state {r.state}: the best response ({r.best_response:.6g}) costs "
+            f"more than the policy it answers ({r.actual:.6g}): the reference does not solve "
+            "this problem"
+            if inconsistent
+            else f"largest gap {r.gap:.3g} (agent {r.agent}, state {r.state}); "
+            f"tolerance {tol:g} relative"
+        ),
     )

@@ -39,7 +39,6 @@ __all__ = [
     "MovingFrame",
     "chained_formation",
     "chained_inputs",
-    "check_observer_gains",
     "from_chained",
     "observer_gains",
     "sign_formation",
@@ -221,7 +220,8 @@ def observer_gains(
     agent puts ``(1 + margin) d`` on its parent in a breadth-first tree grown from the informed
     agents over the links present now, so each follows a neighbour nearer the leader faster
     than the leader moves.  Both meet (12)-(13) wherever they can be met; an agent with no path
-    to an informed agent at this instant gets nothing (:func:`check_observer_gains` says so).
+    to an informed agent at this instant gets nothing
+    (:func:`verify.observers.check_observer_gains` says so).
     """
     if mode not in OBSERVER_GAINS:
         raise ValueError(f"mode: unknown {mode!r}; known: {', '.join(OBSERVER_GAINS)}")
@@ -247,18 +247,6 @@ def observer_gains(
     return alpha, np.where(sees_leader, total, 0.0)
 
 
-def check_observer_gains(
-    alpha: FloatArray, alpha0: FloatArray, sees_leader: NDArray[np.bool_], bound: float
-) -> tuple[bool, str]:
-    """(12)-(13) at one instant: every agent's total observer gain exceeds the bound d."""
-    total = alpha.sum(axis=1) + np.where(sees_leader, alpha0, 0.0)
-    bad = np.flatnonzero(total <= bound)
-    if bad.size:
-        i = int(bad[0])
-        return False, f"agent {i}: total observer gain {total[i]:.3g} <= d = {bound:g}"
-    return True, f"every total observer gain exceeds d = {bound:g} (smallest {total.min():.3g})"
-
-
 @dataclass(frozen=True)
 class ChainedFormationRun:
     """Theorem 5 run at the sampling instants."""
@@ -273,7 +261,10 @@ class ChainedFormationRun:
     formation_error: FloatArray  # (K+1,) max_i |p_i - q_0 - P_i| with the true frame
     observer_error: FloatArray  # (K+1,) max_i |estimate_i - leader|
     min_cos_theta: float
-    gain_checks: tuple[str, ...]
+    observer_gains: FloatArray  # (K, N, N) alpha_ij at each sampling instant
+    leader_gains: FloatArray  # (K, N) alpha_i0
+    sees_leader: NDArray[np.bool_]  # (N,)
+    leader_rates: float  # d, the bound of (12)-(13)
 
 
 def chained_formation(
@@ -308,7 +299,8 @@ def chained_formation(
     ``observer_margin``: the observer gains total ``(1 + margin) d``.  (12)-(13) ask for more
     than d at every instant; an agent with no neighbour at an instant cannot meet (13) and
     falls behind the leader there, so with intermittent links the margin must outweigh the
-    time spent disconnected (the checks of every instant are in ``gain_checks``).
+    time spent disconnected (the observer gains of every instant are in ``observer_gains``
+    and ``leader_gains``, for :func:`verify.observers.check_observer_gains`).
     """
     from optcoord.apps.coverage import chained_period
 
@@ -320,7 +312,9 @@ def chained_formation(
     est[s_lead] = np.asarray(leader(0.0), dtype=np.float64)  # informed agents start informed
     steps = round(horizon / sample_time)
     w = 2 * np.pi / sample_time
-    ts, all_poses, all_est, all_lead, f_err, o_err, checks = [], [], [], [], [], [], []
+    ts, all_poses, all_est, all_lead, f_err, o_err = [], [], [], [], [], []
+    gains_obs: list[FloatArray] = []
+    gains_lead: list[FloatArray] = []
     status, message, min_cos = "completed", f"simulated to t = {horizon:g} s", 1.0
     for k in range(steps + 1):
         t = k * sample_time
@@ -341,8 +335,8 @@ def chained_formation(
         a_obs, a_lead = observer_gains(
             links, s_lead, leader_rates, margin=observer_margin, mode=observer_mode
         )
-        _, text = check_observer_gains(a_obs, a_lead, s_lead, leader_rates)
-        checks.append(text)
+        gains_obs.append(a_obs)
+        gains_lead.append(a_lead)
         # observers (68)-(70): sgn at t_k, held over the interval
         drive = (a_obs[:, :, None] * np.sign(est[None, :, :] - est[:, None, :])).sum(axis=1)
         drive += (a_lead * s_lead)[:, None] * np.sign(lead[None, :] - est)
@@ -409,7 +403,10 @@ def chained_formation(
         np.asarray(f_err),
         np.asarray(o_err),
         min_cos,
-        tuple(checks),
+        np.asarray(gains_obs).reshape(-1, len(s_lead), len(s_lead)),
+        np.asarray(gains_lead).reshape(-1, len(s_lead)),
+        np.asarray(s_lead, dtype=bool),
+        float(leader_rates),
     )
 
 

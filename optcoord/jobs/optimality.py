@@ -1,20 +1,74 @@
 """The job behind ``optcoord optimality``: policy iteration, then every iterate compared with
-the references (docs/optimality.md)."""
+the references (docs/optimality.md).
+
+:func:`compare_iterates` is the bridge: optcoord computes the references
+(:mod:`optcoord.optimal.references`) and writes the problem as plain data; the verdicts come
+from :func:`verify.optimality.compare_iterates`, which evaluates the costs and the closed loop
+with its own code.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from optcoord.errors import SpecError
 from optcoord.jobs.pi import run_pi
 from optcoord.model.problem import MultiagentProblem
-from optcoord.optimal.lq_oracles import linear_network
+from optcoord.optimal.bases import Basis
+from optcoord.optimal.collocation import CollocationSettings
+from optcoord.optimal.lq_oracles import LQNetwork, linear_network
 from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.policy_iteration import PIResult
+from optcoord.optimal.references import basis_data, problem_data, reference_rows
+from verify.optimality import OptimalityComparison
+from verify.optimality import compare_iterates as verify_iterates
 
-__all__ = ["run_optimality"]
+__all__ = ["compare_iterates", "run_optimality"]
+
+
+def compare_iterates(
+    ocp: NetworkOCP,
+    bases: Sequence[Basis],
+    iterates: Sequence[Sequence[ArrayLike]],
+    initial_states: ArrayLike,
+    *,
+    collocation: CollocationSettings | None = None,
+    lq: LQNetwork | None = None,
+    horizon: float = 40.0,
+    samples: int = 200,
+    gap_tolerance: float = 1e-4,
+    tail_tolerance: float = 1e-9,
+    change_tolerance: float = 1e-10,
+    seed: int = 0,
+    progress: Any = None,
+) -> OptimalityComparison:
+    """The references of every iterate, checked by :func:`verify.optimality.compare_iterates`.
+
+    Parameters are those of the two functions it joins: ``collocation``, ``lq`` and
+    ``progress`` (called with (iterate, count) after each iterate's best responses) go to
+    :func:`~optcoord.optimal.references.reference_rows`; the tolerances, ``horizon``,
+    ``samples`` and ``seed`` to the checker.
+    """
+    references = reference_rows(
+        ocp, bases, iterates, initial_states, collocation=collocation, lq=lq, progress=progress
+    )
+    return verify_iterates(
+        problem_data(ocp),
+        basis_data(bases),
+        iterates,
+        initial_states,
+        references,
+        horizon=horizon,
+        samples=samples,
+        gap_tolerance=gap_tolerance,
+        tail_tolerance=tail_tolerance,
+        change_tolerance=change_tolerance,
+        seed=seed,
+    )
 
 
 def run_optimality(
@@ -26,8 +80,6 @@ def run_optimality(
 ) -> tuple[PIResult, Any, NetworkOCP, np.ndarray]:
     """Policy iteration, then every iterate compared with the references of
     :mod:`verify.optimality` from the problem's initial states."""
-    from verify.optimality import compare_iterates
-
     if problem.initial is None:
         raise SpecError(problem.source, "agents", "the optimality report needs `initial` states")
     result, _ = run_pi(problem, method=method, basis=basis)

@@ -313,6 +313,11 @@ class SwitchingSequence:
         object.__setattr__(self, "dwell_upper", upper)
         object.__setattr__(self, "t0", float(t0))
 
+    def sparse_matrices(self) -> list[sp.csr_array]:
+        """The matrices S(t_k) of one pass of the list as CSR arrays: the plain data that
+        :func:`verify.completeness.check_sequence` takes."""
+        return [t.matrix for t in self.matrices]
+
     @property
     def n_agents(self) -> int:
         """Number of agents N."""

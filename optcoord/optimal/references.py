@@ -1,0 +1,171 @@
+"""The references an optimality check compares iterates with, and the problem as plain data.
+
+For each iterate l of policy iteration, agent i and initial state x0:
+
+* the best response of agent i with the others at their policies
+  ``u_j = -1/2 R_j^{-1} g_j^T dV_{j,l}/dx_j``, by direct collocation
+  (:mod:`optcoord.optimal.collocation`, IPOPT; one parametric NLP per agent, built once for all
+  iterates; a failed solve is a status and a NaN cost, never a number);
+* in the LQ case, the Riccati best response and the coupled-Riccati Nash value
+  (:mod:`optcoord.optimal.lq_oracles`).
+
+:func:`problem_data` and :func:`basis_data` write the problem and the bases as plain numbers
+and strings, the only form :func:`verify.optimality.compare_iterates` accepts: the checker
+evaluates the dynamics, the costs, the policies and the actual closed-loop costs with its own
+code.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from optcoord.optimal.bases import Basis
+from optcoord.optimal.collocation import CollocationBestResponse, CollocationSettings
+from optcoord.optimal.lq_oracles import LQNetwork, best_response, nash_equilibrium
+from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.residuals import Residuals
+
+__all__ = ["basis_data", "problem_data", "reference_rows"]
+
+FloatArray = NDArray[np.float64]
+
+
+def problem_data(ocp: NetworkOCP) -> dict[str, Any]:
+    """The problem of report (22) as plain data (lists, arrays, expression strings).
+
+    Keys: ``agents`` (per agent ``state``, ``input``, ``f``, ``g`` as strings and ``params``),
+    ``links`` (N, N) 0/1, ``q`` (N, N, n, n) with zeros where there is no link, ``r`` (N, m, m)
+    as a list, ``pinning`` (N,), ``leader`` (n,), ``q_leader`` (n, n).
+    """
+    n_agents, n = ocp.n_agents, ocp.n_states
+    q = np.zeros((n_agents, n_agents, n, n))
+    for (i, j), weight in ocp.q.items():
+        q[i, j] = weight
+    return {
+        "agents": [
+            {
+                "state": list(a.state),
+                "input": list(a.inputs),
+                "f": [e.text for e in a.f],
+                "g": [[e.text for e in row] for row in a.g],
+                "params": {k: float(v) for k, v in a.params.items()},
+            }
+            for a in ocp.agents
+        ],
+        "links": ocp.links.astype(int),
+        "q": q,
+        "r": [np.asarray(r, dtype=np.float64) for r in ocp.r],
+        "pinning": np.asarray(ocp.pinning, dtype=np.float64),
+        "leader": np.asarray(ocp.leader, dtype=np.float64),
+        "q_leader": np.asarray(ocp.q_leader, dtype=np.float64),
+    }
+
+
+def basis_data(bases: Sequence[Basis]) -> list[dict[str, Any]]:
+    """Each basis as its ``variables`` ([name, agent, state index]; agent -1 the leader) and its
+    ``functions`` (sympy-parsable strings), the pi.json form."""
+    return [{"variables": [list(v) for v in b.variables], "functions": b.strings()} for b in bases]
+
+
+def reference_rows(
+    ocp: NetworkOCP,
+    bases: Sequence[Basis],
+    iterates: Sequence[Sequence[ArrayLike]],
+    initial_states: ArrayLike,
+    *,
+    collocation: CollocationSettings | None = None,
+    lq: LQNetwork | None = None,
+    progress: Any = None,
+) -> list[dict[str, Any]]:
+    """One row per (iterate, agent, initial state), in that nesting order.
+
+    Each row holds ``iteration``, ``agent``, ``state``, ``best_response`` (NaN unless IPOPT
+    reports ``Solve_Succeeded``), ``status``, ``best_response_tail`` (the running cost left at
+    the end of the collocation horizon), and ``riccati_best_response`` and ``nash_value`` (None
+    unless ``lq`` is given and the oracle succeeded).
+    """
+    x0s = np.atleast_2d(np.asarray(initial_states, dtype=np.float64))
+    residuals = Residuals(ocp, bases)
+    solvers = _parametric_solvers(ocp, residuals, settings=collocation or CollocationSettings())
+    nash = _nash(lq) if lq is not None else None
+    rows: list[dict[str, Any]] = []
+    for l, thetas in enumerate(iterates):
+        weights = [np.asarray(t, dtype=np.float64).ravel() for t in thetas]
+        flat = np.concatenate(weights)
+        riccati = _riccati(lq, residuals, weights) if lq is not None else None
+        for i in range(ocp.n_agents):
+            for s, x0 in enumerate(x0s):
+                br = solvers[i].solve(x0, parameters=flat)
+                p = riccati[i] if riccati is not None else None
+                rows.append(
+                    {
+                        "iteration": l,
+                        "agent": i,
+                        "state": s,
+                        "best_response": br.cost if br.success else float("nan"),
+                        "status": br.status,
+                        "best_response_tail": float(br.final_running_cost),
+                        "riccati_best_response": float(x0 @ p @ x0) if p is not None else None,
+                        "nash_value": float(x0 @ nash[i] @ x0) if nash is not None else None,
+                    }
+                )
+        if progress is not None:
+            progress(l + 1, len(iterates))
+    return rows
+
+
+def _parametric_solvers(
+    ocp: NetworkOCP, residuals: Residuals, *, settings: CollocationSettings
+) -> list[CollocationBestResponse]:
+    """One best-response NLP per agent with every agent's weights as a parameter, built once
+    for all iterates (the policies are -1/2 R_j^{-1} g_j^T dPhi_j/dx_j theta_j)."""
+    sizes = [b.size for b in residuals.bases]
+    p = ca.SX.sym("P", sum(sizes))
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+    x = residuals.x
+    policies = [
+        ca.Function(f"u{j}", [x, p], [residuals.minimizer(j)(x, p[offsets[j] : offsets[j + 1]])])
+        for j in range(ocp.n_agents)
+    ]
+    return [
+        CollocationBestResponse(
+            ocp, i, policies, settings=settings, policy_parameters=int(p.shape[0])
+        )
+        for i in range(ocp.n_agents)
+    ]
+
+
+def _riccati(
+    lq: LQNetwork, residuals: Residuals, weights: Sequence[FloatArray]
+) -> list[FloatArray | None]:
+    """Each agent's Riccati best response to the others' linearised policies (u_j = -K_j X)."""
+    x = residuals.x
+    zero = np.zeros(x.shape[0])
+    gains = [
+        -np.asarray(
+            ca.Function("K", [x], [ca.jacobian(residuals.minimizer(j)(x, ca.DM(w)), x)])(zero)
+        )
+        for j, w in enumerate(weights)
+    ]
+    out: list[FloatArray | None] = []
+    for i in range(len(weights)):
+        result = best_response(lq, i, gains)
+        out.append(result.p if result.success else None)
+    return out
+
+
+def _nash(lq: LQNetwork) -> tuple[FloatArray, ...] | None:
+    n = lq.n_agents * lq.n_states
+    start = [np.zeros((b.shape[1], n)) for b in lq.b]
+    for i, b in enumerate(lq.b):  # a stabilising consensus start: follow every neighbour
+        for (l, j), _ in lq.q.items():
+            if l == i:
+                start[i][:, i * lq.n_states : (i + 1) * lq.n_states] += b.T
+                start[i][:, j * lq.n_states : (j + 1) * lq.n_states] -= b.T
+    result = nash_equilibrium(lq, start)
+    return result.values if result.success else None
