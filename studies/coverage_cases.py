@@ -86,8 +86,10 @@ def _full(out_dir: str | Path, steps: int) -> dict[str, Any]:
             "steps": int(full.t.size - 1),
             "cost_initial": float(full.cost[0]),
             "cost_final": float(full.cost[-1]),
-            "cost_nonincreasing": check_cost_nonincreasing(full.t, full.cost).to_dict(),
-            "centroidal": check_centroidal(full.points[-1], full.centroids[-1]).to_dict(),
+            "cost_nonincreasing": check_cost_nonincreasing(
+                full.t, full.points, SQUARE.vertices, claimed=full.cost
+            ).to_dict(),
+            "centroidal": check_centroidal(full.points[-1], SQUARE.vertices).to_dict(),
         },
         "five_consensus_based_chained": {
             "status": chained.status,
@@ -135,7 +137,7 @@ def _limited(out_dir: str | Path, steps: int) -> dict[str, Any]:
             "cost_initial": float(limited.cost[0]),
             "cost_final": float(limited.cost[-1]),
             "centroidal_with_local_cells": check_centroidal(
-                limited.points[-1], limited.centroids[-1]
+                limited.points[-1], SQUARE.vertices, comm_range=r_c
             ).to_dict(),
         },
     }

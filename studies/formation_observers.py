@@ -81,7 +81,9 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
                 "min_cos_theta": r.min_cos_theta,
                 "observer_gains_12_13": observers.to_dict(),
                 "instants_violating_12_13": (
-                    0 if observers.holds else observers.counterexample["instants_violating"]
+                    observers.counterexample["instants_violating"]
+                    if observers.counterexample
+                    else 0
                 ),
                 "instants": len(r.observer_gains),
             }

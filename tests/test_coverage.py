@@ -42,9 +42,11 @@ def test_full_communication_deployment_decreases_the_cost_and_ends_centroidal(ga
     poses = np.column_stack([rng.uniform(0.2, 1.5, (5, 2)), rng.uniform(-3, 3, 5)])
     result = deploy_gradient(SQUARE, poses, sample_time=0.05, gain=gain)
     assert result.success
-    assert check_cost_nonincreasing(result.t, result.cost).holds
+    assert check_cost_nonincreasing(
+        result.t, result.points, SQUARE.vertices, claimed=result.cost
+    ).holds
     final = result.points[-1]
-    assert check_centroidal(final, result.centroids[-1], tolerance=1e-4).holds
+    assert check_centroidal(final, SQUARE.vertices, tolerance=1e-4).holds
     np.testing.assert_allclose(final, grid_centroids(final), atol=2e-2)  # independent check
 
 
@@ -57,8 +59,45 @@ def test_limited_range_deployment_runs_and_reports():
 
 
 def test_the_checkers_catch_violations():
-    assert not check_cost_nonincreasing([0, 1, 2], [3.0, 2.0, 2.5]).holds
-    assert not check_centroidal([[0, 0]], [[0.1, 0]], tolerance=1e-3).holds
+    square = SQUARE.vertices  # 4 x 4
+    # one robot: J(p) = 1/2 int |q - p|^2 is smallest at the centre; walking away raises it
+    path = np.array([[[2.0, 2.0]], [[1.0, 2.0]], [[0.5, 2.0]]])
+    v = check_cost_nonincreasing([0, 1, 2], path, square)
+    assert not v.holds and v.counterexample["first_time"] == 1.0
+    # J(centre) = 1/2 * 16 * (4^2 + 4^2) / 12 = 64/3; J((1, 2)) = J(centre) + 1/2 * 16 * 1
+    assert v.counterexample["rise"] == pytest.approx(8.0, rel=1e-12)
+    assert check_cost_nonincreasing([0, 1, 2], path[::-1], square).holds
+    # a reported cost that is not the cost of the positions is caught
+    wrong = check_cost_nonincreasing([0, 1], path[:2][::-1], square, claimed=[64 / 3 + 8, 64 / 3])
+    assert wrong.holds
+    wrong = check_cost_nonincreasing([0, 1], path[:2][::-1], square, claimed=[64 / 3 + 8, 10.0])
+    assert not wrong.holds and wrong.counterexample["actual"] == pytest.approx(64 / 3)
+    off = check_centroidal([[0.5, 0.5], [3.5, 3.5]], square, tolerance=1e-3)
+    # each robot's cell is a half of the square cut by x + y = 4: centroids (4/3, 4/3), (8/3, 8/3)
+    named = off.counterexample["first_agent"]
+    assert not off.holds and off.counterexample["distance"] == pytest.approx(np.sqrt(2) * 5 / 6)
+    np.testing.assert_allclose(off.counterexample["centroid"], [(4 + 4 * named) / 3] * 2)
+    assert check_centroidal([[1.0, 2.0], [3.0, 2.0]], square, tolerance=1e-12).holds
+
+
+def test_verify_geometry_agrees_with_optcoord_on_random_configurations():
+    from optcoord.apps.coverage_geometry import cell_moments, coverage_cost, voronoi_cells
+    from verify.coverage import cell_moments as v_moments
+    from verify.coverage import coverage_cells
+
+    rng = np.random.default_rng(7)
+    for comm_range in (np.inf, 1.2):
+        for _ in range(20):
+            p = rng.uniform(0.1, 3.9, (6, 2))
+            theirs = voronoi_cells(p, SQUARE, comm_range=comm_range)
+            ours = coverage_cells(p, SQUARE.vertices, comm_range=comm_range)
+            for pi, a, b in zip(p, theirs, ours, strict=True):
+                m, c, _ = v_moments(b, pi)
+                ref = cell_moments(a)
+                assert m == pytest.approx(ref.mass, rel=1e-10)
+                np.testing.assert_allclose(c, ref.centroid, rtol=1e-10)
+            j = sum(v_moments(b, pi)[2] for pi, b in zip(p, ours, strict=True))
+            assert j == pytest.approx(coverage_cost(p, theirs), rel=1e-10)
 
 
 def test_unicycle_arc_is_exact():
