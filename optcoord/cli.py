@@ -37,6 +37,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _build_parser() -> argparse.ArgumentParser:
+    # Long on purpose: the argparse declaration of every command, flat by design: one place to
+    # read the whole command line.
     parser = _Parser(prog="optcoord", description="Design and verify multiagent coordination.")
     parser.add_argument("--version", action="version", version=f"optcoord {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -289,16 +291,15 @@ def _optimality(args: argparse.Namespace) -> int:
 
 
 def _study(args: argparse.Namespace) -> int:
-    import importlib
     from pathlib import Path
 
-    from studies import STUDIES
+    from studies import STUDIES, run_study
 
     names = list(STUDIES) if args.name == "all" else [args.name]
     for name in names:
         out = Path(args.out) / name if args.name == "all" else Path(args.out)
         print(f"study {name}{' (quick)' if args.quick else ''} -> {out}", file=sys.stderr)
-        importlib.import_module(STUDIES[name]).run(out, quick=args.quick)
+        run_study(name, out, quick=args.quick)
         print(f"wrote {out}/summary.json")
     return EXIT_HOLDS
 

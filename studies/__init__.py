@@ -1,22 +1,42 @@
-"""Reproductions of the report's simulations, one module per figure group.
+"""Reproductions of the report's simulations, one module per figure group; the demo.
 
-Each study is a module with ``run(out_dir, *, quick=False)`` returning its summary and a
-``main()`` guard; tests run them with ``quick=True``.  :data:`STUDIES` names them.
+Each study is a function ``run(out_dir, *, quick=False)`` returning its summary, in a module
+with a ``main()`` guard; tests run them with ``quick=True``.  :data:`STUDIES` names them and
+:func:`run_study` runs one.  :mod:`studies.demo` (``optcoord demo``) runs them all.
+
+The top layer below the command line: may import every optcoord layer and :mod:`verify`.
 """
 
 from __future__ import annotations
 
+import importlib
+from pathlib import Path
+from typing import Any
+
+__all__ = ["STUDIES", "run_study"]
+
 STUDIES = {
-    "example1": "studies.example1",
-    "delay_consensus": "studies.delay_consensus",
-    "four_robots": "studies.four_robots",
-    "mpi_linear": "studies.mpi_linear",
-    "mpi_nonlinear": "studies.mpi_nonlinear",
-    "qlearning": "studies.qlearning",
-    "adaptive_tracking": "studies.adaptive_tracking",
-    "formation_shapes": "studies.formation_shapes",
-    "formation_observers": "studies.formation_observers",
-    "coverage_full": "studies.coverage_full",
-    "coverage_limited": "studies.coverage_limited",
+    "example1": "studies.example1:run",
+    "delay_consensus": "studies.delay_consensus:run",
+    "four_robots": "studies.four_robots:run",
+    "mpi_linear": "studies.mpi_linear:run",
+    "mpi_nonlinear": "studies.mpi_nonlinear:run",
+    "qlearning": "studies.qlearning:run",
+    "adaptive_tracking": "studies.adaptive_tracking:run",
+    "formation_shapes": "studies.formation_shapes:run",
+    "formation_observers": "studies.formation_observers:run",
+    "coverage_full": "studies.coverage:run_full",
+    "coverage_limited": "studies.coverage:run_limited",
 }
-"""Study name -> module."""
+"""Study name -> ``module:function``."""
+
+
+def run_study(name: str, out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
+    """Run the study ``name`` (a key of :data:`STUDIES`) into ``out_dir``; its summary."""
+    if name not in STUDIES:
+        raise ValueError(f"unknown study {name!r}; known: {', '.join(STUDIES)}")
+    module, function = STUDIES[name].split(":")
+    result: dict[str, Any] = getattr(importlib.import_module(module), function)(
+        out_dir, quick=quick
+    )
+    return result

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from optcoord.consensus.simulation import Trajectory
+from optcoord.consensus.trajectory import Trajectory
 from optcoord.io.figures import figure_png
 from optcoord.io.staged_output import staged_directory, write_json
 

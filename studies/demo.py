@@ -117,16 +117,14 @@ def run_demo(out_dir: str | Path) -> bool:
 
 def _run_studies(stage: Path) -> dict[str, dict[str, object]]:
     """The sign-consensus studies at full size (each takes seconds), in ``stage/studies``."""
-    import importlib
-
-    from studies import STUDIES
+    from studies import STUDIES, run_study
 
     results = {}
-    for name, module in STUDIES.items():
+    for name in STUDIES:
         out = stage / "studies" / name
         # the optimality studies run at reduced size in the demo (their full size is minutes)
         quick = name not in ("example1", "delay_consensus", "four_robots")
-        results[name] = importlib.import_module(module).run(out, quick=quick)
+        results[name] = run_study(name, out, quick=quick)
     return results
 
 

@@ -23,10 +23,10 @@ import numpy as np
 
 from optcoord.consensus.gains import GainSettings, GainSynthesizer
 from optcoord.consensus.simulation import (
-    Trajectory,
     simulate_event_driven,
     simulate_linear_consensus,
 )
+from optcoord.consensus.trajectory import Trajectory
 from optcoord.model.network import SwitchingSequence
 from studies._common import consensus_time, save_study, spread_figure
 from verify.completeness import check_sequence

@@ -91,10 +91,10 @@ def test_adaptive_study(tmp_path):
 
 
 def test_coverage_study(tmp_path):
-    from studies import coverage_full, coverage_limited
+    from studies import run_study
 
-    summary = coverage_full.run(tmp_path / "c", quick=True)
-    summary.update(coverage_limited.run(tmp_path / "l", quick=True))
+    summary = run_study("coverage_full", tmp_path / "c", quick=True)
+    summary.update(run_study("coverage_limited", tmp_path / "l", quick=True))
     five = summary["five_full_communication"]
     assert five["status"] == "converged"
     assert five["cost_nonincreasing"]["holds"] and five["centroidal"]["holds"]

@@ -22,24 +22,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from verify.trajectories import interpolate
 from verify.verdict import Verdict
 
 __all__ = ["CONDITION", "check_gain_conditions", "gain_condition_table"]
 
 CONDITION = "Theorem {theorem} gain conditions"
-
-
-def _interp(
-    t: NDArray[np.float64], x: NDArray[np.float64], q: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """Linear interpolation of x (T, N, n) at times q (any shape) for every agent (written here,
-    not imported, so the checker shares no code with the simulator)."""
-    flat = q.ravel()
-    i = np.clip(np.searchsorted(t, flat, side="right") - 1, 0, t.size - 1)
-    j = np.minimum(i + 1, t.size - 1)
-    span = np.where(t[j] > t[i], t[j] - t[i], 1.0)
-    w = np.clip(np.where(t[j] > t[i], (flat - t[i]) / span, 0.0), 0.0, 1.0)
-    return (x[i] + w[:, None, None] * (x[j] - x[i])).reshape(*q.shape, *x.shape[1:])
 
 
 def gain_condition_table(
@@ -67,13 +55,13 @@ def gain_condition_table(
     if theorem == 1:
         tau = np.zeros((n, n))
     denominator = dwell_upper if theorem == 1 else max(dwell_upper, float(tau.max()))
-    own = _interp(ts, xs, tk)  # (K, N, n)
+    own = interpolate(ts, xs, tk)  # (K, N, n)
     links = (s_k != 0) & ~np.eye(n, dtype=bool)[None]
     case = np.zeros((k_count, n, xs.shape[2]), dtype=np.int8)
     bound = np.full((k_count, n), np.inf)
     cols = np.arange(n)
     for k in range(k_count):
-        lagged = _interp(ts, xs, tk[k] - tau)  # (l, j, N, n)
+        lagged = interpolate(ts, xs, tk[k] - tau)  # (l, j, N, n)
         seen = lagged[np.arange(n)[:, None], cols[None, :], cols[None, :]]  # x_j(t_k - tau_lj)
         for l in range(n):
             nb = np.flatnonzero(links[k, l])
@@ -159,6 +147,8 @@ def check_gain_conditions(
         agents with a finite bound.  Counterexample: ``first_instant``, ``first_time``,
         ``first_agent``, ``total``, ``bound``, ``reason``.
     """
+    # Long on purpose: one verdict whose witness and counterexample come from the same per-instant
+    # table.
     name = CONDITION.format(theorem=theorem)
     if np.asarray(switch_times).size == 0:
         return Verdict(

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from verify.completeness import check_sequence
+from verify.trajectories import interpolate
 from verify.verdict import Verdict
 
 __all__ = [
@@ -128,6 +129,8 @@ def check_contraction(
     below ``spread_floor`` (default ``1e-9`` of the initial spread) are at consensus and
     skipped.
     """
+    # Long on purpose: the window search and its verdict share the spread function and the list of
+    # windows.
     ts, xs = np.asarray(t, dtype=np.float64), _states(x)
     tk = np.asarray(switch_times, dtype=np.float64)
     mats = list(np.asarray(matrices))
@@ -139,15 +142,7 @@ def check_contraction(
         if r > 0:  # switching instants are samples of the run: read them off exactly
             idx = np.clip(np.searchsorted(ts, times, side="left"), 0, ts.size - 1)
             return np.asarray(sample_spread[idx])
-        idx = np.clip(np.searchsorted(ts, times, side="right") - 1, 0, ts.size - 1)
-        nxt = np.minimum(idx + 1, ts.size - 1)
-        w = np.where(
-            ts[nxt] > ts[idx],
-            (times - ts[idx]) / np.where(ts[nxt] > ts[idx], ts[nxt] - ts[idx], 1.0),
-            0.0,
-        )
-        w = np.clip(w, 0, 1)[:, None, None]
-        at = xs[idx] + w * (xs[nxt] - xs[idx])
+        at = interpolate(ts, xs, times)
         return np.asarray((at.max(axis=1) - at.min(axis=1)).max(axis=1))
 
     floor = 1e-9 * float(spread(ts[:1])[0]) if spread_floor is None else spread_floor

@@ -379,6 +379,7 @@ def _monotone(rows: Sequence[AgentComparison], count: int) -> Verdict:
 def _gap_verdict(
     rows: Sequence[AgentComparison], last: int, tol: float, tail_tol: float
 ) -> Verdict:
+    # Long on purpose: four failure reasons in their order of precedence, each its own Verdict.
     final = [r for r in rows if r.iteration == last]
     name = "epsilon-Nash gap"
     unfinished = [r for r in final if not np.isfinite(r.actual)]

@@ -248,6 +248,9 @@ def deploy_chained(
     status ``singular`` (this form cannot represent a robot facing backwards); along the run
     the smallest cos th is reported, and ``singular`` when it falls below ``singular_cos``.
     """
+    # Long on purpose: one step of the deployment paper's Algorithm 1 (cells, consensus step
+    # (17)-(19), chained inputs, singularity test) shares per-step state; split, it would pass
+    # eight arrays around.
     q = np.asarray(poses, dtype=np.float64)
     if q.ndim != 2 or q.shape[1] != 3:
         raise DimensionError(f"poses: expected (N, 3), got {q.shape}")

@@ -302,6 +302,8 @@ def chained_formation(
     time spent disconnected (the observer gains of every instant are in ``observer_gains``
     and ``leader_gains``, for :func:`verify.observers.check_observer_gains`).
     """
+    # Long on purpose: the sampled loop of Theorem 5 (leader, observers (68)-(70), targets (67),
+    # chained inputs) shares per-step state and reads in the report's order.
     from optcoord.apps.coverage import chained_period
 
     q = np.asarray(poses, dtype=np.float64)

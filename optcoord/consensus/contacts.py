@@ -213,6 +213,8 @@ def _solve(
     """The MILP: minimise the separation ``sum |d|`` over consistent assignments.  Returns the
     velocities and each contact's side (+1, -1, 0).  Variables: v (m), s, d+, d-, up, down
     (p each)."""
+    # Long on purpose: the MILP of the sliding convention: variables, sign constraints and
+    # objective are built together over the same index arrays.
     m, p = external.size, len(contacts)
     iv, is_, idp, idm, iu, iw = (
         np.arange(m),

@@ -18,8 +18,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optcoord.errors import DimensionError, ExpressionError, OptcoordError, SpecError
+from optcoord.io.problem_values import ValueReader, kind
 from optcoord.model.agents import PRESETS, AgentModel, preset
-from optcoord.model.expressions import Expression, parse_expression
+from optcoord.model.expressions import Expression
 from optcoord.model.network import SwitchingSequence, Topology, union
 from optcoord.model.problem import Cost, MultiagentProblem
 
@@ -103,84 +104,11 @@ def problem_from_dict(data: Any, *, source: str = "<dict>") -> MultiagentProblem
     return _Reader(source).problem(data)
 
 
-class _Reader:
+class _Reader(ValueReader):
     """Validates one file's contents, raising SpecError with the key path."""
 
     def __init__(self, source: str) -> None:
-        self.source = source
-
-    def fail(self, key: str, expected: str) -> SpecError:
-        return SpecError(self.source, key, expected)
-
-    # -- generic values ---------------------------------------------------------------------
-    def table(self, value: Any, key: str, schema: str) -> Mapping[str, Any]:
-        if not isinstance(value, Mapping):
-            raise self.fail(key or "(top level)", f"expected a table, got {_kind(value)}")
-        unknown = sorted(set(value) - SCHEMA[schema])
-        if unknown:
-            prefix = f"{key}." if key else ""
-            allowed = ", ".join(sorted(SCHEMA[schema]))
-            raise self.fail(f"{prefix}{unknown[0]}", f"unknown key (allowed here: {allowed})")
-        return value
-
-    def number(
-        self, value: Any, key: str, *, minimum: float | None = None, strict: bool = False
-    ) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(key, f"expected a number, got {_kind(value)}")
-        x = float(value)
-        if not np.isfinite(x):
-            raise self.fail(key, f"expected a finite number, got {x}")
-        if minimum is not None and (x < minimum or (strict and x == minimum)):
-            raise self.fail(
-                key, f"expected a number {'>' if strict else '>='} {minimum:g}, got {x:g}"
-            )
-        return x
-
-    def integer(self, value: Any, key: str, *, minimum: int) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise self.fail(key, f"expected an integer >= {minimum}, got {value!r}")
-        return value
-
-    def boolean(self, value: Any, key: str) -> bool:
-        if not isinstance(value, bool):
-            raise self.fail(key, f"expected true or false, got {_kind(value)}")
-        return value
-
-    def array(self, value: Any, key: str, shape: Sequence[int | None]) -> FloatArray:
-        """A nested list of finite numbers of the given shape (None: any length)."""
-
-        def walk(v: Any, k: str, depth: int) -> list[Any]:
-            want = shape[depth]
-            if not isinstance(v, list):
-                raise self.fail(k, f"expected a list{_len_text(want)}, got {_kind(v)}")
-            if want is not None and len(v) != want:
-                raise self.fail(k, f"expected a list{_len_text(want)}, got {len(v)} entries")
-            if depth == len(shape) - 1:
-                return [self.number(x, f"{k}[{i}]") for i, x in enumerate(v)]
-            return [walk(x, f"{k}[{i}]", depth + 1) for i, x in enumerate(v)]
-
-        rows = walk(value, key, 0)
-        arr = np.asarray(rows, dtype=np.float64)
-        if arr.ndim != len(shape):  # ragged nested lists of unspecified length
-            raise self.fail(key, "expected rows of equal length")
-        return arr
-
-    def expression(
-        self,
-        text: Any,
-        key: str,
-        allowed: frozenset[str],
-        *,
-        indexable: frozenset[str] = frozenset(),
-        max_index: int | None = None,
-    ) -> Expression:
-        if not isinstance(text, str):
-            raise self.fail(key, f"expected an expression string, got {_kind(text)}")
-        try:
-            return parse_expression(text, allowed, indexable=indexable, max_index=max_index)
-        except ExpressionError as exc:
-            raise self.fail(key, str(exc)) from exc
+        super().__init__(source, SCHEMA)
 
     # -- the file ---------------------------------------------------------------------------
     def problem(self, data: Any) -> MultiagentProblem:
@@ -220,6 +148,8 @@ class _Reader:
         )
 
     def network(self, value: Any) -> tuple[SwitchingSequence, int | None, FloatArray | None]:
+        # Long on purpose: the [network] keys depend on each other (matrices or edges, agents,
+        # dwell per matrix, delay shape); one pass keeps every error naming its key.
         net = self.table(value, "network", "network")
         if ("matrices" in net) == ("edges" in net):
             raise self.fail("network.matrices", "give exactly one of `matrices` or `edges`")
@@ -291,7 +221,7 @@ class _Reader:
     def matrices(self, value: Any) -> list[Topology]:
         key = "network.matrices"
         if not isinstance(value, list) or not value:
-            raise self.fail(key, f"expected a non-empty list of N x N matrices, got {_kind(value)}")
+            raise self.fail(key, f"expected a non-empty list of N x N matrices, got {kind(value)}")
         first = value[0]
         n = len(first) if isinstance(first, list) else 0
         if n == 0:
@@ -317,7 +247,7 @@ class _Reader:
     def square(self, value: Any, key: str, n: int) -> None:
         """Check that ``value`` is a list of n rows of n entries, with a message saying so."""
         if not isinstance(value, list) or not all(isinstance(r, list) for r in value):
-            raise self.fail(key, f"expected an N x N matrix (a list of rows), got {_kind(value)}")
+            raise self.fail(key, f"expected an N x N matrix (a list of rows), got {kind(value)}")
         lengths = sorted({len(r) for r in value})
         if len(value) != n or lengths != [n]:
             got = f"{len(value)} rows of {', '.join(map(str, lengths)) or 0} entries"
@@ -331,7 +261,7 @@ class _Reader:
         for k, pairs in enumerate(value):
             if not isinstance(pairs, list):
                 raise self.fail(
-                    f"{key}[{k}]", f"expected a list of [i, j] pairs, got {_kind(pairs)}"
+                    f"{key}[{k}]", f"expected a list of [i, j] pairs, got {kind(pairs)}"
                 )
             for e, pair in enumerate(pairs):
                 ok = (
@@ -397,7 +327,7 @@ class _Reader:
         if "params" in entry:
             raw = entry["params"]
             if not isinstance(raw, Mapping):
-                raise self.fail(f"{key}.params", f"expected a table of numbers, got {_kind(raw)}")
+                raise self.fail(f"{key}.params", f"expected a table of numbers, got {kind(raw)}")
             params = {str(k): self.number(v, f"{key}.params.{k}") for k, v in raw.items()}
         try:
             if "preset" in entry:
@@ -427,19 +357,6 @@ class _Reader:
         except (ExpressionError, DimensionError) as exc:
             sub, _, text = str(exc).partition(": ")
             raise self.fail(f"{key}.{sub}", text) from exc
-
-    def names(self, value: Any, key: str) -> list[str]:
-        if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
-            raise self.fail(key, "expected a non-empty list of variable names")
-        return list(value)
-
-    def strings(self, value: Any, key: str, length: int) -> list[str]:
-        if not isinstance(value, list) or len(value) != length:
-            raise self.fail(key, f"expected a list of {length} expression strings")
-        for i, v in enumerate(value):
-            if not isinstance(v, str):
-                raise self.fail(f"{key}[{i}]", f"expected an expression string, got {_kind(v)}")
-        return list(value)
 
     def initial(
         self, entry: Mapping[str, Any], key: str, n: int, count: int
@@ -528,20 +445,6 @@ class _Reader:
             q0 = self.weight(raw_q, "cost.Q", n, definite=False)
         return Cost(link_weights=q, input_weights=r, leader_weight=q0)
 
-    def weight(self, value: Any, key: str, size: int, *, definite: bool) -> FloatArray:
-        mat = (
-            self.number(value, key) * np.eye(size)
-            if not isinstance(value, list)
-            else self.array(value, key, [size, size])
-        )
-        if not np.allclose(mat, mat.T, rtol=0, atol=1e-12 * max(1.0, np.abs(mat).max())):
-            raise self.fail(key, "expected a symmetric matrix")
-        smallest = float(np.linalg.eigvalsh(mat).min())
-        if (definite and smallest <= 0) or (not definite and smallest < 0):
-            kind = "positive definite" if definite else "positive semidefinite"
-            raise self.fail(key, f"expected a {kind} weight, smallest eigenvalue {smallest:g}")
-        return mat
-
     def link_weights(
         self, value: Any, key: str, n: int, links: list[tuple[int, ...]]
     ) -> dict[tuple[int, int], FloatArray]:
@@ -590,21 +493,3 @@ class _Reader:
                 for i, (v, m) in enumerate(zip(value, m_of, strict=True))
             )
         return tuple(self.weight(value, key, m, definite=True) for m in m_of)
-
-
-def _kind(value: Any) -> str:
-    if isinstance(value, bool):
-        return f"the boolean {str(value).lower()}"
-    if isinstance(value, (int, float)):
-        return f"the number {value!r}"
-    if isinstance(value, str):
-        return f"the string {value!r}"
-    if isinstance(value, list):
-        return f"a list of {len(value)}"
-    if isinstance(value, Mapping):
-        return "a table"
-    return type(value).__name__
-
-
-def _len_text(n: int | None) -> str:
-    return "" if n is None else f" of {n}"

@@ -19,7 +19,8 @@ import sympy
 from matplotlib.figure import Figure
 
 from optcoord.consensus.gains import GainSettings, GainSynthesizer
-from optcoord.consensus.simulation import Trajectory, simulate_event_driven
+from optcoord.consensus.simulation import simulate_event_driven
+from optcoord.consensus.trajectory import Trajectory
 from optcoord.errors import SpecError
 from optcoord.io.figures import figure_png
 from optcoord.io.staged_output import staged_directory, write_json

@@ -95,6 +95,8 @@ class CollocationBestResponse:
         tail: ca.Function | None = None,
         policy_parameters: int = 0,
     ) -> None:
+        # Long on purpose: builds the one NLP (states, inputs, collocation equations, quadrature,
+        # tail) whose pieces share the symbolic grid.
         s = settings or CollocationSettings()
         self.settings, self.ocp, self.agent = s, ocp, agent
         nx, nu = ocp.n_agents * ocp.n_states, ocp.agents[agent].n_inputs

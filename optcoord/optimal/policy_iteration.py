@@ -198,6 +198,8 @@ def policy_iteration(
     progress : callable, optional
         Called with (iteration, change) after each iteration.
     """
+    # Long on purpose: Algorithm 1's loop with a status decided at each step (admissibility,
+    # excitation, convergence); the steps are functions, the loop keeps the bookkeeping.
     s = settings or PISettings()
     res = Residuals(ocp, bases)
     x = res.x

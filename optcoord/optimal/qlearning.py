@@ -302,6 +302,8 @@ def td_q_learning(
     is given.  States beyond 1e8 stop the run with status ``diverged``.  Returns the result,
     the states (steps+1, N n) and the inputs (steps, N).
     """
+    # Long on purpose: the TD rule (41): data loop, update and divergence status share the running
+    # estimate.
     model = _QModel(ocp, bases, step)
     rng = np.random.default_rng(seed)
     theta = [
