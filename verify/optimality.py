@@ -376,55 +376,43 @@ def _monotone(rows: Sequence[AgentComparison], count: int) -> Verdict:
     )
 
 
+def _unusable(
+    final: Sequence[AgentComparison], tail_tol: float
+) -> tuple[AgentComparison, dict[str, Any], str] | None:
+    """The first row whose gap cannot be judged, with why; in order of precedence."""
+    for r in final:
+        if not np.isfinite(r.actual):
+            return r, {}, f"agent {r.agent}: the closed loop could not be integrated"
+    for r in final:
+        tail = max(r.tail, r.best_response_tail)
+        if r.status == SOLVED and tail > tail_tol * (1 + abs(r.best_response)):
+            return (
+                r,
+                {"tail": tail},
+                f"agent {r.agent}: the running cost left at the end of the horizon "
+                f"({tail:.3g}) is above the stated bound {tail_tol:g} x (1 + cost): "
+                "lengthen the horizon",
+            )
+    for r in final:
+        if r.status != SOLVED:
+            return (
+                r,
+                {"status": r.status},
+                f"best response of agent {r.agent} failed: IPOPT {r.status}",
+            )
+    return None
+
+
 def _gap_verdict(
     rows: Sequence[AgentComparison], last: int, tol: float, tail_tol: float
 ) -> Verdict:
-    # Long on purpose: four failure reasons in their order of precedence, each its own Verdict.
     final = [r for r in rows if r.iteration == last]
     name = "epsilon-Nash gap"
-    unfinished = [r for r in final if not np.isfinite(r.actual)]
-    if unfinished:
-        r = unfinished[0]
-        return Verdict(
-            name,
-            False,
-            float("nan"),
-            tol,
-            None,
-            {"first_agent": r.agent, "state": r.state},
-            f"agent {r.agent}: the closed loop could not be integrated over the horizon",
-        )
-    long_tail = [
-        r
-        for r in final
-        if r.status == SOLVED
-        and max(r.tail, r.best_response_tail) > tail_tol * (1 + abs(r.best_response))
-    ]
-    if long_tail:
-        r = long_tail[0]
-        return Verdict(
-            name,
-            False,
-            float("nan"),
-            tol,
-            None,
-            {"first_agent": r.agent, "state": r.state, "tail": max(r.tail, r.best_response_tail)},
-            f"agent {r.agent}: the running cost left at the end of the horizon "
-            f"({max(r.tail, r.best_response_tail):.3g}) is above the stated bound "
-            f"{tail_tol:g} x (1 + cost): lengthen the horizon",
-        )
-    failed = [r for r in final if r.status != SOLVED]
-    if failed:
-        r = failed[0]
-        return Verdict(
-            name,
-            False,
-            float("nan"),
-            tol,
-            None,
-            {"first_agent": r.agent, "state": r.state, "status": r.status},
-            f"best response of agent {r.agent} failed: IPOPT {r.status}",
-        )
+    reason = _unusable(final, tail_tol)
+    if reason is not None:
+        r, extra, message = reason
+        where = {"first_agent": r.agent, "state": r.state, **extra}
+        return Verdict(name, False, float("nan"), tol, None, where, message)
     margins = [tol * (1 + abs(r.best_response)) - abs(r.gap) for r in final]
     worst = int(np.argmin(margins))
     r = final[worst]
