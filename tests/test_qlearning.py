@@ -141,3 +141,39 @@ def test_non_affine_discrete_model_and_the_q_bellman_function():
         discrete=[bent],
     )
     assert res.status == "completed" and xs.shape == (51, 2)
+
+
+def test_td_rule_uses_the_given_discrete_model_not_the_euler_step():
+    import scipy.linalg as sla
+
+    from optcoord.model.agents import DiscreteAgentModel
+
+    ocp = one_agent()
+    # the exact (zero-order-hold) step differs from the Euler step I + T A by O(T^2)
+    big = sla.expm(np.block([[A, B], [np.zeros((1, 3))]]) * T)
+    ad, bd = big[:2, :2], big[:2, 2:]
+    assert np.abs(ad - (np.eye(2) + T * A)).max() > 1e-3
+    rows = [
+        " + ".join(
+            f"({float(c)!r})*{v}"
+            for c, v in zip([*ad[r], bd[r, 0]], ["x0", "x1", "u"], strict=True)
+        )
+        for r in range(2)
+    ]
+    model = DiscreteAgentModel.from_strings(["x0", "x1"], ["u"], rows)
+    basis = [make_q_basis("quadratic", ocp, 0)]
+    h = q_matrix(2 * np.eye(2))
+    theta0 = to_theta(h)
+    x0 = np.array([0.3, -0.2])
+    res, xs, us = td_q_learning(
+        ocp, basis, x0, step=T, steps=2, gamma=GAMMA, alpha=0.1, initial=[theta0], discrete=[model]
+    )
+    # by hand, with the exact step: x1 = Ad x0 (u0 = 0), then x2 = Ad x1 + Bd u1
+    x1 = ad @ x0
+    np.testing.assert_allclose(xs[1], x1, rtol=1e-14)
+    u1 = us[1]
+    np.testing.assert_allclose(xs[2], ad @ x1 + bd @ u1, rtol=1e-13)
+    euler, _, _ = td_q_learning(
+        ocp, basis, x0, step=T, steps=2, gamma=GAMMA, alpha=0.1, initial=[theta0]
+    )
+    assert np.abs(euler.theta[0] - res.theta[0]).max() > 1e-6  # the model argument matters

@@ -304,7 +304,7 @@ def td_q_learning(
     """
     # Long on purpose: the TD rule (41): data loop, update and divergence status share the running
     # estimate.
-    model = _QModel(ocp, bases, step)
+    model = _QModel(ocp, bases, step, discrete)
     rng = np.random.default_rng(seed)
     theta = [
         np.zeros(b.size) if initial is None else np.asarray(initial[i], float).copy()
