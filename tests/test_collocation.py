@@ -80,3 +80,42 @@ def test_settings_are_validated():
         CollocationSettings(scheme="chebyshev")
     with pytest.raises(ValueError):
         CollocationSettings(intervals=0)
+
+
+@pytest.mark.parametrize("scheme", ["legendre", "radau"])
+@pytest.mark.parametrize("degree", range(1, 10))
+def test_cost_quadrature_is_exact_to_the_schemes_degree(scheme, degree):
+    import casadi as ca
+
+    from optcoord.optimal.collocation import _coefficients
+
+    tau = [0.0, *ca.collocation_points(degree, scheme)]
+    _, _, weights = _coefficients(tau)
+    assert weights[0] == 0.0  # the cost is sampled at the collocation points only
+    exact = 2 * degree - 1 if scheme == "legendre" else 2 * degree - 2
+    for k in range(exact + 1):
+        rule = sum(w * t**k for w, t in zip(weights, tau, strict=True))
+        assert rule == pytest.approx(1.0 / (k + 1), rel=1e-9, abs=1e-12), k
+    # and no more: the next degree is not integrated exactly (the rule is what it says)
+    k = exact + 1
+    assert sum(w * t**k for w, t in zip(weights, tau, strict=True)) != pytest.approx(
+        1.0 / (k + 1), rel=1e-12
+    )
+
+
+def test_radau_degree_1_is_a_first_order_scheme_not_half_the_cost():
+    # the converse problem: V*(x0) = x1^2/2 + x2^2 (0.215 from x0 = (0.5, -0.3))
+    x = ca.SX.sym("X", 2)
+    policies = [ca.Function("u", [x], [0 * x[0]])]  # one agent: its own policy is unused
+    exact = 0.5 * 0.5**2 + 0.3**2
+    costs = []
+    for intervals in (200, 400):
+        settings = CollocationSettings(horizon=20, intervals=intervals, degree=1, scheme="radau")
+        br = CollocationBestResponse(converse(), 0, policies, settings=settings)
+        result = br.solve([0.5, -0.3])
+        assert result.success
+        costs.append(result.cost)
+    errors = [abs(c - exact) for c in costs]
+    # it was 0.1008 against 0.215: its cost weights summed to 1/2
+    assert errors[1] < 0.06 * exact
+    assert 1.8 < errors[0] / errors[1] < 2.2  # first order: halving h halves the error

@@ -230,19 +230,32 @@ class CollocationBestResponse:
 
 
 def _coefficients(tau: Sequence[float]) -> tuple[list[list[float]], list[float], list[float]]:
-    """Lagrange collocation coefficients: C[r][j] = dL_r/dtau(tau_j), D[r] = L_r(1),
-    B[r] = int_0^1 L_r."""
+    """Lagrange collocation coefficients on ``tau = [0, tau_1, ..., tau_d]``.
+
+    ``C[r][j] = dL_r/dtau(tau_j)`` and ``D[r] = L_r(1)`` for the polynomial through all d + 1
+    points; ``B[j]`` are the weights of the interpolatory quadrature on the collocation points
+    ``tau_1..tau_d`` alone (``B[0] = 0``): exact for degree 2d - 1 (Legendre) and 2d - 2
+    (Radau).  (Integrating the (d + 1)-point interpolant and dropping its ``tau_0`` weight is
+    the same rule only when that weight vanishes, which fails for Radau with d = 1.)
+    """
     d = len(tau) - 1
     c_mat = [[0.0] * (d + 1) for _ in range(d + 1)]
     d_vec, b_vec = [0.0] * (d + 1), [0.0] * (d + 1)
     for r in range(d + 1):
-        poly = np.poly1d([1.0])
-        for k in range(d + 1):
-            if k != r:
-                poly *= np.poly1d([1.0, -tau[k]]) / (tau[r] - tau[k])
+        poly = _lagrange(tau, r)
         d_vec[r] = float(poly(1.0))
         deriv = np.polyder(poly)
         for j in range(d + 1):
             c_mat[r][j] = float(deriv(tau[j]))
-        b_vec[r] = float(np.polyint(poly)(1.0))
+        if r >= 1:
+            b_vec[r] = float(np.polyint(_lagrange(tau[1:], r - 1))(1.0))
     return c_mat, d_vec, b_vec
+
+
+def _lagrange(nodes: Sequence[float], r: int) -> np.poly1d:
+    """The Lagrange basis polynomial of ``nodes[r]``."""
+    poly = np.poly1d([1.0])
+    for k, node in enumerate(nodes):
+        if k != r:
+            poly *= np.poly1d([1.0, -node]) / (nodes[r] - node)
+    return poly
