@@ -76,11 +76,12 @@ def optimality_study(
     from optcoord.io.optimality_report import closed_loop, write_report
     from optcoord.io.problem_file import load_problem
     from optcoord.jobs.optimality import compare_iterates
+    from optcoord.optimal.admissibility import default_policies
     from optcoord.optimal.bases import make_basis
     from optcoord.optimal.collocation import CollocationSettings
     from optcoord.optimal.lq_oracles import linear_network
     from optcoord.optimal.network_ocp import NetworkOCP
-    from optcoord.optimal.policy_iteration import PISettings, default_policies, policy_iteration
+    from optcoord.optimal.policy_iteration import PISettings, policy_iteration
 
     problem = load_problem(example_path(example))
     ocp = NetworkOCP.from_problem(problem)

@@ -78,11 +78,14 @@ def test_pi_on_the_reports_examples(tmp_path, example, basis, method, capsys):
         ]
     )
     data = json.loads((out / "pi.json").read_text())
-    assert status == (0 if data["success"] else 1)
-    assert data["status"] in ("converged", "max_iterations")
+    # On the ring every V_i depends on all three agents (agent i's cost involves x_{i+1}, whose
+    # motion involves x_{i+2}), and these bases see agent i's neighbourhood only: no weights
+    # solve the evaluation equation, so the weights may stop but `converged` cannot be earned.
+    assert status == 1 and not data["success"]
+    assert data["status"] == "evaluation_inaccurate"
+    last = data["history"][-1]["agents"]
+    assert max(a["relative_residual"] for a in last) > 0.05
     assert all(np.all(np.isfinite(a["theta"])) for a in data["agents"])
-    # residuals reported as they are
-    assert all(np.isfinite(a["residual_norm"]) for a in data["history"][-1]["agents"])
 
 
 @pytest.mark.parametrize(

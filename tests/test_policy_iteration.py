@@ -258,3 +258,133 @@ def test_probing_noise_biases_the_fit_by_its_square():
         errors.append(np.abs(result.theta[0] - THETA_STAR).max())
     assert 0 < errors[0] < errors[1] < 1e-1
     assert 2.5 < errors[1] / errors[0] < 5.5  # O(a^2): doubling a roughly quadruples the bias
+
+
+# --- admissibility on the consensus manifold, decided numerically (issue 10) ---------------
+
+
+def _admissible(ocp, policies):
+    from optcoord.optimal.admissibility import admissibility
+
+    res = Residuals(ocp, [make_basis("report", i, ocp.neighbours(i), 1) for i in range(3)])
+    return admissibility(
+        ocp, res, [ca.Function(f"u{i}", [res.x], [p(res.x)]) for i, p in enumerate(policies)]
+    )
+
+
+def test_agents_listed_one_by_one_are_judged_on_the_disagreement_subspace():
+    # three separately built models: equal, but not the same objects (the old test compared
+    # expression objects and fell back to the full state, where consensus has eigenvalue 0)
+    agents = [preset("single_integrator") for _ in range(3)]
+    assert agents[0].f[0] is not agents[1].f[0]
+    ok, reason = _admissible(
+        NetworkOCP.build(agents, RING), [difference_policy(i) for i in range(3)]
+    )
+    assert ok and "disagreement subspace" in reason
+    # the disagreement dynamics of u_i = -(x_i - x_{i+1}) on the ring: eigenvalues -1.5 +- i 0.87
+    assert "spectral abscissa -1.5" in reason
+
+
+def test_heterogeneous_agents_with_an_invariant_consensus_subspace():
+    fast = AgentModel.from_strings(["x"], ["u"], ["0"], [["2"]])
+    agents = [preset("single_integrator"), fast, preset("single_integrator")]
+    ok, reason = _admissible(
+        NetworkOCP.build(agents, RING), [difference_policy(i) for i in range(3)]
+    )
+    assert ok and "disagreement subspace" in reason
+    # the same policies with the sign reversed push the agents apart: not admissible
+    bad = [lambda x, i=i: x[i] - x[(i + 1) % 3] for i in range(3)]
+    ok, reason = _admissible(NetworkOCP.build(agents, RING), bad)
+    assert not ok and "disagreement subspace" in reason and ">= 0" in reason
+
+
+def test_a_consensus_subspace_that_is_not_invariant_is_said_so():
+    leaky = AgentModel.from_strings(["x"], ["u"], ["-x"], [["1"]])
+    agents = [leaky, preset("single_integrator"), preset("single_integrator")]
+    ok, reason = _admissible(
+        NetworkOCP.build(agents, RING), [difference_policy(i) for i in range(3)]
+    )
+    assert "not invariant" in reason and "full state" in reason
+    # on the full state the drift -x_0 makes the ring's zero mode stable: Hurwitz
+    assert ok
+
+
+def test_listing_agents_or_counting_them_gives_the_same_iteration():
+    from optcoord.io.problem_file import problem_from_dict
+    from optcoord.jobs.pi import run_pi
+
+    one = {"preset": "single_integrator", "initial": [0.1]}
+    common = {"network": {"matrices": [RING.tolist()]}, "cost": {"Q": 1.0, "R": 0.25}}
+    listed = problem_from_dict({**common, "agents": [one, one, one]})
+    counted = problem_from_dict({**common, "agents": [{**one, "count": 3}]})
+    a, _ = run_pi(listed, method="model", basis="quadratic")
+    b, _ = run_pi(counted, method="model", basis="quadratic")
+    assert a.status == b.status != "not_admissible"
+    for ta, tb in zip(a.theta, b.theta, strict=True):
+        np.testing.assert_allclose(ta, tb, rtol=1e-12, atol=1e-14)
+
+
+# --- `converged` is earned (issue 10) -------------------------------------------------------
+
+
+def _quartic_basis():
+    b0 = make_basis("quadratic", 0, [], 1, pinned=1.0)
+    x, lead = (sympy.Symbol(v[0], real=True) for v in b0.variables)
+    return [type(b0)(0, b0.variables, ((x - lead) ** 4,), "quartic", 1)]
+
+
+@pytest.mark.parametrize("method", ["model", "data"])
+def test_weights_that_stop_at_a_destabilising_policy_are_not_converged(method):
+    # x' = x + u; V = theta x^4 gives u = -2 theta x^3, whose linearisation leaves x' = x
+    ocp = NetworkOCP.build([AgentModel.linear([[1.0]], [[1.0]])], [[1]], pinning=[1.0])
+    result = policy_iteration(
+        ocp,
+        _quartic_basis(),
+        [lambda x: -2 * x[0]],
+        settings=PISettings(method=method, samples=50, max_iterations=60),
+    )
+    assert result.status == "final_not_admissible" and not result.success
+    assert "final policy" in result.message and "real part 1 >= 0" in result.message
+
+
+def test_a_basis_that_cannot_represent_v_is_an_inaccurate_evaluation():
+    ocp = ring_ocp()
+    bases = [make_basis("report", i, ocp.neighbours(i), 1) for i in range(3)]
+    result = policy_iteration(
+        ocp, bases, [difference_policy(i) for i in range(3)], settings=PISettings(samples=60)
+    )
+    assert result.status == "evaluation_inaccurate" and not result.success
+    worst = max(result.history[-1].relative_residual)
+    assert worst > 0.1 and f"{worst:.3g}" in result.message
+    # the full-information quadratic basis represents V_i exactly: converged, residual tiny
+    everyone = [make_basis("quadratic", i, [j for j in range(3) if j != i], 1) for i in range(3)]
+    exact = policy_iteration(
+        ocp, everyone, [difference_policy(i) for i in range(3)], settings=PISettings(samples=60)
+    )
+    assert exact.status == "converged" and max(exact.history[-1].relative_residual) < 1e-9
+
+
+def test_a_kaczmarz_estimate_short_of_its_fixed_point_is_stalled():
+    ocp = single_agent(CONVERSE)
+    basis = [make_basis("quadratic", 0, [], 2, pinned=1.0)]
+    settings = PISettings(method="data", update="kaczmarz", samples=40, epsilon=1e-2, max_sweeps=2)
+    result = policy_iteration(ocp, basis, [lambda x: -3 * x[1]], settings=settings)
+    assert result.status == "stalled" and result.agent == 0
+    assert result.history[-1].fixed_point_error[0] > 1e-3 and "Kaczmarz" in result.message
+    # with room to sweep, the same run converges to the known weights
+    settings = PISettings(method="data", update="kaczmarz", samples=40, epsilon=1e-16)
+    result = policy_iteration(ocp, basis, [lambda x: -3 * x[1]], settings=settings)
+    assert result.status == "converged" and max(result.history[-1].fixed_point_error) < 1e-9
+    np.testing.assert_allclose(result.theta[0], THETA_STAR, atol=1e-7)
+
+
+def test_monotone_is_recorded_in_both_directions():
+    from optcoord.optimal.policy_iteration import IterationRecord, _monotone
+
+    def record(values):
+        return IterationRecord((), (), (), (), (np.asarray(values),), 0.0)
+
+    assert _monotone([record([3.0, 2.0]), record([2.5, 2.0]), record([2.4, 1.9])])
+    assert not _monotone([record([3.0, 2.0]), record([2.5, 2.1])])  # agent 0 rose at state 1
+    assert not _monotone([record([1.0]), record([1.0 + 1e-8])])  # above the 1e-9 relative slack
+    assert _monotone([record([1.0]), record([1.0 + 1e-10])])  # within it

@@ -19,12 +19,12 @@ from optcoord.errors import SpecError
 from optcoord.io.figures import figure_png
 from optcoord.io.staged_output import staged_directory, write_json
 from optcoord.model.problem import MultiagentProblem
+from optcoord.optimal.admissibility import default_policies
 from optcoord.optimal.bases import BASES, make_basis
 from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.policy_iteration import (
     PIResult,
     PISettings,
-    default_policies,
     policy_iteration,
 )
 
@@ -90,6 +90,8 @@ def pi_summary(result: PIResult, *, method: str, origin: str) -> dict[str, Any]:
                         "rank": rec.rank[i],
                         "condition": rec.condition[i],
                         "residual_norm": rec.residual_norm[i],
+                        "relative_residual": rec.relative_residual[i],
+                        "fixed_point_error": rec.fixed_point_error[i],
                         "probe_values": rec.probe_values[i],
                     }
                     for i in range(len(rec.theta))

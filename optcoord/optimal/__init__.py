@@ -10,6 +10,8 @@ the layers above, or :mod:`verify`.
 from optcoord._exports import lazy_exports
 
 _TABLE = {
+    "admissibility": "admissibility",
+    "default_policies": "admissibility",
     "BASES": "bases",
     "Basis": "bases",
     "BestResponseResult": "collocation",

@@ -14,11 +14,26 @@ Every agent i approximates ``V_i = Phi_i^T theta_i`` and, at iteration l:
 
 until ``max_i ||theta_{i,l+1} - theta_{i,l}||^2 <= eps``.
 
-Before iterating, the initial joint policy is checked: its closed loop, linearised at the
-equilibrium (all agents at the leader, or at the origin), must be Hurwitz - in disagreement
-coordinates when there is no leader and the agents are identical (consensus is then a
-subspace of equilibria).  Statuses (:data:`PI_STATUSES`): ``converged``, ``max_iterations``,
-``not_admissible`` (with the reason), ``excitation_lost`` (naming the agent and iteration).
+Admissibility (:func:`optcoord.optimal.admissibility.admissibility`) is decided on the closed
+loop linearised at the equilibrium (all agents at the leader, or at the origin).  Without a
+leader, consensus is a
+subspace of equilibria: when that subspace is invariant under the linearised closed loop
+(checked numerically, whatever the agents and however they were listed), the disagreement
+dynamics - the closed loop on the quotient by the consensus subspace - must be Hurwitz;
+when it is not invariant, the full state must be, and the reason says so.  Both the initial
+and the final joint policy are checked.
+
+``converged`` is earned: the weights stopped moving (``epsilon``), the last policy
+evaluation was solved to ``evaluation_tolerance`` (relative least-squares residual
+``|Xi theta - z| / |z|``; Kaczmarz sweeps are repeated until their normal-equation residual
+reaches the same tolerance), and the final policy is admissible.  Statuses
+(:data:`PI_STATUSES`): ``converged``; ``max_iterations``; ``not_admissible`` (the initial
+policy, with the eigenvalue); ``excitation_lost`` (agent and iteration);
+``evaluation_inaccurate`` (the weights stopped, but the evaluation equation is not solved to
+tolerance: the basis cannot represent V_i, or the integrals are too coarse; agent and
+residual); ``stalled`` (a Kaczmarz estimate did not reach its tolerance; agent, iteration,
+residual); ``final_not_admissible`` (the weights stopped at a policy that does not stabilise
+the network; its eigenvalue).
 """
 
 from __future__ import annotations
@@ -26,15 +41,15 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import casadi as ca
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import NDArray
 
 from optcoord.errors import DimensionError
+from optcoord.optimal.admissibility import admissibility, equilibrium
 from optcoord.optimal.bases import Basis
+from optcoord.optimal.evaluation import evaluation_regression, kaczmarz_target, solve_evaluation
 from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.residuals import Residuals
 
@@ -55,7 +70,22 @@ CONVERGED, MAX_ITERATIONS, NOT_ADMISSIBLE, EXCITATION_LOST = (
     "not_admissible",
     "excitation_lost",
 )
-PI_STATUSES = (CONVERGED, MAX_ITERATIONS, NOT_ADMISSIBLE, EXCITATION_LOST)
+EVALUATION_INACCURATE, STALLED, FINAL_NOT_ADMISSIBLE = (
+    "evaluation_inaccurate",
+    "stalled",
+    "final_not_admissible",
+)
+PI_STATUSES = (
+    CONVERGED,
+    MAX_ITERATIONS,
+    NOT_ADMISSIBLE,
+    EXCITATION_LOST,
+    EVALUATION_INACCURATE,
+    STALLED,
+    FINAL_NOT_ADMISSIBLE,
+)
+"""Statuses of :class:`PIResult`; only ``converged`` is a success."""
+
 METHODS = ("model", "data")
 UPDATES = ("least_squares", "kaczmarz")
 INTEGRALS = ("exact", "trapezoid")
@@ -89,6 +119,12 @@ class PISettings:
         evaluation by O(probing^2).
     rank_tolerance : float
         Relative threshold on the singular values of Xi for its rank (the rank of Xi^T Xi).
+    evaluation_tolerance : float
+        The policy evaluation counts as solved when ``|Xi theta - z| / |z|`` is at most this at
+        the last iterate; Kaczmarz sweeps stop when their estimated distance to the fixed point
+        of a sweep, relative to ``1 + |theta|``, is at most this and ``sqrt(epsilon) / 10``.
+    max_sweeps : int
+        Kaczmarz: sweeps over the samples before the estimate is declared ``stalled``.
     seed : int
     """
 
@@ -104,6 +140,8 @@ class PISettings:
     max_iterations: int = 30
     probing: float = 0.0
     rank_tolerance: float = 1e-12
+    evaluation_tolerance: float = 1e-6
+    max_sweeps: int = 2000
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -118,6 +156,8 @@ class PISettings:
             raise ValueError("samples, intervals, steps and max_iterations must be >= 1")
         if not (self.period > 0 and self.box > 0 and self.epsilon > 0):
             raise ValueError("period, box and epsilon must be > 0")
+        if not (self.evaluation_tolerance > 0 and self.max_sweeps >= 1):
+            raise ValueError("evaluation_tolerance must be > 0 and max_sweeps >= 1")
 
 
 @dataclass(frozen=True)
@@ -130,6 +170,11 @@ class IterationRecord:
     residual_norm: tuple[float, ...]
     probe_values: tuple[FloatArray, ...]
     change: float
+    relative_residual: tuple[float, ...] = ()
+    """``|Xi theta - z| / |z|`` per agent: how well the evaluation equation was solved."""
+    fixed_point_error: tuple[float, ...] = ()
+    """Kaczmarz: the estimated relative distance of theta to the fixed point of its sweeps
+    (0 for least squares)."""
 
 
 @dataclass(frozen=True)
@@ -145,35 +190,6 @@ class PIResult:
     bases: tuple[Basis, ...]
     agent: int | None = None
     monotone: bool | None = None
-
-
-def _equilibrium(ocp: NetworkOCP) -> FloatArray:
-    return np.tile(ocp.leader if ocp.pinning.any() else np.zeros(ocp.n_states), ocp.n_agents)
-
-
-def admissibility(
-    ocp: NetworkOCP, residuals: Residuals, policies: Sequence[ca.Function]
-) -> tuple[bool, str]:
-    """Is the closed loop of ``policies`` locally asymptotically stable (to consensus)?"""
-    x = residuals.x
-    closed = ca.Function("cl", [x], [ca.jacobian(ocp.dynamics(x, [p(x) for p in policies]), x)])
-    a = np.asarray(closed(_equilibrium(ocp)), dtype=np.float64)
-    identical = all(ag.f == ocp.agents[0].f and ag.g == ocp.agents[0].g for ag in ocp.agents)
-    if not ocp.pinning.any() and identical and ocp.n_agents > 1:
-        w = sla.null_space(np.ones((1, ocp.n_agents)))
-        t = np.kron(w, np.eye(ocp.n_states))
-        a = t.T @ a @ t
-        where = "in disagreement coordinates"
-    else:
-        where = "at the equilibrium"
-    eig = np.linalg.eigvals(a) if a.size else np.zeros(0)
-    worst = float(eig.real.max(initial=-np.inf))
-    if worst >= 0:
-        return False, (
-            f"the initial policy does not stabilise the network: its closed loop, "
-            f"linearised {where}, has an eigenvalue with real part {worst:.4g} >= 0"
-        )
-    return True, f"linearised closed loop Hurwitz {where} (spectral abscissa {worst:.4g})"
 
 
 def policy_iteration(
@@ -214,7 +230,7 @@ def policy_iteration(
         return PIResult(NOT_ADMISSIBLE, False, reason, (), 0, (), tuple(bases))
     rng = np.random.default_rng(s.seed)
     dim = ocp.n_agents * ocp.n_states
-    centre = _equilibrium(ocp)
+    centre = equilibrium(ocp)
     probe_states = (
         centre + rng.uniform(-s.box, s.box, (5, dim))
         if probe is None
@@ -228,10 +244,10 @@ def policy_iteration(
     # the iteration is then a fixed map, which converges even when V is not representable
     states = centre + rng.uniform(-s.box, s.box, (s.samples, dim))
     for it in range(1, s.max_iterations + 1):
-        new, ranks, conds, norms = [], [], [], []
+        new, ranks, conds, norms, relative, fixed = [], [], [], [], [], []
         for i in range(ocp.n_agents):
-            rows, targets = _regression(res, i, policies, states, s, rng)
-            solved = _solve(rows, targets, s, theta[i])
+            rows, targets = evaluation_regression(res, i, policies, states, s, rng)
+            solved = solve_evaluation(rows, targets, s, theta[i])
             if solved is None:
                 return PIResult(
                     EXCITATION_LOST,
@@ -245,11 +261,13 @@ def policy_iteration(
                     tuple(bases),
                     agent=i,
                 )
-            th, rank, cond, norm = solved
+            th, rank, cond, norm, rel, kaczmarz = solved
             new.append(th)
             ranks.append(rank)
             conds.append(cond)
             norms.append(norm)
+            relative.append(rel)
+            fixed.append(kaczmarz)
         change = max(float(np.sum((a - b) ** 2)) for a, b in zip(new, theta, strict=True))
         theta = new
         probes = tuple(
@@ -257,7 +275,16 @@ def policy_iteration(
             for i in range(ocp.n_agents)
         )
         history.append(
-            IterationRecord(tuple(theta), tuple(ranks), tuple(conds), tuple(norms), probes, change)
+            IterationRecord(
+                tuple(theta),
+                tuple(ranks),
+                tuple(conds),
+                tuple(norms),
+                probes,
+                change,
+                tuple(relative),
+                tuple(fixed),
+            )
         )
         if progress is not None:
             progress(it, change)
@@ -266,14 +293,16 @@ def policy_iteration(
             for i in range(ocp.n_agents)
         ]
         if it > 1 and change <= s.epsilon:
+            status, message, agent = _earned(ocp, res, policies, history[-1], s)
             return PIResult(
-                CONVERGED,
-                True,
-                f"converged in {it} iterations (change {change:.3g})",
+                status,
+                status == CONVERGED,
+                f"weights stopped in {it} iterations (change {change:.3g}); {message}",
                 tuple(theta),
                 it,
                 tuple(history),
                 tuple(bases),
+                agent=agent,
                 monotone=_monotone(history),
             )
     return PIResult(
@@ -288,6 +317,47 @@ def policy_iteration(
     )
 
 
+def _earned(
+    ocp: NetworkOCP,
+    res: Residuals,
+    policies: Sequence[ca.Function],
+    last: IterationRecord,
+    s: PISettings,
+) -> tuple[str, str, int | None]:
+    """The status of weights that stopped moving: ``converged`` only if the final policy is
+    admissible and the last evaluation was solved to tolerance."""
+    ok, reason = admissibility(ocp, res, policies, which="final")
+    if not ok:
+        return FINAL_NOT_ADMISSIBLE, reason, None
+    target = kaczmarz_target(s)
+    if s.update == "kaczmarz" and max(last.fixed_point_error) > target:
+        worst = int(np.argmax(last.fixed_point_error))
+        return (
+            STALLED,
+            f"but agent {worst}'s Kaczmarz estimate stalled: after {s.max_sweeps} sweeps its "
+            f"estimated distance to the fixed point is {last.fixed_point_error[worst]:.3g} > "
+            f"{target:.3g} (least-squares residual {last.relative_residual[worst]:.3g})",
+            worst,
+        )
+    worst = int(np.argmax(last.relative_residual))
+    rel = last.relative_residual[worst]
+    if rel > s.evaluation_tolerance:
+        return (
+            EVALUATION_INACCURATE,
+            f"but the evaluation equation is not solved: agent {worst}'s relative residual "
+            f"|Xi theta - z| / |z| = {rel:.3g} > {s.evaluation_tolerance:g} "
+            f"(rank {last.rank[worst]}, condition {last.condition[worst]:.3g}); the basis cannot "
+            f"represent V_{worst} or the integrals are too coarse",
+            worst,
+        )
+    return (
+        CONVERGED,
+        f"converged: evaluation residuals <= {rel:.3g} (tolerance {s.evaluation_tolerance:g}); "
+        f"{reason}",
+        None,
+    )
+
+
 def _monotone(history: Sequence[IterationRecord]) -> bool:
     """Theorem 3 (31), recorded: V_{i,l+1} <= V_{i,l} on the probe set (relative 1e-9)."""
     for a, b in itertools.pairwise(history):
@@ -295,113 +365,3 @@ def _monotone(history: Sequence[IterationRecord]) -> bool:
             if np.any(vb > va + 1e-9 * (1 + np.abs(va))):
                 return False
     return True
-
-
-def _regression(
-    res: Residuals,
-    i: int,
-    policies: Sequence[ca.Function],
-    states: FloatArray,
-    s: PISettings,
-    rng: np.random.Generator,
-) -> tuple[FloatArray, FloatArray]:
-    """Rows and targets of agent i's least-squares problem (one row per sample)."""
-    if s.method == "model":
-        rows, targets = res.evaluation_regression(i, policies).map(states.shape[0])(states.T)
-        return np.asarray(rows).T, np.asarray(targets).ravel()
-    starts = states
-    count = starts.shape[0]
-    phases = np.random.default_rng(s.seed + 1).uniform(0, 2 * np.pi, (4 * res.ocp.n_agents, count))
-    psi_all, z_all = [], []
-    if s.integral == "exact":
-        step = res.integral_regression(i, policies, s.period, probing=s.probing).map(count)
-        current: Any = starts.T
-        for _ in range(s.intervals):
-            psi, z, end = step(current, phases)
-            psi_all.append(np.asarray(psi).T)
-            z_all.append(np.asarray(z).ravel())
-            current = end
-    else:
-        if s.probing > 0:
-            raise ValueError("probing: combine probing noise with integral='exact'")
-        flow = res.integral_regression(i, policies, s.period / s.steps).map(count)
-        feats = res.features(i).map(starts.shape[0])
-        cost = _cost_function(res, i, policies).map(starts.shape[0])
-        current = starts.T
-        samples: list[Any]
-        for _ in range(s.intervals):
-            samples = [current]
-            for _ in range(s.steps):
-                samples.append(flow(current, phases)[2])
-                current = samples[-1]
-            r = np.stack([np.asarray(cost(c)).ravel() for c in samples])  # (steps+1, S)
-            h = s.period / s.steps
-            z_all.append(h * (0.5 * r[0] + r[1:-1].sum(axis=0) + 0.5 * r[-1]))
-            psi_all.append((np.asarray(feats(samples[0])) - np.asarray(feats(samples[-1]))).T)
-    return np.vstack(psi_all), np.concatenate(z_all)
-
-
-def _cost_function(res: Residuals, i: int, policies: Sequence[ca.Function]) -> ca.Function:
-    x = res.x
-    return ca.Function("r", [x], [res.ocp.running_cost(i, x, policies[i](x))])
-
-
-def _solve(
-    rows: FloatArray, targets: FloatArray, s: PISettings, previous: FloatArray
-) -> tuple[FloatArray, int, float, float] | None:
-    """theta by batch least squares (38) or a Kaczmarz sweep (31); None when rank deficient."""
-    sv = np.linalg.svd(rows, compute_uv=False)  # Xi's singular values; Xi^T Xi has their squares
-    rank = int(np.sum(sv > s.rank_tolerance * sv.max())) if sv.size and sv.max() > 0 else 0
-    if rank < rows.shape[1]:
-        return None
-    cond = float((sv.max() / sv.min()) ** 2)  # condition number of Xi^T Xi
-    if s.update == "least_squares":
-        theta = np.asarray(np.linalg.lstsq(rows, targets, rcond=None)[0], dtype=np.float64)
-    else:  # normalised Kaczmarz (31): theta += psi (z - psi^T theta) / (1 + psi^T psi), sweeps
-        theta = previous.copy()
-        for _ in range(200):
-            for psi, z in zip(rows, targets, strict=True):
-                theta += psi * (z - psi @ theta) / (1.0 + psi @ psi)
-    norm = float(np.linalg.norm(rows @ theta - targets))
-    return theta, rank, cond, norm
-
-
-def default_policies(
-    ocp: NetworkOCP, residuals: Residuals | None = None
-) -> tuple[list[ca.Function] | None, str]:
-    """An admissible initial joint policy when the problem gives none, or the reason why not.
-
-    Tries the neighbourhood consensus feedback ``u_i = -c g_i(x_i)^T (sum_{j in N_i}
-    (x_i - x_j) + b_i0 (x_i - x_0))`` for c = 0.5, 1, 2, 4, 8, 16 and returns the first whose
-    linearised closed loop is Hurwitz (see :func:`admissibility`).
-    """
-    x = ca.SX.sym("X", ocp.n_agents * ocp.n_states) if residuals is None else residuals.x
-    res = residuals
-    reason = "no candidate tried"
-    for c in (0.5, 1.0, 2.0, 4.0, 8.0, 16.0):
-        policies = []
-        for i, agent in enumerate(ocp.agents):
-            xi = ocp.agent_state(x, i)
-            error: Any = ca.DM.zeros(ocp.n_states)
-            for j in ocp.neighbours(i):
-                error = error + xi - ocp.agent_state(x, j)
-            if ocp.pinning[i] > 0:
-                error = error + ocp.pinning[i] * (xi - ca.DM(ocp.leader))
-            _, g = agent.casadi_functions()
-            policies.append(ca.Function(f"u{i}", [x], [-c * g(xi).T @ error]))
-        if res is None:
-            from optcoord.optimal.bases import make_basis
-
-            res = Residuals(
-                ocp,
-                [
-                    make_basis(
-                        "report", i, ocp.neighbours(i), ocp.n_states, pinned=float(ocp.pinning[i])
-                    )
-                    for i in range(ocp.n_agents)
-                ],
-            )
-        ok, reason = admissibility(ocp, res, policies)
-        if ok:
-            return policies, f"consensus feedback with gain {c:g}: {reason}"
-    return None, f"no admissible consensus feedback found (last: {reason}); give `policy`"
