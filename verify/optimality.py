@@ -18,7 +18,9 @@ initial state x0:
 A bug in the learner's costs or dynamics therefore shows here: ``actual`` is computed from the
 problem's own strings, not from the learner's model.
 
-Verdicts: ``converged`` (the weights stopped moving), ``monotone`` (Theorem 3 (31): claimed
+Verdicts: ``converged`` (condition "weights stopped": the last change of the weights is
+below tolerance; whether the evaluation was solved is policy iteration's own status),
+``monotone`` (Theorem 3 (31): claimed
 values non-increasing over the iterations), ``nash_gap`` (final gap within tolerance, in both
 directions: a best response that costs more than the policy it answers is an inconsistent
 reference, not a small gap).
@@ -315,7 +317,7 @@ def _optional(value: Any) -> float | None:
 def _converged(iterates: Sequence[Sequence[ArrayLike]], tol: float) -> Verdict:
     if len(iterates) < 2:
         return Verdict(
-            "converged",
+            "weights stopped",
             False,
             float("nan"),
             tol,
@@ -329,7 +331,7 @@ def _converged(iterates: Sequence[Sequence[ArrayLike]], tol: float) -> Verdict:
     )
     holds = change <= tol
     return Verdict(
-        "converged",
+        "weights stopped",
         holds,
         tol - change,
         tol,
