@@ -293,15 +293,19 @@ def _optimality(args: argparse.Namespace) -> int:
 def _study(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from studies import STUDIES, run_study
+    from studies import STUDIES, claim_lines, claims_agree, run_study
 
     names = list(STUDIES) if args.name == "all" else [args.name]
+    agree = True
     for name in names:
         out = Path(args.out) / name if args.name == "all" else Path(args.out)
         print(f"study {name}{' (quick)' if args.quick else ''} -> {out}", file=sys.stderr)
-        run_study(name, out, quick=args.quick)
+        summary = run_study(name, out, quick=args.quick)
+        for line in claim_lines(summary):
+            print(f"  {line}")
         print(f"wrote {out}/summary.json")
-    return EXIT_HOLDS
+        agree = agree and claims_agree(summary)
+    return EXIT_HOLDS if agree else EXIT_FAILS
 
 
 def _check_gains(args: argparse.Namespace) -> int:

@@ -13,7 +13,7 @@ import importlib
 from pathlib import Path
 from typing import Any
 
-__all__ = ["STUDIES", "run_study"]
+__all__ = ["STUDIES", "claim_lines", "claims_agree", "run_study"]
 
 STUDIES = {
     "example1": "studies.example1:run",
@@ -40,3 +40,24 @@ def run_study(name: str, out_dir: str | Path, *, quick: bool = False) -> dict[st
         out_dir, quick=quick
     )
     return result
+
+
+def claims_agree(summary: dict[str, Any]) -> bool:
+    """Every claim of the report that the study declares agrees with its measurement."""
+    claims = summary.get("claims", [])
+    return bool(claims) and all(c["agrees"] for c in claims)
+
+
+def claim_lines(summary: dict[str, Any]) -> list[str]:
+    """One line per claim: whether the measurement agrees with what the study declares."""
+    lines = []
+    for c in summary.get("claims", []):
+        if c["expected"]:
+            head = "REPRODUCED" if c["reproduced"] else "NOT REPRODUCED (unexpected)"
+        else:
+            head = "REPRODUCED (unexpected)" if c["reproduced"] else "NOT REPRODUCED (as declared)"
+        line = f"{head}: {c['statement']} [{c['source']}]: {c['measured']}"
+        if not c["expected"]:
+            line += f"; why: {c['why']}"
+        lines.append(line)
+    return lines or ["NO CLAIM: the study declares nothing it reproduces"]

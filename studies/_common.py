@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +14,39 @@ from optcoord.consensus.trajectory import Trajectory
 from optcoord.io.figures import figure_png
 from optcoord.io.staged_output import staged_directory, write_json
 
-__all__ = ["consensus_time", "save_study", "spread_figure"]
+__all__ = ["Claim", "consensus_time", "save_study", "spread_figure"]
+
+
+@dataclass(frozen=True)
+class Claim:
+    """What the report states, whether this study expects to reproduce it, what it measured.
+
+    ``expected`` is False only for a statement the study declares it cannot reproduce, with
+    ``why`` (a documented defect of the text or a reading in the docs).  The claim *agrees*
+    when the measurement matches the declaration; ``optcoord study`` exits 1 otherwise.
+    """
+
+    statement: str
+    source: str
+    reproduced: bool
+    measured: str
+    expected: bool = True
+    why: str = ""
+
+    @property
+    def agrees(self) -> bool:
+        return self.reproduced == self.expected
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "statement": self.statement,
+            "source": self.source,
+            "expected": self.expected,
+            "reproduced": self.reproduced,
+            "agrees": self.agrees,
+            "measured": self.measured,
+            "why": self.why,
+        }
 
 
 def consensus_time(traj: Trajectory, *, fraction: float = 0.01) -> float | None:
@@ -58,9 +91,16 @@ def spread_figure(
 
 
 def save_study(
-    out_dir: str | Path, figures: Mapping[str, Figure], summary: Mapping[str, Any]
+    out_dir: str | Path,
+    figures: Mapping[str, Figure],
+    summary: dict[str, Any],
+    claims: Sequence[Claim],
 ) -> Path:
-    """Write ``<name>.png`` for each figure and ``summary.json``; returns the directory."""
+    """Add the claims to ``summary`` and write ``<name>.png`` for each figure and
+    ``summary.json``; returns the directory."""
+    if not claims:
+        raise ValueError("a study declares at least one claim of the report")
+    summary["claims"] = [c.to_dict() for c in claims]
     with staged_directory(out_dir) as stage:
         for name, fig in figures.items():
             (stage / f"{name}.png").write_bytes(figure_png(fig))
@@ -109,16 +149,40 @@ def optimality_study(
     colloc = CollocationSettings(horizon=20 if quick else 30, intervals=100 if quick else 300)
     summary: dict[str, Any] = {"example": example, "x0": x0, "cases": {}}
     lq = linear_network(ocp)
+    figure = {"report_mpi_ring.toml": "6-9", "report_mpi_nonlinear.toml": "10-13"}.get(example, "")
+    claims: list[Claim] = []
     for name, bases in cases.items():
         result = policy_iteration(ocp, bases, policies, settings=settings)
         iterates = [rec.theta for rec in result.history]
         if quick:
             iterates = iterates[:1] + iterates[-1:]
         comparison = compare_iterates(ocp, bases, iterates, [x0], collocation=colloc, lq=lq)
-        data = write_report(
-            Path(out_dir) / name, problem.source, result, comparison, closed_loop(ocp, result, x0)
-        )
+        loop = closed_loop(ocp, result, x0)
+        data = write_report(Path(out_dir) / name, problem.source, result, comparison, loop)
         final = data["iterations"][-1]["agents"]
+        # the claim is judged over 20 s (the figures show the first 5): the nonlinear agents
+        # approach consensus with a time constant of about 2.3 s
+        settle = closed_loop(ocp, result, x0, horizon=20.0, points=2)
+        states = settle["x"].reshape(2, ocp.n_agents, ocp.n_states)
+        spread = float(np.ptp(states[-1], axis=0).max())
+        spread0 = float(np.ptp(states[0], axis=0).max())
+        change = result.history[-1].change if result.history else float("inf")
+        if name == "report":  # the report's own bases: what Sec. 5.1.3 shows
+            claims += [
+                Claim(
+                    "the agents reach consensus under the learned policy",
+                    f"report Sec. 5.1.3, Figure {figure.split('-')[0]}",
+                    spread < 1e-2 * spread0,
+                    f"spread {spread0:.3g} -> {spread:.3g} at t = {settle['t'][-1]:g} s",
+                ),
+                Claim(
+                    "the weights of the single-node approximators converge",
+                    f"report Sec. 5.1.3, Figure {figure.split('-')[-1]}",
+                    change <= 1e-8,
+                    f"last change of the weights {change:.3g} after {result.iterations} "
+                    f"iterations (status {result.status})",
+                ),
+            ]
         summary["cases"][name] = {
             "status": result.status,
             "iterations": result.iterations,
@@ -128,7 +192,8 @@ def optimality_study(
             "final_best_response": [a["best_response"] for a in final],
             "nash_gap_holds": comparison.nash_gap.holds,
             "monotone": comparison.monotone.holds,
+            "last_change": change,
+            "closed_loop_spread": [spread0, spread],
         }
-    with staged_directory(out_dir) as stage:  # beside the reports, which stay as they are
-        write_json(stage / "summary.json", summary)
+    save_study(out_dir, {}, summary, claims)  # beside the reports, which stay as they are
     return summary

@@ -20,7 +20,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from optcoord.apps.adaptive import AdaptiveTracking
-from studies._common import save_study
+from studies._common import Claim, save_study
 from verify.lyapunov import (
     adaptive_lyapunov_identity,
     check_nonincreasing,
@@ -51,7 +51,7 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     run_ = design.simulate([1.0, -1.0, 0.5], 0.0, horizon=horizon, points=3001)
     err = run_.tracking_error
     last = run_.t >= horizon - 10.0
-    summary = {
+    summary: dict[str, Any] = {
         "horizon": horizon,
         "conditions": check_theorem4_conditions(S, B).to_dict(),
         "identity_N3": adaptive_lyapunov_identity(3).holds,
@@ -80,7 +80,20 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     axes[5].set_ylabel("w^_ij (Fig. 23)")
     axes[5].set_xlabel("t (s)")
     fig.tight_layout()
-    save_study(out_dir, {"adaptive": fig}, summary)
+    ratio = summary["max_tracking_error_last_10s"] / summary["max_tracking_error_initial"]
+    claims = [
+        Claim(
+            "under Theorem 4's conditions every agent tracks the reference and V (52) never rises",
+            "report Sec. 5.3, Theorem 4, Figures 18-23",
+            summary["conditions"]["holds"]
+            and summary["lyapunov_nonincreasing"]["holds"]
+            and ratio < 0.1,
+            f"conditions {summary['conditions']['holds']}; V non-increasing "
+            f"{summary['lyapunov_nonincreasing']['holds']}; tracking error over the last 10 s "
+            f"{ratio:.3g} of the initial",
+        )
+    ]
+    save_study(out_dir, {"adaptive": fig}, summary, claims)
     return summary
 
 

@@ -28,7 +28,7 @@ from matplotlib.patches import Polygon
 from optcoord.apps.coverage import deploy_chained, deploy_gradient
 from optcoord.apps.coverage_geometry import ConvexPolygon, voronoi_cells
 from optcoord.model.network import range_topology
-from studies._common import save_study
+from studies._common import Claim, save_study
 from verify.coverage import check_centroidal, check_cost_nonincreasing
 
 SQUARE = ConvexPolygon([[0, 0], [4, 0], [4, 4], [0, 4]])
@@ -80,7 +80,7 @@ def _full(out_dir: str | Path, steps: int) -> dict[str, Any]:
     facing[2, 2] = 0.3
     chained = deploy_chained(SQUARE, facing, sample_time=0.1, max_steps=steps)
     offsets = chained.poses[-1][:, :2] - chained.centroids[-1]
-    summary = {
+    summary: dict[str, Any] = {
         "five_full_communication": {
             "x0": FIVE,
             "status": full.status,
@@ -113,8 +113,32 @@ def _full(out_dir: str | Path, steps: int) -> dict[str, Any]:
             )
         },
         summary,
+        _claims_full(summary),
     )
     return summary
+
+
+def _claims_full(summary: dict[str, Any]) -> list[Claim]:
+    full, chained = summary["five_full_communication"], summary["five_consensus_based_chained"]
+    return [
+        Claim(
+            "with full communication the gradient law lowers the coverage cost (73) and the "
+            "robots reach a centroidal Voronoi configuration",
+            "deployment paper, Sec. IV, Figures 28-30",
+            full["cost_nonincreasing"]["holds"] and full["centroidal"]["holds"],
+            f"{full['cost_nonincreasing']['message']}; {full['centroidal']['message']}",
+        ),
+        Claim(
+            "the consensus-based centroid control (15)-(20) in chained form drives the robots "
+            "to their centroids",
+            "deployment paper, Sec. III.B, Algorithm 1",
+            chained["largest_distance_to_centroid"] < 1e-3,
+            f"largest distance to a centroid {chained['largest_distance_to_centroid']:.3g}",
+            expected=False,
+            why="(17)-(19) are consensus steps on x_i - C_i: they make the robots' offsets from "
+            "their centroids agree, not vanish (docs/applications.md)",
+        ),
+    ]
 
 
 def _limited(out_dir: str | Path, steps: int) -> dict[str, Any]:
@@ -128,7 +152,7 @@ def _limited(out_dir: str | Path, steps: int) -> dict[str, Any]:
     limited = deploy_gradient(
         SQUARE, ring, sample_time=0.05, gain=0.2, max_steps=steps, comm_range=r_c
     )
-    summary = {
+    summary: dict[str, Any] = {
         "ten_limited_range": {
             "x0": ring,
             "comm_range": r_c,
@@ -146,6 +170,22 @@ def _limited(out_dir: str | Path, steps: int) -> dict[str, Any]:
         out_dir,
         {"ten_limited_range": _figure(limited, f"10 robots, r_c = {r_c} (Figures 31-33)", r_c)},
         summary,
+        [
+            Claim(
+                "ten robots with a limited communication range deploy over the region: from the "
+                "ring C(0) they reach a configuration centroidal in the cells they compute",
+                "deployment paper, Sec. IV, Figures 31-33",
+                summary["ten_limited_range"]["centroidal_with_local_cells"]["holds"],
+                f"{limited.status} after {limited.t.size - 1} steps; "
+                + summary["ten_limited_range"]["centroidal_with_local_cells"]["message"],
+                expected=False,
+                why="optcoord's cells use the communication range only; the paper also limits "
+                "sensing to a disc of radius r_s around each robot, which is not modelled yet. "
+                "Without it a robot that loses its neighbours (r_c = 0.7 is shorter than the "
+                "spacing of a spread configuration) sees all of Q and heads for its centre, so "
+                "no spread centroidal configuration exists for this r_c",
+            )
+        ],
     )
     return summary
 

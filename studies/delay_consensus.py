@@ -20,7 +20,7 @@ from optcoord.consensus.gains import GainSettings, GainSynthesizer
 from optcoord.consensus.simulation import simulate_event_driven
 from optcoord.jobs.synth_gains import verify_trajectory
 from optcoord.model.network import SwitchingSequence
-from studies._common import save_study, spread_figure
+from studies._common import Claim, save_study, spread_figure
 from studies.example1 import SEQUENCE_5, X0
 from verify.completeness import check_sequence
 
@@ -75,7 +75,24 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
                 "lyapunov_message": lyap.message,
             }
         figures[name] = spread_figure(runs, title=f"{name}: delayed sign consensus")
-    save_study(out_dir, figures, summary)
+    theorem2 = {name: runs["Theorem 2 gains"] for name, runs in summary["cases"].items()}
+    claims = [
+        Claim(
+            "with delays, Theorem 2 gains (17)-(19) reach consensus",
+            "report Sec. 4.2.2, Theorem 2",
+            all(
+                r["spread_end"] < 1e-2 * r["spread_initial"]
+                and r["gain_conditions_hold"]
+                and r["lyapunov_holds"]
+                for r in theorem2.values()
+            ),
+            "; ".join(
+                f"{name}: {r['spread_initial']:.3g} -> {r['spread_end']:.3g}"
+                for name, r in theorem2.items()
+            ),
+        )
+    ]
+    save_study(out_dir, figures, summary, claims)
     return summary
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import html
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -63,7 +64,8 @@ def run_demo(out_dir: str | Path) -> bool:
 
     Returns True when every verdict agrees with the report.
     """
-    rows, summary = [], []
+    rows: list[str] = []
+    summary: list[dict[str, Any]] = []
     for case in DEMO_CASES:
         problem = load_problem(example_path(case.file))
         net = problem.network
@@ -103,23 +105,53 @@ def run_demo(out_dir: str | Path) -> bool:
                 tree,
             )
         )
-    all_agree = all(s["agrees"] for s in summary)
     with staged_directory(out_dir) as stage:
         studies = _run_studies(stage)
-        page = _page(rows, all_agree).replace("</body>", _studies_html(stage, studies) + "</body>")
+        tally = _tally(summary, studies)
+        page = _page(rows, tally).replace("</body>", _studies_html(stage, studies) + "</body>")
         (stage / "index.html").write_text(page)
         write_json(
             stage / "demo.json",
-            {"all_agree_with_report": all_agree, "cases": summary, "studies": studies},
+            {
+                "all_agree_with_report": tally["all_agree"],
+                "tally": tally,
+                "cases": summary,
+                "studies": studies,
+            },
         )
-    return all_agree
+    return bool(tally["all_agree"])
 
 
-def _run_studies(stage: Path) -> dict[str, dict[str, object]]:
+def _tally(cases: list[dict[str, Any]], studies: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """What agrees with the report: every completeness case and every claim of every study."""
+    from studies import claims_agree
+
+    claims = [c for s in studies.values() for c in s.get("claims", [])]
+    return {
+        "cases": len(cases),
+        "cases_agreeing": sum(bool(c["agrees"]) for c in cases),
+        "studies": len(studies),
+        "studies_agreeing": sum(claims_agree(s) for s in studies.values()),
+        "claims": len(claims),
+        "claims_reproduced": sum(bool(c["reproduced"]) for c in claims),
+        "claims_declared_not_reproduced": sum(not c["expected"] for c in claims),
+        "disagreeing": [
+            f"{name}: {c['statement']}"
+            for name, s in studies.items()
+            for c in s.get("claims", [])
+            if not c["agrees"]
+        ]
+        + [f"{c['title']}: completeness" for c in cases if not c["agrees"]],
+        "all_agree": all(bool(c["agrees"]) for c in cases)
+        and all(claims_agree(s) for s in studies.values()),
+    }
+
+
+def _run_studies(stage: Path) -> dict[str, dict[str, Any]]:
     """The sign-consensus studies at full size (each takes seconds), in ``stage/studies``."""
     from studies import STUDIES, run_study
 
-    results = {}
+    results: dict[str, dict[str, Any]] = {}
     for name in STUDIES:
         out = stage / "studies" / name
         # the optimality studies run at reduced size in the demo (their full size is minutes)
@@ -128,7 +160,7 @@ def _run_studies(stage: Path) -> dict[str, dict[str, object]]:
     return results
 
 
-def _studies_html(stage: Path, studies: dict[str, dict[str, object]]) -> str:
+def _studies_html(stage: Path, studies: dict[str, dict[str, Any]]) -> str:
     """A section per study: its figures (linked files beside the page) and its summary."""
     parts = [
         "<h1>Studies (report Sec. 4.2 and 5.1-5.2)</h1>",
@@ -189,11 +221,19 @@ def _case_html(
 </section>"""
 
 
-def _page(rows: list[str], all_agree: bool) -> str:
+def _page(rows: list[str], tally: dict[str, Any]) -> str:
+    counts = (
+        f"the {tally['cases']} completeness cases and the {tally['claims']} claims of the "
+        f"{tally['studies']} studies ({tally['claims_reproduced']} reproduced, "
+        f"{tally['claims_declared_not_reproduced']} declared not reproducible, each with its "
+        "reason)"
+    )
     status = (
-        "Every verdict agrees with the report."
-        if all_agree
-        else "Some verdicts disagree with the report; see below."
+        f"Every verdict agrees with what optcoord declares of the report: {counts}."
+        if tally["all_agree"]
+        else "Some verdicts disagree with the report: "
+        + html.escape("; ".join(tally["disagreeing"]))
+        + f". Counted: {counts}."
     )
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>optcoord demo</title>

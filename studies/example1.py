@@ -19,7 +19,7 @@ from optcoord.consensus.gains import GainSettings, GainSynthesizer
 from optcoord.consensus.simulation import simulate_event_driven
 from optcoord.jobs.synth_gains import verify_trajectory
 from optcoord.model.network import SwitchingSequence
-from studies._common import consensus_time, save_study, spread_figure
+from studies._common import Claim, consensus_time, save_study, spread_figure
 
 SEQUENCE_5 = [
     [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
@@ -67,7 +67,31 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
             title="Example 1, Theorem 1 gains: consensus",
         ),
     }
-    save_study(out_dir, figures, summary)
+    standard, balanced, choice = (summary["runs"][k] for k in ("standard", "balanced", "report"))
+    spread0 = float(np.ptp(X0))
+    claims = [
+        Claim(
+            "with the standard gain (11) the agents do not reach consensus",
+            "report Sec. 4.2.1, Example 1, Figure 1",
+            standard["spread_min_second_half"] > 0.05 * spread0 and not standard["lyapunov_holds"],
+            f"spread stays at {standard['spread_min_second_half']:.3g} (initial {spread0:.3g}); "
+            f"contraction: {standard['lyapunov_holds']}",
+        ),
+        Claim(
+            "Theorem 1 gains reach consensus under the same sequence",
+            "report Sec. 4.2.2, Figure 2",
+            all(
+                r["spread_end"] < 1e-3 * spread0
+                and r["gain_conditions_hold"]
+                and r["lyapunov_holds"]
+                for r in (balanced, choice)
+            ),
+            f"spread at t = {horizon:g} s: {balanced['spread_end']:.3g} (balanced), "
+            f"{choice['spread_end']:.3g} (the report's choice (12)); conditions and contraction "
+            "checked",
+        ),
+    ]
+    save_study(out_dir, figures, summary, claims)
     return summary
 
 

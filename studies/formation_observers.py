@@ -27,7 +27,7 @@ from matplotlib.figure import Figure
 
 from optcoord.apps.formation import chained_formation
 from optcoord.model.network import SwitchingSequence
-from studies._common import save_study
+from studies._common import Claim, save_study
 from verify.observers import check_observer_gains
 
 SEQUENCE_8 = [
@@ -102,7 +102,25 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     ax_err.set_ylabel("formation error")
     ax_err.legend(fontsize=6)
     fig.tight_layout()
-    save_study(out_dir, {"formation_chained": fig}, summary)
+    tree = summary["variants"]["tree gains, margin 4, plain chained form"]
+    claims = [
+        Claim(
+            "with distributed finite-time observers the robots estimate the leader and reach "
+            "the formation (Theorem 5)",
+            "report Sec. 6.1.4-6.1.5; formation paper, Theorem 1 and Figure 27",
+            tree["observer_error_last_10s"] < 0.5 and tree["formation_error_end"] < 0.1,
+            f"best variant (tree gains, margin 4): observer error over the last 10 s "
+            f"{tree['observer_error_last_10s']:.3g}, formation error at the end "
+            f"{tree['formation_error_end']:.3g}; (12)-(13) violated at "
+            f"{tree['instants_violating_12_13']} of {tree['instants']} instants",
+            expected=False,
+            why="the observer conditions (12)-(13) need every robot to have a link at every "
+            "instant; the report's sequence (8) leaves a robot without one at every instant, so "
+            "Theorem 5's assumption fails and the observers lag by the time spent disconnected "
+            "(the estimates stay within a neighbourhood, the formation error does not vanish)",
+        )
+    ]
+    save_study(out_dir, {"formation_chained": fig}, summary, claims)
     return summary
 
 

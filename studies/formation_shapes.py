@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 
 from optcoord.apps.formation import MovingFrame, sign_formation
 from optcoord.model.network import SwitchingSequence
-from studies._common import save_study
+from studies._common import Claim, save_study
 
 S = [[1, 1, 0, 0], [0, 1, 1, 0], [0, 0, 1, 1], [1, 0, 0, 1]]
 SHAPES = {
@@ -52,7 +52,7 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     for k, name in enumerate(SHAPES):
         end = (k + 1) * hold
         at_end[name] = float(err[np.searchsorted(result.t, end - 1e-9) - 1])
-    summary = {
+    summary: dict[str, Any] = {
         "status": result.status,
         "hold_s": hold,
         "formation_error_at_end": at_end,
@@ -72,7 +72,16 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     ax_err.set_xlabel("t (s)")
     ax_err.set_ylabel("formation error (m)")
     fig.tight_layout()
-    save_study(out_dir, {"formation_sign": fig}, summary)
+    claims = [
+        Claim(
+            "the formation changes from rectangle to line to rhombus and converges to one point",
+            "experimental-validation paper, Figure 11; report Sec. 6.1.3",
+            result.status == "completed" and max(at_end.values()) < 1e-6,
+            "formation error at the end of each phase: "
+            + ", ".join(f"{k} {v:.2g}" for k, v in at_end.items()),
+        )
+    ]
+    save_study(out_dir, {"formation_sign": fig}, summary, claims)
     return summary
 
 

@@ -28,7 +28,7 @@ from optcoord.consensus.simulation import (
 )
 from optcoord.consensus.trajectory import Trajectory
 from optcoord.model.network import SwitchingSequence
-from studies._common import consensus_time, save_study, spread_figure
+from studies._common import Claim, consensus_time, save_study, spread_figure
 from verify.completeness import check_sequence
 from verify.lyapunov import check_extremes_monotone
 
@@ -112,7 +112,41 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
         title="Four agents, sequence (18): sign vs linear control",
         coordinate_names=("x", "y"),
     )
-    save_study(out_dir, {"four_robots": fig}, summary)
+    r = summary["runs"]
+    t14, t1 = r["sign control, gain (14)"], r["sign control, Theorem 1 gains (balanced)"]
+    linear = r["linear control (10), gain (14)"]
+    claims = [
+        Claim(
+            "the switching sequence (18) is sequentially complete",
+            "experimental-validation paper, (18)-(19)",
+            summary["sequence_complete"],
+            f"check_sequence: {summary['sequence_complete']}",
+        ),
+        Claim(
+            "sign control with gain (14) reaches consensus (3.6 s in the paper)",
+            "experimental-validation paper, Sec. IV",
+            t14["consensus_time_s"] is not None,
+            f"1% consensus time {t14['consensus_time_s']}; spread at the end "
+            f"{np.round(t14['spread_end'], 3).tolist()}",
+            expected=False,
+            why="a neighbour tied with the agent at t_k resists as soon as it moves, so with "
+            "equal gains the agent sticks: a Filippov equilibrium that is not consensus, not "
+            "covered by the proof's (21) (docs/sign-consensus.md); Theorem 1 gains with tied "
+            "links at zero gain remove it",
+        ),
+        Claim(
+            "sign control reaches consensus faster than linear control (3.6 s against 4.7 s)",
+            "experimental-validation paper, Sec. IV",
+            t1["consensus_time_s"] is not None
+            and (
+                linear["consensus_time_s"] is None
+                or t1["consensus_time_s"] < linear["consensus_time_s"]
+            ),
+            f"1% consensus: sign control with Theorem 1 gains {t1['consensus_time_s']}, linear "
+            f"control {linear['consensus_time_s']} (None: not within {horizon:g} s)",
+        ),
+    ]
+    save_study(out_dir, {"four_robots": fig}, summary, claims)
     return summary
 
 

@@ -26,7 +26,7 @@ from matplotlib.figure import Figure
 from optcoord.model.agents import preset
 from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.qlearning import make_q_basis, q_policy_iteration, td_q_learning
-from studies._common import save_study
+from studies._common import Claim, save_study
 
 T, Q_D, R_D, GAMMA, ALPHA = 0.05, 10.0, 5.0, 0.98, 0.5
 RING = np.array([[1, 1, 0], [0, 1, 1], [1, 0, 1]]).astype(bool) & ~np.eye(3, dtype=bool)
@@ -72,7 +72,7 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
         ]
     )
     reference = np.array([h[0, 0], 2 * h[0, 1], h[1, 1]])
-    summary = {
+    summary: dict[str, Any] = {
         "parameters": {"T": T, "Q_D": Q_D, "R_D": R_D, "gamma": GAMMA, "alpha": ALPHA},
         "report_q_td": {
             "status": td.status,
@@ -103,7 +103,24 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     ax_b.set_title("quadratic Q-functions, batch projection (5.2.2)", fontsize=9)
     ax_b.set_xlabel("t (s)")
     fig.tight_layout()
-    save_study(out_dir, {"qlearning": fig}, summary)
+    report_q = summary["report_q_td"]
+    claims = [
+        Claim(
+            "cooperative Q-learning with the one-parameter Q-functions and the TD rule (41) "
+            "reaches consensus (T = 0.05, Q_D = 10, R_D = 5, gamma = 0.98, alpha = 0.5)",
+            "report Sec. 5.2.2, Figures 14-17",
+            report_q["status"] == "completed"
+            and report_q["spread_last"] < 0.1 * report_q["spread_initial"],
+            f"{report_q['status']}: {report_q['message']}; spread {report_q['spread_initial']:.3g}"
+            f" -> {report_q['spread_last']:.3g}",
+            expected=False,
+            why="the stated controls do not follow from the stated Q-function (a known defect "
+            "listed with the report); the minimiser of the Q-function actually used is "
+            "u_i = -(x_j - x_i)/2 whatever theta is, which moves the agents apart "
+            "(docs/policy-iteration.md)",
+        ),
+    ]
+    save_study(out_dir, {"qlearning": fig}, summary, claims)
     return summary
 
 

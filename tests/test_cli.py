@@ -127,5 +127,18 @@ def test_demo_writes_a_page_that_agrees_with_the_report(tmp_path, capsys):
     # the studies' figures sit beside the page and every one it links exists
     linked = re.findall(r'src="(studies/[^"]+\.png)"', page)
     assert len(linked) >= 6 and all((out / p).is_file() for p in linked)
-    assert set(summary["studies"]) >= {"example1", "delay_consensus", "four_robots"}
+    from studies import STUDIES
+
+    assert set(summary["studies"]) == set(STUDIES)
+    # the sentence covers every study: each declares claims, and each claim agrees
+    claims = [c for st in summary["studies"].values() for c in st["claims"]]
+    assert all(st["claims"] for st in summary["studies"].values())
+    tally = summary["tally"]
+    assert tally["cases"] == 4 and tally["studies"] == len(STUDIES)
+    assert tally["claims"] == len(claims) and tally["disagreeing"] == []
+    assert tally["claims_declared_not_reproduced"] == sum(not c["expected"] for c in claims)
+    assert (
+        f"the 4 completeness cases and the {len(claims)} claims of the {len(STUDIES)} studies"
+        in page
+    )
     assert "index.html" in capsys.readouterr().out

@@ -2,11 +2,12 @@ import json
 
 import pytest
 
-from studies import STUDIES, delay_consensus, example1, four_robots
+from studies import STUDIES, claim_lines, claims_agree, delay_consensus, example1, four_robots
 
 
 def test_example_1_outcomes(tmp_path):
     summary = example1.run(tmp_path / "ex1", quick=True)
+    assert claims_agree(summary), claim_lines(summary)
     standard, theorem = summary["runs"]["standard"], summary["runs"]["balanced"]
     assert standard["spread_min_second_half"] == pytest.approx(0.01, abs=1e-12)
     assert not standard["lyapunov_holds"] and not standard["gain_conditions_hold"]
@@ -19,6 +20,7 @@ def test_example_1_outcomes(tmp_path):
 
 def test_delay_study_theorem_2_gains_reach_consensus(tmp_path):
     summary = delay_consensus.run(tmp_path / "d", quick=True)
+    assert claims_agree(summary), claim_lines(summary)
     for runs in summary["cases"].values():
         t2 = runs["Theorem 2 gains"]
         assert t2["gain_conditions_hold"] and t2["lyapunov_holds"]
@@ -28,6 +30,7 @@ def test_delay_study_theorem_2_gains_reach_consensus(tmp_path):
 
 def test_four_robots(tmp_path):
     summary = four_robots.run(tmp_path / "r", quick=True)
+    assert claims_agree(summary), claim_lines(summary)
     assert summary["sequence_complete"]
     theorem = summary["runs"]["sign control, Theorem 1 gains (balanced)"]
     assert theorem["consensus_time_s"] is not None and theorem["extremes_monotone"]
@@ -61,6 +64,7 @@ def test_mpi_linear_reports(tmp_path):
     from studies import mpi_linear
 
     summary = mpi_linear.run(tmp_path / "m", quick=True)
+    assert claims_agree(summary), claim_lines(summary)
     full = summary["cases"]["quadratic_full_information"]
     assert max(abs(g) for g in full["final_gaps"]) < 1e-6  # full information: Nash, no gap
     assert all(g is not None and g > -1e-9 for g in summary["cases"]["report"]["final_gaps"])
@@ -76,6 +80,7 @@ def test_qlearning_study(tmp_path):
     from studies import qlearning
 
     summary = qlearning.run(tmp_path / "q", quick=True)
+    assert claims_agree(summary), claim_lines(summary)
     assert summary["report_q_td"]["status"] == "diverged"
     assert summary["quadratic_q_batch"]["spread_after_rollout"] < 1e-3
     assert summary["dare_reference_single_agent"]["relative_error"] < 1e-9
@@ -85,6 +90,7 @@ def test_adaptive_study(tmp_path):
     from studies import adaptive_tracking
 
     summary = adaptive_tracking.run(tmp_path / "a", quick=True)
+    assert claims_agree(summary), claim_lines(summary)
     assert summary["conditions"]["holds"] and summary["identity_N3"]
     assert summary["lyapunov_nonincreasing"]["holds"]
     assert summary["max_tracking_error_last_10s"] < 0.1 * summary["max_tracking_error_initial"]
@@ -94,7 +100,10 @@ def test_coverage_study(tmp_path):
     from studies import run_study
 
     summary = run_study("coverage_full", tmp_path / "c", quick=True)
-    summary.update(run_study("coverage_limited", tmp_path / "l", quick=True))
+    assert claims_agree(summary), claim_lines(summary)
+    limited = run_study("coverage_limited", tmp_path / "l", quick=True)
+    assert claims_agree(limited), claim_lines(limited)
+    summary.update(limited)
     five = summary["five_full_communication"]
     assert five["status"] == "converged"
     assert five["cost_nonincreasing"]["holds"] and five["centroidal"]["holds"]
@@ -107,6 +116,7 @@ def test_formation_shapes_study(tmp_path):
     from studies import formation_shapes
 
     summary = formation_shapes.run(tmp_path / "f", quick=True)
+    assert claims_agree(summary), claim_lines(summary)
     assert summary["status"] == "completed"
     assert max(summary["formation_error_at_end"].values()) < 1e-9
     assert summary["formation_error_initial"] > 0.5
@@ -116,8 +126,58 @@ def test_formation_observers_study(tmp_path):
     from studies import formation_observers
 
     summary = formation_observers.run(tmp_path / "fc", quick=True)
+    assert claims_agree(summary), claim_lines(summary)
     for v in summary["variants"].values():
         assert v["status"] in ("completed", "singular")
         assert v["instants_violating_12_13"] > 0  # sequence (8) leaves robots without links
     tree = summary["variants"]["tree gains, margin 4, plain chained form"]
     assert tree["observer_error_last_10s"] < 0.5
+
+
+def test_mpi_nonlinear_claims(tmp_path):
+    from studies import mpi_nonlinear
+
+    summary = mpi_nonlinear.run(tmp_path / "n", quick=True)
+    assert claims_agree(summary), claim_lines(summary)
+    assert [c["reproduced"] for c in summary["claims"]] == [True, True]
+
+
+def _fake_study(out_dir, *, quick=False):
+    from studies._common import Claim, save_study
+
+    summary = {"quick": quick}
+    reproduced = FAKE["reproduced"]
+    claim = Claim("a thing the report states", "report Sec. 0", reproduced, "measured 1.0")
+    save_study(out_dir, {}, summary, [claim])
+    return summary
+
+
+FAKE = {"reproduced": True}
+
+
+@pytest.mark.parametrize(("reproduced", "status"), [(True, 0), (False, 1)])
+def test_study_exits_1_when_a_claim_disagrees(tmp_path, monkeypatch, capsys, reproduced, status):
+    from optcoord.cli import main
+
+    monkeypatch.setitem(STUDIES, "example1", "test_studies:_fake_study")
+    monkeypatch.setitem(FAKE, "reproduced", reproduced)
+    assert main(["study", "example1", "--out", str(tmp_path / "s")]) == status
+    out = capsys.readouterr().out
+    head = "REPRODUCED: " if reproduced else "NOT REPRODUCED (unexpected): "
+    assert head + "a thing the report states [report Sec. 0]: measured 1.0" in out
+    saved = json.loads((tmp_path / "s" / "summary.json").read_text())
+    assert saved["claims"][0]["agrees"] is reproduced
+
+
+def test_a_claim_agrees_with_its_declaration_in_both_directions():
+    from studies._common import Claim
+
+    assert Claim("s", "src", True, "m").agrees
+    assert not Claim("s", "src", False, "m").agrees
+    assert Claim("s", "src", False, "m", expected=False, why="w").agrees
+    assert not Claim("s", "src", True, "m", expected=False, why="w").agrees
+    assert not claims_agree({"claims": []}) and not claims_agree({})
+    with pytest.raises(ValueError, match="at least one claim"):
+        from studies._common import save_study
+
+        save_study("unused", {}, {}, [])
