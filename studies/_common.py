@@ -117,7 +117,6 @@ def optimality_study(
     from optcoord.io.problem_file import load_problem
     from optcoord.jobs.optimality import compare_iterates
     from optcoord.optimal.admissibility import default_policies
-    from optcoord.optimal.bases import make_basis
     from optcoord.optimal.collocation import CollocationSettings
     from optcoord.optimal.lq_oracles import linear_network
     from optcoord.optimal.network_ocp import NetworkOCP
@@ -129,20 +128,7 @@ def optimality_study(
     policies, why = default_policies(ocp)
     if policies is None:
         raise RuntimeError(f"{example}: {why}")
-    cases: dict[str, list[Any]] = {
-        "report": [
-            make_basis("report", i, ocp.neighbours(i), ocp.n_states) for i in range(ocp.n_agents)
-        ],
-        "polynomial": [
-            make_basis("polynomial", i, ocp.neighbours(i), ocp.n_states)
-            for i in range(ocp.n_agents)
-        ],
-    }
-    if full_information:
-        everyone = [[j for j in range(ocp.n_agents) if j != i] for i in range(ocp.n_agents)]
-        cases["quadratic_full_information"] = [
-            make_basis("quadratic", i, everyone[i], ocp.n_states) for i in range(ocp.n_agents)
-        ]
+    cases = _cases(ocp, full_information)
     settings = PISettings(
         samples=60 if quick else 200, max_iterations=12 if quick else 40, epsilon=1e-14
     )
@@ -154,9 +140,12 @@ def optimality_study(
     for name, bases in cases.items():
         result = policy_iteration(ocp, bases, policies, settings=settings)
         iterates = [rec.theta for rec in result.history]
-        if quick:
-            iterates = iterates[:1] + iterates[-1:]
-        comparison = compare_iterates(ocp, bases, iterates, [x0], collocation=colloc, lq=lq)
+        numbers = list(range(1, len(iterates) + 1))
+        if quick and len(iterates) > 3:  # the first and the last two, labelled as they are
+            iterates, numbers = iterates[:1] + iterates[-2:], numbers[:1] + numbers[-2:]
+        comparison = compare_iterates(
+            ocp, bases, iterates, [x0], collocation=colloc, lq=lq, iterations=numbers
+        )
         loop = closed_loop(ocp, result, x0)
         data = write_report(Path(out_dir) / name, problem.source, result, comparison, loop)
         final = data["iterations"][-1]["agents"]
@@ -168,21 +157,7 @@ def optimality_study(
         spread0 = float(np.ptp(states[0], axis=0).max())
         change = result.history[-1].change if result.history else float("inf")
         if name == "report":  # the report's own bases: what Sec. 5.1.3 shows
-            claims += [
-                Claim(
-                    "the agents reach consensus under the learned policy",
-                    f"report Sec. 5.1.3, Figure {figure.split('-')[0]}",
-                    spread < 1e-2 * spread0,
-                    f"spread {spread0:.3g} -> {spread:.3g} at t = {settle['t'][-1]:g} s",
-                ),
-                Claim(
-                    "the weights of the single-node approximators converge",
-                    f"report Sec. 5.1.3, Figure {figure.split('-')[-1]}",
-                    change <= 1e-8,
-                    f"last change of the weights {change:.3g} after {result.iterations} "
-                    f"iterations (status {result.status})",
-                ),
-            ]
+            claims += _pi_claims(figure, (spread0, spread), float(settle["t"][-1]), result)
         summary["cases"][name] = {
             "status": result.status,
             "iterations": result.iterations,
@@ -197,3 +172,47 @@ def optimality_study(
         }
     save_study(out_dir, {}, summary, claims)  # beside the reports, which stay as they are
     return summary
+
+
+def _pi_claims(
+    figure: str, spreads: tuple[float, float], horizon: float, result: Any
+) -> list[Claim]:
+    """Sec. 5.1.3's statements about policy iteration with the report's single-node bases."""
+    spread0, spread = spreads
+    change = result.history[-1].change if result.history else float("inf")
+    return [
+        Claim(
+            "the agents reach consensus under the learned policy",
+            f"report Sec. 5.1.3, Figure {figure.split('-')[0]}",
+            spread < 1e-2 * spread0,
+            f"spread {spread0:.3g} -> {spread:.3g} at t = {horizon:g} s",
+        ),
+        Claim(
+            "the weights of the single-node approximators converge",
+            f"report Sec. 5.1.3, Figure {figure.split('-')[-1]}",
+            change <= 1e-8,
+            f"last change of the weights {change:.3g} after {result.iterations} "
+            f"iterations (status {result.status})",
+        ),
+    ]
+
+
+def _cases(ocp: Any, full_information: bool) -> dict[str, list[Any]]:
+    """The bases compared: the report's, a neighbourhood polynomial, full information."""
+    from optcoord.optimal.bases import make_basis
+
+    cases: dict[str, list[Any]] = {
+        "report": [
+            make_basis("report", i, ocp.neighbours(i), ocp.n_states) for i in range(ocp.n_agents)
+        ],
+        "polynomial": [
+            make_basis("polynomial", i, ocp.neighbours(i), ocp.n_states)
+            for i in range(ocp.n_agents)
+        ],
+    }
+    if full_information:
+        everyone = [[j for j in range(ocp.n_agents) if j != i] for i in range(ocp.n_agents)]
+        cases["quadratic_full_information"] = [
+            make_basis("quadratic", i, everyone[i], ocp.n_states) for i in range(ocp.n_agents)
+        ]
+    return cases

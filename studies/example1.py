@@ -67,9 +67,16 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
             title="Example 1, Theorem 1 gains: consensus",
         ),
     }
-    standard, balanced, choice = (summary["runs"][k] for k in ("standard", "balanced", "report"))
+    claims = _claims(summary, horizon)
+    save_study(out_dir, figures, summary, claims)
+    return summary
+
+
+def _claims(summary: dict[str, Any], horizon: float) -> list[Claim]:
+    """What the report states, and whether this run reproduces it."""
     spread0 = float(np.ptp(X0))
-    claims = [
+    standard, balanced, choice = (summary["runs"][k] for k in ("standard", "balanced", "report"))
+    return [
         Claim(
             "with the standard gain (11) the agents do not reach consensus",
             "report Sec. 4.2.1, Example 1, Figure 1",
@@ -91,8 +98,6 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
             "checked",
         ),
     ]
-    save_study(out_dir, figures, summary, claims)
-    return summary
 
 
 def main() -> None:

@@ -102,8 +102,15 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     ax_err.set_ylabel("formation error")
     ax_err.legend(fontsize=6)
     fig.tight_layout()
+    claims = _claims(summary)
+    save_study(out_dir, {"formation_chained": fig}, summary, claims)
+    return summary
+
+
+def _claims(summary: dict[str, Any]) -> list[Claim]:
+    """What the report states, and whether this run reproduces it."""
     tree = summary["variants"]["tree gains, margin 4, plain chained form"]
-    claims = [
+    return [
         Claim(
             "with distributed finite-time observers the robots estimate the leader and reach "
             "the formation (Theorem 5)",
@@ -120,8 +127,6 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
             "(the estimates stay within a neighbourhood, the formation error does not vanish)",
         )
     ]
-    save_study(out_dir, {"formation_chained": fig}, summary, claims)
-    return summary
 
 
 def main() -> None:

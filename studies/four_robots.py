@@ -112,10 +112,17 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
         title="Four agents, sequence (18): sign vs linear control",
         coordinate_names=("x", "y"),
     )
+    claims = _claims(summary, horizon)
+    save_study(out_dir, {"four_robots": fig}, summary, claims)
+    return summary
+
+
+def _claims(summary: dict[str, Any], horizon: float) -> list[Claim]:
+    """What the papers state, and whether this run reproduces it."""
     r = summary["runs"]
     t14, t1 = r["sign control, gain (14)"], r["sign control, Theorem 1 gains (balanced)"]
     linear = r["linear control (10), gain (14)"]
-    claims = [
+    return [
         Claim(
             "the switching sequence (18) is sequentially complete",
             "experimental-validation paper, (18)-(19)",
@@ -146,8 +153,6 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
             f"control {linear['consensus_time_s']} (None: not within {horizon:g} s)",
         ),
     ]
-    save_study(out_dir, {"four_robots": fig}, summary, claims)
-    return summary
 
 
 def main() -> None:

@@ -103,8 +103,15 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     ax_b.set_title("quadratic Q-functions, batch projection (5.2.2)", fontsize=9)
     ax_b.set_xlabel("t (s)")
     fig.tight_layout()
+    claims = _claims(summary)
+    save_study(out_dir, {"qlearning": fig}, summary, claims)
+    return summary
+
+
+def _claims(summary: dict[str, Any]) -> list[Claim]:
+    """What the report states, and whether this run reproduces it."""
     report_q = summary["report_q_td"]
-    claims = [
+    return [
         Claim(
             "cooperative Q-learning with the one-parameter Q-functions and the TD rule (41) "
             "reaches consensus (T = 0.05, Q_D = 10, R_D = 5, gamma = 0.98, alpha = 0.5)",
@@ -120,8 +127,6 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
             "(docs/policy-iteration.md)",
         ),
     ]
-    save_study(out_dir, {"qlearning": fig}, summary, claims)
-    return summary
 
 
 def main() -> None:

@@ -24,7 +24,7 @@ def test_optimal_policy_has_no_gap_and_a_suboptimal_one_a_positive_gap():
         collocation=FAST,
         horizon=30.0,
     )
-    suboptimal, optimal = comparison.iteration(0), comparison.iteration(1)
+    suboptimal, optimal = comparison.iteration(1), comparison.iteration(2)
     for row, x0 in zip(optimal, x0s, strict=True):
         v_star = 0.5 * x0[0] ** 2 + x0[1] ** 2
         assert row.best_response == pytest.approx(v_star, rel=1e-5)
@@ -67,7 +67,7 @@ def test_lq_ring_references_agree_and_pi_iterates_are_compared():
         collocation=CollocationSettings(horizon=30, intervals=200),
         lq=lq,
     )
-    for row in comparison.iteration(1):
+    for row in comparison.iteration(2):
         assert row.best_response == pytest.approx(row.riccati_best_response, rel=1e-5)
         # full information at the PI fixed point: the policy is the Nash equilibrium
         assert row.actual == pytest.approx(row.nash_value, rel=1e-6)
@@ -137,7 +137,7 @@ def test_the_unpatched_pipeline_finds_the_riccati_optimum():
 
     p, _, _ = control.care(np.array([[0.0]]), np.array([[1.0]]), np.array([[2.0]]), 0.5)
     comparison = _learn_and_compare()
-    row = comparison.iteration(1)[0]
+    row = comparison.iteration(2)[0]
     assert row.actual == pytest.approx(p[0, 0] * 0.64, rel=1e-8)
     assert row.best_response == pytest.approx(p[0, 0] * 0.64, rel=1e-5)
     assert comparison.nash_gap.holds
@@ -153,7 +153,7 @@ def test_a_cost_bug_planted_in_optcoord_is_caught_by_verify(monkeypatch):
 
     monkeypatch.setattr(NetworkOCP, "running_cost", half_pinning)
     comparison = _learn_and_compare()
-    row = comparison.iteration(1)[0]
+    row = comparison.iteration(2)[0]
     # the buggy learner's world is self-consistent: its best response equals its own value
     assert row.best_response == pytest.approx(row.claimed, rel=1e-5)
     # but the checker prices the policy with the problem's cost: (2 + 0.5 K^2) / (2 K) x0^2
@@ -169,7 +169,7 @@ def test_a_dynamics_bug_planted_in_optcoord_is_caught_by_verify(monkeypatch):
         NetworkOCP, "dynamics", lambda self, x, u: original(self, x, [2 * v for v in u])
     )
     comparison = _learn_and_compare()
-    row = comparison.iteration(1)[0]
+    row = comparison.iteration(2)[0]
     # the learner's best response is priced in its doubled-input world (P = 0.5: 0.32 from
     # x0 = 0.8); the checker integrates the problem's own x' = u under the same policy
     assert row.best_response == pytest.approx(0.5 * 0.64, rel=1e-5)
@@ -210,3 +210,37 @@ def test_verify_rejects_plain_data_it_cannot_use():
     data["agents"][0]["f"] = ["__import__('os').getcwd()"]
     with pytest.raises(InvalidInput, match="not allowed"):
         check(data, basis, [[[1.0]]], [[0.8]], ref)
+
+
+def test_iterates_are_labelled_by_their_real_numbers(tmp_path):
+    from optcoord.io.optimality_report import write_report
+    from optcoord.optimal.policy_iteration import PIResult
+    from optcoord.optimal.references import basis_data, problem_data
+    from verify.optimality import compare_iterates as check
+
+    ocp = _pinned_integrator()
+    basis = [make_basis("quadratic", 0, [], 1, pinned=1.0)]
+    data, bases = problem_data(ocp), basis_data(basis)
+    ref = {"best_response": 0.64, "status": "Solve_Succeeded", "best_response_tail": 0.0}
+    thetas = [[[2.0]], [[1.0 + 1e-6]], [[1.0]]]
+    # the first and the last two of twelve iterations: rows carry 1, 11 and 12
+    c = check(data, bases, thetas, [[0.8]], [ref] * 3, horizon=30, iterations=[1, 11, 12])
+    assert sorted({r.iteration for r in c.rows}) == [1, 11, 12]
+    # the change is measured between iterations 11 and 12 (not between 1 and 12, which is 1)
+    assert c.converged.holds and "11 -> 12" in c.converged.message
+    assert c.converged.witness["last_change"] == pytest.approx(1e-12, rel=1e-6)
+    # a gap in the last two labels cannot be read as one iteration's change
+    skip = check(data, bases, thetas[::2], [[0.8]], [ref] * 2, horizon=30, iterations=[1, 12])
+    assert not skip.converged.holds and skip.converged.margin is None
+    assert "not successive" in skip.converged.no_margin
+    result = PIResult("converged", True, "given", (np.array([1.0]),), 12, (), tuple(basis))
+    loop = {
+        "t": np.linspace(0, 1, 3),
+        "x": np.zeros((3, 1)),
+        "u": np.zeros((3, 1)),
+        "cost": np.zeros((3, 1)),
+    }
+    report = write_report(tmp_path / "r", "pinned", result, c, loop)
+    assert [it["iteration"] for it in report["iterations"]] == [1, 11, 12]
+    with pytest.raises(ValueError, match="increasing"):
+        check(data, bases, thetas, [[0.8]], [ref] * 3, iterations=[1, 12, 11])

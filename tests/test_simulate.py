@@ -171,3 +171,25 @@ def test_infeasible_gains_stop_the_run_with_the_reason():
     synth = GainSynthesizer(EXAMPLE_1, settings=GainSettings(link_lower=10.0))
     tr = simulate_event_driven(EXAMPLE_1, X0, synth, horizon=1.0)
     assert tr.status == "gain_failed" and "agent 1" in tr.message and "instant 0" in tr.message
+
+
+def test_inaccurate_lp_gains_make_an_inaccurate_run(monkeypatch):
+    from optcoord.consensus.allocation import LinkLP
+
+    original = LinkLP.solve
+
+    def rough(self, *args):
+        values, status = original(self, *args)
+        return values, "optimal_inaccurate" if status == "optimal" else status
+
+    monkeypatch.setattr(LinkLP, "solve", rough)
+    seq = EXAMPLE_1
+    synth = GainSynthesizer(seq, settings=GainSettings(method="lp"))
+    traj = simulate_event_driven(seq, [0.01, -0.01, 0.1], synth, horizon=1.0)
+    assert traj.status == "inaccurate" and not traj.success
+    assert "solved inaccurately" in traj.message and "instants [0, 1, 2" in traj.message
+    assert {r.status for r in traj.gain_results} == {"inaccurate"}
+    # the same run with accurate solves completes
+    monkeypatch.setattr(LinkLP, "solve", original)
+    traj = simulate_event_driven(seq, [0.01, -0.01, 0.1], synth, horizon=1.0)
+    assert traj.status == "completed" and traj.success

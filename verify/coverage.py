@@ -139,7 +139,7 @@ def check_cost_nonincreasing(
             return Verdict(
                 name,
                 False,
-                -float(np.abs(c - j).max()) if c.shape == j.shape else -np.inf,
+                -float(np.abs(c - j).max()) if c.shape == j.shape else -1.0,
                 tol,
                 None,
                 {"first_time": float(ts[k]), "claimed": float(c.ravel()[k]), "actual": j[k]},

@@ -154,11 +154,12 @@ def check_gain_conditions(
         return Verdict(
             condition=name,
             holds=False,
-            margin=float("nan"),
+            margin=None,
             tolerance=0.0,
             witness=None,
             counterexample={"first_instant": None, "reason": "no switching instants"},
             message="no switching instants with gains: nothing was checked",
+            no_margin="nothing was checked",
         )
     table = gain_condition_table(
         t,
@@ -184,7 +185,7 @@ def check_gain_conditions(
         return Verdict(
             condition=name,
             holds=False,
-            margin=min(worst, float(margin[k, l])),
+            margin=min(worst, float(margin[k, l])) if np.isfinite(margin[k, l]) else -1.0,
             tolerance=0.0,
             witness=None,
             counterexample={
@@ -206,7 +207,11 @@ def check_gain_conditions(
     return Verdict(
         condition=name,
         holds=True,
-        margin=worst,
+        margin=worst if finite.any() else None,
+        no_margin=""
+        if finite.any()
+        else "no bound applied: every agent was equal to all its "
+        "neighbours (case 1) or had none, at every instant",
         tolerance=0.0,
         witness={
             "instants": int(margin.shape[0]),

@@ -118,6 +118,7 @@ def check_contraction(
     *,
     delay_bound: float = 0.0,
     spread_floor: float | None = None,
+    rtol: float = 1e-9,
 ) -> Verdict:
     """Point (b): every complete window contracts the spread, (18)-(19).
 
@@ -128,6 +129,11 @@ def check_contraction(
     window ``[t - r, t]`` (the instantaneous spread when r = 0).  Windows starting at a spread
     below ``spread_floor`` (default ``1e-9`` of the initial spread) are at consensus and
     skipped.
+
+    A window contracts when its factor is at most ``1 - rtol``: a factor within ``rtol`` of 1
+    is no contraction, whichever side of 1 rounding puts it.  The verdict's margin is
+    ``1 - rtol - worst factor``; its tolerance is ``rtol``; the witness or counterexample names
+    the worst window (``worst_window``, ``worst_factor``) as well as the first that fails.
     """
     # Long on purpose: the window search and its verdict share the spread function and the list of
     # windows.
@@ -166,46 +172,54 @@ def check_contraction(
         return Verdict(
             condition="contraction of the spread (18)-(19)",
             holds=False,
-            margin=float("nan"),
-            tolerance=float(floor),
+            margin=None,
+            tolerance=rtol,
             witness=None,
             counterexample={"first_window": None, "reason": "no complete window to check"},
             message="no complete window with a spread above the floor: nothing was checked",
+            no_margin="nothing was checked",
         )
-    worst = max(f for _, f in checked)
-    failing = [(w, f) for w, f in checked if f >= 1.0]
+    (wk, wend), worst = max(checked, key=lambda item: item[1])
+    limit = 1.0 - rtol
+    worst_window = {"worst_window": [wk, wend - 1], "worst_factor": worst}
+    failing = [(w, f) for w, f in checked if f > limit]
     if failing:
         (k, end), f = failing[0]
         return Verdict(
             condition="contraction of the spread (18)-(19)",
             holds=False,
-            margin=1.0 - worst,
-            tolerance=float(floor),
+            margin=limit - worst,
+            tolerance=rtol,
             witness=None,
             counterexample={
                 "first_instant": k,
                 "first_window": [k, end - 1],
                 "factor": f,
                 "failing_windows": len(failing),
+                **worst_window,
             },
             message=(
                 f"no contraction over the complete window of instants {k}..{end - 1}: "
-                f"spread factor {f:.6g} >= 1 ({len(failing)} of {len(checked)} windows)"
+                f"spread factor {f:.6g} > 1 - {rtol:g} ({len(failing)} of {len(checked)} "
+                f"windows; worst: instants {wk}..{wend - 1}, factor {worst:.6g})"
             ),
         )
     return Verdict(
         condition="contraction of the spread (18)-(19)",
         holds=True,
-        margin=1.0 - worst,
-        tolerance=float(floor),
+        margin=limit - worst,
+        tolerance=rtol,
         witness={
             "windows": len(checked),
             "largest_factor": worst,
             "skipped_at_consensus": len(windows) - len(checked),
+            "spread_floor": float(floor),
+            **worst_window,
         },
         counterexample=None,
         message=(
-            f"all {len(checked)} complete windows contract the spread (largest factor {worst:.6g})"
+            f"all {len(checked)} complete windows contract the spread by at least {rtol:g} "
+            f"(worst: instants {wk}..{wend - 1}, factor {worst:.6g})"
         ),
     )
 
@@ -227,11 +241,13 @@ def check_sign_consensus_lyapunov(
     return Verdict(
         condition="Lyapunov decrease and contraction",
         holds=holds,
-        margin=min(a.margin, b.margin) if np.isfinite(b.margin) else a.margin,
+        margin=None,
         tolerance=a.tolerance,
         witness=parts if holds else None,
         counterexample=None if holds else {**parts, "first_failure": failed[0]},
         message="; ".join([a.message, b.message]),
+        no_margin="two conditions in different units: the margins of `monotone` (state units) "
+        "and `contraction` (a factor) are in the witness or counterexample",
     )
 
 

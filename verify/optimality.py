@@ -28,6 +28,7 @@ reference, not a small gap).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -83,6 +84,7 @@ class OptimalityComparison:
     nash_gap: Verdict
 
     def iteration(self, l: int) -> list[AgentComparison]:
+        """The rows of iteration number ``l`` (as labelled; 1 is the first iterate)."""
         return [r for r in self.rows if r.iteration == l]
 
 
@@ -235,6 +237,7 @@ def compare_iterates(
     tail_tolerance: float = 1e-9,
     change_tolerance: float = 1e-10,
     seed: int = 0,
+    iterations: Sequence[int] | None = None,
 ) -> OptimalityComparison:
     """Compare every iterate with the references (module docstring).
 
@@ -254,7 +257,15 @@ def compare_iterates(
         The stated bound on the neglected tail: the running cost left at the end of the
         horizons (of the actual closed loop and of the best response) must be below
         ``tail_tolerance * (1 + best_response)``, else the gap verdict fails and says so.
+    iterations : sequence of int, optional
+        The iteration number of each iterate (increasing; default 1, 2, ...).  Rows are
+        labelled by them; the "weights stopped" verdict needs the last two to be consecutive.
     """
+    labels = (
+        list(range(1, len(iterates) + 1)) if iterations is None else [int(k) for k in iterations]
+    )
+    if len(labels) != len(iterates) or any(b <= a for a, b in itertools.pairwise(labels)):
+        raise InvalidInput(f"iterations: expected {len(iterates)} increasing numbers, got {labels}")
     loop = ClosedLoop(problem, bases)
     x0s = np.atleast_2d(np.asarray(initial_states, dtype=np.float64))
     dim = loop.n_agents * loop.n_states
@@ -270,7 +281,7 @@ def compare_iterates(
     sample_states = centre + rng.uniform(-1, 1, (samples, dim))
     rows: list[AgentComparison] = []
     refs = iter(references)
-    for l, thetas in enumerate(iterates):
+    for l, thetas in zip(labels, iterates, strict=True):
         theta = np.concatenate([np.asarray(t, dtype=np.float64).ravel() for t in thetas])
         if theta.size != sum(loop.sizes):
             raise InvalidInput(f"iterates[{l}]: expected {sum(loop.sizes)} weights")
@@ -304,9 +315,9 @@ def compare_iterates(
     return OptimalityComparison(
         rows=tuple(rows),
         initial_states=x0s,
-        converged=_converged(iterates, change_tolerance),
-        monotone=_monotone(rows, len(iterates)),
-        nash_gap=_gap_verdict(rows, len(iterates) - 1, gap_tolerance, tail_tolerance),
+        converged=_converged(iterates, labels, change_tolerance),
+        monotone=_monotone(rows, labels),
+        nash_gap=_gap_verdict(rows, labels[-1], gap_tolerance, tail_tolerance),
     )
 
 
@@ -314,16 +325,25 @@ def _optional(value: Any) -> float | None:
     return None if value is None else float(value)
 
 
-def _converged(iterates: Sequence[Sequence[ArrayLike]], tol: float) -> Verdict:
+def _converged(iterates: Sequence[Sequence[ArrayLike]], labels: list[int], tol: float) -> Verdict:
+    if len(iterates) >= 2 and labels[-1] - labels[-2] != 1:
+        why = (
+            f"the last two iterates given are iterations {labels[-2]} and {labels[-1]}, not "
+            "successive ones: the change of one iteration cannot be measured"
+        )
+        return Verdict(
+            "weights stopped", False, None, tol, None, {"reason": why}, why, no_margin=why
+        )
     if len(iterates) < 2:
         return Verdict(
             "weights stopped",
             False,
-            float("nan"),
+            None,
             tol,
             None,
             {"reason": "fewer than two iterates"},
             "fewer than two iterates",
+            no_margin="fewer than two iterates: no change to measure",
         )
     last, prev = iterates[-1], iterates[-2]
     change = max(
@@ -337,18 +357,22 @@ def _converged(iterates: Sequence[Sequence[ArrayLike]], tol: float) -> Verdict:
         tol,
         {"last_change": change} if holds else None,
         None if holds else {"last_change": change},
-        f"last change of the weights {change:.3g} ({'<=' if holds else '>'} {tol:g})",
+        f"last change of the weights {change:.3g} ({'<=' if holds else '>'} {tol:g}; "
+        f"iterations {labels[-2]} -> {labels[-1]})",
     )
 
 
-def _monotone(rows: Sequence[AgentComparison], count: int) -> Verdict:
-    """Theorem 3 (31): claimed V_{i,l+1}(x0) <= V_{i,l}(x0)."""
+def _monotone(rows: Sequence[AgentComparison], labels: list[int]) -> Verdict:
+    """Theorem 3 (31): claimed V_{i,l+1}(x0) <= V_{i,l}(x0), between the iterates listed (the
+    inequality chains, so listed iterates need not be successive)."""
     worst, where = 0.0, None
-    previous = {(r.iteration, r.agent, r.state): r for r in rows}
+    by_key = {(r.iteration, r.agent, r.state): r for r in rows}
+    before = dict(zip(labels[1:], labels[:-1], strict=True))
+    count = len(labels)
     for r in rows:
-        if r.iteration == 0:
+        if r.iteration == labels[0]:
             continue
-        prev = previous[(r.iteration - 1, r.agent, r.state)]
+        prev = by_key[(before[r.iteration], r.agent, r.state)]
         rise = r.claimed - prev.claimed
         if rise > worst + 1e-12 * (1 + abs(prev.claimed)):
             worst, where = rise, r
@@ -414,7 +438,7 @@ def _gap_verdict(
     if reason is not None:
         r, extra, message = reason
         where = {"first_agent": r.agent, "state": r.state, **extra}
-        return Verdict(name, False, float("nan"), tol, None, where, message)
+        return Verdict(name, False, None, tol, None, where, message, no_margin=message)
     margins = [tol * (1 + abs(r.best_response)) - abs(r.gap) for r in final]
     worst = int(np.argmin(margins))
     r = final[worst]

@@ -46,8 +46,10 @@ class Verdict:
         Name of the condition checked, e.g. ``"sequential completeness"``.
     holds : bool
         True when the condition holds.
-    margin : float
-        How far inside the condition, in its own units; negative when violated.
+    margin : float or None
+        How far inside the condition, in its own units; negative when violated.  Always a
+        finite number, or None when there is no number to give (nothing was checked, a
+        reference failed), and then ``no_margin`` says why.
     tolerance : float
         The tolerance the decision used (0 for exact, structural conditions).
     witness : mapping or None
@@ -56,15 +58,37 @@ class Verdict:
         Where the condition first fails when it does not hold.
     message : str
         One sentence for a person.
+    no_margin : str
+        Why ``margin`` is None (empty when there is a margin).
+
+    Raises
+    ------
+    ValueError
+        When ``margin`` is NaN or infinite, when it is None without ``no_margin``, or when a
+        holding verdict has a margin below ``-tolerance``.
     """
 
     condition: str
     holds: bool
-    margin: float
+    margin: float | None
     tolerance: float
     witness: Mapping[str, Any] | None
     counterexample: Mapping[str, Any] | None
     message: str
+    no_margin: str = ""
+
+    def __post_init__(self) -> None:
+        if self.margin is None:
+            if not self.no_margin:
+                raise ValueError(f"{self.condition}: a verdict without a margin must say why")
+            return
+        if not math.isfinite(self.margin):
+            raise ValueError(f"{self.condition}: margin must be finite, got {self.margin}")
+        if self.holds and self.margin < -abs(self.tolerance):
+            raise ValueError(
+                f"{self.condition}: holds with margin {self.margin} below -tolerance "
+                f"{self.tolerance}"
+            )
 
     def __bool__(self) -> bool:
         return self.holds
@@ -83,6 +107,7 @@ class Verdict:
                 "condition": self.condition,
                 "holds": self.holds,
                 "margin": self.margin,
+                "no_margin": self.no_margin or None,
                 "tolerance": self.tolerance,
                 "witness": self.witness,
                 "counterexample": self.counterexample,

@@ -33,7 +33,7 @@ from scipy.sparse.csgraph import connected_components
 
 from optcoord.consensus.contacts import Contact, contact_velocities
 from optcoord.consensus.gains import GainResult
-from optcoord.consensus.trajectory import Trajectory, interpolate
+from optcoord.consensus.trajectory import SignalHistory, Trajectory, interpolate
 from optcoord.errors import DimensionError
 from optcoord.model.network import SwitchingSequence
 
@@ -47,86 +47,20 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 GainRule = Callable[[int, float, FloatArray, FloatArray], GainResult]
 
-COMPLETED, GAIN_FAILED, EVENT_LIMIT = "completed", "gain_failed", "event_limit"
-SIM_STATUSES = (COMPLETED, GAIN_FAILED, EVENT_LIMIT)
-
-
-class _History:
-    """Growable piecewise-linear record of one coordinate of all agents."""
-
-    def __init__(self, t0: float, x0: FloatArray) -> None:
-        self._t = np.empty(64)
-        self._x = np.empty((64, x0.size))
-        self.size = 0
-        self.max_speed = 0.0  # the largest |velocity| recorded: bounds every delayed slope
-        self._velocity = np.zeros(x0.size)
-        self._kinks: list[list[float]] = [[] for _ in range(x0.size)]
-        self._kink_arrays: list[FloatArray | None] = [None] * x0.size
-        self.append(t0, x0)
-
-    def set_velocity(self, t: float, v: FloatArray) -> None:
-        """Record the velocities from t on; an agent whose velocity changes has a kink at t."""
-        changed = np.flatnonzero(np.abs(v - self._velocity) > 1e-10 * (1.0 + np.abs(v)))
-        for a in changed:
-            self._kinks[a].append(t)
-            self._kink_arrays[a] = None
-        self._velocity = v.copy()
-        self.max_speed = max(self.max_speed, float(np.abs(v).max(initial=0.0)))
-
-    def next_kink(self, agents: NDArray[np.intp], times: FloatArray) -> FloatArray:
-        """For each (agent, time), the first recorded kink strictly after time (inf if none)."""
-        out = np.full(times.size, np.inf)
-        for i, (a, s) in enumerate(zip(agents, times, strict=True)):
-            arr = self._kink_arrays[a]
-            if arr is None:
-                arr = self._kink_arrays[a] = np.asarray(self._kinks[a])
-            k = np.searchsorted(arr, s + 1e-12 * (1.0 + abs(s)), side="right")
-            if k < arr.size:
-                out[i] = arr[k]
-        return out
-
-    def append(self, t: float, x: FloatArray) -> None:
-        if self.size and t == self._t[self.size - 1]:
-            self._x[self.size - 1] = x
-            return
-        if self.size == self._t.size:
-            self._t = np.concatenate([self._t, np.empty(self._t.size)])
-            self._x = np.concatenate([self._x, np.empty_like(self._x)])
-        self._t[self.size] = t
-        self._x[self.size] = x
-        self.size += 1
-
-    @property
-    def t(self) -> FloatArray:
-        return self._t[: self.size]
-
-    @property
-    def x(self) -> FloatArray:
-        return self._x[: self.size]
-
-    def signal(
-        self, agents: NDArray[np.intp], times: FloatArray
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Value, right slope and next breakpoint time of ``x_agents`` at ``times`` (past)."""
-        t, x = self.t, self.x
-        # a time within rounding of a breakpoint is at the breakpoint (t_k - tau + tau != t_k)
-        eps = 1e-12 * (1.0 + np.abs(times))
-        i = np.searchsorted(t, times + eps, side="right") - 1
-        before = i < 0
-        i = np.clip(i, 0, t.size - 1)
-        j = np.minimum(i + 1, t.size - 1)
-        span = t[j] - t[i]
-        has_next = j > i
-        slope = np.where(
-            has_next & ~before, (x[j, agents] - x[i, agents]) / np.where(has_next, span, 1.0), 0.0
-        )
-        value = np.where(before, x[0, agents], x[i, agents] + slope * (times - t[i]))
-        nxt = np.where(before, t[0], self.next_kink(agents, times))
-        return value, slope, nxt
+COMPLETED, GAIN_FAILED, EVENT_LIMIT, INACCURATE = (
+    "completed",
+    "gain_failed",
+    "event_limit",
+    "inaccurate",
+)
+SIM_STATUSES = (COMPLETED, GAIN_FAILED, EVENT_LIMIT, INACCURATE)
+"""Statuses of a :class:`~optcoord.consensus.trajectory.Trajectory`: only ``completed`` is a
+success; ``inaccurate`` is a run to the horizon in which some gains were solved inaccurately
+(cvxpy ``optimal_inaccurate``)."""
 
 
 def _velocities(
-    x: FloatArray, alpha: FloatArray, delay: FloatArray, hist: _History, t: float, tol: float
+    x: FloatArray, alpha: FloatArray, delay: FloatArray, hist: SignalHistory, t: float, tol: float
 ) -> tuple[FloatArray, FloatArray, dict[str, Any]]:
     """Velocities at time t (one coordinate) and the data for the next-event search."""
     n = x.size
@@ -242,7 +176,7 @@ def _next_event(
 
 
 def _advance_coordinate(
-    hist: _History,
+    hist: SignalHistory,
     x: FloatArray,
     alpha: FloatArray,
     delay: FloatArray,
@@ -271,7 +205,7 @@ def _advance_coordinate(
     return x, events
 
 
-def _seen(histories: list[_History], x: FloatArray, delay: FloatArray, t: float) -> FloatArray:
+def _seen(histories: list[SignalHistory], x: FloatArray, delay: FloatArray, t: float) -> FloatArray:
     """``seen[l, j, d] = x_j^d(t - tau_lj)`` from the histories."""
     n, dims = x.shape
     out = np.broadcast_to(x[None, :, :], (n, n, dims)).copy()
@@ -340,7 +274,7 @@ def simulate_event_driven(
 
 
 def _interval_event(
-    hists: list[_History],
+    hists: list[SignalHistory],
     x: FloatArray,
     alpha: FloatArray,
     delay: FloatArray,
@@ -371,7 +305,12 @@ def simulate_fixed_step(
     delay = sequence.delay
 
     def interval(
-        hists: list[_History], x: FloatArray, alpha: FloatArray, t: float, t_end: float, left: int
+        hists: list[SignalHistory],
+        x: FloatArray,
+        alpha: FloatArray,
+        t: float,
+        t_end: float,
+        left: int,
     ) -> tuple[FloatArray, int]:
         steps = max(1, int(np.ceil((t_end - t) / step - 1e-9)))
         grid = np.linspace(t, t_end, steps + 1)
@@ -405,7 +344,7 @@ def _closed_loop(
     x = _check_inputs(sequence, x0, horizon)
     rule = gain_rule.synthesize if hasattr(gain_rule, "synthesize") else gain_rule
     n, dims = x.shape
-    hists = [_History(sequence.t0, x[:, d].copy()) for d in range(dims)]
+    hists = [SignalHistory(sequence.t0, x[:, d].copy()) for d in range(dims)]
     times = sequence.switching_times(horizon)
     ends = np.append(times[1:], horizon)
     alphas, results, index = [], [], []
@@ -432,6 +371,7 @@ def _closed_loop(
     if status == COMPLETED:
         unit = {"event": "events", "fixed_step": "steps"}.get(method, "intervals")
         message = f"simulated to t = {horizon:g} s ({events} {unit})"
+        status, message = _accuracy(results, message)
     return Trajectory(
         t=t_all,
         x=x_all,
@@ -448,7 +388,18 @@ def _closed_loop(
     )
 
 
-def _merge(hists: list[_History]) -> tuple[FloatArray, FloatArray]:
+def _accuracy(results: list[GainResult], message: str) -> tuple[str, str]:
+    """``inaccurate`` (with the instants) when any gains were solved inaccurately."""
+    rough = [r for r in results if r.status == INACCURATE]
+    if not rough:
+        return COMPLETED, message
+    return INACCURATE, (
+        f"{message}, but the gains of {len(rough)} instant(s) were solved inaccurately "
+        f"(first: {rough[0].message}; instants {[r.instant for r in rough[:10]]})"
+    )
+
+
+def _merge(hists: list[SignalHistory]) -> tuple[FloatArray, FloatArray]:
     times = np.unique(np.concatenate([h.t for h in hists]))
     x = np.stack([interpolate(h.t, h.x, times) for h in hists], axis=-1)
     return times, np.asarray(x, dtype=np.float64)
@@ -475,7 +426,12 @@ def simulate_linear_consensus(
         raise DimensionError("simulate_linear_consensus: delays are not supported")
 
     def interval(
-        hists: list[_History], x: FloatArray, alpha: FloatArray, t: float, t_end: float, left: int
+        hists: list[SignalHistory],
+        x: FloatArray,
+        alpha: FloatArray,
+        t: float,
+        t_end: float,
+        left: int,
     ) -> tuple[FloatArray, int]:
         lap = np.diag(alpha.sum(axis=1)) - alpha
         for g in np.linspace(t, t_end, samples_per_interval + 1)[1:]:

@@ -47,7 +47,7 @@ def report_data(source: str, result: PIResult, comparison: OptimalityComparison)
         "initial_states": comparison.initial_states,
         "iterations": [
             {
-                "iteration": l + 1,
+                "iteration": l,
                 "agents": [
                     {k: _number(v) for k, v in r.to_dict().items() if k != "iteration"}
                     for r in comparison.iteration(l)

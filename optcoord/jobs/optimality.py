@@ -45,13 +45,15 @@ def compare_iterates(
     change_tolerance: float = 1e-10,
     seed: int = 0,
     progress: Any = None,
+    iterations: Sequence[int] | None = None,
 ) -> OptimalityComparison:
     """The references of every iterate, checked by :func:`verify.optimality.compare_iterates`.
 
     Parameters are those of the two functions it joins: ``collocation``, ``lq`` and
     ``progress`` (called with (iterate, count) after each iterate's best responses) go to
     :func:`~optcoord.optimal.references.reference_rows`; the tolerances, ``horizon``,
-    ``samples`` and ``seed`` to the checker.
+    ``samples``, ``seed`` and ``iterations`` (the real iteration number of each iterate) to
+    the checker.
     """
     references = reference_rows(
         ocp, bases, iterates, initial_states, collocation=collocation, lq=lq, progress=progress
@@ -68,6 +70,7 @@ def compare_iterates(
         tail_tolerance=tail_tolerance,
         change_tolerance=change_tolerance,
         seed=seed,
+        iterations=iterations,
     )
 
 

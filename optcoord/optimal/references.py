@@ -84,10 +84,11 @@ def reference_rows(
 ) -> list[dict[str, Any]]:
     """One row per (iterate, agent, initial state), in that nesting order.
 
-    Each row holds ``iteration``, ``agent``, ``state``, ``best_response`` (NaN unless IPOPT
-    reports ``Solve_Succeeded``), ``status``, ``best_response_tail`` (the running cost left at
-    the end of the collocation horizon), and ``riccati_best_response`` and ``nash_value`` (None
-    unless ``lq`` is given and the oracle succeeded).
+    Each row holds ``iterate`` (its position in ``iterates``), ``agent``, ``state``,
+    ``best_response`` (NaN unless IPOPT reports ``Solve_Succeeded``), ``status``,
+    ``best_response_tail`` (the running cost left at the end of the collocation horizon), and
+    ``riccati_best_response`` and ``nash_value`` (None unless ``lq`` is given and the oracle
+    succeeded).
     """
     x0s = np.atleast_2d(np.asarray(initial_states, dtype=np.float64))
     residuals = Residuals(ocp, bases)
@@ -104,7 +105,7 @@ def reference_rows(
                 p = riccati[i] if riccati is not None else None
                 rows.append(
                     {
-                        "iteration": l,
+                        "iterate": l,
                         "agent": i,
                         "state": s,
                         "best_response": br.cost if br.success else float("nan"),
