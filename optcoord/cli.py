@@ -242,6 +242,7 @@ def _synth_gains(args: argparse.Namespace) -> int:
     print(f"{run.trajectory.message}; final spread {info['spread_final']}")
     print(("HOLDS: " if run.gain_conditions.holds else "VIOLATED: ") + run.gain_conditions.message)
     print(("HOLDS: " if run.lyapunov.holds else "VIOLATED: ") + run.lyapunov.message)
+    print(("HOLDS: " if run.consistency.holds else "VIOLATED: ") + run.consistency.message)
     if not run.trajectory.success:
         print(f"STOPPED: {run.trajectory.status}: {run.trajectory.message}")
     print(f"wrote {args.out}/run.npz, run.json, run.png")
@@ -315,12 +316,14 @@ def _check_gains(args: argparse.Namespace) -> int:
 
     problem = load_problem(args.file)
     data = read_run(args.run_dir, problem.n_agents)
-    gains, lyapunov = check_run(problem, data, theorem=args.theorem)
+    consistency, gains, lyapunov = check_run(problem, data, theorem=args.theorem)
+    holds = consistency.holds and gains.holds and lyapunov.holds
     if args.json:
         print(
             json.dumps(
                 {
-                    "holds": gains.holds and lyapunov.holds,
+                    "holds": holds,
+                    "consistency": consistency.to_dict(),
                     "gain_conditions": gains.to_dict(),
                     "lyapunov": lyapunov.to_dict(),
                 },
@@ -328,9 +331,9 @@ def _check_gains(args: argparse.Namespace) -> int:
             )
         )
     else:
-        for v in (gains, lyapunov):
+        for v in (consistency, gains, lyapunov):
             print(("HOLDS: " if v.holds else "VIOLATED: ") + f"{v.condition}: {v.message}")
-    return EXIT_HOLDS if gains.holds and lyapunov.holds else EXIT_FAILS
+    return EXIT_HOLDS if holds else EXIT_FAILS
 
 
 def _describe(d: dict[str, Any]) -> str:

@@ -189,3 +189,135 @@ def test_usage_errors_exit_2(argv, capsys):
         main(argv)
     assert info.value.code == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+# --- a run is re-derived, not trusted (issue 10): one test per tamper class -----------------
+
+
+@pytest.fixture
+def genuine(problem, tmp_path):
+    out = tmp_path / "genuine"
+    assert main(["synth", "gains", str(problem), "--horizon", "3", "--out", str(out)]) == 0
+    with np.load(out / "run.npz") as run:
+        arrays = dict(run)
+    return out, arrays
+
+
+def _rewrite(directory, arrays, info=None):
+    np.savez(directory / "run.npz", **arrays)
+    if info is not None:
+        (directory / "run.json").write_text(json.dumps(info))
+
+
+def _check(problem, directory, capsys):
+    capsys.readouterr()
+    status = main(["check", "gains", str(problem), str(directory), "--json"])
+    out, err = capsys.readouterr()
+    return status, (json.loads(out) if out else None), err
+
+
+def test_the_untampered_run_is_consistent(problem, genuine, capsys):
+    status, verdicts, _ = _check(problem, genuine[0], capsys)
+    assert status == 0 and verdicts["consistency"]["holds"]
+    assert verdicts["consistency"]["witness"]["instants"] == 30
+
+
+def test_zero_gains_with_a_made_up_decaying_trajectory_are_refused(problem, genuine, capsys):
+    out, arrays = genuine
+    arrays["alpha"] = np.zeros_like(arrays["alpha"])
+    x0 = arrays["x"][0]
+    arrays["x"] = x0[None] * np.exp(-arrays["t"])[:, None, None] + 0.05 * (
+        1 - np.exp(-arrays["t"])[:, None, None]
+    )
+    _rewrite(out, arrays)
+    status, verdicts, _ = _check(problem, out, capsys)
+    assert status == 1 and not verdicts["holds"]
+    c = verdicts["consistency"]["counterexample"]
+    assert c["first_failure"] == "solution" and c["allowed"] == [0.0, 0.0]
+    # the inequalities alone cannot see it: zero gains satisfy (13)-(15) wherever states differ
+    assert verdicts["gain_conditions"]["holds"] is True
+
+
+def test_halved_gains_are_refused(problem, genuine, capsys):
+    out, arrays = genuine
+    arrays["alpha"] = arrays["alpha"] / 2
+    _rewrite(out, arrays)
+    status, verdicts, _ = _check(problem, out, capsys)
+    assert status == 1
+    c = verdicts["consistency"]["counterexample"]
+    assert c["first_failure"] == "solution" and c["instant"] == 0
+    assert c["velocity"] == pytest.approx(2 * c["allowed"][1], rel=1e-9)
+    assert verdicts["gain_conditions"]["holds"]  # halved gains still satisfy (13)-(15)
+
+
+def test_shifted_instants_and_a_changed_start_are_refused(problem, genuine, capsys):
+    out, arrays = genuine
+    shifted = dict(arrays, switch_times=arrays["switch_times"] + 0.01)
+    _rewrite(out, shifted)
+    status, verdicts, _ = _check(problem, out, capsys)
+    assert status == 1 and verdicts["consistency"]["counterexample"]["first_failure"] == "schedule"
+    moved = dict(arrays)
+    moved["x"] = arrays["x"].copy()
+    moved["x"][:, 2] += 0.5  # the same motion from another start
+    _rewrite(out, moved)
+    status, verdicts, _ = _check(problem, out, capsys)
+    assert status == 1
+    c = verdicts["consistency"]["counterexample"]
+    assert (c["first_failure"], c["first_agent"]) == ("initial", 2)
+
+
+def test_a_decimated_trajectory_is_refused(problem, genuine, capsys):
+    out, arrays = genuine
+    keep = np.r_[0 : arrays["t"].size : 2]  # every other sample: segments span two intervals
+    _rewrite(out, dict(arrays, t=arrays["t"][keep], x=arrays["x"][keep]))
+    status, verdicts, _ = _check(problem, out, capsys)
+    assert status == 1
+    assert verdicts["consistency"]["counterexample"]["first_failure"] in ("solution", "coverage")
+
+
+THEOREM_VALUES = [(3, "3"), (2.7, "2.7"), (True, "True"), ("1", "'1'")]
+
+
+@pytest.mark.parametrize(("value", "shown"), THEOREM_VALUES)
+def test_an_unknown_theorem_in_run_json_is_unusable(problem, genuine, capsys, value, shown):
+    out = genuine[0]
+    info = json.loads((out / "run.json").read_text())
+    info["theorem"] = value
+    (out / "run.json").write_text(json.dumps(info))
+    status, verdicts, err = _check(problem, out, capsys)
+    assert status == 2 and verdicts is None
+    line = err.strip()
+    assert "run.json" in line and "theorem" in line and shown in line and "\n" not in line
+
+
+@pytest.mark.parametrize(
+    ("change", "key", "fragment"),
+    [
+        (lambda a: dict(a, t=a["t"][:1], x=a["x"][:1]), "t", "at least two"),
+        (lambda a: dict(a, x=a["x"] * (1 + 0j)), "x", "complex"),
+        (lambda a: dict(a, alpha=a["alpha"].astype(object)), "alpha", "pickles"),
+    ],
+)
+def test_truncated_complex_and_pickled_arrays_are_unusable(
+    problem, genuine, capsys, change, key, fragment
+):
+    out, arrays = genuine
+    _rewrite(out, change(arrays))
+    status, _, err = _check(problem, out, capsys)
+    assert status == 2
+    line = err.strip()
+    assert "run.npz" in line and key in line and fragment in line and "Traceback" not in err
+
+
+def test_an_oversized_archive_is_refused_unread(problem, genuine, capsys, monkeypatch):
+    from optcoord.io import run_directory
+
+    out, arrays = genuine
+    np.savez_compressed(out / "run.npz", **arrays, padding=np.zeros(4 << 20))  # 32 MiB of zeros
+    assert (out / "run.npz").stat().st_size < 1 << 20  # the archive itself is small
+    monkeypatch.setattr(run_directory, "MAX_RUN_BYTES", 16 << 20)
+    read = []
+    monkeypatch.setattr(run_directory.np, "load", lambda *a, **k: read.append(a))
+    status, _, err = _check(problem, out, capsys)
+    assert status == 2 and read == []  # refused from the archive's directory, not unpacked
+    assert "run.npz" in err and "padding" in err and "refused unread" in err

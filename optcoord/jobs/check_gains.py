@@ -1,25 +1,58 @@
-"""The job behind ``optcoord check gains``: re-check a run directory written by anyone."""
+"""The job behind ``optcoord check gains``: re-derive a run directory written by anyone.
+
+Three independent verdicts: the run is a solution of the closed loop under its own gains, on
+the problem's schedule and from its initial states
+(:func:`verify.run_consistency.check_run_consistency`); the gains satisfy the theorem's
+inequalities at every instant (:func:`verify.gain_conditions.check_gain_conditions`); the
+Lyapunov decrease and contraction hold (:func:`verify.lyapunov.check_sign_consensus_lyapunov`).
+The gains and the states are only trusted once the first verdict holds.
+"""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
+from optcoord.consensus.bounds import THEOREMS
+from optcoord.errors import SpecError
 from optcoord.io.run_directory import RunData
-from optcoord.jobs.synth_gains import instant_matrices, verify_trajectory
+from optcoord.jobs.synth_gains import instant_matrices, run_consistency, verify_trajectory
 from optcoord.model.problem import MultiagentProblem
 from verify.verdict import Verdict
 
-__all__ = ["check_run"]
+__all__ = ["check_run", "run_theorem"]
+
+
+def run_theorem(problem: MultiagentProblem, data: RunData, theorem: int | None) -> int:
+    """The theorem to check: ``theorem`` if given, else ``run.json``'s, else the problem's.
+
+    Raises
+    ------
+    SpecError
+        When ``run.json`` names anything but the integer 1 or 2.
+    """
+    if theorem is not None:
+        return theorem
+    if "theorem" not in data.info:
+        return int(problem.gains.get("theorem", 1))
+    value: Any = data.info["theorem"]
+    if isinstance(value, bool) or not isinstance(value, int) or value not in THEOREMS:
+        raise SpecError(
+            data.info_path, "theorem", f"expected 1 or 2 (the theorem checked), got {value!r}"
+        )
+    return value
 
 
 def check_run(
     problem: MultiagentProblem, data: RunData, *, theorem: int | None = None
-) -> tuple[Verdict, Verdict]:
-    """Re-check a run directory written by anyone against the problem's network."""
-    chosen = theorem or int(data.info.get("theorem", problem.gains.get("theorem", 1)))
+) -> tuple[Verdict, Verdict, Verdict]:
+    """(consistency, gain conditions, Lyapunov) of a run directory against the problem."""
+    chosen = run_theorem(problem, data, theorem)
     net = problem.network
+    consistency = run_consistency(problem, data.t, data.x, data.switch_times, data.alpha)
     index = np.asarray([net.index_at_time(float(t)) for t in data.switch_times], dtype=np.intp)
-    return verify_trajectory(
+    gains, lyapunov = verify_trajectory(
         net,
         data.t,
         data.x,
@@ -28,3 +61,4 @@ def check_run(
         data.alpha,
         theorem=chosen,
     )
+    return consistency, gains, lyapunov

@@ -28,12 +28,14 @@ from optcoord.model.network import SwitchingSequence
 from optcoord.model.problem import MultiagentProblem
 from verify.gain_conditions import check_gain_conditions
 from verify.lyapunov import check_sign_consensus_lyapunov
+from verify.run_consistency import check_run_consistency
 from verify.verdict import Verdict
 
 __all__ = [
     "SignConsensusRun",
     "default_horizon",
     "instant_matrices",
+    "run_consistency",
     "run_sign_consensus",
     "verify_trajectory",
     "write_run",
@@ -49,11 +51,17 @@ class SignConsensusRun:
     objective: str
     gain_conditions: Verdict
     lyapunov: Verdict
+    consistency: Verdict
 
     @property
     def holds(self) -> bool:
-        """The run completed and both verdicts hold."""
-        return self.trajectory.success and self.gain_conditions.holds and self.lyapunov.holds
+        """The run completed, is a solution of its closed loop, and both verdicts hold."""
+        return (
+            self.trajectory.success
+            and self.consistency.holds
+            and self.gain_conditions.holds
+            and self.lyapunov.holds
+        )
 
 
 def require_single_integrators(problem: MultiagentProblem) -> np.ndarray:
@@ -123,6 +131,7 @@ def run_sign_consensus(
         objective=settings.objective,
         gain_conditions=gains,
         lyapunov=lyapunov,
+        consistency=run_consistency(problem, traj.t, traj.x, traj.switch_times, traj.alpha),
     )
 
 
@@ -154,6 +163,28 @@ def verify_trajectory(
     )
 
 
+def run_consistency(
+    problem: MultiagentProblem,
+    t: np.ndarray,
+    x: np.ndarray,
+    switch_times: np.ndarray,
+    alpha: np.ndarray,
+) -> Verdict:
+    """Is ``x`` the closed loop of the problem under ``alpha``, on its schedule, from its
+    initial states?  The problem's side as plain data for the checker."""
+    net = problem.network
+    initial = require_single_integrators(problem)
+    return check_run_consistency(
+        t,
+        x,
+        switch_times,
+        alpha,
+        schedule=net.switching_times(float(t[-1])),
+        initial=initial,
+        delay=net.delay,
+    )
+
+
 def instant_matrices(problem: MultiagentProblem, index: np.ndarray) -> np.ndarray:
     """The dense matrices S(t_k) of the problem's network at the given sequence indices."""
     n = problem.n_agents
@@ -181,6 +212,7 @@ def write_run(
         "gain_statuses": sorted({r.status for r in traj.gain_results}),
         "gain_conditions": run.gain_conditions.to_dict(),
         "lyapunov": run.lyapunov.to_dict(),
+        "consistency": run.consistency.to_dict(),
         "holds": run.holds,
     }
     with staged_directory(out_dir) as stage:
