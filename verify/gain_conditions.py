@@ -94,6 +94,11 @@ def gain_condition_table(
     violation[((a_k != 0) & ~links).any(axis=2)] = 4
     margin = np.where(all_equal, np.where(violation == 0, np.inf, -1.0), margin)
     margin = np.where(has, margin, np.inf)
+    # a negative gain, or a gain on a link S(t_k) lacks, is violated by its own size
+    negative = np.minimum(a_k, 0.0).min(axis=2)
+    stray = np.where(links, 0.0, np.abs(a_k)).max(axis=2)
+    margin = np.where(violation == 3, np.minimum(margin, negative), margin)
+    margin = np.where(violation == 4, np.minimum(margin, -stray), margin)
     return {"case": case, "bound": bound, "total": total, "margin": margin, "violation": violation}
 
 

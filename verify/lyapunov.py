@@ -336,16 +336,20 @@ def check_theorem4_conditions(s: ArrayLike, pinning: ArrayLike) -> Verdict:
         )
         if not ok
     ]
+    only_definiteness = problems == ["L + B is not positive definite"]
     return Verdict(
         "Theorem 4 conditions",
         not problems,
-        float(eig.min()),
+        float(eig.min()) if not problems or only_definiteness else None,
         0.0,
         {"smallest_eigenvalue": float(eig.min())} if not problems else None,
-        {"problems": problems} if problems else None,
+        {"problems": problems, "smallest_eigenvalue": float(eig.min())} if problems else None,
         "connected, pinned, L + B symmetric positive definite"
         if not problems
         else "; ".join(problems),
+        no_margin=""
+        if not problems or only_definiteness
+        else "structural conditions fail (" + "; ".join(problems) + ")",
     )
 
 

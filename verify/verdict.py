@@ -64,8 +64,9 @@ class Verdict:
     Raises
     ------
     ValueError
-        When ``margin`` is NaN or infinite, when it is None without ``no_margin``, or when a
-        holding verdict has a margin below ``-tolerance``.
+        When ``margin`` is NaN or infinite, when it is None without ``no_margin``, when a
+        violated verdict has a positive margin, or when a holding verdict has a margin below
+        ``-tolerance``.
     """
 
     condition: str
@@ -84,6 +85,8 @@ class Verdict:
             return
         if not math.isfinite(self.margin):
             raise ValueError(f"{self.condition}: margin must be finite, got {self.margin}")
+        if not self.holds and self.margin > 0:
+            raise ValueError(f"{self.condition}: violated with a positive margin {self.margin}")
         if self.holds and self.margin < -abs(self.tolerance):
             raise ValueError(
                 f"{self.condition}: holds with margin {self.margin} below -tolerance "
