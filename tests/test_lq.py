@@ -161,3 +161,11 @@ def test_kleinman_equals_care(seed):
 def test_kleinman_from_a_destabilising_start_is_a_status():
     result = kleinman([[1.0]], [[1.0]], [[1.0]], [[1.0]], [[0.5]])  # 1 - 0.5 > 0
     assert result.status == "unstable" and not result.success
+
+
+def test_a_lone_agent_without_a_leader_has_nothing_to_respond_to():
+    # one agent, no leader: no disagreement coordinates; it used to crash inside care
+    net = LQNetwork.build([[[1.0]]], [[[1.0]]], [[1]], q=1.0, r=1.0)
+    result = best_response(net, 0, [np.zeros((1, 1))])
+    assert result.status == "converged" and result.success
+    assert np.all(result.p == 0) and "no disagreement" in result.message

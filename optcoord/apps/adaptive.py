@@ -24,7 +24,14 @@ from scipy.integrate import solve_ivp
 from optcoord.errors import DimensionError
 from optcoord.model.network import Topology
 
-__all__ = ["AdaptiveRun", "AdaptiveTracking"]
+__all__ = [
+    "ADAPTIVE_STATUSES",
+    "AdaptiveRun",
+    "AdaptiveTracking",
+]
+
+ADAPTIVE_STATUSES = ("completed", "failed")
+"""Statuses of :class:`AdaptiveRun`: ``failed`` when the ODE solver does."""
 
 FloatArray = NDArray[np.float64]
 

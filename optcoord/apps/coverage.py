@@ -34,6 +34,7 @@ from optcoord.apps.coverage_geometry import (
 from optcoord.errors import DimensionError
 
 __all__ = [
+    "DEPLOY_STATUSES",
     "ChainedDeploymentResult",
     "DeploymentResult",
     "chained_period",
@@ -43,6 +44,10 @@ __all__ = [
     "off_centre",
     "unicycle_arc",
 ]
+
+DEPLOY_STATUSES = ("converged", "max_steps", "collision", "singular")
+"""Statuses of a deployment: the gradient law ends ``converged``, ``max_steps`` or
+``collision``; the chained-form law ``converged``, ``max_steps`` or ``singular``."""
 
 FloatArray = NDArray[np.float64]
 

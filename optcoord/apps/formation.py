@@ -33,6 +33,7 @@ from optcoord.errors import DimensionError
 from optcoord.model.network import SwitchingSequence
 
 __all__ = [
+    "CHAINED_STATUSES",
     "OBSERVER_GAINS",
     "ChainedFormationRun",
     "FormationRun",
@@ -46,6 +47,10 @@ __all__ = [
     "unicycle_from_chained_inputs",
     "unicycle_inputs",
 ]
+
+CHAINED_STATUSES = ("completed", "singular")
+"""Statuses of :func:`chained_formation` (:func:`sign_formation` reports the
+simulator's ``SIM_STATUSES``)."""
 
 FloatArray = NDArray[np.float64]
 

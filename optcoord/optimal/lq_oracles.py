@@ -260,6 +260,15 @@ def best_response(net: LQNetwork, i: int, gains: Sequence[ArrayLike]) -> Riccati
     t, a_red = _reduce(net, a_i)
     b_red = t.T @ b_full[i]
     q_red = t.T @ net.state_weight(i) @ t
+    if t.shape[1] == 0:  # one agent and no leader: no disagreement, no cost to lower
+        m = b_full[i].shape[1]
+        return RiccatiResult(
+            CONVERGED,
+            True,
+            f"agent {i}: no disagreement coordinates, the best response is u = 0",
+            np.zeros((m, a_full.shape[0])),
+            np.zeros_like(a_full),
+        )
     try:
         p_red, _, k_red = control.care(a_red, b_red, 0.5 * (q_red + q_red.T), net.r[i])
     except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as exc:

@@ -40,6 +40,7 @@ from optcoord.optimal.network_ocp import NetworkOCP
 
 __all__ = [
     "Q_BASES",
+    "Q_STATUSES",
     "QBasis",
     "QResult",
     "make_q_basis",
@@ -47,6 +48,10 @@ __all__ = [
     "q_policy_iteration",
     "td_q_learning",
 ]
+
+Q_STATUSES = ("converged", "max_iterations", "diverged", "completed")
+"""Statuses of :class:`QResult`: batch Q-policy iteration ends ``converged`` or
+``max_iterations``; the TD rule ``completed`` or ``diverged``."""
 
 FloatArray = NDArray[np.float64]
 Q_BASES = ("report", "quadratic")
