@@ -272,7 +272,9 @@ def test_a_decimated_trajectory_is_refused(problem, genuine, capsys):
     _rewrite(out, dict(arrays, t=arrays["t"][keep], x=arrays["x"][keep]))
     status, verdicts, _ = _check(problem, out, capsys)
     assert status == 1
-    assert verdicts["consistency"]["counterexample"]["first_failure"] in ("solution", "coverage")
+    c = verdicts["consistency"]["counterexample"]
+    # the first merged segment, [0, 0.2], has one velocity where the law changes at t = 0.1
+    assert c["first_failure"] == "solution" and c["first_time"] == pytest.approx(0.1)
 
 
 THEOREM_VALUES = [(3, "3"), (2.7, "2.7"), (True, "True"), ("1", "'1'")]

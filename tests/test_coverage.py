@@ -54,8 +54,10 @@ def test_limited_range_deployment_runs_and_reports():
     rng = np.random.default_rng(2)
     poses = np.column_stack([rng.uniform(1.0, 3.0, (10, 2)), rng.uniform(-3, 3, 10)])
     result = deploy_gradient(SQUARE, poses, sample_time=0.05, comm_range=1.5, max_steps=400)
-    assert result.status in ("converged", "max_steps")
-    assert np.all(np.isfinite(result.cost))
+    # with the range limit the robots keep re-partitioning: no settling in 400 steps (the
+    # coverage_limited study declares the same, with its reason)
+    assert result.status == "max_steps" and "400 steps" in result.message
+    assert np.all(np.isfinite(result.cost)) and result.t.size == 401
 
 
 def test_the_checkers_catch_violations():

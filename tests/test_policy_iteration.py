@@ -153,7 +153,8 @@ def test_full_information_pi_fixed_point_is_the_coupled_riccati_nash():
         [difference_policy(i) for i in range(3)],
         settings=PISettings(samples=80, max_iterations=60, epsilon=1e-20),
     )
-    assert result.status in ("converged", "max_iterations")
+    # the full-information basis represents every V_i: convergence is earned
+    assert result.status == "converged" and max(result.history[-1].relative_residual) < 1e-12
     residuals = Residuals(ocp, bases)
     gains = []
     for i in range(3):

@@ -109,7 +109,7 @@ def test_coverage_study(tmp_path):
     assert five["cost_nonincreasing"]["holds"] and five["centroidal"]["holds"]
     ring = summary["ten_limited_range"]["initial_topology"]
     assert all(ring[i][(i + 1) % 10] == 1 for i in range(10))  # contains C(0)
-    assert summary["ten_limited_range"]["status"] in ("converged", "max_steps", "collision")
+    assert summary["ten_limited_range"]["status"] == "max_steps"  # as its claim declares
 
 
 def test_formation_shapes_study(tmp_path):
@@ -128,7 +128,7 @@ def test_formation_observers_study(tmp_path):
     summary = formation_observers.run(tmp_path / "fc", quick=True)
     assert claims_agree(summary), claim_lines(summary)
     for v in summary["variants"].values():
-        assert v["status"] in ("completed", "singular")
+        assert v["status"] == "completed"  # the headings stay clear of pi/2 in every variant
         assert v["instants_violating_12_13"] > 0  # sequence (8) leaves robots without links
     tree = summary["variants"]["tree gains, margin 4, plain chained form"]
     assert tree["observer_error_last_10s"] < 0.5
