@@ -9,7 +9,8 @@ cannot hide in the check of the same design.
 Modules: :mod:`~verify.completeness` (Definitions 2-3), :mod:`~verify.gain_conditions`
 (Theorems 1-2), :mod:`~verify.lyapunov` (decrease, contraction, Theorem 4),
 :mod:`~verify.optimality` (Theorem 3, epsilon-Nash gaps), :mod:`~verify.observers`
-(Theorem 5), :mod:`~verify.coverage` (Sec. 6.2); and their own :mod:`~verify.inputs`,
+(Theorem 5), :mod:`~verify.coverage` (Sec. 6.2), :mod:`~verify.run_consistency` (a run is a
+solution of its closed loop); and their own :mod:`~verify.inputs`,
 :mod:`~verify.expressions`, :mod:`~verify.trajectories`.
 """
 
