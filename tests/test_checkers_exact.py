@@ -160,3 +160,53 @@ def test_run_checker_names_the_schedule_and_initial_numbers():
     assert v.holds is False
     v = check_run_consistency(t, x, [0.0, 1.0], a, schedule=[0.0, 1.0], initial=[0.0, 1.0])
     assert v.holds and v.witness == {"instants": 2, "segments": 2, "samples": 3}
+
+
+# --- the verdicts' JSON contract: condition, tolerance, and the keys scripts read -------------
+
+
+def test_observer_verdicts_keep_their_contract():
+    from verify.observers import CONDITION, check_observer_gains
+
+    good = check_observer_gains([[0, 0], [0.3, 0]], [0.3, 0], [True, False], 0.2).to_dict()
+    assert good["condition"] == CONDITION == "observer gains (12)-(13)"
+    assert good["tolerance"] == 0.0 and good["witness"] == {"instants": 1, "smallest_total": 0.3}
+    assert good["message"] == (
+        "every total observer gain exceeds d = 0.2 at all 1 instant(s) (smallest 0.3)"
+    )
+    alpha = np.zeros((2, 2, 2))
+    alpha[:, 1, 0] = [0.3, 0.2]  # equality at instant 1 violates the strict (12)-(13)
+    bad = check_observer_gains(alpha, [0.3, 0], [True, False], 0.2).to_dict()
+    assert bad["tolerance"] == 0.0 and bad["margin"] == pytest.approx(0.0, abs=1e-15)
+    assert bad["counterexample"] == {
+        "instant": 1,
+        "agent": 1,
+        "total": 0.2,
+        "bound": 0.2,
+        "instants_violating": 1,
+    }
+    assert bad["message"] == (
+        "instant 1, robot 1: total observer gain 0.2 <= d = 0.2 (1 of 2 instants violate (12)-(13))"
+    )
+    with pytest.raises(InvalidInput, match="alpha, alpha0, bound: expected finite numbers"):
+        check_observer_gains([[0, 0], [0.3, 0]], [0.3, 0], [True, False], float("nan"))
+    with pytest.raises(InvalidInput, match="alpha, alpha0: gains must be non-negative"):
+        check_observer_gains([[0, 0], [-0.3, 0]], [0.3, 0], [True, False], 0.2)
+
+
+def test_run_consistency_verdicts_keep_their_contract():
+    from verify.run_consistency import CONDITION, check_run_consistency
+
+    t, x = [0.0, 0.5, 1.0], [[0.0, -0.5], [0.0, 0.0], [0.0, 0.0]]
+    alpha = [[[0, 0], [1, 0]]]
+    good = check_run_consistency(t, x, [0.0], alpha, schedule=[0.0], initial=x[0]).to_dict()
+    assert good["condition"] == CONDITION and good["tolerance"] == 1e-9
+    assert good["margin"] == 0.0 and good["no_margin"] is None
+    bad = check_run_consistency(
+        t, x, [0.0], [[[0, 0], [2, 0]]], schedule=[0.0], initial=x[0]
+    ).to_dict()
+    assert bad["condition"] == CONDITION and bad["margin"] is None and bad["no_margin"]
+    c = bad["counterexample"]
+    assert c["first_failure"] == "solution" and c["first_time"] == 0.25
+    assert c["allowed"] == [2.0, 2.0] and c["velocity"] == 1.0 and c["segments_violating"] == 1
+    assert bad["message"].startswith("solution: on [0, 0.5] agent 1 moves at 1, but")
