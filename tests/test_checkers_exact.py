@@ -210,3 +210,29 @@ def test_run_consistency_verdicts_keep_their_contract():
     assert c["first_failure"] == "solution" and c["first_time"] == 0.25
     assert c["allowed"] == [2.0, 2.0] and c["velocity"] == 1.0 and c["segments_violating"] == 1
     assert bad["message"].startswith("solution: on [0, 0.5] agent 1 moves at 1, but")
+
+
+# --- the gain conditions: defaults and the holding message (mutation survivors) --------------
+
+
+def test_gain_conditions_default_to_theorem_1_and_a_1e_12_tie_tolerance():
+    from verify.gain_conditions import check_gain_conditions
+
+    # three agents, one instant: agent 2 hears agents 0 and 1; agent 1 hears agent 0
+    s = [[[1, 0, 0], [1, 1, 0], [1, 1, 1]]]
+    alpha = [[[0, 0, 0], [0.5, 0, 0], [0.2, 0.2, 0]]]
+    x = [[1.0, 0.0, 0.5], [1.0, 0.0, 0.5]]
+    v = check_gain_conditions([0.0, 1.0], x, [0.0], s, alpha, dwell_upper=1.0)
+    assert v.condition == "Theorem 1 gain conditions"
+    assert v.holds and v.margin == pytest.approx(0.1)  # agent 2: min(0.5, 0.5) - 0.4
+    assert v.message == "held at all 1 instants for all 3 agents; smallest margin 0.1"
+    # a neighbour 1e-13 away is a tie (case 1 needs a positive total); 1e-11 away is not
+    near = [[1.0, 1.0 + 1e-13, 0.5], [1.0, 1.0, 0.5]]
+    tied = check_gain_conditions([0.0, 1.0], near, [0.0], s, alpha, dwell_upper=1.0)
+    assert tied.witness["case_counts"]["1"] == 1
+    apart = [[1.0, 1.0 + 1e-11, 0.5], [1.0, 1.0, 0.5]]
+    v = check_gain_conditions([0.0, 1.0], apart, [0.0], s, alpha, dwell_upper=1.0)
+    # ... agent 1 is then above its only neighbour by 1e-11: bound 1e-11, far below its 0.5
+    assert not v.holds and v.counterexample["first_agent"] == 1
+    assert v.counterexample["bound"] == pytest.approx(1e-11, rel=1e-6)
+    assert tied.holds and tied.witness["case_counts"] == {"0": 1, "1": 1, "2": 0, "3": 1, "4": 0}
