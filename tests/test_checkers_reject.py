@@ -195,7 +195,7 @@ def test_the_checker_rejects_its_counterexample(name):
     v = REJECTS[name]()
     assert isinstance(v, Verdict) and v.holds is False and v.counterexample
     assert v.witness is None
-    assert v.margin is None or v.margin < 0 or v.margin <= v.tolerance
+    assert v.margin is None or v.margin <= 0  # violated: never a positive margin
 
 
 def _public_checkers():

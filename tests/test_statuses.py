@@ -26,19 +26,25 @@ SQUARE = [[0, 0], [4, 0], [4, 4], [0, 4]]
 # --- gains and the hybrid simulation ---------------------------------------------------------
 
 
+def _rough_lp(monkeypatch):
+    """Plant cvxpy's ``optimal_inaccurate`` on every LP solve (same values)."""
+    from optcoord.consensus.allocation import LinkLP
+
+    original = LinkLP.solve
+    monkeypatch.setattr(
+        LinkLP, "solve", lambda self, *a: (original(self, *a)[0], "optimal_inaccurate")
+    )
+
+
 def _gains(monkeypatch, status):
     import cvxpy as cp
 
-    from optcoord.consensus.allocation import LinkLP
     from optcoord.consensus.gains import GainSettings, GainSynthesizer
 
     seq = SwitchingSequence([[[1, 1], [0, 1]]], 0.1, periodic=True)
     settings = GainSettings(method="lp", link_lower=5.0 if status == "infeasible" else 0.0)
     if status == "inaccurate":
-        original = LinkLP.solve
-        monkeypatch.setattr(
-            LinkLP, "solve", lambda self, *a: (original(self, *a)[0], "optimal_inaccurate")
-        )
+        _rough_lp(monkeypatch)
     if status == "solver_error":
 
         def fail(self, *a, **k):
@@ -49,24 +55,19 @@ def _gains(monkeypatch, status):
 
 
 def _simulation(monkeypatch, status):
-    from optcoord.consensus.allocation import LinkLP
     from optcoord.consensus.gains import GainSettings, GainSynthesizer
     from optcoord.consensus.simulation import simulate_event_driven
 
     seq = SwitchingSequence(RING3, 0.1, periodic=True)
-    options = {"gain_failed": {"link_lower": 10.0}, "inaccurate": {"method": "lp"}}
-    settings = GainSettings(**options.get(status, {}))
+    options = {
+        "gain_failed": {"link_lower": 10.0},
+        "inaccurate": {"method": "lp"},
+        "event_limit": {"objective": "standard"},  # (11) slides: many events per interval
+    }
     if status == "inaccurate":
-        original = LinkLP.solve
-        monkeypatch.setattr(
-            LinkLP, "solve", lambda self, *a: (original(self, *a)[0], "optimal_inaccurate")
-        )
+        _rough_lp(monkeypatch)
+    synth = GainSynthesizer(seq, settings=GainSettings(**options.get(status, {})))
     limit = 5 if status == "event_limit" else 100_000
-    synth = (
-        GainSynthesizer(seq, settings=GainSettings(objective="standard"))
-        if (status == "event_limit")
-        else GainSynthesizer(seq, settings=settings)
-    )
     return simulate_event_driven(seq, X0, synth, horizon=1.0, max_events=limit)
 
 

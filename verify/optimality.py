@@ -116,16 +116,18 @@ class ClosedLoop:
             sum(self.sizes), 1, lambda k, _: sympy.Symbol(f"W_{k}", real=True)
         )
         offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
-        values, inputs, xdot = [], [], []
+        values, grads, inputs, xdot = [], [], [], []
+        weights_r = [sympy.Matrix(np.asarray(r, dtype=np.float64)) for r in problem["r"]]
         dyn = [self._agent(a, i, f"agents[{i}]") for i, a in enumerate(agents)]
         for i, basis in enumerate(bases):
             phi = self._basis(basis, leader, f"bases[{i}]")
             weights = self.theta[int(offsets[i]) : int(offsets[i + 1]), 0]
             v = (phi.T * weights)[0, 0]
-            grad_own = sympy.Matrix([sympy.diff(v, self.x[i * n + k]) for k in range(n)])
-            r_i = sympy.Matrix(np.asarray(problem["r"][i], dtype=np.float64))
+            grad = sympy.Matrix([v]).jacobian(self.x)  # dV_i/dX, once: policy and HJB share it
+            grad_own = grad[:, i * n : (i + 1) * n].T
             values.append(v)
-            inputs.append(-sympy.Rational(1, 2) * r_i.inv() * dyn[i][1].T * grad_own)
+            grads.append(grad)
+            inputs.append(-sympy.Rational(1, 2) * weights_r[i].inv() * dyn[i][1].T * grad_own)
         for i in range(big_n):
             xdot.extend(list(dyn[i][0] + dyn[i][1] * inputs[i]))
         xdot_m = sympy.Matrix(xdot)
@@ -136,8 +138,7 @@ class ClosedLoop:
         costs, hamiltonians = [], []
         for i in range(big_n):
             xi = self.x[i * n : (i + 1) * n, 0]
-            r_i = sympy.Matrix(np.asarray(problem["r"][i], dtype=np.float64))
-            cost = (inputs[i].T * r_i * inputs[i])[0, 0]
+            cost = (inputs[i].T * weights_r[i] * inputs[i])[0, 0]
             for j in range(big_n):
                 if j != i and links[i, j]:
                     d = xi - self.x[j * n : (j + 1) * n, 0]
@@ -146,8 +147,7 @@ class ClosedLoop:
                 d = xi - sympy.Matrix(leader)
                 cost += pin[i] * (d.T * sympy.Matrix(q0) * d)[0, 0]
             costs.append(cost)
-            grad = sympy.Matrix([values[i]]).jacobian(self.x)
-            hamiltonians.append(cost + (grad * xdot_m)[0, 0])
+            hamiltonians.append(cost + (grads[i] * xdot_m)[0, 0])
         args = [list(self.x), list(self.theta)]
         self._flow = _vector(args, [*xdot, *costs])
         self._costs = _vector(args, costs)
