@@ -236,3 +236,43 @@ def test_gain_conditions_default_to_theorem_1_and_a_1e_12_tie_tolerance():
     assert not v.holds and v.counterexample["first_agent"] == 1
     assert v.counterexample["bound"] == pytest.approx(1e-11, rel=1e-6)
     assert tied.holds and tied.witness["case_counts"] == {"0": 1, "1": 1, "2": 0, "3": 1, "4": 0}
+
+
+# --- verify's own input validation: the message names the matrix, the entry and the rule ------
+
+
+@pytest.mark.parametrize(
+    ("matrix", "message"),
+    [
+        ([[1, "a"], [0, 1]], "S: expected a matrix of numbers"),
+        ([1, 0, 1], "S: expected a square 2-D matrix, got shape (3,)"),
+        ([[1, 0, 0], [0, 1, 0]], "S: expected a non-empty square matrix, got shape (2, 3)"),
+        (np.zeros((0, 0)), "S: expected a non-empty square matrix, got shape (0, 0)"),
+        ([[1, np.nan], [0, 1]], "S: entries must be 0 or 1, found NaN or infinity"),
+        ([[1, 0.5], [0, 1]], "S: entries must be 0 or 1, found 0.5"),
+        ([[1, 0, 0], [0, 1, 0], [0, 0, 0]], "S: S[2][2] must be 1, got 0"),
+    ],
+)
+def test_sensing_matrix_refusals_say_what_and_where(matrix, message):
+    import re
+
+    from verify.inputs import sensing_matrix
+
+    with pytest.raises(InvalidInput, match=re.escape(message)):
+        sensing_matrix(matrix)
+
+
+def test_sensing_matrices_are_canonical_int8_and_one_size():
+    import scipy.sparse as sp
+
+    from verify.inputs import sensing_matrices, sensing_matrix
+
+    out = sensing_matrix(sp.csr_array(np.array([[1.0, 1.0], [0.0, 1.0]])))
+    assert out.dtype == np.int8 and out.nnz == 3 and out.has_sorted_indices
+    with pytest.raises(
+        InvalidInput, match=r"S\[1\]: every matrix of a sequence must have the same"
+    ):
+        sensing_matrices([np.eye(2), np.eye(3)])
+    with pytest.raises(InvalidInput, match="at least one matrix"):
+        sensing_matrices([])
+    assert len(sensing_matrices(np.eye(2))) == 1  # one matrix is a sequence of one
