@@ -15,6 +15,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from optcoord import limits
 from optcoord._version import __version__
 from optcoord.consensus.gains import OBJECTIVES
 from optcoord.errors import OptcoordError, SpecError
@@ -41,7 +42,17 @@ def _build_parser() -> argparse.ArgumentParser:
     # read the whole command line.
     parser = _Parser(prog="optcoord", description="Design and verify multiagent coordination.")
     parser.add_argument("--version", action="version", version=f"optcoord {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    common = _Parser(add_help=False)
+    common.add_argument(
+        "--limit",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="raise a resource limit, e.g. agents=5000000 (docs/limits.md); repeatable",
+    )
+    commands = _Subcommands(
+        parser.add_subparsers(dest="command", required=True, parser_class=_Parser), common
+    )
 
     demo = commands.add_parser("demo", help="run the built-in examples, write DIR/index.html")
     demo.add_argument(
@@ -51,8 +62,10 @@ def _build_parser() -> argparse.ArgumentParser:
         help="output directory (default: ./optcoord-demo)",
     )
 
-    check = commands.add_parser("check", help="check a condition of a problem file")
-    checks = check.add_subparsers(dest="condition", required=True, parser_class=_Parser)
+    check = commands.add_parser("check", leaf=False, help="check a condition of a problem file")
+    checks = _Subcommands(
+        check.add_subparsers(dest="condition", required=True, parser_class=_Parser), common
+    )
     comp = checks.add_parser("completeness", help="sequential completeness (Definitions 2-3)")
     comp.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
     comp.add_argument(
@@ -74,8 +87,10 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     gains.add_argument("--json", action="store_true", help="print both verdicts as JSON")
 
-    synth = commands.add_parser("synth", help="synthesise controller gains")
-    synths = synth.add_subparsers(dest="what", required=True, parser_class=_Parser)
+    synth = commands.add_parser("synth", leaf=False, help="synthesise controller gains")
+    synths = _Subcommands(
+        synth.add_subparsers(dest="what", required=True, parser_class=_Parser), common
+    )
     sg = synths.add_parser("gains", help="Theorem 1/2 sign-consensus gains, simulated and checked")
     sg.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
     sg.add_argument("--theorem", type=int, choices=(1, 2), help="default: [gains] theorem, or 1")
@@ -131,6 +146,20 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Subcommands:
+    """Adds subcommands that all take the common flags (``--limit``)."""
+
+    def __init__(self, action: Any, common: argparse.ArgumentParser) -> None:
+        self.action, self.common = action, common
+
+    def add_parser(self, name: str, *, leaf: bool = True, **kwargs: Any) -> argparse.ArgumentParser:
+        """A subcommand; ``leaf=False`` for one that only groups others (``check``, ``synth``),
+        so that a flag given before the inner command is not reset by its default."""
+        parents = [self.common] if leaf else []
+        parser: argparse.ArgumentParser = self.action.add_parser(name, parents=parents, **kwargs)
+        return parser
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -155,19 +184,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     args = _build_parser().parse_args(argv)
     try:
-        if args.command == "demo":
-            return _demo(args)
-        if args.command == "synth":
-            return _synth_gains(args)
-        if args.command == "study":
-            return _study(args)
-        if args.command == "pi":
-            return _pi(args)
-        if args.command == "optimality":
-            return _optimality(args)
-        if args.condition == "gains":
-            return _check_gains(args)
-        return _check_completeness(args)
+        bounds = limits.DEFAULTS
+        for text in args.limit:
+            bounds = limits.parse_limit(text, bounds)
+        with limits.using(bounds):
+            return _dispatch(args)
     except SpecError as exc:
         return _unusable(str(exc))
     except (OptcoordError, InvalidInput) as exc:
@@ -178,6 +199,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_UNUSABLE
     except OSError as exc:
         return _unusable(f"{exc.filename or ''}: {exc.strerror or exc}")
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "demo":
+        return _demo(args)
+    if args.command == "synth":
+        return _synth_gains(args)
+    if args.command == "study":
+        return _study(args)
+    if args.command == "pi":
+        return _pi(args)
+    if args.command == "optimality":
+        return _optimality(args)
+    if args.condition == "gains":
+        return _check_gains(args)
+    return _check_completeness(args)
 
 
 def _unusable(message: str) -> int:

@@ -14,6 +14,8 @@ from __future__ import annotations
 __all__ = [
     "DimensionError",
     "ExpressionError",
+    "Interrupted",
+    "LimitError",
     "OptcoordError",
     "SpecError",
     "TopologyError",
@@ -70,3 +72,27 @@ class SpecError(OptcoordError, ValueError):
         self.expected = expected
         where = f"{path}: {key}: " if key else f"{path}: "
         super().__init__(where + expected)
+
+
+class LimitError(OptcoordError, ValueError):
+    """An input is larger than a resource limit in force (:mod:`optcoord.limits`).
+
+    The message names the limit, the value and the ``--limit`` flag that raises it.
+    """
+
+
+class Interrupted(KeyboardInterrupt):
+    """The run was stopped by a signal (SIGINT or SIGTERM); see :mod:`optcoord.interrupts`.
+
+    A :class:`KeyboardInterrupt` (not an :class:`Exception`), so that no ``except Exception``
+    on the way up can swallow it.
+
+    Attributes
+    ----------
+    signal_number : int
+        The signal received; the command line exits with ``128 + signal_number``.
+    """
+
+    def __init__(self, signal_number: int) -> None:
+        super().__init__(f"interrupted by signal {signal_number}")
+        self.signal_number = signal_number

@@ -150,22 +150,27 @@ def test_whole_list_verdict_equals_brute_force(mats, sparse_input):
 @settings(max_examples=200, deadline=None)
 @given(sequences(), st.integers(1, 5), st.booleans())
 def test_windowed_verdict_equals_brute_force(mats, window, periodic):
-    k = len(mats)
+    k, asked = len(mats), window
     if not periodic and window > k:
         with pytest.raises(InvalidInput):
             check_sequence(mats, window=window, periodic=periodic)
         return
-    starts = range(k) if periodic else range(k - window + 1)
+    if periodic and window >= k:  # every window holds the whole period: checked once, as K
+        window = k
+        starts = range(1)
+    else:
+        starts = range(k) if periodic else range(k - window + 1)
     expected_fail = None
     for s in starts:
         members = [(s + w) % k for w in range(window)]
         if not has_spanning_tree(np.maximum.reduce([mats[m] for m in members])):
             expected_fail = {"start": s, "matrices": members}
             break
-    v = check_sequence(mats, window=window, periodic=periodic)
+    v = check_sequence(mats, window=asked, periodic=periodic)
     assert v.holds == (expected_fail is None)
     if v.holds:
         assert len(v.witness["windows"]) == len(starts)
+        assert v.witness["window"] == window
         assert witness_is_valid(v.witness, mats, mats[0].shape[0])
     else:
         assert v.counterexample["first_failing_window"] == expected_fail
@@ -229,3 +234,18 @@ def test_large_sparse_chain_is_decided_and_witnessed():
 
 def test_module_names_its_condition():
     assert completeness.CONDITION == "sequential completeness"
+
+
+def test_a_periodic_window_far_beyond_the_period_is_one_union():
+    """A window of 10**18 on a 3-matrix period is answered as the window of 3, at once (issue
+    11: the list of members was built first)."""
+    ring = [
+        [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
+        [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
+        [[1, 0, 0], [0, 1, 0], [0, 1, 1]],
+    ]
+    huge = check_sequence(ring, window=10**18, periodic=True)
+    three = check_sequence(ring, window=3, periodic=True)
+    assert huge.holds and three.holds
+    assert huge.witness["window"] == 3 and len(huge.witness["windows"]) == 1
+    assert not check_sequence(ring[:1] * 2, window=10**18, periodic=True).holds

@@ -15,6 +15,8 @@ ROOT = Path(__file__).parents[1]
 # modules of its own subpackage; two subpackages of the same rank may not import each other.
 RANKS = {
     "optcoord.errors": 0,
+    "optcoord.limits": 0.5,  # resource limits and signals: above the errors they raise
+    "optcoord.interrupts": 0.5,
     "optcoord._exports": 0,
     "optcoord._version": 0,
     "optcoord.model": 1,
@@ -53,13 +55,21 @@ def imports(path: Path) -> set[str]:
     out: set[str] = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            out.add(node.module)
-            out.update(f"{node.module}.{a.name}" for a in node.names)
+            names = [f"{node.module}.{a.name}" for a in node.names]
+            if not all(is_module(n) for n in names):  # `from pkg import sub` imports sub only
+                out.add(node.module)
+            out.update(names)
         elif isinstance(node, ast.ImportFrom) and node.level:
             raise AssertionError(f"{path}: relative import; use absolute imports")
         elif isinstance(node, ast.Import):
             out.update(a.name for a in node.names)
     return {m for m in out if m.split(".")[0] in ("optcoord", "verify", "studies")}
+
+
+def is_module(name: str) -> bool:
+    """Whether ``name`` is a module or package of this repository."""
+    base = ROOT.joinpath(*name.split("."))
+    return base.with_suffix(".py").exists() or (base / "__init__.py").exists()
 
 
 SOURCES = sorted(p for pkg in ("optcoord", "verify", "studies") for p in (ROOT / pkg).rglob("*.py"))

@@ -151,7 +151,7 @@ BAD_INPUTS = [
     ({"network": None}, "network", "missing"),
     ({"agents.0.preset": "rocket"}, "agents[0].preset", "expected one of"),
     ({"agents.0.initial": [0.1, 0.2]}, "agents[0].initial", "list of 1"),
-    ({"agents.0.count": 3}, "agents", "expected 3 agents to match the 3 x 3 network, got 5"),
+    ({"agents.0.count": 3}, "agents[1].count", "5 agents so far, more than the 3 of the network"),
     ({"agents.0.params": {"a": "two"}}, "agents[0].params.a", "number"),
     ({"agents.0.speed": 3}, "agents[0].speed", "unknown key"),
     (

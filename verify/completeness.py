@@ -224,6 +224,8 @@ def _windows(k: int, window: int | None, periodic: bool) -> tuple[str, int, list
     if isinstance(window, bool) or int(window) != window or window < 1:
         raise InvalidInput(f"window: expected a positive integer, got {window!r}")
     w = int(window)
+    if periodic and w >= k:  # every such window holds the whole period: one union to check
+        return "window", k, [0]
     if periodic:
         return "window", w, list(range(k))
     if w > k:
@@ -251,7 +253,9 @@ def check_sequence(
         Dense arrays, nested lists or scipy.sparse matrices, each a valid S.
     window : int, optional
         Check uniform completeness: the union of every ``window`` consecutive matrices
-        (cyclically when periodic) must be complete.
+        (cyclically when periodic) must be complete.  For a periodic list of K matrices a
+        window ``W >= K`` holds every matrix of the period, so it is checked as the single
+        window of K (the witness's ``window`` is then K): the cost does not grow with W.
     periodic : bool, optional
         The list repeats forever.
     witness : bool

@@ -31,6 +31,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 
+from optcoord import limits
 from optcoord.consensus.contacts import Contact, contact_velocities
 from optcoord.consensus.gains import GainResult
 from optcoord.consensus.trajectory import SignalHistory, Trajectory, interpolate
@@ -239,7 +240,7 @@ def simulate_event_driven(
     gain_rule: GainRule | Any,
     *,
     horizon: float,
-    max_events: int = 1_000_000,
+    max_events: int | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> Trajectory:
     """Exact event-driven simulation of the closed loop on ``[t0, horizon]``.
@@ -254,8 +255,10 @@ def simulate_event_driven(
         Chooses the gains at each switching instant.
     horizon : float
         End time.
-    max_events : int
-        Stop with status ``event_limit`` after this many events (guards Zeno behaviour).
+    max_events : int, optional
+        Stop with status ``event_limit`` after this many events (guards Zeno behaviour and
+        bounds the run's memory); default the ``events`` limit in force (:mod:`optcoord.limits`,
+        1,000,000).
     progress : callable, optional
         Called with the current time after each switching interval.
     """
@@ -268,7 +271,7 @@ def simulate_event_driven(
         lambda hists, x, alpha, t, t_end, left: _interval_event(
             hists, x, alpha, sequence.delay, t, t_end, left
         ),
-        max_events,
+        limits.current().events if max_events is None else max_events,
         "event",
     )
 

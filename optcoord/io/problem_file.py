@@ -9,6 +9,8 @@ Expression strings go through :mod:`optcoord.model.expressions`; nothing in a fi
 from __future__ import annotations
 
 import json
+import os
+import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -17,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from optcoord import limits
 from optcoord.errors import DimensionError, ExpressionError, OptcoordError, SpecError
 from optcoord.io.problem_values import ValueReader, kind
 from optcoord.model.agents import PRESETS, AgentModel, preset
@@ -67,6 +70,9 @@ SCHEMA: dict[str, frozenset[str]] = {
 
 FloatArray = NDArray[np.float64]
 
+_INDEX = re.compile(r"[0-9]{1,9}")
+"""An agent index in a link key "i,j": ASCII digits only (``str.isdigit`` accepts ``²``)."""
+
 
 def load_problem(path: str | Path) -> MultiagentProblem:
     """Read a TOML (``.toml``) or JSON (``.json``) problem file.
@@ -77,26 +83,50 @@ def load_problem(path: str | Path) -> MultiagentProblem:
         For anything that makes the file unusable; the message names the file and the key.
     """
     name = str(path)
-    p = Path(path)
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".json", ".toml"):
+        raise SpecError(name, "", "expected a .toml or .json problem file")
+    raw = _read_bounded(Path(path), name)
     try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise SpecError(name, "", f"cannot read the file ({exc.strerror or exc})") from exc
-    suffix = p.suffix.lower()
-    try:
-        if suffix == ".json":
-            data = json.loads(raw.decode("utf-8"))
-        elif suffix == ".toml":
-            data = tomllib.loads(raw.decode("utf-8"))
-        else:
-            raise SpecError(name, "", "expected a .toml or .json problem file")
+        text = raw.decode("utf-8")
+        data = json.loads(text) if suffix == ".json" else tomllib.loads(text)
     except UnicodeDecodeError as exc:
         raise SpecError(name, "", "the file is not UTF-8 text") from exc
     except json.JSONDecodeError as exc:
         raise SpecError(name, "", f"not valid JSON: {exc.msg} (line {exc.lineno})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(name, "", f"not valid TOML: {exc}") from exc
+    except (RecursionError, MemoryError) as exc:
+        raise SpecError(name, "", "nested too deeply to read") from exc
+    except ValueError as exc:  # e.g. an integer literal beyond Python's 4300-digit limit
+        raise SpecError(name, "", f"cannot read a value ({exc})") from exc
     return problem_from_dict(data, source=name)
+
+
+def _read_bounded(path: Path, name: str) -> bytes:
+    """The file's bytes, refusing (before reading) a file above the ``file_bytes`` limit.
+
+    The size is checked on the open file and the read is bounded too, so a device or a pipe
+    (``/dev/zero``) that reports no size is refused after ``file_bytes + 1`` bytes, not read
+    to exhaustion.
+    """
+    bound = limits.current().file_bytes
+    too_big = (
+        f"the file is larger than the limit file_bytes = {bound} bytes "
+        "(raise it with --limit file_bytes=VALUE)"
+    )
+    try:
+        with path.open("rb") as handle:
+            if os.fstat(handle.fileno()).st_size > bound:
+                raise SpecError(name, "", too_big)
+            raw = handle.read(bound + 1)
+    except IsADirectoryError:
+        raise SpecError(name, "", "is a directory, not a problem file") from None
+    except OSError as exc:
+        raise SpecError(name, "", f"cannot read the file ({exc.strerror or exc})") from exc
+    if len(raw) > bound:
+        raise SpecError(name, "", too_big)
+    return raw
 
 
 def problem_from_dict(data: Any, *, source: str = "<dict>") -> MultiagentProblem:
@@ -160,9 +190,9 @@ class _Reader(ValueReader):
         else:
             if "agents" not in net:
                 raise self.fail("network.agents", "missing: `edges` needs the number of agents")
-            tops = self.edge_lists(
-                net["edges"], self.integer(net["agents"], "network.agents", minimum=1)
-            )
+            n_agents = self.integer(net["agents"], "network.agents", minimum=1)
+            self.within("agents", n_agents, "network.agents", "agents")
+            tops = self.edge_lists(net["edges"], n_agents)
         n, k = tops[0].n_agents, len(tops)
         dwell: Any = 1.0
         if "dwell" in net:
@@ -222,10 +252,12 @@ class _Reader(ValueReader):
         key = "network.matrices"
         if not isinstance(value, list) or not value:
             raise self.fail(key, f"expected a non-empty list of N x N matrices, got {kind(value)}")
+        self.within("matrices", len(value), key, "matrices")
         first = value[0]
         n = len(first) if isinstance(first, list) else 0
         if n == 0:
             raise self.fail(f"{key}[0]", "expected an N x N matrix (a list of N rows)")
+        self.within("agents", n, f"{key}[0]", "agents (rows)")
         tops = []
         for k, m in enumerate(value):
             self.square(m, f"{key}[{k}]", n)
@@ -257,6 +289,7 @@ class _Reader(ValueReader):
         key = "network.edges"
         if not isinstance(value, list) or not value:
             raise self.fail(key, "expected a non-empty list (one list of [i, j] pairs per matrix)")
+        self.within("matrices", len(value), key, "matrices")
         tops = []
         for k, pairs in enumerate(value):
             if not isinstance(pairs, list):
@@ -292,6 +325,11 @@ class _Reader(ValueReader):
             key = f"agents[{a}]"
             entry = self.table(raw, key, "agents")
             count = self.integer(entry.get("count", 1), f"{key}.count", minimum=1)
+            if len(models) + count > n_agents:  # checked before any per-agent list is built
+                raise self.fail(
+                    f"{key}.count",
+                    f"{len(models) + count} agents so far, more than the {n_agents} of the network",
+                )
             model = self.agent_model(entry, key)
             models += [model] * count
             initial += self.initial(entry, key, model.n_states, count)
@@ -456,7 +494,7 @@ class _Reader(ValueReader):
             if name == "default":
                 continue
             parts = str(name).split(",")
-            if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+            if len(parts) != 2 or not all(_INDEX.fullmatch(p.strip()) for p in parts):
                 raise self.fail(f"{key}.{name}", 'expected a link key "i,j" or `default`')
             link = (int(parts[0]), int(parts[1]))
             if link not in links:

@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from optcoord.errors import ExpressionError, SpecError
+from optcoord import limits
+from optcoord.errors import ExpressionError, LimitError, SpecError
 from optcoord.model.expressions import Expression, parse_expression
 
 __all__ = ["ValueReader", "kind"]
@@ -48,7 +49,12 @@ class ValueReader:
     ) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(key, f"expected a number, got {kind(value)}")
-        x = float(value)
+        try:
+            x = float(value)
+        except OverflowError:  # an integer of hundreds of digits
+            raise self.fail(
+                key, "expected a finite number, got an integer too large for a float"
+            ) from None
         if not np.isfinite(x):
             raise self.fail(key, f"expected a finite number, got {x}")
         if minimum is not None and (x < minimum or (strict and x == minimum)):
@@ -59,8 +65,15 @@ class ValueReader:
 
     def integer(self, value: Any, key: str, *, minimum: int) -> int:
         if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise self.fail(key, f"expected an integer >= {minimum}, got {value!r}")
+            raise self.fail(key, f"expected an integer >= {minimum}, got {_short(value)}")
         return value
+
+    def within(self, limit: str, value: float, key: str, what: str) -> None:
+        """Refuse ``value`` above the resource limit ``limit`` (:mod:`optcoord.limits`)."""
+        try:
+            limits.require(limit, value, what)
+        except LimitError as exc:
+            raise self.fail(key, str(exc)) from None
 
     def boolean(self, value: Any, key: str) -> bool:
         if not isinstance(value, bool):
@@ -134,7 +147,7 @@ def kind(value: Any) -> str:
     if isinstance(value, bool):
         return f"the boolean {str(value).lower()}"
     if isinstance(value, (int, float)):
-        return f"the number {value!r}"
+        return f"the number {_short(value)}"
     if isinstance(value, str):
         return f"the string {value!r}"
     if isinstance(value, list):
@@ -142,6 +155,14 @@ def kind(value: Any) -> str:
     if isinstance(value, Mapping):
         return "a table"
     return type(value).__name__
+
+
+def _short(value: Any) -> str:
+    """``repr(value)``, cut to 40 characters (an integer of thousands of digits has no repr)."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 128:
+        return f"an integer of about {int(value.bit_length() * 0.30103)} digits"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def _len_text(n: int | None) -> str:

@@ -23,6 +23,7 @@ from typing import Any, ClassVar
 import casadi as ca
 import sympy
 
+from optcoord import limits
 from optcoord.errors import ExpressionError
 
 __all__ = [
@@ -40,15 +41,38 @@ CONSTANTS = {"pi": math.pi}
 """Named constants available in every expression."""
 
 MAX_LENGTH = 10_000
-"""Longest expression string accepted, in characters."""
+"""Longest expression string accepted by default, in characters (the ``expression_length``
+limit of :mod:`optcoord.limits` is the one in force)."""
 
 MAX_DEPTH = 200
-"""Deepest nesting of operations accepted."""
+"""Deepest nesting accepted by default (the ``expression_depth`` limit is the one in force)."""
+
+MAX_CONSTANT = 1e100
+"""Largest magnitude of a constant sub-expression: ``1e400``, ``9**999`` or ``exp(500)`` are
+load errors, not infinities discovered during a run."""
 
 MAX_EXPONENT = 1_000
 """Largest magnitude of a constant exponent (keeps sympy from expanding ``9**9**9``)."""
 
 _BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+_ARITHMETIC: dict[type[ast.operator], Callable[[float, float], Any]] = {
+    ast.Add: lambda a, b: a + b,
+    ast.Sub: lambda a, b: a - b,
+    ast.Mult: lambda a, b: a * b,
+    ast.Div: lambda a, b: a / b,
+    ast.Pow: lambda a, b: a**b,
+}
+_MATH: dict[str, Callable[[float], float]] = {
+    "sin": math.sin,
+    "cos": math.cos,
+    "tan": math.tan,
+    "exp": math.exp,
+    "log": math.log,
+    "sqrt": math.sqrt,
+    "tanh": math.tanh,
+    "abs": abs,
+    "sign": lambda v: float(v > 0) - float(v < 0),
+}
 _UNARY = {ast.USub: "-", ast.UAdd: "+"}
 
 
@@ -124,17 +148,23 @@ def parse_expression(
     """
     if not isinstance(text, str):
         raise ExpressionError(f"expected an expression string, got {type(text).__name__}")
-    if len(text) > MAX_LENGTH:
-        raise ExpressionError(f"expression longer than {MAX_LENGTH} characters", token=text[:20])
+    bounds = limits.current()
+    if len(text) > bounds.expression_length:
+        raise ExpressionError(
+            f"expression longer than the limit expression_length = {bounds.expression_length} "
+            "characters",
+            token=text[:20],
+        )
     if not text.strip():
         raise ExpressionError("empty expression", token="")
     try:
         tree = ast.parse(text.strip(), mode="eval").body
     except SyntaxError as exc:
-        raise ExpressionError(f"not an expression: {exc.msg} in {text!r}", token=text) from exc
-    except RecursionError as exc:
+        raise ExpressionError(f"not an expression: {exc.msg} in {text[:60]!r}", token=text) from exc
+    except (RecursionError, MemoryError) as exc:  # CPython's parser stack, e.g. 9,999 `-`
         raise ExpressionError("expression nested too deeply", token=text[:20]) from exc
     checker = _Checker(frozenset(allowed), frozenset(indexable), max_index)
+    checker.max_depth = bounds.expression_depth
     checker.check(tree, 0)
     return Expression(
         text=text, tree=tree, names=frozenset(checker.names), indexed=frozenset(checker.indexed)
@@ -151,43 +181,80 @@ class _Checker:
         self.names: set[str] = set()
         self.indexed: set[tuple[str, int]] = set()
 
+    max_depth: int = MAX_DEPTH
+
     def reject(self, node: ast.AST, why: str) -> ExpressionError:
         token = _describe(node)
+        token = token if len(token) <= 60 else token[:57] + "..."
         return ExpressionError(f"{why}: {token!r}", token=token)
 
-    def check(self, node: ast.AST, depth: int) -> None:
-        if depth > MAX_DEPTH:
-            raise self.reject(node, "expression nested too deeply")
+    def check(self, node: ast.AST, depth: int) -> float | None:
+        """Check ``node``; return its value when it is a constant sub-expression, else None.
+
+        Constant sub-expressions are evaluated in floating point as they are checked, so that
+        an overflow, a non-finite or non-real value, a magnitude above :data:`MAX_CONSTANT` or
+        a division by a constant zero is refused here, with the user's text.
+        """
+        if depth > self.max_depth:
+            raise self.reject(node, f"expression nested deeper than {self.max_depth}")
         if isinstance(node, ast.Constant):
-            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+            literal = node.value
+            if isinstance(literal, bool) or not isinstance(literal, (int, float)):
                 raise self.reject(node, "only numbers are allowed as literals")
-        elif isinstance(node, ast.Name):
+            return self.constant(node, lambda: float(literal))
+        if isinstance(node, ast.Name):
             if node.id in CONSTANTS:
-                return
+                return CONSTANTS[node.id]
             if node.id not in self.allowed:
                 known = ", ".join(sorted(self.allowed)) or "none"
                 raise self.reject(node, f"unknown name (known: {known})")
             self.names.add(node.id)
-        elif isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
-            self.check(node.left, depth + 1)
-            self.check(node.right, depth + 1)
+            return None
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+            left = self.check(node.left, depth + 1)
+            right = self.check(node.right, depth + 1)
             if isinstance(node.op, ast.Pow):
                 self._check_exponent(node)
-        elif isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
-            self.check(node.operand, depth + 1)
-        elif isinstance(node, ast.Call):
-            self._check_call(node, depth)
-        elif isinstance(node, ast.Subscript):
+            if isinstance(node.op, ast.Div) and right == 0.0:
+                raise self.reject(node, "division by a constant zero")
+            if left is None or right is None:
+                return None
+            return self.constant(node, lambda: _ARITHMETIC[type(node.op)](left, right))
+        if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
+            value = self.check(node.operand, depth + 1)
+            return None if value is None else (-value if isinstance(node.op, ast.USub) else value)
+        if isinstance(node, ast.Call):
+            return self._check_call(node, depth)
+        if isinstance(node, ast.Subscript):
             self._check_subscript(node)
-        else:
-            raise self.reject(node, f"{type(node).__name__} is not allowed in an expression")
+            return None
+        raise self.reject(node, f"{type(node).__name__} is not allowed in an expression")
 
-    def _check_call(self, node: ast.Call, depth: int) -> None:
+    def constant(self, node: ast.AST, evaluate: Callable[[], Any]) -> float:
+        """The value of a constant sub-expression, refused unless a real number of bounded
+        magnitude."""
+        try:
+            value = evaluate()
+        except (OverflowError, ValueError, ZeroDivisionError) as exc:
+            raise self.reject(node, f"constant sub-expression cannot be evaluated ({exc})") from exc
+        if isinstance(value, complex):
+            raise self.reject(node, "constant sub-expression is not a real number")
+        if not math.isfinite(value) or abs(value) > MAX_CONSTANT:
+            raise self.reject(
+                node, f"constant sub-expression is not finite or above {MAX_CONSTANT:g} in size"
+            )
+        return float(value)
+
+    def _check_call(self, node: ast.Call, depth: int) -> float | None:
         if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
             raise self.reject(node.func, f"only the functions {', '.join(FUNCTIONS)} may be called")
         if node.keywords or len(node.args) != 1 or isinstance(node.args[0], ast.Starred):
             raise self.reject(node, f"{node.func.id} takes exactly one argument")
-        self.check(node.args[0], depth + 1)
+        value = self.check(node.args[0], depth + 1)
+        if value is None:
+            return None
+        function = _MATH[node.func.id]
+        return self.constant(node, lambda: function(value))
 
     def _check_subscript(self, node: ast.Subscript) -> None:
         base, index = node.value, node.slice

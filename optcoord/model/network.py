@@ -26,6 +26,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from optcoord import limits
 from optcoord.errors import DimensionError, TopologyError
 
 __all__ = [
@@ -353,6 +354,10 @@ class SwitchingSequence:
             return starts[starts < horizon]
         period = float(self.dwell.sum())
         repeats = int(np.ceil((horizon - self.t0) / period))
+        limits.require("horizon", horizon, "horizon (seconds)")
+        limits.require(
+            "instants", repeats * len(self.matrices), f"switching instants before t = {horizon:g} s"
+        )
         times = (starts[None, :] + period * np.arange(repeats)[:, None]).ravel()
         return times[times < horizon]
 

@@ -1,0 +1,130 @@
+"""Resource limits: how large a problem optcoord accepts before doing any work (docs/limits.md).
+
+Every input a user can type is bounded before work starts, so that one line of a problem file
+or one flag cannot exhaust the machine: the file's size (checked before it is read), the
+number of agents and of matrices, the switching instants and events of a simulated run, the
+horizon, and the length and nesting depth of expression strings.  The defaults are generous for
+real networks; raise one with ``--limit NAME=VALUE`` on the command line or, in a script,
+
+>>> from optcoord.limits import Limits, current, using
+>>> with using(Limits(agents=5_000_000)):
+...     current().agents
+5000000
+
+A value above a limit is a :class:`~optcoord.errors.LimitError` naming the limit, the value
+and the flag that raises it.
+"""
+
+from __future__ import annotations
+
+import contextvars
+import dataclasses
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+from optcoord.errors import LimitError
+
+__all__ = ["DEFAULTS", "Limits", "current", "parse_limit", "require", "using"]
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The largest inputs accepted (each documented in docs/limits.md).
+
+    Attributes
+    ----------
+    file_bytes : int
+        Size of a problem file, checked before reading (16 MiB).
+    agents : int
+        Agents N of a network (1,000,000).
+    matrices : int
+        Matrices S(t_k) listed in a problem file (100,000).
+    instants : int
+        Switching instants of one simulated or synthesised run (1,000,000).
+    events : int
+        Events of one event-driven simulation (1,000,000).
+    horizon : float
+        Seconds of one run (1e7).
+    expression_length : int
+        Characters of one expression string (10,000).
+    expression_depth : int
+        Nesting depth of one expression (200).
+    """
+
+    file_bytes: int = 16 << 20
+    agents: int = 1_000_000
+    matrices: int = 100_000
+    instants: int = 1_000_000
+    events: int = 1_000_000
+    horizon: float = 1e7
+    expression_length: int = 10_000
+    expression_depth: int = 200
+
+    def replace(self, **changes: float) -> Limits:
+        """A copy with some limits changed (each checked as by :func:`parse_limit`)."""
+        out = self
+        for name, value in changes.items():
+            out = parse_limit(f"{name}={value}", out)
+        return out
+
+
+DEFAULTS = Limits()
+"""The limits in force unless raised."""
+
+_CURRENT: contextvars.ContextVar[Limits] = contextvars.ContextVar(
+    "optcoord_limits", default=DEFAULTS
+)
+
+
+def current() -> Limits:
+    """The limits in force (:data:`DEFAULTS` unless inside :func:`using`)."""
+    return _CURRENT.get()
+
+
+@contextmanager
+def using(limits: Limits) -> Iterator[Limits]:
+    """Put ``limits`` in force for the block."""
+    token = _CURRENT.set(limits)
+    try:
+        yield limits
+    finally:
+        _CURRENT.reset(token)
+
+
+def parse_limit(text: str, base: Limits = DEFAULTS) -> Limits:
+    """``base`` with one limit set from ``"NAME=VALUE"`` (the ``--limit`` flag).
+
+    Raises
+    ------
+    LimitError
+        For an unknown name or a value that is not a positive number of the limit's type.
+    """
+    names = [f.name for f in dataclasses.fields(Limits)]
+    name, sep, value = text.partition("=")
+    name = name.strip().replace("-", "_")
+    if not sep or name not in names:
+        raise LimitError(f"--limit: expected NAME=VALUE with NAME one of {', '.join(names)}")
+    kind = type(getattr(DEFAULTS, name))
+    try:
+        number = kind(float(value)) if kind is int else float(value)
+    except (ValueError, OverflowError):
+        raise LimitError(f"--limit {name}: expected a number, got {value.strip()!r}") from None
+    if not (0 < number < float("inf")):
+        raise LimitError(f"--limit {name}: expected a finite number > 0, got {value.strip()}")
+    changes: dict[str, Any] = {name: number}
+    return dataclasses.replace(base, **changes)
+
+
+def require(name: str, value: float, what: str) -> None:
+    """Raise :class:`LimitError` when ``value`` exceeds the limit ``name`` now in force.
+
+    ``what`` says what was counted, e.g. ``"agents in network.agents"``.
+    """
+    bound = getattr(current(), name)
+    if value > bound:
+        raise LimitError(
+            f"{what}: {value:g} is above the limit {name} = {bound:g} "
+            f"(raise it with --limit {name}=VALUE)"
+        )

@@ -1,0 +1,176 @@
+"""Issue 11's reproducers: input a user can type never crashes, hangs or exhausts the machine.
+
+Each case is a problem file (or flag) that once gave a traceback, an unbounded allocation or a
+hang; each must now exit 2 with one line naming the file and the key, before any work.
+"""
+
+import os
+import time
+
+import pytest
+
+from optcoord import limits
+from optcoord.cli import main
+from optcoord.errors import LimitError
+
+RING = "[network]\nmatrices = [[[1, 1, 0], [0, 1, 1], [1, 0, 1]]]\n"
+AGENTS = '[[agents]]\npreset = "single_integrator"\ncount = 3\ninitial = [[0.5], [0.2], [0.3]]\n'
+
+
+def custom_agent(f: str) -> str:
+    return (
+        RING + f'[[agents]]\nstate = ["x"]\ninput = ["u"]\nf = ["{f}"]\ng = [["1"]]\ncount = 3\n'
+        "initial = [[0.5], [0.2], [0.3]]\n[cost]\nQ = 1.0\nR = 0.25\n"
+    )
+
+
+CASES = {
+    "a 311-digit integer": (
+        f"[network]\nmatrices = [[[{'9' * 311}]]]\n",
+        "network.matrices[0][0][0]",
+    ),
+    "a 5000-digit integer (beyond int-to-str)": (
+        f"[network]\nmatrices = [[[{'9' * 5000}]]]\n",
+        "",
+    ),
+    "count = 2**64": (RING + AGENTS.replace("count = 3", "count = 18446744073709551616"), "count"),
+    "count = 2**31": (RING + AGENTS.replace("count = 3", "count = 2147483648"), "agents[0].count"),
+    "a superscript digit in a link key": (
+        RING + AGENTS + '[cost]\nR = 0.25\n[cost.Q]\ndefault = 1.0\n"0,\u00b2" = 2.0\n',
+        "cost.Q.0,\u00b2",
+    ),
+    "9,999 unary minus signs": (
+        RING + f'[leader_signal]\nx0 = ["{"-" * 9999}t"]\n',
+        "leader_signal.x0[0]",
+    ),
+    "a tower of powers": (custom_agent("((9**999)**999)**999"), "agents[0].f[0]"),
+    "division by a constant zero": (custom_agent("x/0"), "agents[0].f[0]"),
+    "an overflowing literal": (custom_agent("1e400*x"), "agents[0].f[0]"),
+    "a constant that overflows": (custom_agent("exp(1000)*x"), "agents[0].f[0]"),
+    "a non-real constant": (custom_agent("(-8)**(1/3)*x"), "agents[0].f[0]"),
+}
+
+
+def run(argv, capsys):
+    status = main(argv)
+    captured = capsys.readouterr()
+    return status, captured.err.strip().splitlines()
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_each_reproducer_exits_2_with_one_line(name, tmp_path, capsys):
+    text, key = CASES[name]
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    status, lines = run(["check", "completeness", str(path)], capsys)
+    assert status == 2
+    assert len(lines) == 1, lines
+    assert str(path) in lines[0] and key in lines[0], lines[0]
+
+
+def test_deeply_nested_json_is_refused(tmp_path, capsys):
+    path = tmp_path / "deep.json"
+    path.write_text('{"network": {"matrices": ' + "[" * 100_000 + "]" * 100_000 + "}}")
+    status, lines = run(["check", "completeness", str(path)], capsys)
+    assert status == 2 and len(lines) == 1
+    assert "nested too deeply" in lines[0] and str(path) in lines[0]
+
+
+def test_deeply_nested_toml_is_refused(tmp_path, capsys):
+    path = tmp_path / "deep.toml"
+    path.write_text("[network]\nmatrices = " + "[" * 50_000 + "]" * 50_000 + "\n")
+    status, lines = run(["check", "completeness", str(path)], capsys)
+    assert status == 2 and len(lines) == 1 and str(path) in lines[0]
+
+
+def test_an_endless_file_is_read_only_up_to_the_limit(tmp_path, capsys):
+    """``/dev/zero`` (as a .toml name) reports size 0: the bounded read still stops it."""
+    link = tmp_path / "zero.toml"
+    os.symlink("/dev/zero", link)
+    with limits.using(limits.Limits(file_bytes=1 << 20)):
+        status, lines = run(["check", "completeness", str(link)], capsys)
+    assert status == 2 and len(lines) == 1
+    assert "file_bytes" in lines[0] and str(link) in lines[0]
+    status, lines = run(["check", "completeness", "/dev/zero"], capsys)
+    assert status == 2 and "expected a .toml or .json" in lines[0]
+
+
+def test_file_size_is_checked_before_reading_and_the_flag_raises_it(tmp_path, capsys):
+    path = tmp_path / "big.toml"
+    path.write_text(RING + "# padding\n" * 2000)
+    status, lines = run(["check", "completeness", str(path), "--limit", "file_bytes=1000"], capsys)
+    assert status == 2 and "file_bytes = 1000" in lines[0] and "--limit file_bytes" in lines[0]
+    status, _ = run(["check", "completeness", str(path), "--limit", "file_bytes=100000"], capsys)
+    assert status == 0
+
+
+def test_matrix_and_agent_counts_are_bounded_before_building(tmp_path, capsys):
+    path = tmp_path / "edges.toml"
+    path.write_text("[network]\nagents = 2000000\nedges = [[[0, 1]]]\n")
+    status, lines = run(["check", "completeness", str(path)], capsys)
+    assert status == 2 and "network.agents" in lines[0] and "limit agents" in lines[0]
+    many = tmp_path / "many.toml"
+    many.write_text("[network]\nmatrices = [" + ", ".join(["[[1]]"] * 12) + "]\n")
+    status, lines = run(["check", "completeness", str(many), "--limit", "matrices=10"], capsys)
+    assert status == 2 and "network.matrices" in lines[0] and "12" in lines[0]
+
+
+def test_a_huge_periodic_window_is_reduced_before_work(tmp_path, capsys):
+    path = tmp_path / "ring.toml"
+    path.write_text(
+        "[network]\nperiodic = true\nwindow = 1000000000000000000\nmatrices = [\n"
+        "  [[1, 0, 0], [1, 1, 0], [0, 0, 1]],\n  [[1, 0, 1], [0, 1, 0], [0, 0, 1]],\n"
+        "  [[1, 0, 0], [0, 1, 0], [0, 1, 1]],\n]\n"
+    )
+    began = time.process_time()
+    assert main(["check", "completeness", str(path)]) == 0
+    assert main(["check", "completeness", str(path), "--window", "1000000"]) == 0
+    # not a timing assertion on the result: a guard that the work did not scale with W
+    assert time.process_time() - began < 30
+    assert "window(s) checked" in capsys.readouterr().out
+
+
+def test_a_horizon_beyond_the_instant_limit_is_refused_before_simulating(tmp_path, capsys):
+    path = tmp_path / "ring.toml"
+    path.write_text(RING.replace("[network]\n", "[network]\nperiodic = true\n") + AGENTS)
+    status, lines = run(
+        ["synth", "gains", str(path), "--horizon", "1e9", "--out", str(tmp_path / "run")], capsys
+    )
+    assert status == 2 and len(lines) == 1
+    assert "limit horizon = 1e+07" in lines[0] and "--limit horizon" in lines[0]
+    status, lines = run(
+        ["synth", "gains", str(path), "--horizon", "1e9", "--limit", "horizon=1e10"]
+        + ["--out", str(tmp_path / "run")],
+        capsys,
+    )
+    assert status == 2 and len(lines) == 1
+    assert "1e+09 is above the limit instants" in lines[0] and "--limit instants" in lines[0]
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        ("agents", "expected NAME=VALUE"),
+        ("speed=3", "expected NAME=VALUE"),
+        ("agents=lots", "expected a number"),
+        ("agents=-1", "finite number > 0"),
+        ("horizon=inf", "finite number > 0"),
+    ],
+)
+def test_bad_limit_flags_are_refused(text, fragment, tmp_path, capsys):
+    path = tmp_path / "ring.toml"
+    path.write_text(RING)
+    status, lines = run(["check", "completeness", str(path), "--limit", text], capsys)
+    assert status == 2 and len(lines) == 1 and fragment in lines[0]
+
+
+def test_limits_are_scoped_and_checked():
+    assert limits.current() == limits.DEFAULTS
+    raised = limits.DEFAULTS.replace(agents=5, horizon=2.5)
+    assert (raised.agents, raised.horizon) == (5, 2.5)
+    with limits.using(raised):
+        limits.require("agents", 5, "agents")
+        with pytest.raises(LimitError, match="6 is above the limit agents = 5"):
+            limits.require("agents", 6, "agents")
+    assert limits.current() == limits.DEFAULTS
