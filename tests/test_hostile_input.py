@@ -138,11 +138,8 @@ def test_a_horizon_beyond_the_instant_limit_is_refused_before_simulating(tmp_pat
     )
     assert status == 2 and len(lines) == 1
     assert "limit horizon = 1e+07" in lines[0] and "--limit horizon" in lines[0]
-    status, lines = run(
-        ["synth", "gains", str(path), "--horizon", "1e9", "--limit", "horizon=1e10"]
-        + ["--out", str(tmp_path / "run")],
-        capsys,
-    )
+    raised = ["--limit", "horizon=1e10", "--out", str(tmp_path / "run")]
+    status, lines = run(["synth", "gains", str(path), "--horizon", "1e9", *raised], capsys)
     assert status == 2 and len(lines) == 1
     assert "1e+09 is above the limit instants" in lines[0] and "--limit instants" in lines[0]
     assert not (tmp_path / "run").exists()
