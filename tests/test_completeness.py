@@ -8,7 +8,9 @@ from hypothesis import strategies as st
 from optcoord.model.network import SwitchingSequence
 from verify import completeness
 from verify.completeness import (
+    CONDITION,
     _canonical,
+    _topological_labels,
     canonical_form,
     check_matrix,
     check_sequence,
@@ -72,9 +74,14 @@ def witness_is_valid(witness, mats, n):
         tree = np.asarray(w["tree"]).reshape(-1, 3)
         members = set(w["matrices"])
         root = int(w["root_block"][0])
+        order = list(w["matrices"])
         for sender, receiver, k in tree:
             assert k in members
             assert dense[k][receiver][sender] == 1, "tree edge absent from its named matrix"
+            earlier = order[: order.index(k)]  # the named matrix is the first that holds it
+            assert all(dense[m][receiver][sender] == 0 for m in earlier)
+        k_all = len(mats)
+        assert order == [(w["start"] + i) % k_all for i in range(len(order))]
         assert len(tree) == n - 1
         assert sorted(tree[:, 1].tolist()) == sorted(set(range(n)) - {root})
         parent = {int(r): int(s) for s, r, _ in tree}
@@ -249,3 +256,85 @@ def test_a_periodic_window_far_beyond_the_period_is_one_union():
     assert huge.holds and three.holds
     assert huge.witness["window"] == 3 and len(huge.witness["windows"]) == 1
     assert not check_sequence(ring[:1] * 2, window=10**18, periodic=True).holds
+
+
+def test_verdict_texts_keys_and_modes_are_exact():
+    """What a user reads: the scope of each mode, the span of a failing union, the keys."""
+    assert CONDITION == "sequential completeness"
+    ring = S5
+    whole = check_sequence(ring)
+    assert whole.witness["mode"] == "union" and whole.witness["window"] == 3
+    assert whole.message == (
+        "complete: the union of the whole list has a spanning tree (1 window(s) checked)"
+    )
+    period = check_sequence(ring, periodic=True)
+    assert period.witness["mode"] == "periodic"
+    assert period.message == (
+        "complete: the union of one period has a spanning tree (1 window(s) checked)"
+    )
+    windowed = check_sequence(S7, window=3)
+    assert windowed.witness["mode"] == "window" and windowed.witness["window"] == 3
+    assert windowed.message == (
+        "complete: the union of every window of 3 consecutive matrices has a spanning tree "
+        "(2 window(s) checked)"
+    )
+    assert [w["start"] for w in windowed.witness["windows"]] == [0, 1]
+    cyclic = check_sequence(S7, window=4, periodic=True)  # W = K: the one window of the period
+    assert cyclic.witness["mode"] == "window" and len(cyclic.witness["windows"]) == 1
+    assert check_sequence(S7, window=2).witness is None  # fails
+    for v in (whole, period, windowed):
+        assert (v.condition, v.margin, v.tolerance) == (CONDITION, 0.0, 0.0)
+    assert check_sequence(ring, witness=False).witness is None
+    isolated = np.eye(3, dtype=int)
+    short = check_sequence([isolated] * 3)
+    assert short.message == (
+        "not complete: the union of matrices [0, 1, 2] has 3 groups that receive from nobody "
+        "outside their group"
+    )
+    assert (short.condition, short.margin, short.tolerance) == (CONDITION, -2.0, 0.0)
+    long = check_sequence([isolated] * 4)
+    assert "the union of matrices 0..3 has 3 groups" in long.message
+
+
+def test_kahn_relabelling_orders_any_condensation():
+    """The fallback used when scipy's component labels are not topological, on labels that are
+    deliberately not: every inter-component edge must go from a lower to a higher label."""
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        n_comp = int(rng.integers(1, 8))
+        order = rng.permutation(n_comp)  # a hidden topological order
+        pairs = [(a, b) for a in range(n_comp) for b in range(n_comp) if order[a] < order[b]]
+        chosen = [p for p in pairs if rng.random() < 0.5] * 2  # duplicates, as rows give them
+        src = np.array([a for a, _ in chosen], dtype=np.intp)
+        dst = np.array([b for _, b in chosen], dtype=np.intp)
+        labels = rng.integers(0, n_comp, size=12).astype(np.intp)
+        labels[:n_comp] = np.arange(n_comp)
+        new = _topological_labels(n_comp, labels, src, dst)
+        assert new.dtype == np.intp
+        relabel = dict(zip(labels.tolist(), new.tolist(), strict=True))
+        assert sorted(relabel.values()) == list(range(n_comp))
+        assert all(relabel[a] < relabel[b] for a, b in zip(src, dst, strict=True))
+
+
+def test_window_must_be_a_positive_integer_not_a_boolean():
+    for bad in (True, 0, 2.5, -1):
+        with pytest.raises(InvalidInput, match="window: expected a positive integer"):
+            check_sequence(S5, window=bad)
+    with pytest.raises(InvalidInput, match="window: 5 is longer than the sequence of 3 matrices"):
+        check_sequence(S5, window=5)
+    assert check_sequence(S5, window=3.0).holds  # an integral float is the integer
+
+
+def test_block_of_names_each_agents_block_in_canonical_order():
+    form = canonical_form([[1, 1, 0], [1, 1, 0], [1, 0, 1]])
+    assert form.block_of.tolist() == [0, 0, 1]
+    for b, members in enumerate(form.blocks):
+        assert all(form.block_of[i] == b for i in members)
+
+
+def test_permuted_is_the_matrix_in_canonical_order():
+    s = [[1, 0, 1], [0, 1, 0], [0, 1, 1]]  # 1 -> 2 -> 0: blocks {1}, {2}, {0}
+    form = canonical_form(s)
+    assert form.permutation.tolist() == [1, 2, 0]
+    expected = np.array([[1, 0, 0], [1, 1, 0], [0, 1, 1]], dtype=np.int8)
+    assert np.array_equal(form.permuted(s), expected) and form.permuted(s).dtype == np.int8

@@ -1,11 +1,12 @@
 import math
+import warnings
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from optcoord.consensus.bounds import theorem_bounds
+from optcoord.consensus.bounds import CASES, snap_ties, theorem_bounds
 from optcoord.consensus.gains import (
     INFEASIBLE,
     OBJECTIVES,
@@ -60,6 +61,47 @@ def test_bounds_match_the_reports_cases(inst):
             continue
         per = [reference_bound(x[l, d], x[nb, d], dwell) for d in range(x.shape[1])]
         assert bound[l] == pytest.approx(min(per), rel=1e-12)
+
+
+@settings(max_examples=150, deadline=None)
+@given(instances())
+def test_cases_match_the_reports_table(inst):
+    """The case per coordinate, against the table written out in the test, as int8; an agent
+    without neighbours is case 0 in every coordinate."""
+    mats, x, dwell, _ = inst
+    links = mats[0].astype(bool) & ~np.eye(len(x), dtype=bool)
+    seen = np.broadcast_to(x[None], (len(x), *x.shape))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no 0/0 or inf - inf reaches the user
+        _, cases = theorem_bounds(x, seen, links, dwell)
+    assert cases.dtype == np.int8 and cases.shape == x.shape
+    for l in range(len(x)):
+        nb = np.flatnonzero(links[l])
+        for d in range(x.shape[1]):
+            if nb.size == 0:
+                want = 0
+            else:
+                hi, lo, v = x[nb, d].max(), x[nb, d].min(), x[l, d]
+                want = 1 if v == hi == lo else 2 if v >= hi else 3 if v <= lo else 4
+            assert cases[l, d] == want, CASES[want]
+
+
+def test_snap_ties_uses_the_scale_one_plus_the_largest_state():
+    """Within ``tolerance * (1 + max|x|)``, inclusive, a neighbour's value is the agent's own."""
+    x = np.array([[3.0], [-1.0]])
+    tol = 2.0**-10  # scale 4 * 2**-10 = 2**-8, exact in binary
+    step = 2.0**-8
+    seen = np.array(
+        [
+            [[3.0], [3.0 + step]],  # exactly at the scale: snapped
+            [[-1.0 + 1.25 * step], [-1.0 - 0.75 * step]],  # above the scale, below it
+        ]
+    )
+    snapped = snap_ties(x, seen, tol)
+    assert snapped[0, 1, 0] == 3.0
+    assert snapped[1, 0, 0] == seen[1, 0, 0] and snapped[1, 1, 0] == -1.0
+    assert snap_ties(np.zeros((1, 1)), np.full((1, 1, 1), 0.9e-3), 1e-3)[0, 0, 0] == 0.0
+    assert snap_ties(np.zeros((1, 1)), np.full((1, 1, 1), 1.1e-3), 1e-3)[0, 0, 0] == 1.1e-3
 
 
 @settings(max_examples=100, deadline=None)
