@@ -185,6 +185,18 @@ def check_centroidal(
     dist = np.where(np.isfinite(dist), dist, np.inf)  # an empty cell has no centroid
     worst = int(np.argmax(dist))
     holds = bool(dist[worst] <= tolerance)
+    if not np.isfinite(dist[worst]):  # a robot with an empty cell: no distance to measure
+        why = f"robot {worst} has an empty cell: no centroid to be at"
+        return Verdict(
+            "centroidal configuration",
+            False,
+            None,
+            tolerance,
+            None,
+            {"first_agent": worst, "distance": None, "centroid": None},
+            why,
+            no_margin=why,
+        )
     return Verdict(
         "centroidal configuration",
         holds,
