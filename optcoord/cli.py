@@ -1,13 +1,17 @@
 """The ``optcoord`` command (docs/cli.md).
 
 Exit status: 0 the condition holds or the job succeeded; 1 it ran and the condition does not
-hold; 2 the input cannot be used (one line on stderr, no traceback).
+hold; 2 the input cannot be used (one line on stderr, no traceback); 130 or 143 the run was
+stopped by SIGINT or SIGTERM (one line, no result written).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -15,10 +19,11 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from optcoord import limits
+from optcoord import interrupts, limits
 from optcoord._version import __version__
 from optcoord.consensus.gains import OBJECTIVES
-from optcoord.errors import OptcoordError, SpecError
+from optcoord.errors import Interrupted, OptcoordError, OutputError, SpecError
+from optcoord.io.staged_output import claim_output, release_outputs, staged_directory
 from verify.inputs import InvalidInput
 
 __all__ = ["EXIT_FAILS", "EXIT_HOLDS", "EXIT_UNUSABLE", "main"]
@@ -55,12 +60,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
 
     demo = commands.add_parser("demo", help="run the built-in examples, write DIR/index.html")
-    demo.add_argument(
-        "--out",
-        default="optcoord-demo",
-        metavar="DIR",
-        help="output directory (default: ./optcoord-demo)",
-    )
+    _add_out(demo, "output directory (default: ./optcoord-demo)", default="optcoord-demo")
 
     check = commands.add_parser("check", leaf=False, help="check a condition of a problem file")
     checks = _Subcommands(
@@ -103,7 +103,7 @@ def _build_parser() -> argparse.ArgumentParser:
         metavar="T",
         help="seconds to simulate (default: [gains] horizon, or 100 periods)",
     )
-    sg.add_argument("--out", required=True, metavar="DIR", help="run directory to write")
+    _add_out(sg, "run directory to write")
 
     from optcoord.optimal.bases import BASES
     from optcoord.optimal.policy_iteration import METHODS
@@ -117,7 +117,7 @@ def _build_parser() -> argparse.ArgumentParser:
         help="model: policy evaluation (29); data: Algorithm 1 (33)/(38)",
     )
     pi.add_argument("--basis", choices=BASES, default="quadratic", help="value basis")
-    pi.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    _add_out(pi, "output directory")
 
     opt = commands.add_parser("optimality", help="policy iteration + the optimality report")
     opt.add_argument(
@@ -125,7 +125,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     opt.add_argument("--method", choices=METHODS, default="model")
     opt.add_argument("--basis", choices=BASES, default="quadratic")
-    opt.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    _add_out(opt, "output directory")
 
     from studies import STUDIES
 
@@ -137,13 +137,20 @@ def _build_parser() -> argparse.ArgumentParser:
         help=f"one of {', '.join(STUDIES)}, or all",
     )
     study.add_argument("--quick", action="store_true", help="reduced size (as the tests run it)")
-    study.add_argument(
-        "--out",
-        required=True,
-        metavar="DIR",
-        help="output directory (all: one subdirectory per study)",
-    )
+    _add_out(study, "output directory (all: one subdirectory per study)")
     return parser
+
+
+def _add_out(parser: argparse.ArgumentParser, text: str, *, default: str | None = None) -> None:
+    """``--out DIR`` and ``--force`` (docs/cli.md, "Output directories")."""
+    parser.add_argument(
+        "--out", required=default is None, default=default, metavar="DIR", help=text
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write into a DIR that holds files optcoord did not write (they are kept)",
+    )
 
 
 class _Subcommands:
@@ -181,27 +188,64 @@ def _positive_int(text: str) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status."""
+    """Run the command line; returns the exit status.
+
+    A SIGINT or SIGTERM at any point, inside a solver included, stops the run with one line
+    and exit 130 or 143; no output directory is left behind (docs/cli.md, "Exit status").
+    """
     args = _build_parser().parse_args(argv)
+    with interrupts.handling():
+        try:
+            status = _run(args)
+            interrupts.raise_if_interrupted()  # a solver may have swallowed the signal
+            return status
+        except Interrupted as exc:
+            return _interrupted(exc.signal_number)
+        except Exception:
+            number = interrupts.received()
+            if number is not None:  # the signal surfaced as a solver's own exception
+                return _interrupted(number)
+            raise
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the flush at exit does not fail again (the recipe of
+    the Python docs, "Note on SIGPIPE")."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+
+
+def _interrupted(number: int) -> int:
+    name = signal.Signals(number).name
+    print(f"optcoord: interrupted by {name}; no result was written", file=sys.stderr)
+    return interrupts.exit_status(number)
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         bounds = limits.DEFAULTS
         for text in args.limit:
             bounds = limits.parse_limit(text, bounds)
         with limits.using(bounds):
             return _dispatch(args)
-    except SpecError as exc:
+    except (SpecError, OutputError) as exc:
         return _unusable(str(exc))
     except (OptcoordError, InvalidInput) as exc:
         where = getattr(args, "file", None)
         return _unusable(f"{where}: {exc}" if where else str(exc))
     except BrokenPipeError:  # the reader of stdout went away (e.g. `| head`)
-        sys.stderr.close()
+        _silence_stdout()
         return EXIT_UNUSABLE
     except OSError as exc:
         return _unusable(f"{exc.filename or ''}: {exc.strerror or exc}")
+    finally:
+        release_outputs()
 
 
 def _dispatch(args: argparse.Namespace) -> int:
+    if getattr(args, "out", None) is not None:  # checked and locked before any work
+        claim_output(args.out, force=args.force)
     if args.command == "demo":
         return _demo(args)
     if args.command == "synth":
@@ -329,21 +373,34 @@ def _optimality(args: argparse.Namespace) -> int:
 
 
 def _study(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from studies import STUDIES, claim_lines, claims_agree, run_study
 
-    names = list(STUDIES) if args.name == "all" else [args.name]
+    if args.name != "all":
+        return _one_study(args.name, args.out, quick=args.quick, shown=args.out)
     agree = True
-    for name in names:
-        out = Path(args.out) / name if args.name == "all" else Path(args.out)
-        print(f"study {name}{' (quick)' if args.quick else ''} -> {out}", file=sys.stderr)
-        summary = run_study(name, out, quick=args.quick)
+    with staged_directory(args.out) as stage:  # the whole set, or nothing
+        summaries = {}
+        for name in STUDIES:
+            print(f"study {name}{' (quick)' if args.quick else ''}", file=sys.stderr)
+            summaries[name] = run_study(name, stage / name, quick=args.quick)
+    for name, summary in summaries.items():
+        print(f"study {name}:")
         for line in claim_lines(summary):
             print(f"  {line}")
-        print(f"wrote {out}/summary.json")
         agree = agree and claims_agree(summary)
+    print(f"wrote {args.out}/ ({len(summaries)} studies, each with its summary.json)")
     return EXIT_HOLDS if agree else EXIT_FAILS
+
+
+def _one_study(name: str, out: str, *, quick: bool, shown: str) -> int:
+    from studies import claim_lines, claims_agree, run_study
+
+    print(f"study {name}{' (quick)' if quick else ''} -> {shown}", file=sys.stderr)
+    summary = run_study(name, out, quick=quick)
+    for line in claim_lines(summary):
+        print(f"  {line}")
+    print(f"wrote {shown}/summary.json")
+    return EXIT_HOLDS if claims_agree(summary) else EXIT_FAILS
 
 
 def _check_gains(args: argparse.Namespace) -> int:

@@ -17,6 +17,7 @@ __all__ = [
     "Interrupted",
     "LimitError",
     "OptcoordError",
+    "OutputError",
     "SpecError",
     "TopologyError",
 ]
@@ -79,6 +80,12 @@ class LimitError(OptcoordError, ValueError):
 
     The message names the limit, the value and the ``--limit`` flag that raises it.
     """
+
+
+class OutputError(OptcoordError):
+    """An output directory (``--out``) cannot be used: it is a file, it holds files optcoord did
+    not write, another run is writing it, or it cannot be created.  The message names the
+    user's path."""
 
 
 class Interrupted(KeyboardInterrupt):

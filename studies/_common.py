@@ -9,12 +9,13 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
 from optcoord.consensus.trajectory import Trajectory
 from optcoord.io.figures import figure_png
 from optcoord.io.staged_output import staged_directory, write_json
 
-__all__ = ["Claim", "consensus_time", "save_study", "spread_figure"]
+__all__ = ["Claim", "consensus_time", "save_study", "spread_figure", "write_study"]
 
 
 @dataclass(frozen=True)
@@ -98,14 +99,22 @@ def save_study(
 ) -> Path:
     """Add the claims to ``summary`` and write ``<name>.png`` for each figure and
     ``summary.json``; returns the directory."""
+    with staged_directory(out_dir) as stage:
+        write_study(stage, figures, summary, claims)
+    return Path(out_dir)
+
+
+def write_study(
+    directory: Path, figures: Mapping[str, Figure], summary: dict[str, Any], claims: Sequence[Claim]
+) -> None:
+    """What :func:`save_study` writes, into a directory already staged (a study that writes
+    more than its figures and summary stages its whole directory itself)."""
     if not claims:
         raise ValueError("a study declares at least one claim of the report")
     summary["claims"] = [c.to_dict() for c in claims]
-    with staged_directory(out_dir) as stage:
-        for name, fig in figures.items():
-            (stage / f"{name}.png").write_bytes(figure_png(fig))
-        write_json(stage / "summary.json", summary)
-    return Path(out_dir)
+    for name, fig in figures.items():
+        (directory / f"{name}.png").write_bytes(figure_png(fig))
+    write_json(directory / "summary.json", summary)
 
 
 def optimality_study(
@@ -113,14 +122,9 @@ def optimality_study(
 ) -> dict[str, Any]:
     """Policy iteration on a shipped example with several bases, an optimality report each."""
     from optcoord.io.examples import example_path
-    from optcoord.io.optimality_report import closed_loop, write_report
     from optcoord.io.problem_file import load_problem
-    from optcoord.jobs.optimality import compare_iterates
     from optcoord.optimal.admissibility import default_policies
-    from optcoord.optimal.collocation import CollocationSettings
-    from optcoord.optimal.lq_oracles import linear_network
     from optcoord.optimal.network_ocp import NetworkOCP
-    from optcoord.optimal.policy_iteration import PISettings, policy_iteration
 
     problem = load_problem(example_path(example))
     ocp = NetworkOCP.from_problem(problem)
@@ -129,14 +133,42 @@ def optimality_study(
     if policies is None:
         raise RuntimeError(f"{example}: {why}")
     cases = _cases(ocp, full_information)
+    summary: dict[str, Any] = {"example": example, "x0": x0, "cases": {}}
+    claims: list[Claim] = []
+    with staged_directory(out_dir) as stage:  # the reports and the summary, whole or nothing
+        _optimality_cases(stage, problem.source, ocp, cases, policies, x0, quick, summary, claims)
+        write_study(stage, {}, summary, claims)
+    return summary
+
+
+def _optimality_cases(
+    stage: Path,
+    source: str,
+    ocp: Any,
+    cases: dict[str, Any],
+    policies: Any,
+    x0: NDArray[np.float64],
+    quick: bool,
+    summary: dict[str, Any],
+    claims: list[Claim],
+) -> None:
+    """One optimality report per case of bases, into ``stage/<case>``."""
+    # Long on purpose: one policy iteration, its comparison, report and claims per case share
+    # the settings and the summary they fill in.
+    from optcoord.io.optimality_report import closed_loop, write_report
+    from optcoord.jobs.optimality import compare_iterates
+    from optcoord.optimal.collocation import CollocationSettings
+    from optcoord.optimal.lq_oracles import linear_network
+    from optcoord.optimal.policy_iteration import PISettings, policy_iteration
+
     settings = PISettings(
         samples=60 if quick else 200, max_iterations=12 if quick else 40, epsilon=1e-14
     )
     colloc = CollocationSettings(horizon=20 if quick else 30, intervals=100 if quick else 300)
-    summary: dict[str, Any] = {"example": example, "x0": x0, "cases": {}}
     lq = linear_network(ocp)
-    figure = {"report_mpi_ring.toml": "6-9", "report_mpi_nonlinear.toml": "10-13"}.get(example, "")
-    claims: list[Claim] = []
+    figure = {"report_mpi_ring.toml": "6-9", "report_mpi_nonlinear.toml": "10-13"}.get(
+        summary["example"], ""
+    )
     for name, bases in cases.items():
         result = policy_iteration(ocp, bases, policies, settings=settings)
         iterates = [rec.theta for rec in result.history]
@@ -147,7 +179,7 @@ def optimality_study(
             ocp, bases, iterates, [x0], collocation=colloc, lq=lq, iterations=numbers
         )
         loop = closed_loop(ocp, result, x0)
-        data = write_report(Path(out_dir) / name, problem.source, result, comparison, loop)
+        data = write_report(stage / name, source, result, comparison, loop)
         final = data["iterations"][-1]["agents"]
         # the claim is judged over 20 s (the figures show the first 5): the nonlinear agents
         # approach consensus with a time constant of about 2.3 s
@@ -170,8 +202,6 @@ def optimality_study(
             "last_change": change,
             "closed_loop_spread": [spread0, spread],
         }
-    save_study(out_dir, {}, summary, claims)  # beside the reports, which stay as they are
-    return summary
 
 
 def _pi_claims(

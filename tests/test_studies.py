@@ -2,6 +2,7 @@ import json
 
 import pytest
 
+from optcoord.io.staged_output import MANIFEST
 from studies import STUDIES, claim_lines, claims_agree, delay_consensus, example1, four_robots
 
 
@@ -15,7 +16,7 @@ def test_example_1_outcomes(tmp_path):
     assert theorem["gain_conditions_hold"] and theorem["lyapunov_holds"]
     assert summary["runs"]["report"]["gain_conditions_hold"]
     files = {p.name for p in (tmp_path / "ex1").iterdir()}
-    assert files == {"fig1_standard.png", "fig2_theorem1.png", "summary.json"}
+    assert files == {"fig1_standard.png", "fig2_theorem1.png", "summary.json", MANIFEST}
 
 
 def test_delay_study_theorem_2_gains_reach_consensus(tmp_path):

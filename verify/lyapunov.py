@@ -11,6 +11,8 @@ For vector states the spread is the largest over coordinates (the max-norm of (1
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -152,15 +154,12 @@ def check_contraction(
         return np.asarray((at.max(axis=1) - at.min(axis=1)).max(axis=1))
 
     floor = 1e-9 * float(spread(ts[:1])[0]) if spread_floor is None else spread_floor
-    windows: list[tuple[int, int]] = []
+    windows = [
+        (k, int(later[0]))
+        for k, end in _shortest_complete_windows(mats)
+        if (later := np.flatnonzero(tk >= tk[end] + r - 1e-12)).size
+    ]
     factors: NDArray[np.float64] = np.zeros(0)
-    for k in range(tk.size):
-        for end in range(k + 1, tk.size):  # window k..end-1, closed by instant `end`
-            if check_sequence(mats[k:end], witness=False).holds:
-                later = np.flatnonzero(tk >= tk[end] + r - 1e-12)
-                if later.size:
-                    windows.append((k, int(later[0])))
-                break
     if windows:
         starts = np.array([w[0] for w in windows])
         ends = np.array([w[1] for w in windows])
@@ -222,6 +221,41 @@ def check_contraction(
             f"(worst: instants {wk}..{wend - 1}, factor {worst:.6g})"
         ),
     )
+
+
+def _shortest_complete_windows(mats: list[NDArray[Any]]) -> list[tuple[int, int]]:
+    """For each instant k, ``(k, e)`` with k..e-1 the shortest run of matrices whose union is
+    complete, closed by an instant e of the run (``e <= K - 1``); instants with none are left
+    out.
+
+    Two pointers: a union only gains links when it grows, so e never decreases as k advances,
+    and once some k has no complete window no later k has one.  The link counts of the current
+    run are updated by one matrix in or out per step, so the search costs O(K) completeness
+    checks of one union each, whether or not any window is complete (it was O(K^2) checks of
+    unions of up to K matrices).
+    """
+    size = len(mats)
+    out: list[tuple[int, int]] = []
+    if size < 2:
+        return out
+    counts = np.zeros(np.shape(mats[0]), dtype=np.int64)
+    end = 0  # counts holds mats[k:end]
+
+    def complete() -> bool:
+        return check_sequence([(counts > 0).astype(np.int8)], witness=False).holds
+
+    for k in range(size - 1):
+        while end < k + 1:
+            counts += mats[end]
+            end += 1
+        while end < size - 1 and not complete():
+            counts += mats[end]
+            end += 1
+        if not complete():
+            break
+        out.append((k, end))
+        counts -= mats[k]
+    return out
 
 
 def check_sign_consensus_lyapunov(

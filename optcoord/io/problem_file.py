@@ -8,10 +8,7 @@ Expression strings go through :mod:`optcoord.model.expressions`; nothing in a fi
 
 from __future__ import annotations
 
-import json
-import os
 import re
-import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -19,8 +16,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from optcoord import limits
-from optcoord.errors import DimensionError, ExpressionError, OptcoordError, SpecError
+from optcoord.errors import DimensionError, ExpressionError, OptcoordError
+from optcoord.io.documents import read_document
 from optcoord.io.problem_values import ValueReader, kind
 from optcoord.model.agents import PRESETS, AgentModel, preset
 from optcoord.model.expressions import Expression
@@ -77,56 +74,14 @@ _INDEX = re.compile(r"[0-9]{1,9}")
 def load_problem(path: str | Path) -> MultiagentProblem:
     """Read a TOML (``.toml``) or JSON (``.json``) problem file.
 
+    The file's size is checked before it is read (:func:`~optcoord.io.documents.read_document`).
+
     Raises
     ------
     SpecError
         For anything that makes the file unusable; the message names the file and the key.
     """
-    name = str(path)
-    suffix = Path(path).suffix.lower()
-    if suffix not in (".json", ".toml"):
-        raise SpecError(name, "", "expected a .toml or .json problem file")
-    raw = _read_bounded(Path(path), name)
-    try:
-        text = raw.decode("utf-8")
-        data = json.loads(text) if suffix == ".json" else tomllib.loads(text)
-    except UnicodeDecodeError as exc:
-        raise SpecError(name, "", "the file is not UTF-8 text") from exc
-    except json.JSONDecodeError as exc:
-        raise SpecError(name, "", f"not valid JSON: {exc.msg} (line {exc.lineno})") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(name, "", f"not valid TOML: {exc}") from exc
-    except (RecursionError, MemoryError) as exc:
-        raise SpecError(name, "", "nested too deeply to read") from exc
-    except ValueError as exc:  # e.g. an integer literal beyond Python's 4300-digit limit
-        raise SpecError(name, "", f"cannot read a value ({exc})") from exc
-    return problem_from_dict(data, source=name)
-
-
-def _read_bounded(path: Path, name: str) -> bytes:
-    """The file's bytes, refusing (before reading) a file above the ``file_bytes`` limit.
-
-    The size is checked on the open file and the read is bounded too, so a device or a pipe
-    (``/dev/zero``) that reports no size is refused after ``file_bytes + 1`` bytes, not read
-    to exhaustion.
-    """
-    bound = limits.current().file_bytes
-    too_big = (
-        f"the file is larger than the limit file_bytes = {bound} bytes "
-        "(raise it with --limit file_bytes=VALUE)"
-    )
-    try:
-        with path.open("rb") as handle:
-            if os.fstat(handle.fileno()).st_size > bound:
-                raise SpecError(name, "", too_big)
-            raw = handle.read(bound + 1)
-    except IsADirectoryError:
-        raise SpecError(name, "", "is a directory, not a problem file") from None
-    except OSError as exc:
-        raise SpecError(name, "", f"cannot read the file ({exc.strerror or exc})") from exc
-    if len(raw) > bound:
-        raise SpecError(name, "", too_big)
-    return raw
+    return problem_from_dict(read_document(path), source=str(path))
 
 
 def problem_from_dict(data: Any, *, source: str = "<dict>") -> MultiagentProblem:

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from optcoord.errors import DimensionError
+from optcoord.interrupts import raise_if_interrupted
 from optcoord.optimal.network_ocp import NetworkOCP
 
 __all__ = ["SCHEMES", "BestResponseResult", "CollocationBestResponse", "CollocationSettings"]
@@ -196,6 +197,7 @@ class CollocationBestResponse:
         sol = self._solver(x0=guess, p=np.concatenate([x0v, pv]), lbg=self._lbg, ubg=self._ubg)
         stats = self._solver.stats()
         status = str(stats.get("return_status", "unknown"))
+        raise_if_interrupted(status)  # an interrupted solve is never a result
         success = status == "Solve_Succeeded"
         w = np.asarray(sol["x"]).ravel()
         parts = self._parts(w, x0v, pv)

@@ -1,0 +1,109 @@
+"""Clean interrupts: SIGINT and SIGTERM stop a run with exit 130 or 143, and never a result.
+
+:func:`handling` installs handlers that record the signal and raise
+:class:`~optcoord.errors.Interrupted` (a :class:`KeyboardInterrupt`), so ``finally`` blocks run
+and staged output is removed (:mod:`optcoord.io.staged_output` commits nothing once a signal was
+received).  Native solvers catch the exception themselves: CasADi turns it into IPOPT's
+``User_Requested_Stop`` or ``NonIpopt_Exception_Thrown`` and returns.  Every solver call site
+therefore asks :func:`raise_if_interrupted` after the solve, so that an interrupted solve is
+never reported as a result.
+"""
+
+from __future__ import annotations
+
+import io
+import signal
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from types import FrameType
+from typing import TextIO
+
+from optcoord.errors import Interrupted
+
+__all__ = [
+    "SOLVER_INTERRUPT_STATUSES",
+    "exit_status",
+    "handling",
+    "raise_if_interrupted",
+    "received",
+]
+
+SOLVER_INTERRUPT_STATUSES = frozenset({"User_Requested_Stop", "NonIpopt_Exception_Thrown"})
+"""IPOPT/CasADi return statuses that a signal can produce: with a signal recorded, the solve was
+interrupted (``User_Requested_Stop`` is one in any case)."""
+
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_received: list[int] = []
+
+
+def received() -> int | None:
+    """The first signal received inside :func:`handling`, or None."""
+    return _received[0] if _received else None
+
+
+def exit_status(signal_number: int) -> int:
+    """The shell's convention: 128 + the signal number (130 for SIGINT, 143 for SIGTERM)."""
+    return 128 + signal_number
+
+
+def raise_if_interrupted(solver_status: str | None = None) -> None:
+    """Raise :class:`Interrupted` if a signal was received, or if ``solver_status`` says the
+    solver was stopped by the user (``User_Requested_Stop``)."""
+    number = received()
+    if number is None and solver_status == "User_Requested_Stop":
+        number = signal.SIGINT
+    if number is not None:
+        raise Interrupted(number)
+
+
+def _handler(number: int, frame: FrameType | None) -> None:
+    first = not _received
+    _received.append(number)
+    if first:  # a second signal during cleanup must not interrupt the cleanup itself
+        raise Interrupted(number)
+
+
+class _WithoutSolverInterruptWarnings(io.TextIOBase):
+    """A stderr that drops CasADi's own report of an interrupt (``WARNING("KeyboardInterrupt
+    Exception")``): the command prints its one line instead.  Lines pass through whole."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self.stream = stream
+        self.pending = ""
+
+    def write(self, text: str) -> int:
+        self.pending += text
+        *lines, self.pending = self.pending.split("\n")
+        for line in lines:
+            if not (line.startswith("CasADi -") and "KeyboardInterrupt" in line):
+                self.stream.write(line + "\n")
+        return len(text)
+
+    def flush(self) -> None:
+        if self.pending:
+            self.stream.write(self.pending)
+            self.pending = ""
+        self.stream.flush()
+
+
+@contextmanager
+def handling() -> Iterator[None]:
+    """Record SIGINT and SIGTERM and raise :class:`Interrupted` on the first one; the previous
+    handlers (and ``sys.stderr``) are restored on exit.  Only the main thread can install
+    handlers; elsewhere this is a no-op."""
+    _received.clear()
+    try:
+        previous = {s: signal.signal(s, _handler) for s in _SIGNALS}
+    except ValueError:  # not the main thread
+        yield
+        return
+    stderr = sys.stderr
+    sys.stderr = _WithoutSolverInterruptWarnings(stderr)
+    try:
+        yield
+    finally:
+        sys.stderr.flush()
+        sys.stderr = stderr
+        for s, h in previous.items():
+            signal.signal(s, h)

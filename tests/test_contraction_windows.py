@@ -1,0 +1,62 @@
+"""The window search of the contraction check (18)-(19) against the search it replaced: for
+every start, try every end and re-check the union (issue 11: cubic when no window is complete).
+"""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from verify import lyapunov
+from verify.completeness import check_sequence
+from verify.lyapunov import _shortest_complete_windows
+
+
+def slow_windows(mats):
+    """The obviously-correct search: for each k, the first end whose union of k..end-1 is
+    complete, with end an instant of the run (end <= K - 1)."""
+    out = []
+    for k in range(len(mats)):
+        for end in range(k + 1, len(mats)):
+            if check_sequence(mats[k:end], witness=False).holds:
+                out.append((k, end))
+                break
+    return out
+
+
+@st.composite
+def sequences(draw):
+    n = draw(st.integers(1, 5))
+    k = draw(st.integers(0, 9))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    density = draw(st.floats(0.0, 0.6))
+    mats = []
+    for _ in range(k):
+        m = (rng.random((n, n)) < density).astype(np.int8)
+        np.fill_diagonal(m, 1)
+        mats.append(m)
+    return mats
+
+
+@settings(max_examples=300, deadline=None)
+@given(sequences())
+def test_two_pointer_search_equals_the_exhaustive_one(mats):
+    assert _shortest_complete_windows(mats) == slow_windows(mats)
+
+
+def test_no_complete_window_is_found_in_linear_work(monkeypatch):
+    """Three hundred instants of a network that is never complete: the answer is "nothing to
+    check", and the search makes a linear number of completeness checks (counted, not timed)."""
+    mats = [np.eye(4, dtype=np.int8)] * 300
+    calls = []
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return check_sequence(*args, **kwargs)
+
+    monkeypatch.setattr(lyapunov, "check_sequence", counting)
+    assert _shortest_complete_windows(mats) == []
+    t = np.linspace(0.0, 300.0, 301)
+    x = np.tile(np.array([[0.0], [1.0], [2.0], [3.0]]), (301, 1, 1))
+    verdict = lyapunov.check_contraction(t, x, np.arange(300.0), np.stack(mats))
+    assert len(calls) <= 2 * 2 * 300
+    assert not verdict.holds and verdict.counterexample["reason"] == "no complete window to check"
