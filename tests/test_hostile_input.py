@@ -171,3 +171,26 @@ def test_limits_are_scoped_and_checked():
         with pytest.raises(LimitError, match="6 is above the limit agents = 5"):
             limits.require("agents", 6, "agents")
     assert limits.current() == limits.DEFAULTS
+
+
+NONFINITE = custom_agent("-x + 1e-90*exp(1000*x)")  # finite at 0, inf at the sample states
+
+
+@pytest.mark.parametrize(("method", "where"), [("model", "sample state 0"), ("data", "t = 0 s")])
+def test_a_run_time_overflow_is_a_status_naming_agent_and_time(method, where, tmp_path, capsys):
+    path = tmp_path / "steep.toml"
+    path.write_text(NONFINITE)
+    status = main(["pi", str(path), "--method", method, "--out", str(tmp_path / method)])
+    out = capsys.readouterr().out
+    assert status == 1
+    assert out.startswith("NON_FINITE: non-finite values: agent 0, iteration 1, ")
+    assert where in out.splitlines()[0]
+
+
+def test_a_non_finite_linearisation_is_not_admissible_with_the_agent(tmp_path, capsys):
+    path = tmp_path / "nan.toml"
+    path.write_text(custom_agent("-x + x*1e90*1e90*1e90*1e90*x"))  # 0 * inf at the origin
+    assert main(["pi", str(path), "--out", str(tmp_path / "out")]) == 1
+    out = capsys.readouterr().out
+    assert out.startswith("NOT_ADMISSIBLE: ") and "not finite at the equilibrium" in out
+    assert "agent 0, state 0" in out

@@ -120,6 +120,10 @@ def _pi(status):
             [lambda x, i=i: -(x[i] - x[(i + 1) % 3]) for i in range(3)],
             settings=PISettings(samples=60),
         )
+    if status == "non_finite":  # finite at the leader, overflowing at the sample states
+        steep = AgentModel.from_strings(["x"], ["u"], ["-x + 1e-90*exp(1000*x)"], [["1"]])
+        ocp = NetworkOCP.build([steep], [[1]], pinning=[1.0])
+        return policy_iteration(ocp, quad, [lambda x: -x[0]], settings=PISettings(samples=20))
     settings = {
         "converged": PISettings(samples=20),
         "max_iterations": PISettings(samples=20, max_iterations=1),

@@ -9,6 +9,7 @@ norm, values on the probe states).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +29,36 @@ from optcoord.optimal.policy_iteration import (
     policy_iteration,
 )
 
-__all__ = ["pi_summary", "run_pi", "write_pi"]
+__all__ = ["PIPlan", "pi_summary", "prepare_pi", "run_pi", "write_pi"]
+
+
+@dataclass(frozen=True)
+class PIPlan:
+    """What :func:`prepare_pi` validated and built: the problem's OCP, bases and policies."""
+
+    ocp: NetworkOCP
+    bases: tuple[Any, ...]
+    policies: Any
+    origin: str
+
+
+def prepare_pi(problem: MultiagentProblem, *, basis: str = "quadratic") -> PIPlan:
+    """Validate and build what policy iteration needs, before iterating: the network OCP
+    (agents, costs, leader), one value basis per agent and the initial policies (the file's,
+    or a default one checked admissible; ``policies`` is None with the reason in ``origin``
+    when none is)."""
+    if basis not in BASES:
+        raise SpecError(problem.source, "--basis", f"expected one of {', '.join(BASES)}")
+    ocp = NetworkOCP.from_problem(problem)
+    bases = tuple(
+        make_basis(basis, i, ocp.neighbours(i), ocp.n_states, pinned=float(ocp.pinning[i]))
+        for i in range(ocp.n_agents)
+    )
+    policies = ocp.policy_functions(problem)
+    origin = "the problem file's `policy`"
+    if policies is None:
+        policies, origin = default_policies(ocp)
+    return PIPlan(ocp, bases, policies, origin)
 
 
 def run_pi(
@@ -42,22 +72,12 @@ def run_pi(
 
     Returns the result and a sentence on where the initial policy came from.
     """
-    if basis not in BASES:
-        raise SpecError(problem.source, "--basis", f"expected one of {', '.join(BASES)}")
-    ocp = NetworkOCP.from_problem(problem)
-    bases = [
-        make_basis(basis, i, ocp.neighbours(i), ocp.n_states, pinned=float(ocp.pinning[i]))
-        for i in range(ocp.n_agents)
-    ]
-    policies = ocp.policy_functions(problem)
-    origin = "the problem file's `policy`"
-    if policies is None:
-        found, origin = default_policies(ocp)
-        if found is None:
-            return PIResult("not_admissible", False, origin, (), 0, (), tuple(bases)), origin
-        policies = found
+    plan = prepare_pi(problem, basis=basis)
+    if plan.policies is None:
+        result = PIResult("not_admissible", False, plan.origin, (), 0, (), plan.bases)
+        return result, plan.origin
     s = settings or PISettings(method=method)
-    return policy_iteration(ocp, bases, policies, settings=s), origin
+    return policy_iteration(plan.ocp, list(plan.bases), plan.policies, settings=s), plan.origin
 
 
 def pi_summary(result: PIResult, *, method: str, origin: str) -> dict[str, Any]:

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import sympy
 from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
 from optcoord.consensus.gains import GainSettings, GainSynthesizer
 from optcoord.consensus.simulation import simulate_event_driven
@@ -32,9 +33,11 @@ from verify.run_consistency import check_run_consistency
 from verify.verdict import Verdict
 
 __all__ = [
+    "SignConsensusPlan",
     "SignConsensusRun",
     "default_horizon",
     "instant_matrices",
+    "prepare_sign_consensus",
     "run_consistency",
     "run_sign_consensus",
     "verify_trajectory",
@@ -91,15 +94,32 @@ def default_horizon(problem: MultiagentProblem) -> float:
     return problem.network.t0 + 100.0 * float(problem.network.dwell.sum())
 
 
-def run_sign_consensus(
+@dataclass(frozen=True)
+class SignConsensusPlan:
+    """What :func:`prepare_sign_consensus` validated: everything a run needs before it starts."""
+
+    x0: NDArray[np.float64]
+    synthesizer: GainSynthesizer
+    settings: GainSettings
+    theorem: int
+    horizon: float
+
+
+def prepare_sign_consensus(
     problem: MultiagentProblem,
     *,
     theorem: int | None = None,
     objective: str | None = None,
     horizon: float | None = None,
-    progress: Callable[[float], None] | None = None,
-) -> SignConsensusRun:
-    """Synthesise gains at every switching instant, simulate exactly, and check the result."""
+) -> SignConsensusPlan:
+    """Validate a sign-consensus run before any work: the agents, the [gains] settings, the
+    horizon, and the switching instants it implies against the limits in force.
+
+    Raises
+    ------
+    SpecError, LimitError
+        Naming the key (``gains.margin``, ``--horizon``) or the limit.
+    """
     x0 = require_single_integrators(problem)
     options = dict(problem.gains)
     chosen_theorem = int(theorem or options.pop("theorem", 1))
@@ -120,15 +140,31 @@ def run_sign_consensus(
             "--horizon",
             f"expected a time after t0 = {problem.network.t0:g} s, got {end}",
         )
-    traj = simulate_event_driven(problem.network, x0, synth, horizon=end, progress=progress)
+    problem.network.switching_times(end)  # the horizon and instant limits, before simulating
+    return SignConsensusPlan(x0, synth, settings, chosen_theorem, end)
+
+
+def run_sign_consensus(
+    problem: MultiagentProblem,
+    *,
+    theorem: int | None = None,
+    objective: str | None = None,
+    horizon: float | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> SignConsensusRun:
+    """Synthesise gains at every switching instant, simulate exactly, and check the result."""
+    plan = prepare_sign_consensus(problem, theorem=theorem, objective=objective, horizon=horizon)
+    traj = simulate_event_driven(
+        problem.network, plan.x0, plan.synthesizer, horizon=plan.horizon, progress=progress
+    )
     mats = instant_matrices(problem, traj.matrix_index)
     gains, lyapunov = verify_trajectory(
-        problem.network, traj.t, traj.x, traj.switch_times, mats, traj.alpha, theorem=chosen_theorem
+        problem.network, traj.t, traj.x, traj.switch_times, mats, traj.alpha, theorem=plan.theorem
     )
     return SignConsensusRun(
         trajectory=traj,
-        theorem=chosen_theorem,
-        objective=settings.objective,
+        theorem=plan.theorem,
+        objective=plan.settings.objective,
         gain_conditions=gains,
         lyapunov=lyapunov,
         consistency=run_consistency(problem, traj.t, traj.x, traj.switch_times, traj.alpha),

@@ -55,6 +55,13 @@ def admissibility(
     x = residuals.x
     closed = ca.Function("cl", [x], [ca.jacobian(ocp.dynamics(x, [p(x) for p in policies]), x)])
     a = np.asarray(closed(equilibrium(ocp)), dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        row = int(np.flatnonzero(~np.isfinite(a).all(axis=1))[0])
+        return False, (
+            f"the {which} policy's closed loop is not finite at the equilibrium (t = 0): "
+            f"agent {row // ocp.n_states}, state {row % ocp.n_states} has a NaN or infinite "
+            "derivative (check the model's expressions)"
+        )
     where = "at the equilibrium"
     if not ocp.pinning.any() and ocp.n_agents > 1:
         t_c = np.kron(np.ones((ocp.n_agents, 1)) / np.sqrt(ocp.n_agents), np.eye(ocp.n_states))

@@ -11,6 +11,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from optcoord.interrupts import raise_if_interrupted
 from optcoord.optimal.residuals import Residuals
 
 if TYPE_CHECKING:
@@ -47,10 +48,15 @@ def evaluation_regression(
     phases = np.random.default_rng(s.seed + 1).uniform(0, 2 * np.pi, (4 * res.ocp.n_agents, count))
     psi_all, z_all = [], []
     if s.integral == "exact":
-        step = res.integral_regression(i, policies, s.period, probing=s.probing).map(count)
+        single = res.integral_regression(i, policies, s.period, probing=s.probing)
+        step = single.map(count)
         current: Any = starts.T
         for _ in range(s.intervals):
-            psi, z, end = step(current, phases)
+            try:
+                psi, z, end = step(current, phases)
+            except RuntimeError:  # CVODES refuses a non-finite right-hand side
+                raise_if_interrupted()
+                psi, z, end = _sample_by_sample(single, current, phases)
             psi_all.append(np.asarray(psi).T)
             z_all.append(np.asarray(z).ravel())
             current = end
@@ -72,6 +78,26 @@ def evaluation_regression(
             z_all.append(h * (0.5 * r[0] + r[1:-1].sum(axis=0) + 0.5 * r[-1]))
             psi_all.append((np.asarray(feats(samples[0])) - np.asarray(feats(samples[-1]))).T)
     return np.vstack(psi_all), np.concatenate(z_all)
+
+
+def _sample_by_sample(single: ca.Function, current: Any, phases: FloatArray) -> tuple[Any, ...]:
+    """The mapped integral evaluated one trajectory at a time; a trajectory on which CVODES
+    fails (the model overflowed) gets NaN outputs, reported by policy iteration as
+    ``non_finite`` with its index and time."""
+    columns: list[list[FloatArray]] = [[], [], []]
+    states = np.asarray(current, dtype=np.float64)
+    for k in range(states.shape[1]):
+        try:
+            outputs = [np.asarray(v) for v in single(states[:, k], phases[:, k])]
+        except RuntimeError:
+            raise_if_interrupted()
+            failed = [np.full(single.size_out(j), np.nan) for j in range(3)]
+            for j in range(3):  # this one and the rest: policy iteration stops at the first
+                columns[j] += [failed[j].reshape(-1)] * (states.shape[1] - k)
+            break
+        for j in range(3):
+            columns[j].append(outputs[j].reshape(-1))
+    return tuple(np.column_stack(c) for c in columns)
 
 
 def _cost_function(res: Residuals, i: int, policies: Sequence[ca.Function]) -> ca.Function:

@@ -33,7 +33,8 @@ policy, with the eigenvalue); ``excitation_lost`` (agent and iteration);
 tolerance: the basis cannot represent V_i, or the integrals are too coarse; agent and
 residual); ``stalled`` (a Kaczmarz estimate did not reach its tolerance; agent, iteration,
 residual); ``final_not_admissible`` (the weights stopped at a policy that does not stabilise
-the network; its eigenvalue).
+the network; its eigenvalue); ``non_finite`` (the model produced NaN or infinite values while
+the data were collected: agent, iteration and sample, with its time for ``data``).
 """
 
 from __future__ import annotations
@@ -70,10 +71,11 @@ CONVERGED, MAX_ITERATIONS, NOT_ADMISSIBLE, EXCITATION_LOST = (
     "not_admissible",
     "excitation_lost",
 )
-EVALUATION_INACCURATE, STALLED, FINAL_NOT_ADMISSIBLE = (
+EVALUATION_INACCURATE, STALLED, FINAL_NOT_ADMISSIBLE, NON_FINITE = (
     "evaluation_inaccurate",
     "stalled",
     "final_not_admissible",
+    "non_finite",
 )
 PI_STATUSES = (
     CONVERGED,
@@ -83,6 +85,7 @@ PI_STATUSES = (
     EVALUATION_INACCURATE,
     STALLED,
     FINAL_NOT_ADMISSIBLE,
+    NON_FINITE,
 )
 """Statuses of :class:`PIResult`; only ``converged`` is a success."""
 
@@ -247,6 +250,19 @@ def policy_iteration(
         new, ranks, conds, norms, relative, fixed = [], [], [], [], [], []
         for i in range(ocp.n_agents):
             rows, targets = evaluation_regression(res, i, policies, states, s, rng)
+            bad = _first_non_finite(rows, targets)
+            if bad is not None:
+                return PIResult(
+                    NON_FINITE,
+                    False,
+                    f"non-finite values: agent {i}, iteration {it}, {_sample_text(bad, s)}: "
+                    "the model's dynamics or cost overflowed there",
+                    tuple(theta),
+                    it - 1,
+                    tuple(history),
+                    tuple(bases),
+                    agent=i,
+                )
             solved = solve_evaluation(rows, targets, s, theta[i])
             if solved is None:
                 return PIResult(
@@ -314,6 +330,22 @@ def policy_iteration(
         tuple(history),
         tuple(bases),
         monotone=_monotone(history),
+    )
+
+
+def _first_non_finite(rows: FloatArray, targets: FloatArray) -> int | None:
+    """The first regression row (sample) holding a NaN or an infinity, or None."""
+    ok = np.isfinite(rows).all(axis=1) & np.isfinite(targets).ravel()
+    return None if ok.all() else int(np.flatnonzero(~ok)[0])
+
+
+def _sample_text(row: int, s: PISettings) -> str:
+    """Where regression row ``row`` was collected: a sample state, or a time on a trajectory."""
+    if s.method == "model":
+        return f"sample state {row}"
+    interval, trajectory = divmod(row, s.samples)  # rows are stacked interval by interval
+    return (
+        f"trajectory {trajectory}, t = {interval * s.period:g} s to {(interval + 1) * s.period:g} s"
     )
 
 

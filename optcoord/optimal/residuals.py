@@ -124,7 +124,12 @@ class Residuals:
             "ode": ca.vertcat(ocp.dynamics(self.x, us), ocp.running_cost(i, self.x, us[i]), 1),
         }
         flow = ca.integrator(
-            f"flow{i}", "cvodes", ode, 0.0, horizon, {"abstol": 1e-13, "reltol": 1e-12}
+            f"flow{i}",
+            "cvodes",
+            ode,
+            0.0,
+            horizon,
+            {"abstol": 1e-13, "reltol": 1e-12, "show_eval_warnings": False},
         )
         end = flow(x0=ca.vertcat(self.x, 0, 0), p=phases)["xf"]
         nx = self.x.shape[0]

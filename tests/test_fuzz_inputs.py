@@ -1,0 +1,37 @@
+"""No input a user can type escapes the project's own errors (issue 11, part 6).
+
+Every shipped example and documented snippet, mutated structurally and byte-wise
+(``tests/fuzz_cases.py``), then loaded and validated by each command.  Fixed seed (the
+derandomized profile) and a bounded budget; the long run is ``benchmarks/fuzz_inputs.py``.
+"""
+
+from fuzz_cases import SEEDS, bytewise, run_case, structural, to_text
+from hypothesis import HealthCheck, given, settings
+
+BUDGET = settings(
+    max_examples=5000,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+
+
+def test_the_seeds_cover_the_examples_and_the_docs():
+    assert len([n for n in SEEDS if n.endswith(".toml")]) >= 6
+    assert any(n.startswith("README.md#") for n in SEEDS)
+    assert any(n.startswith("problem-files.md#") for n in SEEDS)
+
+
+@BUDGET
+@given(structural())
+def test_structural_mutations_load_or_are_refused_cleanly(case):
+    _, data = case
+    run_case(*to_text(data))
+
+
+@BUDGET
+@given(bytewise())
+def test_bytewise_mutations_load_or_are_refused_cleanly(case):
+    _, raw = case
+    run_case(".toml", raw)
