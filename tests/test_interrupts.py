@@ -1,0 +1,151 @@
+"""SIGINT and SIGTERM stop a run with 130 or 143 and one line, inside IPOPT too, and leave no
+output that looks complete (issue 11, part 4)."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from optcoord import interrupts
+from optcoord.errors import Interrupted
+from optcoord.io.examples import example_path
+
+EXE = Path(sys.executable).with_name("optcoord")
+COMMAND = [str(EXE)] if EXE.exists() else [sys.executable, "-m", "optcoord.cli"]
+
+
+def start(args, tmp_path):
+    return subprocess.Popen(
+        [*COMMAND, *args],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+
+
+def interrupt_after_first_line(proc, number, delay):
+    """Wait for the command's first progress line on stderr, then signal it."""
+    first = proc.stderr.readline()
+    assert first, "the command ended before reporting progress"
+    time.sleep(delay)
+    proc.send_signal(number)
+    _, err = proc.communicate(timeout=120)
+    return proc.returncode, first + err
+
+
+def assert_nothing_left(tmp_path, out_name):
+    assert not (tmp_path / out_name).exists()
+    debris = [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]
+    assert debris == [], debris
+
+
+def test_sigterm_on_study_all_leaves_no_study_folder(tmp_path):
+    proc = start(["study", "all", "--out", "all"], tmp_path)
+    status, err = interrupt_after_first_line(proc, signal.SIGTERM, 2.0)
+    assert status == 143
+    assert err.strip().splitlines()[-1] == (
+        "optcoord: interrupted by SIGTERM; no result was written"
+    )
+    assert "Traceback" not in err
+    assert_nothing_left(tmp_path, "all")
+
+
+def test_sigint_during_the_optimality_solves_exits_130(tmp_path):
+    path = example_path("report_mpi_ring.toml")
+    proc = start(["optimality", str(path), "--out", "report"], tmp_path)
+    status, err = interrupt_after_first_line(proc, signal.SIGINT, 0.3)
+    assert status == 130
+    assert err.strip().splitlines()[-1] == "optcoord: interrupted by SIGINT; no result was written"
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
+    assert_nothing_left(tmp_path, "report")
+
+
+SCRIPT = textwrap.dedent(
+    """
+    import os, signal
+    import casadi as ca
+    from optcoord import interrupts
+    from optcoord.errors import Interrupted
+    from optcoord.model.agents import AgentModel
+    from optcoord.optimal.collocation import CollocationBestResponse, CollocationSettings
+    from optcoord.optimal.network_ocp import NetworkOCP
+
+    model = AgentModel.from_strings(
+        ["x1", "x2"], ["u"],
+        ["-x1 + x2", "-0.5*x1 - 0.5*x2*(1 - (cos(2*x1) + 2)**2)"], [["0"], ["cos(2*x1) + 2"]],
+    )
+    ocp = NetworkOCP.build([model, model], [[1, 1], [1, 1]], pinning=[1.0, 1.0])
+
+
+    class Signal(ca.Callback):
+        # agent 1's feedback u = 0, which sends SIGINT at its 50th evaluation (inside IPOPT)
+
+        def __init__(self):
+            ca.Callback.__init__(self)
+            self.calls = None  # armed (set to 0) when the solve starts
+            self.construct("signal", {"enable_fd": True})
+
+        def get_n_in(self):
+            return 1
+
+        def get_n_out(self):
+            return 1
+
+        def get_sparsity_in(self, i):
+            return ca.Sparsity.dense(4, 1)
+
+        def eval(self, arg):
+            if self.calls is None:
+                return [ca.DM(0)]
+            self.calls += 1
+            if self.calls == 50:
+                os.kill(os.getpid(), signal.SIGINT)
+            return [ca.DM(0)]
+
+
+    feedback = Signal()
+    solver = CollocationBestResponse(
+        ocp, 0, [feedback, feedback], settings=CollocationSettings(horizon=25, intervals=200),
+    )
+    with interrupts.handling():
+        feedback.calls = 0
+        try:
+            result = solver.solve([0.5, -0.3, 0.2, 0.1])
+            print("RESULT", result.status)
+        except Interrupted as exc:
+            print("INTERRUPTED", exc.signal_number, solver._solver.stats()["return_status"])
+    """
+)
+
+
+def test_an_interrupt_inside_ipopt_is_never_a_result(tmp_path):
+    """IPOPT catches the signal and returns; the solve must raise, not report a result."""
+    script = tmp_path / "solve.py"
+    script.write_text(SCRIPT)
+    done = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=300, check=False
+    )
+    words = done.stdout.split()
+    assert words[:2] == ["INTERRUPTED", str(int(signal.SIGINT))], done.stdout + done.stderr
+    assert words[2] in interrupts.SOLVER_INTERRUPT_STATUSES
+    assert "KeyboardInterrupt" not in done.stderr  # CasADi's own report is filtered out
+
+
+def test_solver_statuses_and_exit_codes():
+    assert interrupts.exit_status(signal.SIGINT) == 130
+    assert interrupts.exit_status(signal.SIGTERM) == 143
+    interrupts.raise_if_interrupted("Solve_Succeeded")  # no signal: nothing happens
+    with pytest.raises(Interrupted) as info:
+        interrupts.raise_if_interrupted("User_Requested_Stop")
+    assert info.value.signal_number == signal.SIGINT
+    before = signal.getsignal(signal.SIGTERM)
+    with interrupts.handling():
+        assert signal.getsignal(signal.SIGTERM) is not before
+    assert signal.getsignal(signal.SIGTERM) is before
