@@ -39,6 +39,10 @@ class Limits:
         Size of a problem file, checked before reading (16 MiB).
     agents : int
         Agents N of a network (1,000,000).
+    dense_agents : int
+        Agents N for the computations that hold N x N arrays: gain synthesis, simulation,
+        run checks, policy iteration (10,000; ``check completeness`` is sparse and bounded by
+        ``agents`` only).
     matrices : int
         Matrices S(t_k) listed in a problem file (100,000).
     instants : int
@@ -55,6 +59,7 @@ class Limits:
 
     file_bytes: int = 16 << 20
     agents: int = 1_000_000
+    dense_agents: int = 10_000
     matrices: int = 100_000
     instants: int = 1_000_000
     events: int = 1_000_000

@@ -194,3 +194,29 @@ def test_a_non_finite_linearisation_is_not_admissible_with_the_agent(tmp_path, c
     out = capsys.readouterr().out
     assert out.startswith("NOT_ADMISSIBLE: ") and "not finite at the equilibrium" in out
     assert "agent 0, state 0" in out
+
+
+def test_a_large_network_by_edges_never_allocates_n_by_n(tmp_path, capsys):
+    """Issue 11: the edges form requested 74.5 GiB for a dense delay matrix at 10^5 agents.  A
+    ring of 30,000 agents (a dense delay matrix: 7.2 GB) now loads and is checked within 256 MiB
+    of Python allocations (tracemalloc; benchmarks/large_network.py runs 10^5); the dense
+    commands refuse it with the limit that says so."""
+    import tracemalloc
+
+    n = 30_000
+    ring = ", ".join(f"[{i}, {(i + 1) % n}]" for i in range(n))
+    path = tmp_path / "ring.toml"
+    path.write_text(
+        f"[network]\nagents = {n}\ndelay = 0.05\nedges = [[{ring}]]\n"
+        f'[[agents]]\npreset = "single_integrator"\ncount = {n}\n'
+    )
+    tracemalloc.start()
+    try:
+        assert main(["check", "completeness", str(path)]) == 0
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 256 << 20, f"peak {peak / 2**20:.0f} MiB"
+    assert "has a spanning tree" in capsys.readouterr().out
+    status, lines = run(["synth", "gains", str(path), "--out", str(tmp_path / "run")], capsys)
+    assert status == 2 and "limit dense_agents = 10000" in lines[0]

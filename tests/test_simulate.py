@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from optcoord.consensus.contacts import Contact, contact_velocities
@@ -143,6 +143,7 @@ def test_delayed_runs_under_theorem_2_gains_reach_consensus(seed):
 
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 10_000), st.sampled_from(["standard", "balanced", "report"]))
+@example(seed=67, objective="balanced")  # HiGHS presolve called the contact MILP infeasible
 def test_extremes_are_monotone_on_every_run(seed, objective):
     rng = np.random.default_rng(seed)
     n = int(rng.integers(2, 6))

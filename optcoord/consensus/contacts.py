@@ -278,13 +278,23 @@ def _solve(
     lower[np.concatenate([iu, iw])], upper[np.concatenate([iu, iw])] = 0.0, 1.0
     integrality = np.zeros(nvar)
     integrality[np.concatenate([iu, iw])] = 1
+    constraints = LinearConstraint(matrix.tocsr(), lo, hi)
+    bounds = Bounds(lower, upper)
     result = milp(
         cost,
-        constraints=LinearConstraint(matrix.tocsr(), lo, hi),
-        bounds=Bounds(lower, upper),
+        constraints=constraints,
+        bounds=bounds,
         integrality=integrality,
         options={"mip_rel_gap": 0.0},
     )
+    if result.x is None:  # HiGHS's presolve can misjudge big-M rows beside gains of 1e-7
+        result = milp(
+            cost,
+            constraints=constraints,
+            bounds=bounds,
+            integrality=integrality,
+            options={"mip_rel_gap": 0.0, "presolve": False},
+        )
     if result.x is None:
         raise ContactError(f"no consistent sliding velocities: {result.message}")
     x = result.x

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from optcoord import limits
 from optcoord.errors import SpecError
 from optcoord.io.figures import figure_png
 from optcoord.io.staged_output import staged_directory, write_json
@@ -49,6 +50,7 @@ def prepare_pi(problem: MultiagentProblem, *, basis: str = "quadratic") -> PIPla
     when none is)."""
     if basis not in BASES:
         raise SpecError(problem.source, "--basis", f"expected one of {', '.join(BASES)}")
+    limits.require("dense_agents", problem.n_agents, "agents for policy iteration")
     ocp = NetworkOCP.from_problem(problem)
     bases = tuple(
         make_basis(basis, i, ocp.neighbours(i), ocp.n_states, pinned=float(ocp.pinning[i]))

@@ -19,6 +19,7 @@ import sympy
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
+from optcoord import limits
 from optcoord.consensus.gains import GainSettings, GainSynthesizer
 from optcoord.consensus.simulation import simulate_event_driven
 from optcoord.consensus.trajectory import Trajectory
@@ -120,6 +121,7 @@ def prepare_sign_consensus(
     SpecError, LimitError
         Naming the key (``gains.margin``, ``--horizon``) or the limit.
     """
+    limits.require("dense_agents", problem.n_agents, "agents for gain synthesis (N x N arrays)")
     x0 = require_single_integrators(problem)
     options = dict(problem.gains)
     chosen_theorem = int(theorem or options.pop("theorem", 1))

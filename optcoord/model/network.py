@@ -18,7 +18,7 @@ a topology that becomes fixed is the special case of a switching one).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -267,7 +267,7 @@ class SwitchingSequence:
     matrices: tuple[Topology, ...]
     dwell: FloatArray
     periodic: bool = False
-    delay: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
+    delay_given: float | FloatArray = 0.0
     dwell_lower: float = 0.0
     dwell_upper: float = 0.0
     t0: float = 0.0
@@ -309,7 +309,7 @@ class SwitchingSequence:
         object.__setattr__(self, "matrices", tops)
         object.__setattr__(self, "dwell", dwells)
         object.__setattr__(self, "periodic", bool(periodic))
-        object.__setattr__(self, "delay", delay_matrix(delay, tops[0].n_agents))
+        object.__setattr__(self, "delay_given", _delay_given(delay, tops[0].n_agents))
         object.__setattr__(self, "dwell_lower", lower)
         object.__setattr__(self, "dwell_upper", upper)
         object.__setattr__(self, "t0", float(t0))
@@ -325,9 +325,28 @@ class SwitchingSequence:
         return self.matrices[0].n_agents
 
     @property
+    def delay(self) -> FloatArray:
+        """The per-link delays tau_lj as a dense (N, N) array (zero diagonal).
+
+        Built on first use (a scalar delay is kept as one number, so a network given by
+        ``edges`` never holds an N x N array unless a dense consumer asks for it); refused with
+        :class:`~optcoord.errors.LimitError` above the ``dense_agents`` limit.
+        """
+        cached = self.__dict__.get("_delay_dense")
+        if cached is None:
+            n = self.n_agents
+            limits.require("dense_agents", n, "agents for an N x N delay matrix")
+            cached = delay_matrix(self.delay_given, n)
+            object.__setattr__(self, "_delay_dense", cached)
+        return np.asarray(cached)
+
+    @property
     def delay_bound(self) -> float:
         """The delay bound r = max tau_lj (report (16))."""
-        return float(self.delay.max()) if self.delay.size else 0.0
+        given = self.delay_given
+        if np.ndim(given) == 0:
+            return float(given) if self.n_agents > 1 else 0.0
+        return float(np.max(given)) if np.size(given) else 0.0
 
     def __len__(self) -> int:
         return len(self.matrices)
@@ -380,6 +399,18 @@ class SwitchingSequence:
         """Union of ``length`` consecutive matrices from instant ``start`` (cyclic if periodic)."""
         idx = [self.index_at_instant(start + w) for w in range(length)]
         return union([self.matrices[i] for i in idx])
+
+
+def _delay_given(delay: ArrayLike, n_agents: int) -> float | FloatArray:
+    """A scalar delay kept as one validated number; a matrix validated as by
+    :func:`delay_matrix`."""
+    tau = np.asarray(delay, dtype=np.float64)
+    if tau.ndim == 0:
+        value = float(tau)
+        if not np.isfinite(value) or value < 0:
+            raise TopologyError("delay: delays tau_lj must be finite and >= 0 seconds")
+        return value
+    return delay_matrix(tau, n_agents)
 
 
 def _dwell_array(dwell: ArrayLike, k: int) -> FloatArray:
