@@ -88,3 +88,165 @@ def test_plain_data_it_cannot_use_is_refused():
             schedule=[0.0],
             initial=[0.0, 0.0],
         )
+
+
+# --- exact tolerances, keys and messages (from the mutation run's survivors) -------------------
+
+
+def follower(excess, h=0.5):
+    """Agent 0 still at 10, agent 1 follows it at gain 1 with speed 1 + excess over [0, h]:
+    allowed velocity error 2 atol / h + 1e-7 (1 + 1), atol = 1e-9 (1 + 10)."""
+    x = [[[10.0], [0.0]], [[10.0], [(1.0 + excess) * h]]]
+    return check_run_consistency([0.0, h], x, [0.0], ALPHA, schedule=[0.0], initial=x[0])
+
+
+def test_the_velocity_tolerance_is_two_atol_over_h_plus_the_gain_sum():
+    allowed = 2 * 1.1e-8 / 0.5 + 1e-7 * 2  # 2.44e-7
+    assert follower(0.98 * allowed).holds
+    refused = follower(1.01 * allowed)
+    assert not refused.holds
+    assert refused.counterexample["velocity"] == pytest.approx(1 + 1.01 * allowed, rel=1e-12)
+    assert refused.counterexample["allowed"] == [1.0, 1.0]
+
+
+@pytest.mark.parametrize("key", ["t", "x", "switch_times", "alpha", "schedule", "initial", "delay"])
+def test_each_refused_array_is_named(key):
+    from verify.inputs import InvalidInput
+
+    args = {
+        "t": [0.0, 0.5],
+        "x": [[0.0, -0.5], [0.0, 0.0]],
+        "switch_times": [0.0],
+        "alpha": ALPHA,
+        "schedule": [0.0],
+        "initial": [0.0, -0.5],
+        "delay": 0.0,
+    }
+    for bad, why in ((np.asarray(args[key], dtype=float) * 1j, "expected real numbers"), ("a", "")):
+        args_bad = {**args, key: bad}
+        with pytest.raises(InvalidInput, match=rf"^{key}: expected real numbers" if why else key):
+            check_run_consistency(
+                args_bad["t"],
+                args_bad["x"],
+                args_bad["switch_times"],
+                args_bad["alpha"],
+                schedule=args_bad["schedule"],
+                initial=args_bad["initial"],
+                delay=args_bad["delay"],
+            )
+    nan = {**args, key: np.full(np.shape(args[key]), np.nan)}
+    with pytest.raises(InvalidInput, match=rf"^{key}: expected finite numbers"):
+        check_run_consistency(
+            nan["t"],
+            nan["x"],
+            nan["switch_times"],
+            nan["alpha"],
+            schedule=nan["schedule"],
+            initial=nan["initial"],
+            delay=nan["delay"],
+        )
+
+
+def test_schedule_and_initial_tolerances_scale_with_the_data():
+    t, x = [0.0, 1000.0], [[[9.0], [9.0]], [[9.0], [9.0]]]  # at rest, together: a solution
+    tol = 1e-9 * 1001  # time tolerance 1e-9 (1 + max |t|)
+    gains = np.zeros((1, 2, 2))
+    near = check_run_consistency(t, x, [0.9 * tol], gains, schedule=[0.0], initial=x[0])
+    assert near.holds, near.message
+    far = check_run_consistency(t, x, [1.1 * tol], gains, schedule=[0.0], initial=x[0])
+    assert far.counterexample == {
+        "first_failure": "schedule",
+        "first_instant": 0,
+        "time": 1.1 * tol,
+        "expected_time": 0.0,
+    }
+    count = check_run_consistency(t, x, [0.0], gains, schedule=[0.0, 1.0], initial=x[0])
+    assert count.counterexample == {
+        "first_failure": "schedule",
+        "instants": 1,
+        "expected_instants": 2,
+    }
+    atol = 1e-9 * 10  # state tolerance 1e-9 (1 + max |x|)
+    ok = check_run_consistency(t, x, [0.0], gains, schedule=[0.0], initial=[[9 + 0.9 * atol]] * 2)
+    assert ok.holds
+    off = check_run_consistency(
+        t, x, [0.0], gains, schedule=[0.0], initial=[[9.0], [9 + 1.1 * atol]]
+    )
+    assert off.counterexample == {
+        "first_failure": "initial",
+        "first_agent": 1,
+        "coordinate": 0,
+        "value": 9.0,
+    }
+    flat = check_run_consistency(t, x, [0.0], gains, schedule=[0.0], initial=[9.0, 9.0])
+    assert flat.holds  # (N,) initial for scalar states
+    shape = check_run_consistency(t, x, [0.0], gains, schedule=[0.0], initial=[9.0] * 4)
+    assert shape.message == "initial: expected initial states of shape (2, 1)"
+
+
+def test_coverage_keys_and_messages():
+    gains = np.zeros((1, 2, 2))
+    rest = [[0.0, 0.0]] * 3
+    span = check_run_consistency(
+        [0.1, 1.0, 2.0], rest, [0.0], gains, schedule=[0.0], initial=[0, 0]
+    )
+    assert span.counterexample == {"first_failure": "coverage", "first_time": 0.1, "last_time": 2.0}
+    assert span.message == "coverage: the samples span [0.1, 2] but the instants [0, 0]"
+    back = check_run_consistency(
+        [0.0, 1.0, 0.5], rest, [0.0], gains, schedule=[0.0], initial=[0, 0]
+    )
+    assert back.message == "coverage: expected at least two non-decreasing sample times, got 3"
+    one = check_run_consistency([0.0], rest[:1], [0.0], gains, schedule=[0.0], initial=[0, 0])
+    assert one.counterexample["first_failure"] == "coverage"
+    x = [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+    still = check_run_consistency(
+        [0.0, 0.5, 0.5, 1.0], x, [0.0], gains, schedule=[0.0], initial=x[0]
+    )
+    assert still.holds  # a repeated time with one state is no jump
+    assert still.witness == {"instants": 1, "segments": 2, "samples": 4}
+    assert still.message == (
+        "the 1 instants are the problem's, x(t0) is its initial state, and all 2 segments "
+        "follow the sign law under the recorded gains"
+    )
+    x[2] = [0.0, 1.0]
+    jump = check_run_consistency(
+        [0.0, 0.5, 0.5, 1.0], x, [0.0], gains, schedule=[0.0], initial=x[0]
+    )
+    assert jump.counterexample == {"first_failure": "coverage", "first_sample": 1, "time": 0.5}
+    assert "(samples 1 and 2)" in jump.message
+
+
+def test_solution_failures_name_segment_agent_and_interval():
+    early = check_run_consistency(
+        [0.0, 1.0],
+        [[0.0, 0.0], [0.0, 0.0]],
+        [0.5],
+        np.zeros((1, 2, 2)),
+        schedule=[0.5],
+        initial=[0, 0],
+    )
+    assert early.counterexample["first_failure"] == "coverage"  # t0 is not the first instant
+    # agent 1 stands still twice where its law says move at 1: two segments, one agent
+    x = [[[1.0], [0.0]], [[1.0], [0.0]], [[1.0], [0.0]]]
+    v = check_run_consistency([0.0, 0.5, 1.0], x, [0.0], ALPHA, schedule=[0.0], initial=x[0])
+    ce = v.counterexample
+    assert (ce["first_agent"], ce["coordinate"], ce["instant"], ce["velocity"]) == (1, 0, 0, 0.0)
+    assert ce["segments_violating"] == 2 and ce["first_time"] == 0.25
+    assert v.message == (
+        "solution: on [0, 0.5] agent 1 moves at 0, but its sign law under the gains of "
+        "instant 0 allows [1, 1]"
+    )
+    assert (v.condition, v.tolerance, v.margin) == (
+        "the run is a solution of the closed loop",
+        1e-9,
+        None,
+    )
+    assert v.no_margin == "a structural check: the run either is a solution or is not"
+
+
+def test_a_gain_on_the_diagonal_adds_no_slack():
+    """alpha_ll multiplies sgn(x_l - x_l) = sgn(0): it must not widen agent l's Filippov set."""
+    x = [[[1.0], [0.0]], [[1.0], [0.0]]]
+    gains = np.array([[[0.0, 0.0], [1.0, 5.0]]])  # a tampered diagonal
+    v = check_run_consistency([0.0, 0.5], x, [0.0], gains, schedule=[0.0], initial=x[0])
+    assert not v.holds and v.counterexample["allowed"] == [1.0, 1.0]
