@@ -409,7 +409,7 @@ def check_nonincreasing(
     return Verdict(
         name,
         True,
-        -worst,
+        -worst if np.isfinite(worst) else 0.0,  # one sample: nothing could rise
         tol,
         {"samples": int(v.size)},
         None,
