@@ -1,0 +1,68 @@
+"""verify.gain_conditions.gain_condition_table value by value: cases, bounds, codes and margins
+of one instant written out by hand (from the mutation run's survivors)."""
+
+import numpy as np
+import pytest
+
+from verify.gain_conditions import gain_condition_table
+
+# three agents on a line 0 <- 1 <- 2 plus 0 <- 2; states at t_0 = 0: 1.0, 0.4, 0.0
+S = np.array([[[1, 1, 1], [0, 1, 1], [0, 0, 1]]])
+T = [0.0, 1.0]
+X = [[1.0, 0.4, 0.0], [1.0, 0.4, 0.0]]
+
+
+def table(alpha, **kw):
+    kw.setdefault("dwell_upper", 0.5)
+    return gain_condition_table(T, X, [0.0], S, np.asarray([alpha], float), **kw)
+
+
+def test_cases_bounds_totals_and_margins_by_hand():
+    alpha = [[0.0, 0.5, 0.5], [0.0, 0.0, 0.3], [0.0, 0.0, 0.0]]
+    out = table(alpha)
+    assert out["case"].dtype == np.int8 and out["violation"].dtype == np.int8
+    assert out["case"][0, :, 0].tolist() == [2, 2, 0]  # above both; above its one; no links
+    # agent 0: (x_0 - min) / c = (1 - 0) / 0.5; agent 1: (0.4 - 0) / 0.5
+    assert out["bound"][0].tolist() == [pytest.approx(2.0), pytest.approx(0.8), np.inf]
+    assert out["total"][0].tolist() == [1.0, 0.3, 0.0]
+    assert out["margin"][0].tolist() == [pytest.approx(1.0), pytest.approx(0.5), np.inf]
+    assert out["violation"][0].tolist() == [0, 0, 0]
+
+
+def test_negative_and_stray_gains_are_violated_by_their_own_size():
+    negative = table([[0.0, -0.25, 0.5], [0.0, 0.0, 0.3], [0.0, 0.0, 0.0]])
+    assert negative["violation"][0].tolist() == [3, 0, 0]
+    assert negative["margin"][0, 0] == -0.25
+    stray = table([[0.0, 0.5, 0.5], [0.7, 0.0, 0.3], [0.0, 0.0, 0.0]])  # 1 hears 0? no link
+    assert stray["violation"][0].tolist() == [0, 4, 0]
+    assert stray["margin"][0, 1] == -0.7
+    lonely = table([[0.0, 0.5, 0.5], [0.0, 0.0, 0.3], [0.2, 0.0, 0.0]])  # agent 2 has none
+    assert lonely["violation"][0, 2] == 4 and lonely["margin"][0, 2] == -0.2
+    over = table([[0.0, 1.5, 0.5], [0.0, 0.0, 0.3], [0.0, 0.0, 0.0]])
+    assert over["violation"][0, 0] == 1 and over["margin"][0, 0] == pytest.approx(0.0)
+
+
+def test_equal_neighbours_and_the_tie_tolerance():
+    x = [[0.4, 0.4, 0.4 + 1e-13], [0.4, 0.4, 0.4]]  # within 1e-12 (1 + 0.4): equal
+    out = gain_condition_table(T, x, [0.0], S, np.zeros((1, 3, 3)), dwell_upper=0.5)
+    assert out["case"][0, :2, 0].tolist() == [1, 1]
+    assert out["violation"][0, :2].tolist() == [2, 2]  # case 1 needs a positive total
+    assert out["margin"][0, :2].tolist() == [-1.0, -1.0]
+    apart = [[0.4, 0.4, 0.4 + 3e-12], [0.4, 0.4, 0.4]]  # beyond it: case 3 for agent 1
+    out = gain_condition_table(T, apart, [0.0], S, np.zeros((1, 3, 3)), dwell_upper=0.5)
+    assert out["case"][0, 1, 0] == 3
+    off = 0.1 * (S - np.eye(3))
+    fine = gain_condition_table(T, x, [0.0], S, off, dwell_upper=0.5)
+    assert fine["violation"][0, :2].tolist() == [0, 0] and fine["margin"][0, 0] == np.inf
+
+
+def test_the_theorem_picks_the_denominator_and_the_delays():
+    alpha = [[0.0, 0.5, 0.5], [0.0, 0.0, 0.3], [0.0, 0.0, 0.0]]
+    assert table(alpha)["bound"][0, 0] == pytest.approx(2.0)  # Theorem 1 by default: c = 0.5
+    assert table(alpha, delay=0.7)["bound"][0, 0] == pytest.approx(2.0)  # Theorem 1: no delay
+    delayed = table(alpha, delay=0.7, theorem=2)
+    assert delayed["bound"][0, 0] == pytest.approx(1.0 / 0.7)  # max(c, r) = 0.7
+    assert table(alpha, theorem=2)["bound"][0, 0] == pytest.approx(2.0)  # r = 0 by default
+    per_link = np.zeros((3, 3))
+    per_link[0, 2] = 0.7
+    assert table(alpha, delay=per_link, theorem=2)["bound"][0, 0] == pytest.approx(1.0 / 0.7)
