@@ -48,6 +48,11 @@ CASES = {
     "an overflowing literal": (custom_agent("1e400*x"), "agents[0].f[0]"),
     "a constant that overflows": (custom_agent("exp(1000)*x"), "agents[0].f[0]"),
     "a non-real constant": (custom_agent("(-8)**(1/3)*x"), "agents[0].f[0]"),
+    "a dwell time of 1e308 s (its sum overflowed)": (
+        RING + "dwell = [1e308]\n",
+        "network.dwell[0]",
+    ),
+    "a first instant of 1e300 s": (RING + "t0 = 1e300\n", "network.t0"),
 }
 
 

@@ -158,9 +158,10 @@ class _Reader(ValueReader):
                 else self.number(raw, "network.dwell")
             )
             for i, d in enumerate(np.atleast_1d(dwell)):
+                at = f"network.dwell[{i}]" if isinstance(raw, list) else "network.dwell"
                 if d <= 0:
-                    at = f"network.dwell[{i}]" if isinstance(raw, list) else "network.dwell"
                     raise self.fail(at, f"dwell times must be > 0 seconds, got {d:g}")
+                self.within("horizon", float(d), at, "dwell time (seconds)")
         delay: Any = 0.0
         if "delay" in net:
             raw = net["delay"]
@@ -181,6 +182,7 @@ class _Reader(ValueReader):
             if b in net
         }
         t0 = self.number(net.get("t0", 0.0), "network.t0", minimum=0.0)
+        self.within("horizon", t0, "network.t0", "first switching instant (seconds)")
         periodic = self.boolean(net.get("periodic", False), "network.periodic")
         window = None
         if "window" in net:
