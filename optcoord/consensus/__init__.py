@@ -23,6 +23,7 @@ _TABLE = {
     "THEOREMS": "bounds",
     "Trajectory": "trajectory",
     "interpolate": "trajectory",
+    "link_bounds": "bounds",
     "simulate_event_driven": "simulation",
     "simulate_fixed_step": "simulation",
     "simulate_linear_consensus": "simulation",

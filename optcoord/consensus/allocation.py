@@ -9,40 +9,53 @@ each distinct matrix of a switching sequence is built once and re-solved by Clar
 
 from __future__ import annotations
 
+from typing import Any
+
 import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-__all__ = ["LinkLP", "greedy_fill", "water_fill"]
+__all__ = ["LinkLP", "greedy_fill", "greedy_fill_links", "water_fill", "water_fill_links"]
 
 FloatArray = NDArray[np.float64]
 
 
 def _padded(
-    links: NDArray[np.bool_], *arrays: FloatArray
-) -> tuple[NDArray[np.intp], list[FloatArray]]:
-    """Per-agent padded copies (N, D) of link arrays, D = the largest degree."""
-    n = links.shape[0]
-    degree = links.sum(axis=1)
+    indptr: NDArray[np.intp], *arrays: FloatArray
+) -> tuple[NDArray[np.bool_], list[FloatArray]]:
+    """Per-agent padded copies (N, D) of link arrays (E,) in CSR order, D = the largest
+    degree; ``used[l, d]`` marks the slots that hold a link."""
+    degree = np.diff(indptr)
+    n = degree.size
     width = max(int(degree.max()) if n else 0, 1)
-    rows, cols = np.nonzero(links)
-    slot = np.arange(rows.size) - np.repeat(np.concatenate([[0], np.cumsum(degree)[:-1]]), degree)
-    index = np.full((n, width), -1, dtype=np.intp)
-    index[rows, slot] = cols
+    rows = np.repeat(np.arange(n), degree)
+    slot = np.arange(rows.size) - indptr[rows]
+    used = np.zeros((n, width), dtype=bool)
+    used[rows, slot] = True
     out = []
     for arr in arrays:
         pad = np.zeros((n, width))
-        pad[rows, slot] = arr[rows, cols]
+        pad[rows, slot] = arr
         out.append(pad)
-    return index, out
+    return used, out
 
 
-def _unpad(index: NDArray[np.intp], padded: FloatArray) -> FloatArray:
-    n = index.shape[0]
-    alpha = np.zeros((n, n))
-    rows, slots = np.nonzero(index >= 0)
-    alpha[rows, index[rows, slots]] = padded[rows, slots]
+def _dense(
+    kernel: Any,
+    lower: FloatArray,
+    upper: FloatArray,
+    weights: FloatArray,
+    budget: FloatArray,
+    links: NDArray[np.bool_],
+) -> FloatArray:
+    """Run a link kernel on dense (N, N) inputs; the result scattered back to (N, N)."""
+    rows, cols = np.nonzero(links)
+    indptr = np.concatenate([[0], np.cumsum(np.count_nonzero(links, axis=1))])
+    alpha = np.zeros(links.shape)
+    alpha[rows, cols] = kernel(
+        lower[rows, cols], upper[rows, cols], weights[rows, cols], budget, indptr
+    )
     return alpha
 
 
@@ -53,13 +66,26 @@ def water_fill(
     budget: FloatArray,
     links: NDArray[np.bool_],
 ) -> FloatArray:
-    """Exact max-min fair allocation ``alpha = clip(t w, lower, upper)`` with sum = budget.
+    """Exact max-min fair allocation ``alpha = clip(t w, lower, upper)`` with sum = budget, on
+    dense (N, N) arrays (see :func:`water_fill_links`)."""
+    return _dense(water_fill_links, lower, upper, weights, budget, links)
+
+
+def water_fill_links(
+    lower: FloatArray,
+    upper: FloatArray,
+    weights: FloatArray,
+    budget: FloatArray,
+    indptr: NDArray[np.intp],
+) -> FloatArray:
+    """:func:`water_fill` on link arrays (E,) in CSR order (agent l's links are
+    ``indptr[l]:indptr[l + 1]``); returns the gains of the links, O(N D) memory.
 
     ``f(t) = sum_j clip(t w_j, lo_j, hi_j)`` is piecewise linear with breakpoints lo/w, hi/w;
     it is evaluated at every breakpoint and inverted on the right segment.
     """
-    index, (lo, hi, w) = _padded(links, lower, upper, np.where(links, weights, 1.0))
-    w = np.where(index >= 0, w, 1.0)
+    used, (lo, hi, w) = _padded(indptr, lower, upper, weights)
+    w = np.where(used, w, 1.0)
     breaks = np.sort(np.concatenate([lo / w, hi / w], axis=1), axis=1)  # (N, 2D)
     f = np.clip(breaks[:, :, None] * w[:, None, :], lo[:, None, :], hi[:, None, :]).sum(axis=2)
     target = budget[:, None]
@@ -73,7 +99,7 @@ def water_fill(
         t = np.where(f_hi > f_lo, b_lo + (budget - f_lo) * (b_hi - b_lo) / (f_hi - f_lo), b_hi)
     t = np.where(reach, t, np.inf)
     alloc = np.where(np.isfinite(t)[:, None], np.clip(t[:, None] * w, lo, hi), hi)
-    return _unpad(index, alloc)
+    return np.asarray(alloc[used], dtype=np.float64)
 
 
 def greedy_fill(
@@ -83,9 +109,22 @@ def greedy_fill(
     budget: FloatArray,
     links: NDArray[np.bool_],
 ) -> FloatArray:
-    """Exact maximiser of ``sum w alpha`` (a fractional knapsack): lower bounds first, then the
+    """Exact maximiser of ``sum w alpha`` (a fractional knapsack) on dense (N, N) arrays (see
+    :func:`greedy_fill_links`)."""
+    return _dense(greedy_fill_links, lower, upper, weights, budget, links)
+
+
+def greedy_fill_links(
+    lower: FloatArray,
+    upper: FloatArray,
+    weights: FloatArray,
+    budget: FloatArray,
+    indptr: NDArray[np.intp],
+) -> FloatArray:
+    """:func:`greedy_fill` on link arrays (E,) in CSR order: lower bounds first, then the
     remaining budget to the heaviest links in turn, each up to its cap."""
-    index, (lo, hi, w) = _padded(links, lower, upper, np.where(links, weights, 0.0))
+    used, (lo, hi, w) = _padded(indptr, lower, upper, weights)
+    w = np.where(used, w, 0.0)
     order = np.argsort(-w, axis=1, kind="stable")
     lo_s, room = np.take_along_axis(lo, order, 1), np.take_along_axis(hi - lo, order, 1)
     left = (budget - lo.sum(axis=1))[:, None]
@@ -93,7 +132,7 @@ def greedy_fill(
     fill = np.clip(left - before, 0.0, room)
     alloc = np.empty_like(lo)
     np.put_along_axis(alloc, order, lo_s + fill, axis=1)
-    return _unpad(index, alloc)
+    return np.asarray(alloc[used], dtype=np.float64)
 
 
 class LinkLP:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["CASES", "THEOREMS", "snap_ties", "theorem_bounds"]
+__all__ = ["CASES", "THEOREMS", "link_bounds", "link_snap_ties", "snap_ties", "theorem_bounds"]
 
 FloatArray = NDArray[np.float64]
 
@@ -43,9 +43,20 @@ CASES = {
 
 def snap_ties(x: FloatArray, seen: FloatArray, tolerance: float) -> FloatArray:
     """Neighbour values within ``tolerance * (1 + max |x|)`` of the agent's own are taken as
-    equal to it (the exact simulation meets agents up to rounding)."""
+    equal to it (the exact simulation meets agents up to rounding).  Dense (N, N, n) form of
+    :func:`link_snap_ties`."""
+    dims = x.shape[1]
+    own = np.broadcast_to(x[:, None, :], seen.shape).reshape(-1, dims)
+    return link_snap_ties(own, seen.reshape(-1, dims), tolerance, x).reshape(seen.shape)
+
+
+def link_snap_ties(
+    own: FloatArray, seen: FloatArray, tolerance: float, x: FloatArray
+) -> FloatArray:
+    """:func:`snap_ties` on link arrays: ``own`` (E, n) the receivers' values, ``seen`` (E, n)
+    what they have of their senders, ``x`` (N, n) all states (for the scale)."""
     scale = tolerance * (1.0 + float(np.abs(x).max(initial=0.0)))
-    return np.where(np.abs(seen - x[:, None, :]) <= scale, x[:, None, :], seen)
+    return np.where(np.abs(seen - own) <= scale, own, seen)
 
 
 def theorem_bounds(
@@ -70,11 +81,41 @@ def theorem_bounds(
         ``inf`` when every coordinate is in case 1; 0 for an agent without neighbours.
     cases : (N, n) int8 ndarray
         Case 0-4 of the module table, per coordinate.
+
+    The dense form of :func:`link_bounds`, which does the work on the links alone.
     """
-    mask = links[:, :, None]
-    high = np.where(mask, seen, -np.inf).max(axis=1)
-    low = np.where(mask, seen, np.inf).min(axis=1)
-    has = np.asarray(links.any(axis=1))[:, None] & np.ones_like(x, dtype=bool)
+    receivers, senders = np.nonzero(links)
+    indptr = np.concatenate([[0], np.cumsum(np.count_nonzero(links, axis=1))])
+    return link_bounds(x, indptr, seen[receivers, senders], denominator)
+
+
+def link_bounds(
+    x: FloatArray, indptr: NDArray[np.intp], seen: FloatArray, denominator: float
+) -> tuple[FloatArray, NDArray[np.int8]]:
+    """:func:`theorem_bounds` on the links alone (CSR order): O(links), never N x N.
+
+    Parameters
+    ----------
+    x : (N, n) ndarray
+        ``x_l(t_k)``.
+    indptr : (N + 1,) int ndarray
+        Agent l's links are ``indptr[l]:indptr[l + 1]`` (the CSR row pointer of S(t_k)
+        without its diagonal).
+    seen : (E, n) ndarray
+        For each link, the value its receiver has of its sender, ``x_j(t_k - tau_lj)``.
+    denominator : float
+        As in :func:`theorem_bounds`.
+    """
+    n_agents = x.shape[0]
+    degree = np.diff(indptr)
+    has = degree > 0
+    high = np.full(x.shape, -np.inf)
+    low = np.full(x.shape, np.inf)
+    if seen.shape[0]:
+        starts = indptr[:-1][has]
+        high[has] = np.maximum.reduceat(seen, starts, axis=0)
+        low[has] = np.minimum.reduceat(seen, starts, axis=0)
+    has = has[:, None] & np.ones_like(x, dtype=bool)
     equal = has & (x == high) & (x == low)
     above = has & ~equal & (x >= high)
     below = has & ~equal & ~above & (x <= low)
@@ -93,6 +134,6 @@ def theorem_bounds(
             )
             / denominator
         )
-    bound = per.min(axis=1)
-    bound[~links.any(axis=1)] = 0.0
+    bound = per.min(axis=1) if n_agents else np.zeros(0)
+    bound[degree == 0] = 0.0
     return bound, cases.astype(np.int8)

@@ -25,20 +25,17 @@ clip them; link lower bounds apply to the two LP objectives only.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from optcoord.consensus.allocation import LinkLP, greedy_fill, water_fill
-from optcoord.consensus.bounds import (
-    CASE_EQUAL,
-    THEOREMS,
-    snap_ties,
-    theorem_bounds,
-)
+from optcoord.consensus.allocation import LinkLP, greedy_fill_links, water_fill_links
+from optcoord.consensus.bounds import CASE_EQUAL, THEOREMS, link_bounds, link_snap_ties
 from optcoord.errors import DimensionError
 from optcoord.model.network import SwitchingSequence
 
@@ -69,19 +66,29 @@ STATUSES = (OPTIMAL, INACCURATE, INFEASIBLE, SOLVER_ERROR)
 """Statuses of a :class:`GainResult`; only ``optimal`` is a success."""
 
 
-def _link_matrix(value: Any, n: int, name: str, *, minimum: float, strict: bool) -> FloatArray:
-    arr = np.asarray(value, dtype=np.float64)
-    arr = np.full((n, n), float(arr)) if arr.ndim == 0 else arr
-    if arr.shape != (n, n):
-        raise DimensionError(f"{name}: expected one number or an {n} x {n} matrix, got {arr.shape}")
-    bad = np.isnan(arr) | (arr <= minimum if strict else arr < minimum)
-    if np.any(bad):
-        i, j = np.argwhere(bad)[0]
-        op = ">" if strict else ">="
-        raise DimensionError(
-            f"{name}[{i}][{j}]: expected a number {op} {minimum:g}, got {arr[i, j]}"
-        )
-    return arr
+class _LinkValues:
+    """A per-link setting (cap, lower bound, weight): one number for every link, or an (N, N)
+    matrix; read on the links of an instant only, so a scalar never becomes N x N."""
+
+    def __init__(self, value: Any, n: int, name: str, *, minimum: float, strict: bool) -> None:
+        arr = np.asarray(value, dtype=np.float64)
+        if arr.ndim != 0 and arr.shape != (n, n):
+            raise DimensionError(
+                f"{name}: expected one number or an {n} x {n} matrix, got {arr.shape}"
+            )
+        bad = np.isnan(arr) | (arr <= minimum if strict else arr < minimum)
+        if np.any(bad):
+            i, j = np.argwhere(np.atleast_2d(bad))[0]
+            op = ">" if strict else ">="
+            got = arr if arr.ndim == 0 else arr[i, j]
+            raise DimensionError(f"{name}[{i}][{j}]: expected a number {op} {minimum:g}, got {got}")
+        self.value = arr
+
+    def on(self, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> FloatArray:
+        """The values of the links ``(rows[e], cols[e])``."""
+        if self.value.ndim == 0:
+            return np.full(rows.size, float(self.value))
+        return np.asarray(self.value[rows, cols], dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -161,8 +168,9 @@ class GainResult:
         k of t_k.
     time : float
         t_k.
-    alpha : (N, N) ndarray
-        ``alpha[l, j]`` on the links of S(t_k), zero elsewhere.
+    alpha : (N, N) ndarray, or CSR array
+        ``alpha[l, j]`` on the links of S(t_k), zero elsewhere (a CSR array holding exactly
+        the links from :meth:`GainSynthesizer.synthesize_links`).
     bound : (N,) ndarray
         B_l (inf: case 1 in every coordinate).
     budget : (N,) ndarray
@@ -178,7 +186,7 @@ class GainResult:
     message: str
     instant: int
     time: float
-    alpha: FloatArray
+    alpha: Any
     bound: FloatArray
     budget: FloatArray
     cases: NDArray[np.int8]
@@ -210,15 +218,16 @@ class GainSynthesizer:
         self.settings = settings or GainSettings()
         n = sequence.n_agents
         s = self.settings
-        self.cap = _link_matrix(s.link_cap, n, "link_cap", minimum=0.0, strict=True)
-        self.lower = _link_matrix(s.link_lower, n, "link_lower", minimum=0.0, strict=False)
-        self.weights = _link_matrix(s.link_weights, n, "link_weights", minimum=0.0, strict=True)
+        self.cap = _LinkValues(s.link_cap, n, "link_cap", minimum=0.0, strict=True)
+        self.lower = _LinkValues(s.link_lower, n, "link_lower", minimum=0.0, strict=False)
+        self.weights = _LinkValues(s.link_weights, n, "link_weights", minimum=0.0, strict=True)
         self.denominator = (
             sequence.dwell_upper
             if theorem == 1
             else max(sequence.dwell_upper, sequence.delay_bound)
         )
         self._lps: dict[int, LinkLP] = {}  # one parametrised LP per distinct matrix
+        self._patterns: dict[int, _Links] = {}
 
     def links_at(self, k: int) -> NDArray[np.bool_]:
         """``(N, N)`` bool: the links of S(t_k), diagonal excluded."""
@@ -241,7 +250,51 @@ class GainSynthesizer:
             ``x(t_k)``.
         seen : (N, N, n) array_like, optional
             ``seen[l, j] = x_j(t_k - tau_lj)``; default ``x_j(t_k)`` (no delay).
+
+        Returns a :class:`GainResult` with dense (N, N) gains; :meth:`synthesize_links` is the
+        same synthesis on the links alone.
         """
+        xs = self._states(x)
+        pattern = self._pattern(k)
+        n_agents = xs.shape[0]
+        link_seen = None
+        if seen is not None:
+            values = np.asarray(seen, dtype=np.float64)
+            if values.shape != (n_agents, *xs.shape):
+                raise DimensionError(
+                    f"seen: expected shape {(n_agents, *xs.shape)}, got {values.shape}"
+                )
+            link_seen = values[pattern.rows, pattern.cols]
+        result = self._on_links(k, time, xs, pattern, link_seen)
+        alpha = np.zeros((n_agents, n_agents))
+        alpha[pattern.rows, pattern.cols] = result.alpha.data if result.alpha.nnz else 0.0
+        return dataclasses.replace(result, alpha=alpha)
+
+    def synthesize_links(
+        self, k: int, time: float, x: ArrayLike, seen: ArrayLike | None = None
+    ) -> GainResult:
+        """:meth:`synthesize` on the links of S(t_k) alone: memory O(N + links), never N x N.
+
+        ``seen`` is (E, n): for each off-diagonal link of S(t_k) in CSR order (row by row,
+        columns ascending, as :meth:`~optcoord.model.network.Topology.edges` lists them), the
+        value its receiver has of its sender; default ``x_j(t_k)``.  The result's ``alpha`` is
+        a CSR array with exactly those links (explicit zeros included).
+        """
+        xs = self._states(x)
+        pattern = self._pattern(k)
+        link_seen = None
+        if seen is not None:
+            link_seen = np.asarray(seen, dtype=np.float64)
+            link_seen = link_seen[:, None] if link_seen.ndim == 1 else link_seen
+            if link_seen.shape != (pattern.rows.size, xs.shape[1]):
+                raise DimensionError(
+                    f"seen: expected shape ({pattern.rows.size}, {xs.shape[1]}), "
+                    f"got {np.shape(seen)}"
+                )
+        return self._on_links(k, time, xs, pattern, link_seen)
+
+    # -- pieces --------------------------------------------------------------------------------
+    def _states(self, x: ArrayLike) -> FloatArray:
         xs = np.asarray(x, dtype=np.float64)
         xs = xs[:, None] if xs.ndim == 1 else xs
         n_agents = self.sequence.n_agents
@@ -249,25 +302,40 @@ class GainSynthesizer:
             raise DimensionError(
                 f"x: expected shape ({n_agents},) or ({n_agents}, n), got {xs.shape}"
             )
-        values = (
-            np.broadcast_to(xs[None, :, :], (n_agents, *xs.shape))
-            if seen is None
-            else np.asarray(seen, dtype=np.float64)
-        )
-        if values.shape != (n_agents, *xs.shape):
-            raise DimensionError(
-                f"seen: expected shape {(n_agents, *xs.shape)}, got {values.shape}"
-            )
-        if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(values))):
+        if not np.all(np.isfinite(xs)):
             raise DimensionError("x/seen: states must be finite")
-        links = self.links_at(k)
-        values = snap_ties(xs, values, self.settings.tie_tolerance)
-        bound, cases = theorem_bounds(xs, values, links, self.denominator)
+        return xs
+
+    def _pattern(self, k: int) -> _Links:
+        index = self.sequence.index_at_instant(k)
+        pattern = self._patterns.get(index)
+        if pattern is None:
+            edges = self.sequence.matrices[index].edges()
+            rows, cols = edges[:, 0], edges[:, 1]
+            indptr = np.concatenate(
+                [[0], np.cumsum(np.bincount(rows, minlength=self.sequence.n_agents))]
+            ).astype(np.intp)
+            pattern = self._patterns[index] = _Links(index, rows, cols, indptr)
+        return pattern
+
+    def _on_links(
+        self, k: int, time: float, xs: FloatArray, links: _Links, seen: FloatArray | None
+    ) -> GainResult:
+        # Long on purpose: the synthesis of one instant in the order of the report - cases and
+        # bounds, budgets, feasibility, ties, then the objective - on one set of link arrays.
+        values = xs[links.cols] if seen is None else seen
+        if not np.all(np.isfinite(values)):
+            raise DimensionError("x/seen: states must be finite")
         s = self.settings
-        all_equal = links.any(axis=1) & np.all((cases == CASE_EQUAL), axis=1)
+        own = xs[links.rows]
+        values = link_snap_ties(own, values, s.tie_tolerance, xs)
+        bound, cases = link_bounds(xs, links.indptr, values, self.denominator)
+        degree = np.diff(links.indptr)
+        has = degree > 0
+        all_equal = has & np.all((cases == CASE_EQUAL), axis=1)
         budget = np.where(all_equal, s.equal_gain, (1.0 - s.margin) * bound)
         budget = np.minimum(budget, s.u_max)
-        budget[~links.any(axis=1)] = 0.0
+        budget[~has] = 0.0
         common: dict[str, Any] = {
             "instant": k,
             "time": float(time),
@@ -276,45 +344,67 @@ class GainSynthesizer:
             "cases": cases,
         }
         if s.objective in ("report", "standard"):
-            alpha = self._formula(links, bound, all_equal)
-            return GainResult(
-                OPTIMAL, True, f"gains ({s.objective}) at instant {k}", alpha=alpha, **common
+            alpha = self._formula(links, degree, bound, all_equal)
+            return self._result(
+                OPTIMAL, f"gains ({s.objective}) at instant {k}", links, alpha, common
             )
-        infeasible = self._check_feasible(links, budget, bound, k, time)
+        lower, cap = self.lower.on(links.rows, links.cols), self.cap.on(links.rows, links.cols)
+        infeasible = self._check_feasible(links, lower, cap, budget, bound, k, time)
         if infeasible is not None:
             agent, message = infeasible
-            return GainResult(
-                INFEASIBLE, False, message, alpha=np.zeros_like(links, float), agent=agent, **common
+            return self._result(
+                INFEASIBLE, message, links, np.zeros(links.rows.size), common, agent=agent
             )
+        active = np.ones(links.rows.size, dtype=bool)
         if s.exclude_ties:
-            tied = links & np.all(values == xs[:, None, :], axis=2)
-            active = links & ~(tied & ~all_equal[:, None])
-            keep = active.any(axis=1) | ~links.any(axis=1)
-            links = np.where(keep[:, None], active, links)  # never leave an agent without links
+            tied = np.all(values == own, axis=1) & ~all_equal[links.rows]
+            keep = np.bincount(links.rows[~tied], minlength=xs.shape[0]) > 0
+            active = ~tied | ~keep[links.rows]  # never leave an agent without links
         if s.method == "lp":
-            return self._solve_lp(self.sequence.index_at_instant(k), links, budget, common)
-        alpha = self._closed_form(links, budget)
-        return GainResult(
-            OPTIMAL,
-            True,
-            f"gains ({s.objective}, closed form) at instant {k}",
-            alpha=alpha,
-            **common,
+            return self._solve_lp(links, active, lower, cap, budget, common)
+        upper = np.minimum(cap, budget[links.rows])
+        weights = self.weights.on(links.rows, links.cols)
+        kernel = greedy_fill_links if s.objective == "fastest" else water_fill_links
+        sub = _subset(links, active)
+        alpha = np.zeros(links.rows.size)
+        alpha[active] = kernel(lower[active], upper[active], weights[active], budget, sub.indptr)
+        return self._result(
+            OPTIMAL, f"gains ({s.objective}, closed form) at instant {k}", links, alpha, common
         )
 
-    # -- pieces --------------------------------------------------------------------------------
+    def _result(
+        self,
+        status: str,
+        message: str,
+        links: _Links,
+        alpha: FloatArray,
+        common: dict[str, Any],
+        *,
+        agent: int | None = None,
+    ) -> GainResult:
+        n = self.sequence.n_agents
+        gains = sp.csr_array((alpha, links.cols, links.indptr), shape=(n, n))
+        return GainResult(status, status == OPTIMAL, message, alpha=gains, agent=agent, **common)
+
     def _check_feasible(
-        self, links: NDArray[np.bool_], budget: FloatArray, bound: FloatArray, k: int, time: float
+        self,
+        links: _Links,
+        lower: FloatArray,
+        cap: FloatArray,
+        budget: FloatArray,
+        bound: FloatArray,
+        k: int,
+        time: float,
     ) -> tuple[int, str] | None:
-        lower = np.where(links, self.lower, 0.0)
-        over_cap = links & (self.lower > self.cap)
-        if over_cap.any():
-            l, j = np.argwhere(over_cap)[0]
-            return int(l), (
+        over_cap = np.flatnonzero(lower > cap)
+        if over_cap.size:
+            e = int(over_cap[0])
+            l, j = int(links.rows[e]), int(links.cols[e])
+            return l, (
                 f"infeasible at instant {k} (t = {time:g} s): agent {l}: lower bound "
-                f"{self.lower[l, j]:g} on link from {j} exceeds its cap {self.cap[l, j]:g}"
+                f"{lower[e]:g} on link from {j} exceeds its cap {cap[e]:g}"
             )
-        need = lower.sum(axis=1)
+        need = np.bincount(links.rows, weights=lower, minlength=budget.size)
         short = np.flatnonzero(need > budget)
         if short.size == 0:
             return None
@@ -330,71 +420,81 @@ class GainSynthesizer:
         )
 
     def _formula(
-        self, links: NDArray[np.bool_], bound: FloatArray, all_equal: NDArray[np.bool_]
+        self,
+        links: _Links,
+        degree: NDArray[np.intp],
+        bound: FloatArray,
+        all_equal: NDArray[np.bool_],
     ) -> FloatArray:
-        degree = links.sum(axis=1).astype(float)
         s = self.settings
+        deg = degree.astype(float)
         if s.objective == "standard":  # report (11): s_lj / sum_i s_li, the diagonal included
-            per = 1.0 / (degree + 1.0)
+            per = 1.0 / (deg + 1.0)
         else:  # report (12), the same selection for cases 3 and 4; case 1: equal_gain shared
             with np.errstate(divide="ignore", invalid="ignore"):
-                per = np.where(
-                    all_equal, s.equal_gain / np.maximum(degree, 1.0), bound / (degree + 1.0)
-                )
-        alpha = np.where(links, per[:, None], 0.0)
-        alpha = np.minimum(alpha, np.where(links, self.cap, 0.0))
-        total = alpha.sum(axis=1)
+                per = np.where(all_equal, s.equal_gain / np.maximum(deg, 1.0), bound / (deg + 1.0))
+        alpha = np.minimum(per[links.rows], self.cap.on(links.rows, links.cols))
+        total = np.bincount(links.rows, weights=alpha, minlength=deg.size)
         scale = np.where(total > s.u_max, s.u_max / np.where(total > 0, total, 1.0), 1.0)
-        return np.asarray(alpha * scale[:, None], dtype=np.float64)
-
-    def _closed_form(self, links: NDArray[np.bool_], budget: FloatArray) -> FloatArray:
-        lower = np.where(links, self.lower, 0.0)
-        upper = np.where(links, np.minimum(self.cap, budget[:, None]), 0.0)
-        if self.settings.objective == "fastest":
-            return greedy_fill(lower, upper, self.weights, budget, links)
-        return water_fill(lower, upper, self.weights, budget, links)
+        return np.asarray(alpha * scale[links.rows], dtype=np.float64)
 
     def _solve_lp(
-        self, index: int, links: NDArray[np.bool_], budget: FloatArray, common: dict[str, Any]
+        self,
+        links: _Links,
+        active: NDArray[np.bool_],
+        lower: FloatArray,
+        cap: FloatArray,
+        budget: FloatArray,
+        common: dict[str, Any],
     ) -> GainResult:
-        """Solve the LP of matrix ``index``: built on first use, then only re-parametrised.
+        """Solve the LP of the instant's matrix: built on first use, then only re-parametrised.
 
         Its variables are the links of that matrix; links switched off at this instant (ties
         excluded) get zero bounds through the parameters."""
-        lp = self._lps.get(index)
+        lp = self._lps.get(links.index)
         if lp is None:
-            full = self.sequence.matrices[index].edges()
-            lp = self._lps[index] = LinkLP(
+            lp = self._lps[links.index] = LinkLP(
                 self.sequence.n_agents,
-                full[:, 0],
-                full[:, 1],
-                self.weights[full[:, 0], full[:, 1]],
+                links.rows,
+                links.cols,
+                self.weights.on(links.rows, links.cols),
                 self.settings.objective,
             )
-        receiver, sender = lp.receiver, lp.sender
-        present = links[receiver, sender]
-        lower = np.where(present, self.lower[receiver, sender], 0.0)
-        upper = np.where(present, np.minimum(self.cap[receiver, sender], budget[receiver]), 0.0)
-        values, status = lp.solve(lower, upper, budget, present, np.asarray(links.any(axis=1)))
+        low = np.where(active, lower, 0.0)
+        upper = np.where(active, np.minimum(cap, budget[links.rows]), 0.0)
+        has = np.bincount(links.rows[active], minlength=budget.size) > 0
+        values, status = lp.solve(low, upper, budget, active, has)
         k = common["instant"]
         if values is None:
-            return GainResult(
+            return self._result(
                 SOLVER_ERROR if status != "infeasible" else INFEASIBLE,
-                False,
                 f"LP at instant {k}: cvxpy/Clarabel status {status}",
-                alpha=np.zeros_like(links, float),
-                **common,
+                links,
+                np.zeros(links.rows.size),
+                common,
             )
-        alpha = np.zeros(links.shape)
-        alpha[receiver, sender] = np.clip(values, lower, upper)
+        alpha = np.clip(values, low, upper)
         if status == "optimal":
-            return GainResult(
-                OPTIMAL,
-                True,
-                f"gains ({self.settings.objective}, LP) at instant {k}",
-                alpha=alpha,
-                **common,
-            )
-        return GainResult(
-            INACCURATE, False, f"LP at instant {k}: cvxpy status {status}", alpha=alpha, **common
+            message = f"gains ({self.settings.objective}, LP) at instant {k}"
+            return self._result(OPTIMAL, message, links, alpha, common)
+        return self._result(
+            INACCURATE, f"LP at instant {k}: cvxpy status {status}", links, alpha, common
         )
+
+
+@dataclass(frozen=True)
+class _Links:
+    """The off-diagonal links of one matrix in CSR order: ``rows`` receive from ``cols``;
+    agent l's links are ``indptr[l]:indptr[l + 1]``."""
+
+    index: int
+    rows: NDArray[np.intp]
+    cols: NDArray[np.intp]
+    indptr: NDArray[np.intp]
+
+
+def _subset(links: _Links, keep: NDArray[np.bool_]) -> _Links:
+    """The links marked ``keep``, still in CSR order."""
+    counts = np.bincount(links.rows[keep], minlength=links.indptr.size - 1)
+    indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
+    return _Links(links.index, links.rows[keep], links.cols[keep], indptr)
