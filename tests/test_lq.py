@@ -169,3 +169,54 @@ def test_a_lone_agent_without_a_leader_has_nothing_to_respond_to():
     result = best_response(net, 0, [np.zeros((1, 1))])
     assert result.status == "converged" and result.success
     assert np.all(result.p == 0) and "no disagreement" in result.message
+
+
+def test_linear_network_reads_a_b_links_and_weights_from_the_problem():
+    """linear_network, against the matrices written out: two double integrators and a
+    damped agent on a directed line, heterogeneous weights; None whenever it cannot apply."""
+    from optcoord.model.agents import AgentModel
+    from optcoord.optimal.lq_oracles import linear_network
+    from optcoord.optimal.network_ocp import NetworkOCP
+
+    double = AgentModel.linear([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]])
+    damped = AgentModel.from_strings(["p", "v"], ["u"], ["v", "-0.5*v + 0.25*p"], [["0"], ["2"]])
+    s = [[1, 0, 0], [1, 1, 0], [0, 1, 1]]
+    ocp = NetworkOCP.build([double, double, damped], s, q=np.diag([2.0, 1.0]), r=0.5)
+    net = linear_network(ocp)
+    assert net is not None
+    np.testing.assert_array_equal(net.a[2], [[0.0, 1.0], [0.25, -0.5]])
+    np.testing.assert_array_equal(net.b[2], [[0.0], [2.0]])
+    np.testing.assert_array_equal(net.a[0], [[0.0, 1.0], [0.0, 0.0]])
+    assert sorted(net.q) == [(1, 0), (2, 1)]
+    np.testing.assert_array_equal(net.q[(2, 1)], np.diag([2.0, 1.0]))
+    assert all(np.array_equal(r, [[0.5]]) for r in net.r)
+    assert net.a[0].dtype == np.float64 and net.b[0].dtype == np.float64
+    affine = AgentModel.from_strings(["p", "v"], ["u"], ["v + 1", "-v"], [["0"], ["1"]])
+    assert linear_network(NetworkOCP.build([affine] * 2, [[1, 1], [1, 1]])) is None
+    state_gain = AgentModel.from_strings(["p", "v"], ["u"], ["v", "-v"], [["0"], ["1 + p"]])
+    assert linear_network(NetworkOCP.build([state_gain] * 2, [[1, 1], [1, 1]])) is None
+    cubic = AgentModel.from_strings(["p", "v"], ["u"], ["v", "-v**3"], [["0"], ["1"]])
+    assert linear_network(NetworkOCP.build([cubic] * 2, [[1, 1], [1, 1]])) is None
+    led = NetworkOCP.build([double] * 2, [[1, 1], [1, 1]], pinning=[1.0, 0.0])
+    assert linear_network(led) is None
+
+
+def test_kleinman_statuses_messages_and_iterations():
+    """Converged: the iteration count and P against care; max_iterations when the tolerance
+    cannot be met in the iterations allowed; unstable names the iteration."""
+    a, b, q, r = [[1.0]], [[1.0]], [[1.0]], [[1.0]]
+    p_star = 1.0 + np.sqrt(2.0)  # 2 p - p^2 + 1 = 0
+    done = kleinman(a, b, q, r, [[3.0]])
+    assert (
+        done.status == "converged" and done.message == f"converged in {done.iterations} iterations"
+    )
+    assert done.p[0, 0] == pytest.approx(p_star, rel=1e-12) and done.k[0, 0] == pytest.approx(
+        p_star
+    )
+    short = kleinman(a, b, q, r, [[3.0]], max_iterations=2)
+    assert (short.status, short.success, short.iterations) == ("max_iterations", False, 2)
+    assert short.message == "no convergence in 2 iterations"
+    assert np.isfinite(short.p).all() and short.k.shape == (1, 1)
+    bad = kleinman(a, b, q, r, [[0.5]])
+    assert bad.message == "iteration 0: A - B K is not Hurwitz (spectral abscissa 0.5)"
+    assert bad.iterations == 0 and np.isnan(bad.p).all()
