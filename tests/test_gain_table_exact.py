@@ -66,3 +66,49 @@ def test_the_theorem_picks_the_denominator_and_the_delays():
     per_link = np.zeros((3, 3))
     per_link[0, 2] = 0.7
     assert table(alpha, delay=per_link, theorem=2)["bound"][0, 0] == pytest.approx(1.0 / 0.7)
+
+
+def test_the_verdict_names_instant_agent_reason_and_the_worst_place():
+    from verify.gain_conditions import check_gain_conditions
+
+    t, x = [0.0, 1.0, 2.0], [[1.0, 0.4, 0.0]] * 3
+    good = [[0.0, 0.5, 0.5], [0.0, 0.0, 0.3], [0.0, 0.0, 0.0]]
+    tight = [[0.0, 0.5, 0.5], [0.0, 0.0, 0.7], [0.0, 0.0, 0.0]]  # agent 1: margin 0.1
+    mats = np.concatenate([S, S])
+    ok = check_gain_conditions(t, x, [0.0, 1.0], mats, [good, tight], dwell_upper=0.5)
+    assert ok.holds and ok.condition == "Theorem 1 gain conditions"
+    assert ok.tolerance == 0.0 and ok.margin == pytest.approx(0.1)
+    assert (ok.witness["worst_instant"], ok.witness["worst_agent"]) == (1, 1)
+    assert (ok.witness["instants"], ok.witness["agents"]) == (2, 3)
+    assert ok.witness["case_counts"] == {"0": 2, "1": 0, "2": 4, "3": 0, "4": 0}
+    assert ok.message == "held at all 2 instants for all 3 agents; smallest margin 0.1"
+    over = [[0.0, 0.5, 0.5], [0.0, 0.0, 0.9], [0.0, 0.0, 0.0]]
+    bad = check_gain_conditions(t, x, [0.0, 1.0], mats, [good, over], dwell_upper=0.5)
+    assert not bad.holds and bad.tolerance == 0.0
+    assert bad.margin == pytest.approx(-0.1)
+    assert bad.counterexample == {
+        "first_instant": 1,
+        "first_time": 1.0,
+        "first_agent": 1,
+        "total": pytest.approx(0.9),
+        "bound": pytest.approx(0.8),
+        "reason": "total gain not below the bound",
+        "violations": 1,
+    }
+    assert bad.message == (
+        "violated at instant 1 (t = 1 s), agent 1: total gain not below the bound "
+        "(total 0.9, bound 0.8); 1 violation(s) in all"
+    )
+    equal = [[0.4, 0.4, 0.4]] * 3
+    zero = check_gain_conditions(t, equal, [0.0], S, np.zeros((1, 3, 3)), dwell_upper=0.5)
+    assert zero.margin == -1.0 and zero.counterexample["reason"].startswith("case 1 needs")
+    none = check_gain_conditions(
+        t, x, [], np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), dwell_upper=0.5
+    )
+    assert not none.holds and none.margin is None and none.tolerance == 0.0
+    assert none.counterexample == {"first_instant": None, "reason": "no switching instants"}
+    assert none.message == "no switching instants with gains: nothing was checked"
+    assert none.no_margin == "nothing was checked"
+    delayed = check_gain_conditions(t, x, [0.0], S, [good], dwell_upper=0.5, theorem=2, delay=0.7)
+    assert delayed.condition == "Theorem 2 gain conditions"
+    assert delayed.holds and delayed.margin == pytest.approx(0.4 / 0.7 - 0.3, rel=1e-12)
