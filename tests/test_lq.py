@@ -220,3 +220,53 @@ def test_kleinman_statuses_messages_and_iterations():
     bad = kleinman(a, b, q, r, [[0.5]])
     assert bad.message == "iteration 0: A - B K is not Hurwitz (spectral abscissa 0.5)"
     assert bad.iterations == 0 and np.isnan(bad.p).all()
+
+
+def test_build_defaults_and_refusals():
+    net = LQNetwork.build([[[0.0]]] * 3, [[[1.0]]] * 3, RING)
+    assert sorted(net.q) == [(0, 1), (1, 2), (2, 0)]
+    assert all(np.array_equal(q, [[1.0]]) for q in net.q.values())  # q = 1 by default
+    assert all(np.array_equal(r, [[1.0]]) for r in net.r) and net.a[0].dtype == np.float64
+    two = LQNetwork.build([np.zeros((2, 2))] * 2, [np.ones((2, 1))] * 2, [[1, 1], [0, 1]], r=[2, 3])
+    assert [float(r[0, 0]) for r in two.r] == [2.0, 3.0] and two.n_states == 2
+    from optcoord.errors import DimensionError
+
+    line = [[1, 0], [0, 1]]
+    bad = [
+        ("a/b: expected N matrices A_i", [np.zeros((2, 2))], [np.ones((2, 1))] * 2, [[1]]),
+        ("a/b: expected N matrices", [np.zeros((2, 2))] * 2, [np.ones((3, 1))] * 2, line),
+        ("links: expected a 2 x 2 matrix", [np.zeros((1, 1))] * 2, [np.ones((1, 1))] * 2, [[1]]),
+    ]
+    for message, a, b, links in bad:
+        with pytest.raises(DimensionError, match=message):
+            LQNetwork.build(a, b, links)
+    with pytest.raises(DimensionError, match="q: expected one weight per link"):
+        LQNetwork.build([[[0.0]]] * 3, [[[1.0]]] * 3, RING, q={(0, 1): 1.0})
+    with pytest.raises(DimensionError, match=r"r: expected 3 weights \(one per agent\), got 2"):
+        LQNetwork.build([[[0.0]]] * 3, [[[1.0]]] * 3, RING, r=[1.0, 1.0])
+
+
+def test_failure_paths_carry_their_numbers():
+    net = ring_network()
+    unstable = joint_policy_cost(net, difference_gains(-1.0))  # u_i = +(x_i - x_j): unstable
+    assert unstable.status == "unstable" and not unstable.success
+    assert unstable.message.startswith("closed loop not Hurwitz in disagreement coordinates")
+    assert all(np.isnan(p).all() and p.shape == (3, 3) for p in unstable.p)
+    good = joint_policy_cost(net, difference_gains(1.0))
+    assert good.message == "costs from Lyapunov equations" and good.status == "converged"
+    from optcoord.errors import DimensionError
+
+    with pytest.raises(DimensionError, match=r"gains: expected 3 matrices K_i of shape \(m_i, 3\)"):
+        joint_policy_cost(net, difference_gains(1.0)[:2])
+    with pytest.raises(DimensionError, match="acts on the consensus subspace"):
+        joint_policy_cost(net, [np.array([[1.0, 0.0, 0.0]])] * 3)
+    short = nash_equilibrium(net, difference_gains(1.0), max_iterations=1)
+    assert (short.status, short.success, short.iterations) == ("max_iterations", False, 1)
+    assert short.message == f"no convergence in 1 sweeps (last change {short.history[-1]:.3g})"
+    assert len(short.history) == 1 and short.values == () and len(short.gains) == 3
+    done = nash_equilibrium(net, difference_gains(1.0))
+    assert done.success and done.message == f"converged in {done.iterations} sweeps"
+    assert len(done.history) == done.iterations and done.history[-1] <= 1e-12
+    assert len(done.values) == 3 and done.history[0] > 1e-12
+    response = best_response(net, 0, difference_gains(1.0))
+    assert response.message == "agent 0: best response by care" and response.k.shape == (1, 3)
