@@ -149,3 +149,39 @@ def test_centroidal_verdict_numbers_keys_and_messages():
     assert v.counterexample["first_agent"] == 3
     assert v.counterexample["distance"] == pytest.approx(v.margin * -1 + 1e-4, rel=1e-9)
     assert v.message.endswith("(robot 3)")
+
+
+def test_failing_verdicts_carry_condition_tolerance_and_margin():
+    t = [0.0, 1.0, 2.0]
+    p = np.array([[[1.0, 1.0]], [[2.0, 2.0]], [[1.0, 1.0]]])  # to the centre and back: J rises
+    j = [square_polar(0, 4, q[0]) for q in p]
+    rise = check_cost_nonincreasing(t, p, SQUARE, rtol=1e-6)
+    assert (rise.condition, rise.holds) == ("coverage cost non-increasing", False)
+    assert rise.tolerance == pytest.approx(1e-6 * j[0]) and rise.witness is None
+    wrong = check_cost_nonincreasing(t, p, SQUARE, claimed=[2 * j[0], j[1], j[2]])
+    assert (wrong.condition, wrong.holds) == ("coverage cost non-increasing", False)
+    assert wrong.tolerance == pytest.approx(1e-9 * j[0]) and wrong.witness is None
+    big = j[0] * (1 + 1.5e-9)  # relative to |J| when |J| > 1: off by 1.5e-9 J
+    assert j[0] > 1 and not check_cost_nonincreasing(t[:1], p[:1], SQUARE, claimed=[big]).holds
+    assert check_cost_nonincreasing(t[:1], p[:1], SQUARE, claimed=[j[0] * (1 + 0.5e-9)]).holds
+    one = check_cost_nonincreasing(t[:1], p[:1], SQUARE)
+    assert one.holds and one.margin == 0.0  # one sample: nothing could rise
+    empty = check_centroidal([[0.5, 0.5], [10, 0.5]], UNIT, tolerance=1e-3)
+    assert (empty.condition, empty.holds, empty.tolerance) == (
+        "centroidal configuration",
+        False,
+        1e-3,
+    )
+    assert empty.counterexample == {"first_agent": 1, "distance": None, "centroid": None}
+
+
+def test_orientation_is_decided_by_the_signed_area():
+    """A clockwise region far from the origin (the mutated area formulas change sign there)."""
+    cw = [[10, 10], [10, 14], [14, 14], [14, 10]]
+    cells = coverage_cells([[11, 12], [13, 12]], cw)
+    assert [cell_moments(c, q)[0] for c, q in zip(cells, [[11, 12], [13, 12]], strict=True)] == [
+        pytest.approx(8.0),
+        pytest.approx(8.0),
+    ]
+    thin = coverage_cells([[0.5, 0.25]], [[0, 0], [1, 0], [1, 0.5], [0, 0.5]])  # area 0.5 < 1
+    assert cell_moments(thin[0], [0.5, 0.25])[0] == pytest.approx(0.5)
