@@ -43,7 +43,11 @@ def test_links_and_dense_give_the_same_gains(inst, objective, lp, capped):
     sparse = synth.synthesize_links(0, 0.0, x, seen[edges[:, 0], edges[:, 1]])
     assert sparse.status == dense.status and sparse.agent == dense.agent
     assert sparse.alpha.nnz == len(edges)
-    assert np.allclose(sparse.alpha.toarray(), dense.alpha, rtol=0, atol=1e-9 if lp else 1e-15)
+    if lp:  # an LP optimum need not be unique: the same totals, within the same caps
+        np.testing.assert_allclose(sparse.alpha.sum(axis=1), dense.alpha.sum(axis=1), atol=1e-7)
+        assert np.all(sparse.alpha.toarray() <= np.where(m > 0, options["link_cap"], 0) + 1e-9)
+    else:
+        assert np.allclose(sparse.alpha.toarray(), dense.alpha, rtol=0, atol=1e-15)
     assert np.array_equal(sparse.cases, dense.cases) and np.array_equal(sparse.bound, dense.bound)
 
 
