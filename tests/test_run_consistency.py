@@ -122,29 +122,17 @@ def test_each_refused_array_is_named(key):
         "initial": [0.0, -0.5],
         "delay": 0.0,
     }
-    for bad, why in ((np.asarray(args[key], dtype=float) * 1j, "expected real numbers"), ("a", "")):
-        args_bad = {**args, key: bad}
-        with pytest.raises(InvalidInput, match=rf"^{key}: expected real numbers" if why else key):
-            check_run_consistency(
-                args_bad["t"],
-                args_bad["x"],
-                args_bad["switch_times"],
-                args_bad["alpha"],
-                schedule=args_bad["schedule"],
-                initial=args_bad["initial"],
-                delay=args_bad["delay"],
-            )
-    nan = {**args, key: np.full(np.shape(args[key]), np.nan)}
+
+    def check_with(value):
+        given = {**args, key: value}
+        positional = [given.pop(k) for k in ("t", "x", "switch_times", "alpha")]
+        return check_run_consistency(*positional, **given)
+
+    for bad in (np.asarray(args[key], dtype=float) * 1j, "a"):  # complex, then not a number
+        with pytest.raises(InvalidInput, match=rf"^{key}: expected real numbers"):
+            check_with(bad)
     with pytest.raises(InvalidInput, match=rf"^{key}: expected finite numbers"):
-        check_run_consistency(
-            nan["t"],
-            nan["x"],
-            nan["switch_times"],
-            nan["alpha"],
-            schedule=nan["schedule"],
-            initial=nan["initial"],
-            delay=nan["delay"],
-        )
+        check_with(np.full(np.shape(args[key]), np.nan))
 
 
 def test_schedule_and_initial_tolerances_scale_with_the_data():
