@@ -40,15 +40,19 @@ class Limits:
     agents : int
         Agents N of a network (1,000,000).
     dense_agents : int
-        Agents N for the computations that hold N x N arrays: gain synthesis, simulation,
-        run checks, policy iteration (10,000; ``check completeness`` is sparse and bounded by
-        ``agents`` only).
+        Agents N for the computations that hold N x N arrays: policy iteration, optimality
+        reports, a dense delay matrix, and gain rules given as plain callables (10,000; gain
+        synthesis, simulation and the run checks work on the links and are bounded by
+        ``agents``, ``events`` and ``states``).
     matrices : int
         Matrices S(t_k) listed in a problem file (100,000).
     instants : int
         Switching instants of one simulated or synthesised run (1,000,000).
     events : int
         Events of one event-driven simulation (1,000,000).
+    states : int
+        State values a simulated trajectory stores, samples x agents x coordinates
+        (100,000,000: 0.8 GB of float64).
     horizon : float
         Seconds of one run (1e7).
     expression_length : int
@@ -63,6 +67,7 @@ class Limits:
     matrices: int = 100_000
     instants: int = 1_000_000
     events: int = 1_000_000
+    states: int = 100_000_000
     horizon: float = 1e7
     expression_length: int = 10_000
     expression_depth: int = 200

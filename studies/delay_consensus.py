@@ -62,7 +62,7 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
             traj = simulate_event_driven(seq, x0, synth, horizon=horizon)
             used = [np.asarray(matrices[i]) for i in traj.matrix_index]
             gains, lyap = verify_trajectory(
-                seq, traj.t, traj.x, traj.switch_times, np.asarray(used), traj.alpha, theorem=2
+                seq, traj.t, traj.x, traj.switch_times, used, traj.alpha, theorem=2
             )
             runs[label] = traj
             summary["cases"].setdefault(name, {})[label] = {

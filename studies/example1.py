@@ -40,7 +40,7 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
         traj = simulate_event_driven(seq, X0, synth, horizon=horizon)
         mats = [SEQUENCE_5[i] for i in traj.matrix_index]
         gains, lyap = verify_trajectory(
-            seq, traj.t, traj.x, traj.switch_times, np.asarray(mats), traj.alpha, theorem=1
+            seq, traj.t, traj.x, traj.switch_times, mats, traj.alpha, theorem=1
         )
         late = traj.spread[traj.t >= horizon / 2, 0]
         runs[objective] = traj

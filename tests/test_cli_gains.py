@@ -1,4 +1,5 @@
 import json
+import tomllib
 
 import numpy as np
 import pytest
@@ -38,8 +39,15 @@ def test_synth_gains_writes_the_documented_run_directory(problem, tmp_path, caps
         == 0
     )
     with np.load(out / "run.npz") as run:
-        t, x, tk, alpha = run["t"], run["x"], run["switch_times"], run["alpha"]
-    assert x.shape == (t.size, 3, 1) and alpha.shape == (tk.size, 3, 3) and tk.size == 100
+        t, x, tk = run["t"], run["x"], run["switch_times"]
+        links, values, index = run["alpha_links"], run["alpha_values"], run["matrix_index"]
+    assert x.shape == (t.size, 3, 1) and tk.size == 100 and index.shape == (100,)
+    # the sparse gains: (k, l, j) rows, each a link of S(t_k) of Example 1 (so l != j)
+    assert links.shape == (values.size, 3) and np.issubdtype(links.dtype, np.integer)
+    mats = [np.array(m) for m in tomllib.loads(EXAMPLE_1)["network"]["matrices"]]
+    k, l, j = links.T
+    assert np.all(np.array([mats[i][a, b] for i, a, b in zip(index[k], l, j, strict=True)]) == 1)
+    assert np.all(l != j) and np.all(values >= 0) and set(k) == set(range(100))
     info = json.loads((out / "run.json").read_text())
     for key in (
         "theorem",
@@ -95,7 +103,7 @@ def test_check_gains_catches_a_tampered_run(problem, tmp_path, capsys):
     assert main(["synth", "gains", str(problem), "--horizon", "2", "--out", str(out)]) == 0
     with np.load(out / "run.npz") as run:
         arrays = dict(run)
-    arrays["alpha"][5] *= 50.0  # far above the Theorem 1 bound at instant 5
+    arrays["alpha_values"][arrays["alpha_links"][:, 0] == 5] *= 50.0  # far above the bound
     np.savez(out / "run.npz", **arrays)
     capsys.readouterr()
     assert main(["check", "gains", str(problem), str(out), "--json"]) == 1
@@ -224,7 +232,7 @@ def test_the_untampered_run_is_consistent(problem, genuine, capsys):
 
 def test_zero_gains_with_a_made_up_decaying_trajectory_are_refused(problem, genuine, capsys):
     out, arrays = genuine
-    arrays["alpha"] = np.zeros_like(arrays["alpha"])
+    arrays["alpha_values"] = np.zeros_like(arrays["alpha_values"])
     x0 = arrays["x"][0]
     arrays["x"] = x0[None] * np.exp(-arrays["t"])[:, None, None] + 0.05 * (
         1 - np.exp(-arrays["t"])[:, None, None]
@@ -240,7 +248,7 @@ def test_zero_gains_with_a_made_up_decaying_trajectory_are_refused(problem, genu
 
 def test_halved_gains_are_refused(problem, genuine, capsys):
     out, arrays = genuine
-    arrays["alpha"] = arrays["alpha"] / 2
+    arrays["alpha_values"] = arrays["alpha_values"] / 2
     _rewrite(out, arrays)
     status, verdicts, _ = _check(problem, out, capsys)
     assert status == 1
@@ -297,7 +305,11 @@ def test_an_unknown_theorem_in_run_json_is_unusable(problem, genuine, capsys, va
     [
         (lambda a: dict(a, t=a["t"][:1], x=a["x"][:1]), "t", "at least two"),
         (lambda a: dict(a, x=a["x"] * (1 + 0j)), "x", "complex"),
-        (lambda a: dict(a, alpha=a["alpha"].astype(object)), "alpha", "pickles"),
+        (
+            lambda a: dict(a, alpha_values=a["alpha_values"].astype(object)),
+            "alpha_values",
+            "pickles",
+        ),
     ],
 )
 def test_truncated_complex_and_pickled_arrays_are_unusable(
@@ -323,3 +335,70 @@ def test_an_oversized_archive_is_refused_unread(problem, genuine, capsys, monkey
     status, _, err = _check(problem, out, capsys)
     assert status == 2 and read == []  # refused from the archive's directory, not unpacked
     assert "run.npz" in err and "padding" in err and "refused unread" in err
+
+
+def test_the_dense_form_of_the_gains_gives_the_same_verdicts(problem, genuine, capsys):
+    """A producer may write `alpha` (K, N, N) instead of the sparse pair: same run, same
+    verdicts, to the digit."""
+    out, arrays = genuine
+    status, sparse_verdicts, _ = _check(problem, out, capsys)
+    dense = np.zeros((arrays["switch_times"].size, 3, 3))
+    k, l, j = arrays["alpha_links"].T
+    dense[k, l, j] = arrays["alpha_values"]
+    plain = {key: v for key, v in arrays.items() if not key.startswith("alpha_")}
+    _rewrite(out, dict(plain, alpha=dense))
+    status_dense, dense_verdicts, _ = _check(problem, out, capsys)
+    assert status == status_dense == 0 and dense_verdicts == sparse_verdicts
+
+
+@pytest.mark.parametrize(
+    ("change", "key", "fragment"),
+    [
+        (lambda a: dict(a, alpha=np.zeros((30, 3, 3))), "alpha", "give the gains once"),
+        (lambda a: {k: v for k, v in a.items() if k != "alpha_values"}, "alpha_values", "missing"),
+        (lambda a: dict(a, alpha_links=a["alpha_links"].astype(float)), "alpha_links", "integers"),
+        (lambda a: dict(a, alpha_values=a["alpha_values"][1:]), "alpha_values", "expected shape"),
+        (
+            lambda a: dict(a, alpha_links=np.vstack([a["alpha_links"][:-1], [[30, 0, 1]]])),
+            "alpha_links",
+            "instant below 30",
+        ),
+        (
+            lambda a: dict(a, alpha_links=np.vstack([a["alpha_links"][:-1], [[0, 3, 1]]])),
+            "alpha_links",
+            "agents below 3",
+        ),
+        (
+            lambda a: dict(a, alpha_links=np.vstack([a["alpha_links"][:-1], a["alpha_links"][:1]])),
+            "alpha_links",
+            "appear once",
+        ),
+    ],
+)
+def test_malformed_sparse_gains_are_unusable(problem, genuine, capsys, change, key, fragment):
+    out, arrays = genuine
+    _rewrite(out, change(arrays))
+    status, _, err = _check(problem, out, capsys)
+    line = err.strip()
+    assert status == 2 and "run.npz" in line and key in line and fragment in line, line
+    assert "\n" not in line
+
+
+def test_the_documented_snippet_rebuilds_the_dense_gains(genuine, monkeypatch):
+    """docs/run-directory.md shows how to get the dense gains of a small run: it works, and
+    gives what `check gains` reads."""
+    import re
+    from pathlib import Path
+
+    from optcoord.io.run_directory import read_run
+
+    doc = (Path(__file__).parents[1] / "docs" / "run-directory.md").read_text()
+    (snippet,) = re.findall(r"```python\n(.*?)```", doc, re.S)
+    out, _ = genuine
+    monkeypatch.chdir(out.parent)
+    out.rename(out.parent / "run")
+    scope: dict = {}
+    exec(snippet, scope)
+    data = read_run(out.parent / "run", 3)
+    assert scope["alpha"].shape == (30, 3, 3)
+    np.testing.assert_array_equal(scope["alpha"], np.asarray([a.toarray() for a in data.alpha]))

@@ -4,9 +4,11 @@ Each case is a problem file (or flag) that once gave a traceback, an unbounded a
 hang; each must now exit 2 with one line naming the file and the key, before any work.
 """
 
+import json
 import os
 import time
 
+import numpy as np
 import pytest
 
 from optcoord import limits
@@ -204,8 +206,8 @@ def test_a_non_finite_linearisation_is_not_admissible_with_the_agent(tmp_path, c
 def test_a_large_network_by_edges_never_allocates_n_by_n(tmp_path, capsys):
     """Issue 11: the edges form requested 74.5 GiB for a dense delay matrix at 10^5 agents.  A
     ring of 30,000 agents (a dense delay matrix: 7.2 GB) now loads and is checked within 256 MiB
-    of Python allocations (tracemalloc; benchmarks/large_network.py runs 10^5); the dense
-    commands refuse it with the limit that says so."""
+    of Python allocations (tracemalloc; benchmarks/large_network.py runs 10^5); policy
+    iteration, which is dense by nature, refuses it with the limit that says so."""
     import tracemalloc
 
     n = 30_000
@@ -223,5 +225,38 @@ def test_a_large_network_by_edges_never_allocates_n_by_n(tmp_path, capsys):
         tracemalloc.stop()
     assert peak < 256 << 20, f"peak {peak / 2**20:.0f} MiB"
     assert "has a spanning tree" in capsys.readouterr().out
-    status, lines = run(["synth", "gains", str(path), "--out", str(tmp_path / "run")], capsys)
+    status, lines = run(["pi", str(path), "--out", str(tmp_path / "run")], capsys)
     assert status == 2 and "limit dense_agents = 10000" in lines[0]
+
+
+def test_gain_synthesis_and_its_checks_on_12000_agents_stay_sparse(tmp_path, capsys):
+    """Above the dense_agents limit (one N x N float array: 1.15 GB), `synth gains` and
+    `check gains` run on the links: within 160 MiB of Python allocations, with every verdict
+    holding.  The ring 0 -> 1 -> ... -> N-1 -> 0 (agent l listens to l + 1) starts sorted, so
+    the contraction is that of the two ends, and the run has few events."""
+    import tracemalloc
+
+    n = 12_000
+    ring = ", ".join(f"[{i}, {(i + 1) % n}]" for i in range(n))
+    start = ", ".join(f"[{i / n}]" for i in range(n))
+    path = tmp_path / "ring.toml"
+    path.write_text(
+        f"[network]\nagents = {n}\ndwell = 0.1\nperiodic = true\nedges = [[{ring}]]\n"
+        f'[[agents]]\npreset = "single_integrator"\ncount = {n}\ninitial = [{start}]\n'
+        "[gains]\nhorizon = 0.25\n"
+    )
+    out = tmp_path / "run"
+    tracemalloc.start()
+    try:
+        assert main(["synth", "gains", str(path), "--out", str(out)]) == 0
+        capsys.readouterr()
+        assert main(["check", "gains", str(path), str(out), "--json"]) == 0
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 160 << 20, f"peak {peak / 2**20:.0f} MiB"
+    verdicts = json.loads(capsys.readouterr().out)
+    assert verdicts["consistency"]["witness"]["instants"] == 3
+    assert verdicts["gain_conditions"]["witness"]["agents"] == n
+    with np.load(out / "run.npz") as arrays:
+        assert "alpha" not in arrays.files and arrays["alpha_values"].size == 3 * n

@@ -194,3 +194,14 @@ def test_inaccurate_lp_gains_make_an_inaccurate_run(monkeypatch):
     monkeypatch.setattr(LinkLP, "solve", original)
     traj = simulate_event_driven(seq, [0.01, -0.01, 0.1], synth, horizon=1.0)
     assert traj.status == "completed" and traj.success
+
+
+def test_a_delayed_link_back_is_not_on_the_undelayed_contact_surface():
+    """Agent 1 reads agent 0 undelayed, agent 0 reads agent 1 half a second late.  They meet at
+    t = 0.5 (x = 0.5); agent 0 still sees 1's old value, x_1(t - 0.5) = 1.5 - t > x_0, so it
+    keeps moving up at its full gain 1, and agent 1 slides with it (equivalent control) until
+    agent 0 meets its delayed signal at t = 0.75.  (The two links are not one surface
+    x_0 = x_1: the simulator once averaged them and moved both at 1/2.)"""
+    seq = SwitchingSequence([[[1, 1], [1, 1]]], 10.0, delay=[[0.0, 0.5], [0.0, 0.0]])
+    tr = simulate_event_driven(seq, [0.0, 1.0], fixed([[0, 1.0], [1.0, 0]]), horizon=0.75)
+    np.testing.assert_allclose(tr.at([0.5, 0.6, 0.75])[:, :, 0], [[0.5] * 2, [0.6] * 2, [0.75] * 2])

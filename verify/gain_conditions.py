@@ -20,9 +20,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from verify.trajectories import interpolate
+from verify.inputs import delay_on_links, instant_matrices
+from verify.trajectories import interpolate, interpolate_agents
 from verify.verdict import Verdict
 
 __all__ = ["CONDITION", "check_gain_conditions", "gain_condition_table"]
@@ -34,8 +36,8 @@ def gain_condition_table(
     t: ArrayLike,
     x: ArrayLike,
     switch_times: ArrayLike,
-    matrices: ArrayLike,
-    alpha: ArrayLike,
+    matrices: Any,
+    alpha: Any,
     *,
     dwell_upper: float,
     delay: ArrayLike = 0.0,
@@ -44,62 +46,91 @@ def gain_condition_table(
 ) -> dict[str, NDArray[Any]]:
     """Per instant and agent: ``case`` (K, N, n), ``bound`` (K, N), ``total`` (K, N),
     ``margin`` (K, N) and ``violation`` (K, N) codes (0 none, 1 inequality, 2 case 1 not
-    positive, 3 negative gain, 4 gain off the links)."""
+    positive, 3 negative gain, 4 gain off the links).
+
+    Works on the links of each instant (memory O(N + links) per instant): ``matrices`` and
+    ``alpha`` may be (K, N, N) arrays or sequences of K scipy.sparse matrices."""
+    # Long on purpose: the cases, bounds and violation codes of one instant read off the same
+    # per-link arrays, in the order of the theorem.
     ts, xs = np.asarray(t, float), np.asarray(x, float)
     xs = xs[:, :, None] if xs.ndim == 2 else xs
-    tk, s_k, a_k = np.asarray(switch_times, float), np.asarray(matrices), np.asarray(alpha, float)
-    k_count, n = tk.size, xs.shape[1]
-    given = np.asarray(delay, dtype=np.float64)
-    tau = np.full((n, n), float(given)) if given.ndim == 0 else given.copy()
-    np.fill_diagonal(tau, 0.0)
-    if theorem == 1:
-        tau = np.zeros((n, n))
-    denominator = dwell_upper if theorem == 1 else max(dwell_upper, float(tau.max()))
-    own = interpolate(ts, xs, tk)  # (K, N, n)
-    links = (s_k != 0) & ~np.eye(n, dtype=bool)[None]
-    case = np.zeros((k_count, n, xs.shape[2]), dtype=np.int8)
+    tk = np.asarray(switch_times, float)
+    k_count, n, dims = tk.size, xs.shape[1], xs.shape[2]
+    s_k = instant_matrices(matrices, k_count, n, "matrices")
+    a_k = instant_matrices(alpha, k_count, n, "alpha")
+    denominator = dwell_upper
+    if theorem != 1:
+        denominator = max(dwell_upper, _largest_delay(delay, n))
+    case = np.zeros((k_count, n, dims), dtype=np.int8)
     bound = np.full((k_count, n), np.inf)
-    cols = np.arange(n)
-    for k in range(k_count):
-        lagged = interpolate(ts, xs, tk[k] - tau)  # (l, j, N, n)
-        seen = lagged[np.arange(n)[:, None], cols[None, :], cols[None, :]]  # x_j(t_k - tau_lj)
-        for l in range(n):
-            nb = np.flatnonzero(links[k, l])
-            if nb.size == 0:
-                continue
-            vals, me = seen[l, nb], own[k, l]
-            scale = tie_tolerance * (1.0 + float(np.abs(own[k]).max()))
-            vals = np.where(np.abs(vals - me) <= scale, me, vals)  # equal up to rounding
-            hi, lo = vals.max(axis=0), vals.min(axis=0)
-            per = np.full(me.shape, np.inf)
-            for d in range(me.size):
-                if me[d] == hi[d] == lo[d]:
-                    case[k, l, d] = 1
-                elif me[d] >= hi[d]:
-                    case[k, l, d], per[d] = 2, (me[d] - lo[d]) / denominator
-                elif me[d] <= lo[d]:
-                    case[k, l, d], per[d] = 3, (hi[d] - me[d]) / denominator
-                else:
-                    case[k, l, d] = 4
-                    per[d] = min(hi[d] - me[d], me[d] - lo[d]) / denominator
-            bound[k, l] = per.min()
-    total = a_k.sum(axis=2)
-    margin = bound - total
+    total = np.zeros((k_count, n))
     violation = np.zeros((k_count, n), dtype=np.int8)
-    has = links.any(axis=2)
-    all_equal = has & np.all(case == 1, axis=2)
-    violation[has & ~all_equal & ~(total < bound)] = 1
-    violation[all_equal & ~((total > 0) & np.isfinite(total))] = 2
-    violation[(a_k < 0).any(axis=2)] = 3
-    violation[((a_k != 0) & ~links).any(axis=2)] = 4
-    margin = np.where(all_equal, np.where(violation == 0, np.inf, -1.0), margin)
-    margin = np.where(has, margin, np.inf)
-    # a negative gain, or a gain on a link S(t_k) lacks, is violated by its own size
-    negative = np.minimum(a_k, 0.0).min(axis=2)
-    stray = np.where(links, 0.0, np.abs(a_k)).max(axis=2)
-    margin = np.where(violation == 3, np.minimum(margin, negative), margin)
-    margin = np.where(violation == 4, np.minimum(margin, -stray), margin)
+    margin = np.full((k_count, n), np.inf)
+    for k in range(k_count):
+        rows, cols = _links(s_k[k])
+        lag = delay_on_links(delay, rows, cols, n) if theorem != 1 else np.zeros(rows.size)
+        own = interpolate(ts, xs, tk[k : k + 1])[0]  # (N, n)
+        seen = interpolate_agents(ts, xs, tk[k] - lag, cols)  # x_j(t_k - tau_lj), (E, n)
+        me = own[rows]
+        scale = tie_tolerance * (1.0 + float(np.abs(own).max()))
+        seen = np.where(np.abs(seen - me) <= scale, me, seen)  # equal up to rounding
+        has = np.bincount(rows, minlength=n) > 0
+        hi, lo = np.full((n, dims), -np.inf), np.full((n, dims), np.inf)
+        np.maximum.at(hi, rows, seen)
+        np.minimum.at(lo, rows, seen)
+        equal = (own == hi) & (own == lo)
+        above = ~equal & (own >= hi)
+        below = ~equal & ~above & (own <= lo)
+        with np.errstate(invalid="ignore"):  # agents without links: inf - inf, masked below
+            per = np.where(
+                equal,
+                np.inf,
+                np.where(
+                    above,
+                    own - lo,
+                    np.where(below, hi - own, np.minimum(hi - own, own - lo)),
+                ),
+            )
+        case[k] = np.where(
+            has[:, None], np.where(equal, 1, np.where(above, 2, np.where(below, 3, 4))), 0
+        )
+        bound[k] = np.where(has, (per / denominator).min(axis=1), np.inf)
+        gain = a_k[k].tocoo()
+        g_rows, g_cols, g_vals = gain.row, gain.col, gain.data
+        total[k] = np.bincount(g_rows, weights=g_vals, minlength=n)
+        on_link = np.isin(g_rows.astype(np.int64) * n + g_cols, rows.astype(np.int64) * n + cols)
+        negative, stray = np.zeros(n), np.zeros(n)
+        np.minimum.at(negative, g_rows, g_vals)
+        off = ~on_link & (g_vals != 0)
+        np.maximum.at(stray, g_rows[off], np.abs(g_vals[off]))
+        all_equal = has & np.all(case[k] == 1, axis=1)
+        code = violation[k]
+        code[has & ~all_equal & ~(total[k] < bound[k])] = 1
+        code[all_equal & ~((total[k] > 0) & np.isfinite(total[k]))] = 2
+        code[negative < 0] = 3
+        code[stray > 0] = 4
+        row = np.where(all_equal, np.where(code == 0, np.inf, -1.0), bound[k] - total[k])
+        row = np.where(has, row, np.inf)
+        # a negative gain, or a gain on a link S(t_k) lacks, is violated by its own size
+        row = np.where(code == 3, np.minimum(row, negative), row)
+        margin[k] = np.where(code == 4, np.minimum(row, -stray), row)
     return {"case": case, "bound": bound, "total": total, "margin": margin, "violation": violation}
+
+
+def _links(matrix: sp.csr_array) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The off-diagonal links (nonzero entries) of S, row by row."""
+    coo = matrix.tocoo()
+    keep = (coo.data != 0) & (coo.row != coo.col)
+    return coo.row[keep].astype(np.intp), coo.col[keep].astype(np.intp)
+
+
+def _largest_delay(delay: ArrayLike, n: int) -> float:
+    """r = the largest tau_lj over l != j (0 for one agent)."""
+    tau = np.asarray(delay, dtype=np.float64)
+    if tau.ndim == 0:
+        return float(tau) if n > 1 else 0.0
+    off = tau[~np.eye(n, dtype=bool)] if tau.shape == (n, n) else tau
+    return float(off.max(initial=0.0))
 
 
 _REASONS = {
@@ -114,8 +145,8 @@ def check_gain_conditions(
     t: ArrayLike,
     x: ArrayLike,
     switch_times: ArrayLike,
-    matrices: ArrayLike,
-    alpha: ArrayLike,
+    matrices: Any,
+    alpha: Any,
     *,
     dwell_upper: float,
     delay: ArrayLike = 0.0,
@@ -132,9 +163,9 @@ def check_gain_conditions(
         States at those times.
     switch_times : (K,) array_like
         The instants t_k.
-    matrices : (K, N, N) array_like
+    matrices : (K, N, N) array_like, or sequence of K (N, N) matrices (scipy.sparse allowed)
         S(t_k).
-    alpha : (K, N, N) array_like
+    alpha : (K, N, N) array_like, or sequence of K (N, N) matrices (scipy.sparse allowed)
         The gains used on [t_k, t_{k+1}).
     dwell_upper : float
         c_upper.

@@ -11,8 +11,15 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import NDArray
 
-__all__ = ["InvalidInput", "sensing_matrices", "sensing_matrix"]
+__all__ = [
+    "InvalidInput",
+    "delay_on_links",
+    "instant_matrices",
+    "sensing_matrices",
+    "sensing_matrix",
+]
 
 
 class InvalidInput(ValueError):
@@ -83,3 +90,75 @@ def sensing_matrices(matrices: Any) -> list[sp.csr_array]:
                 f"{first} x {first}, S[{k}] is {m.shape[0]} x {m.shape[0]}"
             )
     return out
+
+
+def instant_matrices(value: Any, count: int, n: int, name: str) -> list[sp.csr_array]:
+    """``count`` real (N, N) matrices, one per switching instant, as float64 CSR arrays with
+    their explicit entries (zeros included) in canonical order.
+
+    ``value`` is a (K, N, N) array (or nested lists) or a sequence of K matrices, each dense or
+    scipy.sparse: the gains ``alpha`` and the matrices ``S(t_k)`` of a large network are given
+    sparse, and nothing here builds a K x N x N array from them.
+
+    Examples
+    --------
+    >>> [m.nnz for m in instant_matrices(np.eye(2)[None], 1, 2, "alpha")]
+    [2]
+    >>> instant_matrices(np.zeros((1, 2, 3)), 1, 2, "alpha")
+    Traceback (most recent call last):
+    ...
+    verify.inputs.InvalidInput: alpha: expected (1, 2, 2), got shape (1, 2, 3)
+    """
+    if isinstance(value, np.ndarray) or not isinstance(value, (list, tuple)):
+        arr = _real(value, name)
+        if arr.shape != (count, n, n):
+            raise InvalidInput(f"{name}: expected ({count}, {n}, {n}), got shape {arr.shape}")
+        return [sp.csr_array(m) for m in arr]
+    if len(value) != count:
+        raise InvalidInput(f"{name}: expected {count} matrices (one per instant), got {len(value)}")
+    out = []
+    for k, item in enumerate(value):
+        csr = sp.csr_array(item, dtype=np.float64) if sp.issparse(item) else None
+        if csr is None:
+            csr = sp.csr_array(_real(item, f"{name}[{k}]"))
+        if csr.shape != (n, n):
+            raise InvalidInput(f"{name}[{k}]: expected ({n}, {n}), got shape {csr.shape}")
+        csr.sum_duplicates()
+        csr.sort_indices()
+        if not np.isfinite(csr.data).all():
+            raise InvalidInput(f"{name}[{k}]: expected finite numbers")
+        out.append(csr)
+    return out
+
+
+def delay_on_links(delay: Any, rows: Any, cols: Any, n: int) -> NDArray[np.float64]:
+    """``tau_lj`` on the links ``(rows[e], cols[e])`` from one number or an (N, N) matrix;
+    an agent reads itself undelayed (0 on the diagonal).
+
+    Examples
+    --------
+    >>> delay_on_links(0.5, np.array([0, 1]), np.array([1, 1]), 2).tolist()
+    [0.5, 0.0]
+    """
+    tau = _real(delay, "delay")
+    if tau.ndim == 0:
+        values = np.full(np.shape(rows), float(tau))
+    elif tau.shape == (n, n):
+        values = tau[rows, cols].astype(np.float64)
+    else:
+        raise InvalidInput(f"delay: expected one number or ({n}, {n}), got shape {tau.shape}")
+    return np.where(np.asarray(rows) == np.asarray(cols), 0.0, values)
+
+
+def _real(value: Any, name: str) -> NDArray[np.float64]:
+    """An array of finite real numbers, or :class:`InvalidInput` naming ``name``."""
+    try:
+        arr = np.asarray(value)
+    except ValueError as exc:  # ragged nested lists
+        raise InvalidInput(f"{name}: expected an array of numbers ({exc})") from exc
+    if np.iscomplexobj(arr) or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
+        raise InvalidInput(f"{name}: expected real numbers, got dtype {arr.dtype}")
+    arr = arr.astype(np.float64)
+    if not np.isfinite(arr).all():
+        raise InvalidInput(f"{name}: expected finite numbers")
+    return arr

@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from verify.completeness import check_sequence
@@ -116,7 +117,7 @@ def check_contraction(
     t: ArrayLike,
     x: ArrayLike,
     switch_times: ArrayLike,
-    matrices: ArrayLike,
+    matrices: Any,
     *,
     delay_bound: float = 0.0,
     spread_floor: float | None = None,
@@ -141,7 +142,7 @@ def check_contraction(
     # windows.
     ts, xs = np.asarray(t, dtype=np.float64), _states(x)
     tk = np.asarray(switch_times, dtype=np.float64)
-    mats = list(np.asarray(matrices))
+    mats = _patterns(matrices)
     r = float(delay_bound)
     hi, lo = _window_extremes(ts, xs, r)
     sample_spread = (hi - lo).max(axis=1)
@@ -223,38 +224,57 @@ def check_contraction(
     )
 
 
-def _shortest_complete_windows(mats: list[NDArray[Any]]) -> list[tuple[int, int]]:
+def _patterns(matrices: Any) -> list[sp.csr_array]:
+    """The matrices S(t_k) as int64 CSR link patterns (1 where S is nonzero): a (K, N, N)
+    array or a sequence of K matrices, dense or scipy.sparse."""
+    if not (isinstance(matrices, (list, tuple)) or sp.issparse(matrices)):
+        matrices = list(np.asarray(matrices))
+    elif sp.issparse(matrices):
+        matrices = [matrices]
+    out = []
+    for m in matrices:
+        csr = sp.csr_array(m)
+        csr = sp.csr_array((csr != 0).astype(np.int64))
+        csr.eliminate_zeros()
+        out.append(csr)
+    return out
+
+
+def _shortest_complete_windows(matrices: Any) -> list[tuple[int, int]]:
     """For each instant k, ``(k, e)`` with k..e-1 the shortest run of matrices whose union is
     complete, closed by an instant e of the run (``e <= K - 1``); instants with none are left
     out.
 
     Two pointers: a union only gains links when it grows, so e never decreases as k advances,
     and once some k has no complete window no later k has one.  The link counts of the current
-    run are updated by one matrix in or out per step, so the search costs O(K) completeness
-    checks of one union each, whether or not any window is complete (it was O(K^2) checks of
-    unions of up to K matrices).
+    run (a sparse matrix) are updated by one matrix in or out per step, so the search costs
+    O(K) completeness checks of one union each, whether or not any window is complete (it was
+    O(K^2) checks of unions of up to K matrices), and memory O(links), never N x N.
     """
+    mats = _patterns(matrices)
     size = len(mats)
     out: list[tuple[int, int]] = []
     if size < 2:
         return out
-    counts = np.zeros(np.shape(mats[0]), dtype=np.int64)
+    counts = sp.csr_array(mats[0].shape, dtype=np.int64)
     end = 0  # counts holds mats[k:end]
 
     def complete() -> bool:
-        return check_sequence([(counts > 0).astype(np.int8)], witness=False).holds
+        union = sp.csr_array((counts > 0).astype(np.int8))
+        return check_sequence([union], witness=False).holds
 
     for k in range(size - 1):
         while end < k + 1:
-            counts += mats[end]
+            counts = counts + mats[end]
             end += 1
         while end < size - 1 and not complete():
-            counts += mats[end]
+            counts = counts + mats[end]
             end += 1
         if not complete():
             break
         out.append((k, end))
-        counts -= mats[k]
+        counts = counts - mats[k]
+        counts.eliminate_zeros()
     return out
 
 

@@ -27,10 +27,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from verify.inputs import InvalidInput
-from verify.trajectories import interpolate
+from verify.inputs import InvalidInput, delay_on_links, instant_matrices
+from verify.trajectories import interpolate, interpolate_agents
 from verify.verdict import Verdict
 
 __all__ = ["CONDITION", "check_run_consistency"]
@@ -44,7 +45,7 @@ def check_run_consistency(
     t: ArrayLike,
     x: ArrayLike,
     switch_times: ArrayLike,
-    alpha: ArrayLike,
+    alpha: Any,
     *,
     schedule: ArrayLike,
     initial: ArrayLike,
@@ -62,8 +63,9 @@ def check_run_consistency(
         States at ``t``.
     switch_times : (K,) array_like
         The instants the run used.
-    alpha : (K, N, N) array_like
-        ``alpha[k, l, j]``, the gains on ``[t_k, t_{k+1})``.
+    alpha : (K, N, N) array_like, or sequence of K (N, N) matrices (scipy.sparse allowed)
+        ``alpha[k, l, j]``, the gains on ``[t_k, t_{k+1})``; checked link by link, in blocks
+        of segments, so a large sparse network needs no N x N array.
     schedule : (K',) array_like
         The problem's switching instants up to the end of the run (e.g.
         ``SwitchingSequence.switching_times(t[-1])``).
@@ -83,17 +85,18 @@ def check_run_consistency(
     ts = _array(t, "t")
     xs = _array(x, "x")
     xs = xs[:, :, None] if xs.ndim == 2 else xs
-    tk, gains = _array(switch_times, "switch_times"), _array(alpha, "alpha")
+    tk = _array(switch_times, "switch_times")
     expected = _array(schedule, "schedule")
     x0 = _array(initial, "initial").reshape(xs.shape[1], -1) if xs.ndim == 3 else None
     if ts.ndim != 1 or xs.ndim != 3 or xs.shape[0] != ts.size or ts.size == 0:
         raise InvalidInput(f"t, x: expected (T,) and (T, N, n), got {ts.shape} and {xs.shape}")
     n_agents = xs.shape[1]
-    if gains.shape != (tk.size, n_agents, n_agents):
+    gains = instant_matrices(alpha, tk.size, n_agents, "alpha")
+    tau = _array(delay, "delay")
+    if tau.ndim != 0 and tau.shape != (n_agents, n_agents):
         raise InvalidInput(
-            f"alpha: expected ({tk.size}, {n_agents}, {n_agents}), got {gains.shape}"
+            f"delay: expected one number or ({n_agents}, {n_agents}), got shape {tau.shape}"
         )
-    tau = np.broadcast_to(_array(delay, "delay"), (n_agents, n_agents))
     scale = 1.0 + float(np.abs(xs).max())
     atol = state_rtol * scale
     time_tol = 1e-9 * (1.0 + float(np.abs(ts).max()))
@@ -199,53 +202,108 @@ def _solution(
     ts: FloatArray,
     xs: FloatArray,
     tk: FloatArray,
-    gains: FloatArray,
+    gains: list[sp.csr_array],
     tau: FloatArray,
     atol: float,
     velocity_rtol: float,
 ) -> Failure:
     seg = np.flatnonzero(np.diff(ts) > 0)
-    h = ts[seg + 1] - ts[seg]
     mid = 0.5 * (ts[seg] + ts[seg + 1])
-    velocity = (xs[seg + 1] - xs[seg]) / h[:, None, None]  # (S, N, n)
     k = np.searchsorted(tk, mid, side="right") - 1
     if tk.size == 0 or np.any(k < 0):
         return ("solution", {}, "samples before the first switching instant have no gains")
-    a = gains[k]  # (S, N, N)
+    first: tuple[int, int, int, float, float, float] | None = None
+    violating = 0
+    n, dims = xs.shape[1], xs.shape[2]
+    for instant in np.unique(k):
+        coo = gains[instant].tocoo()
+        off = coo.row != coo.col
+        rows, cols, values = coo.row[off], coo.col[off], coo.data[off]
+        lag = delay_on_links(tau, rows, cols, n)
+        # law[l, e] = alpha_l,j(e) for the links e that agent l listens to: sums over links
+        law = sp.csr_array((values, (rows, np.arange(rows.size))), shape=(n, rows.size))
+        total = np.bincount(rows, weights=values, minlength=n).astype(np.float64)
+        mine = np.flatnonzero(k == instant)
+        step = max(1, _CHUNK // max(1, (rows.size + n) * dims))
+        for lo in range(0, mine.size, step):
+            part = mine[lo : lo + step]
+            found, count = _segments(
+                ts, xs, seg[part], mid[part], rows, cols, lag, law, total, atol, velocity_rtol
+            )
+            violating += count
+            if first is None and found is not None:
+                first = (int(part[found[0]]), *found[1:])
+    if first is None:
+        return None
+    s, l, c, velocity, low, high = first
+    where = {
+        "first_time": float(mid[s]),
+        "first_agent": l,
+        "coordinate": c,
+        "instant": int(k[s]),
+        "velocity": velocity,
+        "allowed": [low, high],
+        "segments_violating": violating,
+    }
+    return (
+        "solution",
+        where,
+        f"on [{ts[seg[s]]:.6g}, {ts[seg[s] + 1]:.6g}] agent {l} moves at {velocity:.6g}, but its "
+        f"sign law under the gains of instant {int(k[s])} allows [{low:.6g}, {high:.6g}]",
+    )
+
+
+_CHUNK = 4_000_000
+"""Segments are checked in blocks of about this many (segment, link) values."""
+
+
+def _segments(
+    ts: FloatArray,
+    xs: FloatArray,
+    seg: NDArray[np.intp],
+    mid: FloatArray,
+    rows: NDArray[np.intp],
+    cols: NDArray[np.intp],
+    lag: FloatArray,
+    law: sp.csr_array,
+    total: FloatArray,
+    atol: float,
+    velocity_rtol: float,
+) -> tuple[tuple[int, int, int, float, float, float] | None, int]:
+    """Point 4 on some segments of one instant: the first violation (its position in
+    ``seg``, agent, coordinate, velocity, allowed interval) and the number of violating
+    segments."""
+    h = ts[seg + 1] - ts[seg]
+    velocity = (xs[seg + 1] - xs[seg]) / h[:, None, None]  # (S, N, n)
     own = interpolate(ts, xs, mid)  # (S, N, n)
-    n = xs.shape[1]
-    # seen[s, l, j] = x_j(mid_s - tau_lj), constant before t_0: one interpolation per sender
-    seen = np.empty((mid.size, n, n, xs.shape[2]))
-    for j in range(n):
-        when = np.maximum(mid[:, None] - tau[None, :, j], ts[0])  # (S, l)
-        seen[:, :, j] = interpolate(ts, xs[:, j], when)
-    d = seen - own[:, :, None, :]
+    # seen[s, e] = x_j(mid_s - tau_lj) for link e = (l, j), constant before t_0
+    when = np.maximum(mid[:, None] - lag[None, :], ts[0])
+    d = interpolate_agents(ts, xs, when, cols) - own[:, rows]  # (S, E, n)
     contact = np.abs(d) <= atol
     sgn = np.where(contact, 0.0, np.sign(d))
-    off_diag = a * (1.0 - np.eye(n))[None]
-    centre = np.einsum("slj,sljc->slc", off_diag, sgn)
-    slack = np.einsum("slj,sljc->slc", off_diag, contact.astype(float))
-    allowed = 2 * atol / h[:, None, None] + velocity_rtol * (1 + off_diag.sum(axis=2))[:, :, None]
+    size, dims = seg.size, xs.shape[2]
+
+    def per_agent(values: NDArray[Any]) -> FloatArray:  # (S, E, n) -> (S, N, n), summed by law
+        flat = values.transpose(1, 0, 2).reshape(rows.size, size * dims)
+        out = law @ flat if rows.size else np.zeros((xs.shape[1], size * dims))
+        return np.asarray(out).reshape(xs.shape[1], size, dims).transpose(1, 0, 2)
+
+    centre = per_agent(sgn)
+    slack = per_agent(contact.astype(np.float64))
+    allowed = 2 * atol / h[:, None, None] + velocity_rtol * (1 + total)[None, :, None]
     excess = np.abs(velocity - centre) - slack - allowed
     bad = np.argwhere(excess > 0)
-    if bad.size:
-        s, l, c = (int(v) for v in bad[0])
-        return (
-            "solution",
-            {
-                "first_time": float(mid[s]),
-                "first_agent": l,
-                "coordinate": c,
-                "instant": int(k[s]),
-                "velocity": float(velocity[s, l, c]),
-                "allowed": [
-                    float(centre[s, l, c] - slack[s, l, c]),
-                    float(centre[s, l, c] + slack[s, l, c]),
-                ],
-                "segments_violating": int(np.unique(bad[:, 0]).size),
-            },
-            f"on [{ts[seg[s]]:.6g}, {ts[seg[s] + 1]:.6g}] agent {l} moves at "
-            f"{velocity[s, l, c]:.6g}, but its sign law under the gains of instant {k[s]} allows "
-            f"[{centre[s, l, c] - slack[s, l, c]:.6g}, {centre[s, l, c] + slack[s, l, c]:.6g}]",
-        )
-    return None
+    if not bad.size:
+        return None, 0
+    s, l, c = (int(v) for v in bad[0])
+    return (
+        (
+            s,
+            l,
+            c,
+            float(velocity[s, l, c]),
+            float(centre[s, l, c] - slack[s, l, c]),
+            float(centre[s, l, c] + slack[s, l, c]),
+        ),
+        int(np.unique(bad[:, 0]).size),
+    )

@@ -29,11 +29,11 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse.csgraph import connected_components
 
 from optcoord import limits
-from optcoord.consensus.contacts import Contact, contact_velocities
+from optcoord.consensus.contacts import group_velocities
 from optcoord.consensus.gains import GainResult
+from optcoord.consensus.held_gains import HeldGains, held_gains
 from optcoord.consensus.trajectory import SignalHistory, Trajectory, interpolate
 from optcoord.errors import DimensionError
 from optcoord.model.network import SwitchingSequence
@@ -61,13 +61,16 @@ success; ``inaccurate`` is a run to the horizon in which some gains were solved 
 
 
 def _velocities(
-    x: FloatArray, alpha: FloatArray, delay: FloatArray, hist: SignalHistory, t: float, tol: float
+    x: FloatArray,
+    links: HeldGains,
+    hist: SignalHistory,
+    t: float,
+    tol: float,
+    cache: dict[tuple[bytes, ...], FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray, dict[str, Any]]:
     """Velocities at time t (one coordinate) and the data for the next-event search."""
     n = x.size
-    recv, send = np.nonzero(alpha > 0)
-    gains = alpha[recv, send]
-    tau = delay[recv, send]
+    recv, send, gains, tau = links.recv, links.send, links.gain, links.tau
     delayed = tau > 0
     y = x[send].copy()
     slope = np.zeros(recv.size)
@@ -77,11 +80,12 @@ def _velocities(
         y[delayed], slope[delayed], nxt[delayed] = vals, slp, nb + tau[delayed]
     gap = y - x[recv]
     touching = np.abs(gap) <= tol
-    external = np.zeros(n)
-    np.add.at(external, recv[~touching], gains[~touching] * np.sign(gap[~touching]))
+    external = np.bincount(
+        recv[~touching], weights=gains[~touching] * np.sign(gap[~touching]), minlength=n
+    ).astype(np.float64)
     v = external.copy()
     if touching.any():
-        _solve_contacts(
+        group_velocities(
             v,
             external,
             recv[touching],
@@ -89,8 +93,8 @@ def _velocities(
             gains[touching],
             delayed[touching],
             slope[touching],
-            alpha,
-            n,
+            links.undelayed_gain_of,
+            cache,
         )
     return (
         v,
@@ -104,46 +108,6 @@ def _velocities(
             "next_break": nxt,
         },
     )
-
-
-def _solve_contacts(
-    v: FloatArray,
-    external: FloatArray,
-    recv: NDArray[np.intp],
-    send: NDArray[np.intp],
-    gains: FloatArray,
-    delayed: NDArray[np.bool_],
-    slope: FloatArray,
-    alpha: FloatArray,
-    n: int,
-) -> None:
-    """Fill ``v`` for the agents in contact, group by group (undelayed contacts couple).
-
-    An undelayed contact of a with b means ``x_a = x_b``, so b's link to a (if any) is in
-    contact too: the pair is one surface with gains ``alpha[a, b]`` and ``alpha[b, a]``.
-    """
-    und = ~delayed
-    graph = sp.csr_array((np.ones(int(und.sum())), (recv[und], send[und])), shape=(n, n))
-    _, group = connected_components(graph, directed=True, connection="weak")
-    involved = np.unique(np.concatenate([recv, send[und]]))
-    pairs = {
-        (min(int(a), int(b)), max(int(a), int(b)))
-        for a, b in zip(recv[und], send[und], strict=True)
-    }
-    for g in np.unique(group[involved]):
-        members = involved[group[involved] == g]
-        local = {int(a): i for i, a in enumerate(members)}
-        contacts = [
-            Contact(local[a], local[b], float(alpha[a, b]), float(alpha[b, a]))
-            for a, b in sorted(pairs)
-            if a in local
-        ]
-        contacts += [
-            Contact(local[int(r)], -1, float(a), slope=float(q))
-            for r, a, d, q in zip(recv, gains, delayed, slope, strict=True)
-            if d and int(r) in local
-        ]
-        v[members] = contact_velocities(external[members], contacts)
 
 
 def _next_event(
@@ -179,22 +143,22 @@ def _next_event(
 def _advance_coordinate(
     hist: SignalHistory,
     x: FloatArray,
-    alpha: FloatArray,
-    delay: FloatArray,
+    links: HeldGains,
     t: float,
     t_end: float,
     budget: int,
 ) -> tuple[FloatArray, int]:
     """Event-driven integration of one coordinate over [t, t_end); returns x(t_end), events."""
     events = 0
-    own_speed = float(alpha.sum(axis=1).max(initial=0.0))
+    own_speed = links.own_speed
+    groups: dict[tuple[bytes, ...], FloatArray] = {}  # contact groups solved on this interval
     while t < t_end and events < budget:
         tol = 1e-12 * (1.0 + float(np.abs(x).max()))
-        v, slope, data = _velocities(x, alpha, delay, hist, t, tol)
+        v, slope, data = _velocities(x, links, hist, t, tol, groups)
         hist.set_velocity(t, v)  # a velocity change now is a kink the listeners meet later
         delayed = data["delayed"]
         if delayed.any():
-            lag = delay[data["recv"][delayed], data["send"][delayed]]
+            lag = links.tau[delayed]
             data["next_break"][delayed] = hist.next_kink(data["send"][delayed], t - lag) + lag
         t_next = _next_event(t, t_end, v, slope, data, max(own_speed, hist.max_speed))
         if t_end - t_next <= 1e-13 * max(1.0, abs(t_end)):
@@ -206,14 +170,37 @@ def _advance_coordinate(
     return x, events
 
 
-def _seen(histories: list[SignalHistory], x: FloatArray, delay: FloatArray, t: float) -> FloatArray:
-    """``seen[l, j, d] = x_j^d(t - tau_lj)`` from the histories."""
+def _seen(
+    histories: list[SignalHistory], x: FloatArray, sequence: SwitchingSequence, t: float
+) -> FloatArray:
+    """``seen[l, j, d] = x_j^d(t - tau_lj)`` from the histories: the dense (N, N, n) input of a
+    gain rule given as a plain callable."""
     n, dims = x.shape
+    limits.require("dense_agents", n, "agents for a gain rule given as a callable (N x N seen)")
     out = np.broadcast_to(x[None, :, :], (n, n, dims)).copy()
+    delay = sequence.delay
     rows, cols = np.nonzero(delay > 0)
     for d, hist in enumerate(histories):
         if rows.size:
             out[rows, cols, d] = hist.signal(cols, t - delay[rows, cols])[0]
+    return out
+
+
+def _seen_links(
+    histories: list[SignalHistory],
+    x: FloatArray,
+    edges: NDArray[np.intp],
+    tau: FloatArray,
+    t: float,
+) -> FloatArray:
+    """What each receiver has of each sender on the links ``edges`` (E, 2) of S(t_k):
+    ``x_j(t - tau_lj)``, (E, n) - the input of
+    :meth:`~optcoord.consensus.gains.GainSynthesizer.synthesize_links`."""
+    out = x[edges[:, 1]].copy()
+    lagged = np.flatnonzero(tau > 0)
+    for d, hist in enumerate(histories):
+        if lagged.size:
+            out[lagged, d] = hist.signal(edges[lagged, 1], t - tau[lagged])[0]
     return out
 
 
@@ -245,6 +232,12 @@ def simulate_event_driven(
 ) -> Trajectory:
     """Exact event-driven simulation of the closed loop on ``[t0, horizon]``.
 
+    Work and memory per event are O(N + links): the gains are held as links, and a
+    :class:`~optcoord.consensus.gains.GainSynthesizer` is asked for the gains of the links of
+    S(t_k) alone (:meth:`~optcoord.consensus.gains.GainSynthesizer.synthesize_links`), so a
+    network given by ``edges`` is never N x N.  The trajectory stores one state per agent and
+    event; the ``states`` limit bounds it.
+
     Parameters
     ----------
     sequence : SwitchingSequence
@@ -252,13 +245,15 @@ def simulate_event_driven(
     x0 : (N,) or (N, n) array_like
         Initial states (and constant history before t0).
     gain_rule : GainSynthesizer or callable ``(k, t_k, x(t_k), seen) -> GainResult``
-        Chooses the gains at each switching instant.
+        Chooses the gains at each switching instant.  A callable gets the dense
+        ``seen[l, j] = x_j(t_k - tau_lj)`` (N, N, n), so it is refused above the
+        ``dense_agents`` limit; its ``alpha`` may be dense or scipy.sparse.
     horizon : float
         End time.
     max_events : int, optional
-        Stop with status ``event_limit`` after this many events (guards Zeno behaviour and
-        bounds the run's memory); default the ``events`` limit in force (:mod:`optcoord.limits`,
-        1,000,000).
+        Stop with status ``event_limit`` after this many events (guards Zeno behaviour);
+        default the ``events`` limit in force (:mod:`optcoord.limits`, 1,000,000).  The run
+        also stops with ``event_limit`` before its samples would exceed the ``states`` limit.
     progress : callable, optional
         Called with the current time after each switching interval.
     """
@@ -268,9 +263,7 @@ def simulate_event_driven(
         gain_rule,
         horizon,
         progress,
-        lambda hists, x, alpha, t, t_end, left: _interval_event(
-            hists, x, alpha, sequence.delay, t, t_end, left
-        ),
+        _interval_event,
         limits.current().events if max_events is None else max_events,
         "event",
     )
@@ -279,8 +272,7 @@ def simulate_event_driven(
 def _interval_event(
     hists: list[SignalHistory],
     x: FloatArray,
-    alpha: FloatArray,
-    delay: FloatArray,
+    links: HeldGains,
     t: float,
     t_end: float,
     left: int,
@@ -288,7 +280,7 @@ def _interval_event(
     out = np.empty_like(x)
     total = 0
     for d, hist in enumerate(hists):
-        out[:, d], events = _advance_coordinate(hist, x[:, d], alpha, delay, t, t_end, left)
+        out[:, d], events = _advance_coordinate(hist, x[:, d], links, t, t_end, left - total)
         total += events
     return out, total
 
@@ -305,26 +297,23 @@ def simulate_fixed_step(
     """Explicit Euler with ``sgn(0) = 0`` and step ``step`` (aligned to switching instants)."""
     if not np.isfinite(step) or step <= 0:
         raise DimensionError(f"step: expected a number > 0, got {step}")
-    delay = sequence.delay
 
     def interval(
         hists: list[SignalHistory],
         x: FloatArray,
-        alpha: FloatArray,
+        links: HeldGains,
         t: float,
         t_end: float,
         left: int,
     ) -> tuple[FloatArray, int]:
         steps = max(1, int(np.ceil((t_end - t) / step - 1e-9)))
         grid = np.linspace(t, t_end, steps + 1)
-        recv, send = np.nonzero(alpha > 0)
-        gains, tau = alpha[recv, send], delay[recv, send]
+        recv, send, gains, tau = links.recv, links.send, links.gain, links.tau
         for a, b in itertools.pairwise(grid):
             new = np.empty_like(x)
             for d, hist in enumerate(hists):
                 y = np.where(tau > 0, hist.signal(send, a - tau)[0], x[send, d])
-                u = np.zeros(x.shape[0])
-                np.add.at(u, recv, gains * np.sign(y - x[recv, d]))
+                u = np.bincount(recv, weights=gains * np.sign(y - x[recv, d]), minlength=x.shape[0])
                 new[:, d] = x[:, d] + (b - a) * u
             x = new
             for d, hist in enumerate(hists):
@@ -344,29 +333,52 @@ def _closed_loop(
     max_events: int,
     method: str,
 ) -> Trajectory:
+    # Long on purpose: the loop over switching instants - gains, interval, limits, progress -
+    # and the trajectory it builds.
     x = _check_inputs(sequence, x0, horizon)
-    rule = gain_rule.synthesize if hasattr(gain_rule, "synthesize") else gain_rule
     n, dims = x.shape
+    by_links = hasattr(gain_rule, "synthesize_links")
+    rule = gain_rule.synthesize if hasattr(gain_rule, "synthesize") else gain_rule
     hists = [SignalHistory(sequence.t0, x[:, d].copy()) for d in range(dims)]
     times = sequence.switching_times(horizon)
     ends = np.append(times[1:], horizon)
-    alphas, results, index = [], [], []
+    stored = max(1, limits.current().states // (n * dims))  # samples the `states` limit allows
+    budget = min(max_events, stored)
+    edges: dict[int, tuple[NDArray[np.intp], FloatArray]] = {}
+    alphas: list[sp.csr_array] = []
+    results: list[GainResult] = []
+    index: list[int] = []
     status, message, events = COMPLETED, "", 0
     for k, (t_k, t_end) in enumerate(zip(times, ends, strict=True)):
-        result = rule(k, float(t_k), x.copy(), _seen(hists, x, sequence.delay, float(t_k)))
+        matrix = sequence.index_at_instant(k)
+        if by_links:
+            if matrix not in edges:
+                pairs = sequence.matrices[matrix].edges()
+                edges[matrix] = (pairs, sequence.link_delays(pairs[:, 0], pairs[:, 1]))
+            pairs, tau = edges[matrix]
+            seen = _seen_links(hists, x, pairs, tau, float(t_k))
+            result = gain_rule.synthesize_links(k, float(t_k), x.copy(), seen)
+        else:
+            result = rule(k, float(t_k), x.copy(), _seen(hists, x, sequence, float(t_k)))
         results.append(result)
         if not result.success and result.status in ("infeasible", "solver_error"):
             status, message = GAIN_FAILED, result.message
             break
-        alphas.append(np.asarray(result.alpha, dtype=np.float64))
-        index.append(sequence.index_at_instant(k))
-        x, used = interval(hists, x, alphas[-1], float(t_k), float(t_end), max_events - events)
+        links = held_gains(result.alpha, sequence)
+        alphas.append(sp.csr_array(result.alpha, dtype=np.float64))
+        index.append(matrix)
+        x, used = interval(hists, x, links, float(t_k), float(t_end), budget - events)
         events += used
-        if events >= max_events:
-            status, message = (
-                EVENT_LIMIT,
-                f"stopped after {events} events at t = {hists[0].t[-1]:g}",
+        if events >= budget:
+            which = (
+                f"the events limit ({max_events:,})"
+                if budget == max_events
+                else f"the states limit ({limits.current().states:,} stored values = "
+                f"{stored:,} samples of {n} agents x {dims} coordinates; raise it with "
+                "--limit states=VALUE)"
             )
+            status = EVENT_LIMIT
+            message = f"stopped after {events} events at t = {hists[0].t[-1]:g}: {which}"
             break
         if progress is not None:
             progress(float(t_end))
@@ -379,7 +391,7 @@ def _closed_loop(
         t=t_all,
         x=x_all,
         switch_times=np.asarray(times[: len(alphas)]),
-        alpha=np.asarray(alphas).reshape(len(alphas), n, n),
+        alpha=tuple(alphas),
         matrix_index=np.asarray(index, dtype=np.intp),
         gain_results=tuple(results),
         status=status,
@@ -403,6 +415,8 @@ def _accuracy(results: list[GainResult], message: str) -> tuple[str, str]:
 
 
 def _merge(hists: list[SignalHistory]) -> tuple[FloatArray, FloatArray]:
+    if len(hists) == 1:  # views of the history's buffers: no copy of a large run
+        return hists[0].t, hists[0].x[:, :, None]
     times = np.unique(np.concatenate([h.t for h in hists]))
     x = np.stack([interpolate(h.t, h.x, times) for h in hists], axis=-1)
     return times, np.asarray(x, dtype=np.float64)
@@ -419,11 +433,12 @@ def simulate_linear_consensus(
     """The linear cooperative control (10), ``u_l = sum_j alpha_lj (x_j - x_l)``, for comparison.
 
     Exact: on each interval ``x' = -L_alpha x`` with ``L_alpha = diag(alpha 1) - alpha``, so
-    ``x(t) = expm(-L_alpha (t - t_k)) x(t_k)`` (scipy.linalg.expm), sampled
-    ``samples_per_interval`` times per interval.  Delays are not supported (a delay-differential
-    equation); a sequence with delays is an error.
+    ``x(t) = expm(-L_alpha (t - t_k)) x(t_k)``, sampled ``samples_per_interval`` times per
+    interval by :func:`scipy.sparse.linalg.expm_multiply` on the sparse Laplacian (no N x N
+    matrix).  Delays are not supported (a delay-differential equation); a sequence with
+    delays is an error.
     """
-    from scipy.linalg import expm
+    from scipy.sparse.linalg import expm_multiply
 
     if sequence.delay_bound > 0:
         raise DimensionError("simulate_linear_consensus: delays are not supported")
@@ -431,16 +446,21 @@ def simulate_linear_consensus(
     def interval(
         hists: list[SignalHistory],
         x: FloatArray,
-        alpha: FloatArray,
+        links: HeldGains,
         t: float,
         t_end: float,
         left: int,
     ) -> tuple[FloatArray, int]:
-        lap = np.diag(alpha.sum(axis=1)) - alpha
-        for g in np.linspace(t, t_end, samples_per_interval + 1)[1:]:
-            state = expm(-lap * (g - t)) @ x
+        n = x.shape[0]
+        alpha = sp.csr_array((links.gain, (links.recv, links.send)), shape=(n, n))
+        lap = sp.diags_array(np.asarray(alpha.sum(axis=1)).ravel()) - alpha
+        states = expm_multiply(
+            -sp.csc_array(lap), x, start=0.0, stop=t_end - t, num=samples_per_interval + 1
+        )
+        grid = np.linspace(t, t_end, samples_per_interval + 1)[1:]
+        for g, state in zip(grid, states[1:], strict=True):
             for d, hist in enumerate(hists):
                 hist.append(float(g), state[:, d])
-        return expm(-lap * (t_end - t)) @ x, 1
+        return np.asarray(states[-1], dtype=np.float64), 1
 
     return _closed_loop(sequence, x0, gain_rule, horizon, None, interval, 10**12, "linear")

@@ -4,7 +4,9 @@ switching instants with the gains in force (the result of :mod:`optcoord.consens
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -28,8 +30,9 @@ class Trajectory:
         States at ``t``.
     switch_times : (K,) ndarray
         The instants t_k at which gains were chosen.
-    alpha : (K, N, N) ndarray
-        Gains used on ``[t_k, t_{k+1})``.
+    alpha : tuple of K (N, N) CSR arrays
+        Gains used on ``[t_k, t_{k+1})``, sparse (the links of S(t_k)); ``alpha[k].toarray()``
+        is the dense matrix of a small network.
     matrix_index : (K,) int ndarray
         Index into the sequence's matrices of S(t_k).
     gain_results : tuple of GainResult
@@ -43,7 +46,7 @@ class Trajectory:
     t: FloatArray
     x: FloatArray
     switch_times: FloatArray
-    alpha: FloatArray
+    alpha: tuple[Any, ...]
     matrix_index: NDArray[np.intp]
     gain_results: tuple[GainResult, ...]
     status: str
@@ -85,38 +88,29 @@ class SignalHistory:
         self.size = 0
         self.max_speed = 0.0  # the largest |velocity| recorded: bounds every delayed slope
         self._velocity = np.zeros(x0.size)
-        self._kinks: list[list[float]] = [[] for _ in range(x0.size)]
-        self._kink_arrays: list[FloatArray | None] = [None] * x0.size
+        self._kinks = _Kinks(x0.size)
         self.append(t0, x0)
 
     def set_velocity(self, t: float, v: FloatArray) -> None:
         """Record the velocities from t on; an agent whose velocity changes has a kink at t."""
         changed = np.flatnonzero(np.abs(v - self._velocity) > 1e-10 * (1.0 + np.abs(v)))
-        for a in changed:
-            self._kinks[a].append(t)
-            self._kink_arrays[a] = None
+        self._kinks.add(t, changed)
         self._velocity = v.copy()
         self.max_speed = max(self.max_speed, float(np.abs(v).max(initial=0.0)))
 
     def next_kink(self, agents: NDArray[np.intp], times: FloatArray) -> FloatArray:
         """For each (agent, time), the first recorded kink strictly after time (inf if none)."""
-        out = np.full(times.size, np.inf)
-        for i, (a, s) in enumerate(zip(agents, times, strict=True)):
-            arr = self._kink_arrays[a]
-            if arr is None:
-                arr = self._kink_arrays[a] = np.asarray(self._kinks[a])
-            k = np.searchsorted(arr, s + 1e-12 * (1.0 + abs(s)), side="right")
-            if k < arr.size:
-                out[i] = arr[k]
-        return out
+        after = times + 1e-12 * (1.0 + np.abs(times))
+        return self._kinks.first_after(np.asarray(agents, dtype=np.intp), after)
 
     def append(self, t: float, x: FloatArray) -> None:
         if self.size and t == self._t[self.size - 1]:
             self._x[self.size - 1] = x
             return
-        if self.size == self._t.size:
-            self._t = np.concatenate([self._t, np.empty(self._t.size)])
-            self._x = np.concatenate([self._x, np.empty_like(self._x)])
+        if self.size == self._t.size:  # grow by half: at most a third of the buffer unused
+            more = max(64, self._t.size // 2)
+            self._t = np.concatenate([self._t, np.empty(more)])
+            self._x = np.concatenate([self._x, np.empty((more, self._x.shape[1]))])
         self._t[self.size] = t
         self._x[self.size] = x
         self.size += 1
@@ -148,3 +142,77 @@ class SignalHistory:
         value = np.where(before, x[0, agents], x[i, agents] + slope * (times - t[i]))
         nxt = np.where(before, t[0], self.next_kink(agents, times))
         return value, slope, nxt
+
+
+class _Kinks:
+    """The kink times of every agent, for vectorised "first kink after s" queries.
+
+    Kinks arrive in time order.  Those up to the last rebuild are held sorted by (agent, time)
+    under integer keys ``agent * (M + 1) + rank(time)`` (M distinct times), so one
+    :func:`numpy.searchsorted` answers all queries; a kink added since then is later than every
+    held one, so the first of them per agent (``pending``) answers the queries the held ones
+    cannot (a query past an agent's first pending kink reads its pending list).  A rebuild when
+    the pending kinks reach a quarter of the held ones keeps the cost
+    O(log) per kink and per query, in place of a Python loop over the queries.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.agents: list[NDArray[np.intp]] = []
+        self.times: list[FloatArray] = []
+        self.pending = np.full(n, np.inf)
+        self.pending_lists: dict[int, list[float]] = {}
+        self.count_pending = 0
+        self.held_keys = np.zeros(0, dtype=np.int64)
+        self.held_times = np.zeros(0)
+        self.distinct = np.zeros(0)
+
+    def add(self, t: float, agents: NDArray[np.intp]) -> None:
+        if agents.size == 0:
+            return
+        self.agents.append(agents.astype(np.intp))
+        self.times.append(np.full(agents.size, t))
+        fresh = agents[np.isinf(self.pending[agents])]
+        self.pending[fresh] = t
+        for a in agents.tolist():
+            self.pending_lists.setdefault(a, []).append(t)
+        self.count_pending += agents.size
+        if self.count_pending > max(1024, self.held_times.size // 4):
+            self._rebuild()
+
+    def _rebuild(self) -> None:
+        if not self.agents:
+            return
+        agents, times = np.concatenate(self.agents), np.concatenate(self.times)
+        self.agents, self.times = [agents], [times]
+        self.distinct = np.unique(times)
+        rank = np.searchsorted(self.distinct, times) + 1
+        keys = agents.astype(np.int64) * (self.distinct.size + 1) + rank
+        order = np.argsort(keys, kind="stable")
+        self.held_keys, self.held_times = keys[order], times[order]
+        self.pending[:] = np.inf
+        self.pending_lists.clear()
+        self.count_pending = 0
+
+    def first_after(self, agents: NDArray[np.intp], after: FloatArray) -> FloatArray:
+        """The first kink of ``agents[i]`` at a time > ``after[i]`` (inf if none)."""
+        out = np.full(agents.size, np.inf)
+        if self.held_keys.size:
+            width = self.distinct.size + 1
+            query = agents.astype(np.int64) * width + np.searchsorted(
+                self.distinct, after, side="right"
+            )
+            at = np.searchsorted(self.held_keys, query, side="right")
+            inside = at < self.held_keys.size
+            hit = np.zeros(agents.size, dtype=bool)
+            hit[inside] = self.held_keys[at[inside]] // width == agents[inside]
+            out[hit] = self.held_times[at[hit]]
+        pending = self.pending[agents]
+        missing = ~np.isfinite(out) & np.isfinite(pending)
+        late = missing & (pending > after)
+        out[late] = pending[late]
+        for i in np.flatnonzero(missing & ~late):  # past the agent's first pending kink
+            later = self.pending_lists[int(agents[i])]
+            k = bisect.bisect_right(later, float(after[i]))
+            out[i] = later[k] if k < len(later) else np.inf
+        return out

@@ -5,9 +5,11 @@
 * ``t`` (T,): sample times (the event-driven breakpoints: x is linear between them);
 * ``x`` (T, N, n): states at those times;
 * ``switch_times`` (K,): the instants t_k;
-* ``alpha`` (K, N, N): the gains used on [t_k, t_{k+1});
+* the gains used on [t_k, t_{k+1}), in one of two forms: ``alpha`` (K, N, N) dense, or
+  ``alpha_links`` (E, 3) integer rows ``(k, l, j)`` with ``alpha_values`` (E,) - the sparse
+  form optcoord writes, a few numbers per link whatever N;
 
-and, written by optcoord, ``matrix_index`` (K,) and ``matrices`` (K, N, N), S(t_k).
+and, written by optcoord, ``matrix_index`` (K,), the index of S(t_k) in the problem's list.
 ``run.json`` holds at least ``theorem``, ``objective``, ``final_state``, ``spread_final``
 (max - min over agents, per coordinate) and the verdicts ``gain_conditions`` and ``lyapunov``
 as ``Verdict.to_dict()``.
@@ -23,13 +25,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from optcoord.errors import SpecError
 
-__all__ = ["REQUIRED_ARRAYS", "RunData", "read_run"]
+__all__ = ["REQUIRED_ARRAYS", "SPARSE_GAINS", "RunData", "read_run"]
 
-REQUIRED_ARRAYS = ("t", "x", "switch_times", "alpha")
+REQUIRED_ARRAYS = ("t", "x", "switch_times")
+"""Always needed; the gains are ``alpha`` or ``alpha_links`` + ``alpha_values``."""
+
+SPARSE_GAINS = ("alpha_links", "alpha_values")
 
 MAX_RUN_BYTES = 1 << 30
 """The largest uncompressed ``run.npz`` read (1 GiB): a larger archive is refused unread."""
@@ -42,7 +48,7 @@ class RunData:
     t: NDArray[np.float64]
     x: NDArray[np.float64]
     switch_times: NDArray[np.float64]
-    alpha: NDArray[np.float64]
+    alpha: tuple[sp.csr_array, ...]
     info: dict[str, Any]
     info_path: str = "run.json"
 
@@ -62,17 +68,20 @@ def read_run(directory: str | Path, n_agents: int) -> RunData:
     path = Path(directory) / "run.npz"
     name = str(path)
     arrays = _load(path, name)
-    for key in REQUIRED_ARRAYS:
+    for key in (*REQUIRED_ARRAYS, "alpha", *SPARSE_GAINS):
         if key not in arrays:
-            raise SpecError(name, key, f"missing array (needs {', '.join(REQUIRED_ARRAYS)})")
+            continue
         if np.iscomplexobj(arrays[key]):
             raise SpecError(name, key, "expected real numbers (found complex values)")
         if not np.issubdtype(arrays[key].dtype, np.number):
             raise SpecError(name, key, "expected numbers")
         if not np.all(np.isfinite(arrays[key])):
             raise SpecError(name, key, "expected finite numbers (found NaN or inf)")
+    missing = [key for key in REQUIRED_ARRAYS if key not in arrays]
+    if missing:
+        raise SpecError(name, missing[0], "missing array (needs t, x, switch_times and the gains)")
     t, x = arrays["t"].astype(float), arrays["x"].astype(float)
-    tk, alpha = arrays["switch_times"].astype(float), arrays["alpha"].astype(float)
+    tk = arrays["switch_times"].astype(float)
     x = x[:, :, None] if x.ndim == 2 else x
     if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) < 0) or t[0] < 0:
         raise SpecError(name, "t", "expected at least two non-decreasing times >= 0, shape (T,)")
@@ -80,13 +89,60 @@ def read_run(directory: str | Path, n_agents: int) -> RunData:
         raise SpecError(name, "x", f"expected shape ({t.size}, {n_agents}, n), got {x.shape}")
     if tk.ndim != 1 or tk.size == 0 or np.any(np.diff(tk) <= 0) or tk[0] < 0:
         raise SpecError(name, "switch_times", "expected increasing times >= 0, shape (K,), K >= 1")
-    if alpha.shape != (tk.size, n_agents, n_agents):
-        raise SpecError(
-            name, "alpha", f"expected shape ({tk.size}, {n_agents}, {n_agents}), got {alpha.shape}"
-        )
+    alpha = _gains(arrays, name, tk.size, n_agents)
     meta = Path(directory) / "run.json"
     info = _info(meta) if meta.exists() else {}
     return RunData(t=t, x=x, switch_times=tk, alpha=alpha, info=info, info_path=str(meta))
+
+
+def _gains(
+    arrays: dict[str, NDArray[Any]], name: str, count: int, n: int
+) -> tuple[sp.csr_array, ...]:
+    """The gains of the K instants, from the dense or the sparse form (exactly one given)."""
+    sparse = [key for key in SPARSE_GAINS if key in arrays]
+    if "alpha" in arrays and sparse:
+        raise SpecError(name, "alpha", "give the gains once: `alpha` or alpha_links + alpha_values")
+    if "alpha" in arrays:
+        alpha = arrays["alpha"].astype(float)
+        if alpha.shape != (count, n, n):
+            raise SpecError(name, "alpha", f"expected shape ({count}, {n}, {n}), got {alpha.shape}")
+        return tuple(sp.csr_array(a) for a in alpha)
+    if len(sparse) < 2:
+        key = "alpha" if not sparse else next(k for k in SPARSE_GAINS if k not in arrays)
+        raise SpecError(name, key, "missing array (needs `alpha`, or alpha_links + alpha_values)")
+    links, values = arrays["alpha_links"], arrays["alpha_values"]
+    if not np.issubdtype(links.dtype, np.integer) or links.ndim != 2 or links.shape[1] != 3:
+        raise SpecError(
+            name, "alpha_links", f"expected integers of shape (E, 3), got {links.shape}"
+        )
+    if values.shape != (links.shape[0],):
+        raise SpecError(
+            name, "alpha_values", f"expected shape ({links.shape[0]},), got {values.shape}"
+        )
+    top = np.array([count, n, n])
+    outside = np.flatnonzero(((links < 0) | (links >= top)).any(axis=1))
+    if outside.size:
+        k, l, j = (int(v) for v in links[outside[0]])
+        raise SpecError(
+            name,
+            "alpha_links",
+            f"row {int(outside[0])} is ({k}, {l}, {j}): expected an instant below {count} "
+            f"and agents below {n}",
+        )
+    keys = (links[:, 0] * n + links[:, 1]) * n + links[:, 2]
+    if np.unique(keys).size != keys.size:
+        raise SpecError(name, "alpha_links", "each (k, l, j) may appear once")
+    order = np.argsort(links[:, 0], kind="stable")
+    bounds = np.searchsorted(links[order, 0], np.arange(count + 1))
+    out = []
+    for k in range(count):
+        pick = order[bounds[k] : bounds[k + 1]]
+        out.append(
+            sp.csr_array(
+                (values[pick].astype(float), (links[pick, 1], links[pick, 2])), shape=(n, n)
+            )
+        )
+    return tuple(out)
 
 
 def _load(path: Path, name: str) -> dict[str, NDArray[Any]]:

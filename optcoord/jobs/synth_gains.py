@@ -9,17 +9,17 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 import sympy
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from optcoord import limits
 from optcoord.consensus.gains import GainSettings, GainSynthesizer
 from optcoord.consensus.simulation import simulate_event_driven
 from optcoord.consensus.trajectory import Trajectory
@@ -41,6 +41,7 @@ __all__ = [
     "prepare_sign_consensus",
     "run_consistency",
     "run_sign_consensus",
+    "sparse_gains",
     "verify_trajectory",
     "write_run",
 ]
@@ -72,7 +73,11 @@ def require_single_integrators(problem: MultiagentProblem) -> np.ndarray:
     """The initial states, after checking every agent is ``x' = u`` (report (8))."""
     if not problem.agents or problem.initial is None:
         raise SpecError(problem.source, "agents", "sign consensus needs [[agents]] with `initial`")
+    checked: set[int] = set()
     for i, agent in enumerate(problem.agents):
+        if id(agent) in checked:  # `count` repeats one model: check it once
+            continue
+        checked.add(id(agent))
         _, _, f, g = agent.sympy_model()
         if (
             agent.n_states != agent.n_inputs
@@ -121,7 +126,6 @@ def prepare_sign_consensus(
     SpecError, LimitError
         Naming the key (``gains.margin``, ``--horizon``) or the limit.
     """
-    limits.require("dense_agents", problem.n_agents, "agents for gain synthesis (N x N arrays)")
     x0 = require_single_integrators(problem)
     options = dict(problem.gains)
     chosen_theorem = int(theorem or options.pop("theorem", 1))
@@ -178,8 +182,8 @@ def verify_trajectory(
     t: np.ndarray,
     x: np.ndarray,
     switch_times: np.ndarray,
-    matrices: np.ndarray,
-    alpha: np.ndarray,
+    matrices: Sequence[Any],
+    alpha: Sequence[Any],
     *,
     theorem: int,
 ) -> tuple[Verdict, Verdict]:
@@ -194,7 +198,7 @@ def verify_trajectory(
             matrices,
             alpha,
             dwell_upper=sequence.dwell_upper,
-            delay=sequence.delay,
+            delay=sequence.delay_given,
             theorem=theorem,
         ),
         check_sign_consensus_lyapunov(t, x, switch_times, matrices, delay_bound=r),
@@ -206,7 +210,7 @@ def run_consistency(
     t: np.ndarray,
     x: np.ndarray,
     switch_times: np.ndarray,
-    alpha: np.ndarray,
+    alpha: Sequence[Any],
 ) -> Verdict:
     """Is ``x`` the closed loop of the problem under ``alpha``, on its schedule, from its
     initial states?  The problem's side as plain data for the checker."""
@@ -219,15 +223,29 @@ def run_consistency(
         alpha,
         schedule=net.switching_times(float(t[-1])),
         initial=initial,
-        delay=net.delay,
+        delay=net.delay_given,
     )
 
 
-def instant_matrices(problem: MultiagentProblem, index: np.ndarray) -> np.ndarray:
-    """The dense matrices S(t_k) of the problem's network at the given sequence indices."""
-    n = problem.n_agents
-    dense = [m.to_dense() for m in problem.network.matrices]
-    return np.asarray([dense[i] for i in index]).reshape(len(index), n, n)
+def instant_matrices(problem: MultiagentProblem, index: np.ndarray) -> list[sp.csr_array]:
+    """The matrices S(t_k) of the problem's network at the given sequence indices (sparse)."""
+    mats = problem.network.sparse_matrices()
+    return [mats[int(i)] for i in index]
+
+
+def sparse_gains(alpha: Sequence[Any]) -> dict[str, NDArray[Any]]:
+    """The gains of K instants in the run directory's sparse form (docs/run-directory.md):
+    ``alpha_links`` (E, 3) int64 rows ``(k, l, j)`` and ``alpha_values`` (E,)."""
+    parts = [sp.coo_array(a) for a in alpha]
+    links = np.concatenate(
+        [np.zeros((0, 3), dtype=np.int64)]
+        + [
+            np.column_stack([np.full(c.nnz, k), c.row, c.col]).astype(np.int64)
+            for k, c in enumerate(parts)
+        ]
+    )
+    values = np.concatenate([np.zeros(0)] + [np.asarray(c.data, dtype=np.float64) for c in parts])
+    return {"alpha_links": links, "alpha_values": values}
 
 
 def write_run(
@@ -253,16 +271,15 @@ def write_run(
         "consistency": run.consistency.to_dict(),
         "holds": run.holds,
     }
+    arrays: dict[str, Any] = {
+        "t": traj.t,
+        "x": traj.x,
+        "switch_times": traj.switch_times,
+        "matrix_index": traj.matrix_index,
+        **sparse_gains(traj.alpha),
+    }
     with staged_directory(out_dir) as stage:
-        np.savez_compressed(
-            stage / "run.npz",
-            t=traj.t,
-            x=traj.x,
-            switch_times=traj.switch_times,
-            alpha=traj.alpha,
-            matrix_index=traj.matrix_index,
-            matrices=instant_matrices(problem, traj.matrix_index),
-        )
+        np.savez_compressed(stage / "run.npz", **arrays)
         write_json(stage / "run.json", info)
         title = (
             "standard gains (11), which ignore the theorem"
@@ -273,14 +290,25 @@ def write_run(
     return json.loads(json.dumps(info, default=str))
 
 
+PLOTTED_AGENTS = 50
+"""The most agents drawn in ``run.png``; a larger network shows this many, evenly spaced."""
+
+
 def plot_run(traj: Trajectory, *, title: str = "") -> Figure:
-    """States over time per coordinate, and the spread on a log scale."""
-    dims = traj.x.shape[2]
+    """States over time per coordinate (at most :data:`PLOTTED_AGENTS` agents, evenly
+    spaced, with the envelope max/min over all agents), and the spread on a log scale."""
+    dims, n = traj.x.shape[2], traj.x.shape[1]
+    shown = np.unique(np.linspace(0, n - 1, min(n, PLOTTED_AGENTS)).round().astype(int))
     fig = Figure(figsize=(7.0, 2.6 * (dims + 1)))
     axes = fig.subplots(dims + 1, 1, sharex=True, squeeze=False)[:, 0]
     for d in range(dims):
-        for a in range(traj.x.shape[1]):
+        for a in shown:
             axes[d].plot(traj.t, traj.x[:, a, d], label=f"agent {a}", linewidth=1.2)
+        if shown.size < n:
+            for edge in (traj.x[:, :, d].max(axis=1), traj.x[:, :, d].min(axis=1)):
+                axes[d].plot(traj.t, edge, color="black", linewidth=0.8)
+            note = f"{shown.size} of {n} agents; black: max and min of all"
+            axes[d].text(0.99, 0.97, note, transform=axes[d].transAxes, ha="right", va="top")
         axes[d].set_ylabel(f"x (coordinate {d})" if dims > 1 else "x")
     if traj.x.shape[1] <= 10:
         axes[0].legend(fontsize=7, ncol=min(5, traj.x.shape[1]))

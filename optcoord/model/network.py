@@ -340,6 +340,14 @@ class SwitchingSequence:
             object.__setattr__(self, "_delay_dense", cached)
         return np.asarray(cached)
 
+    def link_delays(self, rows: ArrayLike, cols: ArrayLike) -> FloatArray:
+        """``tau_lj`` on the links ``(rows[e], cols[e])``, without building an N x N array
+        (0 where ``l = j``: an agent reads itself undelayed)."""
+        r, c = np.asarray(rows, dtype=np.intp), np.asarray(cols, dtype=np.intp)
+        given = self.delay_given
+        values = np.full(r.shape, float(given)) if np.ndim(given) == 0 else np.asarray(given)[r, c]
+        return np.where(r == c, 0.0, values).astype(np.float64)
+
     @property
     def delay_bound(self) -> float:
         """The delay bound r = max tau_lj (report (16))."""
