@@ -52,7 +52,9 @@ def problem_text(n: int, k: int, seed: int) -> str:
         f"[network]\nagents = {n}\nperiodic = true\nedges = [\n  "
         + ",\n  ".join(lists)
         + '\n]\n[[agents]]\npreset = "single_integrator"\ncount = '
-        + f"{n}\n"
+        + f"{n}\ninitial = ["
+        + ", ".join(f"[{v:.9f}]" for v in rng.uniform(0, 1, n))
+        + "]\n"
     )
 
 
