@@ -37,6 +37,8 @@ class Limits:
     ----------
     file_bytes : int
         Size of a problem file, checked before reading (16 MiB).
+    record_bytes : int
+        Size of a record of trajectories (docs/records.md), checked before reading (1 GiB).
     agents : int
         Agents N of a network (1,000,000).
     dense_agents : int
@@ -62,6 +64,7 @@ class Limits:
     """
 
     file_bytes: int = 16 << 20
+    record_bytes: int = 1 << 30
     agents: int = 1_000_000
     dense_agents: int = 10_000
     matrices: int = 100_000

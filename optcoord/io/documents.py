@@ -17,7 +17,7 @@ from typing import Any
 from optcoord import limits
 from optcoord.errors import SpecError
 
-__all__ = ["read_document"]
+__all__ = ["read_bytes", "read_document"]
 
 
 def read_document(path: str | Path) -> Any:
@@ -26,7 +26,7 @@ def read_document(path: str | Path) -> Any:
     suffix = Path(path).suffix.lower()
     if suffix not in (".json", ".toml"):
         raise SpecError(name, "", "expected a .toml or .json problem file")
-    raw = _read_bounded(Path(path), name)
+    raw = read_bytes(path)
     try:
         text = raw.decode("utf-8")
         data = json.loads(text) if suffix == ".json" else tomllib.loads(text)
@@ -43,25 +43,27 @@ def read_document(path: str | Path) -> Any:
     return data
 
 
-def _read_bounded(path: Path, name: str) -> bytes:
-    """The file's bytes, refusing (before reading) a file above the ``file_bytes`` limit.
+def read_bytes(path: str | Path, limit: str = "file_bytes") -> bytes:
+    """The file's bytes, refusing (before reading) a file above the limit ``limit``
+    (``file_bytes`` for problem files, ``record_bytes`` for records).
 
     The size is checked on the open file and the read is bounded too, so a device or a pipe
-    (``/dev/zero``) that reports no size is refused after ``file_bytes + 1`` bytes, not read
+    (``/dev/zero``) that reports no size is refused after ``bound + 1`` bytes, not read
     to exhaustion.
     """
-    bound = limits.current().file_bytes
+    name = str(path)
+    bound = int(getattr(limits.current(), limit))
     too_big = (
-        f"the file is larger than the limit file_bytes = {bound} bytes "
-        "(raise it with --limit file_bytes=VALUE)"
+        f"the file is larger than the limit {limit} = {bound} bytes "
+        f"(raise it with --limit {limit}=VALUE)"
     )
     try:
-        with path.open("rb") as handle:
+        with Path(path).open("rb") as handle:
             if os.fstat(handle.fileno()).st_size > bound:
                 raise SpecError(name, "", too_big)
             raw = handle.read(bound + 1)
     except IsADirectoryError:
-        raise SpecError(name, "", "is a directory, not a problem file") from None
+        raise SpecError(name, "", "is a directory, not a file") from None
     except OSError as exc:
         raise SpecError(name, "", f"cannot read the file ({exc.strerror or exc})") from exc
     if len(raw) > bound:
