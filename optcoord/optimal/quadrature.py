@@ -1,0 +1,64 @@
+"""Integrals over intervals from samples: the integral Bellman equations of learning from data.
+
+The learners integrate sampled quantities over intervals ``[t_a, t_b]`` of a record.  Two
+rules, from :mod:`scipy.integrate`: ``trapezoid`` (error O(h^2)) and ``simpson`` (O(h^4) on
+an even number of steps per interval; scipy's end correction otherwise).  Their orders are
+shown by ``tests/test_quadrature.py`` against exact integrals.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import simpson, trapezoid
+
+__all__ = ["QUADRATURES", "interval_integrals"]
+
+FloatArray = NDArray[np.float64]
+
+QUADRATURES = ("trapezoid", "simpson")
+"""The rules :func:`interval_integrals` knows."""
+
+
+def interval_integrals(
+    t: FloatArray, values: FloatArray, edges: NDArray[np.intp], rule: str = "trapezoid"
+) -> FloatArray:
+    """``int_{t[edges[k]]}^{t[edges[k + 1]]} values dt`` for each interval k.
+
+    Parameters
+    ----------
+    t : (T,) ndarray
+        Increasing sample times.
+    values : (T, ...) ndarray
+        Samples of the integrand.
+    edges : (K + 1,) int ndarray
+        Sample indices of the interval ends, increasing.
+    rule : {"trapezoid", "simpson"}
+
+    Returns
+    -------
+    (K, ...) ndarray
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 1.0, 5)
+    >>> interval_integrals(t, t**3, np.array([0, 2, 4]), "simpson").tolist()
+    [0.015625, 0.234375]
+    """
+    if rule not in QUADRATURES:
+        raise ValueError(f"quadrature: unknown {rule!r}; known: {', '.join(QUADRATURES)}")
+    integrate = trapezoid if rule == "trapezoid" else simpson
+    steps = np.diff(edges)
+    if steps.size and np.all(steps == steps[0]):  # equal intervals: one vectorised call
+        size = int(steps[0])
+        rows = edges[:-1, None] + np.arange(size + 1)[None, :]
+        return np.asarray(integrate(values[rows], x=t[rows], axis=1), dtype=np.float64)
+    return np.asarray(
+        [
+            integrate(values[a : b + 1], x=t[a : b + 1], axis=0)
+            for a, b in itertools.pairwise(edges)
+        ],
+        dtype=np.float64,
+    ).reshape(len(steps), *values.shape[1:])
