@@ -8,13 +8,11 @@ shown by ``tests/test_quadrature.py`` against exact integrals.
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import simpson, trapezoid
 
-__all__ = ["QUADRATURES", "interval_integrals"]
+__all__ = ["QUADRATURES", "integrals_between", "interval_integrals"]
 
 FloatArray = NDArray[np.float64]
 
@@ -47,18 +45,29 @@ def interval_integrals(
     >>> interval_integrals(t, t**3, np.array([0, 2, 4]), "simpson").tolist()
     [0.015625, 0.234375]
     """
+    return integrals_between(t, values, edges[:-1], edges[1:], rule)
+
+
+def integrals_between(
+    t: FloatArray,
+    values: FloatArray,
+    start: NDArray[np.intp],
+    end: NDArray[np.intp],
+    rule: str = "trapezoid",
+) -> FloatArray:
+    """``int_{t[start[k]]}^{t[end[k]]} values dt`` for intervals that need not touch (the
+    intervals of a record, within its episodes); (K, ...)."""
     if rule not in QUADRATURES:
         raise ValueError(f"quadrature: unknown {rule!r}; known: {', '.join(QUADRATURES)}")
     integrate = trapezoid if rule == "trapezoid" else simpson
-    steps = np.diff(edges)
+    steps = np.asarray(end) - np.asarray(start)
+    trailing = (1,) * (values.ndim - 1)
     if steps.size and np.all(steps == steps[0]):  # equal intervals: one vectorised call
-        size = int(steps[0])
-        rows = edges[:-1, None] + np.arange(size + 1)[None, :]
-        return np.asarray(integrate(values[rows], x=t[rows], axis=1), dtype=np.float64)
-    return np.asarray(
-        [
-            integrate(values[a : b + 1], x=t[a : b + 1], axis=0)
-            for a, b in itertools.pairwise(edges)
-        ],
-        dtype=np.float64,
-    ).reshape(len(steps), *values.shape[1:])
+        rows = np.asarray(start)[:, None] + np.arange(int(steps[0]) + 1)[None, :]
+        x = t[rows].reshape(*rows.shape, *trailing)
+        return np.asarray(integrate(values[rows], x=x, axis=1), dtype=np.float64)
+    out = [
+        integrate(values[a : b + 1], x=t[a : b + 1].reshape(-1, *trailing), axis=0)
+        for a, b in zip(start, end, strict=True)
+    ]
+    return np.asarray(out, dtype=np.float64).reshape(len(steps), *values.shape[1:])

@@ -1,0 +1,141 @@
+"""Off-policy, model-free policy iteration from one recorded batch, against independent answers:
+python-control's `care` for one agent, the coupled-Riccati Nash equilibrium of
+optcoord.optimal.lq_oracles for a network, and the loss of excitation when the record does not
+explore.  The records are made here by scipy's solve_ivp from the true (A, B), which the
+learner never sees."""
+
+import control
+import numpy as np
+import pytest
+import sympy
+from scipy.integrate import solve_ivp
+
+from optcoord.io.records import Record
+from optcoord.model.agents import AgentModel
+from optcoord.optimal.bases import make_basis
+from optcoord.optimal.lq_oracles import LQNetwork, nash_equilibrium
+from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.off_policy import OffPolicySettings, off_policy_iteration
+
+
+def record_of(a_joint, b_blocks, k0, x0, *, amplitude=0.5, horizon=10.0, dt=1e-3, seed=0):
+    """Samples of X' = A X + sum_i B_i u_i under u_i = -K0_i X + e_i(t), e_i a sum of twelve
+    sinusoids (seeded), by DOP853 at tolerance 1e-12."""
+    rng = np.random.default_rng(seed)
+    freq = rng.uniform(0.5, 20.0, (len(b_blocks), 12))
+    phase = rng.uniform(0.0, 2 * np.pi, (len(b_blocks), 12))
+
+    def inputs(t, x):
+        noise = amplitude * np.sin(freq * t + phase).sum(axis=1)
+        return np.array([-(k0[i] @ x)[0] + noise[i] for i in range(len(b_blocks))])
+
+    def rhs(t, x):
+        u = inputs(t, x)
+        return a_joint @ x + sum(b[:, 0] * u[i] for i, b in enumerate(b_blocks))
+
+    t = np.arange(0.0, horizon + dt / 2, dt)
+    sol = solve_ivp(rhs, (0.0, t[-1]), x0, t_eval=t, rtol=1e-12, atol=1e-12, method="DOP853")
+    u = np.array([inputs(ti, xi) for ti, xi in zip(t, sol.y.T, strict=True)])
+    n = a_joint.shape[0] // len(b_blocks)
+    return Record.from_arrays(t, sol.y.T.reshape(t.size, -1, n), u[:, :, None])
+
+
+def linear_policy(k):
+    return lambda states: -states @ np.atleast_2d(k).T
+
+
+A = np.array([[0.0, 1.0], [1.0, -1.0]])  # unstable
+B = np.array([[0.0], [1.0]])
+K0 = np.array([[3.0, 2.0]])  # A - B K0 is Hurwitz
+
+
+def one_agent_problem():
+    ocp = NetworkOCP.build(
+        [AgentModel.linear(A, B)], [[1]], q=1.0, r=1.0, pinning=[1.0], leader=[0.0, 0.0]
+    )
+    return ocp, make_basis("quadratic", 0, [], 2, pinned=1.0)
+
+
+@pytest.mark.parametrize(("rule", "tolerance"), [("simpson", 1e-8), ("trapezoid", 1e-4)])
+def test_one_agent_learns_the_riccati_solution(rule, tolerance):
+    rec = record_of(A, [B], [K0], [1.0, -1.0])
+    ocp, basis = one_agent_problem()
+    result = off_policy_iteration(
+        rec, ocp, [basis], [linear_policy(K0)], OffPolicySettings(quadrature=rule)
+    )
+    assert result.success, result.message
+    p = control.care(A, B, np.eye(2), np.eye(1))[0]
+    # V = theta . (x0^2, x0 x1, x1^2) = x^T P x
+    np.testing.assert_allclose(result.theta[0], [p[0, 0], 2 * p[0, 1], p[1, 1]], atol=tolerance)
+    # the learned policy is the LQR gain: mu = -1/2 R^-1 W psi with psi = (x0, x1)
+    gain = 0.5 * result.policy_weights[0]
+    np.testing.assert_allclose(gain, B.T @ p, atol=10 * tolerance)
+    diag = result.history[-1]["agents"][0]
+    assert diag["rank"] == diag["unknowns"] == 5 and diag["informative_share"] == 1.0
+
+
+@pytest.mark.parametrize(("rule", "ratio"), [("trapezoid", 4.0), ("simpson", 16.0)])
+def test_the_error_falls_with_the_order_of_the_quadrature(rule, ratio):
+    """Halving the step divides the error of the learned value by about 4 (trapezoid, O(h^2))
+    or 16 (Simpson, O(h^4)): the integrals of the record dominate the error."""
+    ocp, basis = one_agent_problem()
+    p = control.care(A, B, np.eye(2), np.eye(1))[0]
+    want = [p[0, 0], 2 * p[0, 1], p[1, 1]]
+    settings = OffPolicySettings(quadrature=rule, epsilon=1e-24, max_iterations=60)
+    errors = []
+    for dt in (4e-3, 2e-3, 1e-3):
+        rec = record_of(A, [B], [K0], [1.0, -1.0], dt=dt)
+        result = off_policy_iteration(rec, ocp, [basis], [linear_policy(K0)], settings)
+        errors.append(np.abs(result.theta[0] - want).max())
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all(np.abs(ratios / ratio - 1) < 0.1), ratios
+
+
+def test_three_agents_learn_the_nash_equilibrium():
+    """Three scalar agents x_i' = 0.2 x_i + b_i u_i on a complete graph, leaderless: the
+    learned values equal the coupled-Riccati Nash solution (on the disagreement space)."""
+    b = [1.0, 0.5, 2.0]
+    s = np.ones((3, 3))
+    net = LQNetwork.build([[[0.2]]] * 3, [[[v]] for v in b], s, q=1.0, r=1.0)
+    k0 = []
+    for i in range(3):
+        row = np.zeros((1, 3))
+        row[0, i] = 2.0 / b[i]
+        for j in range(3):
+            if j != i:
+                row[0, j] -= 1.0 / b[i]
+        k0.append(row)
+    nash = nash_equilibrium(net, k0)
+    assert nash.success, nash.message
+    blocks = [np.eye(3)[:, [i]] * b[i] for i in range(3)]
+    rec = record_of(0.2 * np.eye(3), blocks, k0, [1.0, -0.5, 0.2], amplitude=0.3, horizon=8.0)
+    agents = [AgentModel.linear([[0.2]], [[v]]) for v in b]
+    ocp = NetworkOCP.build(agents, s, q=1.0, r=1.0)
+    bases = [make_basis("quadratic", i, [j for j in range(3) if j != i], 1) for i in range(3)]
+    settings = OffPolicySettings(quadrature="simpson", epsilon=1e-20, max_iterations=60)
+    result = off_policy_iteration(rec, ocp, bases, [linear_policy(k) for k in k0], settings)
+    assert result.success, result.message
+    rng = np.random.default_rng(1)
+    points = rng.normal(size=(20, 3))
+    for i, basis in enumerate(bases):
+        order = [a for _, a, _ in basis.variables]  # the basis's own agent comes first
+        phi = sympy.lambdify(basis.symbols(), list(basis.expressions), "numpy")
+        learned = np.array([np.dot(phi(*x[order]), result.theta[i]) for x in points])
+        oracle = np.einsum("pi,ij,pj->p", points, nash.values[i], points)
+        np.testing.assert_allclose(learned, oracle, rtol=1e-6, atol=1e-8)
+        # and the policy: mu_i = -1/2 W_ii psi_i, psi_i the states in the basis's order
+        gain = np.zeros(3)
+        gain[order] = 0.5 * result.policy_weights[i][0] / 1.0  # R_i = 1
+        np.testing.assert_allclose(gain, nash.gains[i][0], atol=1e-6)
+
+
+def test_a_record_without_exploration_loses_excitation():
+    """Recorded under the target policy itself (no probing), u - mu = 0: the policy weights
+    are not identifiable, which is excitation_lost with the rank, never converged."""
+    rec = record_of(A, [B], [K0], [1.0, -1.0], amplitude=0.0, horizon=3.0)
+    ocp, basis = one_agent_problem()
+    result = off_policy_iteration(rec, ocp, [basis], [linear_policy(K0)])
+    assert result.status == "excitation_lost" and not result.success
+    diag = result.history[-1]["agents"][0]
+    assert diag["unknowns"] == 5 and diag["rank"] < 5
+    assert f"agent 0: rank {diag['rank']} of 5 unknowns" in result.message
