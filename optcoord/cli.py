@@ -107,6 +107,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
     from optcoord.optimal.bases import BASES
     from optcoord.optimal.policy_iteration import METHODS
+    from optcoord.optimal.quadrature import QUADRATURES
 
     pi = commands.add_parser("pi", help="multiagent policy iteration (report Sec. 5.1)")
     pi.add_argument("file", metavar="FILE", help="problem file with [[agents]] and [cost]")
@@ -117,6 +118,24 @@ def _build_parser() -> argparse.ArgumentParser:
         help="model: policy evaluation (29); data: Algorithm 1 (33)/(38)",
     )
     pi.add_argument("--basis", choices=BASES, default="quadratic", help="value basis")
+    pi.add_argument(
+        "--data",
+        metavar="REC",
+        help="learn off-policy from this record (docs/records.md), without the model",
+    )
+    pi.add_argument(
+        "--quadrature",
+        choices=QUADRATURES,
+        default="trapezoid",
+        help="integrals of the record (with --data)",
+    )
+    pi.add_argument(
+        "--interval",
+        type=int,
+        default=10,
+        metavar="S",
+        help="record samples per integration interval (with --data; default 10)",
+    )
     _add_out(pi, "output directory")
 
     opt = commands.add_parser("optimality", help="policy iteration + the optimality report")
@@ -335,10 +354,32 @@ def _pi(args: argparse.Namespace) -> int:
     from optcoord.jobs.pi import run_pi, write_pi
 
     problem = load_problem(args.file)
+    if args.data is not None:
+        return _pi_from_record(args, problem)
     result, origin = run_pi(problem, method=args.method, basis=args.basis)
     write_pi(args.out, result, method=args.method, origin=origin)
     print(f"{result.status.upper()}: {result.message}")
     print(f"initial policy: {origin}")
+    for i, theta in enumerate(result.theta):
+        print(f"  agent {i}: theta = {np.array2string(theta, precision=6)}")
+    print(f"wrote {args.out}/pi.json")
+    return EXIT_HOLDS if result.success else EXIT_FAILS
+
+
+def _pi_from_record(args: argparse.Namespace, problem: Any) -> int:
+    from optcoord.errors import SpecError
+    from optcoord.jobs.learn import learn_from_record, learning_summary, write_learning
+    from optcoord.optimal.off_policy import OffPolicySettings
+
+    try:
+        settings = OffPolicySettings(samples_per_interval=args.interval, quadrature=args.quadrature)
+    except ValueError as exc:
+        raise SpecError("command line", "--interval", str(exc)) from exc
+    result, origin = learn_from_record(problem, args.data, basis=args.basis, settings=settings)
+    summary = learning_summary(result, record=args.data, origin=origin, settings=settings)
+    write_learning(args.out, summary)
+    print(f"{result.status.upper()}: {result.message}")
+    print(f"learned off-policy from {args.data}; initial target policy: {origin}")
     for i, theta in enumerate(result.theta):
         print(f"  agent {i}: theta = {np.array2string(theta, precision=6)}")
     print(f"wrote {args.out}/pi.json")

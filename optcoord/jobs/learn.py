@@ -1,0 +1,126 @@
+"""The job behind ``optcoord pi FILE --data REC``: a record -> off-policy learning -> pi.json.
+
+The learner (:mod:`optcoord.optimal.off_policy`) reads the record and, from the problem
+file, only the network, the costs, the static leader and the initial policy; the agents'
+f and g are used for nothing but the sizes (and, when the file gives no ``policy``, to pick
+the default admissible one, as ``optcoord pi`` does).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import sympy
+
+from optcoord import limits
+from optcoord.errors import SpecError
+from optcoord.io.records import read_record
+from optcoord.io.staged_output import staged_directory, write_json
+from optcoord.model.problem import MultiagentProblem
+from optcoord.optimal.admissibility import default_policies
+from optcoord.optimal.bases import BASES, make_basis
+from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.off_policy import OffPolicyResult, OffPolicySettings, off_policy_iteration
+
+__all__ = ["learn_from_record", "learning_summary", "write_learning"]
+
+
+def learn_from_record(
+    problem: MultiagentProblem,
+    record_path: str | Path,
+    *,
+    basis: str = "quadratic",
+    settings: OffPolicySettings | None = None,
+) -> tuple[OffPolicyResult, str]:
+    """Off-policy learning on a problem file's network and costs from a record file.
+
+    Returns the result and where the initial target policy came from.
+
+    Raises
+    ------
+    SpecError
+        For a record that cannot be read or does not fit the problem (docs/records.md), or
+        a problem without an admissible initial policy.
+    """
+    if basis not in BASES:
+        raise SpecError(problem.source, "--basis", f"expected one of {', '.join(BASES)}")
+    limits.require("dense_agents", problem.n_agents, "agents for policy iteration")
+    ocp = NetworkOCP.from_problem(problem)
+    record = read_record(record_path)
+    s = settings or OffPolicySettings()
+    if ocp.pinning.any() and record.leader is not None:
+        moved = np.abs(record.leader - ocp.leader).max()
+        if moved > 1e-9 * (1.0 + float(np.abs(ocp.leader).max())):
+            raise SpecError(
+                record.source,
+                "x0",
+                f"the problem's leader is static at {ocp.leader.tolist()}; the record's moves "
+                f"(by up to {moved:.3g})",
+            )
+    bases = [
+        make_basis(basis, i, ocp.neighbours(i), ocp.n_states, pinned=float(ocp.pinning[i]))
+        for i in range(ocp.n_agents)
+    ]
+    policies = ocp.policy_functions(problem)
+    origin = "the problem file's `policy`"
+    if policies is None:
+        policies, origin = default_policies(ocp)
+        if policies is None:
+            raise SpecError(problem.source, "agents.policy", f"no admissible policy: {origin}")
+    initial = [_numeric(f) for f in policies]
+    result = off_policy_iteration(record, ocp, bases, initial, s)
+    return result, origin
+
+
+def _numeric(policy: ca.Function) -> Any:
+    """A CasADi policy of X as a function of stacked states (T, N n) -> (T, m)."""
+
+    def call(states: np.ndarray) -> np.ndarray:
+        out = policy.map(states.shape[0])(states.T)
+        return np.asarray(out, dtype=np.float64).T.reshape(states.shape[0], -1)
+
+    return call
+
+
+def learning_summary(
+    result: OffPolicyResult,
+    *,
+    record: str,
+    origin: str,
+    settings: OffPolicySettings,
+) -> dict[str, Any]:
+    """pi.json of a learned run (docs/pi-json.md, "from a record")."""
+    return {
+        "status": result.status,
+        "success": result.success,
+        "message": result.message,
+        "method": "data",
+        "algorithm": "off-policy",
+        "record": record,
+        "quadrature": settings.quadrature,
+        "samples_per_interval": settings.samples_per_interval,
+        "initial_policy": origin,
+        "iterations": result.iterations,
+        "agents": [
+            {
+                "agent": b.agent,
+                "basis_name": b.name,
+                "variables": [list(v) for v in b.variables],
+                "basis": b.strings(),
+                "theta": result.theta[i].tolist(),
+                "policy_features": [sympy.sstr(e) for e in result.features[i]],
+                "policy_weights": result.policy_weights[i].tolist(),
+            }
+            for i, b in enumerate(result.bases)
+        ],
+        "history": list(result.history),
+    }
+
+
+def write_learning(out_dir: str | Path, summary: dict[str, Any]) -> None:
+    """Write pi.json, whole or not at all."""
+    with staged_directory(out_dir) as stage:
+        write_json(stage / "pi.json", summary)
