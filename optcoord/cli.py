@@ -123,19 +123,8 @@ def _build_parser() -> argparse.ArgumentParser:
         metavar="REC",
         help="learn off-policy from this record (docs/records.md), without the model",
     )
-    pi.add_argument(
-        "--quadrature",
-        choices=QUADRATURES,
-        default="trapezoid",
-        help="integrals of the record (with --data)",
-    )
-    pi.add_argument(
-        "--interval",
-        type=int,
-        default=10,
-        metavar="S",
-        help="record samples per integration interval (with --data; default 10)",
-    )
+    pi.add_argument("--quadrature", choices=QUADRATURES, default="trapezoid", help="with --data")
+    pi.add_argument("--interval", type=int, default=10, metavar="S", help="samples per interval")
     _add_out(pi, "output directory")
 
     opt = commands.add_parser("optimality", help="policy iteration + the optimality report")
@@ -367,17 +356,11 @@ def _pi(args: argparse.Namespace) -> int:
 
 
 def _pi_from_record(args: argparse.Namespace, problem: Any) -> int:
-    from optcoord.errors import SpecError
-    from optcoord.jobs.learn import learn_from_record, learning_summary, write_learning
-    from optcoord.optimal.off_policy import OffPolicySettings
+    from optcoord.jobs.learn import learn_and_write
 
-    try:
-        settings = OffPolicySettings(samples_per_interval=args.interval, quadrature=args.quadrature)
-    except ValueError as exc:
-        raise SpecError("command line", "--interval", str(exc)) from exc
-    result, origin = learn_from_record(problem, args.data, basis=args.basis, settings=settings)
-    summary = learning_summary(result, record=args.data, origin=origin, settings=settings)
-    write_learning(args.out, summary)
+    result, origin = learn_and_write(
+        problem, args.data, args.out, basis=args.basis, rule=args.quadrature, per=args.interval
+    )
     print(f"{result.status.upper()}: {result.message}")
     print(f"learned off-policy from {args.data}; initial target policy: {origin}")
     for i, theta in enumerate(result.theta):

@@ -25,7 +25,7 @@ from optcoord.optimal.bases import BASES, make_basis
 from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.off_policy import OffPolicyResult, OffPolicySettings, off_policy_iteration
 
-__all__ = ["learn_from_record", "learning_summary", "write_learning"]
+__all__ = ["learn_and_write", "learn_from_record", "learning_summary", "write_learning"]
 
 
 def learn_from_record(
@@ -124,3 +124,24 @@ def write_learning(out_dir: str | Path, summary: dict[str, Any]) -> None:
     """Write pi.json, whole or not at all."""
     with staged_directory(out_dir) as stage:
         write_json(stage / "pi.json", summary)
+
+
+def learn_and_write(
+    problem: MultiagentProblem,
+    record_path: str,
+    out_dir: str | Path,
+    *,
+    basis: str,
+    rule: str,
+    per: int,
+) -> tuple[OffPolicyResult, str]:
+    """``optcoord pi FILE --data REC``: learn, then write pi.json; the settings checked first."""
+    try:
+        settings = OffPolicySettings(samples_per_interval=per, quadrature=rule)
+    except ValueError as exc:
+        raise SpecError("command line", "--interval", str(exc)) from exc
+    result, origin = learn_from_record(problem, record_path, basis=basis, settings=settings)
+    write_learning(
+        out_dir, learning_summary(result, record=record_path, origin=origin, settings=settings)
+    )
+    return result, origin
