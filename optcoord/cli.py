@@ -15,13 +15,12 @@ import signal
 import sys
 import time
 from collections.abc import Sequence
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 
 from optcoord import interrupts, limits
-from optcoord._version import __version__
-from optcoord.consensus.gains import OBJECTIVES
+from optcoord.cli_parser import build_parser
 from optcoord.errors import Interrupted, OptcoordError, OutputError, SpecError
 from optcoord.io.staged_output import claim_output, release_outputs, staged_directory
 from verify.inputs import InvalidInput
@@ -35,173 +34,13 @@ EXIT_UNUSABLE = 2
 _SHOWN_TREE_EDGES = 20
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (exit 2) instead of usage dumps."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_UNUSABLE, f"{self.prog}: error: {message} (see --help)\n")
-
-
-def _build_parser() -> argparse.ArgumentParser:
-    # Long on purpose: the argparse declaration of every command, flat by design: one place to
-    # read the whole command line.
-    parser = _Parser(prog="optcoord", description="Design and verify multiagent coordination.")
-    parser.add_argument("--version", action="version", version=f"optcoord {__version__}")
-    common = _Parser(add_help=False)
-    common.add_argument(
-        "--limit",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="raise a resource limit, e.g. agents=5000000 (docs/limits.md); repeatable",
-    )
-    commands = _Subcommands(
-        parser.add_subparsers(dest="command", required=True, parser_class=_Parser), common
-    )
-
-    demo = commands.add_parser("demo", help="run the built-in examples, write DIR/index.html")
-    _add_out(demo, "output directory (default: ./optcoord-demo)", default="optcoord-demo")
-
-    check = commands.add_parser("check", leaf=False, help="check a condition of a problem file")
-    checks = _Subcommands(
-        check.add_subparsers(dest="condition", required=True, parser_class=_Parser), common
-    )
-    comp = checks.add_parser("completeness", help="sequential completeness (Definitions 2-3)")
-    comp.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
-    comp.add_argument(
-        "--window",
-        type=_positive_int,
-        metavar="W",
-        help="check every window of W consecutive matrices (overrides the file)",
-    )
-    comp.add_argument("--json", action="store_true", help="print Verdict.to_dict() as JSON")
-
-    gains = checks.add_parser("gains", help="re-check a run directory (Theorem 1/2 conditions)")
-    gains.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
-    gains.add_argument("run_dir", metavar="RUN_DIR", help="directory with run.npz (and run.json)")
-    gains.add_argument(
-        "--theorem",
-        type=int,
-        choices=(1, 2),
-        help="default: run.json's theorem, else the file's [gains] theorem, else 1",
-    )
-    gains.add_argument("--json", action="store_true", help="print both verdicts as JSON")
-
-    synth = commands.add_parser("synth", leaf=False, help="synthesise controller gains")
-    synths = _Subcommands(
-        synth.add_subparsers(dest="what", required=True, parser_class=_Parser), common
-    )
-    sg = synths.add_parser("gains", help="Theorem 1/2 sign-consensus gains, simulated and checked")
-    sg.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
-    sg.add_argument("--theorem", type=int, choices=(1, 2), help="default: [gains] theorem, or 1")
-    sg.add_argument(
-        "--objective", choices=OBJECTIVES, help=f"default: [gains] objective, or {OBJECTIVES[0]}"
-    )
-    sg.add_argument(
-        "--horizon",
-        type=_positive_float,
-        metavar="T",
-        help="seconds to simulate (default: [gains] horizon, or 100 periods)",
-    )
-    _add_out(sg, "run directory to write")
-
-    from optcoord.optimal.bases import BASES
-    from optcoord.optimal.policy_iteration import METHODS
-    from optcoord.optimal.quadrature import QUADRATURES
-
-    pi = commands.add_parser("pi", help="multiagent policy iteration (report Sec. 5.1)")
-    pi.add_argument("file", metavar="FILE", help="problem file with [[agents]] and [cost]")
-    pi.add_argument(
-        "--method",
-        choices=METHODS,
-        default="model",
-        help="model: policy evaluation (29); data: Algorithm 1 (33)/(38)",
-    )
-    pi.add_argument("--basis", choices=BASES, default="quadratic", help="value basis")
-    pi.add_argument(
-        "--data",
-        metavar="REC",
-        help="learn off-policy from this record (docs/records.md), without the model",
-    )
-    pi.add_argument("--quadrature", choices=QUADRATURES, default="trapezoid", help="with --data")
-    pi.add_argument("--interval", type=int, default=10, metavar="S", help="samples per interval")
-    _add_out(pi, "output directory")
-
-    opt = commands.add_parser("optimality", help="policy iteration + the optimality report")
-    opt.add_argument(
-        "file", metavar="FILE", help="problem file with [[agents]] (initial) and [cost]"
-    )
-    opt.add_argument("--method", choices=METHODS, default="model")
-    opt.add_argument("--basis", choices=BASES, default="quadratic")
-    _add_out(opt, "output directory")
-
-    from studies import STUDIES
-
-    study = commands.add_parser("study", help="reproduce a simulation of the report")
-    study.add_argument(
-        "name",
-        choices=[*STUDIES, "all"],
-        metavar="NAME|all",
-        help=f"one of {', '.join(STUDIES)}, or all",
-    )
-    study.add_argument("--quick", action="store_true", help="reduced size (as the tests run it)")
-    _add_out(study, "output directory (all: one subdirectory per study)")
-    return parser
-
-
-def _add_out(parser: argparse.ArgumentParser, text: str, *, default: str | None = None) -> None:
-    """``--out DIR`` and ``--force`` (docs/cli.md, "Output directories")."""
-    parser.add_argument(
-        "--out", required=default is None, default=default, metavar="DIR", help=text
-    )
-    parser.add_argument(
-        "--force",
-        action="store_true",
-        help="write into a DIR that holds files optcoord did not write (they are kept)",
-    )
-
-
-class _Subcommands:
-    """Adds subcommands that all take the common flags (``--limit``)."""
-
-    def __init__(self, action: Any, common: argparse.ArgumentParser) -> None:
-        self.action, self.common = action, common
-
-    def add_parser(self, name: str, *, leaf: bool = True, **kwargs: Any) -> argparse.ArgumentParser:
-        """A subcommand; ``leaf=False`` for one that only groups others (``check``, ``synth``),
-        so that a flag given before the inner command is not reset by its default."""
-        parents = [self.common] if leaf else []
-        parser: argparse.ArgumentParser = self.action.add_parser(name, parents=parents, **kwargs)
-        return parser
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status.
 
     A SIGINT or SIGTERM at any point, inside a solver included, stops the run with one line
     and exit 130 or 143; no output directory is left behind (docs/cli.md, "Exit status").
     """
-    args = _build_parser().parse_args(argv)
+    args = build_parser().parse_args(argv)
     with interrupts.handling():
         try:
             status = _run(args)
@@ -264,6 +103,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _pi(args)
     if args.command == "optimality":
         return _optimality(args)
+    if args.command == "record":
+        return _record(args)
     if args.condition == "gains":
         return _check_gains(args)
     return _check_completeness(args)
@@ -353,6 +194,32 @@ def _pi(args: argparse.Namespace) -> int:
         print(f"  agent {i}: theta = {np.array2string(theta, precision=6)}")
     print(f"wrote {args.out}/pi.json")
     return EXIT_HOLDS if result.success else EXIT_FAILS
+
+
+def _record(args: argparse.Namespace) -> int:
+    from optcoord.io.problem_file import load_problem
+    from optcoord.io.records import check_destination, write_record
+    from optcoord.jobs.record import make_record, prepare_record
+
+    check_destination(args.record, force=args.force)  # before any work
+    problem = load_problem(args.file)
+    plan = prepare_record(
+        problem,
+        episodes=args.episodes,
+        horizon=args.horizon,
+        dt=args.dt,
+        noise=args.noise,
+        seed=args.seed,
+    )
+    try:
+        record = make_record(problem, plan)
+    except RuntimeError as exc:
+        print(f"NON_FINITE: {exc}; nothing written")
+        return EXIT_FAILS
+    write_record(args.record, record, force=args.force)
+    print(f"recorded {args.episodes} episode(s) of {record.t.size // args.episodes} samples")
+    print(f"policy: {plan.origin}; probing amplitude {args.noise:g}; wrote {args.record}")
+    return EXIT_HOLDS
 
 
 def _pi_from_record(args: argparse.Namespace, problem: Any) -> int:

@@ -88,3 +88,73 @@ def test_a_record_of_other_agents_is_refused(files, tmp_path, capsys):
     status = main(["pi", str(problem), "--data", str(rec), "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert status == 2 and "the problem has 2 agents, the record 1" in err
+
+
+def test_recorded_inputs_are_the_policy_plus_the_probe_and_solve_the_dynamics(files, tmp_path):
+    """`optcoord record`: x(t_{k+1}) - x(t_k) is the integral of A x + B u over the step (the
+    true model, written here), within the trapezoid rule's O(h^3); without noise u is exactly
+    the file's policy -3 p - 2 v."""
+    from optcoord.io.records import read_record
+
+    problem, _ = files
+    a, b = np.array([[0.0, 1.0], [1.0, -1.0]]), np.array([0.0, 1.0])
+    for noise in (0.0, 0.5):
+        out = tmp_path / f"made{noise}.npz"
+        argv = ["record", str(problem), "--out", str(out), "--horizon", "2", "--dt", "0.001"]
+        assert main([*argv, "--noise", str(noise), "--episodes", "2"]) == 0
+        rec = read_record(out)
+        assert rec.x.shape == (2 * 2001, 1, 2) and len(rec.episodes()) == 2
+        np.testing.assert_array_equal(rec.leader, np.zeros((4002, 2)))  # pinned, leader at 0
+        for part in rec.episodes():
+            x, u = rec.x[part, 0], rec.u[part, 0, 0]
+            rate = x @ a.T + u[:, None] * b
+            step = 0.5 * (rate[1:] + rate[:-1]) * 0.001
+            assert np.abs(np.diff(x, axis=0) - step).max() < 2e-6 * (1 + np.abs(x).max())
+            policy = -3 * x[:, 0] - 2 * x[:, 1]
+            if noise == 0.0:
+                np.testing.assert_allclose(u, policy, atol=1e-12)
+            else:
+                assert np.abs(u - policy).max() > 0.5  # probed
+
+
+def test_record_then_learn_reaches_the_riccati_value(files, tmp_path, capsys):
+    """The whole path of a user without f and g at learning time: record, then pi --data."""
+    problem, _ = files
+    rec = tmp_path / "made.csv"
+    argv = ["record", str(problem), "--out", str(rec), "--horizon", "6", "--dt", "0.001"]
+    assert main(argv) == 0
+    out = tmp_path / "learned"
+    argv = ["pi", str(problem), "--data", str(rec), "--quadrature", "simpson", "--out", str(out)]
+    assert main(argv) == 0
+    theta = json.loads((out / "pi.json").read_text())["agents"][0]["theta"]
+    a = np.array([[0.0, 1.0], [1.0, -1.0]])
+    p = control.care(a, np.array([[0.0], [1.0]]), np.eye(2), np.eye(1))[0]
+    np.testing.assert_allclose(theta, [p[0, 0], 2 * p[0, 1], p[1, 1]], atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("extra", "fragment"),
+    [
+        (["--dt", "20"], "--dt: got 20.0"),
+        (["--noise", "-1"], "--noise: got -1.0"),
+        (["--out", "nowhere/rec.npz"], "does not exist"),
+        (["--out", "rec.txt"], "ending in .npz or .csv"),
+    ],
+)
+def test_bad_record_settings_are_exit_2_before_any_work(
+    files, tmp_path, capsys, extra, fragment, monkeypatch
+):
+    problem, _ = files
+    monkeypatch.chdir(tmp_path)
+    status = main(["record", str(problem), "--out", "rec.npz", *extra])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and fragment in err and "\n" not in err
+
+
+def test_an_existing_record_is_kept_unless_forced(files, tmp_path, capsys):
+    problem, rec = files
+    before = rec.read_bytes()
+    assert main(["record", str(problem), "--out", str(rec), "--horizon", "1"]) == 2
+    assert "exists" in capsys.readouterr().err and rec.read_bytes() == before
+    assert main(["record", str(problem), "--out", str(rec), "--horizon", "1", "--force"]) == 0
+    assert rec.read_bytes() != before

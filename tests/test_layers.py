@@ -28,6 +28,7 @@ RANKS = {
     "optcoord.jobs": 6,
     "studies": 7,  # the studies, the demo and `optcoord study`
     "optcoord.cli": 8,
+    "optcoord.cli_parser": 7.5,  # the grammar, below the dispatch that uses it
     "optcoord": 9,  # the public facade (lazy names), imported by scripts only
 }
 

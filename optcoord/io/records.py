@@ -32,7 +32,7 @@ from optcoord.errors import SpecError
 from optcoord.io.documents import read_bytes
 from optcoord.model.records import Record, from_arrays
 
-__all__ = ["Record", "read_record", "write_record"]
+__all__ = ["Record", "check_destination", "read_record", "write_record"]
 
 FloatArray = NDArray[np.float64]
 
@@ -138,12 +138,25 @@ def _from_csv(data: bytes, name: str) -> Record:
     return from_arrays(arrays, name)
 
 
+def check_destination(path: str | Path, *, force: bool = False) -> None:
+    """Refuse, before any work, a destination that cannot take a record: a folder, a missing
+    parent folder, or an existing file (unless ``force``)."""
+    target = Path(path)
+    if not target.name or target.is_dir():
+        raise SpecError(str(path), "--out", "expected a file name ending in .npz or .csv")
+    if not target.name.lower().endswith((".npz", ".csv")):
+        raise SpecError(str(path), "--out", "expected a file name ending in .npz or .csv")
+    if not target.parent.is_dir():
+        raise SpecError(str(path), "--out", f"the folder {target.parent} does not exist")
+    if target.exists() and not force:
+        raise SpecError(str(path), "--out", "exists: refusing to overwrite it (use --force)")
+
+
 def write_record(path: str | Path, record: Record, *, force: bool = False) -> None:
     """Write ``record`` to ``path`` (CSV when the name ends in ``.csv``), whole or not at all:
     written beside, then renamed over.  An existing file is kept unless ``force``."""
     target = Path(path)
-    if target.exists() and not force:
-        raise SpecError(str(target), "", "exists: refusing to overwrite it (use --force)")
+    check_destination(target, force=force)
     fd, temp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent or Path("."))
     try:
         with os.fdopen(fd, "wb") as handle:

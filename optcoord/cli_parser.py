@@ -1,0 +1,186 @@
+"""The grammar of the ``optcoord`` command line: every command, flag and type (docs/cli.md).
+
+:mod:`optcoord.cli` dispatches what :func:`build_parser` parses.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any, NoReturn
+
+from optcoord._version import __version__
+from optcoord.consensus.gains import OBJECTIVES
+
+__all__ = ["EXIT_UNUSABLE", "Parser", "build_parser"]
+
+EXIT_UNUSABLE = 2
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2) instead of usage dumps."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_UNUSABLE, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    # Long on purpose: the argparse declaration of every command, flat by design: one place to
+    # read the whole command line.
+    parser = Parser(prog="optcoord", description="Design and verify multiagent coordination.")
+    parser.add_argument("--version", action="version", version=f"optcoord {__version__}")
+    common = Parser(add_help=False)
+    common.add_argument(
+        "--limit",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="raise a resource limit, e.g. agents=5000000 (docs/limits.md); repeatable",
+    )
+    commands = Subcommands(
+        parser.add_subparsers(dest="command", required=True, parser_class=Parser), common
+    )
+
+    demo = commands.add_parser("demo", help="run the built-in examples, write DIR/index.html")
+    add_out(demo, "output directory (default: ./optcoord-demo)", default="optcoord-demo")
+
+    check = commands.add_parser("check", leaf=False, help="check a condition of a problem file")
+    checks = Subcommands(
+        check.add_subparsers(dest="condition", required=True, parser_class=Parser), common
+    )
+    comp = checks.add_parser("completeness", help="sequential completeness (Definitions 2-3)")
+    comp.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
+    comp.add_argument(
+        "--window",
+        type=positive_int,
+        metavar="W",
+        help="check every window of W consecutive matrices (overrides the file)",
+    )
+    comp.add_argument("--json", action="store_true", help="print Verdict.to_dict() as JSON")
+
+    gains = checks.add_parser("gains", help="re-check a run directory (Theorem 1/2 conditions)")
+    gains.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
+    gains.add_argument("run_dir", metavar="RUN_DIR", help="directory with run.npz (and run.json)")
+    gains.add_argument(
+        "--theorem",
+        type=int,
+        choices=(1, 2),
+        help="default: run.json's theorem, else the file's [gains] theorem, else 1",
+    )
+    gains.add_argument("--json", action="store_true", help="print both verdicts as JSON")
+
+    synth = commands.add_parser("synth", leaf=False, help="synthesise controller gains")
+    synths = Subcommands(
+        synth.add_subparsers(dest="what", required=True, parser_class=Parser), common
+    )
+    sg = synths.add_parser("gains", help="Theorem 1/2 sign-consensus gains, simulated and checked")
+    sg.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
+    sg.add_argument("--theorem", type=int, choices=(1, 2), help="default: [gains] theorem, or 1")
+    sg.add_argument(
+        "--objective", choices=OBJECTIVES, help=f"default: [gains] objective, or {OBJECTIVES[0]}"
+    )
+    sg.add_argument(
+        "--horizon",
+        type=positive_float,
+        metavar="T",
+        help="seconds to simulate (default: [gains] horizon, or 100 periods)",
+    )
+    add_out(sg, "run directory to write")
+
+    from optcoord.optimal.bases import BASES
+    from optcoord.optimal.policy_iteration import METHODS
+    from optcoord.optimal.quadrature import QUADRATURES
+
+    pi = commands.add_parser("pi", help="multiagent policy iteration (report Sec. 5.1)")
+    pi.add_argument("file", metavar="FILE", help="problem file with [[agents]] and [cost]")
+    pi.add_argument(
+        "--method",
+        choices=METHODS,
+        default="model",
+        help="model: policy evaluation (29); data: Algorithm 1 (33)/(38)",
+    )
+    pi.add_argument("--basis", choices=BASES, default="quadratic", help="value basis")
+    pi.add_argument(
+        "--data",
+        metavar="REC",
+        help="learn off-policy from this record (docs/records.md), without the model",
+    )
+    pi.add_argument("--quadrature", choices=QUADRATURES, default="trapezoid", help="with --data")
+    pi.add_argument("--interval", type=int, default=10, metavar="S", help="samples per interval")
+    add_out(pi, "output directory")
+
+    rec = commands.add_parser("record", help="simulate the agents into a record (docs/records.md)")
+    rec.add_argument("file", metavar="FILE", help="problem file with [[agents]] and [cost]")
+    rec.add_argument("--out", dest="record", required=True, metavar="REC", help=".npz or .csv")
+    rec.add_argument("--force", action="store_true", help="replace an existing REC")
+    rec.add_argument("--episodes", type=positive_int, default=1, metavar="E")
+    rec.add_argument("--horizon", type=positive_float, default=10.0, metavar="T")
+    rec.add_argument("--dt", type=positive_float, default=0.01, metavar="H")
+    rec.add_argument("--noise", type=float, default=0.5, metavar="A", help="probing amplitude")
+    rec.add_argument("--seed", type=int, default=0)
+
+    opt = commands.add_parser("optimality", help="policy iteration + the optimality report")
+    opt.add_argument(
+        "file", metavar="FILE", help="problem file with [[agents]] (initial) and [cost]"
+    )
+    opt.add_argument("--method", choices=METHODS, default="model")
+    opt.add_argument("--basis", choices=BASES, default="quadratic")
+    add_out(opt, "output directory")
+
+    from studies import STUDIES
+
+    study = commands.add_parser("study", help="reproduce a simulation of the report")
+    study.add_argument(
+        "name",
+        choices=[*STUDIES, "all"],
+        metavar="NAME|all",
+        help=f"one of {', '.join(STUDIES)}, or all",
+    )
+    study.add_argument("--quick", action="store_true", help="reduced size (as the tests run it)")
+    add_out(study, "output directory (all: one subdirectory per study)")
+    return parser
+
+
+def add_out(parser: argparse.ArgumentParser, text: str, *, default: str | None = None) -> None:
+    """``--out DIR`` and ``--force`` (docs/cli.md, "Output directories")."""
+    parser.add_argument(
+        "--out", required=default is None, default=default, metavar="DIR", help=text
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write into a DIR that holds files optcoord did not write (they are kept)",
+    )
+
+
+class Subcommands:
+    """Adds subcommands that all take the common flags (``--limit``)."""
+
+    def __init__(self, action: Any, common: argparse.ArgumentParser) -> None:
+        self.action, self.common = action, common
+
+    def add_parser(self, name: str, *, leaf: bool = True, **kwargs: Any) -> argparse.ArgumentParser:
+        """A subcommand; ``leaf=False`` for one that only groups others (``check``, ``synth``),
+        so that a flag given before the inner command is not reset by its default."""
+        parents = [self.common] if leaf else []
+        parser: argparse.ArgumentParser = self.action.add_parser(name, parents=parents, **kwargs)
+        return parser
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
