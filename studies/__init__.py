@@ -27,6 +27,7 @@ STUDIES = {
     "formation_observers": "studies.formation_observers:run",
     "coverage_full": "studies.coverage:run_full",
     "coverage_limited": "studies.coverage:run_limited",
+    "recorded_data": "studies.recorded_data:run",
 }
 """Study name -> ``module:function``."""
 

@@ -158,3 +158,75 @@ def test_an_existing_record_is_kept_unless_forced(files, tmp_path, capsys):
     assert "exists" in capsys.readouterr().err and rec.read_bytes() == before
     assert main(["record", str(problem), "--out", str(rec), "--horizon", "1", "--force"]) == 0
     assert rec.read_bytes() != before
+
+
+UNKNOWN = PROBLEM.replace('f = ["v", "p - v"]\ng = [["0"], ["1"]]\n', 'model = "unknown"\n')
+
+
+def test_without_f_and_g_a_network_a_cost_and_a_record_give_the_policy(files, tmp_path, capsys):
+    """The issue's first 'done when': the learner's problem file has no model at all."""
+    _, rec = files
+    assert 'model = "unknown"' in UNKNOWN and "f = " not in UNKNOWN
+    problem = tmp_path / "unknown.toml"
+    problem.write_text(UNKNOWN)
+    out = tmp_path / "learned"
+    argv = ["pi", str(problem), "--data", str(rec), "--quadrature", "simpson", "--out", str(out)]
+    assert main(argv) == 0
+    agent = json.loads((out / "pi.json").read_text())["agents"][0]
+    a = np.array([[0.0, 1.0], [1.0, -1.0]])
+    p = control.care(a, np.array([[0.0], [1.0]]), np.eye(2), np.eye(1))[0]
+    np.testing.assert_allclose(agent["theta"], [p[0, 0], 2 * p[0, 1], p[1, 1]], atol=1e-7)
+    np.testing.assert_allclose(np.array(agent["policy_weights"]) / 2, [p[1]], atol=1e-6)
+    assert agent["policy_features"] == ["x0_0", "x0_1"]
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["pi", "{f}", "--out", "{o}"],
+        ["optimality", "{f}", "--out", "{o}"],
+        ["record", "{f}", "--out", "{o}.npz"],
+        ["synth", "gains", "{f}", "--out", "{o}"],
+    ],
+)
+def test_commands_that_need_the_model_refuse_an_unknown_one(tmp_path, capsys, argv):
+    problem = tmp_path / "unknown.toml"
+    problem.write_text(UNKNOWN.replace("[cost]", "initial = [0.5, 0.0]\n[cost]"))
+    out = tmp_path / "o"
+    status = main([a.format(f=problem, o=out) for a in argv])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and "agents[0].model" in err and "\n" not in err, err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("edit", "key", "fragment"),
+    [
+        (lambda t: t.replace('"unknown"', '"learned"'), "agents[0].model", 'expected "unknown"'),
+        (
+            lambda t: t.replace('model = "unknown"', 'model = "unknown"\nf = ["v", "p"]'),
+            "agents[0].f",
+            "has no f and g",
+        ),
+        (lambda t: t.replace('input = ["u"]\n', ""), "agents[0].input", "needs state and input"),
+        (
+            lambda t: t.replace("[[agents]]", '[[agents]]\npreset = "single_integrator"'),
+            "agents[0]",
+            "either `preset`",
+        ),
+    ],
+)
+def test_a_malformed_unknown_agent_is_a_load_error(tmp_path, capsys, edit, key, fragment):
+    problem = tmp_path / "bad.toml"
+    problem.write_text(edit(UNKNOWN))
+    status = main(["check", "completeness", str(problem)])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and key in err and fragment in err, err
+
+
+def test_an_unknown_agent_without_a_policy_cannot_learn(files, tmp_path, capsys):
+    _, rec = files
+    problem = tmp_path / "nopolicy.toml"
+    problem.write_text(UNKNOWN.replace('policy = ["-3*p - 2*v"]\n', ""))
+    status = main(["pi", str(problem), "--data", str(rec), "--out", str(tmp_path / "o")])
+    assert status == 2 and "agents.policy: give every agent" in capsys.readouterr().err

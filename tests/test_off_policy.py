@@ -139,3 +139,105 @@ def test_a_record_without_exploration_loses_excitation():
     diag = result.history[-1]["agents"][0]
     assert diag["unknowns"] == 5 and diag["rank"] < 5
     assert f"agent 0: rank {diag['rank']} of 5 unknowns" in result.message
+
+
+def test_the_converse_hjb_agent_learns_its_known_value_from_data():
+    """Nevistic-Primbs: x1' = -x1 + x2, x2' = -x1/2 - x2 (1 - (cos 2x1 + 2)^2)/2 + (cos 2x1 + 2) u,
+    Q = I, R = 1: V* = x1^2/2 + x2^2.  With g depending on x1, psi needs the multiplier
+    cos(2 x1); the learned weights are (0.5, 0, 1) and the policy -(cos 2x1 + 2) x2."""
+
+    def g(x):
+        return np.cos(2 * x[0]) + 2
+
+    def rhs(t, x, noise):
+        u = -3.0 * x[1] + noise(t)
+        return [-x[0] + x[1], -0.5 * x[0] - 0.5 * x[1] * (1 - g(x) ** 2) + g(x) * u]
+
+    rng = np.random.default_rng(4)
+    freq, phase = rng.uniform(0.5, 15.0, 10), rng.uniform(0, 2 * np.pi, 10)
+
+    def noise(t):
+        return 0.4 * np.sin(freq * t + phase).sum()
+
+    t = np.arange(0.0, 8.0 + 5e-4, 1e-3)
+    sol = solve_ivp(rhs, (0, t[-1]), [0.8, -0.6], t_eval=t, args=(noise,), rtol=1e-12, atol=1e-12)
+    u = np.array([-3.0 * x[1] + noise(s) for s, x in zip(t, sol.y.T, strict=True)])
+    rec = Record.from_arrays(t, sol.y.T[:, None, :], u[:, None, None])
+    agent = AgentModel.unknown(["x1", "x2"], ["u"])
+    ocp = NetworkOCP.build([agent], [[1]], q=1.0, r=1.0, pinning=[1.0], leader=[0.0, 0.0])
+    basis = make_basis("quadratic", 0, [], 2, pinned=1.0)
+    x1 = sympy.Symbol("x0_0", real=True)
+    settings = OffPolicySettings(quadrature="simpson", multipliers=(sympy.cos(2 * x1),))
+    result = off_policy_iteration(rec, ocp, [basis], [lambda s: -3.0 * s[:, [1]]], settings)
+    assert result.success, result.message
+    np.testing.assert_allclose(result.theta[0], [0.5, 0.0, 1.0], atol=1e-6)
+    features = [str(f) for f in result.features[0]]
+    weights = dict(zip(features, -0.5 * result.policy_weights[0][0], strict=True))
+    want = {"x0_0": 0.0, "x0_1": -2.0, "x0_0*cos(2*x0_0)": 0.0, "x0_1*cos(2*x0_0)": -1.0}
+    assert set(weights) == set(want)
+    for name, value in want.items():
+        assert weights[name] == pytest.approx(value, abs=1e-5)
+
+
+def test_a_multiplier_outside_the_basis_is_refused():
+    ocp, basis = one_agent_problem()
+    rec = record_of(A, [B], [K0], [1.0, -1.0], horizon=1.0)
+    stray = OffPolicySettings(multipliers=(sympy.Symbol("y", real=True),))
+    with pytest.raises(ValueError, match="multipliers: y is not a state of agent 0"):
+        off_policy_iteration(rec, ocp, [basis], [linear_policy(K0)], stray)
+
+
+def coupled_riccati_nash(a, blocks, weights, r, k0, sweeps=200):
+    """Full-information Nash of the LQ game by Gauss-Seidel best responses, each a care of
+    python-control: the oracle, written here."""
+    gains = [np.atleast_2d(k).astype(float) for k in k0]
+    for _ in range(sweeps):
+        change = 0.0
+        for i, b in enumerate(blocks):
+            a_others = a - sum(blocks[j] @ gains[j] for j in range(len(blocks)) if j != i)
+            p = control.care(a_others, b, weights[i], r * np.eye(b.shape[1]))[0]
+            new = b.T @ p / r
+            change = max(change, float(np.abs(new - gains[i]).max()))
+            gains[i] = new
+        if change < 1e-14:
+            break
+    values = []
+    for i, b in enumerate(blocks):
+        a_others = a - sum(blocks[j] @ gains[j] for j in range(len(blocks)) if j != i)
+        values.append(control.care(a_others, b, weights[i], r * np.eye(b.shape[1]))[0])
+    return gains, values
+
+
+def test_leader_following_heterogeneous_agents_learn_the_nash_equilibrium():
+    """Two scalar agents x_i' = a_i x_i + b_i u_i (a = 0.3, -0.2; b = 1, 2), each listening to
+    the other and pinned to a leader at 0 (b_10 = 1, b_20 = 0.5): the learned values and
+    gains equal the full-information Nash equilibrium of coupled Riccati equations."""
+    a, b, pin = np.diag([0.3, -0.2]), [1.0, 2.0], [1.0, 0.5]
+    blocks = [np.eye(2)[:, [i]] * b[i] for i in range(2)]
+    diff = np.array([1.0, -1.0])
+    weights = [
+        np.outer(diff, diff) + pin[i] * np.outer(np.eye(2)[i], np.eye(2)[i]) for i in range(2)
+    ]
+    k0 = [np.array([[2.0, 0.0]]), np.array([[0.0, 1.0]])]
+    gains, values = coupled_riccati_nash(a, blocks, weights, 1.0, k0)
+    rec = record_of(a, blocks, k0, [1.0, -0.8], amplitude=0.4, horizon=8.0)
+    agents = [AgentModel.unknown(["x"], ["u"]) for _ in range(2)]
+    ocp = NetworkOCP.build(agents, np.ones((2, 2)), q=1.0, r=1.0, pinning=pin, leader=[0.0])
+    bases = [make_basis("quadratic", i, [1 - i], 1, pinned=pin[i]) for i in range(2)]
+    settings = OffPolicySettings(quadrature="simpson", epsilon=1e-20, max_iterations=60)
+    result = off_policy_iteration(rec, ocp, bases, [linear_policy(k) for k in k0], settings)
+    assert result.success, result.message
+    points = np.random.default_rng(2).normal(size=(20, 2))
+    for i, basis in enumerate(bases):
+        order = [v for _, v, _ in basis.variables if v >= 0]
+        own = [s for s, (_, v, _) in zip(basis.symbols(), basis.variables, strict=True) if v >= 0]
+        leader = {
+            s: 0.0 for s, (_, v, _) in zip(basis.symbols(), basis.variables, strict=True) if v < 0
+        }
+        phi = sympy.lambdify(own, [e.subs(leader) for e in basis.expressions], "numpy")
+        learned = np.array([np.dot(phi(*x[order]), result.theta[i]) for x in points])
+        oracle = np.einsum("pi,ij,pj->p", points, values[i], points)
+        np.testing.assert_allclose(learned, oracle, rtol=1e-6, atol=1e-9)
+        gain = np.zeros(2)
+        gain[order] = 0.5 * result.policy_weights[i][0]
+        np.testing.assert_allclose(gain, gains[i][0], atol=1e-6)

@@ -3,7 +3,15 @@ import json
 import pytest
 
 from optcoord.io.staged_output import MANIFEST
-from studies import STUDIES, claim_lines, claims_agree, delay_consensus, example1, four_robots
+from studies import (
+    STUDIES,
+    claim_lines,
+    claims_agree,
+    delay_consensus,
+    example1,
+    four_robots,
+    run_study,
+)
 
 
 def test_example_1_outcomes(tmp_path):
@@ -57,8 +65,21 @@ def test_every_study_is_registered():
         "formation_observers",
         "coverage_full",
         "coverage_limited",
+        "recorded_data",
     }
     assert set(STUDIES) == expected
+
+
+def test_recorded_data_study(tmp_path):
+    """Noise-free records give care's value (< 1e-6); a noisy record is never `converged`
+    with a large error: its status says the evaluation is inaccurate."""
+    summary = run_study("recorded_data", tmp_path / "r", quick=True)
+    assert claims_agree(summary) and (tmp_path / "r" / "recorded_data.png").stat().st_size > 1000
+    for row in summary["runs"]:
+        if row["sigma"] == 0.0:
+            assert row["status"] == "converged" and row["relative_error"] < 1e-6
+        else:
+            assert row["status"] != "converged" or row["relative_error"] < 1e-2
 
 
 def test_mpi_linear_reports(tmp_path):

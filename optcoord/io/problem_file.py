@@ -45,7 +45,7 @@ SCHEMA: dict[str, frozenset[str]] = {
     ),
     "leader_signal": frozenset({"x0"}),
     "agents": frozenset(
-        {"preset", "params", "state", "input", "f", "g", "initial", "policy", "count"}
+        {"preset", "params", "state", "input", "f", "g", "model", "initial", "policy", "count"}
     ),
     "cost": frozenset({"Q", "R"}),
     "gains": frozenset(
@@ -317,7 +317,7 @@ class _Reader(ValueReader):
         return tuple(models), states, tuple(policies)
 
     def agent_model(self, entry: Mapping[str, Any], key: str) -> AgentModel:
-        custom = [k for k in ("state", "input", "f", "g") if k in entry]
+        custom = [k for k in ("state", "input", "f", "g", "model") if k in entry]
         params: dict[str, float] = {}
         if "params" in entry:
             raw = entry["params"]
@@ -334,6 +334,8 @@ class _Reader(ValueReader):
                         f"{key}.preset", f"expected one of {', '.join(PRESETS)}, got {name!r}"
                     )
                 return preset(name, params=params)
+            if "model" in entry:
+                return self.unknown_agent(entry, key, params)
             missing = [k for k in ("state", "input", "f", "g") if k not in entry]
             if missing:
                 raise self.fail(
@@ -352,6 +354,24 @@ class _Reader(ValueReader):
         except (ExpressionError, DimensionError) as exc:
             sub, _, text = str(exc).partition(": ")
             raise self.fail(f"{key}.{sub}", text) from exc
+
+    def unknown_agent(
+        self, entry: Mapping[str, Any], key: str, params: dict[str, float]
+    ) -> AgentModel:
+        """``model = "unknown"``: state and input names, no f and g (learning from records)."""
+        if entry["model"] != "unknown":
+            raise self.fail(f"{key}.model", f'expected "unknown", got {entry["model"]!r}')
+        given = [k for k in ("f", "g") if k in entry]
+        if given:
+            raise self.fail(f"{key}.{given[0]}", 'a model = "unknown" agent has no f and g')
+        missing = [k for k in ("state", "input") if k not in entry]
+        if missing:
+            raise self.fail(
+                f"{key}.{missing[0]}", 'missing: model = "unknown" needs state and input'
+            )
+        state = self.names(entry["state"], f"{key}.state")
+        inputs = self.names(entry["input"], f"{key}.input")
+        return AgentModel.unknown(state, inputs, params=params)
 
     def initial(
         self, entry: Mapping[str, Any], key: str, n: int, count: int
@@ -471,20 +491,3 @@ class _Reader(ValueReader):
                     raise self.fail(key, f'no weight for link "{i},{j}" and no `default`')
                 per_link[(i, j)] = default
         return per_link
-
-    def input_weights(self, value: Any, key: str, m_of: Sequence[int]) -> tuple[FloatArray, ...]:
-        per_agent = (
-            isinstance(value, list)
-            and len(value) > 0
-            and (not isinstance(value[0], list) or (value[0] and isinstance(value[0][0], list)))
-        )
-        if per_agent:
-            if len(value) != len(m_of):
-                raise self.fail(
-                    key, f"expected one weight per agent ({len(m_of)}), got {len(value)}"
-                )
-            return tuple(
-                self.weight(v, f"{key}[{i}]", m, definite=True)
-                for i, (v, m) in enumerate(zip(value, m_of, strict=True))
-            )
-        return tuple(self.weight(value, key, m, definite=True) for m in m_of)

@@ -142,6 +142,24 @@ class ValueReader:
             raise self.fail(key, f"expected a {kind} weight, smallest eigenvalue {smallest:g}")
         return mat
 
+    def input_weights(self, value: Any, key: str, m_of: Sequence[int]) -> tuple[FloatArray, ...]:
+        """R_i per agent: one weight for all, or a list with one per agent."""
+        per_agent = (
+            isinstance(value, list)
+            and len(value) > 0
+            and (not isinstance(value[0], list) or (value[0] and isinstance(value[0][0], list)))
+        )
+        if per_agent:
+            if len(value) != len(m_of):
+                raise self.fail(
+                    key, f"expected one weight per agent ({len(m_of)}), got {len(value)}"
+                )
+            return tuple(
+                self.weight(v, f"{key}[{i}]", m, definite=True)
+                for i, (v, m) in enumerate(zip(value, m_of, strict=True))
+            )
+        return tuple(self.weight(value, key, m, definite=True) for m in m_of)
+
 
 def kind(value: Any) -> str:
     if isinstance(value, bool):

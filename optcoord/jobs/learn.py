@@ -67,6 +67,12 @@ def learn_from_record(
     policies = ocp.policy_functions(problem)
     origin = "the problem file's `policy`"
     if policies is None:
+        if not all(a.known for a in problem.agents):
+            raise SpecError(
+                problem.source,
+                "agents.policy",
+                "give every agent an admissible `policy`: without f and g none can be chosen",
+            )
         policies, origin = default_policies(ocp)
         if policies is None:
             raise SpecError(problem.source, "agents.policy", f"no admissible policy: {origin}")

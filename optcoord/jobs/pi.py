@@ -51,6 +51,7 @@ def prepare_pi(problem: MultiagentProblem, *, basis: str = "quadratic") -> PIPla
     if basis not in BASES:
         raise SpecError(problem.source, "--basis", f"expected one of {', '.join(BASES)}")
     limits.require("dense_agents", problem.n_agents, "agents for policy iteration")
+    problem.require_models("policy iteration from the model (without --data)")
     ocp = NetworkOCP.from_problem(problem)
     bases = tuple(
         make_basis(basis, i, ocp.neighbours(i), ocp.n_states, pinned=float(ocp.pinning[i]))

@@ -76,6 +76,7 @@ def prepare_record(
     samples = episodes * (round(horizon / dt) + 1)
     values = samples * problem.n_agents * problem.agents[0].n_states if problem.agents else 0
     limits.require("states", values, "state values of the record")
+    problem.require_models("`optcoord record` (it simulates the agents)")
     ocp = NetworkOCP.from_problem(problem)
     policies = ocp.policy_functions(problem)
     origin = "the problem file's `policy`"

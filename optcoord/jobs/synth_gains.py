@@ -73,6 +73,7 @@ def require_single_integrators(problem: MultiagentProblem) -> np.ndarray:
     """The initial states, after checking every agent is ``x' = u`` (report (8))."""
     if not problem.agents or problem.initial is None:
         raise SpecError(problem.source, "agents", "sign consensus needs [[agents]] with `initial`")
+    problem.require_models("sign consensus")
     checked: set[int] = set()
     for i, agent in enumerate(problem.agents):
         if id(agent) in checked:  # `count` repeats one model: check it once

@@ -63,7 +63,8 @@ class AgentModel:
     params : mapping of str to float
         Named constants the expressions may use.
     name : str
-        Preset name or ``"custom"``.
+        Preset name, ``"custom"``, or ``"unknown"`` for an agent whose dynamics are not given
+        (:meth:`unknown`): only learning from a record uses one.
     """
 
     state: tuple[str, ...]
@@ -72,6 +73,34 @@ class AgentModel:
     g: tuple[tuple[Expression, ...], ...]
     params: Mapping[str, float] = field(default_factory=dict)
     name: str = "custom"
+
+    @classmethod
+    def unknown(
+        cls,
+        state: Sequence[str],
+        inputs: Sequence[str],
+        *,
+        params: Mapping[str, float] | None = None,
+    ) -> AgentModel:
+        """An agent of unknown dynamics: its state and input names only (``model =
+        "unknown"`` in a problem file).  Its f and g cannot be asked for
+        (:attr:`known` is False); off-policy learning from a record needs neither."""
+        model = cls.from_strings(
+            state, inputs, ["0"] * len(state), [["0"] * len(inputs)] * len(state), params=params
+        )
+        return cls(model.state, model.inputs, (), (), model.params, "unknown")
+
+    @property
+    def known(self) -> bool:
+        """Whether f and g are given (False for :meth:`unknown`)."""
+        return bool(self.f)
+
+    def _require_known(self) -> None:
+        if not self.known:
+            raise DimensionError(
+                'model: this agent\'s dynamics are unknown (model = "unknown"); only '
+                "`optcoord pi --data` (learning from a record) works without f and g"
+            )
 
     @classmethod
     def from_strings(
@@ -149,6 +178,7 @@ class AgentModel:
 
     def sympy_model(self) -> tuple[sympy.Matrix, sympy.Matrix, sympy.Matrix, sympy.Matrix]:
         """``(x, u, f(x), g(x))`` as sympy matrices of shapes (n,1), (m,1), (n,1), (n,m)."""
+        self._require_known()
         x = sympy.Matrix([sympy.Symbol(s, real=True) for s in self.state])
         u = sympy.Matrix([sympy.Symbol(s, real=True) for s in self.inputs])
         table: dict[str, Any] = {s: x[i] for i, s in enumerate(self.state)}
@@ -159,6 +189,7 @@ class AgentModel:
 
     def casadi_functions(self) -> tuple[ca.Function, ca.Function]:
         """CasADi Functions ``f(x) -> (n,1)`` and ``g(x) -> (n,m)`` (built once, then cached)."""
+        self._require_known()
         return self._casadi
 
     @cached_property

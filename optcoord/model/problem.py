@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from optcoord.errors import SpecError
 from optcoord.model.agents import AgentModel
 from optcoord.model.expressions import Expression
 from optcoord.model.network import SwitchingSequence
@@ -81,3 +82,20 @@ class MultiagentProblem:
     def n_agents(self) -> int:
         """Number of agents N."""
         return self.network.n_agents
+
+    def require_models(self, what: str) -> None:
+        """Refuse a job that needs f and g when an agent's dynamics are unknown.
+
+        Raises
+        ------
+        SpecError
+            Naming the first such agent (``agents[i].model``) and ``what`` needs them.
+        """
+        for i, agent in enumerate(self.agents):
+            if not agent.known:
+                raise SpecError(
+                    self.source,
+                    f"agents[{i}].model",
+                    f'{what} needs the agents\' f and g; this one is model = "unknown" '
+                    "(only `optcoord pi --data`, learning from a record, works without them)",
+                )
