@@ -9,7 +9,7 @@ Expression strings go through :mod:`optcoord.model.expressions`; nothing in a fi
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -18,11 +18,12 @@ from numpy.typing import NDArray
 
 from optcoord.errors import DimensionError, ExpressionError, OptcoordError
 from optcoord.io.documents import read_document
-from optcoord.io.problem_values import ValueReader, kind
+from optcoord.io.problem_costs import CostReader
+from optcoord.io.problem_values import kind
 from optcoord.model.agents import PRESETS, AgentModel, preset
 from optcoord.model.expressions import Expression
-from optcoord.model.network import SwitchingSequence, Topology, union
-from optcoord.model.problem import Cost, MultiagentProblem
+from optcoord.model.network import SwitchingSequence, Topology
+from optcoord.model.problem import MultiagentProblem
 
 __all__ = ["SCHEMA", "load_problem", "problem_from_dict"]
 
@@ -89,7 +90,7 @@ def problem_from_dict(data: Any, *, source: str = "<dict>") -> MultiagentProblem
     return _Reader(source).problem(data)
 
 
-class _Reader(ValueReader):
+class _Reader(CostReader):
     """Validates one file's contents, raising SpecError with the key path."""
 
     def __init__(self, source: str) -> None:
@@ -442,52 +443,3 @@ class _Reader(ValueReader):
                     raise self.fail(at, f"expected numbers {rel}, got {low:g}")
                 out[key] = arr
         return out
-
-    def cost(self, value: Any, network: SwitchingSequence, agents: Sequence[AgentModel]) -> Cost:
-        table = self.table(value, "cost", "cost")
-        n, m_of = agents[0].n_states, [a.n_inputs for a in agents]
-        links = [tuple(int(v) for v in e) for e in union(list(network.matrices)).edges()]
-        raw_q = table.get("Q", 1.0)
-        q = self.link_weights(raw_q, "cost.Q", n, links)
-        r = self.input_weights(table.get("R", 1.0), "cost.R", m_of)
-        if isinstance(raw_q, Mapping):
-            q0 = (
-                self.weight(raw_q["default"], "cost.Q.default", n, definite=False)
-                if "default" in raw_q
-                else np.eye(n)
-            )
-        else:
-            q0 = self.weight(raw_q, "cost.Q", n, definite=False)
-        return Cost(link_weights=q, input_weights=r, leader_weight=q0)
-
-    def link_weights(
-        self, value: Any, key: str, n: int, links: list[tuple[int, ...]]
-    ) -> dict[tuple[int, int], FloatArray]:
-        if not isinstance(value, Mapping):
-            w = self.weight(value, key, n, definite=False)
-            return {(i, j): w for i, j in links}
-        per_link: dict[tuple[int, int], FloatArray] = {}
-        for name, v in value.items():
-            if name == "default":
-                continue
-            parts = str(name).split(",")
-            if len(parts) != 2 or not all(_INDEX.fullmatch(p.strip()) for p in parts):
-                raise self.fail(f"{key}.{name}", 'expected a link key "i,j" or `default`')
-            link = (int(parts[0]), int(parts[1]))
-            if link not in links:
-                raise self.fail(
-                    f"{key}.{name}",
-                    f"agent {link[0]} never receives from agent {link[1]} in this network",
-                )
-            per_link[link] = self.weight(v, f"{key}.{name}", n, definite=False)
-        default = (
-            self.weight(value["default"], f"{key}.default", n, definite=False)
-            if "default" in value
-            else None
-        )
-        for i, j in links:
-            if (i, j) not in per_link:
-                if default is None:
-                    raise self.fail(key, f'no weight for link "{i},{j}" and no `default`')
-                per_link[(i, j)] = default
-        return per_link
