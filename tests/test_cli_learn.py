@@ -230,3 +230,63 @@ def test_an_unknown_agent_without_a_policy_cannot_learn(files, tmp_path, capsys)
     problem.write_text(UNKNOWN.replace('policy = ["-3*p - 2*v"]\n', ""))
     status = main(["pi", str(problem), "--data", str(rec), "--out", str(tmp_path / "o")])
     assert status == 2 and "agents.policy: give every agent" in capsys.readouterr().err
+
+
+CONVERSE_UNKNOWN = """
+[network]
+matrices = [[[1]]]
+leader = [1.0]
+
+[[agents]]
+state = ["x1", "x2"]
+input = ["u"]
+model = "unknown"
+policy = ["-3*x2"]
+multipliers = ["cos(2*x1)"]
+
+[cost]
+Q = 1.0
+R = 1.0
+"""
+
+
+def test_the_converse_hjb_agent_from_the_command_line(tmp_path, capsys):
+    """Model-free from a problem file: the multiplier makes g(x)^T grad V representable, and
+    the learned value is V* = x1^2/2 + x2^2."""
+    from scipy.integrate import solve_ivp
+
+    from optcoord.model.records import Record
+
+    def g(x):
+        return np.cos(2 * x[0]) + 2
+
+    rng = np.random.default_rng(4)
+    freq, phase = rng.uniform(0.5, 15.0, 10), rng.uniform(0, 2 * np.pi, 10)
+
+    def u_of(t, x):
+        return -3.0 * x[1] + 0.4 * np.sin(freq * t + phase).sum()
+
+    def rhs(t, x):
+        return [-x[0] + x[1], -0.5 * x[0] - 0.5 * x[1] * (1 - g(x) ** 2) + g(x) * u_of(t, x)]
+
+    t = np.arange(0.0, 8.0 + 5e-4, 1e-3)
+    sol = solve_ivp(rhs, (0, t[-1]), [0.8, -0.6], t_eval=t, rtol=1e-12, atol=1e-12)
+    u = np.array([u_of(s, x) for s, x in zip(t, sol.y.T, strict=True)])
+    rec = tmp_path / "converse.npz"
+    write_record(rec, Record.from_arrays(t, sol.y.T[:, None, :], u[:, None, None]))
+    problem = tmp_path / "converse.toml"
+    problem.write_text(CONVERSE_UNKNOWN)
+    out = tmp_path / "learned"
+    argv = ["pi", str(problem), "--data", str(rec), "--quadrature", "simpson", "--out", str(out)]
+    assert main(argv) == 0, capsys.readouterr()
+    agent = json.loads((out / "pi.json").read_text())["agents"][0]
+    np.testing.assert_allclose(agent["theta"], [0.5, 0.0, 1.0], atol=1e-6)
+    assert "x0_1*cos(2*x0_0)" in agent["policy_features"]
+
+
+def test_a_multiplier_is_an_expression_of_the_agents_own_names(tmp_path, capsys):
+    problem = tmp_path / "bad.toml"
+    problem.write_text(CONVERSE_UNKNOWN.replace('"cos(2*x1)"', '"cos(2*y)"'))
+    assert main(["check", "completeness", str(problem)]) == 2
+    err = capsys.readouterr().err
+    assert "agents[0].multipliers[0]" in err and "y" in err

@@ -167,8 +167,10 @@ def test_the_converse_hjb_agent_learns_its_known_value_from_data():
     ocp = NetworkOCP.build([agent], [[1]], q=1.0, r=1.0, pinning=[1.0], leader=[0.0, 0.0])
     basis = make_basis("quadratic", 0, [], 2, pinned=1.0)
     x1 = sympy.Symbol("x0_0", real=True)
-    settings = OffPolicySettings(quadrature="simpson", multipliers=(sympy.cos(2 * x1),))
-    result = off_policy_iteration(rec, ocp, [basis], [lambda s: -3.0 * s[:, [1]]], settings)
+    settings = OffPolicySettings(quadrature="simpson")
+    result = off_policy_iteration(
+        rec, ocp, [basis], [lambda s: -3.0 * s[:, [1]]], settings, multipliers=[[sympy.cos(2 * x1)]]
+    )
     assert result.success, result.message
     np.testing.assert_allclose(result.theta[0], [0.5, 0.0, 1.0], atol=1e-6)
     features = [str(f) for f in result.features[0]]
@@ -182,9 +184,9 @@ def test_the_converse_hjb_agent_learns_its_known_value_from_data():
 def test_a_multiplier_outside_the_basis_is_refused():
     ocp, basis = one_agent_problem()
     rec = record_of(A, [B], [K0], [1.0, -1.0], horizon=1.0)
-    stray = OffPolicySettings(multipliers=(sympy.Symbol("y", real=True),))
+    stray = [[sympy.Symbol("y", real=True)]]
     with pytest.raises(ValueError, match="multipliers: y is not a state of agent 0"):
-        off_policy_iteration(rec, ocp, [basis], [linear_policy(K0)], stray)
+        off_policy_iteration(rec, ocp, [basis], [linear_policy(K0)], multipliers=stray)
 
 
 def coupled_riccati_nash(a, blocks, weights, r, k0, sweeps=200):

@@ -46,7 +46,19 @@ SCHEMA: dict[str, frozenset[str]] = {
     ),
     "leader_signal": frozenset({"x0"}),
     "agents": frozenset(
-        {"preset", "params", "state", "input", "f", "g", "model", "initial", "policy", "count"}
+        {
+            "preset",
+            "params",
+            "state",
+            "input",
+            "f",
+            "g",
+            "model",
+            "initial",
+            "policy",
+            "multipliers",
+            "count",
+        }
     ),
     "cost": frozenset({"Q", "R"}),
     "gains": frozenset(
@@ -106,8 +118,9 @@ class _Reader(CostReader):
         agents: tuple[AgentModel, ...] = ()
         initial: FloatArray | None = None
         policies: tuple[tuple[Expression, ...] | None, ...] = ()
+        multipliers: tuple[tuple[Expression, ...], ...] = ()
         if "agents" in top:
-            agents, initial, policies = self.agents(top["agents"], n_agents)
+            agents, initial, policies, multipliers = self.agents(top["agents"], n_agents)
         leader_signal = None
         if "leader_signal" in top:
             n_states = agents[0].n_states if agents else None
@@ -125,6 +138,7 @@ class _Reader(CostReader):
             agents=agents,
             initial=initial,
             policies=policies,
+            multipliers=multipliers,
             cost=cost,
             pinning=pinning_gains,
             leader_signal=leader_signal,
@@ -272,13 +286,14 @@ class _Reader(CostReader):
 
     def agents(
         self, value: Any, n_agents: int
-    ) -> tuple[tuple[AgentModel, ...], FloatArray | None, tuple[Any, ...]]:
+    ) -> tuple[tuple[AgentModel, ...], FloatArray | None, tuple[Any, ...], tuple[Any, ...]]:
         tables = [value] if isinstance(value, Mapping) else value
         if not isinstance(tables, list) or not tables:
             raise self.fail("agents", "expected one [[agents]] table per agent (or with count)")
         models: list[AgentModel] = []
         initial: list[FloatArray | None] = []
         policies: list[tuple[Expression, ...] | None] = []
+        multipliers: list[tuple[Expression, ...]] = []
         for a, raw in enumerate(tables):
             key = f"agents[{a}]"
             entry = self.table(raw, key, "agents")
@@ -297,6 +312,18 @@ class _Reader(CostReader):
                 else None
             )
             policies += [policy] * count
+            extra = entry.get("multipliers", [])
+            if not isinstance(extra, list):
+                raise self.fail(
+                    f"{key}.multipliers", f"expected a list of strings, got {kind(extra)}"
+                )
+            texts = self.strings(extra, f"{key}.multipliers", len(extra))
+            multipliers += [
+                tuple(
+                    self.policy_expression(t, f"{key}.multipliers[{k}]", model, n_agents)
+                    for k, t in enumerate(texts)
+                )
+            ] * count
         if len(models) != n_agents:
             raise self.fail(
                 "agents",
@@ -315,7 +342,7 @@ class _Reader(CostReader):
                 "agents", f"give `initial` for every agent or for none (agent {i} has none)"
             )
         states = np.vstack(given) if given else None
-        return tuple(models), states, tuple(policies)
+        return tuple(models), states, tuple(policies), tuple(multipliers)
 
     def agent_model(self, entry: Mapping[str, Any], key: str) -> AgentModel:
         custom = [k for k in ("state", "input", "f", "g", "model") if k in entry]
@@ -389,12 +416,17 @@ class _Reader(CostReader):
         self, value: Any, key: str, model: AgentModel, n_agents: int
     ) -> tuple[Expression, ...]:
         texts = self.strings(value, key, model.n_inputs)
-        allowed = frozenset(model.state) | frozenset(model.params)
         return tuple(
-            self.expression(
-                t, f"{key}[{i}]", allowed, indexable=frozenset(model.state), max_index=n_agents
-            )
-            for i, t in enumerate(texts)
+            self.policy_expression(t, f"{key}[{i}]", model, n_agents) for i, t in enumerate(texts)
+        )
+
+    def policy_expression(
+        self, text: str, key: str, model: AgentModel, n_agents: int
+    ) -> Expression:
+        """An expression in the agent's own state names and params; ``name[j]`` is agent j's."""
+        allowed = frozenset(model.state) | frozenset(model.params)
+        return self.expression(
+            text, key, allowed, indexable=frozenset(model.state), max_index=n_agents
         )
 
     def leader_signal(self, value: Any, n_states: int | None) -> tuple[Expression, ...]:

@@ -77,8 +77,23 @@ def learn_from_record(
         if policies is None:
             raise SpecError(problem.source, "agents.policy", f"no admissible policy: {origin}")
     initial = [_numeric(f) for f in policies]
-    result = off_policy_iteration(record, ocp, bases, initial, s)
+    extra = [_in_basis_symbols(problem, i) for i in range(ocp.n_agents)]
+    result = off_policy_iteration(record, ocp, bases, initial, s, multipliers=extra)
     return result, origin
+
+
+def _in_basis_symbols(problem: MultiagentProblem, i: int) -> list[sympy.Expr]:
+    """Agent i's ``multipliers`` in the symbols of the bases: its own state names are
+    ``x{i}_{k}``, ``name[j]`` is ``x{j}_{k}``."""
+    if not problem.multipliers or not problem.multipliers[i]:
+        return []
+    agent = problem.agents[i]
+    table: dict[str, Any] = {k: sympy.Float(v) for k, v in agent.params.items()}
+    for k, name in enumerate(agent.state):
+        table[name] = sympy.Symbol(f"x{i}_{k}", real=True)
+        for j in range(problem.n_agents):
+            table[f"{name}[{j}]"] = sympy.Symbol(f"x{j}_{k}", real=True)
+    return [e.to_sympy(table) for e in problem.multipliers[i]]
 
 
 def _numeric(policy: ca.Function) -> Any:

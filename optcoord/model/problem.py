@@ -54,6 +54,9 @@ class MultiagentProblem:
         Initial states, when the agents give them.
     policies : tuple of (tuple of Expression or None)
         Optional initial feedback policy per agent.
+    multipliers : tuple of (tuple of Expression)
+        Per agent, the functions h(x) that learning from a record multiplies its policy
+        features by (for an input matrix that depends on the state); empty when none.
     cost : Cost or None
     pinning : (N,) ndarray or None
         ``b_i0 >= 0``: which agents see the leader, and how strongly.
@@ -71,6 +74,7 @@ class MultiagentProblem:
     agents: tuple[AgentModel, ...] = ()
     initial: FloatArray | None = None
     policies: tuple[tuple[Expression, ...] | None, ...] = ()
+    multipliers: tuple[tuple[Expression, ...], ...] = ()
     cost: Cost | None = None
     pinning: FloatArray | None = None
     leader_signal: tuple[Expression, ...] | None = None

@@ -69,12 +69,6 @@ class OffPolicySettings:
         Largest relative residual ``|A w - b| / |b|`` of a converged evaluation.
     rank_tolerance : float
         Singular values below this fraction of the largest count as zero.
-    multipliers : tuple of sympy.Expr
-        For an input matrix g that depends on the state: functions h(x) in the basis's
-        symbols (``sympy.Symbol("x0_0", real=True)``, ...); psi then also holds every
-        monomial times every h, so ``g^T dV/dx`` is representable (the converse-HJB agent's
-        ``g = (0, cos(2 x1) + 2)`` needs ``cos(2 x1)``).  Expressions, never strings: nothing
-        is parsed or evaluated.
     """
 
     samples_per_interval: int = 10
@@ -83,7 +77,6 @@ class OffPolicySettings:
     max_iterations: int = 30
     evaluation_tolerance: float = 1e-3
     rank_tolerance: float = 1e-10
-    multipliers: tuple[sympy.Expr, ...] = ()
 
     def __post_init__(self) -> None:
         if self.samples_per_interval < 1:
@@ -132,6 +125,8 @@ def off_policy_iteration(
     bases: Sequence[Basis],
     initial: Sequence[Policy],
     settings: OffPolicySettings | None = None,
+    *,
+    multipliers: Sequence[Sequence[sympy.Expr]] = (),
 ) -> OffPolicyResult:
     """Learn V_i and mu_i of every agent from ``record`` (module docstring).
 
@@ -146,6 +141,12 @@ def off_policy_iteration(
     initial : sequence of callables
         The initial target policy of each agent on stacked states (T, N n) -> (T, m_i); it
         should be admissible (the learner cannot check that without a model).
+    multipliers : sequence of sequences of sympy.Expr, optional
+        Per agent (or empty for none), functions h(x) in its basis's symbols
+        (``sympy.Symbol("x0_0", real=True)``, ...) for an input matrix g that depends on the
+        state: psi_i then also holds every monomial times every h, so ``g^T dV/dx`` is
+        representable (the converse-HJB agent's ``g = (0, cos(2 x1) + 2)`` needs
+        ``cos(2 x1)``).  Expressions, never strings: nothing is parsed or evaluated here.
     """
     # Long on purpose: the iteration reads as the algorithm - evaluate every agent on the same
     # intervals, diagnose, improve all at once, stop.
@@ -163,7 +164,10 @@ def off_policy_iteration(
     edges = _interval_edges(record, s.samples_per_interval)
     if edges[0].size == 0:
         raise DimensionError("record: no interval of samples_per_interval samples")
-    pieces = [_Agent(i, ocp, bases[i], record, states, edges, s) for i in range(n_agents)]
+    if multipliers and len(multipliers) != n_agents:
+        raise DimensionError(f"multipliers: expected one sequence per agent ({n_agents})")
+    extra = [tuple(multipliers[i]) if multipliers else () for i in range(n_agents)]
+    pieces = [_Agent(i, ocp, bases[i], record, states, edges, s, extra[i]) for i in range(n_agents)]
     mu = np.stack(
         [np.asarray(initial[i](states), dtype=np.float64) for i in range(n_agents)], axis=1
     )
@@ -248,6 +252,7 @@ class _Agent:
         states: FloatArray,
         edges: tuple[NDArray[np.intp], NDArray[np.intp]],
         settings: OffPolicySettings,
+        multipliers: tuple[sympy.Expr, ...],
     ) -> None:
         self.i, self.ocp, self.rule = i, ocp, settings.quadrature
         self.t, self.edges = record.t, edges
@@ -266,15 +271,13 @@ class _Agent:
         local = states[:, columns]
         self.phi = _columns(phi(*local.T), local.shape[0])
         self.symbolic = _features(exprs, own)
-        stray = {str(v) for h in settings.multipliers for v in h.free_symbols} - {
-            str(v) for v in own
-        }
+        stray = {str(v) for h in multipliers for v in h.free_symbols} - {str(v) for v in own}
         if stray:
             raise DimensionError(
                 f"multipliers: {sorted(stray)[0]} is not a state of agent {i}'s basis "
                 f"(its symbols: {', '.join(str(v) for v in own)})"
             )
-        self.symbolic += [sympy.expand(f * h) for h in settings.multipliers for f in self.symbolic]
+        self.symbolic += [sympy.expand(f * h) for h in multipliers for f in self.symbolic]
         psi = sympy.lambdify(own, self.symbolic, "numpy")
         self.features = _columns(psi(*local.T), local.shape[0])
         self.states = states
