@@ -226,10 +226,16 @@ def _pi_from_record(args: argparse.Namespace, problem: Any) -> int:
     from optcoord.jobs.learn import learn_and_write
 
     result, origin = learn_and_write(
-        problem, args.data, args.out, basis=args.basis, rule=args.quadrature, per=args.interval
+        problem,
+        args.data,
+        args.out,
+        basis=args.basis,
+        rule=args.quadrature,
+        per=args.interval,
+        algorithm=args.algorithm,
     )
     print(f"{result.status.upper()}: {result.message}")
-    print(f"learned off-policy from {args.data}; initial target policy: {origin}")
+    print(f"learned {args.algorithm} from {args.data}; policy: {origin}")
     for i, theta in enumerate(result.theta):
         print(f"  agent {i}: theta = {np.array2string(theta, precision=6)}")
     print(f"wrote {args.out}/pi.json")

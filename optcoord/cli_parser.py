@@ -106,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pi.add_argument("--quadrature", choices=QUADRATURES, default="trapezoid", help="with --data")
     pi.add_argument("--interval", type=int, default=10, metavar="S", help="samples per interval")
+    pi.add_argument("--algorithm", choices=("off-policy", "on-policy"), default="off-policy")
     add_out(pi, "output directory")
 
     rec = commands.add_parser("record", help="simulate the agents into a record (docs/records.md)")

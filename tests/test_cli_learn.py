@@ -290,3 +290,29 @@ def test_a_multiplier_is_an_expression_of_the_agents_own_names(tmp_path, capsys)
     assert main(["check", "completeness", str(problem)]) == 2
     err = capsys.readouterr().err
     assert "agents[0].multipliers[0]" in err and "y" in err
+
+
+def test_on_policy_evaluation_of_an_unprobed_record_from_the_command_line(files, tmp_path, capsys):
+    """`--algorithm on-policy` on a record made by the file's own policy (no probing): the
+    value of u = -3 p - 2 v (a Lyapunov equation) and its improvement; a probed record is
+    `not_on_policy`, exit 1."""
+    problem, _ = files
+    rec = tmp_path / "onpolicy.npz"
+    argv = ["record", str(problem), "--out", str(rec), "--noise", "0", "--episodes", "3"]
+    assert main([*argv, "--horizon", "4", "--dt", "0.001", "--seed", "2"]) == 0
+    out = tmp_path / "evaluated"
+    argv = ["pi", str(problem), "--data", str(rec), "--algorithm", "on-policy"]
+    assert main([*argv, "--quadrature", "simpson", "--out", str(out)]) == 0
+    info = json.loads((out / "pi.json").read_text())
+    a, b, k = np.array([[0.0, 1.0], [1.0, -1.0]]), np.array([[0.0], [1.0]]), np.array([[3.0, 2.0]])
+    p = control.lyap((a - b @ k).T, np.eye(2) + k.T @ k)
+    agent = info["agents"][0]
+    assert info["algorithm"] == "on-policy" and info["status"] == "evaluated"
+    np.testing.assert_allclose(agent["theta"], [p[0, 0], 2 * p[0, 1], p[1, 1]], rtol=1e-6)
+    assert len(agent["improved_policy"]) == 1
+    probed = tmp_path / "probed.npz"
+    assert main(["record", str(problem), "--out", str(probed), "--horizon", "2"]) == 0
+    capsys.readouterr()
+    argv = ["pi", str(problem), "--data", str(probed), "--algorithm", "on-policy"]
+    assert main([*argv, "--out", str(tmp_path / "o2")]) == 1
+    assert capsys.readouterr().out.startswith("NOT_ON_POLICY: agent 0: the record was not made")

@@ -8,6 +8,7 @@ the default admissible one, as ``optcoord pi`` does).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -21,9 +22,10 @@ from optcoord.io.records import read_record
 from optcoord.io.staged_output import staged_directory, write_json
 from optcoord.model.problem import MultiagentProblem
 from optcoord.optimal.admissibility import default_policies
-from optcoord.optimal.bases import BASES, make_basis
+from optcoord.optimal.bases import BASES, Basis, make_basis
 from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.off_policy import OffPolicyResult, OffPolicySettings, off_policy_iteration
+from optcoord.optimal.record_evaluation import OnPolicyResult, evaluate_on_policy
 
 __all__ = ["learn_and_write", "learn_from_record", "learning_summary", "write_learning"]
 
@@ -155,14 +157,87 @@ def learn_and_write(
     basis: str,
     rule: str,
     per: int,
-) -> tuple[OffPolicyResult, str]:
-    """``optcoord pi FILE --data REC``: learn, then write pi.json; the settings checked first."""
+    algorithm: str = "off-policy",
+) -> tuple[OffPolicyResult | OnPolicyResult, str]:
+    """``optcoord pi FILE --data REC [--algorithm]``: learn, then write pi.json; the settings
+    checked first."""
     try:
         settings = OffPolicySettings(samples_per_interval=per, quadrature=rule)
     except ValueError as exc:
         raise SpecError("command line", "--interval", str(exc)) from exc
-    result, origin = learn_from_record(problem, record_path, basis=basis, settings=settings)
+    if algorithm == "on-policy":
+        result, origin, bases = evaluate_record(
+            problem, record_path, basis=basis, settings=settings
+        )
+        write_learning(
+            out_dir,
+            evaluation_summary(result, bases, record=record_path, origin=origin, settings=settings),
+        )
+        return result, origin
+    learned, origin = learn_from_record(problem, record_path, basis=basis, settings=settings)
     write_learning(
-        out_dir, learning_summary(result, record=record_path, origin=origin, settings=settings)
+        out_dir, learning_summary(learned, record=record_path, origin=origin, settings=settings)
     )
-    return result, origin
+    return learned, origin
+
+
+def evaluate_record(
+    problem: MultiagentProblem,
+    record_path: str | Path,
+    *,
+    basis: str,
+    settings: OffPolicySettings,
+) -> tuple[OnPolicyResult, str, list[Basis]]:
+    """On-policy evaluation (Algorithm 1's step) of the policy that made the record; g from
+    the problem file (f is not read)."""
+    problem.require_models("on-policy evaluation (the improvement (39) needs g)")
+    limits.require("dense_agents", problem.n_agents, "agents for policy iteration")
+    ocp = NetworkOCP.from_problem(problem)
+    record = read_record(record_path)
+    bases = [
+        make_basis(basis, i, ocp.neighbours(i), ocp.n_states, pinned=float(ocp.pinning[i]))
+        for i in range(ocp.n_agents)
+    ]
+    policies = ocp.policy_functions(problem)
+    origin = "the problem file's `policy`"
+    if policies is None:
+        policies, origin = default_policies(ocp)
+        if policies is None:
+            raise SpecError(problem.source, "agents.policy", f"no admissible policy: {origin}")
+    numeric = [_numeric(f) for f in policies]
+    return evaluate_on_policy(record, ocp, bases, numeric, settings), origin, bases
+
+
+def evaluation_summary(
+    result: OnPolicyResult,
+    bases: Sequence[Basis],
+    *,
+    record: str,
+    origin: str,
+    settings: OffPolicySettings,
+) -> dict[str, Any]:
+    """pi.json of an on-policy evaluation (docs/pi-json.md, "from a record")."""
+    return {
+        "status": result.status,
+        "success": result.success,
+        "message": result.message,
+        "method": "data",
+        "algorithm": "on-policy",
+        "record": record,
+        "quadrature": settings.quadrature,
+        "samples_per_interval": settings.samples_per_interval,
+        "initial_policy": origin,
+        "iterations": 1,
+        "agents": [
+            {
+                "agent": b.agent,
+                "basis_name": b.name,
+                "variables": [list(v) for v in b.variables],
+                "basis": b.strings(),
+                "theta": result.theta[i].tolist(),
+                "improved_policy": [sympy.sstr(e) for e in result.improved[i]],
+            }
+            for i, b in enumerate(bases)
+        ],
+        "history": [{"iteration": 1, "agents": list(result.diagnostics)}],
+    }

@@ -43,7 +43,14 @@ from optcoord.optimal.bases import Basis
 from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.quadrature import QUADRATURES, integrals_between
 
-__all__ = ["STATUSES", "OffPolicyResult", "OffPolicySettings", "off_policy_iteration"]
+__all__ = [
+    "STATUSES",
+    "OffPolicyResult",
+    "OffPolicySettings",
+    "RecordRegression",
+    "interval_edges",
+    "off_policy_iteration",
+]
 
 FloatArray = NDArray[np.float64]
 Policy = Callable[[FloatArray], FloatArray]
@@ -161,13 +168,16 @@ def off_policy_iteration(
         min_samples=s.samples_per_interval + 1,
     )
     states = record.x.reshape(record.t.size, n_agents * n)
-    edges = _interval_edges(record, s.samples_per_interval)
+    edges = interval_edges(record, s.samples_per_interval)
     if edges[0].size == 0:
         raise DimensionError("record: no interval of samples_per_interval samples")
     if multipliers and len(multipliers) != n_agents:
         raise DimensionError(f"multipliers: expected one sequence per agent ({n_agents})")
     extra = [tuple(multipliers[i]) if multipliers else () for i in range(n_agents)]
-    pieces = [_Agent(i, ocp, bases[i], record, states, edges, s, extra[i]) for i in range(n_agents)]
+    pieces = [
+        RecordRegression(i, ocp, bases[i], record, states, edges, s, extra[i])
+        for i in range(n_agents)
+    ]
     mu = np.stack(
         [np.asarray(initial[i](states), dtype=np.float64) for i in range(n_agents)], axis=1
     )
@@ -230,8 +240,9 @@ def off_policy_iteration(
     )
 
 
-def _interval_edges(record: Record, per: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Start and end sample indices of the intervals of ``per`` steps, within episodes."""
+def interval_edges(record: Record, per: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Start and end sample indices of the record's intervals of ``per`` steps, each within
+    one episode (a trailing part shorter than ``per`` is not used)."""
     starts, ends = [], []
     for part in record.episodes():
         first = np.arange(part.start, part.stop - per, per)
@@ -240,8 +251,11 @@ def _interval_edges(record: Record, per: int) -> tuple[NDArray[np.intp], NDArray
     return np.concatenate(starts).astype(np.intp), np.concatenate(ends).astype(np.intp)
 
 
-class _Agent:
-    """One agent's regression: basis values, features psi_i and cost terms on the record."""
+class RecordRegression:
+    """One agent's terms on a record: the basis at every sample (``phi``), the policy
+    features ``psi_i`` (``features``, ``symbolic``), the interval ends, and the running cost
+    (22); shared by the off-policy iteration and the on-policy evaluation
+    (:mod:`optcoord.optimal.record_evaluation`)."""
 
     def __init__(
         self,
@@ -267,6 +281,7 @@ class _Agent:
         columns = [a * n + k for _, a, k in basis.variables if a >= 0]
         self.group = sorted({a for _, a, _ in basis.variables if a >= 0})
         exprs = [e.subs(leader) for e in basis.expressions]
+        self.own, self.expressions = own, exprs  # the basis's state symbols, Phi_i in them
         phi = sympy.lambdify(own, exprs, "numpy")
         local = states[:, columns]
         self.phi = _columns(phi(*local.T), local.shape[0])
@@ -288,7 +303,7 @@ class _Agent:
         """Solve agent i's interval equations under the joint target policy ``mu`` (T, N, m)."""
         start, end = self.edges
         integrand = [np.einsum("tm,tp->tmp", u[:, k] - mu[:, k], self.features) for k in self.group]
-        cost = self._running_cost(mu[:, self.i])
+        cost = self.running_cost(mu[:, self.i])
         rows = [self.phi[end] - self.phi[start]]
         for block in integrand:
             flat = block.reshape(block.shape[0], -1)
@@ -324,7 +339,7 @@ class _Agent:
         gain = -0.5 * np.linalg.solve(self.ocp.r[self.i], w_own)
         return np.asarray(self.features @ gain.T, dtype=np.float64)
 
-    def _running_cost(self, mu_i: FloatArray) -> FloatArray:
+    def running_cost(self, mu_i: FloatArray) -> FloatArray:
         """``r_i(x, mu_i)`` of report (22) at every sample."""
         ocp, n, i = self.ocp, self.ocp.n_states, self.i
         x = self.states.reshape(self.states.shape[0], -1, n)
