@@ -254,9 +254,15 @@ def _optimality(args: argparse.Namespace) -> int:
         print(f"  compared iterate {done}/{total}", file=sys.stderr)
 
     result, comparison, ocp, x0 = run_optimality(
-        problem, method=args.method, basis=args.basis, progress=progress
+        problem,
+        method=args.method,
+        basis=args.basis,
+        progress=progress,
+        data=args.data,
+        quadrature=args.quadrature,
     )
-    print(f"policy iteration: {result.status.upper()}: {result.message}")
+    what = "learning from the record" if args.data else "policy iteration"
+    print(f"{what}: {result.status.upper()}: {result.message}")
     if comparison is None:
         write_pi(args.out, result, method=args.method, origin="")
         print(f"no iterates to compare; wrote {args.out}/pi.json")

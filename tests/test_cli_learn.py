@@ -316,3 +316,25 @@ def test_on_policy_evaluation_of_an_unprobed_record_from_the_command_line(files,
     argv = ["pi", str(problem), "--data", str(probed), "--algorithm", "on-policy"]
     assert main([*argv, "--out", str(tmp_path / "o2")]) == 1
     assert capsys.readouterr().out.startswith("NOT_ON_POLICY: agent 0: the record was not made")
+
+
+def test_optimality_compares_the_learned_policy_with_the_best_response(files, tmp_path, capsys):
+    """The issue's "through `optimality`": the policy learned from a record against the
+    best response of the model (collocation / Riccati) - an epsilon-Nash gap of zero."""
+    problem, rec = files
+    problem.write_text(PROBLEM.replace("[cost]", "initial = [1.0, -1.0]\n[cost]"))
+    out = tmp_path / "report"
+    assert main(["optimality", str(problem), "--data", str(rec), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith("learning from the record: CONVERGED")
+    report = json.loads((out / "report.json").read_text())
+    assert report["nash_gap"]["holds"] and report["nash_gap"]["margin"] > 0
+    assert abs(report["nash_gap"]["witness"]["largest_gap"]) < 1e-6
+
+
+def test_optimality_of_a_record_needs_the_model(files, tmp_path, capsys):
+    _, rec = files
+    problem = tmp_path / "unknown.toml"
+    problem.write_text(UNKNOWN.replace("[cost]", "initial = [1.0, -1.0]\n[cost]"))
+    status = main(["optimality", str(problem), "--data", str(rec), "--out", str(tmp_path / "o")])
+    assert status == 2 and "agents[0].model" in capsys.readouterr().err

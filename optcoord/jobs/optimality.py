@@ -16,13 +16,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from optcoord.errors import SpecError
+from optcoord.jobs.learn import learn_from_record
 from optcoord.jobs.pi import run_pi
 from optcoord.model.problem import MultiagentProblem
 from optcoord.optimal.bases import Basis
 from optcoord.optimal.collocation import CollocationSettings
 from optcoord.optimal.lq_oracles import LQNetwork, linear_network
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.policy_iteration import PIResult
+from optcoord.optimal.off_policy import OffPolicyResult, OffPolicySettings
+from optcoord.optimal.policy_iteration import IterationRecord, PIResult
 from optcoord.optimal.references import basis_data, problem_data, reference_rows
 from verify.optimality import OptimalityComparison
 from verify.optimality import compare_iterates as verify_iterates
@@ -74,18 +76,55 @@ def compare_iterates(
     )
 
 
+def as_pi_result(learned: OffPolicyResult) -> PIResult:
+    """An off-policy learning run in the form the optimality report reads: its iterates'
+    weights, with ranks, conditions and residuals from its diagnostics."""
+    records = tuple(
+        IterationRecord(
+            theta=tuple(np.asarray(t, dtype=np.float64) for t in h["theta"]),
+            rank=tuple(int(d["rank"]) for d in h["agents"]),
+            condition=tuple(float(d["condition"]) for d in h["agents"]),
+            residual_norm=tuple(float(d["residual"]) for d in h["agents"]),
+            probe_values=tuple(np.zeros(0) for _ in h["agents"]),
+            change=float(h["change"]),
+            relative_residual=tuple(float(d["residual"]) for d in h["agents"]),
+        )
+        for h in learned.history
+        if h.get("change") is not None
+    )
+    return PIResult(
+        learned.status,
+        learned.success,
+        learned.message,
+        learned.theta,
+        learned.iterations,
+        records,
+        learned.bases,
+    )
+
+
 def run_optimality(
     problem: MultiagentProblem,
     *,
     method: str = "model",
     basis: str = "quadratic",
     progress: Any = None,
+    data: str | None = None,
+    quadrature: str = "trapezoid",
 ) -> tuple[PIResult, Any, NetworkOCP, np.ndarray]:
-    """Policy iteration, then every iterate compared with the references of
-    :mod:`verify.optimality` from the problem's initial states."""
+    """Policy iteration - or, with ``data``, off-policy learning from that record - then every
+    iterate compared with the references of :mod:`verify.optimality` from the problem's
+    initial states (the references need the model: f and g)."""
     if problem.initial is None:
         raise SpecError(problem.source, "agents", "the optimality report needs `initial` states")
-    result, _ = run_pi(problem, method=method, basis=basis)
+    if data is not None:
+        problem.require_models("the comparison with the best response (collocation, Riccati)")
+        learned, _ = learn_from_record(
+            problem, data, basis=basis, settings=OffPolicySettings(quadrature=quadrature)
+        )
+        result = as_pi_result(learned)
+    else:
+        result, _ = run_pi(problem, method=method, basis=basis)
     ocp = NetworkOCP.from_problem(problem)
     x0 = np.asarray(problem.initial, dtype=np.float64).ravel()
     iterates = [rec.theta for rec in result.history]

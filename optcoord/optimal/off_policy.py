@@ -210,7 +210,14 @@ def off_policy_iteration(
             weights[i] = solved[1]
         change = max(float(np.sum((a - b) ** 2)) for a, b in zip(new_theta, theta, strict=True))
         theta = new_theta
-        history.append({"iteration": iteration, "change": change, "agents": diagnostics})
+        history.append(
+            {
+                "iteration": iteration,
+                "change": change,
+                "theta": [t.tolist() for t in theta],
+                "agents": diagnostics,
+            }
+        )
         mu = np.stack([piece.improved(weights[i]) for i, piece in enumerate(pieces)], axis=1)
         if iteration > 1 and change <= s.epsilon:
             worst = max(d["residual"] for d in diagnostics)
