@@ -233,6 +233,7 @@ def _pi_from_record(args: argparse.Namespace, problem: Any) -> int:
         rule=args.quadrature,
         per=args.interval,
         algorithm=args.algorithm,
+        gamma=args.gamma,
     )
     print(f"{result.status.upper()}: {result.message}")
     print(f"learned {args.algorithm} from {args.data}; policy: {origin}")

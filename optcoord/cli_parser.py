@@ -106,7 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pi.add_argument("--quadrature", choices=QUADRATURES, default="trapezoid", help="with --data")
     pi.add_argument("--interval", type=int, default=10, metavar="S", help="samples per interval")
-    pi.add_argument("--algorithm", choices=("off-policy", "on-policy"), default="off-policy")
+    pi.add_argument(
+        "--algorithm", choices=("off-policy", "on-policy", "q-learning"), default="off-policy"
+    )
+    pi.add_argument("--gamma", type=float, default=0.98, help="discount (q-learning)")
     add_out(pi, "output directory")
 
     rec = commands.add_parser("record", help="simulate the agents into a record (docs/records.md)")

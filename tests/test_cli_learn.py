@@ -338,3 +338,46 @@ def test_optimality_of_a_record_needs_the_model(files, tmp_path, capsys):
     problem.write_text(UNKNOWN.replace("[cost]", "initial = [1.0, -1.0]\n[cost]"))
     status = main(["optimality", str(problem), "--data", str(rec), "--out", str(tmp_path / "o")])
     assert status == 2 and "agents[0].model" in capsys.readouterr().err
+
+
+Q_PROBLEM = """
+[network]
+matrices = [[[1]]]
+leader = [1.0]
+
+[[agents]]
+state = ["p", "v"]
+input = ["u"]
+model = "unknown"
+policy = ["-2*p - 3*v"]
+
+[cost]
+Q = 1.0
+R = 0.5
+"""
+
+
+def test_q_learning_from_a_log_file_gives_the_discounted_dare_gain(tmp_path, capsys):
+    """`pi --data LOG --algorithm q-learning`: a CSV log of steps of x+ = A x + B u (made here)
+    and a problem file without the model give the discounted DARE gain of python-control."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_q_from_record import GAMMA, discounted_best_response, log
+
+    a, b = np.array([[1.0, 0.1], [0.0, 1.02]]), np.array([[0.0], [0.1]])
+    rec = tmp_path / "log.csv"
+    write_record(rec, log(a, [b], np.array([[2.0, 3.0]])))
+    problem = tmp_path / "q.toml"
+    problem.write_text(Q_PROBLEM)
+    out = tmp_path / "q"
+    argv = ["pi", str(problem), "--data", str(rec), "--algorithm", "q-learning"]
+    assert main([*argv, "--gamma", str(GAMMA), "--out", str(out)]) == 0
+    info = json.loads((out / "pi.json").read_text())
+    _, k = discounted_best_response(a, b, np.eye(2), 0.5 * np.eye(1))
+    assert info["algorithm"] == "q-learning" and info["status"] == "converged"
+    np.testing.assert_allclose(info["gain"], k, rtol=1e-8)
+    problem.write_text(Q_PROBLEM.replace('"-2*p - 3*v"', '"-2*p - 3*v**3"'))
+    status = main([*argv, "--out", str(tmp_path / "q2")])
+    assert status == 2 and "needs linear policies" in capsys.readouterr().err

@@ -25,6 +25,7 @@ from optcoord.optimal.admissibility import default_policies
 from optcoord.optimal.bases import BASES, Basis, make_basis
 from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.off_policy import OffPolicyResult, OffPolicySettings, off_policy_iteration
+from optcoord.optimal.q_from_record import QRecordResult, q_iteration_from_record
 from optcoord.optimal.record_evaluation import OnPolicyResult, evaluate_on_policy
 
 __all__ = ["learn_and_write", "learn_from_record", "learning_summary", "write_learning"]
@@ -158,13 +159,18 @@ def learn_and_write(
     rule: str,
     per: int,
     algorithm: str = "off-policy",
-) -> tuple[OffPolicyResult | OnPolicyResult, str]:
+    gamma: float = 0.98,
+) -> tuple[OffPolicyResult | OnPolicyResult | QRecordResult, str]:
     """``optcoord pi FILE --data REC [--algorithm]``: learn, then write pi.json; the settings
     checked first."""
     try:
         settings = OffPolicySettings(samples_per_interval=per, quadrature=rule)
     except ValueError as exc:
         raise SpecError("command line", "--interval", str(exc)) from exc
+    if algorithm == "q-learning":
+        q_result, origin = q_learn_record(problem, record_path, gamma=gamma)
+        write_learning(out_dir, q_summary(q_result, record=record_path, origin=origin, gamma=gamma))
+        return q_result, origin
     if algorithm == "on-policy":
         result, origin, bases = evaluate_record(
             problem, record_path, basis=basis, settings=settings
@@ -240,4 +246,57 @@ def evaluation_summary(
             for i, b in enumerate(bases)
         ],
         "history": [{"iteration": 1, "agents": list(result.diagnostics)}],
+    }
+
+
+def q_learn_record(
+    problem: MultiagentProblem, record_path: str | Path, *, gamma: float
+) -> tuple[QRecordResult, str]:
+    """Batch Q-policy iteration on a record of discrete-time steps, from the file's linear
+    initial policy ``u = -K X`` (its Jacobian, checked linear)."""
+    if not 0 < gamma <= 1:
+        raise SpecError("command line", "--gamma", f"expected a number in (0, 1], got {gamma}")
+    limits.require("dense_agents", problem.n_agents, "agents for Q-learning")
+    ocp = NetworkOCP.from_problem(problem)
+    policies = ocp.policy_functions(problem)
+    if policies is None:
+        raise SpecError(
+            problem.source, "agents.policy", "Q-learning needs every agent's linear `policy`"
+        )
+    width = ocp.n_agents * ocp.n_states
+    x = ca.SX.sym("X", width)
+    joint = ca.Function("u", [x], [ca.vertcat(*[p(x) for p in policies])])
+    gain = -np.asarray(ca.Function("k", [x], [ca.jacobian(joint(x), x)])(np.zeros(width)))
+    probe = np.random.default_rng(0).normal(size=(width, 5))
+    if np.abs(np.asarray(joint.map(5)(probe)) + gain @ probe).max() > 1e-9:
+        raise SpecError(
+            problem.source, "agents.policy", "Q-learning from a record needs linear policies"
+        )
+    record = read_record(record_path)
+    return q_iteration_from_record(record, ocp, gain, gamma=gamma), "the problem file's `policy`"
+
+
+def q_summary(result: QRecordResult, *, record: str, origin: str, gamma: float) -> dict[str, Any]:
+    """pi.json of Q-learning from a record (docs/pi-json.md, "from a record")."""
+    return {
+        "status": result.status,
+        "success": result.success,
+        "message": result.message,
+        "method": "data",
+        "algorithm": "q-learning",
+        "record": record,
+        "gamma": gamma,
+        "initial_policy": origin,
+        "iterations": result.iterations,
+        "gain": result.gain.tolist(),
+        "agents": [
+            {
+                "agent": i,
+                "variables": list(result.variables[i]),
+                "pairs": [list(p) for p in result.pairs[i]],
+                "theta": result.theta[i].tolist(),
+            }
+            for i in range(len(result.theta))
+        ],
+        "history": [{"iteration": k + 1, "change": c} for k, c in enumerate(result.history)],
     }
