@@ -243,3 +243,61 @@ def test_leader_following_heterogeneous_agents_learn_the_nash_equilibrium():
         gain = np.zeros(2)
         gain[order] = 0.5 * result.policy_weights[i][0]
         np.testing.assert_allclose(gain, gains[i][0], atol=1e-6)
+
+
+def test_the_published_diesel_engine_example_learns_the_riccati_gain():
+    """Jiang & Jiang (Automatica 2012), Sec. 5: the turbocharged diesel engine with exhaust
+    gas recirculation (six states, two inputs; A, B, Q = diag(1, 1, .1, .1, .1, .1), R = I as
+    in the paper), K0 = 0 (A is Hurwitz), probing by a hundred sinusoids up to 500 rad/s, two
+    seconds of data in intervals of 0.01 s.  The learned gain equals python-control's LQR gain
+    within 1e-3 relative.  The regression's condition number is about 4e10 (the engine's
+    states differ in scale by orders of magnitude), so the rank test needs a tolerance of
+    1e-14 here; with the default 1e-10 the run reports excitation_lost, as it should."""
+    a = np.array(
+        [
+            [-0.4125, -0.0248, 0.0741, 0.0089, 0, 0],
+            [101.5873, -7.2651, 2.7608, 2.8068, 0, 0],
+            [0.0704, 0.0085, -0.0741, -0.0089, 0, 0.0200],
+            [0.0878, 0.2672, 0, -0.3674, 0.0044, 0.3962],
+            [-1.8414, 0.0990, 0, 0, -0.0343, -0.0330],
+            [0, 0, 0, -359, 187.5364, -87.0316],
+        ]
+    )
+    b = np.array(
+        [[-0.0042, 0.0064], [-1.0360, 1.5849], [0.0042, 0], [0.1261, 0], [0, -0.0168], [0, 0]]
+    )
+    q, r = np.diag([1, 1, 0.1, 0.1, 0.1, 0.1]), np.eye(2)
+    rng = np.random.default_rng(0)
+    freq, phase = rng.uniform(-500, 500, (2, 100)), rng.uniform(0, 2 * np.pi, (2, 100))
+
+    def probe(t):
+        return 0.5 * np.sin(freq * t + phase).sum(axis=1)
+
+    t = np.arange(0.0, 2.0 + 5e-5, 1e-4)
+    sol = solve_ivp(
+        lambda s, x: a @ x + b @ probe(s),
+        (0, t[-1]),
+        [10, 2, 10, 2, -1, -2],
+        t_eval=t,
+        rtol=1e-11,
+        atol=1e-11,
+        method="Radau",
+    )
+    u = np.array([probe(s) for s in t])
+    rec = Record.from_arrays(t, sol.y.T[:, None, :], u[:, None, :])
+    agent = AgentModel.unknown([f"x{k}" for k in range(6)], ["u0", "u1"])
+    ocp = NetworkOCP.build([agent], [[1]], q=q, r=r, pinning=[1.0], leader=np.zeros(6), q_leader=q)
+    basis = make_basis("quadratic", 0, [], 6, pinned=1.0)
+    start = [lambda states: np.zeros((states.shape[0], 2))]
+    strict = off_policy_iteration(
+        rec, ocp, [basis], start, OffPolicySettings(quadrature="simpson", samples_per_interval=100)
+    )
+    assert strict.status == "excitation_lost"
+    settings = OffPolicySettings(
+        quadrature="simpson", samples_per_interval=100, rank_tolerance=1e-14
+    )
+    result = off_policy_iteration(rec, ocp, [basis], start, settings)
+    assert result.success, result.message
+    _, _, k = control.care(a, b, q, r)
+    gain = 0.5 * result.policy_weights[0]  # psi = (x0, ..., x5) in order
+    assert np.abs(gain - k).max() / np.abs(k).max() < 1e-3
