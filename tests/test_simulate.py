@@ -205,3 +205,26 @@ def test_a_delayed_link_back_is_not_on_the_undelayed_contact_surface():
     seq = SwitchingSequence([[[1, 1], [1, 1]]], 10.0, delay=[[0.0, 0.5], [0.0, 0.0]])
     tr = simulate_event_driven(seq, [0.0, 1.0], fixed([[0, 1.0], [1.0, 0]]), horizon=0.75)
     np.testing.assert_allclose(tr.at([0.5, 0.6, 0.75])[:, :, 0], [[0.5] * 2, [0.6] * 2, [0.75] * 2])
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known defect (found 2026-12-15, not fixed): with vector states and the report "
+    "objective, a sliding contact group at the maximum of one coordinate - agents tied there, "
+    "one in case 1 with its equal_gain - moves up by ~2e-8 near consensus; the cause is not "
+    "yet found (about 1 run in 600 of the property test above; reproduced on b8863bf)",
+)
+@pytest.mark.parametrize("seed", [5114, 7100])
+def test_known_defect_a_sliding_group_at_the_maximum_rises_near_consensus(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 6))
+    mats = []
+    for _ in range(int(rng.integers(1, 4))):
+        m = (rng.random((n, n)) < 0.5).astype(int)
+        np.fill_diagonal(m, 1)
+        mats.append(m)
+    seq = SwitchingSequence(mats, rng.uniform(0.05, 0.3, len(mats)), periodic=True)
+    x0 = rng.normal(size=(n, 2))
+    synth = GainSynthesizer(seq, settings=GainSettings(objective="report"))
+    tr = simulate_event_driven(seq, x0, synth, horizon=3.0)
+    assert check_extremes_monotone(tr.t, tr.x).holds
