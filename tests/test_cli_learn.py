@@ -253,27 +253,14 @@ R = 1.0
 def test_the_converse_hjb_agent_from_the_command_line(tmp_path, capsys):
     """Model-free from a problem file: the multiplier makes g(x)^T grad V representable, and
     the learned value is V* = x1^2/2 + x2^2."""
-    from scipy.integrate import solve_ivp
+    import sys
+    from pathlib import Path
 
-    from optcoord.model.records import Record
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_off_policy import converse_record
 
-    def g(x):
-        return np.cos(2 * x[0]) + 2
-
-    rng = np.random.default_rng(4)
-    freq, phase = rng.uniform(0.5, 15.0, 10), rng.uniform(0, 2 * np.pi, 10)
-
-    def u_of(t, x):
-        return -3.0 * x[1] + 0.4 * np.sin(freq * t + phase).sum()
-
-    def rhs(t, x):
-        return [-x[0] + x[1], -0.5 * x[0] - 0.5 * x[1] * (1 - g(x) ** 2) + g(x) * u_of(t, x)]
-
-    t = np.arange(0.0, 8.0 + 5e-4, 1e-3)
-    sol = solve_ivp(rhs, (0, t[-1]), [0.8, -0.6], t_eval=t, rtol=1e-12, atol=1e-12)
-    u = np.array([u_of(s, x) for s, x in zip(t, sol.y.T, strict=True)])
     rec = tmp_path / "converse.npz"
-    write_record(rec, Record.from_arrays(t, sol.y.T[:, None, :], u[:, None, None]))
+    write_record(rec, converse_record())
     problem = tmp_path / "converse.toml"
     problem.write_text(CONVERSE_UNKNOWN)
     out = tmp_path / "learned"

@@ -141,10 +141,8 @@ def test_a_record_without_exploration_loses_excitation():
     assert f"agent 0: rank {diag['rank']} of 5 unknowns" in result.message
 
 
-def test_the_converse_hjb_agent_learns_its_known_value_from_data():
-    """Nevistic-Primbs: x1' = -x1 + x2, x2' = -x1/2 - x2 (1 - (cos 2x1 + 2)^2)/2 + (cos 2x1 + 2) u,
-    Q = I, R = 1: V* = x1^2/2 + x2^2.  With g depending on x1, psi needs the multiplier
-    cos(2 x1); the learned weights are (0.5, 0, 1) and the policy -(cos 2x1 + 2) x2."""
+def converse_record():
+    """8 s of the converse-HJB agent under u = -3 x2 + probe, by solve_ivp at 1e-12."""
 
     def g(x):
         return np.cos(2 * x[0]) + 2
@@ -162,7 +160,15 @@ def test_the_converse_hjb_agent_learns_its_known_value_from_data():
     t = np.arange(0.0, 8.0 + 5e-4, 1e-3)
     sol = solve_ivp(rhs, (0, t[-1]), [0.8, -0.6], t_eval=t, args=(noise,), rtol=1e-12, atol=1e-12)
     u = np.array([-3.0 * x[1] + noise(s) for s, x in zip(t, sol.y.T, strict=True)])
-    rec = Record.from_arrays(t, sol.y.T[:, None, :], u[:, None, None])
+    return Record.from_arrays(t, sol.y.T[:, None, :], u[:, None, None])
+
+
+def test_the_converse_hjb_agent_learns_its_known_value_from_data():
+    """Nevistic-Primbs: x1' = -x1 + x2, x2' = -x1/2 - x2 (1 - (cos 2x1 + 2)^2)/2 + (cos 2x1 + 2) u,
+    Q = I, R = 1: V* = x1^2/2 + x2^2.  With g depending on x1, psi needs the multiplier
+    cos(2 x1); the learned weights are (0.5, 0, 1) and the policy -(cos 2x1 + 2) x2."""
+
+    rec = converse_record()
     agent = AgentModel.unknown(["x1", "x2"], ["u"])
     ocp = NetworkOCP.build([agent], [[1]], q=1.0, r=1.0, pinning=[1.0], leader=[0.0, 0.0])
     basis = make_basis("quadratic", 0, [], 2, pinned=1.0)

@@ -141,10 +141,8 @@ def test_delayed_runs_under_theorem_2_gains_reach_consensus(seed):
     assert check_extremes_monotone(tr.t, tr.x, delay_bound=seq.delay_bound).holds
 
 
-@settings(max_examples=25, deadline=None)
-@given(st.integers(0, 10_000), st.sampled_from(["standard", "balanced", "report"]))
-@example(seed=67, objective="balanced")  # HiGHS presolve called the contact MILP infeasible
-def test_extremes_are_monotone_on_every_run(seed, objective):
+def random_run(seed, objective):
+    """A random network of 2-5 agents with two-dimensional states, run for 3 s."""
     rng = np.random.default_rng(seed)
     n = int(rng.integers(2, 6))
     mats = []
@@ -154,9 +152,15 @@ def test_extremes_are_monotone_on_every_run(seed, objective):
         mats.append(m)
     seq = SwitchingSequence(mats, rng.uniform(0.05, 0.3, len(mats)), periodic=True)
     x0 = rng.normal(size=(n, 2))
-    tr = simulate_event_driven(
-        seq, x0, GainSynthesizer(seq, settings=GainSettings(objective=objective)), horizon=3.0
-    )
+    synth = GainSynthesizer(seq, settings=GainSettings(objective=objective))
+    return simulate_event_driven(seq, x0, synth, horizon=3.0), n
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from(["standard", "balanced", "report"]))
+@example(seed=67, objective="balanced")  # HiGHS presolve called the contact MILP infeasible
+def test_extremes_are_monotone_on_every_run(seed, objective):
+    tr, n = random_run(seed, objective)
     assert tr.success
     assert check_extremes_monotone(tr.t, tr.x).holds
     assert np.all(np.diff(tr.t) >= 0) and tr.x.shape == (tr.t.size, n, 2)
@@ -216,15 +220,5 @@ def test_a_delayed_link_back_is_not_on_the_undelayed_contact_surface():
 )
 @pytest.mark.parametrize("seed", [5114, 7100])
 def test_known_defect_a_sliding_group_at_the_maximum_rises_near_consensus(seed):
-    rng = np.random.default_rng(seed)
-    n = int(rng.integers(2, 6))
-    mats = []
-    for _ in range(int(rng.integers(1, 4))):
-        m = (rng.random((n, n)) < 0.5).astype(int)
-        np.fill_diagonal(m, 1)
-        mats.append(m)
-    seq = SwitchingSequence(mats, rng.uniform(0.05, 0.3, len(mats)), periodic=True)
-    x0 = rng.normal(size=(n, 2))
-    synth = GainSynthesizer(seq, settings=GainSettings(objective="report"))
-    tr = simulate_event_driven(seq, x0, synth, horizon=3.0)
+    tr, _ = random_run(seed, "report")
     assert check_extremes_monotone(tr.t, tr.x).holds

@@ -20,9 +20,10 @@ from optcoord import limits
 from optcoord.errors import SpecError
 from optcoord.io.records import read_record
 from optcoord.io.staged_output import staged_directory, write_json
+from optcoord.jobs.pi import initial_policies, value_bases
 from optcoord.model.problem import MultiagentProblem
-from optcoord.optimal.admissibility import default_policies
-from optcoord.optimal.bases import BASES, Basis, make_basis
+from optcoord.model.records import Record
+from optcoord.optimal.bases import BASES, Basis
 from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.off_policy import OffPolicyResult, OffPolicySettings, off_policy_iteration
 from optcoord.optimal.q_from_record import QRecordResult, q_iteration_from_record
@@ -48,12 +49,25 @@ def learn_from_record(
         For a record that cannot be read or does not fit the problem (docs/records.md), or
         a problem without an admissible initial policy.
     """
+    s = settings or OffPolicySettings()
+    ocp, record, bases, policies, origin = _prepare(problem, record_path, basis)
+    initial = [_numeric(f) for f in policies]
+    extra = [_in_basis_symbols(problem, i) for i in range(ocp.n_agents)]
+    result = off_policy_iteration(record, ocp, bases, initial, s, multipliers=extra)
+    return result, origin
+
+
+def _prepare(
+    problem: MultiagentProblem, record_path: str | Path, basis: str
+) -> tuple[NetworkOCP, Record, list[Basis], list[ca.Function], str]:
+    """What both learners check and build from the file and the record before any work: the
+    basis name, the size limit, the OCP, the record (its leader static like the problem's),
+    the bases and the initial policies."""
     if basis not in BASES:
         raise SpecError(problem.source, "--basis", f"expected one of {', '.join(BASES)}")
     limits.require("dense_agents", problem.n_agents, "agents for policy iteration")
     ocp = NetworkOCP.from_problem(problem)
     record = read_record(record_path)
-    s = settings or OffPolicySettings()
     if ocp.pinning.any() and record.leader is not None:
         moved = np.abs(record.leader - ocp.leader).max()
         if moved > 1e-9 * (1.0 + float(np.abs(ocp.leader).max())):
@@ -63,26 +77,16 @@ def learn_from_record(
                 f"the problem's leader is static at {ocp.leader.tolist()}; the record's moves "
                 f"(by up to {moved:.3g})",
             )
-    bases = [
-        make_basis(basis, i, ocp.neighbours(i), ocp.n_states, pinned=float(ocp.pinning[i]))
-        for i in range(ocp.n_agents)
-    ]
-    policies = ocp.policy_functions(problem)
-    origin = "the problem file's `policy`"
+    if ocp.policy_functions(problem) is None and not all(a.known for a in problem.agents):
+        raise SpecError(
+            problem.source,
+            "agents.policy",
+            "give every agent an admissible `policy`: without f and g none can be chosen",
+        )
+    policies, origin = initial_policies(problem, ocp)
     if policies is None:
-        if not all(a.known for a in problem.agents):
-            raise SpecError(
-                problem.source,
-                "agents.policy",
-                "give every agent an admissible `policy`: without f and g none can be chosen",
-            )
-        policies, origin = default_policies(ocp)
-        if policies is None:
-            raise SpecError(problem.source, "agents.policy", f"no admissible policy: {origin}")
-    initial = [_numeric(f) for f in policies]
-    extra = [_in_basis_symbols(problem, i) for i in range(ocp.n_agents)]
-    result = off_policy_iteration(record, ocp, bases, initial, s, multipliers=extra)
-    return result, origin
+        raise SpecError(problem.source, "agents.policy", f"no admissible policy: {origin}")
+    return ocp, record, list(value_bases(ocp, basis)), policies, origin
 
 
 def _in_basis_symbols(problem: MultiagentProblem, i: int) -> list[sympy.Expr]:
@@ -109,6 +113,19 @@ def _numeric(policy: ca.Function) -> Any:
     return call
 
 
+def _header(result: Any, algorithm: str, record: str, origin: str) -> dict[str, Any]:
+    """The keys every pi.json of a record starts with (docs/pi-json.md)."""
+    return {
+        "status": result.status,
+        "success": result.success,
+        "message": result.message,
+        "method": "data",
+        "algorithm": algorithm,
+        "record": record,
+        "initial_policy": origin,
+    }
+
+
 def learning_summary(
     result: OffPolicyResult,
     *,
@@ -118,15 +135,9 @@ def learning_summary(
 ) -> dict[str, Any]:
     """pi.json of a learned run (docs/pi-json.md, "from a record")."""
     return {
-        "status": result.status,
-        "success": result.success,
-        "message": result.message,
-        "method": "data",
-        "algorithm": "off-policy",
-        "record": record,
+        **_header(result, "off-policy", record, origin),
         "quadrature": settings.quadrature,
         "samples_per_interval": settings.samples_per_interval,
-        "initial_policy": origin,
         "iterations": result.iterations,
         "agents": [
             {
@@ -197,19 +208,7 @@ def evaluate_record(
     """On-policy evaluation (Algorithm 1's step) of the policy that made the record; g from
     the problem file (f is not read)."""
     problem.require_models("on-policy evaluation (the improvement (39) needs g)")
-    limits.require("dense_agents", problem.n_agents, "agents for policy iteration")
-    ocp = NetworkOCP.from_problem(problem)
-    record = read_record(record_path)
-    bases = [
-        make_basis(basis, i, ocp.neighbours(i), ocp.n_states, pinned=float(ocp.pinning[i]))
-        for i in range(ocp.n_agents)
-    ]
-    policies = ocp.policy_functions(problem)
-    origin = "the problem file's `policy`"
-    if policies is None:
-        policies, origin = default_policies(ocp)
-        if policies is None:
-            raise SpecError(problem.source, "agents.policy", f"no admissible policy: {origin}")
+    ocp, record, bases, policies, origin = _prepare(problem, record_path, basis)
     numeric = [_numeric(f) for f in policies]
     return evaluate_on_policy(record, ocp, bases, numeric, settings), origin, bases
 
@@ -224,15 +223,9 @@ def evaluation_summary(
 ) -> dict[str, Any]:
     """pi.json of an on-policy evaluation (docs/pi-json.md, "from a record")."""
     return {
-        "status": result.status,
-        "success": result.success,
-        "message": result.message,
-        "method": "data",
-        "algorithm": "on-policy",
-        "record": record,
+        **_header(result, "on-policy", record, origin),
         "quadrature": settings.quadrature,
         "samples_per_interval": settings.samples_per_interval,
-        "initial_policy": origin,
         "iterations": 1,
         "agents": [
             {
@@ -279,14 +272,8 @@ def q_learn_record(
 def q_summary(result: QRecordResult, *, record: str, origin: str, gamma: float) -> dict[str, Any]:
     """pi.json of Q-learning from a record (docs/pi-json.md, "from a record")."""
     return {
-        "status": result.status,
-        "success": result.success,
-        "message": result.message,
-        "method": "data",
-        "algorithm": "q-learning",
-        "record": record,
+        **_header(result, "q-learning", record, origin),
         "gamma": gamma,
-        "initial_policy": origin,
         "iterations": result.iterations,
         "gain": result.gain.tolist(),
         "agents": [

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import casadi as ca
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -22,7 +23,7 @@ from optcoord.io.figures import figure_png
 from optcoord.io.staged_output import staged_directory, write_json
 from optcoord.model.problem import MultiagentProblem
 from optcoord.optimal.admissibility import default_policies
-from optcoord.optimal.bases import BASES, make_basis
+from optcoord.optimal.bases import BASES, Basis, make_basis
 from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.policy_iteration import (
     PIResult,
@@ -30,7 +31,15 @@ from optcoord.optimal.policy_iteration import (
     policy_iteration,
 )
 
-__all__ = ["PIPlan", "pi_summary", "prepare_pi", "run_pi", "write_pi"]
+__all__ = [
+    "PIPlan",
+    "initial_policies",
+    "pi_summary",
+    "prepare_pi",
+    "run_pi",
+    "value_bases",
+    "write_pi",
+]
 
 
 @dataclass(frozen=True)
@@ -53,15 +62,27 @@ def prepare_pi(problem: MultiagentProblem, *, basis: str = "quadratic") -> PIPla
     limits.require("dense_agents", problem.n_agents, "agents for policy iteration")
     problem.require_models("policy iteration from the model (without --data)")
     ocp = NetworkOCP.from_problem(problem)
-    bases = tuple(
+    policies, origin = initial_policies(problem, ocp)
+    return PIPlan(ocp, value_bases(ocp, basis), policies, origin)
+
+
+def value_bases(ocp: NetworkOCP, basis: str) -> tuple[Basis, ...]:
+    """One value basis of the named kind per agent, over its neighbourhood (and leader)."""
+    return tuple(
         make_basis(basis, i, ocp.neighbours(i), ocp.n_states, pinned=float(ocp.pinning[i]))
         for i in range(ocp.n_agents)
     )
+
+
+def initial_policies(
+    problem: MultiagentProblem, ocp: NetworkOCP
+) -> tuple[list[ca.Function] | None, str]:
+    """The file's `policy`, else the default admissible consensus feedback (it needs f and g);
+    ``None`` with the reason when there is none."""
     policies = ocp.policy_functions(problem)
-    origin = "the problem file's `policy`"
-    if policies is None:
-        policies, origin = default_policies(ocp)
-    return PIPlan(ocp, bases, policies, origin)
+    if policies is not None:
+        return policies, "the problem file's `policy`"
+    return default_policies(ocp)
 
 
 def run_pi(

@@ -22,9 +22,9 @@ import numpy as np
 
 from optcoord import limits
 from optcoord.errors import SpecError
+from optcoord.jobs.pi import initial_policies
 from optcoord.model.problem import MultiagentProblem
 from optcoord.model.records import Record, from_arrays
-from optcoord.optimal.admissibility import default_policies
 from optcoord.optimal.network_ocp import NetworkOCP
 
 __all__ = ["RecordPlan", "make_record", "prepare_record"]
@@ -78,12 +78,9 @@ def prepare_record(
     limits.require("states", values, "state values of the record")
     problem.require_models("`optcoord record` (it simulates the agents)")
     ocp = NetworkOCP.from_problem(problem)
-    policies = ocp.policy_functions(problem)
-    origin = "the problem file's `policy`"
+    policies, origin = initial_policies(problem, ocp)
     if policies is None:
-        policies, origin = default_policies(ocp)
-        if policies is None:
-            raise SpecError(problem.source, "agents.policy", f"no admissible policy: {origin}")
+        raise SpecError(problem.source, "agents.policy", f"no admissible policy: {origin}")
     return RecordPlan(ocp, policies, origin, episodes, horizon, dt, noise, seed)
 
 

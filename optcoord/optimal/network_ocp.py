@@ -175,6 +175,18 @@ class NetworkOCP:
             parts.append(f(xi) + g(xi) @ u[i])
         return ca.vertcat(*parts)
 
+    def running_cost_samples(self, i: int, states: FloatArray, u_i: FloatArray) -> FloatArray:
+        """:meth:`running_cost` at T samples: stacked states (T, N n), inputs (T, m_i) -> (T,)."""
+        x = np.asarray(states, dtype=np.float64).reshape(states.shape[0], -1, self.n_states)
+        cost = np.einsum("tm,mk,tk->t", u_i, self.r[i], u_i)
+        for j in self.neighbours(i):
+            d = x[:, i] - x[:, j]
+            cost += np.einsum("tn,nk,tk->t", d, self.q[(i, j)], d)
+        if self.pinning[i] > 0:
+            d = x[:, i] - self.leader
+            cost += self.pinning[i] * np.einsum("tn,nk,tk->t", d, self.q_leader, d)
+        return np.asarray(cost, dtype=np.float64)
+
     def running_cost(self, i: int, x: ca.SX, u_i: ca.SX) -> ca.SX:
         """``sum_j (x_i - x_j)^T Q_ij (x_i - x_j) + b_i0 (x_i - x_0)^T Q_0 (x_i - x_0)
         + u_i^T R_i u_i`` (report (22))."""

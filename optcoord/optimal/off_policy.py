@@ -348,16 +348,7 @@ class RecordRegression:
 
     def running_cost(self, mu_i: FloatArray) -> FloatArray:
         """``r_i(x, mu_i)`` of report (22) at every sample."""
-        ocp, n, i = self.ocp, self.ocp.n_states, self.i
-        x = self.states.reshape(self.states.shape[0], -1, n)
-        cost = np.einsum("tm,mk,tk->t", mu_i, ocp.r[i], mu_i)
-        for j in ocp.neighbours(i):
-            d = x[:, i] - x[:, j]
-            cost += np.einsum("tn,nk,tk->t", d, ocp.q[(i, j)], d)
-        if ocp.pinning[i] > 0:
-            d = x[:, i] - ocp.leader
-            cost += ocp.pinning[i] * np.einsum("tn,nk,tk->t", d, ocp.q_leader, d)
-        return np.asarray(cost, dtype=np.float64)
+        return self.ocp.running_cost_samples(self.i, self.states, mu_i)
 
 
 def _columns(value: Any, size: int) -> FloatArray:

@@ -158,7 +158,11 @@ def q_iteration_from_record(
         raise DimensionError(
             f"initial_gain: expected ({sum(ms)}, {n_agents * n}), got {gain.shape}"
         )
-    costs = [_costs(ocp, i, states[now], inputs[now], agents[0].offsets) for i in range(n_agents)]
+    offsets = agents[0].offsets
+    costs = [
+        ocp.running_cost_samples(i, states[now], inputs[now, offsets[i] : offsets[i + 1]])
+        for i in range(n_agents)
+    ]
     theta = [np.zeros(len(a.pairs)) for a in agents]
     history: list[float] = []
     for iteration in range(1, max_iterations + 1):
@@ -216,23 +220,6 @@ def q_iteration_from_record(
         max_iterations,
         history,
     )
-
-
-def _costs(
-    ocp: NetworkOCP, i: int, states: FloatArray, inputs: FloatArray, offsets: NDArray[np.int_]
-) -> FloatArray:
-    """``r_i(X_k, u_i(k))`` of (22) per step."""
-    n = ocp.n_states
-    x = states.reshape(states.shape[0], -1, n)
-    u_i = inputs[:, offsets[i] : offsets[i + 1]]
-    cost = np.einsum("tm,mk,tk->t", u_i, ocp.r[i], u_i)
-    for j in ocp.neighbours(i):
-        d = x[:, i] - x[:, j]
-        cost += np.einsum("tn,nk,tk->t", d, ocp.q[(i, j)], d)
-    if ocp.pinning[i] > 0:
-        d = x[:, i] - ocp.leader
-        cost += ocp.pinning[i] * np.einsum("tn,nk,tk->t", d, ocp.q_leader, d)
-    return np.asarray(cost, dtype=np.float64)
 
 
 def _joint_greedy(
