@@ -227,12 +227,9 @@ def check_contraction(
 def _patterns(matrices: Any) -> list[sp.csr_array]:
     """The matrices S(t_k) as int64 CSR link patterns (1 where S is nonzero): a (K, N, N)
     array or a sequence of K matrices, dense or scipy.sparse."""
-    if not (isinstance(matrices, (list, tuple)) or sp.issparse(matrices)):
-        matrices = list(np.asarray(matrices))
-    elif sp.issparse(matrices):
-        matrices = [matrices]
+    items = matrices if isinstance(matrices, (list, tuple)) else list(np.asarray(matrices))
     out = []
-    for m in matrices:
+    for m in items:
         csr = sp.csr_array(m)
         csr = sp.csr_array((csr != 0).astype(np.int64))
         csr.eliminate_zeros()
