@@ -1,3 +1,4 @@
+import dataclasses
 import math
 import warnings
 
@@ -134,6 +135,31 @@ def test_closed_form_equals_the_lp_optimum(inst, objective):
             mask, weights = links[l], w[l, links[l]]
             got, want = (closed.alpha[l, mask] / weights).min(), (lp.alpha[l, mask] / weights).min()
             assert got == pytest.approx(want, rel=1e-6, abs=1e-8)
+
+
+@settings(max_examples=80, deadline=None)
+@given(instances(), st.sampled_from([np.inf, 0.05, 0.8]), st.sampled_from([0.0, 0.01]))
+def test_uniform_links_get_the_water_filling_and_lp_optimum(inst, cap, lower):
+    # one cap, one lower bound and one weight for every link: the fast equal-share path, checked
+    # against the general water-filling kernel (fed the same values as matrices) and the LP
+    mats, x, dwell, _ = inst
+    n = len(x)
+    seq = SwitchingSequence(mats, dwell)
+    scalar = GainSettings(link_cap=cap, link_lower=lower, margin=0.1)
+    fast = GainSynthesizer(seq, settings=scalar).synthesize(0, 0.0, x)
+    as_matrix = GainSettings(link_cap=np.full((n, n), cap), link_lower=np.full((n, n), lower))
+    general = GainSynthesizer(seq, settings=dataclasses.replace(as_matrix, margin=0.1))
+    kernel = general.synthesize(0, 0.0, x)
+    lp = GainSynthesizer(seq, settings=dataclasses.replace(scalar, method="lp"))
+    solved = lp.synthesize(0, 0.0, x)
+    assert fast.status == kernel.status == solved.status
+    if fast.status != OPTIMAL:
+        return
+    np.testing.assert_allclose(fast.alpha, kernel.alpha, rtol=1e-12, atol=1e-15)
+    links = mats[0].astype(bool) & ~np.eye(n, dtype=bool)
+    for l in np.flatnonzero(links.any(axis=1)):
+        got, want = fast.alpha[l, links[l]].min(), solved.alpha[l, links[l]].min()
+        assert got == pytest.approx(want, rel=1e-6, abs=1e-8)
 
 
 @settings(max_examples=120, deadline=None)

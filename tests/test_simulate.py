@@ -179,7 +179,7 @@ def test_infeasible_gains_stop_the_run_with_the_reason():
 
 
 def test_inaccurate_lp_gains_make_an_inaccurate_run(monkeypatch):
-    from optcoord.consensus.allocation import LinkLP
+    from optcoord.consensus.link_lp import LinkLP
 
     original = LinkLP.solve
 

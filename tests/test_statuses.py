@@ -28,7 +28,7 @@ SQUARE = [[0, 0], [4, 0], [4, 4], [0, 4]]
 
 def _rough_lp(monkeypatch):
     """Plant cvxpy's ``optimal_inaccurate`` on every LP solve (same values)."""
-    from optcoord.consensus.allocation import LinkLP
+    from optcoord.consensus.link_lp import LinkLP
 
     original = LinkLP.solve
     monkeypatch.setattr(

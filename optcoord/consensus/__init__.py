@@ -13,13 +13,13 @@ from optcoord._exports import lazy_exports
 
 _TABLE = {
     "CASES": "bounds",
-    "GainResult": "gains",
-    "GainSettings": "gains",
+    "GainResult": "gain_result",
+    "GainSettings": "gain_settings",
     "GainSynthesizer": "gains",
-    "METHODS": "gains",
+    "METHODS": "gain_settings",
     "OBJECTIVES": "gains",
     "SIM_STATUSES": "simulation",
-    "STATUSES": "gains",
+    "STATUSES": "gain_result",
     "THEOREMS": "bounds",
     "Trajectory": "trajectory",
     "interpolate": "trajectory",

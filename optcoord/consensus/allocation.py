@@ -3,20 +3,17 @@
 
 Two exact closed forms, vectorised over agents with per-agent padded link arrays:
 the max-min fair (water-filling) allocation of ``balanced`` and the fractional knapsack of
-``fastest``; and the same two problems as linear programs in cvxpy, parametrised (DPP) so that
-each distinct matrix of a switching sequence is built once and re-solved by Clarabel.
+``fastest``.  The same two problems as linear programs are :mod:`optcoord.consensus.link_lp`.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
-__all__ = ["LinkLP", "greedy_fill", "greedy_fill_links", "water_fill", "water_fill_links"]
+__all__ = ["greedy_fill", "greedy_fill_links", "water_fill", "water_fill_links"]
 
 FloatArray = NDArray[np.float64]
 
@@ -133,67 +130,3 @@ def greedy_fill_links(
     alloc = np.empty_like(lo)
     np.put_along_axis(alloc, order, lo_s + fill, axis=1)
     return np.asarray(alloc[used], dtype=np.float64)
-
-
-class LinkLP:
-    """One cvxpy problem over the links of one matrix; bounds and budgets are parameters."""
-
-    def __init__(
-        self,
-        n: int,
-        receiver: NDArray[np.intp],
-        sender: NDArray[np.intp],
-        weights: FloatArray,
-        objective: str,
-    ) -> None:
-        e = receiver.size
-        self.n = n
-        self.receiver, self.sender = receiver, sender
-        self.lower = cp.Parameter(e, nonneg=True)
-        self.upper = cp.Parameter(e, nonneg=True)
-        self.budget = cp.Parameter(n, nonneg=True)
-        self.alpha = cp.Variable(e)
-        incidence = sp.csr_array((np.ones(e), (receiver, np.arange(e))), shape=(n, e))
-        cons = [
-            self.alpha >= self.lower,
-            self.alpha <= self.upper,
-            incidence @ self.alpha <= self.budget,
-        ]
-        self.relax = cp.Parameter(e, nonneg=True)
-        self.t_max = cp.Parameter(n, nonneg=True)
-        if objective == "balanced":
-            t = cp.Variable(n)
-            pick = sp.csr_array((np.ones(e), (np.arange(e), receiver)), shape=(e, n))
-            cons += [cp.multiply(weights, pick @ t) <= self.alpha + self.relax, t <= self.t_max]
-            goal = cp.Maximize(cp.sum(t))
-        else:
-            goal = cp.Maximize(weights @ self.alpha)
-        self.problem = cp.Problem(goal, cons)
-        if not self.problem.is_dcp(dpp=True):  # pragma: no cover - construction guarantees it
-            raise RuntimeError("gain LP is not DPP")
-        self.weights = weights
-
-    def solve(
-        self,
-        lower: FloatArray,
-        upper: FloatArray,
-        budget: FloatArray,
-        present: NDArray[np.bool_],
-        has_links: NDArray[np.bool_],
-    ) -> tuple[FloatArray | None, str]:
-        big = 10.0 * (
-            1.0 + float(np.max(upper, initial=0.0)) / float(np.min(self.weights, initial=1.0))
-        )
-        self.lower.value, self.upper.value, self.budget.value = lower, upper, budget
-        self.relax.value = np.where(present, 0.0, big)
-        self.t_max.value = np.where(has_links, big, 0.0)
-        try:
-            self.problem.solve(solver=cp.CLARABEL)
-        except cp.error.SolverError as exc:
-            return None, f"solver error: {exc}"
-        status = self.problem.status
-        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and self.alpha.value is not None:
-            return np.asarray(self.alpha.value, dtype=np.float64), (
-                "optimal" if status == cp.OPTIMAL else "optimal_inaccurate"
-            )
-        return None, str(status)

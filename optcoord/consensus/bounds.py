@@ -24,7 +24,15 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["CASES", "THEOREMS", "link_bounds", "link_snap_ties", "snap_ties", "theorem_bounds"]
+__all__ = [
+    "CASES",
+    "THEOREMS",
+    "every_coordinate",
+    "link_bounds",
+    "link_snap_ties",
+    "snap_ties",
+    "theorem_bounds",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -89,8 +97,17 @@ def theorem_bounds(
     return link_bounds(x, indptr, seen[receivers, senders], denominator)
 
 
+def every_coordinate(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """``mask.all(axis=1)`` of an (N, n) mask; a view of its column when n = 1."""
+    return mask[:, 0] if mask.shape[1] == 1 else mask.all(axis=1)
+
+
 def link_bounds(
-    x: FloatArray, indptr: NDArray[np.intp], seen: FloatArray, denominator: float
+    x: FloatArray,
+    indptr: NDArray[np.intp],
+    seen: FloatArray,
+    denominator: float,
+    degree: NDArray[np.intp] | None = None,
 ) -> tuple[FloatArray, NDArray[np.int8]]:
     """:func:`theorem_bounds` on the links alone (CSR order): O(links), never N x N.
 
@@ -105,35 +122,33 @@ def link_bounds(
         For each link, the value its receiver has of its sender, ``x_j(t_k - tau_lj)``.
     denominator : float
         As in :func:`theorem_bounds`.
+    degree : (N,) int ndarray, optional
+        ``np.diff(indptr)``, when the caller has it.
     """
-    n_agents = x.shape[0]
-    degree = np.diff(indptr)
+    degree = np.diff(indptr) if degree is None else degree
     has = degree > 0
-    high = np.full(x.shape, -np.inf)
-    low = np.full(x.shape, np.inf)
-    if seen.shape[0]:
-        starts = indptr[:-1][has]
-        high[has] = np.maximum.reduceat(seen, starts, axis=0)
-        low[has] = np.minimum.reduceat(seen, starts, axis=0)
-    has = has[:, None] & np.ones_like(x, dtype=bool)
-    equal = has & (x == high) & (x == low)
-    above = has & ~equal & (x >= high)
-    below = has & ~equal & ~above & (x <= low)
-    between = has & ~equal & ~above & ~below
-    cases = np.select(
-        [equal, above, below, between],
-        [CASE_EQUAL, CASE_ABOVE, CASE_BELOW, CASE_BETWEEN],
-        CASE_NO_NEIGHBOURS,
+    if has.all():
+        high = np.maximum.reduceat(seen, indptr[:-1], axis=0)
+        low = np.minimum.reduceat(seen, indptr[:-1], axis=0)
+    else:  # reduceat cannot take empty rows: fill the agents that have neighbours
+        high = np.full(x.shape, -np.inf)
+        low = np.full(x.shape, np.inf)
+        if seen.shape[0]:
+            starts = indptr[:-1][has]
+            high[has] = np.maximum.reduceat(seen, starts, axis=0)
+            low[has] = np.minimum.reduceat(seen, starts, axis=0)
+    # at/below-or-at the neighbours; both at once is case 1 (low <= high), neither case 4
+    at_top, at_bottom = x >= high, x <= low
+    up, down = high - x, x - low  # finite, or -inf without neighbours (never nan)
+    per = np.where(
+        at_top,
+        np.where(at_bottom, np.inf, down),  # case 1, case 2
+        np.where(at_bottom, up, np.minimum(up, down)),  # case 3, case 4
     )
-    with np.errstate(invalid="ignore"):
-        per = (
-            np.select(
-                [above, below, between],
-                [x - low, high - x, np.minimum(high - x, x - low)],
-                np.inf,
-            )
-            / denominator
-        )
-    bound = per.min(axis=1) if n_agents else np.zeros(0)
-    bound[degree == 0] = 0.0
-    return bound, cases.astype(np.int8)
+    # case numbers without a select: 4 - 2 [at top] - [at bottom] gives 1, 2, 3, 4
+    cases = (4 - 2 * at_top.astype(np.int8) - at_bottom).astype(np.int8)
+    bound = (per[:, 0] if per.shape[1] == 1 else per.min(axis=1, initial=np.inf)) / denominator
+    if not has.all():
+        cases[~has] = CASE_NO_NEIGHBOURS
+        bound[~has] = 0.0
+    return bound, cases

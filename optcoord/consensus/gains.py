@@ -25,20 +25,30 @@ clip them; link lower bounds apply to the two LP objectives only.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from optcoord.consensus.allocation import LinkLP, greedy_fill_links, water_fill_links
-from optcoord.consensus.bounds import CASE_EQUAL, THEOREMS, link_bounds, link_snap_ties
-from optcoord.consensus.names import GAIN_METHODS, OBJECTIVES
+from optcoord.consensus.allocation import greedy_fill_links, water_fill_links
+from optcoord.consensus.bounds import CASE_EQUAL, THEOREMS, every_coordinate, link_bounds
+from optcoord.consensus.gain_result import (
+    INACCURATE,
+    INFEASIBLE,
+    OPTIMAL,
+    SOLVER_ERROR,
+    STATUSES,
+    GainResult,
+)
+from optcoord.consensus.gain_settings import METHODS, GainSettings, LinkValues
+from optcoord.consensus.names import OBJECTIVES
 from optcoord.errors import DimensionError
 from optcoord.model.network import SwitchingSequence
+
+if TYPE_CHECKING:
+    from optcoord.consensus.link_lp import LinkLP
 
 __all__ = [
     "METHODS",
@@ -50,146 +60,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-METHODS = GAIN_METHODS
-"""``auto``: the closed form where one exists (balanced, fastest), else the formula
-(:data:`optcoord.consensus.names.GAIN_METHODS`)."""
-
-OPTIMAL, INACCURATE, INFEASIBLE, SOLVER_ERROR = (
-    "optimal",
-    "inaccurate",
-    "infeasible",
-    "solver_error",
-)
-STATUSES = (OPTIMAL, INACCURATE, INFEASIBLE, SOLVER_ERROR)
-"""Statuses of a :class:`GainResult`; only ``optimal`` is a success."""
-
-
-class _LinkValues:
-    """A per-link setting (cap, lower bound, weight): one number for every link, or an (N, N)
-    matrix; read on the links of an instant only, so a scalar never becomes N x N."""
-
-    def __init__(self, value: Any, n: int, name: str, *, minimum: float, strict: bool) -> None:
-        arr = np.asarray(value, dtype=np.float64)
-        if arr.ndim != 0 and arr.shape != (n, n):
-            raise DimensionError(
-                f"{name}: expected one number or an {n} x {n} matrix, got {arr.shape}"
-            )
-        bad = np.isnan(arr) | (arr <= minimum if strict else arr < minimum)
-        if np.any(bad):
-            i, j = np.argwhere(np.atleast_2d(bad))[0]
-            op = ">" if strict else ">="
-            got = arr if arr.ndim == 0 else arr[i, j]
-            raise DimensionError(f"{name}[{i}][{j}]: expected a number {op} {minimum:g}, got {got}")
-        self.value = arr
-
-    def on(self, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> FloatArray:
-        """The values of the links ``(rows[e], cols[e])``."""
-        if self.value.ndim == 0:
-            return np.full(rows.size, float(self.value))
-        return np.asarray(self.value[rows, cols], dtype=np.float64)
-
-
-@dataclass(frozen=True)
-class GainSettings:
-    """Settings of the gain synthesis.
-
-    Attributes
-    ----------
-    objective : str
-        One of :data:`OBJECTIVES`.
-    margin : float
-        Keep ``sum_j alpha_lj <= (1 - margin) B_l``; in (0, 1).
-    equal_gain : float
-        Total gain of an agent in case 1 (equal to all its neighbours); > 0.
-    u_max : float
-        Actuator limit ``sum_j alpha_lj <= u_max``; > 0, default unlimited.
-    link_cap : float or (N, N) array_like
-        Per-link caps ``alpha_lj <= cap_lj`` (> 0; inf for none).
-    link_lower : float or (N, N) array_like
-        Per-link lower bounds ``alpha_lj >= lower_lj`` on present links (balanced, fastest).
-    link_weights : float or (N, N) array_like
-        Positive link weights ``w_lj`` of the objectives.
-    method : str
-        One of :data:`METHODS`.
-    exclude_ties : bool
-        ``balanced``/``fastest``: give zero gain to a link whose neighbour value equals the
-        agent's at t_k (in every coordinate), unless the agent is in case 1.  Such a term is
-        ``sgn(0) = 0`` at t_k but resists as soon as the agent moves: with equal gains it
-        cancels the pull of the other neighbours and the agent sticks (a Filippov equilibrium
-        that is not consensus; see docs/sign-consensus.md).  The proof of Theorem 1 (its (21))
-        assumes tied neighbours do not resist; zero gains on them are allowed by (13)-(15).
-    tie_tolerance : float
-        Values within ``tie_tolerance * (1 + max |x|)`` count as equal (cases 1-3, ties).
-    """
-
-    objective: str = "balanced"
-    margin: float = 0.05
-    equal_gain: float = 1.0
-    u_max: float = math.inf
-    link_cap: Any = math.inf
-    link_lower: Any = 0.0
-    link_weights: Any = 1.0
-    method: str = "auto"
-    exclude_ties: bool = True
-    tie_tolerance: float = 1e-12
-
-    def __post_init__(self) -> None:
-        if self.objective not in OBJECTIVES:
-            raise ValueError(
-                f"objective: unknown {self.objective!r}; known: {', '.join(OBJECTIVES)}"
-            )
-        if self.method not in METHODS:
-            raise ValueError(f"method: unknown {self.method!r}; known: {', '.join(METHODS)}")
-        if self.method == "lp" and self.objective not in ("balanced", "fastest"):
-            raise ValueError(f"method: objective {self.objective!r} is a formula, not an LP")
-        if not (0.0 < self.margin < 1.0):
-            raise ValueError(f"margin: expected a number in (0, 1), got {self.margin}")
-        if not (math.isfinite(self.equal_gain) and self.equal_gain > 0):
-            raise ValueError(f"equal_gain: expected a finite number > 0, got {self.equal_gain}")
-        if not (0.0 <= self.tie_tolerance < 1e-3):
-            raise ValueError(
-                f"tie_tolerance: expected a number in [0, 1e-3), got {self.tie_tolerance}"
-            )
-        if math.isnan(self.u_max) or self.u_max <= 0:
-            raise ValueError(f"u_max: expected a number > 0, got {self.u_max}")
-
-
-@dataclass(frozen=True)
-class GainResult:
-    """Gains at one switching instant.
-
-    Attributes
-    ----------
-    status, success, message
-        ``status`` in :data:`STATUSES`; ``success`` only for ``optimal``.
-    instant : int
-        k of t_k.
-    time : float
-        t_k.
-    alpha : (N, N) ndarray, or CSR array
-        ``alpha[l, j]`` on the links of S(t_k), zero elsewhere (a CSR array holding exactly
-        the links from :meth:`GainSynthesizer.synthesize_links`).
-    bound : (N,) ndarray
-        B_l (inf: case 1 in every coordinate).
-    budget : (N,) ndarray
-        The total each agent may use: ``min((1 - margin) B_l, u_max)`` or the case-1 value.
-    cases : (N, n) int8 ndarray
-        Case per agent and coordinate.
-    agent : int or None
-        The first infeasible agent, when infeasible.
-    """
-
-    status: str
-    success: bool
-    message: str
-    instant: int
-    time: float
-    alpha: Any
-    bound: FloatArray
-    budget: FloatArray
-    cases: NDArray[np.int8]
-    agent: int | None = None
 
 
 class GainSynthesizer:
@@ -217,14 +87,16 @@ class GainSynthesizer:
         self.settings = settings or GainSettings()
         n = sequence.n_agents
         s = self.settings
-        self.cap = _LinkValues(s.link_cap, n, "link_cap", minimum=0.0, strict=True)
-        self.lower = _LinkValues(s.link_lower, n, "link_lower", minimum=0.0, strict=False)
-        self.weights = _LinkValues(s.link_weights, n, "link_weights", minimum=0.0, strict=True)
+        self.cap = LinkValues(s.link_cap, n, "link_cap", minimum=0.0, strict=True)
+        self.lower = LinkValues(s.link_lower, n, "link_lower", minimum=0.0, strict=False)
+        self.weights = LinkValues(s.link_weights, n, "link_weights", minimum=0.0, strict=True)
         self.denominator = (
             sequence.dwell_upper
             if theorem == 1
             else max(sequence.dwell_upper, sequence.delay_bound)
         )
+        # one number for every link's weight, lower bound and cap: balanced is an equal share
+        self._uniform = self.cap.is_scalar and self.lower.is_scalar and self.weights.is_scalar
         self._lps: dict[int, LinkLP] = {}  # one parametrised LP per distinct matrix
         self._patterns: dict[int, _Links] = {}
 
@@ -266,8 +138,9 @@ class GainSynthesizer:
             link_seen = values[pattern.rows, pattern.cols]
         result = self._on_links(k, time, xs, pattern, link_seen)
         alpha = np.zeros((n_agents, n_agents))
-        alpha[pattern.rows, pattern.cols] = result.alpha.data if result.alpha.nnz else 0.0
-        return dataclasses.replace(result, alpha=alpha)
+        alpha[pattern.rows, pattern.cols] = result.link_alpha
+        result._alpha, result._pattern = alpha, None
+        return result
 
     def synthesize_links(
         self, k: int, time: float, x: ArrayLike, seen: ArrayLike | None = None
@@ -314,7 +187,7 @@ class GainSynthesizer:
             indptr = np.concatenate(
                 [[0], np.cumsum(np.bincount(rows, minlength=self.sequence.n_agents))]
             ).astype(np.intp)
-            pattern = self._patterns[index] = _Links(index, rows, cols, indptr)
+            pattern = self._patterns[index] = _Links(index, rows, cols, indptr, np.diff(indptr))
         return pattern
 
     def _on_links(
@@ -322,54 +195,90 @@ class GainSynthesizer:
     ) -> GainResult:
         # Long on purpose: the synthesis of one instant in the order of the report - cases and
         # bounds, budgets, feasibility, ties, then the objective - on one set of link arrays.
-        values = xs[links.cols] if seen is None else seen
-        if not np.all(np.isfinite(values)):
+        # It is the hot path of every simulation (benchmarks/gains.py): each numpy call counts.
+        if seen is None:
+            values = xs[links.cols]
+        elif np.all(np.isfinite(seen)):
+            values = seen
+        else:
             raise DimensionError("x/seen: states must be finite")
         s = self.settings
         own = xs[links.rows]
-        values = link_snap_ties(own, values, s.tie_tolerance, xs)
-        bound, cases = link_bounds(xs, links.indptr, values, self.denominator)
-        degree = np.diff(links.indptr)
-        has = degree > 0
-        all_equal = has & np.all((cases == CASE_EQUAL), axis=1)
-        budget = np.where(all_equal, s.equal_gain, (1.0 - s.margin) * bound)
-        budget = np.minimum(budget, s.u_max)
-        budget[~has] = 0.0
+        scale = s.tie_tolerance * (1.0 + float(np.abs(xs).max(initial=0.0)))
+        close = np.abs(values - own) <= scale  # ties, taken as equal (link_snap_ties)
+        tied = every_coordinate(close)
+        if close.any():
+            values = np.where(close, own, values)
+        bound, cases = link_bounds(xs, links.indptr, values, self.denominator, links.degree)
+        all_equal = every_coordinate(cases == CASE_EQUAL)
+        budget = (1.0 - s.margin) * bound
+        if all_equal.any():
+            budget = np.where(all_equal, s.equal_gain, budget)
+        if s.u_max < math.inf:
+            budget = np.minimum(budget, s.u_max)
         common: dict[str, Any] = {
             "instant": k,
             "time": float(time),
             "bound": bound,
-            "budget": budget,
+            "budget": budget,  # 0 without neighbours: their bound is 0, never case 1
             "cases": cases,
         }
         if s.objective in ("report", "standard"):
-            alpha = self._formula(links, degree, bound, all_equal)
+            alpha = self._formula(links, links.degree, bound, all_equal)
             return self._result(
                 OPTIMAL, f"gains ({s.objective}) at instant {k}", links, alpha, common
             )
-        lower, cap = self.lower.on(links.rows, links.cols), self.cap.on(links.rows, links.cols)
-        infeasible = self._check_feasible(links, lower, cap, budget, bound, k, time)
-        if infeasible is not None:
-            agent, message = infeasible
-            return self._result(
-                INFEASIBLE, message, links, np.zeros(links.rows.size), common, agent=agent
-            )
-        active = np.ones(links.rows.size, dtype=bool)
-        if s.exclude_ties:
-            tied = np.all(values == own, axis=1) & ~all_equal[links.rows]
+        if not self.lower.is_zero:  # zero lower bounds are always feasible
+            lower, cap = self._link_limits(links)
+            infeasible = self._check_feasible(links, lower, cap, budget, bound, k, time)
+            if infeasible is not None:
+                agent, message = infeasible
+                return self._result(
+                    INFEASIBLE, message, links, np.zeros(links.rows.size), common, agent=agent
+                )
+        active = None
+        if s.exclude_ties and tied.any():
+            tied &= ~all_equal[links.rows]
             keep = np.bincount(links.rows[~tied], minlength=xs.shape[0]) > 0
             active = ~tied | ~keep[links.rows]  # never leave an agent without links
         if s.method == "lp":
-            return self._solve_lp(links, active, lower, cap, budget, common)
+            every = np.ones(links.rows.size, dtype=bool) if active is None else active
+            return self._solve_lp(links, every, *self._link_limits(links), budget, common)
+        alpha = self._closed_form(links, active, budget)
+        message = f"gains ({s.objective}, closed form) at instant {k}"
+        return self._result(OPTIMAL, message, links, alpha, common)
+
+    def _link_limits(self, links: _Links) -> tuple[FloatArray, FloatArray]:
+        """The lower bounds and caps of the links."""
+        return self.lower.on(links.rows, links.cols), self.cap.on(links.rows, links.cols)
+
+    def _closed_form(
+        self, links: _Links, active: NDArray[np.bool_] | None, budget: FloatArray
+    ) -> FloatArray:
+        """The exact optimum of the objective on the active links (``None``: all of them)."""
+        if self.settings.objective == "balanced" and self._uniform:
+            # equal weights, one lower bound and one cap for every link: the max-min fair
+            # allocation is the equal share budget / (active links), clipped to the cap (the
+            # share is above the lower bound whenever the instant is feasible)
+            count = (
+                links.degree
+                if active is None
+                else np.bincount(links.rows[active], minlength=budget.size)
+            )
+            share = (budget / np.maximum(count, 1))[links.rows]
+            cap_all = float(self.cap.value)
+            share = np.minimum(share, cap_all) if cap_all < math.inf else share
+            return share if active is None else np.where(active, share, 0.0)
+        lower, cap = self._link_limits(links)
         upper = np.minimum(cap, budget[links.rows])
         weights = self.weights.on(links.rows, links.cols)
-        kernel = greedy_fill_links if s.objective == "fastest" else water_fill_links
+        kernel = greedy_fill_links if self.settings.objective == "fastest" else water_fill_links
+        if active is None:
+            return kernel(lower, upper, weights, budget, links.indptr)
         sub = _subset(links, active)
         alpha = np.zeros(links.rows.size)
         alpha[active] = kernel(lower[active], upper[active], weights[active], budget, sub.indptr)
-        return self._result(
-            OPTIMAL, f"gains ({s.objective}, closed form) at instant {k}", links, alpha, common
-        )
+        return alpha
 
     def _result(
         self,
@@ -381,9 +290,17 @@ class GainSynthesizer:
         *,
         agent: int | None = None,
     ) -> GainResult:
-        n = self.sequence.n_agents
-        gains = sp.csr_array((alpha, links.cols, links.indptr), shape=(n, n))
-        return GainResult(status, status == OPTIMAL, message, alpha=gains, agent=agent, **common)
+        return GainResult.on_links(
+            alpha,
+            self.sequence.n_agents,
+            links.cols,
+            links.indptr,
+            status=status,
+            success=status == OPTIMAL,
+            message=message,
+            agent=agent,
+            **common,
+        )
 
     def _check_feasible(
         self,
@@ -452,6 +369,8 @@ class GainSynthesizer:
         excluded) get zero bounds through the parameters."""
         lp = self._lps.get(links.index)
         if lp is None:
+            from optcoord.consensus.link_lp import LinkLP  # cvxpy, for this method only
+
             lp = self._lps[links.index] = LinkLP(
                 self.sequence.n_agents,
                 links.rows,
@@ -490,10 +409,11 @@ class _Links:
     rows: NDArray[np.intp]
     cols: NDArray[np.intp]
     indptr: NDArray[np.intp]
+    degree: NDArray[np.intp]
 
 
 def _subset(links: _Links, keep: NDArray[np.bool_]) -> _Links:
     """The links marked ``keep``, still in CSR order."""
     counts = np.bincount(links.rows[keep], minlength=links.indptr.size - 1)
     indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
-    return _Links(links.index, links.rows[keep], links.cols[keep], indptr)
+    return _Links(links.index, links.rows[keep], links.cols[keep], indptr, counts)
