@@ -99,7 +99,9 @@ def theorem_bounds(
 
 def every_coordinate(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """``mask.all(axis=1)`` of an (N, n) mask; a view of its column when n = 1."""
-    return mask[:, 0] if mask.shape[1] == 1 else mask.all(axis=1)
+    if mask.shape[1] == 1:
+        return mask[:, 0]
+    return np.asarray(mask.all(axis=1))
 
 
 def link_bounds(
