@@ -1,21 +1,30 @@
 """Benchmark: the event-driven simulator against the fixed-step one at equal accuracy.
 
-Report Example 1 (sequence (5), dwell 0.1 s, x(0) = (0.01, -0.01, 0.1)) with Theorem 1 gains
-over 3 s.  The fixed-step (Euler) step is halved until its largest error against the exact
-event-driven trajectory (on a 1 ms grid) is below the target; both runs are then timed.
+Two closed loops under the standard gains (11), the case where agents slide and a fixed step
+chatters:
 
-    python benchmarks/simulate.py [--target 1e-4]
+* report Example 1: sequence (5), dwell 0.1 s, x(0) = (0.01, -0.01, 0.1), 3 s;
+* a 200-agent network switching among 5 random matrices (2% density), dwell 0.1 s, 1 s.
+
+The **named baseline** is explicit Euler (``simulate_fixed_step``): its step is halved until its
+largest error against the exact event-driven trajectory (on a 1 ms grid) is below the target;
+then both are timed (best of 3).  Prints the events, the cost per event and the ratio
+(target: at least 100x).
+
+    python benchmarks/simulate.py [--target 1e-4] [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 
 import numpy as np
 
 from optcoord.consensus.gains import GainSettings, GainSynthesizer
 from optcoord.consensus.simulation import simulate_event_driven, simulate_fixed_step
+from optcoord.consensus.trajectory import Trajectory
 from optcoord.model.network import SwitchingSequence
 
 S5 = [
@@ -25,29 +34,68 @@ S5 = [
 ]
 
 
+def best_of(repeats: int, run: Callable[[], Trajectory]) -> tuple[float, Trajectory]:
+    best, out = np.inf, None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = run()
+        best = min(best, time.perf_counter() - start)
+    assert out is not None
+    return best, out
+
+
+def compare(
+    name: str, seq: SwitchingSequence, x0: np.ndarray, horizon: float, target: float
+) -> None:
+    def rule() -> GainSynthesizer:
+        return GainSynthesizer(seq, settings=GainSettings(objective="standard"))
+
+    t_event, exact = best_of(3, lambda: simulate_event_driven(seq, x0, rule(), horizon=horizon))
+    grid = np.linspace(0, horizon, int(round(horizon * 1000)) + 1)
+    reference = exact.at(grid)
+    step, error = 0.01, np.inf
+    while error > target and step > 1e-7:
+        step /= 2
+        approx = simulate_fixed_step(seq, x0, rule(), horizon=horizon, step=step)
+        error = float(np.abs(approx.at(grid) - reference).max())
+    t_fixed, _ = best_of(
+        3, lambda: simulate_fixed_step(seq, x0, rule(), horizon=horizon, step=step)
+    )
+    print(f"{name}: {horizon:g} s, standard gains, target accuracy {target:g}")
+    print(
+        f"  event-driven (exact): {exact.events:6d} events {1e3 * t_event:9.1f} ms, "
+        f"{1e6 * t_event / exact.events:7.1f} us per event"
+    )
+    print(f"  fixed step h = {step:.3g}: error {error:.2e}, {1e3 * t_fixed:9.1f} ms  (baseline)")
+    print(f"  ratio fixed-step / event-driven: {t_fixed / t_event:.1f}x (target >= 100)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--target", type=float, default=1e-4)
-    parser.add_argument("--objective", default="standard")
+    parser.add_argument("--quick", action="store_true", help="the 200-agent run over 0.3 s")
     args = parser.parse_args()
-    seq = SwitchingSequence(S5, 0.1, periodic=True)
-    x0, horizon = [0.01, -0.01, 0.1], 3.0
-    rule = lambda: GainSynthesizer(seq, settings=GainSettings(objective=args.objective))  # noqa: E731
-    start = time.perf_counter()
-    exact = simulate_event_driven(seq, x0, rule(), horizon=horizon)
-    t_event = time.perf_counter() - start
-    grid = np.linspace(0, horizon, 3001)
-    step, error = 0.01, np.inf
-    while error > args.target and step > 1e-7:
-        step /= 2
-        start = time.perf_counter()
-        approx = simulate_fixed_step(seq, x0, rule(), horizon=horizon, step=step)
-        t_fixed = time.perf_counter() - start
-        error = float(np.abs(approx.at(grid) - exact.at(grid)).max())
-    print(f"Example 1, objective {args.objective}, {horizon:g} s, target accuracy {args.target:g}")
-    print(f"event-driven: {exact.events} events, {1e3 * t_event:8.1f} ms (exact)")
-    print(f"fixed step h = {step:.3g}: error {error:.2e}, {1e3 * t_fixed:8.1f} ms")
-    print(f"ratio fixed-step / event-driven: {t_fixed / t_event:.1f}x")
+    compare(
+        "Example 1",
+        SwitchingSequence(S5, 0.1, periodic=True),
+        np.array([0.01, -0.01, 0.1]),
+        3.0,
+        args.target,
+    )
+    rng = np.random.default_rng(0)
+    n = 200
+    mats = []
+    for _ in range(5):
+        m = (rng.random((n, n)) < 0.02).astype(int)
+        np.fill_diagonal(m, 1)
+        mats.append(m)
+    compare(
+        f"{n} agents, 5 matrices",
+        SwitchingSequence(mats, 0.1, periodic=True),
+        rng.normal(size=n),
+        0.3 if args.quick else 1.0,
+        args.target,
+    )
 
 
 if __name__ == "__main__":

@@ -211,14 +211,22 @@ def test_a_delayed_link_back_is_not_on_the_undelayed_contact_surface():
     np.testing.assert_allclose(tr.at([0.5, 0.6, 0.75])[:, :, 0], [[0.5] * 2, [0.6] * 2, [0.75] * 2])
 
 
+def test_a_pair_sliding_at_the_maximum_does_not_rise_near_consensus():
+    # seed 7100 was a known defect: its pairs slid through the MILP, whose big-M tolerances
+    # moved the maximum up by ~2e-8; pairs now have their closed form (contacts._pair)
+    tr, _ = random_run(7100, "report")
+    assert check_extremes_monotone(tr.t, tr.x).holds
+
+
 @pytest.mark.xfail(
     strict=True,
     reason="known defect (found 2026-12-15, not fixed): with vector states and the report "
-    "objective, a sliding contact group at the maximum of one coordinate - agents tied there, "
-    "one in case 1 with its equal_gain - moves up by ~2e-8 near consensus; the cause is not "
-    "yet found (about 1 run in 600 of the property test above; reproduced on b8863bf)",
+    "objective, a sliding contact group of 3-5 agents at the maximum of one coordinate moves "
+    "up by ~2e-8 near consensus; such groups go through the MILP of contacts.py, whose big-M "
+    "tolerances are the likely cause (the same fault in pairs went away with their closed "
+    "form, seed 7100)",
 )
-@pytest.mark.parametrize("seed", [5114, 7100])
+@pytest.mark.parametrize("seed", [5114])
 def test_known_defect_a_sliding_group_at_the_maximum_rises_near_consensus(seed):
     tr, _ = random_run(seed, "report")
     assert check_extremes_monotone(tr.t, tr.x).holds

@@ -7,6 +7,7 @@ naming the argument and what was expected.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -109,7 +110,7 @@ def instant_matrices(value: Any, count: int, n: int, name: str) -> list[sp.csr_a
     ...
     verify.inputs.InvalidInput: alpha: expected (1, 2, 2), got shape (1, 2, 3)
     """
-    if isinstance(value, np.ndarray) or not isinstance(value, (list, tuple)):
+    if isinstance(value, (np.ndarray, str, bytes)) or not isinstance(value, Sequence):
         arr = _real(value, name)
         if arr.shape != (count, n, n):
             raise InvalidInput(f"{name}: expected ({count}, {n}, {n}), got shape {arr.shape}")

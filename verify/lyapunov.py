@@ -11,6 +11,7 @@ For vector states the spread is the largest over coordinates (the max-norm of (1
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -227,7 +228,11 @@ def check_contraction(
 def _patterns(matrices: Any) -> list[sp.csr_array]:
     """The matrices S(t_k) as int64 CSR link patterns (1 where S is nonzero): a (K, N, N)
     array or a sequence of K matrices, dense or scipy.sparse."""
-    items = matrices if isinstance(matrices, (list, tuple)) else list(np.asarray(matrices))
+    items = (
+        matrices
+        if isinstance(matrices, Sequence) and not isinstance(matrices, np.ndarray)
+        else list(np.asarray(matrices))
+    )
     out = []
     for m in items:
         csr = sp.csr_array(m)

@@ -27,16 +27,14 @@ literally.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.optimize import Bounds, LinearConstraint, linprog, milp
-from scipy.sparse.csgraph import connected_components
 
-__all__ = ["Contact", "ContactError", "contact_velocities", "group_velocities"]
+__all__ = ["Contact", "ContactError", "contact_velocities"]
 
 FloatArray = NDArray[np.float64]
 
@@ -94,6 +92,8 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
         abs(c.gain) + abs(c.gain_back) + abs(c.slope) for c in contacts
     )
     big = 4.0 * scale + 1.0
+    if m == 2 and p == 1 and contacts[0].other >= 0:
+        return _pair(external, contacts[0], 1e-9 * big)
     v, structure = _solve(external, contacts, big)
     polished = _polish(external, contacts, structure)
     return _snap(v, contacts, structure) if polished is None else polished
@@ -126,6 +126,27 @@ def _snap(v: FloatArray, contacts: list[Contact], structure: NDArray[np.int8]) -
             if side == 0 and c.other < 0 and c.agent in members
         ]
         out[members] = slopes[0] if slopes else float(np.mean(v[members]))
+    return out
+
+
+def _pair(external: FloatArray, contact: Contact, tolerance: float) -> FloatArray:
+    """Two agents on one undelayed surface, the most frequent group: the MILP's answer in
+    closed form.  With ``v_a = e_a + g s``, ``v_b = e_b - h s`` (g, h the two gains) the rate
+    apart is ``d = (e_b - e_a) - (g + h) s``: the pair slides together (d = 0) when
+    ``|e_b - e_a| <= g + h`` - at the gain-weighted mean ``(h e_a + g e_b) / (g + h)``, exactly
+    one velocity - and otherwise separates with ``s = sgn(e_b - e_a)``, the only consistent
+    side.  ``tolerance`` is the MILP's own (a rate within it counts as zero)."""
+    a, b = contact.agent, contact.other
+    g, h = contact.gain, contact.gain_back
+    apart = float(external[b] - external[a])
+    out = external.astype(np.float64)
+    if abs(apart) <= g + h + tolerance:
+        if g + h > 0:
+            out[a] = out[b] = (h * external[a] + g * external[b]) / (g + h)
+        return out
+    side = 1.0 if apart > 0 else -1.0
+    out[a] += g * side
+    out[b] -= h * side
     return out
 
 
@@ -304,115 +325,3 @@ def _solve(
     # a contact marked "apart" whose rate is zero slides
     side[np.abs(x[idp] - x[idm]) <= 1e-9 * big] = 0
     return np.asarray(x[iv], dtype=np.float64), side
-
-
-def group_velocities(
-    v: FloatArray,
-    external: FloatArray,
-    recv: NDArray[np.intp],
-    send: NDArray[np.intp],
-    gains: FloatArray,
-    delayed: NDArray[np.bool_],
-    slope: FloatArray,
-    gain_of: Callable[[NDArray[np.intp], NDArray[np.intp]], FloatArray],
-    cache: dict[tuple[bytes, ...], FloatArray] | None = None,
-) -> None:
-    """Fill ``v`` for the agents in contact, group by group (undelayed contacts couple), by
-    :func:`contact_velocities`.
-
-    The contacts are links ``recv[c]`` -> ``send[c]`` with ``gains[c]``; a delayed one meets
-    an exogenous signal of slope ``slope[c]``.  ``gain_of(rows, cols)`` reads the undelayed
-    gains ``alpha[l, j]`` (0 off the links and on delayed links).
-
-    An undelayed contact of a with b means ``x_a = x_b``, so b's link to a, if it has no delay
-    too, is in contact as well: the pair is one surface with gains ``alpha[a, b]`` and
-    ``alpha[b, a]``.  A delayed link of b to a reads ``x_a(t - tau)``, not ``x_a(t)``: it is
-    not on that surface (it is a constant term, or a contact with a delayed signal).  The
-    groups are found among the agents in contact only (O(contacts), not O(N)).
-
-    ``cache`` (one dict per interval of fixed gains) remembers each group's velocities by
-    everything they depend on - members, constant terms, contacts with their gains and slopes -
-    so that an event re-solves only the groups it changed.
-    """
-    und = ~delayed
-    involved = np.unique(np.concatenate([recv, send[und]]))
-    a_loc = np.searchsorted(involved, recv[und])
-    b_loc = np.searchsorted(involved, send[und])
-    size = involved.size
-    graph = sp.csr_array((np.ones(a_loc.size), (a_loc, b_loc)), shape=(size, size))
-    count, group = connected_components(graph, directed=True, connection="weak")
-    pairs = np.unique(
-        np.column_stack([np.minimum(recv[und], send[und]), np.maximum(recv[und], send[und])]),
-        axis=0,
-    ).reshape(-1, 2)
-    forward = gain_of(pairs[:, 0], pairs[:, 1])
-    backward = gain_of(pairs[:, 1], pairs[:, 0])
-    pair_group = group[np.searchsorted(involved, pairs[:, 0])]
-    lag_group = group[np.searchsorted(involved, recv[delayed])]
-    lag_recv, lag_gain, lag_slope = recv[delayed], gains[delayed], slope[delayed]
-    by_member = np.argsort(group, kind="stable")
-    starts = np.searchsorted(group[by_member], np.arange(count + 1))
-    pair_order = np.argsort(pair_group, kind="stable")
-    pair_starts = np.searchsorted(pair_group[pair_order], np.arange(count + 1))
-    lag_order = np.argsort(lag_group, kind="stable")
-    lag_starts = np.searchsorted(lag_group[lag_order], np.arange(count + 1))
-    for g in range(count):
-        members = involved[by_member[starts[g] : starts[g + 1]]]
-        mine = pair_order[pair_starts[g] : pair_starts[g + 1]]
-        lags = lag_order[lag_starts[g] : lag_starts[g + 1]]
-        key = tuple(
-            a.tobytes()
-            for a in (
-                members,
-                external[members],
-                pairs[mine],
-                forward[mine],
-                backward[mine],
-                lag_recv[lags],
-                lag_gain[lags],
-                lag_slope[lags],
-            )
-        )
-        known = cache.get(key) if cache is not None else None
-        if known is None:
-            known = _solve_group(
-                members,
-                pairs[mine],
-                forward[mine],
-                backward[mine],
-                lags,
-                external,
-                (lag_recv, lag_gain, lag_slope),
-            )
-            if cache is not None:
-                if len(cache) > _CACHE_SIZE:
-                    cache.clear()
-                cache[key] = known
-        v[members] = known
-
-
-def _solve_group(
-    members: NDArray[np.intp],
-    pairs: NDArray[np.intp],
-    forward: FloatArray,
-    backward: FloatArray,
-    lags: NDArray[np.intp],
-    external: FloatArray,
-    lagged: tuple[NDArray[np.intp], FloatArray, FloatArray],
-) -> FloatArray:
-    """:func:`contact_velocities` of one group: its undelayed pairs and delayed contacts."""
-    local = {int(a): i for i, a in enumerate(members)}
-    lag_recv, lag_gain, lag_slope = lagged
-    contacts = [
-        Contact(local[int(a)], local[int(b)], float(f), float(g))
-        for (a, b), f, g in zip(pairs, forward, backward, strict=True)
-    ]
-    contacts += [
-        Contact(local[int(lag_recv[c])], -1, float(lag_gain[c]), slope=float(lag_slope[c]))
-        for c in lags
-    ]
-    return contact_velocities(external[members], contacts)
-
-
-_CACHE_SIZE = 100_000
-"""Groups remembered per interval before the cache starts afresh."""

@@ -70,29 +70,35 @@ class GainResult:
         self.bound, self.budget, self.cases, self.agent = bound, budget, cases, agent
         self._alpha = alpha
         self.link_alpha: FloatArray | None = None
-        self._pattern: tuple[int, NDArray[np.intp], NDArray[np.intp]] | None = None
+        self._pattern: tuple[int, NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]] | None
+        self._pattern = None
 
     @classmethod
     def on_links(
         cls,
         link_alpha: FloatArray,
         n: int,
-        cols: NDArray[np.intp],
-        indptr: NDArray[np.intp],
+        links: tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]],
         **fields: Any,
     ) -> GainResult:
-        """A result holding the gains of the links ``(cols, indptr)`` (CSR) alone; the sparse
-        matrix ``alpha`` is built only if it is asked for (the simulator never asks)."""
+        """A result holding the gains of the links ``(rows, cols, indptr)`` (CSR order) alone;
+        the sparse matrix ``alpha`` is built only when it is asked for."""
         result = cls(alpha=None, **fields)
-        result.link_alpha, result._pattern = link_alpha, (n, cols, indptr)
+        result.link_alpha, result._pattern = link_alpha, (n, *links)
         return result
 
     @property
     def alpha(self) -> Any:
         if self._alpha is None and self._pattern is not None:
-            n, cols, indptr = self._pattern
+            n, _, cols, indptr = self._pattern
             self._alpha = sp.csr_array((self.link_alpha, cols, indptr), shape=(n, n))
         return self._alpha
+
+    def links(self) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray] | None:
+        """``(rows, cols, link_alpha)`` of a result from links (CSR order), else None."""
+        if self._pattern is None or self.link_alpha is None:
+            return None
+        return self._pattern[1], self._pattern[2], self.link_alpha
 
     def __repr__(self) -> str:
         return (

@@ -293,8 +293,7 @@ class GainSynthesizer:
         return GainResult.on_links(
             alpha,
             self.sequence.n_agents,
-            links.cols,
-            links.indptr,
+            (links.rows, links.cols, links.indptr),
             status=status,
             success=status == OPTIMAL,
             message=message,

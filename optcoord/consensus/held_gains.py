@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from optcoord.errors import DimensionError
 from optcoord.model.network import SwitchingSequence
 
-__all__ = ["HeldGains", "held_gains"]
+__all__ = ["HeldGains", "held_gains", "held_links"]
 
 FloatArray = NDArray[np.float64]
 
@@ -63,9 +63,20 @@ def held_gains(alpha: Any, sequence: SwitchingSequence) -> HeldGains:
         dense = np.asarray(alpha, dtype=np.float64)
         rows, cols = np.nonzero(dense)
         vals = dense[rows, cols]
+    return held_links(rows, cols, vals, sequence)
+
+
+def held_links(
+    rows: NDArray[np.intp], cols: NDArray[np.intp], vals: FloatArray, sequence: SwitchingSequence
+) -> HeldGains:
+    """:func:`held_gains` of gains given on links ``rows[e]`` <- ``cols[e]`` (any order; the
+    CSR order of :meth:`~optcoord.consensus.gains.GainSynthesizer.synthesize_links` is kept
+    without a sort)."""
+    n = sequence.n_agents
     keep = (vals > 0) & (rows != cols)
     rows, cols, vals = rows[keep].astype(np.intp), cols[keep].astype(np.intp), vals[keep]
     keys = rows.astype(np.int64) * n + cols
-    order = np.argsort(keys, kind="stable")
-    rows, cols, vals, keys = rows[order], cols[order], vals[order], keys[order]
+    if keys.size > 1 and not np.all(keys[1:] > keys[:-1]):
+        order = np.argsort(keys, kind="stable")
+        rows, cols, vals, keys = rows[order], cols[order], vals[order], keys[order]
     return HeldGains(n, rows, cols, vals, sequence.link_delays(rows, cols), keys)

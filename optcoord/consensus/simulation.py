@@ -31,10 +31,10 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from optcoord import limits
-from optcoord.consensus.contacts import group_velocities
+from optcoord.consensus.contact_groups import group_velocities
 from optcoord.consensus.gains import GainResult
-from optcoord.consensus.held_gains import HeldGains, held_gains
-from optcoord.consensus.trajectory import SignalHistory, Trajectory, interpolate
+from optcoord.consensus.held_gains import HeldGains, held_gains, held_links
+from optcoord.consensus.trajectory import IntervalGains, SignalHistory, Trajectory, interpolate
 from optcoord.errors import DimensionError
 from optcoord.model.network import SwitchingSequence
 
@@ -72,10 +72,11 @@ def _velocities(
     n = x.size
     recv, send, gains, tau = links.recv, links.send, links.gain, links.tau
     delayed = tau > 0
+    any_delayed = bool(delayed.any())
     y = x[send].copy()
     slope = np.zeros(recv.size)
     nxt = np.full(recv.size, np.inf)
-    if delayed.any():
+    if any_delayed:
         vals, slp, nb = hist.signal(send[delayed], t - tau[delayed])
         y[delayed], slope[delayed], nxt[delayed] = vals, slp, nb + tau[delayed]
     gap = y - x[recv]
@@ -104,6 +105,7 @@ def _velocities(
             "send": send,
             "gap": gap,
             "delayed": delayed,
+            "any_delayed": any_delayed,
             "touching": touching,
             "next_break": nxt,
         },
@@ -128,6 +130,12 @@ def _next_event(
     """
     recv, send, gap = data["recv"], data["send"], data["gap"]
     delayed, touching = data["delayed"], data["touching"]
+    if not data["any_delayed"]:  # only crossings of undelayed neighbours: no breakpoints
+        rate = v[send] - v[recv]
+        closing = (gap * rate < 0) & ~touching
+        if not closing.any():
+            return t_end
+        return float(min(t - (gap[closing] / rate[closing]).max(), t_end))
     rate = np.where(delayed, slope, v[send]) - v[recv]
     closing = ~touching & (gap * rate < 0)
     cross = np.where(closing, t - gap / np.where(closing, rate, 1.0), np.inf)
@@ -157,7 +165,7 @@ def _advance_coordinate(
         v, slope, data = _velocities(x, links, hist, t, tol, groups)
         hist.set_velocity(t, v)  # a velocity change now is a kink the listeners meet later
         delayed = data["delayed"]
-        if delayed.any():
+        if data["any_delayed"]:
             lag = links.tau[delayed]
             data["next_break"][delayed] = hist.next_kink(data["send"][delayed], t - lag) + lag
         t_next = _next_event(t, t_end, v, slope, data, max(own_speed, hist.max_speed))
@@ -345,7 +353,7 @@ def _closed_loop(
     stored = max(1, limits.current().states // (n * dims))  # samples the `states` limit allows
     budget = min(max_events, stored)
     edges: dict[int, tuple[NDArray[np.intp], FloatArray]] = {}
-    alphas: list[sp.csr_array] = []
+    alphas: list[Any] = []  # CSR arrays, or results from links (built on access)
     results: list[GainResult] = []
     index: list[int] = []
     status, message, events = COMPLETED, "", 0
@@ -364,8 +372,13 @@ def _closed_loop(
         if not result.success and result.status in ("infeasible", "solver_error"):
             status, message = GAIN_FAILED, result.message
             break
-        links = held_gains(result.alpha, sequence)
-        alphas.append(sp.csr_array(result.alpha, dtype=np.float64))
+        on_links = result.links() if isinstance(result, GainResult) else None
+        links = (
+            held_gains(result.alpha, sequence)
+            if on_links is None
+            else held_links(*on_links, sequence)
+        )
+        alphas.append(result if on_links is not None else sp.csr_array(result.alpha, dtype=float))
         index.append(matrix)
         x, used = interval(hists, x, links, float(t_k), float(t_end), budget - events)
         events += used
@@ -391,7 +404,7 @@ def _closed_loop(
         t=t_all,
         x=x_all,
         switch_times=np.asarray(times[: len(alphas)]),
-        alpha=tuple(alphas),
+        alpha=IntervalGains(alphas),
         matrix_index=np.asarray(index, dtype=np.intp),
         gain_results=tuple(results),
         status=status,

@@ -5,17 +5,51 @@ switching instants with the gains in force (the result of :mod:`optcoord.consens
 from __future__ import annotations
 
 import bisect
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from optcoord.consensus.gains import GainResult
 
-__all__ = ["SignalHistory", "Trajectory", "interpolate"]
+__all__ = ["IntervalGains", "SignalHistory", "Trajectory", "interpolate"]
 
 FloatArray = NDArray[np.float64]
+
+
+class IntervalGains(Sequence[Any]):
+    """The gains of each switching interval as sparse (CSR) arrays, read like a tuple.
+
+    An interval whose gains came from links (a :class:`GainResult` of
+    :meth:`~optcoord.consensus.gains.GainSynthesizer.synthesize_links`) has its matrix built on
+    first access, so a simulation never spends time on matrices nobody reads.
+    """
+
+    def __init__(self, items: Sequence[Any]) -> None:
+        self._items = list(items)
+
+    def _matrix(self, k: int) -> Any:
+        item = self._items[k]
+        if isinstance(item, GainResult):
+            item = self._items[k] = item.alpha
+        return item
+
+    @overload
+    def __getitem__(self, k: int) -> Any: ...
+    @overload
+    def __getitem__(self, k: slice) -> tuple[Any, ...]: ...
+    def __getitem__(self, k: int | slice) -> Any:
+        if isinstance(k, slice):
+            return tuple(self._matrix(i) for i in range(*k.indices(len(self._items))))
+        return self._matrix(range(len(self._items))[k])
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __repr__(self) -> str:
+        return f"IntervalGains({len(self._items)} intervals)"
 
 
 @dataclass(frozen=True)
@@ -30,9 +64,9 @@ class Trajectory:
         States at ``t``.
     switch_times : (K,) ndarray
         The instants t_k at which gains were chosen.
-    alpha : tuple of K (N, N) CSR arrays
-        Gains used on ``[t_k, t_{k+1})``, sparse (the links of S(t_k)); ``alpha[k].toarray()``
-        is the dense matrix of a small network.
+    alpha : IntervalGains
+        K (N, N) CSR arrays, read like a tuple: the gains used on ``[t_k, t_{k+1})``, sparse
+        (the links of S(t_k)); ``alpha[k].toarray()`` is the dense matrix of a small network.
     matrix_index : (K,) int ndarray
         Index into the sequence's matrices of S(t_k).
     gain_results : tuple of GainResult
@@ -46,7 +80,7 @@ class Trajectory:
     t: FloatArray
     x: FloatArray
     switch_times: FloatArray
-    alpha: tuple[Any, ...]
+    alpha: IntervalGains
     matrix_index: NDArray[np.intp]
     gain_results: tuple[GainResult, ...]
     status: str

@@ -1,0 +1,65 @@
+"""The closed forms of the sliding convention against its general MILP + LP route."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from optcoord.consensus import contact_groups, contacts
+from optcoord.consensus.contacts import Contact, contact_velocities
+
+
+def general_route(external: np.ndarray, group: list[Contact]) -> np.ndarray:
+    """What contact_velocities computes for any group: HiGHS's MILP (least separation), then
+    the LP polish (least motion), snapped when the polish fails."""
+    scale = float(np.abs(external).max()) + sum(c.gain + c.gain_back for c in group)
+    v, structure = contacts._solve(external, group, 4.0 * scale + 1.0)
+    polished = contacts._polish(external, group, structure)
+    return contacts._snap(v, group, structure) if polished is None else polished
+
+
+values = st.floats(-3.0, 3.0, allow_nan=False).map(lambda v: round(v, 3))
+gains = st.floats(0.0, 2.0, allow_nan=False).map(lambda v: round(v, 3))
+
+
+@settings(max_examples=300, deadline=None)
+@given(values, values, gains, gains, st.booleans())
+def test_a_pair_on_one_surface_matches_the_milp(e_a, e_b, g, h, swap):
+    external = np.array([e_a, e_b])
+    pair = Contact(1, 0, g, h) if swap else Contact(0, 1, g, h)
+    got = contact_velocities(external, [pair])
+    np.testing.assert_allclose(got, general_route(external, [pair]), rtol=0, atol=1e-8)
+    if abs(got[1] - got[0]) > 1e-12:  # apart: each agent feels the other's sign, +-its gain
+        assert abs(e_b - e_a) > g + h - 1e-12
+    else:
+        assert got[0] == got[1]  # together: exactly one velocity, not two close ones
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 12))
+def test_few_contacts_are_grouped_as_the_array_path_groups_them(seed, p):
+    # the Python grouping for a few contacts (the usual event) against the csgraph one
+    rng = np.random.default_rng(seed)
+    n = 8
+    recv, send = rng.integers(0, n, p), rng.integers(0, n, p)
+    send = np.where(send == recv, (send + 1) % n, send)
+    delayed = rng.random(p) < 0.3
+    gains, slope = rng.uniform(0.1, 1.0, p), np.where(delayed, rng.uniform(-1, 1, p), 0.0)
+    alpha = np.zeros((n, n))
+    alpha[recv[~delayed], send[~delayed]] = gains[~delayed]
+    external = np.round(rng.uniform(-2, 2, n), 2)
+
+    def gain_of(rows, cols):
+        return alpha[rows, cols]
+
+    few, many = np.full(n, np.nan), np.full(n, np.nan)
+    contact_groups.group_velocities(few, external, recv, send, gains, delayed, slope, gain_of, {})
+    saved = contact_groups._FEW_CONTACTS
+    contact_groups._FEW_CONTACTS = -1
+    try:
+        contact_groups.group_velocities(
+            many, external, recv, send, gains, delayed, slope, gain_of, {}
+        )
+    finally:
+        contact_groups._FEW_CONTACTS = saved
+    np.testing.assert_array_equal(np.isnan(few), np.isnan(many))  # the same agents in groups
+    np.testing.assert_allclose(few, many, rtol=0, atol=1e-12)
