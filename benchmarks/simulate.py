@@ -51,7 +51,7 @@ def compare(
         return GainSynthesizer(seq, settings=GainSettings(objective="standard"))
 
     t_event, exact = best_of(3, lambda: simulate_event_driven(seq, x0, rule(), horizon=horizon))
-    grid = np.linspace(0, horizon, int(round(horizon * 1000)) + 1)
+    grid = np.linspace(0, horizon, round(horizon * 1000) + 1)
     reference = exact.at(grid)
     step, error = 0.01, np.inf
     while error > target and step > 1e-7:

@@ -338,3 +338,29 @@ def test_permuted_is_the_matrix_in_canonical_order():
     assert form.permutation.tolist() == [1, 2, 0]
     expected = np.array([[1, 0, 0], [1, 1, 0], [0, 1, 1]], dtype=np.int8)
     assert np.array_equal(form.permuted(s), expected) and form.permuted(s).dtype == np.int8
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("window", [30, 52, 53, 60])
+def test_long_periodic_windows_name_the_first_holder(seed, window):
+    # 70 sparse matrices: windows of 30 and 52 read the first holder from the union's position
+    # bits, whose positions wrap (start + w runs past 52 and past the period); 53 and 60 are
+    # beyond the bits and search the members
+    rng = np.random.default_rng(seed)
+    n, k = 5, 70
+    mats = []
+    for _ in range(k):
+        m = np.eye(n, dtype=np.int64)
+        i, j = rng.integers(0, n, 2)
+        m[i, j] = 1
+        mats.append(m)
+    v = check_sequence(mats, window=window, periodic=True)
+    complete = [
+        has_spanning_tree(np.maximum.reduce([mats[(s + w) % k] for w in range(window)]))
+        for s in range(k)
+    ]
+    assert v.holds == all(complete)
+    if v.holds:
+        assert witness_is_valid(v.witness, mats, n)
+    else:
+        assert v.counterexample["first_failing_window"]["start"] == complete.index(False)

@@ -135,18 +135,17 @@ def _topological_labels(n_comp: int, labels: IntArray, src: IntArray, dst: IntAr
 
 def _canonical(csr: sp.csr_array, *, trust_scipy_order: bool = True) -> CanonicalForm:
     """Canonical form of a validated CSR matrix (nonzero pattern = links)."""
-    n = csr.shape[0]
     n_comp, labels = connected_components(csr, directed=True, connection="strong")
     labels = labels.astype(np.intp)
-    rows = np.repeat(np.arange(n, dtype=np.intp), np.diff(csr.indptr))
-    cols = csr.indices.astype(np.intp)
-    inter = labels[rows] != labels[cols]
-    sender, receiver = labels[cols[inter]], labels[rows[inter]]
+    row_label = np.repeat(labels, np.diff(csr.indptr))  # the receiver's, link by link
+    col_label = labels[csr.indices]  # the sender's
+    inter = row_label != col_label
+    sender, receiver = col_label[inter], row_label[inter]
     # scipy labels components in completion order of its depth-first search on the graph
     # i -> j (i depends on j): a sender's component completes first.  Checked, never assumed.
     if not (trust_scipy_order and np.all(sender < receiver)):
         labels = _topological_labels(n_comp, labels, sender, receiver)
-        sender, receiver = labels[cols[inter]], labels[rows[inter]]
+        sender, receiver = labels[csr.indices[inter]], np.repeat(labels, np.diff(csr.indptr))[inter]
     receives = np.zeros(n_comp, dtype=bool)
     receives[receiver] = True
     permutation = np.argsort(labels, kind="stable").astype(np.intp)
@@ -285,7 +284,8 @@ def check_sequence(
     mode, length, starts = _windows(k, window, bool(periodic))
     links = _LinkIndex(tops)
     found: list[dict[str, Any]] = []
-    for start, members, union_csr in _sliding_unions(tops, length, starts):
+    bits = witness and length <= _BITS  # first holders from the union's data
+    for start, members, union_csr in _sliding_unions(tops, length, starts, bits=bits):
         form = _canonical(union_csr)
         if not form.complete:
             groups = form.source_groups
@@ -305,7 +305,7 @@ def check_sequence(
                 ),
             )
         if witness:
-            found.append(_window_witness(form, union_csr, start, members, links))
+            found.append(_window_witness(form, union_csr, start, members, links, bits))
     described = {"union": "the union of the whole list", "periodic": "the union of one period"}
     scope = described.get(mode, f"the union of every window of {length} consecutive matrices")
     return Verdict(
@@ -324,11 +324,19 @@ def _span(members: list[int]) -> str:
 
 
 def _window_witness(
-    form: CanonicalForm, union_csr: sp.csr_array, start: int, members: list[int], links: _LinkIndex
+    form: CanonicalForm,
+    union_csr: sp.csr_array,
+    start: int,
+    members: list[int],
+    links: _LinkIndex,
+    bits: bool,
 ) -> dict[str, Any]:
     root_block = form.blocks[0]
     senders, receivers = _spanning_tree(union_csr, int(root_block[0]))
-    holders = links.first_holder(receivers, senders, members)
+    if bits:
+        holders = _first_holders(union_csr, receivers, senders, start, members)
+    else:
+        holders = links.first_holder(receivers, senders, members)
     return {
         "start": start,
         "matrices": members,
@@ -339,27 +347,62 @@ def _window_witness(
     }
 
 
-def _sliding_unions(tops: Sequence[sp.csr_array], length: int, starts: Sequence[int]) -> Any:
-    """Yield ``(start, member indices, union CSR)`` for each window, updating counts by one
-    matrix in and one out per step instead of re-summing the window."""
+_BITS = 52
+"""Windows up to this long carry, in their union's data, a bit per window position (float64
+data: csgraph reads it without a copy; integers below 2**53 are exact)."""
+
+
+def _sliding_unions(
+    tops: Sequence[sp.csr_array], length: int, starts: Sequence[int], *, bits: bool
+) -> Any:
+    """Yield ``(start, member indices, union CSR)`` for each window, updating the union by one
+    matrix in and one out per step (one pass over it) instead of re-summing the window.
+
+    With ``bits`` (only for ``length <= _BITS``) the union's value at a link is
+    ``sum 2**(p % _BITS)`` over the absolute positions p (``start + w``) of the members
+    holding it - consecutive positions, so distinct bits - which :func:`_first_holders`
+    reads to name the first matrix holding a link without searching the members."""
     k = len(tops)
     counts: sp.csr_array | None = None
     previous: int | None = None
+
+    as_float = [sp.csr_array(m, dtype=np.float64) for m in tops]
+
+    def weighted(position: int) -> sp.csr_array:
+        matrix = as_float[position % k]
+        return matrix * float(1 << (position % _BITS)) if bits else matrix
+
     for start in starts:
         members = [(start + w) % k for w in range(length)]
         if counts is None or previous is None or start != previous + 1:
-            counts = sp.csr_array(tops[members[0]], dtype=np.int32)
-            for m in members[1:]:
-                counts = counts + tops[m]
+            parts = [weighted(p) for p in range(start, start + length)]
+            while len(parts) > 1:  # pairwise sums: log2(W) passes, not a chain of W
+                pairs = range(0, len(parts) - 1, 2)
+                parts = [parts[i] + parts[i + 1] for i in pairs] + parts[len(parts) // 2 * 2 :]
+            counts = parts[0]
         else:
-            leaving = tops[previous % k]
-            entering = tops[members[-1]]
-            counts = counts - leaving + entering
+            change = weighted(start + length - 1) - weighted(previous)
+            counts = counts + change  # one pass over the union, not two
             counts.eliminate_zeros()
         previous = start
-        union_csr = sp.csr_array(counts)
-        union_csr.sort_indices()
-        yield start, members, union_csr
+        yield start, members, counts  # a new array each step: never modified after
+
+
+def _first_holders(
+    union: sp.csr_array, receivers: IntArray, senders: IntArray, start: int, members: list[int]
+) -> IntArray:
+    """The first member of the window holding each link, from the position bits of the union
+    (:func:`_sliding_unions`): the lowest bit at or after ``start`` (cyclically mod _BITS)."""
+    if receivers.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    value = np.asarray(union[receivers, senders], dtype=np.uint64).ravel()
+    shift = np.uint64(start % _BITS)
+    width = np.uint64(_BITS)
+    mask = np.uint64((1 << _BITS) - 1)
+    rotated = ((value >> shift) | (value << (width - shift))) & mask
+    lowest = rotated & (~rotated + np.uint64(1))
+    offset = np.log2(lowest.astype(np.float64)).astype(np.intp)  # exact: a power of two
+    return np.asarray(members, dtype=np.intp)[offset]
 
 
 def minimal_complete_subsequence(matrices: Any) -> list[int] | None:
