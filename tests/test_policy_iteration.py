@@ -389,3 +389,36 @@ def test_monotone_is_recorded_in_both_directions():
     assert not _monotone([record([3.0, 2.0]), record([2.5, 2.1])])  # agent 0 rose at state 1
     assert not _monotone([record([1.0]), record([1.0 + 1e-8])])  # above the 1e-9 relative slack
     assert _monotone([record([1.0]), record([1.0 + 1e-10])])  # within it
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"method": "model"},
+        {"method": "data", "integral": "exact", "intervals": 2},
+        {"method": "data", "integral": "exact", "probing": 0.1},
+        {"method": "data", "integral": "trapezoid", "steps": 5},
+    ],
+)
+def test_regressions_built_once_equal_those_of_composed_policies(options):
+    # iterations after the first evaluate Functions of the weights built once; they must give
+    # the rows and targets of the improved policies composed into the dynamics afresh
+    from optcoord.optimal.evaluation import evaluation_regression
+
+    n = 3
+    links = np.array([[0, 1, 0], [0, 0, 1], [1, 0, 0]], dtype=bool)
+    ocp = NetworkOCP.build([preset("single_integrator")] * n, links, r=0.25, pinning=[1, 0, 0])
+    bases = [make_basis("quadratic", i, [int(np.flatnonzero(links[i])[0])], 1) for i in range(n)]
+    res = Residuals(ocp, bases)
+    rng = np.random.default_rng(4)
+    theta = [rng.uniform(0.2, 1.0, b.size) for b in bases]
+    composed = [
+        ca.Function(f"u{i}", [res.x], [res.minimizer(i)(res.x, theta[i])]) for i in range(n)
+    ]
+    s = PISettings(samples=6, **options)
+    states = rng.uniform(-1, 1, (6, ocp.state_size))
+    rows, targets = evaluation_regression(res, 1, composed, states, s, rng)
+    fast_rows, fast_targets = evaluation_regression(res, 1, composed, states, s, rng, theta)
+    np.testing.assert_allclose(fast_rows, rows, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(fast_targets, targets, rtol=1e-10, atol=1e-12)
+    assert np.abs(rows).max() > 0.1  # not a trivially zero regression

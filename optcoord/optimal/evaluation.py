@@ -38,49 +38,71 @@ def evaluation_regression(
     states: FloatArray,
     s: PISettings,
     rng: np.random.Generator,
+    theta: Sequence[FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """Rows and targets of agent i's least-squares problem (one row per sample)."""
+    """Rows and targets of agent i's least-squares problem (one row per sample).
+
+    ``theta``: the policies are the improved ones (30) with these weights - the regression
+    Functions (and CVODES integrators) are then built once
+    (:meth:`Residuals.improved_regression`, :meth:`~Residuals.improved_integral`) and evaluated
+    at them.
+    """
     if s.method == "model":
-        rows, targets = res.evaluation_regression(i, policies).map(states.shape[0])(states.T)
+        if theta is None:
+            regression = res.evaluation_regression(i, policies).map(states.shape[0])
+            rows, targets = regression(states.T)
+        else:
+            regression = res.improved_regression(i).map(states.shape[0])
+            rows, targets = regression(states.T, np.concatenate(theta))
         return np.asarray(rows).T, np.asarray(targets).ravel()
     starts = states
     count = starts.shape[0]
     phases = np.random.default_rng(s.seed + 1).uniform(0, 2 * np.pi, (4 * res.ocp.n_agents, count))
+    extra = () if theta is None else (np.concatenate(theta),)  # the weights, to every call
+
+    def integral(horizon: float, probing: float) -> ca.Function:
+        if theta is None:
+            return res.integral_regression(i, policies, horizon, probing=probing)
+        return res.improved_integral(i, horizon, probing=probing)
+
     psi_all, z_all = [], []
     if s.integral == "exact":
-        single = res.integral_regression(i, policies, s.period, probing=s.probing)
+        single = integral(s.period, s.probing)
         step = single.map(count)
         current: Any = starts.T
         for _ in range(s.intervals):
             try:
-                psi, z, end = step(current, phases)
+                psi, z, end = step(current, phases, *extra)
             except RuntimeError:  # CVODES refuses a non-finite right-hand side
                 raise_if_interrupted()
-                psi, z, end = _sample_by_sample(single, current, phases)
+                psi, z, end = _sample_by_sample(single, current, phases, extra)
             psi_all.append(np.asarray(psi).T)
             z_all.append(np.asarray(z).ravel())
             current = end
     else:
         if s.probing > 0:
             raise ValueError("probing: combine probing noise with integral='exact'")
-        flow = res.integral_regression(i, policies, s.period / s.steps).map(count)
+        flow = integral(s.period / s.steps, 0.0).map(count)
         feats = res.features(i).map(starts.shape[0])
-        cost = _cost_function(res, i, policies).map(starts.shape[0])
+        running = _cost_function(res, i, policies) if theta is None else res.improved_cost(i)
+        cost = running.map(starts.shape[0])
         current = starts.T
         samples: list[Any]
         for _ in range(s.intervals):
             samples = [current]
             for _ in range(s.steps):
-                samples.append(flow(current, phases)[2])
+                samples.append(flow(current, phases, *extra)[2])
                 current = samples[-1]
-            r = np.stack([np.asarray(cost(c)).ravel() for c in samples])  # (steps+1, S)
+            r = np.stack([np.asarray(cost(c, *extra)).ravel() for c in samples])  # (steps+1, S)
             h = s.period / s.steps
             z_all.append(h * (0.5 * r[0] + r[1:-1].sum(axis=0) + 0.5 * r[-1]))
             psi_all.append((np.asarray(feats(samples[0])) - np.asarray(feats(samples[-1]))).T)
     return np.vstack(psi_all), np.concatenate(z_all)
 
 
-def _sample_by_sample(single: ca.Function, current: Any, phases: FloatArray) -> tuple[Any, ...]:
+def _sample_by_sample(
+    single: ca.Function, current: Any, phases: FloatArray, extra: tuple[FloatArray, ...] = ()
+) -> tuple[Any, ...]:
     """The mapped integral evaluated one trajectory at a time; a trajectory on which CVODES
     fails (the model overflowed) gets NaN outputs, reported by policy iteration as
     ``non_finite`` with its index and time."""
@@ -88,7 +110,7 @@ def _sample_by_sample(single: ca.Function, current: Any, phases: FloatArray) -> 
     states = np.asarray(current, dtype=np.float64)
     for k in range(states.shape[1]):
         try:
-            outputs = [np.asarray(v) for v in single(states[:, k], phases[:, k])]
+            outputs = [np.asarray(v) for v in single(states[:, k], phases[:, k], *extra)]
         except RuntimeError:
             raise_if_interrupted()
             failed = [np.full(single.size_out(j), np.nan) for j in range(3)]

@@ -249,8 +249,9 @@ def policy_iteration(
     states = centre + rng.uniform(-s.box, s.box, (s.samples, dim))
     for it in range(1, s.max_iterations + 1):
         new, ranks, conds, norms, relative, fixed = [], [], [], [], [], []
+        improved = theta if it > 1 else None  # after the first: policies (30) of these weights
         for i in range(ocp.n_agents):
-            rows, targets = evaluation_regression(res, i, policies, states, s, rng)
+            rows, targets = evaluation_regression(res, i, policies, states, s, rng, improved)
             bad = _first_non_finite(rows, targets)
             if bad is not None:
                 return PIResult(
