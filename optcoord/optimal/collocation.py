@@ -14,7 +14,7 @@ the status, never as a number.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -231,7 +231,7 @@ class CollocationBestResponse:
 
     def _closed_loop(
         self, policies: Sequence[ca.Function], tau: Sequence[float], x: ca.SX, p: ca.SX
-    ) -> ca.Function:
+    ) -> Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]:
         """``(X0, P) -> (X, u_i)`` at every grid point of the NLP (interval starts and
         collocation points) along the closed loop of the given joint policy (CVODES)."""
         s = self.settings
@@ -244,12 +244,22 @@ class CollocationBestResponse:
             {"x": x, "p": p, "ode": self.ocp.dynamics(x, own)},
             0.0,
             times[1:],
-            {"abstol": 1e-9, "reltol": 1e-7, "show_eval_warnings": False},
+            {
+                "abstol": 1e-9,
+                "reltol": 1e-7,
+                "show_eval_warnings": False,
+                "disable_internal_warnings": True,
+            },
         )
-        x0, pp = ca.MX.sym("X0", x.shape[0]), ca.MX.sym("P", p.shape[0])
-        path = ca.horzcat(x0, flow(x0=x0, p=pp)["xf"])
-        u_own = ca.Function("u_own", [x, p], [own[self.agent]])
-        return ca.Function("closed_loop", [x0, pp], [path, u_own.map(len(times))(path, pp)])
+        u_own = ca.Function("u_own", [x, p], [own[self.agent]]).map(len(times))
+
+        def closed_loop(x0: FloatArray, parameters: FloatArray) -> tuple[FloatArray, FloatArray]:
+            # the integrator called directly: inside an MX Function a failure would print its
+            # inputs to the terminal before raising
+            path = np.column_stack([x0, np.asarray(flow(x0=x0, p=parameters)["xf"])])
+            return path, np.asarray(u_own(path, parameters))
+
+        return closed_loop
 
     def _initial(self, x0: FloatArray, parameters: FloatArray) -> FloatArray:
         """The start of IPOPT: the closed loop of the policy the best response answers (every
