@@ -13,14 +13,13 @@ import json
 import os
 import signal
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from optcoord import interrupts, limits
+from optcoord import interrupts, limits, progress
 from optcoord.cli_parser import build_parser
 from optcoord.errors import Interrupted, OptcoordError, OutputError, SpecError
 from optcoord.io.staged_output import claim_output, release_outputs, staged_directory
@@ -42,6 +41,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     and exit 130 or 143; no output directory is left behind (docs/cli.md, "Exit status").
     """
     args = build_parser().parse_args(argv)
+    progress.set_quiet(getattr(args, "quiet", False))
     with interrupts.handling():
         try:
             status = _run(args)
@@ -160,6 +160,16 @@ def _draw(args: argparse.Namespace) -> int:
     return EXIT_HOLDS
 
 
+def _iterations(bar: Any) -> Any:
+    """An ``on_iteration(l, change)`` that moves a progress bar."""
+
+    def moved(iteration: int, change: float) -> None:
+        bar.update(iteration - bar.n)
+        bar.set_postfix_str(f"change {change:.2e}", refresh=False)
+
+    return moved
+
+
 def _unusable(message: str) -> int:
     print(f"optcoord: {message}", file=sys.stderr)
     return EXIT_UNUSABLE
@@ -168,7 +178,7 @@ def _unusable(message: str) -> int:
 def _demo(args: argparse.Namespace) -> int:
     from studies.demo import run_demo
 
-    agrees = run_demo(args.out)
+    agrees = run_demo(args.out, quick=args.quick)
     print(
         f"wrote {args.out}/index.html ({'all verdicts agree' if agrees else 'DISAGREEMENT'} "
         "with the report)"
@@ -203,21 +213,18 @@ def _synth_gains(args: argparse.Namespace) -> int:
     from optcoord.jobs.synth_gains import run_sign_consensus, write_run
 
     problem = load_problem(args.file)
-    last = [time.monotonic()]
+    with progress.bar(None, "simulating", unit="s") as bar:
 
-    def progress(t: float) -> None:  # long runs report every few seconds of wall time
-        now = time.monotonic()
-        if now - last[0] >= 3.0:
-            last[0] = now
-            print(f"  simulated to t = {t:g} s", file=sys.stderr)
+        def simulated(t: float) -> None:
+            bar.update(t - bar.n)
 
-    run = run_sign_consensus(
-        problem,
-        theorem=args.theorem,
-        objective=args.objective,
-        horizon=args.horizon,
-        progress=progress,
-    )
+        run = run_sign_consensus(
+            problem,
+            theorem=args.theorem,
+            objective=args.objective,
+            horizon=args.horizon,
+            progress=simulated,
+        )
     info = write_run(args.out, problem, run)
     print(f"{run.trajectory.message}; final spread {info['spread_final']}")
     print(("HOLDS: " if run.gain_conditions.holds else "VIOLATED: ") + run.gain_conditions.message)
@@ -238,7 +245,10 @@ def _pi(args: argparse.Namespace) -> int:
     game = isinstance(problem, GameProblem)
     if args.data is not None:
         return _pi_from_record(args, problem)
-    result, origin = run_pi(problem, method=args.method, basis=args.basis)
+    with progress.bar(None, "policy iteration", unit="iteration") as bar:
+        result, origin = run_pi(
+            problem, method=args.method, basis=args.basis, on_iteration=_iterations(bar)
+        )
     write_pi(args.out, result, method=args.method, origin=origin, players=game)
     print(f"{result.status.upper()}: {result.message}")
     print(f"initial policy: {origin}")
@@ -307,18 +317,24 @@ def _optimality(args: argparse.Namespace) -> int:
     from optcoord.model.game import GameProblem
 
     problem = load_any(args.file)
+    learning = progress.bar(None, "policy iteration", unit="iteration")
+    comparing = progress.bar(None, "comparing iterates", unit="iterate")
 
-    def progress(done: int, total: int) -> None:
-        print(f"  compared iterate {done}/{total}", file=sys.stderr)
+    def compared(done: int, total: int) -> None:
+        learning.close()
+        comparing.total = total
+        comparing.update(done - comparing.n)
 
-    result, comparison, ocp, x0 = run_optimality(
-        problem,
-        method=args.method,
-        basis=args.basis,
-        progress=progress,
-        data=args.data,
-        quadrature=args.quadrature,
-    )
+    with learning, comparing:
+        result, comparison, ocp, x0 = run_optimality(
+            problem,
+            method=args.method,
+            basis=args.basis,
+            progress=compared,
+            data=args.data,
+            quadrature=args.quadrature,
+            on_iteration=_iterations(learning),
+        )
     what = "learning from the record" if args.data else "policy iteration"
     print(f"{what}: {result.status.upper()}: {result.message}")
     if comparison is None:
@@ -340,11 +356,15 @@ def _study(args: argparse.Namespace) -> int:
     if args.name != "all":
         return _one_study(args.name, args.out, quick=args.quick, shown=args.out)
     agree = True
-    with staged_directory(args.out) as stage:  # the whole set, or nothing
+    with (
+        staged_directory(args.out) as stage,  # the whole set, or nothing
+        progress.bar(len(STUDIES), "studies", unit="study") as bar,
+    ):
         summaries = {}
         for name in STUDIES:
-            print(f"study {name}{' (quick)' if args.quick else ''}", file=sys.stderr)
+            bar.set_postfix_str(name)
             summaries[name] = run_study(name, stage / name, quick=args.quick)
+            bar.update(1)
     for name, summary in summaries.items():
         print(f"study {name}:")
         for line in claim_lines(summary):
@@ -357,8 +377,8 @@ def _study(args: argparse.Namespace) -> int:
 def _one_study(name: str, out: str, *, quick: bool, shown: str) -> int:
     from studies import claim_lines, claims_agree, run_study
 
-    print(f"study {name}{' (quick)' if quick else ''} -> {shown}", file=sys.stderr)
-    summary = run_study(name, out, quick=quick)
+    with progress.bar(None, f"study {name}{' (quick)' if quick else ''}", unit="study"):
+        summary = run_study(name, out, quick=quick)
     for line in claim_lines(summary):
         print(f"  {line}")
     print(f"wrote {shown}/summary.json")

@@ -67,12 +67,20 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="raise a resource limit, e.g. agents=5000000 (docs/limits.md); repeatable",
     )
+    common.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress bars (they are drawn on stderr only when it is a terminal)",
+    )
     commands = Subcommands(
         parser.add_subparsers(dest="command", required=True, parser_class=Parser), common
     )
 
     demo = commands.add_parser("demo", help="run the built-in examples, write DIR/index.html")
     add_out(demo, "output directory (default: ./optcoord-demo)", default="optcoord-demo")
+    demo.add_argument(
+        "--quick", action="store_true", help="every study at reduced size (as the tests run it)"
+    )
 
     check = commands.add_parser("check", leaf=False, help="check a condition of a problem file")
     checks = Subcommands(

@@ -25,6 +25,7 @@ class Claim:
     ``expected`` is False only for a statement the study declares it cannot reproduce, with
     ``why`` (a documented defect of the text or a reading in the docs).  The claim *agrees*
     when the measurement matches the declaration; ``optcoord study`` exits 1 otherwise.
+    ``note`` explains a measured figure that reads like a failure but is not one.
     """
 
     statement: str
@@ -33,6 +34,7 @@ class Claim:
     measured: str
     expected: bool = True
     why: str = ""
+    note: str = ""
 
     @property
     def agrees(self) -> bool:
@@ -47,6 +49,7 @@ class Claim:
             "agrees": self.agrees,
             "measured": self.measured,
             "why": self.why,
+            "note": self.note,
         }
 
 
@@ -223,6 +226,14 @@ def _pi_claims(
             change <= 1e-8,
             f"last change of the weights {change:.3g} after {result.iterations} "
             f"iterations (status {result.status})",
+            note=(
+                f"status {result.status}: the run stopped at its budget of "
+                f"{result.iterations} iterations before the weights' change fell to the "
+                "stopping rule's 1e-14; the claim is that they converge, judged on the change "
+                "(at most 1e-8), not on that status"
+                if result.status == "max_iterations"
+                else ""
+            ),
         ),
     ]
 

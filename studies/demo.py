@@ -8,12 +8,14 @@ union graphs with their spanning trees.  Later capabilities add their sections h
 from __future__ import annotations
 
 import html
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from optcoord import progress
 from optcoord.io.examples import example_path
 from optcoord.io.figures import draw_information_graph, figure_png, png_data_uri
 from optcoord.io.problem_file import load_problem
@@ -59,67 +61,74 @@ DEMO_CASES = (
 )
 
 
-def run_demo(out_dir: str | Path) -> bool:
+def run_demo(out_dir: str | Path, *, quick: bool = False) -> bool:
     """Run every demo case and write ``index.html`` and ``demo.json`` into ``out_dir``.
 
-    Returns True when every verdict agrees with the report.
+    Returns True when every verdict agrees with the report.  ``quick``: every study at its
+    reduced size (the sign-consensus studies otherwise run at full size).
     """
     rows: list[str] = []
     summary: list[dict[str, Any]] = []
-    for case in DEMO_CASES:
-        problem = load_problem(example_path(case.file))
-        net = problem.network
-        verdict = check_sequence(
-            net.sparse_matrices(), window=problem.window, periodic=net.periodic
-        )
-        whole = union(list(problem.network.matrices))
-        form = canonical_form(whole.matrix)
-        tree = verdict.witness["windows"][0]["tree"] if verdict.witness else np.empty((0, 3))
-        fig = draw_information_graph(
-            whole,
-            blocks=form.blocks,
-            tree=tree,
-            outline_first=form.complete,
-            title="union of the sequence",
-        )
-        agrees = verdict.holds == case.report_says_complete
-        summary.append(
-            {
-                "file": case.file,
-                "title": case.title,
-                "holds": verdict.holds,
-                "report_says_complete": case.report_says_complete,
-                "agrees": agrees,
-                "verdict": verdict.to_dict(),
-            }
-        )
-        rows.append(
-            _case_html(
-                case,
-                verdict.message,
-                verdict.holds,
-                agrees,
-                png_data_uri(figure_png(fig)),
-                form.permuted(whole.matrix),
-                form.permutation,
-                tree,
+    from studies import STUDIES
+
+    with progress.bar(len(DEMO_CASES) + len(STUDIES), "demo", unit="part") as bar:
+        for case in DEMO_CASES:
+            bar.set_postfix_str(case.file)
+            rows.append(_case(case, summary))
+            bar.update(1)
+        with staged_directory(out_dir) as stage:
+            studies = _run_studies(stage, bar, quick)
+            tally = _tally(summary, studies)
+            page = _page(rows, tally).replace("</body>", _studies_html(stage, studies) + "</body>")
+            (stage / "index.html").write_text(page)
+            write_json(
+                stage / "demo.json",
+                {
+                    "all_agree_with_report": tally["all_agree"],
+                    "tally": tally,
+                    "cases": summary,
+                    "studies": studies,
+                },
             )
-        )
-    with staged_directory(out_dir) as stage:
-        studies = _run_studies(stage)
-        tally = _tally(summary, studies)
-        page = _page(rows, tally).replace("</body>", _studies_html(stage, studies) + "</body>")
-        (stage / "index.html").write_text(page)
-        write_json(
-            stage / "demo.json",
-            {
-                "all_agree_with_report": tally["all_agree"],
-                "tally": tally,
-                "cases": summary,
-                "studies": studies,
-            },
-        )
     return bool(tally["all_agree"])
+
+
+def _case(case: DemoCase, summary: list[dict[str, Any]]) -> str:
+    """One completeness case: its verdict appended to ``summary``, its HTML returned."""
+    problem = load_problem(example_path(case.file))
+    net = problem.network
+    verdict = check_sequence(net.sparse_matrices(), window=problem.window, periodic=net.periodic)
+    whole = union(list(problem.network.matrices))
+    form = canonical_form(whole.matrix)
+    tree = verdict.witness["windows"][0]["tree"] if verdict.witness else np.empty((0, 3))
+    fig = draw_information_graph(
+        whole,
+        blocks=form.blocks,
+        tree=tree,
+        outline_first=form.complete,
+        title="union of the sequence",
+    )
+    agrees = verdict.holds == case.report_says_complete
+    summary.append(
+        {
+            "file": case.file,
+            "title": case.title,
+            "holds": verdict.holds,
+            "report_says_complete": case.report_says_complete,
+            "agrees": agrees,
+            "verdict": verdict.to_dict(),
+        }
+    )
+    return _case_html(
+        case,
+        verdict.message,
+        verdict.holds,
+        agrees,
+        png_data_uri(figure_png(fig)),
+        form.permuted(whole.matrix),
+        form.permutation,
+        tree,
+    )
 
 
 def _tally(cases: list[dict[str, Any]], studies: dict[str, dict[str, Any]]) -> dict[str, Any]:
@@ -147,47 +156,99 @@ def _tally(cases: list[dict[str, Any]], studies: dict[str, dict[str, Any]]) -> d
     }
 
 
-def _run_studies(stage: Path) -> dict[str, dict[str, Any]]:
+def _run_studies(stage: Path, bar: Any, quick_all: bool) -> dict[str, dict[str, Any]]:
     """The sign-consensus studies at full size (each takes seconds), in ``stage/studies``."""
     from studies import STUDIES, run_study
 
     results: dict[str, dict[str, Any]] = {}
     for name in STUDIES:
+        bar.set_postfix_str(name)
         out = stage / "studies" / name
         # the optimality studies run at reduced size in the demo (their full size is minutes)
-        quick = name not in ("example1", "delay_consensus", "four_robots")
+        quick = quick_all or name not in ("example1", "delay_consensus", "four_robots")
+        started = time.perf_counter()
         results[name] = run_study(name, out, quick=quick)
+        results[name]["seconds"] = round(time.perf_counter() - started, 1)
+        bar.update(1)
     return results
 
 
 def _studies_html(stage: Path, studies: dict[str, dict[str, Any]]) -> str:
-    """A section per study: its figures (linked files beside the page) and its summary."""
+    """A section per study: what the report states beside what was measured (a table), a
+    sentence for every claim declared not reproducible and for every figure that reads like a
+    failure, links to every report and file the study wrote, and its figures."""
     parts = [
         "<h1>Studies (report Sec. 4.2 and 5.1-5.2)</h1>",
-        "<p>The optimality reports of the policy-iteration studies: "
-        '<a href="studies/mpi_linear/report/report.html">ring, report\'s bases</a>, '
-        '<a href="studies/mpi_linear/quadratic_full_information/report.html">ring, '
-        "full-information quadratic bases</a>, "
-        '<a href="studies/mpi_nonlinear/report/report.html">nonlinear agents</a>.</p>',
+        "<p>Each study reruns a simulation of the report (the optimality studies at reduced "
+        "size; <code>optcoord study NAME</code> runs one at full size) and sets its "
+        "measurements beside what the report states.</p>",
+        _contents(studies),
     ]
     for name, summary in studies.items():
         folder = Path("studies") / name
-        parts.append(f"<section><h2>{html.escape(name)}</h2>")
-        parts.append(f'<p><a href="{folder}/summary.json">summary.json</a></p>')
+        parts.append(f'<section id="{html.escape(name)}"><h2>{html.escape(name)}</h2>')
+        parts.append(_claims_table(summary.get("claims", [])))
+        for c in summary.get("claims", []):
+            if not c["expected"]:
+                parts.append(
+                    f'<p class="why"><b>Declared not reproducible:</b> '
+                    f"{html.escape(c['statement'])}. Why: {html.escape(c['why'])}</p>"
+                )
+            if c.get("note"):
+                parts.append(f'<p class="note"><b>Note:</b> {html.escape(c["note"])}</p>')
+        files = [
+            p.relative_to(stage).as_posix()
+            for p in sorted((stage / folder).rglob("*"))
+            if p.suffix in (".html", ".md", ".json") and p.is_file()
+        ]
+        links = ", ".join(f'<a href="{html.escape(f)}">{html.escape(f)}</a>' for f in files)
+        parts.append(f"<p>Written: {links}.</p>")
         for png in sorted((stage / folder).glob("*.png")):
             parts.append(
-                f'<img style="max-width:100%" alt="{html.escape(png.stem)}" '
-                f'src="{folder}/{png.name}">'
+                f'<img alt="{html.escape(png.stem)}" src="{folder.as_posix()}/{png.name}">'
             )
-        parts.append(f"<pre>{html.escape(_brief(summary))}</pre></section>")
+        parts.append("</section>")
     return "\n".join(parts)
 
 
-def _brief(summary: dict[str, object]) -> str:
-    import json
+def _contents(studies: dict[str, dict[str, Any]]) -> str:
+    """One row per study: its claims reproduced, declared not reproducible, and its time."""
+    rows = []
+    for name, summary in studies.items():
+        claims = summary.get("claims", [])
+        agree = all(c["agrees"] for c in claims) and bool(claims)
+        reproduced = sum(bool(c["reproduced"]) for c in claims)
+        declared = sum(not c["expected"] for c in claims)
+        rows.append(
+            f'<tr><td><a href="#{html.escape(name)}">{html.escape(name)}</a></td>'
+            f"<td>{reproduced} of {len(claims)}</td><td>{declared}</td>"
+            f"<td>{'yes' if agree else '<b>NO</b>'}</td>"
+            f"<td>{summary.get('seconds', '')}</td></tr>"
+        )
+    return (
+        "<table><tr><th>study</th><th>claims reproduced</th><th>declared not reproducible"
+        "</th><th>as declared</th><th>seconds</th></tr>" + "".join(rows) + "</table>"
+    )
 
-    text = json.dumps(summary, indent=1, default=str)
-    return text if len(text) < 4000 else text[:4000] + "\n..."
+
+def _claims_table(claims: list[dict[str, Any]]) -> str:
+    """The report's statements beside the measurements, with the verdict of each."""
+    if not claims:
+        return "<p><b>This study declares no claim.</b></p>"
+    rows = []
+    for c in claims:
+        if c["agrees"]:
+            verdict = "reproduced" if c["reproduced"] else "not reproduced, as declared"
+        else:
+            verdict = "<b>DISAGREES with what the study declares</b>"
+        rows.append(
+            f"<tr><td>{html.escape(c['statement'])}<br><small>{html.escape(c['source'])}"
+            f"</small></td><td>{html.escape(str(c['measured']))}</td><td>{verdict}</td></tr>"
+        )
+    return (
+        '<table class="claims"><tr><th>the report states</th><th>measured here</th>'
+        "<th>verdict</th></tr>" + "".join(rows) + "</table>"
+    )
 
 
 def _case_html(
@@ -237,11 +298,19 @@ def _page(rows: list[str], tally: dict[str, Any]) -> str:
     )
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>optcoord demo</title>
+<meta name="viewport" content="width=device-width, initial-scale=1">
 <style>
- body {{ font-family: sans-serif; max-width: 60em; margin: 2em auto; color: #222; }}
+ body {{ font-family: sans-serif; max-width: 60em; margin: 2em auto; padding: 0 1em;
+        color: #222; overflow-wrap: anywhere; }}
  section {{ border-top: 1px solid #ccc; padding-top: 0.5em; }}
- .row {{ display: flex; gap: 2em; align-items: flex-start; }}
- pre {{ background: #f4f4f4; padding: 0.5em; display: inline-block; }}
+ .row {{ display: flex; flex-wrap: wrap; gap: 2em; align-items: flex-start; }}
+ .row > * {{ min-width: 0; max-width: 100%; }}
+ img {{ max-width: 100%; height: auto; }}
+ pre {{ background: #f4f4f4; padding: 0.5em; white-space: pre-wrap; max-width: 100%; }}
+ table {{ border-collapse: collapse; width: 100%; table-layout: fixed; margin: 0.5em 0; }}
+ th, td {{ border: 1px solid #ccc; padding: 0.3em 0.5em; text-align: left;
+           vertical-align: top; }}
+ .why, .note {{ background: #fff8e0; padding: 0.4em 0.6em; }}
 </style></head>
 <body>
 <h1>optcoord demo: sequential completeness (report Sec. 4.1)</h1>

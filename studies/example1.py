@@ -83,6 +83,10 @@ def _claims(summary: dict[str, Any], horizon: float) -> list[Claim]:
             standard["spread_min_second_half"] > 0.05 * spread0 and not standard["lyapunov_holds"],
             f"spread stays at {standard['spread_min_second_half']:.3g} (initial {spread0:.3g}); "
             f"contraction: {standard['lyapunov_holds']}",
+            note=(
+                "a failure to reach consensus is what the report shows here: the standard "
+                "gains ignore Theorem 1's bounds, and Example 1 is their counterexample"
+            ),
         ),
         Claim(
             "Theorem 1 gains reach consensus under the same sequence",

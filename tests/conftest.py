@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
+import pytest
 import scipy.linalg as sla
 from hypothesis import settings
 
@@ -15,6 +16,17 @@ from optcoord.optimal.network_ocp import NetworkOCP
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
+
+
+@pytest.fixture(scope="session")
+def quick_demo(tmp_path_factory):
+    """``optcoord demo --quick`` run once for the session: its page, and every study's output
+    (tests/test_studies.py reads them; tests/test_demo_page.py opens the page in chromium)."""
+    from optcoord.cli import main
+
+    out = tmp_path_factory.mktemp("demo") / "demo"
+    assert main(["demo", "--quick", "--quiet", "--out", str(out)]) == 0
+    return out
 
 
 def reach_closure(s: np.ndarray) -> np.ndarray:

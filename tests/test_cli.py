@@ -116,9 +116,8 @@ def test_console_script_runs_without_traceback(tmp_path):
     assert result.stderr.count("\n") == 1 and "network.matrices[1]" in result.stderr
 
 
-def test_demo_writes_a_page_that_agrees_with_the_report(tmp_path, capsys):
-    out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out)]) == 0
+def test_demo_writes_a_page_that_agrees_with_the_report(quick_demo):
+    out = quick_demo
     page = (out / "index.html").read_text()
     assert page.count("data:image/png;base64,") == 4  # the four union graphs, embedded
     summary = json.loads((out / "demo.json").read_text())
@@ -141,4 +140,12 @@ def test_demo_writes_a_page_that_agrees_with_the_report(tmp_path, capsys):
         f"the 4 completeness cases and the {len(claims)} claims of the {len(STUDIES)} studies"
         in page
     )
-    assert "index.html" in capsys.readouterr().out
+    # one table per study beside the report's statements, a sentence per declared failure
+    # and per note, every written report linked, and no JSON pasted into the page
+    assert page.count('<table class="claims">') == len(STUDIES)
+    declared = [c for c in claims if not c["expected"]]
+    assert page.count('class="why"') == len(declared)
+    assert page.count('class="note"') == sum(bool(c.get("note")) for c in claims) > 0
+    for report in out.glob("studies/**/report.html"):
+        assert f'href="{report.relative_to(out).as_posix()}"' in page
+    assert "<pre>{" not in page and '"claims":' not in page

@@ -3,19 +3,20 @@ import json
 import pytest
 
 from optcoord.io.staged_output import MANIFEST
-from studies import (
-    STUDIES,
-    claim_lines,
-    claims_agree,
-    delay_consensus,
-    example1,
-    four_robots,
-    run_study,
-)
+from studies import STUDIES, claim_lines, claims_agree
+
+# The studies run once, at quick size, inside `optcoord demo --quick` (the session fixture
+# quick_demo of conftest.py); each test here reads one study's summary.json and files.
 
 
-def test_example_1_outcomes(tmp_path):
-    summary = example1.run(tmp_path / "ex1", quick=True)
+def studied(demo, name):
+    """The summary the study wrote inside the demo, and its folder."""
+    folder = demo / "studies" / name
+    return json.loads((folder / "summary.json").read_text()), folder
+
+
+def test_example_1_outcomes(quick_demo):
+    summary, folder = studied(quick_demo, "example1")
     assert claims_agree(summary), claim_lines(summary)
     standard, theorem = summary["runs"]["standard"], summary["runs"]["balanced"]
     assert standard["spread_min_second_half"] == pytest.approx(0.01, abs=1e-12)
@@ -23,22 +24,22 @@ def test_example_1_outcomes(tmp_path):
     assert theorem["spread_end"] < 1e-3 * 0.11
     assert theorem["gain_conditions_hold"] and theorem["lyapunov_holds"]
     assert summary["runs"]["report"]["gain_conditions_hold"]
-    files = {p.name for p in (tmp_path / "ex1").iterdir()}
+    files = {p.name for p in folder.iterdir()}
     assert files == {"fig1_standard.png", "fig2_theorem1.png", "summary.json", MANIFEST}
 
 
-def test_delay_study_theorem_2_gains_reach_consensus(tmp_path):
-    summary = delay_consensus.run(tmp_path / "d", quick=True)
+def test_delay_study_theorem_2_gains_reach_consensus(quick_demo):
+    summary, folder = studied(quick_demo, "delay_consensus")
     assert claims_agree(summary), claim_lines(summary)
     for runs in summary["cases"].values():
         t2 = runs["Theorem 2 gains"]
         assert t2["gain_conditions_hold"] and t2["lyapunov_holds"]
         assert t2["spread_end"] < 1e-2 * t2["spread_initial"]
-    assert json.loads((tmp_path / "d" / "summary.json").read_text())["cases"]
+    assert json.loads((folder / "summary.json").read_text())["cases"]
 
 
-def test_four_robots(tmp_path):
-    summary = four_robots.run(tmp_path / "r", quick=True)
+def test_four_robots(quick_demo):
+    summary, _ = studied(quick_demo, "four_robots")
     assert claims_agree(summary), claim_lines(summary)
     assert summary["sequence_complete"]
     theorem = summary["runs"]["sign control, Theorem 1 gains (balanced)"]
@@ -71,11 +72,11 @@ def test_every_study_is_registered():
     assert set(STUDIES) == expected
 
 
-def test_recorded_data_study(tmp_path):
+def test_recorded_data_study(quick_demo):
     """Noise-free records give care's value (< 1e-6); a noisy record is never `converged`
     with a large error: its status says the evaluation is inaccurate."""
-    summary = run_study("recorded_data", tmp_path / "r", quick=True)
-    assert claims_agree(summary) and (tmp_path / "r" / "recorded_data.png").stat().st_size > 1000
+    summary, folder = studied(quick_demo, "recorded_data")
+    assert claims_agree(summary) and (folder / "recorded_data.png").stat().st_size > 1000
     for row in summary["runs"]:
         if row["sigma"] == 0.0:
             assert row["status"] == "converged" and row["relative_error"] < 1e-6
@@ -83,48 +84,40 @@ def test_recorded_data_study(tmp_path):
             assert row["status"] != "converged" or row["relative_error"] < 1e-2
 
 
-def test_mpi_linear_reports(tmp_path):
-    from studies import mpi_linear
-
-    summary = mpi_linear.run(tmp_path / "m", quick=True)
+def test_mpi_linear_reports(quick_demo):
+    summary, folder = studied(quick_demo, "mpi_linear")
     assert claims_agree(summary), claim_lines(summary)
     full = summary["cases"]["quadratic_full_information"]
     assert max(abs(g) for g in full["final_gaps"]) < 1e-6  # full information: Nash, no gap
     assert all(g is not None and g > -1e-9 for g in summary["cases"]["report"]["final_gaps"])
     for name in summary["cases"]:
-        data = json.loads((tmp_path / "m" / name / "report.json").read_text())
-        page = (tmp_path / "m" / name / "report.html").read_text()
+        data = json.loads((folder / name / "report.json").read_text())
+        page = (folder / name / "report.html").read_text()
         for row in data["iterations"][-1]["agents"]:  # the HTML shows the JSON's numbers
             assert f"{row['gap']:.6g}" in page and f"{row['claimed']:.6g}" in page
-    assert (tmp_path / "m" / "summary.json").exists()
+    assert (folder / "summary.json").exists()
 
 
-def test_qlearning_study(tmp_path):
-    from studies import qlearning
-
-    summary = qlearning.run(tmp_path / "q", quick=True)
+def test_qlearning_study(quick_demo):
+    summary, _ = studied(quick_demo, "qlearning")
     assert claims_agree(summary), claim_lines(summary)
     assert summary["report_q_td"]["status"] == "diverged"
     assert summary["quadratic_q_batch"]["spread_after_rollout"] < 1e-3
     assert summary["dare_reference_single_agent"]["relative_error"] < 1e-9
 
 
-def test_adaptive_study(tmp_path):
-    from studies import adaptive_tracking
-
-    summary = adaptive_tracking.run(tmp_path / "a", quick=True)
+def test_adaptive_study(quick_demo):
+    summary, _ = studied(quick_demo, "adaptive_tracking")
     assert claims_agree(summary), claim_lines(summary)
     assert summary["conditions"]["holds"] and summary["identity_N3"]
     assert summary["lyapunov_nonincreasing"]["holds"]
     assert summary["max_tracking_error_last_10s"] < 0.1 * summary["max_tracking_error_initial"]
 
 
-def test_coverage_study(tmp_path):
-    from studies import run_study
-
-    summary = run_study("coverage_full", tmp_path / "c", quick=True)
+def test_coverage_study(quick_demo):
+    summary, _ = studied(quick_demo, "coverage_full")
     assert claims_agree(summary), claim_lines(summary)
-    limited = run_study("coverage_limited", tmp_path / "l", quick=True)
+    limited, _ = studied(quick_demo, "coverage_limited")
     assert claims_agree(limited), claim_lines(limited)
     summary.update(limited)
     five = summary["five_full_communication"]
@@ -135,20 +128,16 @@ def test_coverage_study(tmp_path):
     assert summary["ten_limited_range"]["status"] == "max_steps"  # as its claim declares
 
 
-def test_formation_shapes_study(tmp_path):
-    from studies import formation_shapes
-
-    summary = formation_shapes.run(tmp_path / "f", quick=True)
+def test_formation_shapes_study(quick_demo):
+    summary, _ = studied(quick_demo, "formation_shapes")
     assert claims_agree(summary), claim_lines(summary)
     assert summary["status"] == "completed"
     assert max(summary["formation_error_at_end"].values()) < 1e-9
     assert summary["formation_error_initial"] > 0.5
 
 
-def test_formation_observers_study(tmp_path):
-    from studies import formation_observers
-
-    summary = formation_observers.run(tmp_path / "fc", quick=True)
+def test_formation_observers_study(quick_demo):
+    summary, _ = studied(quick_demo, "formation_observers")
     assert claims_agree(summary), claim_lines(summary)
     for v in summary["variants"].values():
         assert v["status"] == "completed"  # the headings stay clear of pi/2 in every variant
@@ -157,10 +146,8 @@ def test_formation_observers_study(tmp_path):
     assert tree["observer_error_last_10s"] < 0.5
 
 
-def test_mpi_nonlinear_claims(tmp_path):
-    from studies import mpi_nonlinear
-
-    summary = mpi_nonlinear.run(tmp_path / "n", quick=True)
+def test_mpi_nonlinear_claims(quick_demo):
+    summary, _ = studied(quick_demo, "mpi_nonlinear")
     assert claims_agree(summary), claim_lines(summary)
     assert [c["reproduced"] for c in summary["claims"]] == [True, True]
 
@@ -206,13 +193,11 @@ def test_a_claim_agrees_with_its_declaration_in_both_directions():
         save_study("unused", {}, {}, [])
 
 
-def test_campaign_standard_vs_theorem_study(tmp_path):
-    """Quick size, in process: Theorem 1/2 gains reach consensus on every draw (the claim
+def test_campaign_standard_vs_theorem_study(quick_demo):
+    """Quick size: Theorem 1/2 gains reach consensus on every draw (the claim
     agrees); the summary carries both campaigns with their Wilson intervals."""
-    from studies import run_study
-
-    summary = run_study("campaign_standard_vs_theorem", tmp_path / "s", quick=True)
+    summary, folder = studied(quick_demo, "campaign_standard_vs_theorem")
     assert all(c["count"] == 0 for c in summary["theorem_no_consensus"])
     assert [len(c["methods"]) for c in summary["campaigns"]] == [2, 2]
-    claims = json.loads((tmp_path / "s" / "summary.json").read_text())["claims"]
-    assert claims[0]["agrees"] and (tmp_path / "s" / "campaign.png").is_file()
+    claims = json.loads((folder / "summary.json").read_text())["claims"]
+    assert claims[0]["agrees"] and (folder / "campaign.png").is_file()

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import time
 import uuid
 from collections.abc import Callable, Iterator
@@ -191,11 +190,9 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Any]:
 
 
 def _progress(total: int) -> Any:
-    from tqdm import tqdm
+    from optcoord import progress
 
-    return tqdm(
-        total=total, unit="task", file=sys.stderr, disable=not sys.stderr.isatty(), smoothing=0.1
-    )
+    return progress.bar(total, "campaign", unit="task", smoothing=0.1)
 
 
 def run_campaign(

@@ -8,6 +8,7 @@ linear and every g_k constant - the coupled-Riccati Nash equilibrium as the LQ r
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
@@ -34,16 +35,22 @@ __all__ = ["game_bases", "game_policies", "learn_game_from_record", "linear_game
 
 
 def run_game_pi(
-    game: GameProblem, *, method: str = "model", basis: str = "quadratic"
+    game: GameProblem,
+    *,
+    method: str = "model",
+    basis: str = "quadratic",
+    on_iteration: Callable[[int, float], None] | None = None,
 ) -> tuple[PIResult, str]:
     """Policy iteration on the coupled HJ equations of a game's players; the result and a
-    sentence on where the initial policy came from."""
+    sentence on where the initial policy came from.  ``on_iteration(l, change)`` after each
+    iteration (a progress bar)."""
     ocp = GameOCP(game)
     bases = game_bases(game, basis)
     policies, origin = game_policies(game, ocp, bases)
     if policies is None:
         return PIResult("not_admissible", False, origin, (), 0, (), tuple(bases)), origin
-    result = policy_iteration(ocp, bases, policies, settings=PISettings(method=method))
+    settings = PISettings(method=method)
+    result = policy_iteration(ocp, bases, policies, settings=settings, progress=on_iteration)
     return result, origin
 
 

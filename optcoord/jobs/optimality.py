@@ -115,13 +115,17 @@ def run_optimality(
     progress: Any = None,
     data: str | None = None,
     quadrature: str = "trapezoid",
+    on_iteration: Any = None,
 ) -> tuple[PIResult, Any, AnyOCP, np.ndarray]:
     """Policy iteration - or, with ``data``, off-policy learning from that record - then every
     iterate compared with the references of :mod:`verify.optimality` from the problem's
     initial states (the references need the model: f and g).  A ``[game]`` file's players are
-    compared from the game's ``initial`` state."""
+    compared from the game's ``initial`` state.  ``on_iteration(l, change)`` follows policy
+    iteration, ``progress(done, total)`` the comparison of the iterates."""
     if isinstance(problem, GameProblem):
-        return _game_optimality(problem, method=method, basis=basis, progress=progress, data=data)
+        return _game_optimality(
+            problem, method=method, basis=basis, progress=progress, data=data, on=on_iteration
+        )
     if problem.initial is None:
         raise SpecError(problem.source, "agents", "the optimality report needs `initial` states")
     if data is not None:
@@ -131,14 +135,14 @@ def run_optimality(
         )
         result = as_pi_result(learned)
     else:
-        result, _ = run_pi(problem, method=method, basis=basis)
+        result, _ = run_pi(problem, method=method, basis=basis, on_iteration=on_iteration)
     ocp = NetworkOCP.from_problem(problem)
     x0 = ocp.network_state(problem.initial)
     return result, _compared(result, ocp, x0, linear_network(ocp), progress), ocp, x0
 
 
 def _game_optimality(
-    game: GameProblem, *, method: str, basis: str, progress: Any, data: str | None
+    game: GameProblem, *, method: str, basis: str, progress: Any, data: str | None, on: Any
 ) -> tuple[PIResult, Any, GameOCP, np.ndarray]:
     if game.initial is None:
         raise SpecError(
@@ -146,7 +150,7 @@ def _game_optimality(
         )
     if data is not None:
         raise SpecError("command line", "--data", "a game is compared from its model only")
-    result, _ = run_game_pi(game, method=method, basis=basis)
+    result, _ = run_game_pi(game, method=method, basis=basis, on_iteration=on)
     ocp = GameOCP(game)
     x0 = np.asarray(game.initial, dtype=np.float64)
     return result, _compared(result, ocp, x0, linear_game(ocp), progress), ocp, x0

@@ -9,6 +9,7 @@ norm, values on the probe states).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -97,22 +98,27 @@ def run_pi(
     method: str = "model",
     basis: str = "quadratic",
     settings: PISettings | None = None,
+    on_iteration: Callable[[int, float], None] | None = None,
 ) -> tuple[PIResult, str]:
     """Policy iteration on a problem file's agents, network, costs and leader - or on a
     ``[game]`` file's players (:func:`optcoord.jobs.game.run_game_pi`).
 
-    Returns the result and a sentence on where the initial policy came from.
+    Returns the result and a sentence on where the initial policy came from;
+    ``on_iteration(l, change)`` is called after each iteration (a progress bar).
     """
     if isinstance(problem, GameProblem):
         from optcoord.jobs.game import run_game_pi
 
-        return run_game_pi(problem, method=method, basis=basis)
+        return run_game_pi(problem, method=method, basis=basis, on_iteration=on_iteration)
     plan = prepare_pi(problem, basis=basis)
     if plan.policies is None:
         result = PIResult("not_admissible", False, plan.origin, (), 0, (), plan.bases)
         return result, plan.origin
     s = settings or PISettings(method=method)
-    return policy_iteration(plan.ocp, list(plan.bases), plan.policies, settings=s), plan.origin
+    result = policy_iteration(
+        plan.ocp, list(plan.bases), plan.policies, settings=s, progress=on_iteration
+    )
+    return result, plan.origin
 
 
 def pi_summary(
