@@ -95,6 +95,12 @@ class _WithoutSolverInterruptWarnings(io.TextIOBase):
             self.pending = ""
         self.stream.flush()
 
+    def isatty(self) -> bool:  # progress bars ask (optcoord.progress)
+        return bool(getattr(self.stream, "isatty", lambda: False)())
+
+    def fileno(self) -> int:  # and measure the terminal's width through it
+        return self.stream.fileno()
+
 
 @contextmanager
 def handling() -> Iterator[None]:

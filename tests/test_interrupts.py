@@ -1,10 +1,15 @@
 """SIGINT and SIGTERM stop a run with 130 or 143 and one line, inside IPOPT too, and leave no
 output that looks complete (issue 11, part 4)."""
 
+import fcntl
 import os
+import pty
+import select
 import signal
+import struct
 import subprocess
 import sys
+import termios
 import textwrap
 import time
 from pathlib import Path
@@ -20,24 +25,56 @@ COMMAND = [str(EXE)] if EXE.exists() else [sys.executable, "-m", "optcoord.cli"]
 
 
 def start(args, tmp_path):
-    return subprocess.Popen(
+    """The command with its stderr on a pseudo-terminal, so that it draws its progress bar."""
+    primary, secondary = pty.openpty()
+    # a terminal of 40 x 120 characters (a fresh pty has no size, and tqdm draws no bar in 0)
+    fcntl.ioctl(secondary, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 120, 0, 0))
+    proc = subprocess.Popen(
         [*COMMAND, *args],
         cwd=tmp_path,
         stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
+        stderr=secondary,
         text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
+    os.close(secondary)
+    proc.terminal = primary
+    return proc
+
+
+def _read(fd, proc, *, first=False):
+    """What the command wrote to its terminal: the first output (``first``), or everything
+    until it has exited and the terminal is quiet (a grandchild may keep the terminal open,
+    so end-of-file is not waited for)."""
+    chunks = []
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([fd], [], [], 0.5)
+        if ready:
+            try:
+                chunk = os.read(fd, 4096)
+            except OSError:  # EIO: every writer closed the terminal
+                break
+            chunks.append(chunk)
+            if first or not chunk:
+                break
+        elif proc.poll() is not None:
+            break
+    return b"".join(chunks).decode(errors="replace")
 
 
 def interrupt_after_first_line(proc, number, delay):
-    """Wait for the command's first progress line on stderr, then signal it."""
-    first = proc.stderr.readline()
+    """Wait for the command's progress bar on its terminal, then signal it.  Returns the exit
+    status and the lines of stderr, each as the terminal shows it (the last ``\\r`` part)."""
+    first = _read(proc.terminal, proc, first=True)
     assert first, "the command ended before reporting progress"
     time.sleep(delay)
     proc.send_signal(number)
-    _, err = proc.communicate(timeout=120)
-    return proc.returncode, first + err
+    proc.communicate(timeout=120)
+    text = first + _read(proc.terminal, proc)
+    os.close(proc.terminal)
+    shown = "\n".join(line.split("\r")[-1] for line in text.replace("\r\n", "\n").split("\n"))
+    return proc.returncode, shown
 
 
 def assert_nothing_left(tmp_path, out_name):

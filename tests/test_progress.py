@@ -63,3 +63,44 @@ def test_a_bar_is_silent_unless_enabled(capsys, monkeypatch):
     with progress.bar(3, "work") as bar:
         bar.update(3)
     assert "work" in capsys.readouterr().err
+
+
+def on_a_terminal(argv, cwd):
+    """Run the command with stderr on a 40 x 120 pseudo-terminal; what it drew there."""
+    import fcntl
+    import os
+    import pty
+    import select
+    import struct
+    import subprocess
+    import sys
+    import termios
+    from pathlib import Path
+
+    exe = Path(sys.executable).with_name("optcoord")
+    command = [str(exe)] if exe.exists() else [sys.executable, "-m", "optcoord.cli"]
+    primary, secondary = pty.openpty()
+    fcntl.ioctl(secondary, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 120, 0, 0))
+    proc = subprocess.Popen([*command, *argv], cwd=cwd, stdout=subprocess.PIPE, stderr=secondary)
+    os.close(secondary)
+    out, _ = proc.communicate(timeout=120)
+    drawn = b""
+    while select.select([primary], [], [], 0.2)[0]:
+        try:
+            chunk = os.read(primary, 65536)
+        except OSError:
+            break
+        if not chunk:
+            break
+        drawn += chunk
+    os.close(primary)
+    return proc.returncode, out.decode(), drawn.decode(errors="replace")
+
+
+def test_a_real_terminal_gets_the_bar_and_quiet_silences_it(tmp_path):
+    # no monkeypatching: the command's own stderr (wrapped by optcoord.interrupts) is a tty
+    argv = ["synth", "gains", str(example_path("report_sequence_5.toml"))]
+    status, out, drawn = on_a_terminal([*argv, "--out", "a"], tmp_path)
+    assert status == 0 and "wrote a/run.npz" in out and "simulating" in drawn
+    status, out, drawn = on_a_terminal([*argv, "--quiet", "--out", "b"], tmp_path)
+    assert status == 0 and "wrote b/run.npz" in out and drawn == ""
