@@ -107,3 +107,20 @@ def test_the_states_limit_stops_the_run_with_its_name():
         run = simulate_event_driven(seq, [0.0, 1.0], GainSynthesizer(seq), horizon=5.0)
     assert run.status == "event_limit" and "the states limit (20 stored values" in run.message
     assert run.t.size <= 11
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known defect (found again 2026-12-15, reproduced on 3dccf05, not fixed): near "
+    "consensus (agents 1e-8 apart, gains ~1e-7) the checker of run consistency computes agent "
+    "3's sign law from the sampled states and allows 4.39e-7 where the simulated segment moves "
+    "it at 1.46e-7; which side is wrong is not yet decided (see docs/sign-consensus.md)",
+)
+def test_known_defect_a_near_consensus_run_is_refused_by_the_consistency_check():
+    seq, x0 = random_network(305, 4, 2, False)
+    run = simulate_event_driven(seq, x0, GainSynthesizer(seq, theorem=1), horizon=0.8)
+    schedule = seq.switching_times(float(run.t[-1]))
+    verdict = check_run_consistency(
+        run.t, run.x, run.switch_times, list(run.alpha), schedule=schedule, initial=x0
+    )
+    assert verdict.holds
