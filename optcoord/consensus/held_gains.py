@@ -32,6 +32,8 @@ class HeldGains:
     gain: FloatArray
     tau: FloatArray
     keys: NDArray[np.int64]  # recv * n + send, sorted (the links are in that order)
+    delayed: NDArray[np.bool_]  # tau > 0
+    any_delayed: bool
 
     def undelayed_gain_of(self, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> FloatArray:
         """``alpha[rows[i], cols[i]]`` where that link has no delay, else 0: the gains that
@@ -79,4 +81,6 @@ def held_links(
     if keys.size > 1 and not np.all(keys[1:] > keys[:-1]):
         order = np.argsort(keys, kind="stable")
         rows, cols, vals, keys = rows[order], cols[order], vals[order], keys[order]
-    return HeldGains(n, rows, cols, vals, sequence.link_delays(rows, cols), keys)
+    tau = sequence.link_delays(rows, cols)
+    delayed = tau > 0
+    return HeldGains(n, rows, cols, vals, tau, keys, delayed, bool(delayed.any()))

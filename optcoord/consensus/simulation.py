@@ -71,9 +71,8 @@ def _velocities(
     """Velocities at time t (one coordinate) and the data for the next-event search."""
     n = x.size
     recv, send, gains, tau = links.recv, links.send, links.gain, links.tau
-    delayed = tau > 0
-    any_delayed = bool(delayed.any())
-    y = x[send].copy()
+    delayed, any_delayed = links.delayed, links.any_delayed
+    y = x[send]
     slope = np.zeros(recv.size)
     nxt = np.full(recv.size, np.inf)
     if any_delayed:
@@ -81,11 +80,13 @@ def _velocities(
         y[delayed], slope[delayed], nxt[delayed] = vals, slp, nb + tau[delayed]
     gap = y - x[recv]
     touching = np.abs(gap) <= tol
-    external = np.bincount(
-        recv[~touching], weights=gains[~touching] * np.sign(gap[~touching]), minlength=n
-    ).astype(np.float64)
+    terms = gains * np.sign(gap)  # every term constant while its sign holds
+    any_touching = bool(touching.any())
+    if any_touching:
+        terms[touching] = 0.0  # a contact's term is decided by the sliding convention
+    external = np.bincount(recv, weights=terms, minlength=n).astype(np.float64)
     v = external.copy()
-    if touching.any():
+    if any_touching:
         group_velocities(
             v,
             external,
