@@ -63,3 +63,29 @@ def test_few_contacts_are_grouped_as_the_array_path_groups_them(seed, p):
         contact_groups._FEW_CONTACTS = saved
     np.testing.assert_array_equal(np.isnan(few), np.isnan(many))  # the same agents in groups
     np.testing.assert_allclose(few, many, rtol=0, atol=1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 4), st.integers(1, 3), st.booleans())
+def test_small_groups_by_their_sign_patterns_match_the_milp(seed, m, p, lags):
+    # chains, stars and cycles of 2-4 agents with up to 3 contacts, some on delayed signals:
+    # where the enumeration answers, it gives what the MILP and its polish give
+    from optcoord.consensus.contact_patterns import enumerated_velocities
+
+    rng = np.random.default_rng(seed)
+    external = np.round(rng.uniform(-2, 2, m), 2)
+    group = []
+    for _ in range(p):
+        a = int(rng.integers(0, m))
+        if lags and rng.random() < 0.4:
+            slope = round(float(rng.uniform(-1, 1)), 2)
+            group.append(Contact(a, -1, round(float(rng.uniform(0.1, 1.5)), 2), slope=slope))
+        else:
+            b = int((a + rng.integers(1, m)) % m)
+            g, h = (round(float(v), 2) for v in rng.uniform(0.0, 1.5, 2))
+            group.append(Contact(a, b, g, h))
+    scale = float(np.abs(external).max()) + sum(c.gain + c.gain_back + abs(c.slope) for c in group)
+    got = enumerated_velocities(external, group, 1e-9 * (4 * scale + 1))
+    if got is None:  # singular or tied: the MILP answers (and contact_velocities asks it)
+        return
+    np.testing.assert_allclose(got, general_route(external, group), rtol=0, atol=1e-7)

@@ -18,7 +18,10 @@ have several solutions; among them the simulator takes the one that keeps the mo
 closest to ``e`` (least ``sum_l |v_l - e_l|``).  The consistency rule is a complementarity
 condition, so the first selection is a small mixed-integer linear program, solved by HiGHS
 through :func:`scipy.optimize.milp`; the second is an LP solved to tight tolerances
-(:func:`scipy.optimize.linprog`).
+(:func:`scipy.optimize.linprog`).  Two exact shortcuts come first: a pair on one undelayed
+surface in closed form, and a group of at most three contacts by enumerating its sign patterns
+(:mod:`optcoord.consensus.contact_patterns`, which hands singular or tied cases back to the
+MILP); both are tested against the MILP route.
 
 ``sgn(0) = 0`` itself (report (12)) is what a term contributes at an isolated instant of
 equality that is not a contact in this sense - for example the fixed-step integrator uses it
@@ -33,6 +36,8 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.optimize import Bounds, LinearConstraint, linprog, milp
+
+from optcoord.consensus.contact_patterns import MAX_CONTACTS, enumerated_velocities
 
 __all__ = ["Contact", "ContactError", "contact_velocities"]
 
@@ -94,6 +99,10 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
     big = 4.0 * scale + 1.0
     if m == 2 and p == 1 and contacts[0].other >= 0:
         return _pair(external, contacts[0], 1e-9 * big)
+    if p <= MAX_CONTACTS:  # a small group: its sign patterns, exact (None: ask the MILP)
+        found = enumerated_velocities(external, contacts, 1e-9 * big)
+        if found is not None:
+            return found
     v, structure = _solve(external, contacts, big)
     polished = _polish(external, contacts, structure)
     return _snap(v, contacts, structure) if polished is None else polished

@@ -1,0 +1,109 @@
+"""The sliding convention of :mod:`optcoord.consensus.contacts` for a small group, by
+enumerating its sign patterns: exact, and a fraction of the MILP's cost.
+
+Every contact c either separates upwards (``d_c > 0``, ``s_c = +1``), downwards (``d_c < 0``,
+``s_c = -1``) or slides (``d_c = 0``, ``s_c`` in [-1, 1]).  With the pattern fixed, the
+velocities solve a square linear system - ``v = e + G s`` and ``d_S = 0`` on the sliding
+contacts S, the unknowns being v and ``s_S`` - and the pattern is consistent when its sliding
+values lie in [-1, 1] and every separating contact separates the way it says.  Among the
+consistent patterns the convention takes the least total separation ``sum |d|``, then the
+least motion ``sum |v - e|``: the MILP's objective and its polish.  A pattern whose system is
+singular, or a tie that the two rules do not break, returns None: the caller then solves the
+MILP, so this path is never a guess.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from optcoord.consensus.contacts import Contact
+
+__all__ = ["MAX_CONTACTS", "enumerated_velocities"]
+
+FloatArray = NDArray[np.float64]
+
+MAX_CONTACTS = 3
+"""Groups with at most this many contacts are enumerated (3**3 = 27 patterns)."""
+
+
+def enumerated_velocities(
+    external: FloatArray, contacts: list[Contact], tolerance: float
+) -> FloatArray | None:
+    """The velocities of the convention, or None when a pattern is singular or a tie remains.
+
+    ``tolerance`` is the MILP's (a rate within it counts as zero)."""
+    m, p = external.size, len(contacts)
+    g = np.zeros((m, p))  # v = e + G s
+    d = np.zeros((p, m))  # rate apart d = D v + q
+    q = np.zeros(p)
+    for c, con in enumerate(contacts):
+        g[con.agent, c] += con.gain
+        d[c, con.agent] -= 1.0
+        if con.other >= 0:
+            g[con.other, c] -= con.gain_back
+            d[c, con.other] += 1.0
+        else:
+            q[c] = con.slope
+    best: tuple[float, float, FloatArray] | None = None
+    tied = False
+    for pattern in itertools.product((1, -1, 0), repeat=p):
+        try:
+            found = _pattern(external, g, d, q, np.asarray(pattern), tolerance)
+        except _Singular:
+            return None
+        if found is None:
+            continue
+        v, separation = found
+        motion = float(np.abs(v - external).sum())
+        if best is None or separation < best[0] - tolerance:
+            best, tied = (separation, motion, v), False
+        elif abs(separation - best[0]) <= tolerance:
+            if motion < best[1] - tolerance:
+                best, tied = (separation, motion, v), False
+            elif abs(motion - best[1]) <= tolerance and not np.allclose(
+                v, best[2], rtol=0, atol=tolerance
+            ):
+                tied = True
+    if best is None or tied:
+        return None
+    return best[2]
+
+
+class _Singular(Exception):
+    """A pattern whose sliding values are not determined (a singular system)."""
+
+
+def _pattern(
+    external: FloatArray,
+    g: FloatArray,
+    d: FloatArray,
+    q: FloatArray,
+    sign: NDArray[np.int_],
+    tolerance: float,
+) -> tuple[FloatArray, float] | None:
+    """The velocities of one pattern and their separation; None when it is inconsistent.
+    Raises :class:`_Singular` when its sliding values are not determined."""
+    sliding = sign == 0
+    fixed = np.where(sliding, 0.0, sign.astype(np.float64))
+    base = external + g @ fixed
+    s = fixed.copy()
+    if sliding.any():
+        system = d[sliding] @ g[:, sliding]
+        rhs = -(d[sliding] @ base + q[sliding])
+        if np.linalg.cond(system) > 1e12:
+            raise _Singular
+        free = np.linalg.solve(system, rhs)
+        if np.any(np.abs(free) > 1.0 + 1e-12):
+            return None
+        s[sliding] = free
+    v = external + g @ s
+    rate = d @ v + q
+    apart = ~sliding
+    if np.any(sign[apart] * rate[apart] <= tolerance):
+        return None  # a contact said to separate does not (a rate of zero slides instead)
+    return v, float(np.abs(rate[apart]).sum())
