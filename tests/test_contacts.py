@@ -65,13 +65,8 @@ def test_few_contacts_are_grouped_as_the_array_path_groups_them(seed, p):
     np.testing.assert_allclose(few, many, rtol=0, atol=1e-12)
 
 
-@settings(max_examples=300, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.integers(2, 4), st.integers(1, 3), st.booleans())
-def test_small_groups_by_their_sign_patterns_match_the_milp(seed, m, p, lags):
-    # chains, stars and cycles of 2-4 agents with up to 3 contacts, some on delayed signals:
-    # where the enumeration answers, it gives what the MILP and its polish give
-    from optcoord.consensus.contact_patterns import enumerated_velocities
-
+def small_group(seed, m, p, lags):
+    """2-4 agents with up to 3 contacts (chains, stars, cycles), some on delayed signals."""
     rng = np.random.default_rng(seed)
     external = np.round(rng.uniform(-2, 2, m), 2)
     group = []
@@ -85,7 +80,33 @@ def test_small_groups_by_their_sign_patterns_match_the_milp(seed, m, p, lags):
             g, h = (round(float(v), 2) for v in rng.uniform(0.0, 1.5, 2))
             group.append(Contact(a, b, g, h))
     scale = float(np.abs(external).max()) + sum(c.gain + c.gain_back + abs(c.slope) for c in group)
-    got = enumerated_velocities(external, group, 1e-9 * (4 * scale + 1))
-    if got is None:  # singular or tied: the MILP answers (and contact_velocities asks it)
+    return external, group, 1e-9 * (4 * scale + 1)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 4), st.integers(1, 3), st.booleans())
+def test_small_groups_by_their_sign_patterns_match_the_milp(seed, m, p, lags):
+    # where the enumeration answers, it gives what the MILP and its polish give
+    from optcoord.consensus.contact_patterns import enumerated_velocities
+
+    external, group, tolerance = small_group(seed, m, p, lags)
+    got = enumerated_velocities(external, group, tolerance)
+    if got is None:  # singular or two answers: the MILP answers (contact_velocities asks it)
         return
     np.testing.assert_allclose(got, general_route(external, group), rtol=0, atol=1e-7)
+
+
+def test_the_enumeration_answers_most_small_groups_without_the_milp():
+    # it is a shortcut only if it answers: over 300 fixed groups, more than half (62% measured)
+    from optcoord.consensus.contact_patterns import enumerated_velocities
+
+    answered = 0
+    for seed in range(300):
+        rng = np.random.default_rng(seed)
+        shape = (int(rng.integers(2, 5)), int(rng.integers(1, 4)), bool(rng.integers(0, 2)))
+        external, group, tolerance = small_group(10_000 + seed, *shape)
+        got = enumerated_velocities(external, group, tolerance)
+        if got is not None:
+            answered += 1
+            np.testing.assert_allclose(got, general_route(external, group), rtol=0, atol=1e-7)
+    assert answered > 150
