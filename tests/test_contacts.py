@@ -110,3 +110,55 @@ def test_the_enumeration_answers_most_small_groups_without_the_milp():
             answered += 1
             np.testing.assert_allclose(got, general_route(external, group), rtol=0, atol=1e-7)
     assert answered > 150
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 6))
+def test_events_of_pairs_alone_are_solved_in_bulk_as_one_by_one(seed, count):
+    # disjoint undelayed pairs (some listening both ways, some one way, some with zero gain):
+    # the vectorised closed form against the grouping path that solves each pair alone
+    rng = np.random.default_rng(seed)
+    n = 2 * count + 2
+    agents = rng.permutation(n)[: 2 * count].reshape(count, 2)
+    alpha = np.zeros((n, n))
+    recv, send = [], []
+    for a, b in agents:
+        g, h = (float(x) for x in np.round(rng.uniform(0.0, 1.0, 2) * rng.integers(0, 2, 2), 2))
+        alpha[a, b], alpha[b, a] = g, h
+        recv.append(a), send.append(b)
+        if h > 0:
+            recv.append(b), send.append(a)
+    recv, send = np.array(recv), np.array(send)
+    p = recv.size
+    external = np.round(rng.uniform(-2, 2, n), 2)
+    data = (external, recv, send, alpha[recv, send], np.zeros(p, bool), np.zeros(p))
+
+    def gain_of(rows, cols):
+        return alpha[rows, cols]
+
+    bulk, alone = np.full(n, np.nan), np.full(n, np.nan)
+    contact_groups.group_velocities(bulk, *data, gain_of, {})
+    contact_groups._PAIRS_IN_BULK = False
+    try:
+        contact_groups.group_velocities(alone, *data, gain_of, {})
+    finally:
+        contact_groups._PAIRS_IN_BULK = True
+    np.testing.assert_array_equal(np.isnan(bulk), np.isnan(alone))
+    np.testing.assert_allclose(bulk, alone, rtol=0, atol=1e-15)
+
+
+def test_a_pair_pushed_apart_exactly_as_hard_as_it_holds_slides():
+    # |e_b - e_a| = g + h: the boundary slides (the MILP's d = 0), in bulk and one by one
+    alpha = np.array([[0.0, 0.5], [0.5, 0.0]])
+    external = np.array([0.0, 1.0])
+    for bulk in (True, False):
+        contact_groups._PAIRS_IN_BULK = bulk
+        try:
+            v = np.full(2, np.nan)
+            contact_groups.group_velocities(
+                v, external, np.array([0, 1]), np.array([1, 0]), np.array([0.5, 0.5]),
+                np.zeros(2, bool), np.zeros(2), lambda r, c: alpha[r, c], {},
+            )  # fmt: skip
+        finally:
+            contact_groups._PAIRS_IN_BULK = True
+        assert v[0] == v[1] == 0.5

@@ -45,6 +45,8 @@ def group_velocities(
     everything they depend on - members, constant terms, contacts with their gains and slopes -
     so that an event re-solves only the groups it changed.
     """
+    if _PAIRS_IN_BULK and not delayed.any() and _disjoint_pairs(v, external, recv, send, gain_of):
+        return
     if recv.size <= _FEW_CONTACTS:
         _few_group_velocities(v, external, recv, send, gains, delayed, slope, gain_of, cache)
         return
@@ -103,6 +105,39 @@ def group_velocities(
                     cache.clear()
                 cache[key] = known
         v[members] = known
+
+
+def _disjoint_pairs(
+    v: FloatArray,
+    external: FloatArray,
+    recv: NDArray[np.intp],
+    send: NDArray[np.intp],
+    gain_of: Callable[[NDArray[np.intp], NDArray[np.intp]], FloatArray],
+) -> bool:
+    """When every group is a pair on one undelayed surface (the usual event of a large
+    network), all of them at once by the closed form of :func:`contacts._pair
+    <optcoord.consensus.contacts>`: True when it applied (``v`` filled), else False."""
+    low, high = np.minimum(recv, send), np.maximum(recv, send)
+    span = int(high.max()) + 1
+    keys = np.unique(low.astype(np.int64) * span + high)
+    a, b = (keys // span).astype(np.intp), (keys % span).astype(np.intp)
+    if np.unique(np.concatenate([a, b])).size != 2 * a.size:
+        return False  # an agent on two surfaces: a larger group
+    g, h = gain_of(a, b), gain_of(b, a)  # a listens to b with g, b to a with h
+    e_a, e_b = external[a], external[b]
+    apart = e_b - e_a
+    tolerance = 1e-9 * (4.0 * (np.maximum(np.abs(e_a), np.abs(e_b)) + g + h) + 1.0)
+    slide = np.abs(apart) <= g + h + tolerance
+    side = np.sign(apart)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        together = np.where(g + h > 0, (h * e_a + g * e_b) / (g + h), e_a)
+    v[a] = np.where(slide, together, e_a + g * side)
+    v[b] = np.where(slide, np.where(g + h > 0, together, e_b), e_b - h * side)
+    return True
+
+
+_PAIRS_IN_BULK = True
+"""Solve events whose groups are all pairs in one vectorised step (tests switch it off)."""
 
 
 def _few_group_velocities(
