@@ -216,7 +216,7 @@ def test_a_delayed_link_back_is_not_on_the_undelayed_contact_surface():
 
 def test_a_pair_sliding_at_the_maximum_does_not_rise_near_consensus():
     # seed 7100 was a known defect: its pairs slid through the MILP, whose big-M tolerances
-    # moved the maximum up by ~2e-8; pairs now have their closed form (contacts._pair)
+    # moved the maximum up by ~2e-8; pairs now have their closed form (contacts.pair_velocities)
     tr, _ = random_run(7100, "report")
     assert check_extremes_monotone(tr.t, tr.x).holds
 

@@ -63,8 +63,16 @@ def link_snap_ties(
 ) -> FloatArray:
     """:func:`snap_ties` on link arrays: ``own`` (E, n) the receivers' values, ``seen`` (E, n)
     what they have of their senders, ``x`` (N, n) all states (for the scale)."""
+    return np.where(link_ties(own, seen, tolerance, x), own, seen)
+
+
+def link_ties(
+    own: FloatArray, seen: FloatArray, tolerance: float, x: FloatArray
+) -> NDArray[np.bool_]:
+    """Where a neighbour value counts as equal to the agent's own: within
+    ``tolerance * (1 + max |x|)`` (the test of :func:`link_snap_ties`)."""
     scale = tolerance * (1.0 + float(np.abs(x).max(initial=0.0)))
-    return np.where(np.abs(seen - own) <= scale, own, seen)
+    return np.asarray(np.abs(seen - own) <= scale)
 
 
 def theorem_bounds(

@@ -10,7 +10,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import connected_components
 
-from optcoord.consensus.contacts import Contact, contact_velocities
+from optcoord.consensus.contacts import Contact, contact_velocities, pair_velocities
 
 __all__ = ["group_velocities"]
 
@@ -89,22 +89,8 @@ def group_velocities(
                 lag_slope[lags],
             )
         )
-        known = cache.get(key) if cache is not None else None
-        if known is None:
-            known = _solve_group(
-                members,
-                pairs[mine],
-                forward[mine],
-                backward[mine],
-                lags,
-                external,
-                (lag_recv, lag_gain, lag_slope),
-            )
-            if cache is not None:
-                if len(cache) > _CACHE_SIZE:
-                    cache.clear()
-                cache[key] = known
-        v[members] = known
+        group_data = (members, pairs[mine], forward[mine], backward[mine], lags, external)
+        v[members] = _remembered(cache, key, group_data, (lag_recv, lag_gain, lag_slope))
 
 
 def _disjoint_pairs(
@@ -115,24 +101,15 @@ def _disjoint_pairs(
     gain_of: Callable[[NDArray[np.intp], NDArray[np.intp]], FloatArray],
 ) -> bool:
     """When every group is a pair on one undelayed surface (the usual event of a large
-    network), all of them at once by the closed form of :func:`contacts._pair
-    <optcoord.consensus.contacts>`: True when it applied (``v`` filled), else False."""
+    network), all of them at once by :func:`~optcoord.consensus.contacts.pair_velocities`:
+    True when it applied (``v`` filled), else False."""
     low, high = np.minimum(recv, send), np.maximum(recv, send)
     span = int(high.max()) + 1
     keys = np.unique(low.astype(np.int64) * span + high)
     a, b = (keys // span).astype(np.intp), (keys % span).astype(np.intp)
     if np.unique(np.concatenate([a, b])).size != 2 * a.size:
         return False  # an agent on two surfaces: a larger group
-    g, h = gain_of(a, b), gain_of(b, a)  # a listens to b with g, b to a with h
-    e_a, e_b = external[a], external[b]
-    apart = e_b - e_a
-    tolerance = 1e-9 * (4.0 * (np.maximum(np.abs(e_a), np.abs(e_b)) + g + h) + 1.0)
-    slide = np.abs(apart) <= g + h + tolerance
-    side = np.sign(apart)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        together = np.where(g + h > 0, (h * e_a + g * e_b) / (g + h), e_a)
-    v[a] = np.where(slide, together, e_a + g * side)
-    v[b] = np.where(slide, np.where(g + h > 0, together, e_b), e_b - h * side)
+    v[a], v[b] = pair_velocities(external[a], external[b], gain_of(a, b), gain_of(b, a))
     return True
 
 
@@ -190,16 +167,28 @@ def _few_group_velocities(
             for a in (at, external[at], pairs[own], forward[own], backward[own],
                       recv[late], gains[late], slope[late])
         )  # fmt: skip
-        known = cache.get(key) if cache is not None else None
-        if known is None:
-            known = _solve_group(
-                at, pairs[own], forward[own], backward[own], late, external, (recv, gains, slope)
-            )
-            if cache is not None:
-                if len(cache) > _CACHE_SIZE:
-                    cache.clear()
-                cache[key] = known
-        v[at] = known
+        group_data = (at, pairs[own], forward[own], backward[own], late, external)
+        v[at] = _remembered(cache, key, group_data, (recv, gains, slope))
+
+
+def _remembered(
+    cache: dict[tuple[bytes, ...], FloatArray] | None,
+    key: tuple[bytes, ...],
+    group: tuple[
+        NDArray[np.intp], NDArray[np.intp], FloatArray, FloatArray, NDArray[np.intp], FloatArray
+    ],
+    lagged: tuple[NDArray[np.intp], FloatArray, FloatArray],
+) -> FloatArray:
+    """A group's velocities from the interval's cache, or solved (:func:`_solve_group` of
+    ``group`` and ``lagged``) and remembered."""
+    known = cache.get(key) if cache is not None else None
+    if known is None:
+        known = _solve_group(*group, lagged)
+        if cache is not None:
+            if len(cache) > _CACHE_SIZE:
+                cache.clear()
+            cache[key] = known
+    return known
 
 
 def _solve_group(

@@ -39,7 +39,7 @@ from scipy.optimize import Bounds, LinearConstraint, linprog, milp
 
 from optcoord.consensus.contact_patterns import MAX_CONTACTS, enumerated_velocities
 
-__all__ = ["Contact", "ContactError", "contact_velocities"]
+__all__ = ["Contact", "ContactError", "contact_velocities", "pair_velocities"]
 
 FloatArray = NDArray[np.float64]
 
@@ -98,7 +98,12 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
     )
     big = 4.0 * scale + 1.0
     if m == 2 and p == 1 and contacts[0].other >= 0:
-        return _pair(external, contacts[0], 1e-9 * big)
+        con = contacts[0]
+        out = external.astype(np.float64)
+        e = external[[con.agent, con.other]]
+        v_a, v_b = pair_velocities(e[:1], e[1:], np.array([con.gain]), np.array([con.gain_back]))
+        out[con.agent], out[con.other] = v_a[0], v_b[0]
+        return out
     if p <= MAX_CONTACTS:  # a small group: its sign patterns, exact (None: ask the MILP)
         found = enumerated_velocities(external, contacts, 1e-9 * big)
         if found is not None:
@@ -138,25 +143,28 @@ def _snap(v: FloatArray, contacts: list[Contact], structure: NDArray[np.int8]) -
     return out
 
 
-def _pair(external: FloatArray, contact: Contact, tolerance: float) -> FloatArray:
-    """Two agents on one undelayed surface, the most frequent group: the MILP's answer in
-    closed form.  With ``v_a = e_a + g s``, ``v_b = e_b - h s`` (g, h the two gains) the rate
-    apart is ``d = (e_b - e_a) - (g + h) s``: the pair slides together (d = 0) when
+def pair_velocities(
+    e_a: FloatArray, e_b: FloatArray, g: FloatArray, h: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Pairs of agents on one undelayed surface each, the most frequent group: the MILP's
+    answer in closed form, for arrays of pairs.
+
+    With ``v_a = e_a + g s``, ``v_b = e_b - h s`` (a listens to b with g, b to a with h) the
+    rate apart is ``d = (e_b - e_a) - (g + h) s``: a pair slides together (d = 0) when
     ``|e_b - e_a| <= g + h`` - at the gain-weighted mean ``(h e_a + g e_b) / (g + h)``, exactly
     one velocity - and otherwise separates with ``s = sgn(e_b - e_a)``, the only consistent
-    side.  ``tolerance`` is the MILP's own (a rate within it counts as zero)."""
-    a, b = contact.agent, contact.other
-    g, h = contact.gain, contact.gain_back
-    apart = float(external[b] - external[a])
-    out = external.astype(np.float64)
-    if abs(apart) <= g + h + tolerance:
-        if g + h > 0:
-            out[a] = out[b] = (h * external[a] + g * external[b]) / (g + h)
-        return out
-    side = 1.0 if apart > 0 else -1.0
-    out[a] += g * side
-    out[b] -= h * side
-    return out
+    side.  The tolerance on that test is the MILP's, ``1e-9 (4 scale + 1)`` with the scale
+    ``max(|e_a|, |e_b|) + g + h`` (a rate within it counts as zero)."""
+    apart = e_b - e_a
+    tolerance = 1e-9 * (4.0 * (np.maximum(np.abs(e_a), np.abs(e_b)) + g + h) + 1.0)
+    slide = np.abs(apart) <= g + h + tolerance
+    side = np.sign(apart)
+    held = g + h > 0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        together = (h * e_a + g * e_b) / (g + h)
+    v_a = np.where(slide, np.where(held, together, e_a), e_a + g * side)
+    v_b = np.where(slide, np.where(held, together, e_b), e_b - h * side)
+    return v_a, v_b
 
 
 def _single_agent(external: float, contacts: list[Contact]) -> float:

@@ -33,7 +33,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from optcoord.consensus.allocation import greedy_fill_links, water_fill_links
-from optcoord.consensus.bounds import CASE_EQUAL, THEOREMS, every_coordinate, link_bounds
+from optcoord.consensus.bounds import (
+    CASE_EQUAL,
+    THEOREMS,
+    every_coordinate,
+    link_bounds,
+    link_ties,
+)
 from optcoord.consensus.gain_result import (
     INACCURATE,
     INFEASIBLE,
@@ -204,8 +210,7 @@ class GainSynthesizer:
             raise DimensionError("x/seen: states must be finite")
         s = self.settings
         own = xs[links.rows]
-        scale = s.tie_tolerance * (1.0 + float(np.abs(xs).max(initial=0.0)))
-        close = np.abs(values - own) <= scale  # ties, taken as equal (link_snap_ties)
+        close = link_ties(own, values, s.tie_tolerance, xs)  # taken as equal (link_snap_ties)
         tied = every_coordinate(close)
         if close.any():
             values = np.where(close, own, values)
