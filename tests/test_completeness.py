@@ -364,3 +364,15 @@ def test_long_periodic_windows_name_the_first_holder(seed, window):
         assert witness_is_valid(v.witness, mats, n)
     else:
         assert v.counterexample["first_failing_window"]["start"] == complete.index(False)
+
+
+def test_a_link_that_leaves_the_window_is_gone_from_its_union():
+    # windows of 2 over [S_a, I, I, S_a]: [0, 1] has agent 1's link, [1, 2] has none - the
+    # link that left must not survive as a stored zero (csgraph counts stored zeros as edges)
+    chain = np.array([[1, 0], [1, 1]])
+    alone = np.eye(2, dtype=int)
+    v = check_sequence([chain, alone, alone, chain], window=2)
+    assert not v.holds
+    assert v.counterexample["first_failing_window"] == {"start": 1, "matrices": [1, 2]}
+    periodic = check_sequence([chain, alone, alone], window=2, periodic=True)
+    assert periodic.counterexample["first_failing_window"]["start"] == 1

@@ -112,15 +112,19 @@ def test_the_states_limit_stops_the_run_with_its_name():
 @pytest.mark.xfail(
     strict=True,
     reason="known defect (found again 2026-12-15, reproduced on 3dccf05, not fixed): near "
-    "consensus (agents 1e-8 apart, gains ~1e-7) the checker of run consistency computes agent "
-    "3's sign law from the sampled states and allows 4.39e-7 where the simulated segment moves "
-    "it at 1.46e-7; which side is wrong is not yet decided (see docs/sign-consensus.md)",
+    "consensus (agents 1e-8 apart, gains ~1e-7) the checker of run consistency computes an "
+    "agent's sign law from the sampled states and allows a velocity the simulated segment does "
+    "not have (seed 305: 4.39e-7 allowed, 1.46e-7 simulated; seed 1387 with delays: 0 allowed, "
+    "8.97e-7 simulated); which side is wrong is not yet decided (docs/sign-consensus.md)",
 )
-def test_known_defect_a_near_consensus_run_is_refused_by_the_consistency_check():
-    seq, x0 = random_network(305, 4, 2, False)
-    run = simulate_event_driven(seq, x0, GainSynthesizer(seq, theorem=1), horizon=0.8)
+@pytest.mark.parametrize(("seed", "n", "k", "delay"), [(305, 4, 2, False), (1387, 6, 1, True)])
+def test_known_defect_a_near_consensus_run_is_refused_by_the_consistency_check(seed, n, k, delay):
+    seq, x0 = random_network(seed, n, k, delay)
+    synth = GainSynthesizer(seq, theorem=2 if delay else 1)
+    run = simulate_event_driven(seq, x0, synth, horizon=0.8)
     schedule = seq.switching_times(float(run.t[-1]))
     verdict = check_run_consistency(
-        run.t, run.x, run.switch_times, list(run.alpha), schedule=schedule, initial=x0
-    )
+        run.t, run.x, run.switch_times, list(run.alpha), schedule=schedule, initial=x0,
+        delay=seq.delay,
+    )  # fmt: skip
     assert verdict.holds

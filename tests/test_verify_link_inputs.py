@@ -1,6 +1,8 @@
 """The checkers' link-level readers (verify.inputs, verify.trajectories) against slow references
 and their exact messages: what the sparse checks read must be right on its own."""
 
+from collections.abc import Sequence
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -93,3 +95,37 @@ def test_instant_matrices_name_what_is_wrong(value, message):
     with pytest.raises(InvalidInput) as err:
         instant_matrices(value, 1, 2, "alpha")
     assert str(err.value).startswith(message), str(err.value)
+
+
+class _Matrices(Sequence):
+    """A read-only sequence that is neither a list nor a tuple (as a trajectory's gains are)."""
+
+    def __init__(self, items):
+        self._items = list(items)
+
+    def __getitem__(self, k):
+        return self._items[k]
+
+    def __len__(self):
+        return len(self._items)
+
+
+def test_any_sequence_of_matrices_is_read_as_a_list_is():
+    # a sequence of K matrices is K matrices - not one (K, N, N) array of objects
+    mats = [np.array([[1, 0], [1, 1]]), sp.csr_array(np.array([[1.0, 0.5], [0.0, 1.0]]))]
+    as_list = instant_matrices(list(mats), 2, 2, "alpha")
+    as_sequence = instant_matrices(_Matrices(mats), 2, 2, "alpha")
+    for a, b in zip(as_list, as_sequence, strict=True):
+        np.testing.assert_array_equal(a.toarray(), b.toarray())
+    with pytest.raises(InvalidInput, match="expected real numbers"):
+        instant_matrices("ab", 2, 2, "alpha")  # a string is not a sequence of matrices
+    from verify.lyapunov import _patterns
+
+    assert [m.toarray().tolist() for m in _patterns(_Matrices(mats))] == [
+        [[1, 0], [1, 1]],
+        [[1, 1], [0, 1]],
+    ]
+    from verify.verdict import to_jsonable
+
+    assert to_jsonable(_Matrices([1, (2.0, np.int64(3))])) == [1, [2.0, 3]]
+    assert to_jsonable("text") == "text"

@@ -382,8 +382,9 @@ def _sliding_unions(
             counts = parts[0]
         else:
             change = weighted(start + length - 1) - weighted(previous)
-            counts = counts + change  # one pass over the union, not two
-            counts.eliminate_zeros()
+            # one pass over the union; scipy's sums store no zeros, so a link that left is gone
+            # (csgraph would count a stored zero as an edge: a test holds scipy to it)
+            counts = counts + change
         previous = start
         yield start, members, counts  # a new array each step: never modified after
 
