@@ -11,6 +11,10 @@ largest error against the exact event-driven trajectory (on a 1 ms grid) is belo
 then both are timed (the best of 10 event-driven runs, of 3 fixed-step runs).  Prints the
 events, the cost per event and the ratio (target: at least 100x).
 
+Also printed, as the **floor** both sides pay: the same closed loop with an interval that does
+nothing (the gain synthesis at every switching instant, the held links, the trajectory).  No
+simulator of this loop beats the fixed step by more than ``fixed / floor``.
+
     python benchmarks/simulate.py [--target 1e-4] [--quick]
 """
 
@@ -22,6 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from optcoord.consensus import simulation
 from optcoord.consensus.gains import GainSettings, GainSynthesizer
 from optcoord.consensus.simulation import simulate_event_driven, simulate_fixed_step
 from optcoord.consensus.trajectory import Trajectory
@@ -61,12 +66,24 @@ def compare(
     t_fixed, _ = best_of(
         3, lambda: simulate_fixed_step(seq, x0, rule(), horizon=horizon, step=step)
     )
+
+    def idle(hists: object, x: np.ndarray, *args: object) -> tuple[np.ndarray, int]:
+        return x, 1  # an interval that does nothing: what is left is common to both sides
+
+    t_floor, _ = best_of(
+        10,
+        lambda: simulation._closed_loop(seq, x0, rule(), horizon, None, idle, 10**12, "floor"),
+    )
     print(f"{name}: {horizon:g} s, standard gains, target accuracy {target:g}")
     print(
         f"  event-driven (exact): {exact.events:6d} events {1e3 * t_event:9.1f} ms, "
         f"{1e6 * t_event / exact.events:7.1f} us per event"
     )
     print(f"  fixed step h = {step:.3g}: error {error:.2e}, {1e3 * t_fixed:9.1f} ms  (baseline)")
+    print(
+        f"  floor (gains at {exact.switch_times.size} instants, links, trajectory): "
+        f"{1e3 * t_floor:.2f} ms; fixed / floor {t_fixed / t_floor:.0f}x bounds any ratio"
+    )
     print(f"  ratio fixed-step / event-driven: {t_fixed / t_event:.1f}x (target >= 100)")
 
 

@@ -130,6 +130,24 @@ def test_fixed_step_converges_to_the_event_driven_solution():
     assert errors[2] < 2e-3  # O(h) chattering and crossing-time errors
 
 
+def test_undelayed_fixed_step_is_plain_euler_and_never_reads_the_history(monkeypatch):
+    # a slow reference Euler, written here, on the gains the run held; and no history lookup
+    # on a network without delays (that lookup once took 80% of the fixed step's time)
+    from optcoord.consensus import trajectory
+
+    def refuse(*args):
+        raise AssertionError("the history was read on a network without delays")
+
+    monkeypatch.setattr(trajectory.SignalHistory, "signal", refuse)
+    h = 0.01
+    run = simulate_fixed_step(EXAMPLE_1, X0, GainSynthesizer(EXAMPLE_1), horizon=0.35, step=h)
+    x = np.array(X0, dtype=float)
+    for k in range(35):
+        alpha = run.alpha[k // 10].toarray()
+        x = x + h * np.array([alpha[i] @ np.sign(x - x[i]) for i in range(3)])
+        np.testing.assert_allclose(run.x[k + 1, :, 0], x, rtol=0, atol=1e-14)
+
+
 @settings(max_examples=12, deadline=None)
 @given(st.integers(0, 10_000))
 @example(4414)  # a slow one: the spread halves about every 10 s (1e-3 is reached after 60 s)

@@ -321,7 +321,11 @@ def simulate_fixed_step(
         for a, b in itertools.pairwise(grid):
             new = np.empty_like(x)
             for d, hist in enumerate(hists):
-                y = np.where(tau > 0, hist.signal(send, a - tau)[0], x[send, d])
+                y = (
+                    np.where(tau > 0, hist.signal(send, a - tau)[0], x[send, d])
+                    if links.any_delayed
+                    else x[send, d]
+                )
                 u = np.bincount(recv, weights=gains * np.sign(y - x[recv, d]), minlength=x.shape[0])
                 new[:, d] = x[:, d] + (b - a) * u
             x = new
