@@ -3,15 +3,37 @@
 A subpackage lists its public names and the submodule that defines each; the submodule is
 imported on first access (PEP 562), so that ``import optcoord`` and the light commands never
 import cvxpy, casadi or matplotlib.
+
+A public name may be the name of a submodule too (``optcoord.optimal.policy_iteration`` is the
+function of the module ``optcoord/optimal/policy_iteration.py``).  Importing a submodule binds
+it on its package under its name, which would hide the function; the package is therefore of a
+module class that keeps its public names (:class:`_Exports`): the name is the function whatever
+was imported before, and the submodule stays in ``sys.modules`` for ``from ... import``.
 """
 
 from __future__ import annotations
 
 import importlib
+import sys
+import types
 from collections.abc import Callable, Mapping
 from typing import Any
 
 __all__ = ["lazy_exports"]
+
+
+class _Exports(types.ModuleType):
+    """A package whose public names win over its submodules of the same name."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        public = self.__dict__.get("_public_names", ())
+        if (
+            name in public
+            and isinstance(value, types.ModuleType)
+            and value.__name__ == f"{self.__name__}.{name}"
+        ):
+            return  # the import system binding the submodule: the public name stays
+        super().__setattr__(name, value)
 
 
 def lazy_exports(
@@ -25,6 +47,10 @@ def lazy_exports(
     >>> getattr_("Topology").__name__, dir_()
     ('Topology', ['Topology'])
     """
+    module = sys.modules.get(package)
+    if module is not None and type(module) is types.ModuleType:
+        module._public_names = frozenset(table)  # type: ignore[attr-defined]
+        module.__class__ = _Exports
 
     def __getattr__(name: str) -> Any:
         if name not in table:

@@ -51,6 +51,7 @@ class Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
+        """Exit with status 2 and one line: the usage error and where to look (``--help``)."""
         self.exit(EXIT_UNUSABLE, f"{self.prog}: error: {message} (see --help)\n")
 
 

@@ -49,8 +49,8 @@ def exit_status(signal_number: int) -> int:
 
 
 def raise_if_interrupted(solver_status: str | None = None) -> None:
-    """Raise :class:`Interrupted` if a signal was received, or if ``solver_status`` says the
-    solver was stopped by the user (``User_Requested_Stop``)."""
+    """Raise :class:`~optcoord.errors.Interrupted` if a signal was received, or if
+    ``solver_status`` says the solver was stopped by the user (``User_Requested_Stop``)."""
     number = received()
     if number is None and solver_status == "User_Requested_Stop":
         number = signal.SIGINT
@@ -104,9 +104,9 @@ class _WithoutSolverInterruptWarnings(io.TextIOBase):
 
 @contextmanager
 def handling() -> Iterator[None]:
-    """Record SIGINT and SIGTERM and raise :class:`Interrupted` on the first one; the previous
-    handlers (and ``sys.stderr``) are restored on exit.  Only the main thread can install
-    handlers; elsewhere this is a no-op."""
+    """Record SIGINT and SIGTERM and raise :class:`~optcoord.errors.Interrupted` on the first one;
+    the previous handlers (and ``sys.stderr``) are restored on exit.  Only the main thread can
+    install handlers; elsewhere this is a no-op."""
     _received.clear()
     try:
         previous = {s: signal.signal(s, _handler) for s in _SIGNALS}

@@ -134,7 +134,8 @@ def parse_limit(text: str, base: Limits = DEFAULTS) -> Limits:
 
 
 def require(name: str, value: float, what: str) -> None:
-    """Raise :class:`LimitError` when ``value`` exceeds the limit ``name`` now in force.
+    """Raise :class:`~optcoord.errors.LimitError` when ``value`` exceeds the limit ``name`` now in
+    force.
 
     ``what`` says what was counted, e.g. ``"agents in network.agents"``.
     """

@@ -8,7 +8,7 @@ sees q_0; the topology switches by the formation paper's sequence (8) (= report 
 What is measured and reported (not hidden): the observer errors, the formation error, whether
 (12)-(13) hold at each instant (with (8) some robot has no neighbour at every instant, so (13)
 fails), what the chained form does where the heading passes +-pi/2 (the plain form keeps
-|theta| < pi/2 by construction; the re-based form, rotated by the estimated path direction,
+``|theta| < pi/2`` by construction; the re-based form, rotated by the estimated path direction,
 meets the singularity unless the observers track closely), for the paper's equal observer
 gains and for the tree gains of :func:`optcoord.apps.formation.observer_gains`, with margin
 0.5 and a margin large enough to make up for the time robots spend disconnected.

@@ -2,9 +2,9 @@
 
 Each checker takes plain data (arrays, nested lists, scipy.sparse matrices, and the problem
 file's expression strings, read by :mod:`verify.expressions`), recomputes its condition from
-the numbers with its own code, and returns a :class:`Verdict`.  The package imports nothing of
-optcoord, transitively (a test checks it in a fresh interpreter), so that a bug in a design
-cannot hide in the check of the same design.
+the numbers with its own code, and returns a :class:`~verify.verdict.Verdict`.  The package imports
+nothing of optcoord, transitively (a test checks it in a fresh interpreter), so that a bug in a
+design cannot hide in the check of the same design.
 
 Modules: :mod:`~verify.completeness` (Definitions 2-3), :mod:`~verify.gain_conditions`
 (Theorems 1-2), :mod:`~verify.lyapunov` (decrease, contraction, Theorem 4),

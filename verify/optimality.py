@@ -106,7 +106,7 @@ def compare_iterates(
     Parameters
     ----------
     problem, bases : mapping, sequence of mapping
-        Plain data, as described in :class:`ClosedLoop`.
+        Plain data, as described in :class:`~verify.closed_loop.ClosedLoop`.
     iterates : per iteration, one theta per agent (e.g. ``[rec.theta for rec in history]``)
     initial_states : (S, N n) array_like
     references : sequence of mapping

@@ -15,7 +15,8 @@ c + r e(theta) meets the convex polygon in one interval [a(theta), b(theta)], cu
 [a, min(b, r_s)].  theta is split where the active edge or the circle changes (directions of
 the vertices, of the edges' normals +- pi/2, and where an edge crosses the circle), so each
 piece is smooth; Gauss-Legendre rules in theta and r, their order doubled until two successive
-results agree to ``rtol`` (1e-10 relative by default), as for :func:`cell_moments`.
+results agree to ``rtol`` (1e-10 relative by default), as for
+:func:`~optcoord.apps.coverage_geometry.cell_moments`.
 """
 
 from __future__ import annotations

@@ -100,7 +100,7 @@ class FormationRun:
 
     @property
     def formation_error(self) -> FloatArray:
-        """(T,): the largest deviation from the shape, max_i |w_i - mean_j w_j| (the shape is
+        """(T,): the largest deviation from the shape, ``max_i |w_i - mean_j w_j|`` (the shape is
         reached up to a common translation)."""
         centred = self.w - self.w.mean(axis=1, keepdims=True)
         return np.asarray(np.linalg.norm(centred, axis=2).max(axis=1))
@@ -215,11 +215,12 @@ def observer_gains(
 ) -> tuple[FloatArray, FloatArray]:
     """Gains of the distributed observers (59)-(61) meeting the formation paper's (12)-(13).
 
-    ``equal``: an agent's links share ``(1 + margin) d`` equally (d bounds |x_0'|, |y_0'|,
-    |th_0'|) and an informed agent's leader term is ``(1 + margin)(d + sum_j a_ij)``.  This
-    meets (12)-(13), but they are not enough: an agent between a neighbour ahead and one behind
-    gets cancelling sign terms and stays put (the proof's (16) assumes all terms push one way),
-    and an informed agent's lagging neighbours pull against the leader.
+    ``equal``: an agent's links share ``(1 + margin) d`` equally (d bounds ``|x_0'|``,
+    ``|y_0'|``, ``|th_0'|``) and an informed agent's leader term is
+    ``(1 + margin)(d + sum_j a_ij)``.  This meets (12)-(13), but they are not enough: an agent
+    between a neighbour ahead and one behind gets cancelling sign terms and stays put (the
+    proof's (16) assumes all terms push one way), and an informed agent's lagging neighbours
+    pull against the leader.
 
     ``tree`` (default): informed agents use only the leader term, ``(1 + margin) d``; every other
     agent puts ``(1 + margin) d`` on its parent in a breadth-first tree grown from the informed
@@ -290,8 +291,8 @@ def chained_formation(
 ) -> ChainedFormationRun:
     """Theorem 5 (report (62)-(70)) with the distributed finite-time observers.
 
-    ``leader(t) -> (x_0, y_0, th_0)``; ``leader_rates`` bounds |x_0'|, |y_0'|, |th_0'| (the d
-    of (12)-(13)); ``alpha`` (N, 2) the formation parameters of (67).  Observers update by
+    ``leader(t) -> (x_0, y_0, th_0)``; ``leader_rates`` bounds ``|x_0'|``, ``|y_0'|``, ``|th_0'|``
+    (the d of (12)-(13)); ``alpha`` (N, 2) the formation parameters of (67).  Observers update by
     (68)-(70) with :func:`observer_gains`; the chained form ``z = (x, tan th, y)`` moves by the
     exact period map (:func:`optcoord.apps.coverage.chained_period`).
 
@@ -426,7 +427,7 @@ def to_chained(poses: ArrayLike, *, tol: float = 1e-6) -> FloatArray:
     """The chained-form state ``(x, tan th, y)`` of unicycle poses (N, 3).
 
     Singular at th = +-pi/2 (and it represents only headings in (-pi/2, pi/2)): a pose with
-    ``cos th < tol`` is a :class:`DimensionError` naming the robot.
+    ``cos th < tol`` is a :class:`~optcoord.errors.DimensionError` naming the robot.
     """
     q = np.atleast_2d(np.asarray(poses, dtype=np.float64))
     bad = np.flatnonzero(np.cos(q[:, 2]) < tol)

@@ -90,7 +90,8 @@ def _commands(campaign: Campaign, method: Method, seed: int) -> list[str]:
 
 
 def summarise(campaign: Campaign, table: Any) -> dict[str, Any]:
-    """summary.json's contents from the results table (:func:`engine.read_results`)."""
+    """summary.json's contents from the results table
+    (:func:`~optcoord.campaign.engine.read_results`)."""
     cols = table.to_pydict()
     method_of = np.asarray(cols["method"], dtype=object)
     out: dict[str, Any] = {

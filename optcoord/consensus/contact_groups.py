@@ -29,7 +29,7 @@ def group_velocities(
     cache: dict[tuple[bytes, ...], FloatArray] | None = None,
 ) -> None:
     """Fill ``v`` for the agents in contact, group by group (undelayed contacts couple), by
-    :func:`contact_velocities`.
+    :func:`~optcoord.consensus.contacts.contact_velocities`.
 
     The contacts are links ``recv[c]`` -> ``send[c]`` with ``gains[c]``; a delayed one meets
     an exogenous signal of slope ``slope[c]``.  ``gain_of(rows, cols)`` reads the undelayed
@@ -200,7 +200,8 @@ def _solve_group(
     external: FloatArray,
     lagged: tuple[NDArray[np.intp], FloatArray, FloatArray],
 ) -> FloatArray:
-    """:func:`contact_velocities` of one group: its undelayed pairs and delayed contacts."""
+    """:func:`~optcoord.consensus.contacts.contact_velocities` of one group: its undelayed
+    pairs and delayed contacts."""
     local = {int(a): i for i, a in enumerate(members)}
     lag_recv, lag_gain, lag_slope = lagged
     contacts = [

@@ -35,7 +35,8 @@ class GainResult:
         t_k.
     alpha : (N, N) ndarray, or CSR array
         ``alpha[l, j]`` on the links of S(t_k), zero elsewhere (a CSR array holding exactly
-        the links from :meth:`GainSynthesizer.synthesize_links`, built on first access).
+        the links from :meth:`~optcoord.consensus.gains.GainSynthesizer.synthesize_links`, built on
+        first access).
     bound : (N,) ndarray
         B_l (inf: case 1 in every coordinate).
     budget : (N,) ndarray
@@ -45,8 +46,8 @@ class GainResult:
     agent : int or None
         The first infeasible agent, when infeasible.
     link_alpha : (E,) ndarray or None
-        From :meth:`GainSynthesizer.synthesize_links`: the gains of the links of S(t_k) in CSR
-        order (the data of ``alpha``); None for gains given as a matrix.
+        From :meth:`~optcoord.consensus.gains.GainSynthesizer.synthesize_links`: the gains of the
+        links of S(t_k) in CSR order (the data of ``alpha``); None for gains given as a matrix.
 
     A gain rule of the simulator may build one from a matrix:
     ``GainResult(status, success, message, instant, time, alpha, bound, budget, cases)``.

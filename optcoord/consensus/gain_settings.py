@@ -56,7 +56,7 @@ class GainSettings:
     Attributes
     ----------
     objective : str
-        One of :data:`OBJECTIVES`.
+        One of :data:`~optcoord.consensus.names.OBJECTIVES`.
     margin : float
         Keep ``sum_j alpha_lj <= (1 - margin) B_l``; in (0, 1).
     equal_gain : float

@@ -6,7 +6,8 @@ gains held on ``[t_k, t_{k+1})``.  At each switching instant every agent gets th
 so the synthesis keeps ``sum_j alpha_lj <= (1 - margin) B_l``.  Case 1 agents get the total
 ``equal_gain``.  An agent with no neighbours has no gains.
 
-Objectives (:data:`OBJECTIVES`) distribute the total over the links present in S(t_k):
+Objectives (:data:`~optcoord.consensus.names.OBJECTIVES`) distribute the total over the links
+present in S(t_k):
 
 * ``balanced`` (default): maximise the smallest weighted gain ``min_j alpha_lj / w_lj``, as a
   max-min fair (water-filling) allocation, so every present link stays active;
@@ -128,8 +129,8 @@ class GainSynthesizer:
         seen : (N, N, n) array_like, optional
             ``seen[l, j] = x_j(t_k - tau_lj)``; default ``x_j(t_k)`` (no delay).
 
-        Returns a :class:`GainResult` with dense (N, N) gains; :meth:`synthesize_links` is the
-        same synthesis on the links alone.
+        Returns a :class:`~optcoord.consensus.gain_result.GainResult` with dense (N, N) gains;
+        :meth:`synthesize_links` is the same synthesis on the links alone.
         """
         xs = self._states(x)
         pattern = self._pattern(k)

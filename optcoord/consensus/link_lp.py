@@ -1,9 +1,11 @@
 """The ``balanced`` and ``fastest`` gain allocations as linear programs (cvxpy, Clarabel).
 
-Parametrised (DPP) so that each distinct matrix of a switching sequence is built once and
-re-solved with the bounds and budgets of every instant it is in force; the exact closed forms
-of the same problems are :mod:`optcoord.consensus.allocation`.  Imported only by the ``lp``
-method, so the closed-form path never loads cvxpy.
+Parametrised (DPP: the bounds and budgets are
+:class:`~cvxpy.expressions.constants.parameter.Parameter` values of one
+:class:`~cvxpy.problems.problem.Problem`) so that each distinct matrix of a switching sequence
+is built once and re-solved with the bounds and budgets of every instant it is in force; the
+exact closed forms of the same problems are :mod:`optcoord.consensus.allocation`.  Imported
+only by the ``lp`` method, so the closed-form path never loads cvxpy.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 ``x_l' = sum_j alpha_lj sgn(x_j(t - tau_lj) - x_l(t))``, with the gains ``alpha`` held on each
 ``[t_k, t_{k+1})`` and chosen at ``t_k`` by a gain rule (a
 :class:`~optcoord.consensus.gains.GainSynthesizer` or any callable returning a
-:class:`~optcoord.consensus.gains.GainResult`).
+:class:`~optcoord.consensus.gain_result.GainResult`).
 
 **Event-driven (exact).**  Between events every velocity is constant, so trajectories are
 piecewise linear and the next event is found in closed form: an agent meeting the (delayed)

@@ -22,8 +22,8 @@ FloatArray = NDArray[np.float64]
 class IntervalGains(Sequence[Any]):
     """The gains of each switching interval as sparse (CSR) arrays, read like a tuple.
 
-    An interval whose gains came from links (a :class:`GainResult` of
-    :meth:`~optcoord.consensus.gains.GainSynthesizer.synthesize_links`) has its matrix built on
+    An interval whose gains came from links (a :class:`~optcoord.consensus.gain_result.GainResult`
+    of :meth:`~optcoord.consensus.gains.GainSynthesizer.synthesize_links`) has its matrix built on
     first access, so a simulation never spends time on matrices nobody reads.
     """
 
@@ -72,7 +72,7 @@ class Trajectory:
     gain_results : tuple of GainResult
         What the gain rule returned at each instant.
     status, success, message
-        ``status`` in :data:`SIM_STATUSES`.
+        ``status`` in :data:`~optcoord.consensus.simulation.SIM_STATUSES`.
     events : int
         Number of events (event-driven) or steps (fixed step).
     """

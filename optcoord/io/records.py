@@ -9,10 +9,10 @@ with the leader's states ``x0`` (T, n) when there is a leader.  Two equivalent f
   ``episode,t,agent,x0,...,x{n-1},u0,...,u{m-1}``; ``agent`` counts from 0; leader rows use
   agent ``-1`` and leave the inputs empty.
 
-:func:`read_record` validates before any work and raises
+:func:`~optcoord.io.records.read_record` validates before any work and raises
 :class:`~optcoord.errors.SpecError` naming the file, the array index or CSV row, and what was
 expected; :func:`write_record` writes a file whole or not at all.  In a notebook,
-:meth:`Record.from_arrays` builds one from arrays with the same checks.
+:meth:`~optcoord.model.records.Record.from_arrays` builds one from arrays with the same checks.
 """
 
 from __future__ import annotations

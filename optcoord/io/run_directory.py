@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from optcoord.errors import SpecError
 
-__all__ = ["REQUIRED_ARRAYS", "SPARSE_GAINS", "RunData", "read_run"]
+__all__ = ["MAX_RUN_BYTES", "REQUIRED_ARRAYS", "SPARSE_GAINS", "RunData", "read_run"]
 
 REQUIRED_ARRAYS = ("t", "x", "switch_times")
 """Always needed; the gains are ``alpha`` or ``alpha_links`` + ``alpha_values``."""
@@ -57,8 +57,9 @@ def read_run(directory: str | Path, n_agents: int) -> RunData:
     """Read and validate ``run.npz`` (and ``run.json`` when present) of a run directory.
 
     The archive is inspected before anything is unpacked: its members' uncompressed sizes
-    must add up to at most :data:`MAX_RUN_BYTES`; object arrays (pickles) are refused; every
-    array must hold finite real numbers of the documented shapes, with at least two samples.
+    must add up to at most :data:`~optcoord.io.run_directory.MAX_RUN_BYTES`; object arrays (pickles)
+    are refused; every array must hold finite real numbers of the documented shapes, with at least
+    two samples.
 
     Raises
     ------

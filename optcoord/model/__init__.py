@@ -1,6 +1,6 @@
 """Models: sensing/communication networks and switching sequences (report (6)), agent models
 (CasADi, from expression strings), the whitelisting expression parser, and
-:class:`MultiagentProblem`, what a problem file describes.
+:class:`~optcoord.model.problem.MultiagentProblem`, what a problem file describes.
 
 Imports only :mod:`optcoord.errors`; every other layer builds on this one.
 """

@@ -204,7 +204,7 @@ def pinning(leader: ArrayLike, n_agents: int | None = None) -> FloatArray:
     leader : (N,) array_like
         ``b_i0 > 0`` when agent i sees the leader x_0.
     n_agents : int, optional
-        Expected N; a mismatch is a :class:`DimensionError`.
+        Expected N; a mismatch is a :class:`~optcoord.errors.DimensionError`.
     """
     b = np.asarray(leader, dtype=np.float64)
     if b.ndim != 1 or (n_agents is not None and b.size != n_agents):

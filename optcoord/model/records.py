@@ -58,7 +58,8 @@ class Record:
         *,
         source: str = "<arrays>",
     ) -> Record:
-        """A record from arrays, with the checks of :func:`read_record`'s first stage."""
+        """A record from arrays, with the checks of the first stage of
+        :func:`~optcoord.io.records.read_record`."""
         arrays: dict[str, Any] = {"t": t, "x": x, "u": u}
         if episode is not None:
             arrays["episode"] = episode

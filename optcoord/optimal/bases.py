@@ -5,7 +5,7 @@ leader, the difference to the leader's state).  Every basis is built from sympy 
 named variables, so that it can be written out (``pi.json``), cross-checked by sympy, and
 compiled to CasADi with exact gradients.
 
-Names (:data:`BASES`):
+Names (:data:`~optcoord.optimal.names.BASES`):
 
 * ``report``: the report's single node, ``sum_{j in N_i} |x_i - x_j|^2`` (plus
   ``b_i0 |x_i - x_0|^2`` when pinned) - for the ring of Sec. 5.1.3 exactly (x_1 - x_2)^2;

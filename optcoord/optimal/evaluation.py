@@ -44,8 +44,8 @@ def evaluation_regression(
 
     ``theta``: the policies are the improved ones (30) with these weights - the regression
     Functions (and CVODES integrators) are then built once
-    (:meth:`Residuals.improved_regression`, :meth:`~Residuals.improved_integral`) and evaluated
-    at them.
+    (:meth:`~optcoord.optimal.residuals.Residuals.improved_regression`,
+    :meth:`~optcoord.optimal.residuals.Residuals.improved_integral`) and evaluated at them.
     """
     if s.method == "model":
         if theta is None:

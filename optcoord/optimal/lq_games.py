@@ -39,6 +39,7 @@ from optcoord.errors import DimensionError
 from optcoord.optimal.weights import check_weight
 
 __all__ = [
+    "LQ_STATUSES",
     "JointCost",
     "LQGame",
     "NashResult",

@@ -30,7 +30,8 @@ of C (``T = W^T kron I_n``, W the (N-1) x N orthonormal rows orthogonal to 1); a
 ``T^T A_cl T`` is exactly "reaches consensus".  Nothing is regularised away.  When C is not
 invariant (heterogeneous A_i) the full coordinates are used and a Hurwitz closed loop required.
 
-Riccati and Lyapunov equations are solved by python-control (``care``, ``lyap``).
+Riccati and Lyapunov equations are solved by python-control (:func:`control.care`,
+:func:`control.lyap`).
 """
 
 from __future__ import annotations

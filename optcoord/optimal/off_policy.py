@@ -110,7 +110,7 @@ class OffPolicyResult:
     status, success, message
     theta : tuple of (P_i,) ndarray
         Value weights per agent, in the order of each basis.
-    policy_weights : tuple of (m_i, |psi_i|) ndarray
+    policy_weights : tuple of (m_i, len(psi_i)) ndarray
         ``W_ii``: ``mu_i = -1/2 R_i^{-1} W_ii psi_i(x)``.
     features : tuple of list of sympy.Expr
         ``psi_i`` per agent, in the basis's symbols.

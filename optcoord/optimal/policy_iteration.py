@@ -4,6 +4,7 @@ Every agent i approximates ``V_i = Phi_i^T theta_i`` and, at iteration l:
 
 1. **policy evaluation** with the joint policy ``u_l``: theta_{i,l} by least squares over
    samples of either
+
    * ``model``: the policy-evaluation equation (29) at sample states (a model-based residual),
    * ``data`` (Algorithm 1): the integral Bellman equation (33)/(37) over intervals of length
      T along closed-loop trajectories - ``z_i(t_k) = Psi_i(t_k)^T theta_i``, solved by batch

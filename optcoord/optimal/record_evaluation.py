@@ -56,7 +56,7 @@ class OnPolicyResult:
         ``u_i = -1/2 R_i^{-1} g_i^T dV_i/dx_i`` per agent, in the basis's symbols.
     diagnostics : tuple of dict
         Per agent: ``rank``, ``unknowns``, ``intervals``, ``condition``, ``residual``,
-        ``policy_difference`` (largest relative |u_recorded - policy|).
+        ``policy_difference`` (largest relative ``|u_recorded - policy|``).
     """
 
     status: str

@@ -43,7 +43,7 @@ FloatArray = NDArray[np.float64]
 
 
 def problem_data(ocp: AnyOCP) -> dict[str, Any]:
-    """The problem as plain data: :func:`network_data`, or for a game :func:`game_data`."""
+    """The problem as plain data: ``network_data``, or for a game ``game_data``."""
     return game_data(ocp) if isinstance(ocp, GameOCP) else network_data(ocp)
 
 

@@ -1,0 +1,160 @@
+"""Sphinx extension: the API reference pages, one per public module, from ``__all__``.
+
+Each public module (no leading underscore) of ``optcoord`` and ``verify`` gets a page with its
+docstring and an autodoc entry for every name of its ``__all__`` that it defines; a name it
+only re-exports (the packages' lazy exports, a class moved to its own module) is listed with a
+link to where it is defined, so that each object is described once.  A name whose home is no
+public module's ``__all__`` (``optcoord.__version__``) is described where it is exported.  The
+studies get one page of their docstrings (they are scripts, ``python -m studies.NAME``).  The
+pages are written to ``docs/api/`` (not kept in git) when the build starts.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import inspect
+import pkgutil
+from pathlib import Path
+from typing import Any
+
+PACKAGES = ("optcoord", "verify")
+
+
+def public_modules(package: str) -> list[str]:
+    """The package and its submodules whose dotted names have no part starting with ``_``."""
+    root = importlib.import_module(package)
+    names = [package]
+    for info in pkgutil.walk_packages(root.__path__, package + "."):
+        if not any(part.startswith("_") for part in info.name.split(".")):
+            names.append(info.name)
+    return sorted(names)
+
+
+def defined_names(module: Any) -> set[str]:
+    """Top-level names a module's source binds itself (def, class, assignment)."""
+    try:
+        tree = ast.parse(inspect.getsource(module))
+    except (OSError, TypeError):
+        return set()
+    found: set[str] = set()
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+            found.add(node.name)
+        targets = (
+            node.targets
+            if isinstance(node, ast.Assign)
+            else [node.target]
+            if isinstance(node, ast.AnnAssign)
+            else []
+        )
+        for target in targets:
+            for leaf in ast.walk(target):
+                if isinstance(leaf, ast.Name):
+                    found.add(leaf.id)
+    return found
+
+
+def _kind(obj: Any) -> str:
+    if inspect.isclass(obj):
+        return "autoexception" if issubclass(obj, BaseException) else "autoclass"
+    if inspect.isfunction(obj) or inspect.isbuiltin(obj):
+        return "autofunction"
+    return "autodata"
+
+
+def _title(text: str, mark: str = "=") -> str:
+    return f"{text}\n{mark * len(text)}\n"
+
+
+def module_page(name: str, home: dict[tuple[int, str], str]) -> str:
+    """The reST of one module's page; ``home`` maps (id(object), name) to the module that
+    defines that object under that name."""
+    module = importlib.import_module(name)
+    lines = [_title(f"``{name}``"), f".. automodule:: {name}\n   :no-members:\n"]
+    elsewhere = []
+    for item in getattr(module, "__all__", []):
+        obj = getattr(module, item)
+        where = home.get((id(obj), item))
+        if where in (None, name):  # defined here, or where no public module lists it
+            kind = _kind(obj)
+            options = "   :members:\n   :show-inheritance:\n" if kind == "autoclass" else ""
+            lines.append(f".. {kind}:: {name}.{item}\n{options}")
+        else:
+            elsewhere.append(f"* :obj:`{item} <{where}.{item}>`")
+    if elsewhere:
+        lines.append(_title("Also here", "-"))
+        lines.append("Defined in another module and importable from this one:\n")
+        lines.extend(elsewhere)
+        lines.append("")
+    return "\n".join(lines)
+
+
+def homes(modules: list[str]) -> dict[tuple[int, str], str]:
+    """Where each public object is defined under each of its public names: the module that
+    binds the name in its own source (for classes and functions, their ``__module__`` when
+    that module is public).  ``METHODS = GAIN_METHODS`` documents the tuple under both names,
+    each in its own module."""
+    home: dict[tuple[int, str], str] = {}
+    for name in modules:
+        module = importlib.import_module(name)
+        own = defined_names(module)
+        for item in getattr(module, "__all__", []):
+            obj = getattr(module, item)
+            declared = getattr(obj, "__module__", None)
+            if (inspect.isclass(obj) or inspect.isfunction(obj)) and declared in modules:
+                home[(id(obj), item)] = declared
+            elif item in own:
+                home.setdefault((id(obj), item), name)
+    return home
+
+
+def studies_page() -> str:
+    import studies
+
+    lines = [
+        _title("Studies"),
+        "Each simulation of the report, reproduced by a script: ``python -m studies.NAME "
+        "--out DIR [--quick]`` or ``optcoord study NAME``.\n",
+        ".. automodule:: studies\n   :members:\n",
+    ]
+    for info in sorted(pkgutil.iter_modules(studies.__path__), key=lambda i: i.name):
+        if info.name.startswith("_"):
+            continue
+        lines.append(f".. automodule:: studies.{info.name}\n   :no-members:\n")
+    return "\n".join(lines)
+
+
+def write_pages(out: Path) -> list[str]:
+    """Write every page under ``out``; returns the module names, in order."""
+    out.mkdir(parents=True, exist_ok=True)
+    modules = [m for package in PACKAGES for m in public_modules(package)]
+    home = homes(modules)
+    for name in modules:
+        _write(out / f"{name}.rst", module_page(name, home))
+    _write(out / "studies.rst", studies_page())
+    toc = "\n".join(f"   {name}" for name in modules)
+    index = (
+        _title("API reference")
+        + "\nEvery public module of ``optcoord`` and of the independent checkers ``verify``, "
+        "with every name of its ``__all__``.  Start from :mod:`optcoord` (the names a script "
+        "needs) or :mod:`verify` (the checkers).\n\n"
+        f".. toctree::\n   :maxdepth: 1\n\n{toc}\n   studies\n"
+    )
+    _write(out / "index.rst", index)
+    return modules
+
+
+def _write(path: Path, text: str) -> None:
+    """Write only when changed, so that Sphinx re-reads only the pages that changed."""
+    if not path.exists() or path.read_text() != text:
+        path.write_text(text)
+
+
+def _generate(app: Any) -> None:
+    write_pages(Path(app.srcdir) / "api")
+
+
+def setup(app: Any) -> dict[str, Any]:
+    app.connect("builder-inited", _generate)
+    return {"parallel_read_safe": True, "parallel_write_safe": True}

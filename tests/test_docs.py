@@ -1,0 +1,120 @@
+"""The documentation site: it builds with warnings as errors (nitpicky: every cross-reference
+resolves), every public name is in the API reference, and the external links go where the
+projects document those objects.
+
+The build here skips running the gallery (``-D plot_gallery=0``, about 20 s); ``.ci/run``
+builds the whole site, gallery included, with the same ``-W``.
+"""
+
+import importlib
+import inspect
+import os
+import posixpath
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from sphinx.util.inventory import InventoryFile
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+from api_pages import PACKAGES, public_modules  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    out = tmp_path_factory.mktemp("site")
+    env = {**os.environ, "OPTCOORD_DOCS_QUICK": "1", "MPLBACKEND": "Agg"}
+    run = subprocess.run(
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
+         "-D", "plot_gallery=0", "-d", str(out / "doctrees"), "docs", str(out / "html")],
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-4000:]
+    with open(out / "html" / "objects.inv", "rb") as f:
+        inventory = InventoryFile.load(f, "", posixpath.join)
+    return out / "html", inventory
+
+
+def _documented(inventory):
+    """Every documented Python object, as the object itself (imported from its name)."""
+    found = {}
+    for role, items in inventory.items():
+        if not role.startswith("py:") or role == "py:module":
+            continue
+        for name in items:
+            module, _, attr = name.rpartition(".")
+            try:
+                found[name] = getattr(importlib.import_module(module), attr)
+            except (ImportError, AttributeError, ValueError):
+                continue  # a method or attribute of a class: not a module's name
+    return found
+
+
+def test_every_public_name_of_every_module_is_in_the_reference(site):
+    _, inventory = site
+    documented = _documented(inventory)
+    by_id = {}
+    for name, obj in documented.items():
+        by_id.setdefault((id(obj), name.rpartition(".")[2]), []).append(name)
+    missing = []
+    for package in PACKAGES:
+        for module_name in public_modules(package):
+            module = importlib.import_module(module_name)
+            assert f"{module_name}" in inventory["py:module"], module_name
+            for item in getattr(module, "__all__", []):
+                if (id(getattr(module, item)), item) not in by_id:
+                    missing.append(f"{module_name}.{item}")
+    assert not missing, f"not in the API reference: {missing}"
+
+
+def test_every_status_constant_is_public_and_in_the_reference(site):
+    _, inventory = site
+    documented = set(_documented(inventory))
+    statuses = []
+    for package in PACKAGES:
+        for module_name in public_modules(package):
+            module = importlib.import_module(module_name)
+            for name, value in vars(module).items():
+                if name.endswith("STATUSES") and isinstance(value, tuple | frozenset):
+                    statuses.append((module_name, name))
+    assert len(statuses) >= 10  # the simulator's, the gains', PI's, Q-learning's, ...
+    absent = [f"{m}.{n}" for m, n in statuses if not any(d.endswith("." + n) for d in documented)]
+    assert not absent, absent
+
+
+def test_the_reference_documents_each_object_once(site):
+    _, inventory = site
+    documented = _documented(inventory)
+    seen = {}
+    for name, obj in documented.items():
+        if inspect.isclass(obj) or inspect.isfunction(obj):
+            seen.setdefault(id(obj), []).append(name)
+    twice = [names for names in seen.values() if len(names) > 1]
+    assert not twice, twice
+
+
+def test_external_links_point_at_each_projects_pages(site):
+    html, _ = site
+    pages = {p.name: p.read_text() for p in (html / "api").glob("*.html")}
+    text = "".join(pages.values())
+    for url in (
+        "https://numpy.org/doc/stable/reference/generated/numpy.ndarray.html#numpy.ndarray",
+        "https://docs.scipy.org/doc/scipy/reference/generated/scipy.optimize.milp.html",
+        "https://python-control.readthedocs.io/en/latest/generated/control.care.html",
+        "https://www.cvxpy.org/api_reference/cvxpy.problems.html",
+        "https://docs.python.org/3/library/pathlib.html#pathlib.Path",
+    ):
+        assert url in text, url
+
+
+def test_the_gallery_has_a_page_per_task_and_the_guide_every_markdown_page(site):
+    html, _ = site
+    examples = sorted(p.stem for p in (ROOT / "docs" / "gallery").glob("plot_*.py"))
+    assert len(examples) == 7
+    for name in examples:
+        assert (html / "auto_examples" / f"{name}.html").is_file(), name
+    for page in (ROOT / "docs").glob("*.md"):
+        assert (html / f"{page.stem}.html").is_file(), page.name
+    assert "Keep a Changelog" in (html / "changelog.html").read_text()
