@@ -51,7 +51,7 @@ def source_version() -> str:
     text = (ROOT / "optcoord" / "_version.py").read_text()
     found = re.search(r'__version__ = "([^"]+)"', text)
     if found is None:
-        raise Failed("optcoord/_version.py: no __version__ = \"...\"")
+        raise Failed('optcoord/_version.py: no __version__ = "..."')
     return found.group(1)
 
 
