@@ -38,6 +38,7 @@ extensions = [
     "myst_parser",
     "sphinx_gallery.gen_gallery",
     "api_pages",
+    "type_names",
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}

@@ -15,6 +15,7 @@ import ast
 import importlib
 import inspect
 import pkgutil
+import types
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +56,31 @@ def defined_names(module: Any) -> set[str]:
     return found
 
 
+def _is_alias(obj: Any) -> bool:
+    """A type alias (``X = A | B``, ``Callable[...]``): typing would expand it in full."""
+    return isinstance(obj, types.UnionType | types.GenericAlias) or type(obj).__module__ == "typing"
+
+
+def _alias_source(module: Any, name: str) -> str | None:
+    """The right-hand side of ``name = ...`` in the module's source."""
+    source = inspect.getsource(module)
+    for node in ast.parse(source).body:
+        if isinstance(node, ast.Assign) and any(
+            isinstance(t, ast.Name) and t.id == name for t in node.targets
+        ):
+            return ast.get_source_segment(source, node.value)
+    return None
+
+
+def _alias_entry(module: str, name: str, alias: str) -> str:
+    """A ``py:data`` entry for a type alias: its doc-comment or docstring, and its source."""
+    from sphinx.pycode import ModuleAnalyzer
+
+    docs = ModuleAnalyzer.for_module(module).find_attr_docs().get(("", name), [])
+    body = "".join(f"   {line}\n" for line in docs)
+    return f".. py:data:: {name}\n   :module: {module}\n\n{body}\n   Alias of ``{alias}``.\n"
+
+
 def _kind(obj: Any) -> str:
     if inspect.isclass(obj):
         return "autoexception" if issubclass(obj, BaseException) else "autoclass"
@@ -79,6 +105,10 @@ def module_page(name: str, home: dict[tuple[int, str], str]) -> str:
         if where in (None, name):  # defined here, or where no public module lists it
             kind = _kind(obj)
             options = "   :members:\n   :show-inheritance:\n" if kind == "autoclass" else ""
+            alias = _alias_source(module, item) if _is_alias(obj) else None
+            if alias is not None:  # as the source writes it, not as typing expands it
+                lines.append(_alias_entry(name, item, alias))
+                continue
             lines.append(f".. {kind}:: {name}.{item}\n{options}")
         else:
             elsewhere.append(f"* :obj:`{item} <{where}.{item}>`")

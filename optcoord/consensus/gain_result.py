@@ -49,6 +49,8 @@ class GainResult:
         From :meth:`~optcoord.consensus.gains.GainSynthesizer.synthesize_links`: the gains of the
         links of S(t_k) in CSR order (the data of ``alpha``); None for gains given as a matrix.
 
+    Notes
+    -----
     A gain rule of the simulator may build one from a matrix:
     ``GainResult(status, success, message, instant, time, alpha, bound, budget, cases)``.
     """

@@ -129,8 +129,11 @@ class GainSynthesizer:
         seen : (N, N, n) array_like, optional
             ``seen[l, j] = x_j(t_k - tau_lj)``; default ``x_j(t_k)`` (no delay).
 
-        Returns a :class:`~optcoord.consensus.gain_result.GainResult` with dense (N, N) gains;
-        :meth:`synthesize_links` is the same synthesis on the links alone.
+        Returns
+        -------
+        GainResult
+            With dense (N, N) gains; :meth:`synthesize_links` is the same synthesis on the
+            links alone.
         """
         xs = self._states(x)
         pattern = self._pattern(k)
