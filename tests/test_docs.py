@@ -118,3 +118,41 @@ def test_the_gallery_has_a_page_per_task_and_the_guide_every_markdown_page(site)
     for page in (ROOT / "docs").glob("*.md"):
         assert (html / f"{page.stem}.html").is_file(), page.name
     assert "Keep a Changelog" in (html / "changelog.html").read_text()
+
+
+def test_numpydoc_reads_every_public_docstring_without_taking_prose_for_a_parameter():
+    # prose after a Parameters section, indented like an entry, is read as a parameter named
+    # by its first line (it was: "Returns a GainResult with ..." in GainSynthesizer.synthesize)
+    import warnings
+
+    from numpydoc.docscrape import NumpyDocString
+
+    problems = []
+    for package in PACKAGES:
+        for module_name in public_modules(package):
+            module = importlib.import_module(module_name)
+            objects = [(module_name, module)]
+            for item in getattr(module, "__all__", []):
+                obj = getattr(module, item)
+                objects.append((f"{module_name}.{item}", obj))
+                if inspect.isclass(obj):
+                    objects += [
+                        (f"{module_name}.{item}.{k}", v)
+                        for k, v in vars(obj).items()
+                        if not k.startswith("_")
+                        and (inspect.isfunction(v) or isinstance(v, property))
+                    ]
+            for name, obj in objects:
+                doc = inspect.getdoc(obj)
+                if not doc:
+                    continue
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    parsed = NumpyDocString(doc)
+                problems += [f"{name}: {w.message}" for w in caught]
+                for section in ("Parameters", "Returns", "Attributes", "Raises", "Yields"):
+                    for entry in parsed[section]:
+                        words = entry.name.strip()
+                        if " " in words and "," not in words and not words.startswith("*"):
+                            problems.append(f"{name}: {section} entry {words[:60]!r}")
+    assert not problems, problems
