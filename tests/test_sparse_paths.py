@@ -111,11 +111,12 @@ def test_the_states_limit_stops_the_run_with_its_name():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="known defect (found again 2026-12-15, reproduced on 3dccf05, not fixed): near "
-    "consensus (agents 1e-8 apart, gains ~1e-7) the checker of run consistency computes an "
-    "agent's sign law from the sampled states and allows a velocity the simulated segment does "
-    "not have (seed 305: 4.39e-7 allowed, 1.46e-7 simulated; seed 1387 with delays: 0 allowed, "
-    "8.97e-7 simulated); which side is wrong is not yet decided (docs/sign-consensus.md)",
+    reason="known defect of the simulator (found 2026-12-15, diagnosed the same day, not "
+    "fixed): near consensus (agents 1e-8 apart, gains ~1e-7) HiGHS's tolerances are the size "
+    "of the rates, the LP polish of the MILP's structure fails and _snap moves an agent with no "
+    "contact at a speed its sign law does not allow, which the checker rightly refuses (seed "
+    "305: 4.39e-7 allowed, 1.46e-7 simulated; seed 1387 with delays: 0 allowed, 8.97e-7 "
+    "simulated; docs/sign-consensus.md)",
 )
 @pytest.mark.parametrize(("seed", "n", "k", "delay"), [(305, 4, 2, False), (1387, 6, 1, True)])
 def test_known_defect_a_near_consensus_run_is_refused_by_the_consistency_check(seed, n, k, delay):
