@@ -238,3 +238,38 @@ def test_a_gain_on_the_diagonal_adds_no_slack():
     gains = np.array([[[0.0, 0.0], [1.0, 5.0]]])  # a tampered diagonal
     v = check_run_consistency([0.0, 0.5], x, [0.0], gains, schedule=[0.0], initial=x[0])
     assert not v.holds and v.counterexample["allowed"] == [1.0, 1.0]
+
+
+# --- survivors of the mutation run of issue 16's session ---------------------------------------
+
+
+def test_violating_segments_are_counted_over_every_instant_and_block():
+    # agent 1 must follow agent 0 (at 10) at speed 1; it stands still on three segments, two
+    # under instant 0 and one under instant 1, then follows correctly through instant 2
+    t = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5]
+    x = [[[10.0], [v]] for v in (0.0, 0.0, 0.0, 0.0, 0.5, 1.0)]
+    alpha = np.repeat(ALPHA, 3, axis=0)
+    v = check_run_consistency(t, x, [0.0, 1.0, 2.0], alpha, schedule=[0.0, 1.0, 2.0], initial=x[0])
+    assert not v.holds and v.counterexample["segments_violating"] == 3
+    assert v.counterexample["first_time"] == 0.25
+
+
+def test_a_run_that_starts_away_from_zero_is_read_from_its_own_start():
+    x = [[[1.0], [0.0]], [[1.0], [0.5]]]
+    v = check_run_consistency([1.0, 1.5], x, [1.0], ALPHA, schedule=[1.0], initial=x[0])
+    assert v.holds, v.message
+
+
+def test_a_repeated_sample_of_a_nonzero_state_is_no_jump():
+    x = [[[1.0], [0.0]], [[1.0], [0.5]], [[1.0], [0.5]], [[1.0], [0.75]]]
+    v = check_run_consistency([0.0, 0.5, 0.5, 0.75], x, [0.0], ALPHA, schedule=[0.0], initial=x[0])
+    assert v.holds and v.witness["segments"] == 2, v.message
+
+
+def test_states_of_one_dimension_and_a_misshapen_delay_are_named():
+    from verify.inputs import InvalidInput
+
+    with pytest.raises(InvalidInput, match=r"t, x: expected \(T,\) and \(T, N, n\), got \(2,\)"):
+        check_run_consistency([0.0, 1.0], [0.0, 1.0], [0.0], ALPHA, schedule=[0.0], initial=[0])
+    with pytest.raises(InvalidInput, match=r"delay: expected one number or \(2, 2\), got shape"):
+        check([0.0, 0.5], [[0.0, -0.5], [0.0, 0.0]], delay=[0.1, 0.2, 0.3])
