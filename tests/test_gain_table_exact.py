@@ -84,7 +84,8 @@ def test_the_verdict_names_instant_agent_reason_and_the_worst_place():
     assert ok.message == "held at all 2 instants for all 3 agents; smallest margin 0.1"
     over = [[0.0, 0.5, 0.5], [0.0, 0.0, 0.9], [0.0, 0.0, 0.0]]
     bad = check_gain_conditions(t, x, [0.0, 1.0], mats, [good, over], dwell_upper=0.5)
-    assert not bad.holds and bad.tolerance == 0.0
+    assert bad.holds is False and bad.tolerance == 0.0
+    assert bad.condition == "Theorem 1 gain conditions"
     assert bad.margin == pytest.approx(-0.1)
     assert bad.counterexample == {
         "first_instant": 1,
@@ -112,3 +113,108 @@ def test_the_verdict_names_instant_agent_reason_and_the_worst_place():
     delayed = check_gain_conditions(t, x, [0.0], S, [good], dwell_upper=0.5, theorem=2, delay=0.7)
     assert delayed.condition == "Theorem 2 gain conditions"
     assert delayed.holds and delayed.margin == pytest.approx(0.4 / 0.7 - 0.3, rel=1e-12)
+
+
+# --- survivors of the mutation run of issue 16's session ---------------------------------------
+
+GOOD = [[0.0, 0.5, 0.5], [0.0, 0.0, 0.3], [0.0, 0.0, 0.0]]
+
+
+def test_the_largest_delay_is_over_links_for_any_number_of_agents():
+    from verify.gain_conditions import check_gain_conditions
+
+    # two agents, one scalar delay above c: r = 0.7 bounds (x_1 - x_0) / max(c, r)
+    s2, x2 = np.array([[[1, 0], [1, 1]]]), [[0.0, 0.7], [0.0, 0.7]]
+    two = gain_condition_table(T, x2, [0.0], s2, np.zeros((1, 2, 2)), dwell_upper=0.5,
+                               delay=0.7, theorem=2)  # fmt: skip
+    assert two["bound"][0, 1] == pytest.approx(1.0)
+    # a large tau_ll on the diagonal is no link's delay: r = 0.7, not 0.9
+    tau = np.full((3, 3), 0.7)
+    np.fill_diagonal(tau, 0.9)
+    assert table(GOOD, delay=tau, theorem=2)["bound"][0, 0] == pytest.approx(1.0 / 0.7)
+    # one agent with a (1, 1) delay matrix: no link, no delay, no bound
+    one = check_gain_conditions(T, [[0.0], [0.0]], [0.0], [[[1]]], [[[0.0]]], dwell_upper=0.5,
+                                delay=[[0.3]], theorem=2)  # fmt: skip
+    assert one.holds and one.margin is None
+
+
+def test_theorem_1_reads_the_current_values_whatever_delay_is_given():
+    # the states move: at t_k = 1 under Theorem 2 agent 0 reads x_1(1 - 0.7) = 0.55 (the samples
+    # interpolated), under Theorem 1 x_1(1) = 0.9; agent 0, at 1.0, is above it either way
+    t, x = [0.0, 1.0], [[1.0, 0.4, 0.0], [1.0, 0.9, 0.0]]
+    s = np.array([[[1, 1, 0], [0, 1, 0], [0, 0, 1]]])
+    one = gain_condition_table(t, x, [1.0], s, np.zeros((1, 3, 3)), dwell_upper=0.5, delay=0.7)
+    assert one["bound"][0, 0] == pytest.approx(0.1 / 0.5)
+    two = gain_condition_table(t, x, [1.0], s, np.zeros((1, 3, 3)), dwell_upper=0.5, delay=0.7,
+                               theorem=2)  # fmt: skip
+    assert two["bound"][0, 0] == pytest.approx(0.45 / 0.7)
+
+
+def test_an_agent_between_its_neighbours_is_case_4_bounded_by_the_nearer_one():
+    # agent 1 at 0.4 hears 0 (at 1.0) and 2 (at 0.0): case 4, bound min(0.6, 0.4) / c
+    s = np.array([[[1, 0, 0], [1, 1, 1], [0, 0, 1]]])
+    out = gain_condition_table(T, X, [0.0], s, np.zeros((1, 3, 3)), dwell_upper=0.5)
+    assert out["case"][0, 1, 0] == 4 and out["bound"][0, 1] == pytest.approx(0.8)
+    assert out["bound"].dtype == np.float64 and out["margin"].dtype == np.float64
+
+
+def test_the_tie_tolerance_is_relative_to_one_plus_the_largest_state():
+    # states near 100: values within 1e-12 (1 + 100) = 1.01e-10 of the agent's are its own
+    s = np.array([[[1, 1, 0], [0, 1, 0], [0, 0, 1]]])
+    for gap, case in ((5e-11, 1), (1.015e-10, 2)):
+        x = [[100.0 + gap, 100.0, 0.0]] * 2
+        out = gain_condition_table(T, x, [0.0], s, np.zeros((1, 3, 3)), dwell_upper=0.5)
+        assert out["case"][0, 0, 0] == case, gap
+
+
+def test_a_stray_gain_of_exactly_one_is_a_stray_gain():
+    stray = table([[0.0, 0.5, 0.5], [1.0, 0.0, 0.3], [0.0, 0.0, 0.0]])
+    assert stray["violation"][0, 1] == 4 and stray["margin"][0, 1] == -1.0
+
+
+def test_the_table_names_the_array_it_cannot_use():
+    from verify.inputs import InvalidInput
+
+    with pytest.raises(InvalidInput, match=r"^matrices: expected \(1, 3, 3\)"):
+        gain_condition_table(T, X, [0.0], np.ones((2, 3, 3)), np.zeros((1, 3, 3)), dwell_upper=1)
+    with pytest.raises(InvalidInput, match=r"^alpha: expected \(1, 3, 3\)"):
+        gain_condition_table(T, X, [0.0], S, np.zeros((1, 2, 2)), dwell_upper=1)
+
+
+def test_the_verdict_passes_its_theorem_delay_and_tie_tolerance_on():
+    from verify.gain_conditions import check_gain_conditions
+
+    t, x = [0.0, 1.0], [[1.0, 0.4, 0.0], [1.0, 0.9, 0.0]]
+    s = np.array([[[1, 1, 0], [0, 1, 0], [0, 0, 1]]])
+    a = np.zeros((1, 3, 3))
+    a[0, 0, 1] = 0.15  # below 0.1 / 0.5 = 0.2 (Theorem 1) and 0.45 / 0.7 (Theorem 2)
+    first = check_gain_conditions(t, x, [1.0], s, a, dwell_upper=0.5, delay=0.7)
+    assert first.margin == pytest.approx(0.05) and first.no_margin == ""
+    second = check_gain_conditions(t, x, [1.0], s, a, dwell_upper=0.5, delay=0.7, theorem=2)
+    assert second.margin == pytest.approx(0.45 / 0.7 - 0.15)
+    assert second.condition == "Theorem 2 gain conditions"
+    # no delay given under Theorem 2: r = 0, so the bound is Theorem 1's
+    plain = check_gain_conditions(t, x, [1.0], s, a, dwell_upper=0.5, theorem=2)
+    assert plain.margin == pytest.approx(0.05)
+    # a tie tolerance wide enough makes agent 0 equal to its neighbour: case 1, no bound
+    wide = check_gain_conditions([0.0, 1.0], [[0.4 + 1e-6, 0.4, 0.0]] * 2, [0.0], s, a,
+                                 dwell_upper=0.5, tie_tolerance=1e-5)  # fmt: skip
+    assert wide.holds and wide.margin is None and wide.witness["case_counts"]["1"] == 1
+    assert wide.no_margin == (
+        "no bound applied: every agent was equal to all its neighbours (case 1) or had none, "
+        "at every instant"
+    )
+
+
+def test_the_verdict_reports_the_worst_place_and_its_condition_when_nothing_was_checked():
+    from verify.gain_conditions import check_gain_conditions
+
+    # worst at instant 0, agent 1 (instant and agent differ)
+    t, x = [0.0, 1.0, 2.0], [[1.0, 0.4, 0.0]] * 3
+    tight = [[0.0, 0.5, 0.5], [0.0, 0.0, 0.7], [0.0, 0.0, 0.0]]
+    ok = check_gain_conditions(t, x, [0.0, 1.0], np.concatenate([S, S]), [tight, GOOD],
+                               dwell_upper=0.5)  # fmt: skip
+    assert (ok.witness["worst_instant"], ok.witness["worst_agent"]) == (0, 1)
+    none = check_gain_conditions(T, X, [], np.zeros((0, 3, 3)), np.zeros((0, 3, 3)),
+                                 dwell_upper=0.5)  # fmt: skip
+    assert none.holds is False and none.condition == "Theorem 1 gain conditions"
