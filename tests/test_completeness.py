@@ -71,6 +71,7 @@ def witness_is_valid(witness, mats, n):
     """Re-check a witness from the matrices alone."""
     dense = [np.asarray(sp.csr_array(m).toarray() if sp.issparse(m) else m) for m in mats]
     for w in witness["windows"]:
+        assert np.asarray(w["tree"]).dtype.kind == "i", "tree rows are integers"
         tree = np.asarray(w["tree"]).reshape(-1, 3)
         members = set(w["matrices"])
         root = int(w["root_block"][0])
@@ -376,3 +377,11 @@ def test_a_link_that_leaves_the_window_is_gone_from_its_union():
     assert v.counterexample["first_failing_window"] == {"start": 1, "matrices": [1, 2]}
     periodic = check_sequence([chain, alone, alone], window=2, periodic=True)
     assert periodic.counterexample["first_failing_window"]["start"] == 1
+
+
+def test_a_periodic_window_shorter_than_the_period_is_mode_window():
+    v = check_sequence(S7, window=2, periodic=True)
+    assert v.witness is None or v.witness["mode"] == "window"
+    held = check_sequence([[[1, 0], [1, 1]]] * 3, window=2, periodic=True)
+    assert held.holds and held.witness["mode"] == "window" and held.witness["window"] == 2
+    assert witness_is_valid(held.witness, [[[1, 0], [1, 1]]] * 3, 2)
