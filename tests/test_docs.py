@@ -2,8 +2,8 @@
 resolves), every public name is in the API reference, and the external links go where the
 projects document those objects.
 
-The build here skips running the gallery (``-D plot_gallery=0``, about 20 s); ``.ci/run``
-builds the whole site, gallery included, with the same ``-W``.
+The build here skips running the gallery (``-D plot_gallery=0``) and reads on two processes
+(about 16 s); ``.ci/run`` builds the whole site, gallery included, with the same ``-W``.
 """
 
 import importlib
@@ -27,7 +27,7 @@ def site(tmp_path_factory):
     out = tmp_path_factory.mktemp("site")
     env = {**os.environ, "OPTCOORD_DOCS_QUICK": "1", "MPLBACKEND": "Agg"}
     run = subprocess.run(
-        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", "-j", "2",
          "-D", "plot_gallery=0", "-d", str(out / "doctrees"), "docs", str(out / "html")],
         cwd=ROOT, env=env, capture_output=True, text=True, timeout=600,
     )  # fmt: skip
