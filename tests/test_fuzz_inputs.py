@@ -9,7 +9,7 @@ from fuzz_cases import SEEDS, bytewise, run_case, structural, to_text
 from hypothesis import HealthCheck, given, settings
 
 BUDGET = settings(
-    max_examples=5000,
+    max_examples=3500,  # a fixed, derandomized set; the long run covers 100,000
     deadline=None,
     derandomize=True,
     database=None,
