@@ -135,3 +135,58 @@ def test_nonincreasing_keys_messages_and_boundary():
     assert check_nonincreasing([0.0, 1.0], [1.0, 1.0], rtol=0.0).holds  # flat is not a rise
     single = check_nonincreasing([0.0], [1.0])  # one sample: nothing rose (it crashed on -inf)
     assert single.holds and single.margin == 0.0
+
+
+def test_contraction_verdicts_field_by_field():
+    # agent 1 hears agent 0 (each matrix alone is complete): the window of instant k is
+    # [k, k], closed at the switching instant t_{k+1}; its factor is spread(t_{k+1}) /
+    # spread(t_k).  Instant 2's window has no later instant to close it: 2 windows
+    t, tk = [0.0, 1.0, 2.0, 3.0], [0.0, 1.0, 2.0]
+    mats = np.array([[[1, 0], [1, 1]]] * 3)
+    halving = [[0.0, 1.0], [0.0, 0.5], [0.0, 0.25], [0.0, 0.125]]
+    ok = check_contraction(t, halving, tk, mats)
+    assert (ok.holds, ok.condition, ok.tolerance) == (
+        True, "contraction of the spread (18)-(19)", 1e-9,
+    )  # fmt: skip
+    assert ok.margin == pytest.approx(0.5 - 1e-9, abs=1e-15)
+    assert ok.witness == {
+        "windows": 2, "largest_factor": 0.5, "skipped_at_consensus": 0, "spread_floor": 1e-9,
+        "worst_window": [0, 0], "worst_factor": 0.5,
+    }  # fmt: skip
+    assert ok.counterexample is None
+    assert ok.message == (
+        "all 2 complete windows contract the spread by at least 1e-09 "
+        "(worst: instants 0..0, factor 0.5)"
+    )
+    rising = [[0.0, 1.0], [0.0, 0.5], [0.0, 0.6], [0.0, 0.3]]
+    bad = check_contraction(t, rising, tk, mats)
+    assert (bad.holds, bad.condition, bad.tolerance, bad.witness) == (
+        False, "contraction of the spread (18)-(19)", 1e-9, None,
+    )  # fmt: skip
+    assert bad.margin == pytest.approx(1 - 1e-9 - 1.2)
+    assert bad.counterexample == {
+        "first_instant": 1, "first_window": [1, 1], "factor": pytest.approx(1.2),
+        "failing_windows": 1, "worst_window": [1, 1], "worst_factor": pytest.approx(1.2),
+    }  # fmt: skip
+    assert bad.message == (
+        "no contraction over the complete window of instants 1..1: spread factor 1.2 > "
+        "1 - 1e-09 (1 of 2 windows; worst: instants 1..1, factor 1.2)"
+    )
+    strict = check_contraction(t, halving, tk, mats, rtol=0.6)  # 0.5 > 1 - 0.6
+    assert strict.holds is False and strict.tolerance == 0.6
+    assert strict.counterexample["failing_windows"] == 2
+    still = check_contraction(t, [[0.0, 0.0]] * 4, tk, mats)
+    assert (still.holds, still.margin, still.tolerance, still.witness) == (False, None, 1e-9, None)
+    assert still.condition == "contraction of the spread (18)-(19)"
+    assert still.counterexample == {"first_window": None, "reason": "no complete window to check"}
+    assert still.message == "no complete window with a spread above the floor: nothing was checked"
+    assert still.no_margin == "nothing was checked"
+
+
+def test_windows_starting_below_the_given_spread_floor_are_at_consensus():
+    t, tk = [0.0, 1.0, 2.0, 3.0], [0.0, 1.0, 2.0]
+    mats = np.array([[[1, 0], [1, 1]]] * 3)
+    halving = [[0.0, 1.0], [0.0, 0.5], [0.0, 0.25], [0.0, 0.125]]
+    v = check_contraction(t, halving, tk, mats, spread_floor=0.6)  # instant 1 starts at 0.5
+    assert v.holds and v.witness["windows"] == 1 and v.witness["skipped_at_consensus"] == 1
+    assert v.witness["spread_floor"] == 0.6
