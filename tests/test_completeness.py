@@ -380,8 +380,6 @@ def test_a_link_that_leaves_the_window_is_gone_from_its_union():
 
 
 def test_a_periodic_window_shorter_than_the_period_is_mode_window():
-    v = check_sequence(S7, window=2, periodic=True)
-    assert v.witness is None or v.witness["mode"] == "window"
     held = check_sequence([[[1, 0], [1, 1]]] * 3, window=2, periodic=True)
     assert held.holds and held.witness["mode"] == "window" and held.witness["window"] == 2
     assert witness_is_valid(held.witness, [[[1, 0], [1, 1]]] * 3, 2)

@@ -40,7 +40,6 @@ def test_a_function_named_like_its_module_stays_the_function_in_a_fresh_interpre
 @pytest.mark.parametrize("package", PACKAGES)
 def test_no_public_name_of_a_package_is_a_module(package):
     module = importlib.import_module(package)
-    for name in module.__all__:
-        importlib.import_module(package)  # after every submodule import, the name holds
+    for name in module.__all__:  # each access may import submodules: later names must hold
         value = getattr(module, name)
         assert not isinstance(value, types.ModuleType), f"{package}.{name} is a module"

@@ -72,7 +72,7 @@ def check_wheel(wheel: Path) -> None:
         raise Failed("the wheel has no LICENSE")
 
 
-def check_sdist(sdist: Path, version: str) -> None:
+def check_sdist(sdist: Path) -> None:
     with tarfile.open(sdist) as tar:
         names = {n.split("/", 1)[1] for n in tar.getnames() if "/" in n}
     for required in ("CHANGELOG.md", "LICENSE", "README.md", "pyproject.toml", "docs/conf.py",
@@ -121,7 +121,7 @@ def main() -> int:
             ("twine check --strict", lambda: _run(
                 [sys.executable, "-m", "twine", "check", "--strict", *map(str, dist.iterdir())])),
             ("wheel contents", lambda: check_wheel(dist / f"optcoord-{version}-py3-none-any.whl")),
-            ("sdist contents", lambda: check_sdist(dist / f"optcoord-{version}.tar.gz", version)),
+            ("sdist contents", lambda: check_sdist(dist / f"optcoord-{version}.tar.gz")),
             ("changelog section", lambda: _changelog(version)),
             ("install into a fresh venv, run optcoord",
              lambda: check_installed(dist / f"optcoord-{version}-py3-none-any.whl", work, version)),

@@ -32,44 +32,32 @@ def public_modules(package: str) -> list[str]:
     return sorted(names)
 
 
-def defined_names(module: Any) -> set[str]:
-    """Top-level names a module's source binds itself (def, class, assignment)."""
+def bindings(module: Any) -> dict[str, str | None]:
+    """Top-level names a module's source binds itself (def, class, assignment), each with the
+    source of its assigned value (None for a def or class, or a name unpacked from a tuple)."""
     try:
-        tree = ast.parse(inspect.getsource(module))
+        source = inspect.getsource(module)
     except (OSError, TypeError):
-        return set()
-    found: set[str] = set()
-    for node in tree.body:
+        return {}
+    found: dict[str, str | None] = {}
+    for node in ast.parse(source).body:
         if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
-            found.add(node.name)
-        targets = (
-            node.targets
-            if isinstance(node, ast.Assign)
-            else [node.target]
-            if isinstance(node, ast.AnnAssign)
-            else []
-        )
-        for target in targets:
-            for leaf in ast.walk(target):
-                if isinstance(leaf, ast.Name):
-                    found.add(leaf.id)
+            found[node.name] = None
+        elif isinstance(node, ast.Assign | ast.AnnAssign) and node.value is not None:
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            for target in targets:
+                if isinstance(target, ast.Name):
+                    found[target.id] = ast.get_source_segment(source, node.value)
+                else:
+                    found.update((n.id, None) for n in ast.walk(target) if isinstance(n, ast.Name))
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            found[node.target.id] = None
     return found
 
 
 def _is_alias(obj: Any) -> bool:
     """A type alias (``X = A | B``, ``Callable[...]``): typing would expand it in full."""
     return isinstance(obj, types.UnionType | types.GenericAlias) or type(obj).__module__ == "typing"
-
-
-def _alias_source(module: Any, name: str) -> str | None:
-    """The right-hand side of ``name = ...`` in the module's source."""
-    source = inspect.getsource(module)
-    for node in ast.parse(source).body:
-        if isinstance(node, ast.Assign) and any(
-            isinstance(t, ast.Name) and t.id == name for t in node.targets
-        ):
-            return ast.get_source_segment(source, node.value)
-    return None
 
 
 def _alias_entry(module: str, name: str, alias: str) -> str:
@@ -97,18 +85,19 @@ def module_page(name: str, home: dict[tuple[int, str], str]) -> str:
     """The reST of one module's page; ``home`` maps (id(object), name) to the module that
     defines that object under that name."""
     module = importlib.import_module(name)
+    own = bindings(module)
     lines = [_title(f"``{name}``"), f".. automodule:: {name}\n   :no-members:\n"]
     elsewhere = []
     for item in getattr(module, "__all__", []):
         obj = getattr(module, item)
         where = home.get((id(obj), item))
         if where in (None, name):  # defined here, or where no public module lists it
-            kind = _kind(obj)
-            options = "   :members:\n   :show-inheritance:\n" if kind == "autoclass" else ""
-            alias = _alias_source(module, item) if _is_alias(obj) else None
+            alias = own.get(item) if _is_alias(obj) else None
             if alias is not None:  # as the source writes it, not as typing expands it
                 lines.append(_alias_entry(name, item, alias))
                 continue
+            kind = _kind(obj)
+            options = "   :members:\n   :show-inheritance:\n" if kind == "autoclass" else ""
             lines.append(f".. {kind}:: {name}.{item}\n{options}")
         else:
             elsewhere.append(f"* :obj:`{item} <{where}.{item}>`")
@@ -128,7 +117,7 @@ def homes(modules: list[str]) -> dict[tuple[int, str], str]:
     home: dict[tuple[int, str], str] = {}
     for name in modules:
         module = importlib.import_module(name)
-        own = defined_names(module)
+        own = bindings(module)
         for item in getattr(module, "__all__", []):
             obj = getattr(module, item)
             declared = getattr(obj, "__module__", None)
