@@ -9,12 +9,12 @@ from optcoord.consensus.contacts import Contact, contact_velocities
 
 
 def general_route(external: np.ndarray, group: list[Contact]) -> np.ndarray:
-    """What contact_velocities computes for any group: HiGHS's MILP (least separation), then
-    the LP polish (least motion), snapped when the polish fails."""
+    """What contact_velocities computes for a group the enumeration does not answer: HiGHS's
+    MILP (least separation), then the LP polish (least motion), as HiGHS returns them."""
     scale = float(np.abs(external).max()) + sum(c.gain + c.gain_back for c in group)
     v, structure = contacts._solve(external, group, 4.0 * scale + 1.0)
     polished = contacts._polish(external, group, structure)
-    return contacts._snap(v, group, structure) if polished is None else polished
+    return v if polished is None else polished
 
 
 values = st.floats(-3.0, 3.0, allow_nan=False).map(lambda v: round(v, 3))
@@ -93,7 +93,7 @@ def test_small_groups_by_their_sign_patterns_match_the_milp(seed, m, p, lags):
     got = enumerated_velocities(external, group, tolerance)
     if got is None:  # singular or two answers: the MILP answers (contact_velocities asks it)
         return
-    np.testing.assert_allclose(got, general_route(external, group), rtol=0, atol=1e-7)
+    np.testing.assert_allclose(got[0], general_route(external, group), rtol=0, atol=1e-7)
 
 
 def test_the_enumeration_answers_most_small_groups_without_the_milp():
@@ -108,7 +108,7 @@ def test_the_enumeration_answers_most_small_groups_without_the_milp():
         got = enumerated_velocities(external, group, tolerance)
         if got is not None:
             answered += 1
-            np.testing.assert_allclose(got, general_route(external, group), rtol=0, atol=1e-7)
+            np.testing.assert_allclose(got[0], general_route(external, group), rtol=0, atol=1e-7)
     assert answered > 150
 
 

@@ -239,15 +239,10 @@ def test_a_pair_sliding_at_the_maximum_does_not_rise_near_consensus():
     assert check_extremes_monotone(tr.t, tr.x).holds
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known defect of the simulator (found 2026-12-15, not fixed): with vector states "
-    "and the report objective, a sliding contact group of 3-5 agents at the maximum of one "
-    "coordinate moves up by ~2e-8 near consensus; its gains run from 1e-10 to 1 and the MILP "
-    "of contacts.py, within HiGHS's tolerances, moves two agents at 2.4e-7 where their own "
-    "gains allow 1e-9 (the same fault in pairs went away with their closed form, seed 7100)",
-)
 @pytest.mark.parametrize("seed", [5114])
-def test_known_defect_a_sliding_group_at_the_maximum_rises_near_consensus(seed):
+def test_a_sliding_group_with_gains_from_1e_10_to_1_does_not_rise_near_consensus(seed):
+    # its gains run from 1e-10 to 1: a MILP within absolute tolerances moved two agents at
+    # 2.4e-7 where their own gains allow 1e-9; the settled velocities stay in every agent's
+    # own interval
     tr, _ = random_run(seed, "report")
     assert check_extremes_monotone(tr.t, tr.x).holds

@@ -109,17 +109,8 @@ def test_the_states_limit_stops_the_run_with_its_name():
     assert run.t.size <= 11
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known defect of the simulator (found 2026-12-15, diagnosed the same day, not "
-    "fixed): near consensus (agents 1e-8 apart, gains ~1e-7) HiGHS's tolerances are the size "
-    "of the rates, the LP polish of the MILP's structure fails and _snap moves an agent with no "
-    "contact at a speed its sign law does not allow, which the checker rightly refuses (seed "
-    "305: 4.39e-7 allowed, 1.46e-7 simulated; seed 1387 with delays: 0 allowed, 8.97e-7 "
-    "simulated; docs/sign-consensus.md)",
-)
 @pytest.mark.parametrize(("seed", "n", "k", "delay"), [(305, 4, 2, False), (1387, 6, 1, True)])
-def test_known_defect_a_near_consensus_run_is_refused_by_the_consistency_check(seed, n, k, delay):
+def test_a_near_consensus_run_is_accepted_by_the_consistency_check(seed, n, k, delay):
     seq, x0 = random_network(seed, n, k, delay)
     synth = GainSynthesizer(seq, theorem=2 if delay else 1)
     run = simulate_event_driven(seq, x0, synth, horizon=0.8)

@@ -23,7 +23,13 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from optcoord.consensus.contacts import Contact
 
-__all__ = ["MAX_CONTACTS", "enumerated_velocities"]
+__all__ = [
+    "MAX_CONTACTS",
+    "Singular",
+    "enumerated_velocities",
+    "pattern_system",
+    "pattern_velocities",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -33,13 +39,35 @@ MAX_CONTACTS = 3
 
 def enumerated_velocities(
     external: FloatArray, contacts: list[Contact], tolerance: float
-) -> FloatArray | None:
-    """The velocities of the convention, or None when a pattern is singular or a tie remains.
+) -> tuple[FloatArray, NDArray[np.int8]] | None:
+    """The velocities of the convention and the consistent sign pattern (+1, -1, 0 per
+    contact), or None when a pattern is singular or a tie remains.
 
-    ``tolerance`` is the MILP's (a rate within it counts as zero)."""
+    ``tolerance`` is the rate that counts as zero, in the units of ``external``."""
+    g, d, q = pattern_system(external, contacts)
+    found: FloatArray | None = None
+    chosen: NDArray[np.int8] | None = None
+    for pattern in itertools.product((1, -1, 0), repeat=len(contacts)):
+        try:
+            velocities = pattern_velocities(external, g, d, q, np.asarray(pattern), tolerance)
+        except Singular:
+            return None
+        if velocities is None:
+            continue
+        if found is not None and not np.allclose(velocities, found, rtol=0, atol=tolerance):
+            return None  # two consistent answers: the MILP's least separation decides
+        found, chosen = velocities, np.asarray(pattern, dtype=np.int8)
+    return None if found is None or chosen is None else (found, chosen)
+
+
+def pattern_system(
+    external: FloatArray, contacts: list[Contact]
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The linear data of a group: ``G`` (m, p) with ``v = e + G s``, and ``D`` (p, m), ``q``
+    (p,) with the rates apart ``d = D v + q``."""
     m, p = external.size, len(contacts)
-    g = np.zeros((m, p))  # v = e + G s
-    d = np.zeros((p, m))  # rate apart d = D v + q
+    g = np.zeros((m, p))
+    d = np.zeros((p, m))
     q = np.zeros(p)
     for c, con in enumerate(contacts):
         g[con.agent, c] += con.gain
@@ -49,25 +77,14 @@ def enumerated_velocities(
             d[c, con.other] += 1.0
         else:
             q[c] = con.slope
-    found: FloatArray | None = None
-    for pattern in itertools.product((1, -1, 0), repeat=p):
-        try:
-            velocities = _pattern(external, g, d, q, np.asarray(pattern), tolerance)
-        except _Singular:
-            return None
-        if velocities is None:
-            continue
-        if found is not None and not np.allclose(velocities, found, rtol=0, atol=tolerance):
-            return None  # two consistent answers: the MILP's least separation decides
-        found = velocities
-    return found
+    return g, d, q
 
 
-class _Singular(Exception):
+class Singular(Exception):
     """A pattern whose sliding values are not determined (a singular system)."""
 
 
-def _pattern(
+def pattern_velocities(
     external: FloatArray,
     g: FloatArray,
     d: FloatArray,
@@ -76,7 +93,7 @@ def _pattern(
     tolerance: float,
 ) -> FloatArray | None:
     """The velocities of one pattern; None when it is inconsistent.  Raises
-    :class:`_Singular` when its sliding values are not determined."""
+    :class:`Singular` when its sliding values are not determined."""
     sliding = sign == 0
     fixed = np.where(sliding, 0.0, sign.astype(np.float64))
     base = external + g @ fixed
@@ -85,7 +102,7 @@ def _pattern(
         system = d[sliding] @ g[:, sliding]
         rhs = -(d[sliding] @ base + q[sliding])
         if np.linalg.cond(system) > 1e12:
-            raise _Singular
+            raise Singular
         free = np.linalg.solve(system, rhs)
         if np.any(np.abs(free) > 1.0 + 1e-12):
             return None

@@ -30,6 +30,7 @@ literally.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,7 +38,13 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.optimize import Bounds, LinearConstraint, linprog, milp
 
-from optcoord.consensus.contact_patterns import MAX_CONTACTS, enumerated_velocities
+from optcoord.consensus.contact_patterns import (
+    MAX_CONTACTS,
+    Singular,
+    enumerated_velocities,
+    pattern_system,
+    pattern_velocities,
+)
 
 __all__ = ["Contact", "ContactError", "contact_velocities", "pair_velocities"]
 
@@ -77,6 +84,14 @@ class Contact:
 def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatArray:
     """Velocities of a group of agents in contact, by the rules of the module docstring.
 
+    The answer does not depend on the group's scale: the sign law is homogeneous of degree one
+    in the gains, the constant terms and the slopes, and the search for a sign pattern runs on
+    them divided by a power of two near their largest magnitude (an exact scaling).  Whatever
+    finds the pattern, the velocities are then settled from it (:func:`_settle`): each sliding
+    component moves at one velocity, inside every member's own Filippov interval, and every
+    separating contact separates the way its sign says, each to rounding relative to the
+    numbers of the agents concerned.  A pattern that fails those checks is never returned.
+
     Parameters
     ----------
     external : (m,) ndarray
@@ -87,16 +102,17 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
     -------
     (m,) ndarray
         The velocities ``v_l``.
+
+    Raises
+    ------
+    ContactError
+        When neither the enumeration nor the MILP yields a pattern that passes the checks.
     """
     m, p = external.size, len(contacts)
     if p == 0:
         return external.copy()
     if m == 1 and all(c.other < 0 for c in contacts):
         return np.array([_single_agent(float(external[0]), contacts)])
-    scale = float(np.abs(external).max(initial=0.0)) + sum(
-        abs(c.gain) + abs(c.gain_back) + abs(c.slope) for c in contacts
-    )
-    big = 4.0 * scale + 1.0
     if m == 2 and p == 1 and contacts[0].other >= 0:
         con = contacts[0]
         out = external.astype(np.float64)
@@ -104,20 +120,84 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
         v_a, v_b = pair_velocities(e[:1], e[1:], np.array([con.gain]), np.array([con.gain_back]))
         out[con.agent], out[con.other] = v_a[0], v_b[0]
         return out
+    magnitude = max(
+        float(np.abs(external).max(initial=0.0)),
+        max(max(abs(c.gain), abs(c.gain_back), abs(c.slope)) for c in contacts),
+    )
+    if magnitude == 0.0:
+        return np.zeros(m)
+    unit = 2.0 ** np.ceil(np.log2(magnitude))  # dividing by a power of two is exact
+    scaled_e = external / unit
+    scaled = [Contact(c.agent, c.other, c.gain / unit, c.gain_back / unit, c.slope / unit)
+              for c in contacts]  # fmt: skip
+    big = 4.0 * (1.0 + sum(c.gain + c.gain_back + abs(c.slope) for c in scaled)) + 1.0
     if p <= MAX_CONTACTS:  # a small group: its sign patterns, exact (None: ask the MILP)
-        found = enumerated_velocities(external, contacts, 1e-9 * big)
+        found = enumerated_velocities(scaled_e, scaled, 1e-12 * big)
         if found is not None:
-            return found
-    v, structure = _solve(external, contacts, big)
-    polished = _polish(external, contacts, structure)
-    return _snap(v, contacts, structure) if polished is None else polished
+            settled = _settle(external, contacts, found[1], found[0] * unit)
+            if settled is not None:
+                return settled
+    v, structure = _solve(scaled_e, scaled, big)
+    polished = _polish(scaled_e, scaled, structure)
+    guess = (v if polished is None else polished) * unit
+    settled = _settle(external, contacts, structure, guess)
+    if settled is None and p <= MAX_EXHAUSTIVE:
+        found = _exhaustive(scaled_e, scaled)
+        settled = None if found is None else found * unit
+    if settled is None:
+        raise ContactError(
+            f"no sign pattern found for a group of {m} agents and {p} contacts passes the "
+            f"exactness checks (pattern {structure.tolist()})"
+        )
+    return settled
 
 
-def _snap(v: FloatArray, contacts: list[Contact], structure: NDArray[np.int8]) -> FloatArray:
-    """When the LP polish fails: make the sliding groups of the MILP's answer move at exactly one
-    velocity - the slope of a delayed signal they slide along, else their mean - so that
-    tolerance noise cannot separate agents that slide together."""
-    m = v.size
+MAX_EXHAUSTIVE = 7
+"""Groups with at most this many contacts whose MILP pattern fails :func:`_settle` are solved by
+trying every sign pattern (3**7 = 2,187)."""
+
+
+def _exhaustive(external: FloatArray, contacts: list[Contact]) -> FloatArray | None:
+    """The convention by every sign pattern, exactly: each pattern's velocities by its square
+    system (or, when that is singular, the least-motion LP of :func:`_polish`), settled by
+    :func:`_settle`; of the consistent answers, the least total separation ``sum |d|``, then
+    the least motion ``sum |v - e|``.  The answer when a solver's tolerance mistook a rate
+    near zero for a slide (rates of 1e-12 between agents whose gains differ by rounding)."""
+    g, d, q = pattern_system(external, contacts)
+    best: tuple[float, float] | None = None
+    answer: FloatArray | None = None
+    for pattern in itertools.product((1, -1, 0), repeat=len(contacts)):
+        sign = np.asarray(pattern, dtype=np.int8)
+        try:
+            v = pattern_velocities(external, g, d, q, sign, 0.0)
+        except Singular:
+            v = _polish(external, contacts, sign)
+        settled = None if v is None else _settle(external, contacts, sign, v)
+        if settled is None:
+            continue
+        key = (float(np.abs(d @ settled + q).sum()), float(np.abs(settled - external).sum()))
+        if best is None or key < best:
+            best, answer = key, settled
+    return answer
+
+
+def _settle(
+    external: FloatArray,
+    contacts: list[Contact],
+    structure: NDArray[np.int8],
+    guess: FloatArray,
+) -> FloatArray | None:
+    """The velocities of a sign pattern, exact where a solver's tolerance would not be.
+
+    The contacts marked sliding (0) join their agents into components that move at one
+    velocity ``w``: the slope of a delayed signal a member slides along, else the solver's
+    ``guess`` (the mean over the component).  Each member a admits the interval
+    ``[r_a - g_a, r_a + g_a]``, ``r_a`` its constant and separating terms, ``g_a`` the gains of
+    its sliding contacts (its Filippov set, term by term); ``w`` is put inside the intersection
+    of its members' intervals.  Returns None when the intersection is empty, sliding slopes
+    disagree, or a separating contact does not separate its way, beyond rounding of the
+    numbers involved (``8 eps`` of their magnitude)."""
+    m = external.size
     parent = list(range(m))
 
     def find(a: int) -> int:
@@ -126,21 +206,64 @@ def _snap(v: FloatArray, contacts: list[Contact], structure: NDArray[np.int8]) -
             a = parent[a]
         return a
 
+    centre = external.astype(np.float64)
+    reach = np.zeros(m)
+    size = np.abs(external).astype(np.float64)
     for con, side in zip(contacts, structure, strict=True):
-        if side == 0 and con.other >= 0:
-            parent[find(con.agent)] = find(con.other)
-    out = v.copy()
-    groups: dict[int, list[int]] = {}
+        size[con.agent] += abs(con.gain)
+        if con.other >= 0:
+            size[con.other] += abs(con.gain_back)
+        if side == 0:
+            reach[con.agent] += con.gain
+            if con.other >= 0:
+                reach[con.other] += con.gain_back
+                parent[find(con.agent)] = find(con.other)
+        else:
+            centre[con.agent] += con.gain * side
+            if con.other >= 0:
+                centre[con.other] -= con.gain_back * side
+    rounding = SETTLE_RTOL * size
+    low, high = centre - reach, centre + reach
+    out = np.empty(m)
+    members: dict[int, list[int]] = {}
     for a in range(m):
-        groups.setdefault(find(a), []).append(a)
-    for members in groups.values():
+        members.setdefault(find(a), []).append(a)
+    for group in members.values():
         slopes = [
             c.slope
             for c, side in zip(contacts, structure, strict=True)
-            if side == 0 and c.other < 0 and c.agent in members
+            if side == 0 and c.other < 0 and find(c.agent) == find(group[0])
         ]
-        out[members] = slopes[0] if slopes else float(np.mean(v[members]))
+        lo, hi = float(low[group].max()), float(high[group].min())
+        slack = float(rounding[group].max())
+        if lo > hi + slack:
+            return None  # no common velocity within every member's own interval
+        if slopes:
+            w = slopes[0]
+            if any(abs(q - w) > SETTLE_RTOL * max(abs(q), abs(w)) for q in slopes):
+                return None
+            if not lo - slack <= w <= hi + slack:
+                return None
+        else:
+            w = float(np.mean(guess[group]))
+            w = min(max(w, lo), hi) if lo <= hi else 0.5 * (lo + hi)
+        out[group] = w
+    for con, side in zip(contacts, structure, strict=True):
+        if side == 0:
+            continue
+        there = out[con.other] if con.other >= 0 else con.slope
+        rate = there - out[con.agent]
+        if side * rate < -SETTLE_RTOL * (abs(there) + abs(out[con.agent])):
+            return None  # a contact said to separate one way moves the other
     return out
+
+
+_EPS = float(np.finfo(np.float64).eps)
+
+SETTLE_RTOL = 1e-12
+"""What :func:`_settle` forgives, relative to the magnitude of an agent's numbers: above the
+rounding that gain synthesis leaves between gains that are equal in exact arithmetic (seen at
+1e-14), far below what :mod:`verify.run_consistency` refuses (1e-9 of an agent's gains)."""
 
 
 def pair_velocities(
@@ -152,16 +275,19 @@ def pair_velocities(
     With ``v_a = e_a + g s``, ``v_b = e_b - h s`` (a listens to b with g, b to a with h) the
     rate apart is ``d = (e_b - e_a) - (g + h) s``: a pair slides together (d = 0) when
     ``|e_b - e_a| <= g + h`` - at the gain-weighted mean ``(h e_a + g e_b) / (g + h)``, exactly
-    one velocity - and otherwise separates with ``s = sgn(e_b - e_a)``, the only consistent
-    side.  The tolerance on that test is the MILP's, ``1e-9 (4 scale + 1)`` with the scale
-    ``max(|e_a|, |e_b|) + g + h`` (a rate within it counts as zero)."""
+    one velocity, put inside both agents' own intervals ``[e_a - g, e_a + g]`` and
+    ``[e_b - h, e_b + h]`` - and otherwise separates with ``s = sgn(e_b - e_a)``, the only
+    consistent side.  The test is exact up to rounding of the pair's own numbers
+    (``8 eps (|e_a| + |e_b| + g + h)``), so the answer does not depend on the pair's scale."""
     apart = e_b - e_a
-    tolerance = 1e-9 * (4.0 * (np.maximum(np.abs(e_a), np.abs(e_b)) + g + h) + 1.0)
+    tolerance = 8.0 * _EPS * (np.abs(e_a) + np.abs(e_b) + g + h)
     slide = np.abs(apart) <= g + h + tolerance
     side = np.sign(apart)
     held = g + h > 0
     with np.errstate(invalid="ignore", divide="ignore"):
         together = (h * e_a + g * e_b) / (g + h)
+    low, high = np.maximum(e_a - g, e_b - h), np.minimum(e_a + g, e_b + h)
+    together = np.where(low <= high, np.clip(together, low, high), 0.5 * (low + high))
     v_a = np.where(slide, np.where(held, together, e_a), e_a + g * side)
     v_b = np.where(slide, np.where(held, together, e_b), e_b - h * side)
     return v_a, v_b
@@ -169,22 +295,26 @@ def pair_velocities(
 
 def _single_agent(external: float, contacts: list[Contact]) -> float:
     """One agent meeting exogenous signals: the unique v with
-    ``v - e in sum_c a_c Sgn(q_c - v)`` (the left side increases, the right side decreases)."""
+    ``v - e in sum_c a_c Sgn(q_c - v)``.
+
+    ``H(v) = v - e - sum_c a_c Sgn(q_c - v)`` is increasing, so its root is at the first
+    signal level ``q`` where the set ``H(q)`` reaches zero: at ``q`` itself when the set holds
+    zero, else in the open stretch below ``q``, where ``H`` is ``v`` minus a constant - clipped
+    to that stretch, so that rounding never leaves no answer."""
     slopes = np.array([c.slope for c in contacts])
     gains = np.array([c.gain for c in contacts])
     levels = np.unique(slopes)
-    for i, q in enumerate(levels):
-        above = gains[slopes > q].sum() - gains[slopes < q].sum()
-        here = gains[slopes == q].sum()
-        if external + above - here <= q <= external + above + here:
-            return float(q)  # slides along the signals of slope q
-        if i == 0 and external + above + here < q:
-            return float(external + above + here)  # below every signal
-        nxt = levels[i + 1] if i + 1 < levels.size else np.inf
-        between = external + gains[slopes > q].sum() - gains[slopes <= q].sum()
-        if q < between < nxt:
-            return float(between)
-    raise ContactError("no consistent sliding velocity for a single agent")  # pragma: no cover
+    below = -np.inf
+    for q in levels:
+        above = float(gains[slopes > q].sum() - gains[slopes < q].sum())
+        here = float(gains[slopes == q].sum())
+        if q - external - above + here >= 0.0:  # the top of H(q) reaches zero
+            if q - external - above - here <= 0.0:
+                return float(q)  # slides along the signals of slope q
+            stretch = external + float(gains[slopes >= q].sum() - gains[slopes < q].sum())
+            return float(min(max(stretch, below), q))
+        below = float(q)
+    return float(max(external - float(gains.sum()), below))  # above every signal
 
 
 def _polish(
@@ -219,7 +349,7 @@ def _polish(
             b_eq.append(shift)
         else:
             a_ub.append(-structure[c] * d)  # structure * d >= 0
-            b_ub.append(structure[c] * shift)
+            b_ub.append(-structure[c] * shift)
     for a in range(m):
         for sign in (1.0, -1.0):  # r >= +-(v - e)
             row = np.zeros(nvar)
