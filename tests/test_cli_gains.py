@@ -402,3 +402,35 @@ def test_the_documented_snippet_rebuilds_the_dense_gains(genuine, monkeypatch):
     data = read_run(out.parent / "run", 3)
     assert scope["alpha"].shape == (30, 3, 3)
     np.testing.assert_array_equal(scope["alpha"], np.asarray([a.toarray() for a in data.alpha]))
+
+
+# --- Theorem 1 assumes no delays ------------------------------------------------------------
+
+DELAYED = EXAMPLE_1.replace("periodic = true", "periodic = true\ndelay = 0.05")
+
+
+def test_theorem_1_on_a_network_with_delays_is_refused_with_one_line(tmp_path, capsys):
+    path = tmp_path / "delayed.toml"
+    path.write_text(DELAYED)
+    out = tmp_path / "run"
+    code = main(["synth", "gains", str(path), "--theorem", "1", "--horizon", "1", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and not out.exists()
+    assert len(err) == 1 and "delayed.toml" in err[0] and "--theorem" in err[0]
+    assert "delays up to 0.05 s; Theorem 1 assumes none: use --theorem 2" in err[0]
+    path.write_text(DELAYED + '\n[gains]\ntheorem = 1\n')
+    assert main(["synth", "gains", str(path), "--horizon", "1", "--out", str(out)]) == 2
+    assert "gains.theorem" in capsys.readouterr().err
+
+
+def test_a_network_with_delays_defaults_to_theorem_2_and_its_margins_agree(tmp_path, capsys):
+    path = tmp_path / "delayed.toml"
+    path.write_text(DELAYED)
+    out = tmp_path / "run"
+    assert main(["synth", "gains", str(path), "--horizon", "3", "--out", str(out)]) == 0
+    info = json.loads((out / "run.json").read_text())
+    assert info["theorem"] == 2 and info["gain_conditions"]["holds"]
+    assert info["gain_conditions"]["condition"] == "Theorem 2 gain conditions"
+    capsys.readouterr()
+    assert main(["check", "gains", str(path), str(out), "--theorem", "1"]) == 2
+    assert "Theorem 1 assumes none" in capsys.readouterr().err

@@ -17,6 +17,7 @@ RANKS = {
     "optcoord.errors": 0,
     "optcoord.limits": 0.5,  # resource limits and signals: above the errors they raise
     "optcoord.interrupts": 0.5,
+    "optcoord.native_output": 0.5,
     "optcoord.progress": 0.5,  # progress bars on stderr (tqdm), for any layer's long work
     "optcoord._exports": 0,
     "optcoord._version": 0,

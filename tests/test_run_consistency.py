@@ -93,20 +93,26 @@ def test_plain_data_it_cannot_use_is_refused():
 # --- exact tolerances, keys and messages (from the mutation run's survivors) -------------------
 
 
-def follower(excess, h=0.5):
-    """Agent 0 still at 10, agent 1 follows it at gain 1 with speed 1 + excess over [0, h]:
-    allowed velocity error 2 atol / h + 1e-7 (1 + 1), atol = 1e-9 (1 + 10)."""
-    x = [[[10.0], [0.0]], [[10.0], [(1.0 + excess) * h]]]
-    return check_run_consistency([0.0, h], x, [0.0], ALPHA, schedule=[0.0], initial=x[0])
+def follower(excess, h=0.5, gain=1.0):
+    """Agent 0 still at 10, agent 1 follows it at ``gain`` with speed ``gain (1 + excess)`` over
+    [0, h]; agent 1 listens to agent 0 only, so its gains sum to ``gain``."""
+    x = [[[10.0], [0.0]], [[10.0], [gain * (1.0 + excess) * h]]]
+    alpha = np.asarray(ALPHA) * gain
+    return check_run_consistency([0.0, h], x, [0.0], alpha, schedule=[0.0], initial=x[0])
 
 
-def test_the_velocity_tolerance_is_two_atol_over_h_plus_the_gain_sum():
-    allowed = 2 * 1.1e-8 / 0.5 + 1e-7 * 2  # 2.44e-7
-    assert follower(0.98 * allowed).holds
-    refused = follower(1.01 * allowed)
-    assert not refused.holds
-    assert refused.counterexample["velocity"] == pytest.approx(1 + 1.01 * allowed, rel=1e-12)
-    assert refused.counterexample["allowed"] == [1.0, 1.0]
+def test_the_velocity_tolerance_is_relative_to_the_agents_gains():
+    # allowed: velocity_rtol (1e-9) of the agent's gain sum, plus the samples' rounding
+    # 8 eps (max |x| / h + |v|) = 8 eps (0.5 gain / 0.5 + gain) = 16 eps gain
+    for gain in (1.0, 1e-6, 1e-12):
+        allowed = 1e-9 + 16 * np.finfo(float).eps
+        assert follower(0.98 * allowed, gain=gain).holds, gain
+        refused = follower(1.02 * allowed, gain=gain)
+        assert not refused.holds, gain
+        assert refused.counterexample["velocity"] == pytest.approx(
+            gain * (1 + 1.02 * allowed), rel=1e-12
+        )
+        assert refused.counterexample["allowed"] == [gain, gain]
 
 
 @pytest.mark.parametrize("key", ["t", "x", "switch_times", "alpha", "schedule", "initial", "delay"])

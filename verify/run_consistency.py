@@ -14,12 +14,21 @@ problem's own schedule and initial states:
    midpoint agent l's velocity must lie in the Filippov set of the sign law taken term by term,
    ``sum_j alpha_lj sgn(d_lj)`` with ``sgn(0)`` anywhere in [-1, 1], where
    ``d_lj = x_j(t - tau_lj) - x_l(t)`` (the signal before ``t_0`` is ``x(t_0)``).  A ``d_lj``
-   within the state tolerance of 0 counts as a contact.
+   within ``contact_atol = contact_rtol (1 + max |x|)`` of 0 counts as a contact.
 
-Tolerances are stated: states agree when within ``atol_state = state_rtol (1 + max |x|)``;
-a segment of length h allows a velocity error of ``2 atol_state / h + velocity_rtol (1 +
-sum_j alpha_lj)``.  The checker is written from the definitions above and shares no code with
-optcoord's simulator.
+Tolerances are stated, and relative to the law's own scale, so that the check means the same
+at every magnitude of the gains.  States agree (points 2-3) when within ``state_rtol (1 +
+max |x|)``.  On a segment ``[t_i, t_i + h]`` agent l's velocity may differ from its sign law by
+
+``velocity_rtol * sum_j alpha_lj  +  8 eps (max(|x_i|, |x_{i+1}|) / h + |v|)``:
+
+the first term is relative to the agent's own gains (the sign law is homogeneous of degree
+one in them, so a gain changed by more than ``velocity_rtol`` of the agent's total is refused
+whatever the gains' magnitude); the second is the rounding of the samples themselves - a
+velocity read back as ``(x_{i+1} - x_i) / h`` from floating-point states carries an error of
+about ``eps |x| / h`` from their last bits and ``eps |v|`` from the division, with a factor 8
+for the interpolation of merged coordinates and the simulator's own update.  The checker is
+written from the definitions above and shares no code with optcoord's simulator.
 """
 
 from __future__ import annotations
@@ -51,7 +60,8 @@ def check_run_consistency(
     initial: ArrayLike,
     delay: ArrayLike = 0.0,
     state_rtol: float = 1e-9,
-    velocity_rtol: float = 1e-7,
+    velocity_rtol: float = 1e-9,
+    contact_rtol: float = 1e-11,
 ) -> Verdict:
     """Check the four points of the module docstring, in order; the first failure is named.
 
@@ -73,6 +83,14 @@ def check_run_consistency(
         The problem's initial states.
     delay : float or (N, N) array_like
         ``tau_lj`` (0: Theorem 1).
+    state_rtol : float
+        States agree within ``state_rtol (1 + max |x|)`` (the initial state, continuity).
+    velocity_rtol : float
+        A velocity may leave its sign law's set by this fraction of the agent's total gain
+        ``sum_j alpha_lj`` (plus the rounding of the samples, module docstring).
+    contact_rtol : float
+        ``|d_lj| <= contact_rtol (1 + max |x|)`` is a contact (its term anywhere in
+        ``[-alpha_lj, alpha_lj]``); above it the term is ``alpha_lj sgn(d_lj)``.
 
     Examples
     --------
@@ -104,7 +122,7 @@ def check_run_consistency(
         _schedule(tk, expected, time_tol)
         or _initial(xs[0], x0, atol)
         or _coverage(ts, xs, tk, atol, time_tol)
-        or _solution(ts, xs, tk, gains, tau, atol, velocity_rtol)
+        or _solution(ts, xs, tk, gains, tau, contact_rtol * scale, velocity_rtol)
     )
     if failure is not None:
         part, where, message = failure
@@ -253,6 +271,8 @@ def _solution(
     )
 
 
+_EPS = float(np.finfo(np.float64).eps)
+
 _CHUNK = 4_000_000
 """Segments are checked in blocks of about this many (segment, link) values."""
 
@@ -290,7 +310,9 @@ def _segments(
 
     centre = per_agent(sgn)
     slack = per_agent(contact.astype(np.float64))
-    allowed = 2 * atol / h[:, None, None] + velocity_rtol * (1 + total)[None, :, None]
+    rounding = np.maximum(np.abs(xs[seg]), np.abs(xs[seg + 1])) / h[:, None, None]
+    rounding = 8.0 * _EPS * (rounding + np.abs(velocity))
+    allowed = rounding + velocity_rtol * total[None, :, None]
     excess = np.abs(velocity - centre) - slack - allowed
     bad = np.argwhere(excess > 0)
     if not bad.size:

@@ -38,6 +38,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.optimize import Bounds, LinearConstraint, linprog, milp
 
+from optcoord import native_output
 from optcoord.consensus.contact_patterns import (
     MAX_CONTACTS,
     Singular,
@@ -145,11 +146,66 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
         found = _exhaustive(scaled_e, scaled)
         settled = None if found is None else found * unit
     if settled is None:
+        settled = fixed_point_velocities(external, contacts)
+    if settled is None:
         raise ContactError(
             f"no sign pattern found for a group of {m} agents and {p} contacts passes the "
             f"exactness checks (pattern {structure.tolist()})"
         )
     return settled
+
+
+def fixed_point_velocities(external: FloatArray, contacts: list[Contact]) -> FloatArray | None:
+    """A solution of the group's inclusion taken term by term, exact at every scale: the
+    least or the greatest fixed point of the agents' own answers, whichever moves less.
+
+    Agent a's velocity given everybody else's is the unique root of its own inclusion
+    ``v_a - e_a in sum_c alpha_c Sgn(level_c - v_a)`` (:func:`_single_agent`), the levels
+    being the velocities of the agents it touches and the slopes of the delayed signals.  That
+    answer does not decrease when a level rises, so the map from all velocities to all answers
+    is monotone and its fixed points form a lattice (Tarski): iterated from the lowest
+    velocities it reaches the least, from the highest the greatest, each in finitely many
+    steps (every value is a level or a sum of the agent's own numbers).  A fixed point puts
+    every agent exactly inside its own Filippov set, term by term, with the agents that slide
+    together at one float.  Used when neither the MILP's pattern nor every pattern settles:
+    the MILP's tolerance is relative to the group's largest number, and a group whose gains
+    span 1e-12 to 1 decides its small agents at their own scale only this way.  None if an
+    iteration has not settled after ``20 (m + p)`` rounds."""
+    m = external.size
+    mine: list[list[tuple[int, float, float]]] = [[] for _ in range(m)]  # (other, gain, slope)
+    reach = np.zeros(m)
+    for con in contacts:
+        if con.gain > 0:
+            mine[con.agent].append((con.other, con.gain, con.slope))
+            reach[con.agent] += con.gain
+        if con.other >= 0 and con.gain_back > 0:
+            mine[con.other].append((con.agent, con.gain_back, 0.0))
+            reach[con.other] += con.gain_back
+
+    def answers(v: FloatArray) -> FloatArray:
+        out = external.astype(np.float64)
+        for a in range(m):
+            if mine[a]:
+                levels = [
+                    Contact(a, -1, gain, slope=slope if other < 0 else float(v[other]))
+                    for other, gain, slope in mine[a]
+                ]
+                out[a] = _single_agent(float(external[a]), levels)
+        return out
+
+    ends = []
+    for start in (external - reach, external + reach):
+        v = start.astype(np.float64)
+        for _ in range(20 * (m + len(contacts))):
+            new = answers(v)
+            if np.array_equal(new, v):
+                break
+            v = new
+        else:
+            return None
+        ends.append(v)
+    low, high = ends
+    return low if np.abs(low - external).sum() <= np.abs(high - external).sum() else high
 
 
 MAX_EXHAUSTIVE = 7
@@ -362,16 +418,17 @@ def _polish(
         + [(float(st), float(st)) if st != 0 else (-1.0, 1.0) for st in structure]
     )
     cost = np.concatenate([np.zeros(m), np.ones(m), np.zeros(p)])
-    result = linprog(
-        cost,
-        A_ub=np.array(a_ub),
-        b_ub=np.array(b_ub),
-        A_eq=np.array(a_eq),
-        b_eq=np.array(b_eq),
-        bounds=bounds,
-        method="highs-ds",
-        options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
-    )
+    with native_output.silenced():
+        result = linprog(
+            cost,
+            A_ub=np.array(a_ub),
+            b_ub=np.array(b_ub),
+            A_eq=np.array(a_eq),
+            b_eq=np.array(b_eq),
+            bounds=bounds,
+            method="highs-ds",
+            options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
+        )
     if result.status != 0 or result.x is None:
         return None
     return np.asarray(result.x[:m], dtype=np.float64)
@@ -450,21 +507,22 @@ def _solve(
     integrality[np.concatenate([iu, iw])] = 1
     constraints = LinearConstraint(matrix.tocsr(), lo, hi)
     bounds = Bounds(lower, upper)
-    result = milp(
-        cost,
-        constraints=constraints,
-        bounds=bounds,
-        integrality=integrality,
-        options={"mip_rel_gap": 0.0},
-    )
-    if result.x is None:  # HiGHS's presolve can misjudge big-M rows beside gains of 1e-7
+    with native_output.silenced():
         result = milp(
             cost,
             constraints=constraints,
             bounds=bounds,
             integrality=integrality,
-            options={"mip_rel_gap": 0.0, "presolve": False},
+            options={"mip_rel_gap": 0.0},
         )
+        if result.x is None:  # HiGHS's presolve can misjudge big-M rows beside small gains
+            result = milp(
+                cost,
+                constraints=constraints,
+                bounds=bounds,
+                integrality=integrality,
+                options={"mip_rel_gap": 0.0, "presolve": False},
+            )
     if result.x is None:
         raise ContactError(f"no consistent sliding velocities: {result.message}")
     x = result.x

@@ -17,7 +17,12 @@ import numpy as np
 from optcoord.consensus.bounds import THEOREMS
 from optcoord.errors import SpecError
 from optcoord.io.run_directory import RunData
-from optcoord.jobs.synth_gains import instant_matrices, run_consistency, verify_trajectory
+from optcoord.jobs.synth_gains import (
+    choose_theorem,
+    instant_matrices,
+    run_consistency,
+    verify_trajectory,
+)
 from optcoord.model.problem import MultiagentProblem
 from verify.verdict import Verdict
 
@@ -25,22 +30,24 @@ __all__ = ["check_run", "run_theorem"]
 
 
 def run_theorem(problem: MultiagentProblem, data: RunData, theorem: int | None) -> int:
-    """The theorem to check: ``theorem`` if given, else ``run.json``'s, else the problem's.
+    """The theorem to check: ``theorem`` if given, else ``run.json``'s, else the problem's
+    (:func:`~optcoord.jobs.synth_gains.choose_theorem`: 2 on a network with delays).
 
     Raises
     ------
     SpecError
-        When ``run.json`` names anything but the integer 1 or 2.
+        When ``run.json`` names anything but the integer 1 or 2, or Theorem 1 is asked for on a
+        network with delays.
     """
-    if theorem is not None:
-        return theorem
-    if "theorem" not in data.info:
-        return int(problem.gains.get("theorem", 1))
+    if theorem is not None or "theorem" not in data.info:
+        return choose_theorem(problem, theorem)
     value: Any = data.info["theorem"]
     if isinstance(value, bool) or not isinstance(value, int) or value not in THEOREMS:
         raise SpecError(
             data.info_path, "theorem", f"expected 1 or 2 (the theorem checked), got {value!r}"
         )
+    if value == 1:
+        return choose_theorem(problem, 1)  # refused on a network with delays
     return value
 
 

@@ -36,6 +36,7 @@ from verify.verdict import Verdict
 __all__ = [
     "SignConsensusPlan",
     "SignConsensusRun",
+    "choose_theorem",
     "default_horizon",
     "instant_matrices",
     "prepare_sign_consensus",
@@ -93,6 +94,32 @@ def require_single_integrators(problem: MultiagentProblem) -> np.ndarray:
     return np.asarray(problem.initial, dtype=np.float64)
 
 
+def choose_theorem(problem: MultiagentProblem, theorem: int | None) -> int:
+    """The theorem of a run: ``theorem`` if given, else ``[gains] theorem``, else 2 on a network
+    with delays and 1 without.
+
+    Theorem 1 assumes no delays (report (12)): asked for on a network with delays it is refused,
+    since its conditions (13)-(15) would be checked on gains that must satisfy (17)-(19).
+
+    Raises
+    ------
+    SpecError
+        ``--theorem`` (or ``gains.theorem``) 1 on a network with delays.
+    """
+    given = theorem if theorem is not None else problem.gains.get("theorem")
+    delay = problem.network.delay_bound
+    if given is None:
+        return 2 if delay > 0 else 1
+    if int(given) == 1 and delay > 0:
+        key = "--theorem" if theorem is not None else "gains.theorem"
+        raise SpecError(
+            problem.source,
+            key,
+            f"the network has delays up to {delay:g} s; Theorem 1 assumes none: use --theorem 2",
+        )
+    return int(given)
+
+
 def default_horizon(problem: MultiagentProblem) -> float:
     """``[gains] horizon``, else 100 dwell periods of the list."""
     explicit = problem.gains.get("horizon")
@@ -129,7 +156,7 @@ def prepare_sign_consensus(
     """
     x0 = require_single_integrators(problem)
     options = dict(problem.gains)
-    chosen_theorem = int(theorem or options.pop("theorem", 1))
+    chosen_theorem = choose_theorem(problem, theorem)
     options.pop("theorem", None)
     options.pop("horizon", None)
     if objective is not None:
