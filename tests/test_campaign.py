@@ -11,6 +11,7 @@ import sys
 import time
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.dataset as ds
 import pytest
 from dask.distributed import Client, LocalCluster
@@ -275,3 +276,74 @@ def test_a_base_problem_keeps_its_agents_and_redraws_their_initial_states(tmp_pa
     assert np.all((first.initial >= 2.0) & (first.initial <= 3.0))
     assert not np.array_equal(first.initial, second.initial)
     np.testing.assert_array_equal(first.initial, problem_from_dict(draw_problem(c, 0)[0]).initial)
+
+
+# --- the summary never crashes, and keeps the four kinds of answer apart ---------------------
+
+
+def theorem_only(seeds):
+    data = json.loads(json.dumps(SMALL))
+    data["campaign"]["seeds"] = seeds
+    data["methods"] = [{"job": "synth_gains", "theorem": 1, "objective": "report"}]
+    return campaign_from_dict(data, source="theorem-only.toml")
+
+
+def test_a_campaign_of_only_theorem_methods_writes_its_summary(tmp_path):
+    from optcoord.campaign.summary import write_summary
+
+    c = theorem_only(3)
+    run_campaign(c, tmp_path / "out", scheduler="synchronous")
+    table = read_results(tmp_path / "out")
+    rows = table.to_pylist()
+    assert len(rows) == 3
+    for row in rows:  # the four kinds of answer are columns, and margin agrees with hypotheses
+        assert row["trusted"] and row["hypotheses"] and row["margin"] >= 0
+    write_summary(c, table, tmp_path / "out")
+    answers = json.loads((tmp_path / "out" / "summary.json").read_text())["methods"][0]["answers"]
+    assert answers["trusted"] == 3 and answers["untrusted"] == 0 == answers["errors"]
+    assert answers["hypotheses_violated"] == 0
+    page = (tmp_path / "out" / "summary.html").read_text()
+    assert "runs not trusted" in page and "proof points" in page
+    # equal margins everywhere (the histogram once raised "Too many bins"), one seed, all
+    # errors, no rows at all: each writes a summary
+    equal = table.set_column(
+        table.schema.get_field_index("margin"), "margin", pa.array([0.25] * 3, pa.float64())
+    )
+    for case, t in {
+        "equal": equal,
+        "one": table.slice(0, 1),
+        "errors": table.set_column(
+            table.schema.get_field_index("status"), "status", pa.array(["error"] * 3)
+        ),
+        "empty": table.slice(0, 0),
+    }.items():
+        out = tmp_path / case
+        out.mkdir()
+        data = write_summary(c, t, out)
+        assert (out / "summary.html").stat().st_size > 0, case
+        assert json.loads((out / "summary.json").read_text()) == data
+    assert data["methods"][0]["failure"]["ci95"] is None  # no rows: no interval, not NaN
+
+
+def test_an_untrusted_run_is_never_counted_as_a_theorem_failure():
+    from optcoord.campaign.summary import _answers
+
+    get = {
+        "trusted": np.array([True, False, True, True]),
+        "hypotheses": np.array([True, True, False, True]),
+        "reached": np.array([True, False, True, False]),
+        "proof_points": np.array([True, False, True, False]),
+        "spread_final": np.array([0.0, 1.0, 0.0, 1e-3]),
+        "spread_half": np.array([0.0, 1.0, 0.0, 1e-2]),
+    }
+    got = _answers(get, np.array(["completed"] * 4))
+    assert got == {
+        "errors": 0,
+        "untrusted": 1,
+        "trusted": 3,
+        "hypotheses_violated": 1,
+        "not_reached": 1,
+        "not_reached_still_contracting": 1,
+        "not_reached_stalled": 0,
+        "proof_points_failed": 1,
+    }

@@ -61,7 +61,7 @@ def _schema() -> Any:
     import pyarrow as pa
 
     text = {"key", "method", "job", "status", "message", "verdicts"}
-    flags = {"holds", "reached"}
+    flags = {"holds", "trusted", "hypotheses", "reached", "proof_points"}
     fields = []
     for name in COLUMNS:
         if name in text:

@@ -46,7 +46,7 @@ def wilson_interval(failures: int, n: int, z: float = 1.959963984540054) -> tupl
 def _rate(flags: np.ndarray) -> dict[str, Any]:
     n, bad = int(flags.size), int(np.sum(~flags))
     lo, hi = wilson_interval(bad, n)
-    return {"count": bad, "of": n, "rate": bad / n if n else None, "ci95": [lo, hi]}
+    return {"count": bad, "of": n, "rate": bad / n if n else None, "ci95": [lo, hi] if n else None}
 
 
 def _quantiles(values: np.ndarray) -> dict[str, Any]:
@@ -116,6 +116,7 @@ def summarise(campaign: Campaign, table: Any) -> dict[str, Any]:
         if method.job == "synth_gains":
             entry["no_consensus"] = _rate(get["reached"].astype(bool))
             entry["t_converged"] = _quantiles(get["t_converged"].astype(float))
+            entry["answers"] = _answers(get, status)
         if method.job in ("synth_gains", "optimality"):
             entry["margin"] = _quantiles(get["margin"].astype(float))
         entry["failure_by_dwell"] = _binned(get["dwell_max"].astype(float), holds)
@@ -138,6 +139,48 @@ def summarise(campaign: Campaign, table: Any) -> dict[str, Any]:
     return out
 
 
+def _answers(get: dict[str, np.ndarray], status: np.ndarray) -> dict[str, Any]:
+    """Sign consensus, four kinds of answer apart.  The simulation's trust first: a run that is
+    not a solution of its closed loop (or did not complete) says nothing about the theorem and
+    is counted here only.  Of the trusted runs: the hypotheses (gain conditions) violated; the
+    conclusion not reached by the horizon, split into runs still contracting at the end (the
+    spread at the horizon below that at half the horizon) and runs that stalled; and the proof
+    points (monotone extremes, contraction) failing on the simulated run."""
+    ran = status != "error"
+    trusted = ran & get["trusted"].astype(bool)
+    reached = get["reached"].astype(bool)
+    final = get["spread_final"].astype(float)
+    half = get["spread_half"].astype(float)
+    missed = trusted & ~reached
+    contracting = missed & (final < half)
+    return {
+        "errors": int(np.sum(~ran)),
+        "untrusted": int(np.sum(ran & ~trusted)),
+        "trusted": int(np.sum(trusted)),
+        "hypotheses_violated": int(np.sum(trusted & ~get["hypotheses"].astype(bool))),
+        "not_reached": int(np.sum(missed)),
+        "not_reached_still_contracting": int(np.sum(contracting)),
+        "not_reached_stalled": int(np.sum(missed & ~contracting)),
+        "proof_points_failed": int(np.sum(trusted & ~get["proof_points"].astype(bool))),
+    }
+
+
+ANSWER_TEXT = {
+    "errors": "errors (the task raised; the message says why)",
+    "untrusted": "runs not trusted: the simulation is not a solution of its closed loop, so they "
+    "say nothing about the theorem and are counted nowhere below",
+    "trusted": "runs trusted (a solution of the closed loop, checked independently)",
+    "hypotheses_violated": "hypotheses: the gain conditions fail at some instant",
+    "not_reached": "conclusion: consensus not reached by the horizon",
+    "not_reached_still_contracting": "... of which still contracting at the horizon (spread at "
+    "the end below the spread at half the horizon: a longer horizon may reach it)",
+    "not_reached_stalled": "... of which stalled (the spread did not shrink over the second half)",
+    "proof_points_failed": "proof points (a) monotone extremes or (b) contraction (18)-(19) fail "
+    "on the simulated run (the conclusion is counted apart)",
+}
+"""The summary's line for each count of :func:`_answers`."""
+
+
 def _finite(v: float) -> float | None:
     return v if math.isfinite(v) else None
 
@@ -154,7 +197,7 @@ def _figure(campaign: Campaign, table: Any, column: str, title: str) -> bytes | 
         )
         v = v[np.isfinite(v)]
         if v.size:
-            ax.hist(v, bins=20, alpha=0.6, label=method.label)
+            ax.hist(v, alpha=0.6, label=method.label, **_bins(v))
             drawn = True
     if not drawn:
         return None
@@ -162,6 +205,18 @@ def _figure(campaign: Campaign, table: Any, column: str, title: str) -> bytes | 
     ax.legend(fontsize=7)
     fig.tight_layout()
     return figure_png(fig)
+
+
+def _bins(v: np.ndarray) -> dict[str, Any]:
+    """Twenty bins over the values' range; one bin of width ``max(1e-3 |v|, 1e-12)`` around
+    them when their range is too small for twenty distinct edges (equal margins)."""
+    low, high = float(v.min()), float(v.max())
+    width = max(1e-3 * max(abs(low), abs(high)), 1e-12)
+    if high - low > 1e-9 * width * 20:
+        edges = np.linspace(low, high, 21)
+        if np.unique(edges).size == 21:
+            return {"bins": edges}
+    return {"bins": 1, "range": (low - width, high + width)}
 
 
 def _atomic(path: Path, text: str) -> None:
@@ -181,18 +236,26 @@ def write_summary(campaign: Campaign, table: Any, out_dir: str | Path) -> dict[s
     ]
     for m in data["methods"]:
         f = m["failure"]
-        lo, hi = f["ci95"]
-        rate = "n/a" if f["rate"] is None else f"{f['rate']:.3f} (95% CI {lo:.3f}-{hi:.3f})"
+        rate = "n/a (no rows)"
+        if f["rate"] is not None:
+            lo, hi = f["ci95"]
+            rate = f"{f['rate']:.3f} (95% CI {lo:.3f}-{hi:.3f})"
         parts.append(
             f"<h2>{html.escape(m['method'])}</h2><p>{m['tasks']} tasks, "
             f"{m['errors']} errors; failure rate {rate}</p>"
         )
-        if "no_consensus" in m:
+        if "no_consensus" in m and m["no_consensus"]["of"]:
             c = m["no_consensus"]
             parts.append(
                 f"<p>no consensus: {c['count']} of {c['of']} "
                 f"(95% CI {c['ci95'][0]:.3f}-{c['ci95'][1]:.3f})</p>"
             )
+        if "answers" in m:
+            lines = "".join(
+                f"<tr><td>{html.escape(ANSWER_TEXT[k])}</td><td>{v}</td></tr>"
+                for k, v in m["answers"].items()
+            )
+            parts.append(f"<table><tr><th>answer</th><th>runs</th></tr>{lines}</table>")
         for column in ("failure_by_dwell", "failure_by_delay"):
             bins = "".join(
                 f"<tr><td>{b['low']:.3g}-{b['high']:.3g}</td><td>{b['count']} of {b['of']}</td>"

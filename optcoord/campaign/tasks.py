@@ -6,11 +6,15 @@ an infeasible gain problem, a solver error - is a row with status ``error`` and 
 never an exception, so a campaign always has one row per task.
 
 Row columns (docs/campaigns.md): ``key``, ``seed``, ``method``, ``job``, ``status``,
-``holds`` (every verdict of the task holds), ``reached`` (consensus reached: the final
-spread - the largest over coordinates of max_l x_l - min_l x_l - is at most
-1e-6 (1 + initial spread)), ``margin`` (sign consensus: the smallest relative slack
-1 - sum_j alpha_lj / B_l over agents and instants, negative when a gain exceeds its Theorem
-bound; optimality: the largest relative epsilon-Nash gap of the last iterate),
+``holds`` (every verdict of the task holds); for sign consensus the four kinds of answer apart:
+``trusted`` (the simulation's trust: the run is a solution of its closed loop), ``hypotheses``
+(the theorem's gain conditions hold at every instant), ``reached`` (its conclusion: consensus
+reached, the final spread - the largest over coordinates of max_l x_l - min_l x_l - at most
+1e-6 (1 + initial spread)), ``proof_points`` (the proof's points (a) monotone extremes and (b)
+contraction (18)-(19) hold on the simulated run); ``margin`` (sign consensus: the independent
+checker's smallest ``B_l - sum_j alpha_lj`` over agents and instants, in gain units, negative
+exactly when ``hypotheses`` is false; optimality: the largest relative epsilon-Nash gap of the
+last iterate),
 ``spread_final``, ``spread_half`` (the spread at half the horizon: a run still contracting
 at its end has spread_final < spread_half), ``t_converged`` (the first time the spread is
 within that tolerance; NaN if never), ``seconds``, ``dwell_max``, ``delay``, ``message``
@@ -40,7 +44,10 @@ COLUMNS = (
     "job",
     "status",
     "holds",
+    "trusted",
+    "hypotheses",
     "reached",
+    "proof_points",
     "margin",
     "spread_final",
     "spread_half",
@@ -73,7 +80,10 @@ def run_task(campaign: Campaign, index: int, seed: int) -> dict[str, Any]:
         "job": method.job,
         "status": "error",
         "holds": False,
+        "trusted": False,
+        "hypotheses": False,
         "reached": False,
+        "proof_points": False,
         "margin": math.nan,
         "spread_final": math.nan,
         "spread_half": math.nan,
@@ -108,12 +118,7 @@ def _synth_gains(problem: Any, settings: dict[str, Any]) -> dict[str, Any]:
     spread = np.asarray(traj.spread, dtype=np.float64).max(axis=1)  # the worst coordinate
     tol = CONSENSUS_TOLERANCE * (1.0 + float(spread[0]))
     within = np.flatnonzero(spread <= tol)
-    slack = []
-    for r in traj.gain_results:
-        totals = np.asarray(r.alpha.sum(axis=1)).ravel()
-        finite = np.isfinite(r.bound) & (r.bound > 0)
-        if finite.any():
-            slack.append(float(np.min(1.0 - totals[finite] / r.bound[finite])))
+    margin = run.gain_conditions.margin  # the checker's, so that margin and hypotheses agree
     verdicts = {
         "gain_conditions": run.gain_conditions.to_dict(),
         "lyapunov": run.lyapunov.to_dict(),
@@ -122,8 +127,11 @@ def _synth_gains(problem: Any, settings: dict[str, Any]) -> dict[str, Any]:
     return {
         "status": traj.status,
         "holds": bool(run.holds),
+        "trusted": bool(traj.success and run.consistency.holds),
+        "hypotheses": bool(run.gain_conditions.holds),
         "reached": bool(spread[-1] <= tol),
-        "margin": min(slack) if slack else math.nan,
+        "proof_points": bool(run.lyapunov.holds),
+        "margin": float(margin) if margin is not None else math.nan,
         "spread_final": float(spread[-1]),
         "spread_half": float(spread[min(np.searchsorted(traj.t, traj.t[-1] / 2), spread.size - 1)]),
         "t_converged": float(traj.t[within[0]]) if within.size else math.nan,

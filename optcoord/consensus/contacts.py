@@ -193,8 +193,13 @@ def fixed_point_velocities(external: FloatArray, contacts: list[Contact]) -> Flo
                 out[a] = _single_agent(float(external[a]), levels)
         return out
 
+    # the velocities stay within [least, greatest] of 0, the constant terms and the slopes: an
+    # answer never leaves that range when the levels are inside it, so a group at the maximum
+    # (constant terms and slopes <= 0) never moves up, nor one at the minimum down
+    levels = [0.0, *external.tolist(), *(c.slope for c in contacts if c.other < 0)]
+    floor, ceiling = min(levels), max(levels)
     ends = []
-    for start in (external - reach, external + reach):
+    for start in (np.maximum(external - reach, floor), np.minimum(external + reach, ceiling)):
         v = start.astype(np.float64)
         for _ in range(20 * (m + len(contacts))):
             new = answers(v)
@@ -290,19 +295,19 @@ def _settle(
             for c, side in zip(contacts, structure, strict=True)
             if side == 0 and c.other < 0 and find(c.agent) == find(group[0])
         ]
-        lo, hi = float(low[group].max()), float(high[group].min())
-        slack = float(rounding[group].max())
-        if lo > hi + slack:
+        at = np.asarray(group)
+        if float((low[at] - rounding[at]).max()) > float((high[at] + rounding[at]).min()):
             return None  # no common velocity within every member's own interval
         if slopes:
             w = slopes[0]
             if any(abs(q - w) > SETTLE_RTOL * max(abs(q), abs(w)) for q in slopes):
                 return None
-            if not lo - slack <= w <= hi + slack:
+            if np.any(w < low[at] - rounding[at]) or np.any(w > high[at] + rounding[at]):
                 return None
         else:
-            w = float(np.mean(guess[group]))
-            w = min(max(w, lo), hi) if lo <= hi else 0.5 * (lo + hi)
+            w = float(np.mean(guess[at]))
+            for a in at[np.argsort(-size[at], kind="stable")]:  # the smallest member last:
+                w = min(max(w, float(low[a])), float(high[a]))  # exactly inside its interval
         out[group] = w
     for con, side in zip(contacts, structure, strict=True):
         if side == 0:
@@ -343,7 +348,13 @@ def pair_velocities(
     with np.errstate(invalid="ignore", divide="ignore"):
         together = (h * e_a + g * e_b) / (g + h)
     low, high = np.maximum(e_a - g, e_b - h), np.minimum(e_a + g, e_b + h)
-    together = np.where(low <= high, np.clip(together, low, high), 0.5 * (low + high))
+    # inside both intervals; when rounding leaves them apart, exactly inside the smaller
+    # agent's (the larger one's is missed by rounding of its own numbers)
+    small_a = np.abs(e_a) + g <= np.abs(e_b) + h
+    own_low, own_high = np.where(small_a, e_a - g, e_b - h), np.where(small_a, e_a + g, e_b + h)
+    together = np.where(
+        low <= high, np.clip(together, low, high), np.clip(together, own_low, own_high)
+    )
     v_a = np.where(slide, np.where(held, together, e_a), e_a + g * side)
     v_b = np.where(slide, np.where(held, together, e_b), e_b - h * side)
     return v_a, v_b
