@@ -413,12 +413,14 @@ def test_theorem_1_on_a_network_with_delays_is_refused_with_one_line(tmp_path, c
     path = tmp_path / "delayed.toml"
     path.write_text(DELAYED)
     out = tmp_path / "run"
-    code = main(["synth", "gains", str(path), "--theorem", "1", "--horizon", "1", "--out", str(out)])
+    code = main(
+        ["synth", "gains", str(path), "--theorem", "1", "--horizon", "1", "--out", str(out)]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and not out.exists()
     assert len(err) == 1 and "delayed.toml" in err[0] and "--theorem" in err[0]
     assert "delays up to 0.05 s; Theorem 1 assumes none: use --theorem 2" in err[0]
-    path.write_text(DELAYED + '\n[gains]\ntheorem = 1\n')
+    path.write_text(DELAYED + "\n[gains]\ntheorem = 1\n")
     assert main(["synth", "gains", str(path), "--horizon", "1", "--out", str(out)]) == 2
     assert "gains.theorem" in capsys.readouterr().err
 

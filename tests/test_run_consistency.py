@@ -279,3 +279,62 @@ def test_states_of_one_dimension_and_a_misshapen_delay_are_named():
         check_run_consistency([0.0, 1.0], [0.0, 1.0], [0.0], ALPHA, schedule=[0.0], initial=[0])
     with pytest.raises(InvalidInput, match=r"delay: expected one number or \(2, 2\), got shape"):
         check([0.0, 0.5], [[0.0, -0.5], [0.0, 0.0]], delay=[0.1, 0.2, 0.3])
+
+
+def test_every_gain_halved_is_refused_at_every_magnitude_down_to_1e_12():
+    """A run of six agents whose gains run from 1 down to 1e-12 of the largest (agent l's gains
+    are 10^(-2.4 l)); two of them meet and slide.  Halving any one gain of the run - every
+    (instant, link) in turn - is refused, and the genuine run is accepted."""
+    import scipy.sparse as sp
+
+    from optcoord.consensus.gains import GainResult
+    from optcoord.consensus.simulation import simulate_event_driven
+    from optcoord.model.network import SwitchingSequence
+
+    n = 6
+    links = [(0, 1), (0, 2), (1, 0), (1, 3), (2, 4), (3, 5), (4, 0), (4, 5), (5, 1), (5, 4)]
+    s = np.eye(n, dtype=int)
+    for l, j in links:
+        s[l, j] = 1
+    seq = SwitchingSequence([s, s], 0.5, periodic=True)
+    scale = 10.0 ** (-2.4 * np.arange(n))  # 1 ... 1e-12
+    rng = np.random.default_rng(5)
+    gains = [np.zeros((n, n)), np.zeros((n, n))]
+    for k in range(2):
+        for l, j in links:
+            gains[k][l, j] = scale[l] * rng.uniform(0.5, 1.0)
+
+    def rule(k, t, x, seen):
+        return GainResult(
+            "optimal", True, "fixed", k, t, gains[k % 2], np.zeros(n), np.zeros(n),
+            np.zeros((n, 1), np.int8),
+        )  # fmt: skip
+
+    x0 = [0.0, 0.05, -0.2, 1.0, 0.5, -1.0]
+    run = simulate_event_driven(seq, x0, rule, horizon=2.0)
+    assert run.success
+    alpha = [sp.csr_array(a) for a in run.alpha]
+
+    def verdict(matrices):
+        schedule = seq.switching_times(float(run.t[-1]))
+        return check_run_consistency(
+            run.t, run.x, run.switch_times, matrices, schedule=schedule, initial=x0
+        )
+
+    assert verdict(alpha).holds
+    # agents 0 and 1 meet and slide together (a contact: its term is anywhere in [-a, a])
+    slid = np.abs(run.x[:, 0, 0] - run.x[:, 1, 0]) < 1e-15
+    assert slid[-1] and not slid[0]
+    tried = 0
+    for k, a in enumerate(alpha):
+        coo = a.tocoo()
+        for l, j, value in zip(coo.row, coo.col, coo.data, strict=True):
+            tampered = list(alpha)
+            changed = a.toarray()
+            changed[l, j] = value / 2
+            tampered[k] = sp.csr_array(changed)
+            refused = verdict(tampered)
+            assert not refused.holds, (k, l, j, value)
+            assert refused.counterexample["first_agent"] == l
+            tried += 1
+    assert tried == len(alpha) * len(links) == 40

@@ -143,8 +143,8 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
     guess = (v if polished is None else polished) * unit
     settled = _settle(external, contacts, structure, guess)
     if settled is None and p <= MAX_EXHAUSTIVE:
-        found = _exhaustive(scaled_e, scaled)
-        settled = None if found is None else found * unit
+        every = _exhaustive(scaled_e, scaled)
+        settled = None if every is None else every * unit
     if settled is None:
         settled = fixed_point_velocities(external, contacts)
     if settled is None:
@@ -230,7 +230,7 @@ def _exhaustive(external: FloatArray, contacts: list[Contact]) -> FloatArray | N
     for pattern in itertools.product((1, -1, 0), repeat=len(contacts)):
         sign = np.asarray(pattern, dtype=np.int8)
         try:
-            v = pattern_velocities(external, g, d, q, sign, 0.0)
+            v = pattern_velocities(external, g, d, q, np.asarray(pattern), 0.0)
         except Singular:
             v = _polish(external, contacts, sign)
         settled = None if v is None else _settle(external, contacts, sign, v)
