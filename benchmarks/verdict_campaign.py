@@ -59,7 +59,6 @@ def _one(args: tuple[str, int, int, int, int]) -> dict[str, Any]:
     verdicts = json.loads(row["verdicts"] or "{}")
     lyap = verdicts.get("lyapunov", {})
     parts = (lyap.get("witness") or lyap.get("counterexample") or {}) if lyap else {}
-    filippov = verdicts.get("filippov", {})
     return {
         "family": family,
         "theorem": theorem,
@@ -70,9 +69,7 @@ def _one(args: tuple[str, int, int, int, int]) -> dict[str, Any]:
         "reached": bool(row["reached"]),
         "monotone": parts.get("monotone", {}).get("holds", False),
         "contraction": parts.get("contraction", {}).get("holds", False),
-        "genuine": filippov.get("counterexample", {}).get("genuine_failures", 0) > 0
-        if filippov
-        else None,
+        "genuine": bool(row["proof_genuine_failure"]),
         "seconds": row["seconds"],
         "seed": seed,
         "agents": agents,

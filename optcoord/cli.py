@@ -230,6 +230,8 @@ def _synth_gains(args: argparse.Namespace) -> int:
     print(("HOLDS: " if run.gain_conditions.holds else "VIOLATED: ") + run.gain_conditions.message)
     print(("HOLDS: " if run.lyapunov.holds else "VIOLATED: ") + run.lyapunov.message)
     print(("HOLDS: " if run.consistency.holds else "VIOLATED: ") + run.consistency.message)
+    if run.filippov is not None:  # why the proof points failed: the proof, or the choice made
+        print(("NOTE: " if run.filippov.holds else "PROOF STEP FAILS: ") + run.filippov.message)
     if not run.trajectory.success:
         print(f"STOPPED: {run.trajectory.status}: {run.trajectory.message}")
     print(f"wrote {args.out}/run.npz, run.json, run.png")

@@ -333,6 +333,7 @@ def test_an_untrusted_run_is_never_counted_as_a_theorem_failure():
         "hypotheses": np.array([True, True, False, True]),
         "reached": np.array([True, False, True, False]),
         "proof_points": np.array([True, False, True, False]),
+        "proof_genuine_failure": np.array([False, True, False, True]),
         "spread_final": np.array([0.0, 1.0, 0.0, 1e-3]),
         "spread_half": np.array([0.0, 1.0, 0.0, 1e-2]),
     }
@@ -346,4 +347,5 @@ def test_an_untrusted_run_is_never_counted_as_a_theorem_failure():
         "not_reached_still_contracting": 1,
         "not_reached_stalled": 0,
         "proof_points_failed": 1,
+        "proof_step_fails_for_a_genuine_solution": 1,  # the untrusted run's is not counted
     }

@@ -61,7 +61,7 @@ def _schema() -> Any:
     import pyarrow as pa
 
     text = {"key", "method", "job", "status", "message", "verdicts"}
-    flags = {"holds", "trusted", "hypotheses", "reached", "proof_points"}
+    flags = {"holds", "trusted", "hypotheses", "reached", "proof_points", "proof_genuine_failure"}
     fields = []
     for name in COLUMNS:
         if name in text:

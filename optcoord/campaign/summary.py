@@ -162,6 +162,9 @@ def _answers(get: dict[str, np.ndarray], status: np.ndarray) -> dict[str, Any]:
         "not_reached_still_contracting": int(np.sum(contracting)),
         "not_reached_stalled": int(np.sum(missed & ~contracting)),
         "proof_points_failed": int(np.sum(trusted & ~get["proof_points"].astype(bool))),
+        "proof_step_fails_for_a_genuine_solution": int(
+            np.sum(trusted & get["proof_genuine_failure"].astype(bool))
+        ),
     }
 
 
@@ -177,6 +180,9 @@ ANSWER_TEXT = {
     "not_reached_stalled": "... of which stalled (the spread did not shrink over the second half)",
     "proof_points_failed": "proof points (a) monotone extremes or (b) contraction (18)-(19) fail "
     "on the simulated run (the conclusion is counted apart)",
+    "proof_step_fails_for_a_genuine_solution": "... of which a genuine Filippov solution through "
+    "a tied extreme breaks point (a): the report's proof step fails, not only the simulated "
+    "solution's choice (verify.filippov)",
 }
 """The summary's line for each count of :func:`_answers`."""
 

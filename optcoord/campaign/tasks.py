@@ -11,7 +11,10 @@ Row columns (docs/campaigns.md): ``key``, ``seed``, ``method``, ``job``, ``statu
 (the theorem's gain conditions hold at every instant), ``reached`` (its conclusion: consensus
 reached, the final spread - the largest over coordinates of max_l x_l - min_l x_l - at most
 1e-6 (1 + initial spread)), ``proof_points`` (the proof's points (a) monotone extremes and (b)
-contraction (18)-(19) hold on the simulated run); ``margin`` (sign consensus: the independent
+contraction (18)-(19) hold on the simulated run), ``proof_genuine_failure`` (a Theorem 1 run
+whose proof points fail: a genuine Filippov solution through its tied extremes breaks point (a),
+:func:`verify.filippov.check_tied_extremes`, so the proof's step fails, not only the simulated
+solution); ``margin`` (sign consensus: the independent
 checker's smallest ``B_l - sum_j alpha_lj`` over agents and instants, in gain units, negative
 exactly when ``hypotheses`` is false; optimality: the largest relative epsilon-Nash gap of the
 last iterate),
@@ -48,6 +51,7 @@ COLUMNS = (
     "hypotheses",
     "reached",
     "proof_points",
+    "proof_genuine_failure",
     "margin",
     "spread_final",
     "spread_half",
@@ -84,6 +88,7 @@ def run_task(campaign: Campaign, index: int, seed: int) -> dict[str, Any]:
         "hypotheses": False,
         "reached": False,
         "proof_points": False,
+        "proof_genuine_failure": False,
         "margin": math.nan,
         "spread_final": math.nan,
         "spread_half": math.nan,
@@ -123,6 +128,7 @@ def _synth_gains(problem: Any, settings: dict[str, Any]) -> dict[str, Any]:
         "gain_conditions": run.gain_conditions.to_dict(),
         "lyapunov": run.lyapunov.to_dict(),
         "consistency": run.consistency.to_dict(),
+        **({} if run.filippov is None else {"filippov": run.filippov.to_dict()}),
     }
     return {
         "status": traj.status,
@@ -131,6 +137,7 @@ def _synth_gains(problem: Any, settings: dict[str, Any]) -> dict[str, Any]:
         "hypotheses": bool(run.gain_conditions.holds),
         "reached": bool(spread[-1] <= tol),
         "proof_points": bool(run.lyapunov.holds),
+        "proof_genuine_failure": bool(run.filippov is not None and not run.filippov.holds),
         "margin": float(margin) if margin is not None else math.nan,
         "spread_final": float(spread[-1]),
         "spread_half": float(spread[min(np.searchsorted(traj.t, traj.t[-1] / 2), spread.size - 1)]),

@@ -46,6 +46,11 @@ from optcoord.consensus.contact_patterns import (
     pattern_system,
     pattern_velocities,
 )
+from optcoord.consensus.contact_settling import (
+    fixed_point_velocities,
+    settle,
+    single_agent_velocity,
+)
 
 __all__ = ["Contact", "ContactError", "contact_velocities", "pair_velocities"]
 
@@ -85,13 +90,14 @@ class Contact:
 def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatArray:
     """Velocities of a group of agents in contact, by the rules of the module docstring.
 
-    The answer does not depend on the group's scale: the sign law is homogeneous of degree one
-    in the gains, the constant terms and the slopes, and the search for a sign pattern runs on
-    them divided by a power of two near their largest magnitude (an exact scaling).  Whatever
-    finds the pattern, the velocities are then settled from it (:func:`_settle`): each sliding
-    component moves at one velocity, inside every member's own Filippov interval, and every
-    separating contact separates the way its sign says, each to rounding relative to the
-    numbers of the agents concerned.  A pattern that fails those checks is never returned.
+    The answer does not depend on the group's scale: the sign law is homogeneous of degree one in
+    the gains, the constant terms and the slopes, and the search for a sign pattern runs on them
+    divided by a power of two near their largest magnitude (an exact scaling).  Whatever finds the
+    pattern, the velocities are then settled from it
+    (:func:`~optcoord.consensus.contact_settling.settle`): each sliding component moves at one
+    velocity, inside every member's own Filippov interval, and every separating contact separates
+    the way its sign says, each to rounding relative to the numbers of the agents concerned.  A
+    pattern that fails those checks is never returned.
 
     Parameters
     ----------
@@ -113,7 +119,9 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
     if p == 0:
         return external.copy()
     if m == 1 and all(c.other < 0 for c in contacts):
-        return np.array([_single_agent(float(external[0]), contacts)])
+        slopes = np.array([c.slope for c in contacts])
+        gains = np.array([c.gain for c in contacts])
+        return np.array([single_agent_velocity(float(external[0]), slopes, gains)])
     if m == 2 and p == 1 and contacts[0].other >= 0:
         con = contacts[0]
         out = external.astype(np.float64)
@@ -135,13 +143,13 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
     if p <= MAX_CONTACTS:  # a small group: its sign patterns, exact (None: ask the MILP)
         found = enumerated_velocities(scaled_e, scaled, 1e-12 * big)
         if found is not None:
-            settled = _settle(external, contacts, found[1], found[0] * unit)
+            settled = settle(external, contacts, found[1], found[0] * unit)
             if settled is not None:
                 return settled
     v, structure = _solve(scaled_e, scaled, big)
     polished = _polish(scaled_e, scaled, structure)
     guess = (v if polished is None else polished) * unit
-    settled = _settle(external, contacts, structure, guess)
+    settled = settle(external, contacts, structure, guess)
     if settled is None and p <= MAX_EXHAUSTIVE:
         every = _exhaustive(scaled_e, scaled)
         settled = None if every is None else every * unit
@@ -155,75 +163,19 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
     return settled
 
 
-def fixed_point_velocities(external: FloatArray, contacts: list[Contact]) -> FloatArray | None:
-    """A solution of the group's inclusion taken term by term, exact at every scale: the
-    least or the greatest fixed point of the agents' own answers, whichever moves less.
-
-    Agent a's velocity given everybody else's is the unique root of its own inclusion
-    ``v_a - e_a in sum_c alpha_c Sgn(level_c - v_a)`` (:func:`_single_agent`), the levels
-    being the velocities of the agents it touches and the slopes of the delayed signals.  That
-    answer does not decrease when a level rises, so the map from all velocities to all answers
-    is monotone and its fixed points form a lattice (Tarski): iterated from the lowest
-    velocities it reaches the least, from the highest the greatest, each in finitely many
-    steps (every value is a level or a sum of the agent's own numbers).  A fixed point puts
-    every agent exactly inside its own Filippov set, term by term, with the agents that slide
-    together at one float.  Used when neither the MILP's pattern nor every pattern settles:
-    the MILP's tolerance is relative to the group's largest number, and a group whose gains
-    span 1e-12 to 1 decides its small agents at their own scale only this way.  None if an
-    iteration has not settled after ``20 (m + p)`` rounds."""
-    m = external.size
-    mine: list[list[tuple[int, float, float]]] = [[] for _ in range(m)]  # (other, gain, slope)
-    reach = np.zeros(m)
-    for con in contacts:
-        if con.gain > 0:
-            mine[con.agent].append((con.other, con.gain, con.slope))
-            reach[con.agent] += con.gain
-        if con.other >= 0 and con.gain_back > 0:
-            mine[con.other].append((con.agent, con.gain_back, 0.0))
-            reach[con.other] += con.gain_back
-
-    def answers(v: FloatArray) -> FloatArray:
-        out = external.astype(np.float64)
-        for a in range(m):
-            if mine[a]:
-                levels = [
-                    Contact(a, -1, gain, slope=slope if other < 0 else float(v[other]))
-                    for other, gain, slope in mine[a]
-                ]
-                out[a] = _single_agent(float(external[a]), levels)
-        return out
-
-    # the velocities stay within [least, greatest] of 0, the constant terms and the slopes: an
-    # answer never leaves that range when the levels are inside it, so a group at the maximum
-    # (constant terms and slopes <= 0) never moves up, nor one at the minimum down
-    levels = [0.0, *external.tolist(), *(c.slope for c in contacts if c.other < 0)]
-    floor, ceiling = min(levels), max(levels)
-    ends = []
-    for start in (np.maximum(external - reach, floor), np.minimum(external + reach, ceiling)):
-        v = start.astype(np.float64)
-        for _ in range(20 * (m + len(contacts))):
-            new = answers(v)
-            if np.array_equal(new, v):
-                break
-            v = new
-        else:
-            return None
-        ends.append(v)
-    low, high = ends
-    return low if np.abs(low - external).sum() <= np.abs(high - external).sum() else high
-
-
 MAX_EXHAUSTIVE = 7
-"""Groups with at most this many contacts whose MILP pattern fails :func:`_settle` are solved by
-trying every sign pattern (3**7 = 2,187)."""
+"""Groups with at most this many contacts whose MILP pattern does not settle
+(:func:`~optcoord.consensus.contact_settling.settle`) are solved by trying every sign pattern
+(3**7 = 2,187)."""
 
 
 def _exhaustive(external: FloatArray, contacts: list[Contact]) -> FloatArray | None:
-    """The convention by every sign pattern, exactly: each pattern's velocities by its square
-    system (or, when that is singular, the least-motion LP of :func:`_polish`), settled by
-    :func:`_settle`; of the consistent answers, the least total separation ``sum |d|``, then
-    the least motion ``sum |v - e|``.  The answer when a solver's tolerance mistook a rate
-    near zero for a slide (rates of 1e-12 between agents whose gains differ by rounding)."""
+    """The convention by every sign pattern, exactly: each pattern's velocities by its square system
+    (or, when that is singular, the least-motion LP of :func:`_polish`), settled by
+    :func:`~optcoord.consensus.contact_settling.settle`; of the consistent answers, the least total
+    separation ``sum |d|``, then the least motion ``sum |v - e|``.  The answer when a solver's
+    tolerance mistook a rate near zero for a slide (rates of 1e-12 between agents whose gains differ
+    by rounding)."""
     g, d, q = pattern_system(external, contacts)
     best: tuple[float, float] | None = None
     answer: FloatArray | None = None
@@ -233,7 +185,7 @@ def _exhaustive(external: FloatArray, contacts: list[Contact]) -> FloatArray | N
             v = pattern_velocities(external, g, d, q, np.asarray(pattern), 0.0)
         except Singular:
             v = _polish(external, contacts, sign)
-        settled = None if v is None else _settle(external, contacts, sign, v)
+        settled = None if v is None else settle(external, contacts, sign, v)
         if settled is None:
             continue
         key = (float(np.abs(d @ settled + q).sum()), float(np.abs(settled - external).sum()))
@@ -242,89 +194,7 @@ def _exhaustive(external: FloatArray, contacts: list[Contact]) -> FloatArray | N
     return answer
 
 
-def _settle(
-    external: FloatArray,
-    contacts: list[Contact],
-    structure: NDArray[np.int8],
-    guess: FloatArray,
-) -> FloatArray | None:
-    """The velocities of a sign pattern, exact where a solver's tolerance would not be.
-
-    The contacts marked sliding (0) join their agents into components that move at one
-    velocity ``w``: the slope of a delayed signal a member slides along, else the solver's
-    ``guess`` (the mean over the component).  Each member a admits the interval
-    ``[r_a - g_a, r_a + g_a]``, ``r_a`` its constant and separating terms, ``g_a`` the gains of
-    its sliding contacts (its Filippov set, term by term); ``w`` is put inside the intersection
-    of its members' intervals.  Returns None when the intersection is empty, sliding slopes
-    disagree, or a separating contact does not separate its way, beyond rounding of the
-    numbers involved (``8 eps`` of their magnitude)."""
-    m = external.size
-    parent = list(range(m))
-
-    def find(a: int) -> int:
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
-    centre = external.astype(np.float64)
-    reach = np.zeros(m)
-    size = np.abs(external).astype(np.float64)
-    for con, side in zip(contacts, structure, strict=True):
-        size[con.agent] += abs(con.gain)
-        if con.other >= 0:
-            size[con.other] += abs(con.gain_back)
-        if side == 0:
-            reach[con.agent] += con.gain
-            if con.other >= 0:
-                reach[con.other] += con.gain_back
-                parent[find(con.agent)] = find(con.other)
-        else:
-            centre[con.agent] += con.gain * side
-            if con.other >= 0:
-                centre[con.other] -= con.gain_back * side
-    rounding = SETTLE_RTOL * size
-    low, high = centre - reach, centre + reach
-    out = np.empty(m)
-    members: dict[int, list[int]] = {}
-    for a in range(m):
-        members.setdefault(find(a), []).append(a)
-    for group in members.values():
-        slopes = [
-            c.slope
-            for c, side in zip(contacts, structure, strict=True)
-            if side == 0 and c.other < 0 and find(c.agent) == find(group[0])
-        ]
-        at = np.asarray(group)
-        if float((low[at] - rounding[at]).max()) > float((high[at] + rounding[at]).min()):
-            return None  # no common velocity within every member's own interval
-        if slopes:
-            w = slopes[0]
-            if any(abs(q - w) > SETTLE_RTOL * max(abs(q), abs(w)) for q in slopes):
-                return None
-            if np.any(w < low[at] - rounding[at]) or np.any(w > high[at] + rounding[at]):
-                return None
-        else:
-            w = float(np.mean(guess[at]))
-            for a in at[np.argsort(-size[at], kind="stable")]:  # the smallest member last:
-                w = min(max(w, float(low[a])), float(high[a]))  # exactly inside its interval
-        out[group] = w
-    for con, side in zip(contacts, structure, strict=True):
-        if side == 0:
-            continue
-        there = out[con.other] if con.other >= 0 else con.slope
-        rate = there - out[con.agent]
-        if side * rate < -SETTLE_RTOL * (abs(there) + abs(out[con.agent])):
-            return None  # a contact said to separate one way moves the other
-    return out
-
-
 _EPS = float(np.finfo(np.float64).eps)
-
-SETTLE_RTOL = 1e-12
-"""What :func:`_settle` forgives, relative to the magnitude of an agent's numbers: above the
-rounding that gain synthesis leaves between gains that are equal in exact arithmetic (seen at
-1e-14), far below what :mod:`verify.run_consistency` refuses (1e-9 of an agent's gains)."""
 
 
 def pair_velocities(
@@ -358,30 +228,6 @@ def pair_velocities(
     v_a = np.where(slide, np.where(held, together, e_a), e_a + g * side)
     v_b = np.where(slide, np.where(held, together, e_b), e_b - h * side)
     return v_a, v_b
-
-
-def _single_agent(external: float, contacts: list[Contact]) -> float:
-    """One agent meeting exogenous signals: the unique v with
-    ``v - e in sum_c a_c Sgn(q_c - v)``.
-
-    ``H(v) = v - e - sum_c a_c Sgn(q_c - v)`` is increasing, so its root is at the first
-    signal level ``q`` where the set ``H(q)`` reaches zero: at ``q`` itself when the set holds
-    zero, else in the open stretch below ``q``, where ``H`` is ``v`` minus a constant - clipped
-    to that stretch, so that rounding never leaves no answer."""
-    slopes = np.array([c.slope for c in contacts])
-    gains = np.array([c.gain for c in contacts])
-    levels = np.unique(slopes)
-    below = -np.inf
-    for q in levels:
-        above = float(gains[slopes > q].sum() - gains[slopes < q].sum())
-        here = float(gains[slopes == q].sum())
-        if q - external - above + here >= 0.0:  # the top of H(q) reaches zero
-            if q - external - above - here <= 0.0:
-                return float(q)  # slides along the signals of slope q
-            stretch = external + float(gains[slopes >= q].sum() - gains[slopes < q].sum())
-            return float(min(max(stretch, below), q))
-        below = float(q)
-    return float(max(external - float(gains.sum()), below))  # above every signal
 
 
 def _polish(

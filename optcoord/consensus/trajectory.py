@@ -119,6 +119,7 @@ class SignalHistory:
     def __init__(self, t0: float, x0: FloatArray) -> None:
         self._t = np.empty(64)
         self._x = np.empty((64, x0.size))
+        self._v = np.full((64, x0.size), np.nan)  # the velocity from each sample on, if set
         self.size = 0
         self.max_speed = 0.0  # the largest |velocity| recorded: bounds every delayed slope
         self._velocity = np.zeros(x0.size)
@@ -126,7 +127,11 @@ class SignalHistory:
         self.append(t0, x0)
 
     def set_velocity(self, t: float, v: FloatArray) -> None:
-        """Record the velocities from t on; an agent whose velocity changes has a kink at t."""
+        """Record the velocities from t (the last sample) on; an agent whose velocity changes
+        has a kink at t.  A delayed signal's slope is read from these, not from differences of
+        samples: a segment of rounding length (two breakpoints 1e-15 apart) has no usable
+        difference."""
+        self._v[self.size - 1] = v
         changed = np.flatnonzero(np.abs(v - self._velocity) > 1e-10 * (1.0 + np.abs(v)))
         self._kinks.add(t, changed)
         self._velocity = v.copy()
@@ -145,8 +150,10 @@ class SignalHistory:
             more = max(64, self._t.size // 2)
             self._t = np.concatenate([self._t, np.empty(more)])
             self._x = np.concatenate([self._x, np.empty((more, self._x.shape[1]))])
+            self._v = np.concatenate([self._v, np.full((more, self._x.shape[1]), np.nan)])
         self._t[self.size] = t
         self._x[self.size] = x
+        self._v[self.size] = np.nan
         self.size += 1
 
     @property
@@ -173,6 +180,8 @@ class SignalHistory:
         slope = np.where(
             has_next & ~before, (x[j, agents] - x[i, agents]) / np.where(has_next, span, 1.0), 0.0
         )
+        recorded = self._v[i, agents]  # the velocity set at the breakpoint, where it was
+        slope = np.where(~before & np.isfinite(recorded), recorded, slope)
         value = np.where(before, x[0, agents], x[i, agents] + slope * (times - t[i]))
         nxt = np.where(before, t[0], self.next_kink(agents, times))
         return value, slope, nxt

@@ -28,6 +28,7 @@ from optcoord.io.figures import figure_png
 from optcoord.io.staged_output import staged_directory, write_json
 from optcoord.model.network import SwitchingSequence
 from optcoord.model.problem import MultiagentProblem
+from verify.filippov import check_tied_extremes
 from verify.gain_conditions import check_gain_conditions
 from verify.lyapunov import check_sign_consensus_lyapunov
 from verify.run_consistency import check_run_consistency
@@ -58,6 +59,11 @@ class SignConsensusRun:
     gain_conditions: Verdict
     lyapunov: Verdict
     consistency: Verdict
+    filippov: Verdict | None = None
+    """Proof point (a) for every Filippov solution through the tied extremes
+    (:func:`verify.filippov.check_tied_extremes`): computed for a trusted Theorem 1 run whose
+    proof points fail on the simulated solution, to tell the proof's step failing for a genuine
+    solution from the simulated solution's choice; None otherwise.  Not part of ``holds``."""
 
     @property
     def holds(self) -> bool:
@@ -195,13 +201,18 @@ def run_sign_consensus(
     gains, lyapunov = verify_trajectory(
         problem.network, traj.t, traj.x, traj.switch_times, mats, traj.alpha, theorem=plan.theorem
     )
+    consistency = run_consistency(problem, traj.t, traj.x, traj.switch_times, traj.alpha)
+    filippov = None
+    if plan.theorem == 1 and consistency.holds and not lyapunov.holds:
+        filippov = check_tied_extremes(traj.t, traj.x, traj.switch_times, traj.alpha)
     return SignConsensusRun(
         trajectory=traj,
         theorem=plan.theorem,
         objective=plan.settings.objective,
         gain_conditions=gains,
         lyapunov=lyapunov,
-        consistency=run_consistency(problem, traj.t, traj.x, traj.switch_times, traj.alpha),
+        consistency=consistency,
+        filippov=filippov,
     )
 
 
@@ -297,6 +308,7 @@ def write_run(
         "gain_conditions": run.gain_conditions.to_dict(),
         "lyapunov": run.lyapunov.to_dict(),
         "consistency": run.consistency.to_dict(),
+        "filippov": None if run.filippov is None else run.filippov.to_dict(),
         "holds": run.holds,
     }
     arrays: dict[str, Any] = {

@@ -1,0 +1,139 @@
+"""verify.filippov: the common velocities of a tied group against an LP over every ordering
+written here, and proof point (a) for every Filippov solution of a run."""
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from verify import filippov
+from verify.filippov import check_tied_extremes, common_velocity_range
+
+
+def brute_force_range(gains, constant):
+    """min and max of w with w 1 in the hull of the region fields, over all m! orderings."""
+    a, e = np.asarray(gains, dtype=float), np.asarray(constant, dtype=float)
+    m = e.size
+    fields = []
+    for order in itertools.permutations(range(m)):  # bottom first
+        position = {agent: i for i, agent in enumerate(order)}
+        f = e.copy()
+        for l in range(m):
+            for j in range(m):
+                if l != j:
+                    f[l] += a[l, j] * (1.0 if position[j] > position[l] else -1.0)
+        fields.append(f)
+    columns = np.array(fields).T
+    ends = []
+    for sense in (1.0, -1.0):
+        count = columns.shape[1]
+        a_eq = np.zeros((m + 1, count + 1))
+        a_eq[:m, :count], a_eq[:m, count], a_eq[m, :count] = columns, -1.0, 1.0
+        res = linprog(
+            np.r_[np.zeros(count), sense],
+            A_eq=a_eq,
+            b_eq=np.r_[np.zeros(m), 1.0],
+            bounds=[(0, None)] * count + [(None, None)],
+            method="highs",
+        )
+        ends.append(None if res.status != 0 else float(res.x[-1]))
+    return ends
+
+
+def seed_2_instant():
+    """The instant of the campaign run found by hand: agents 0, 2, 3, 4, 5, 6 tied at the
+    minimum, agent 1 above; gains alpha[receiver, sender]."""
+    alpha = np.zeros((7, 7))
+    links = {(0, 6): 1.0, (2, 0): 0.5, (2, 3): 0.5, (3, 0): 4.05e-4, (3, 1): 4.05e-4,
+             (3, 2): 4.05e-4, (4, 0): 1 / 3, (4, 2): 1 / 3, (4, 6): 1 / 3, (5, 3): 1 / 3,
+             (5, 4): 1 / 3, (5, 6): 1 / 3, (6, 3): 0.5, (6, 4): 0.5}  # fmt: skip
+    for (r, c), value in links.items():
+        alpha[r, c] = value
+    tied = [0, 2, 3, 4, 5, 6]
+    return alpha[np.ix_(tied, tied)], alpha[tied, 1]  # agent 1 above: +alpha
+
+
+def test_the_seed_2_instant_admits_common_velocities_of_both_signs():
+    gains, constant = seed_2_instant()
+    got = common_velocity_range(gains, constant)
+    low, high = brute_force_range(gains, constant)
+    assert got.decided and got.low == pytest.approx(low, abs=1e-12)
+    assert got.high == pytest.approx(high, abs=1e-12)
+    assert got.low == pytest.approx(-4.0467e-4, rel=1e-4) and got.high == pytest.approx(
+        1.2140e-3, rel=1e-4
+    )
+
+
+def test_the_smallest_counterexample_is_a_directed_3_cycle_at_the_minimum():
+    # 0 reads 2, 1 reads 0, 2 reads 1 (unit gains), all tied at the minimum; 0 also reads an
+    # agent above with gain 0.1.  No pair or 2-agent group admits two common velocities.
+    gains = [[0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0]]
+    got = common_velocity_range(gains, [0.1, 0.0, 0.0])
+    assert (got.low, got.high) == pytest.approx(tuple(brute_force_range(gains, [0.1, 0, 0])))
+    assert got.low == pytest.approx(-0.3, abs=1e-12) and got.high == pytest.approx(11 / 30)
+    for links in itertools.product([0.0, 1.0], repeat=2):  # every 2-agent group
+        for pushed in (0, 1):
+            e = np.zeros(2)
+            e[pushed] = 0.1
+            pair = common_velocity_range([[0, links[0]], [links[1], 0]], e)
+            assert pair.low is None or pair.low >= -1e-12
+
+
+@pytest.mark.parametrize("m", [4, 5, 6, 8])
+def test_column_generation_matches_every_ordering(monkeypatch, m):
+    monkeypatch.setattr(filippov, "MAX_ENUMERATED", 1)  # force column generation
+    rng = np.random.default_rng(m)
+    for _ in range(4 if m < 8 else 2):
+        gains = rng.uniform(0, 1, (m, m)) * (rng.random((m, m)) < 0.5)
+        np.fill_diagonal(gains, 0.0)
+        constant = rng.normal(0, 0.3, m)
+        got = common_velocity_range(gains, constant)
+        low, high = brute_force_range(gains, constant)
+        assert got.decided
+        if low is None:
+            assert got.low is None and got.high is None
+        else:
+            assert got.low == pytest.approx(low, abs=1e-9)
+            assert got.high == pytest.approx(high, abs=1e-9)
+
+
+def test_the_pricing_step_finds_the_best_ordering():
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        m = int(rng.integers(2, 7))
+        a = rng.uniform(0, 1, (m, m)) * (rng.random((m, m)) < 0.6)
+        np.fill_diagonal(a, 0.0)
+        y = rng.normal(size=m)
+        value, order = filippov._best_order(a, y)
+        best = max(
+            y @ filippov._field(a, np.zeros(m), p) for p in itertools.permutations(range(m))
+        )
+        assert value == pytest.approx(best, abs=1e-12)
+        assert y @ filippov._field(a, np.zeros(m), order) == pytest.approx(best, abs=1e-12)
+
+
+def test_a_run_through_the_3_cycle_reports_the_proof_step_failing():
+    from optcoord.consensus.gains import GainResult
+    from optcoord.consensus.simulation import simulate_event_driven
+    from optcoord.model.network import SwitchingSequence
+
+    alpha = np.zeros((4, 4))
+    alpha[0, 2] = alpha[1, 0] = alpha[2, 1] = alpha[3, 0] = 1.0
+    alpha[0, 3] = 0.1
+    seq = SwitchingSequence([(alpha > 0).astype(int) + np.eye(4, dtype=int)], 5.0)
+
+    def rule(k, t, x, seen):
+        return GainResult(
+            "optimal", True, "fixed", k, t, alpha, np.zeros(4), np.zeros(4),
+            np.zeros((4, 1), np.int8),
+        )  # fmt: skip
+
+    run = simulate_event_driven(seq, [0.0, 0.0, 0.0, 1.0], rule, horizon=0.5)
+    verdict = check_tied_extremes(run.t, run.x, run.switch_times, list(run.alpha))
+    assert not verdict.holds
+    where = verdict.counterexample
+    assert where["time"] == 0.0 and where["extreme"] == "minimum" and where["agents"] == [0, 1, 2]
+    assert where["range"] == pytest.approx([-0.3, 11 / 30], abs=1e-9)
+    assert where["simulated"] >= 0.0  # the simulated solution does not lower the minimum
+    assert "proof point (a) fails" in verdict.message
