@@ -57,6 +57,7 @@ def _one(args: tuple[str, int, int, int, int]) -> dict[str, Any]:
     family, theorem, seeds, agents, seed = args
     row = run_task(_campaign(family, theorem, seeds, agents), 0, seed)
     verdicts = json.loads(row["verdicts"] or "{}")
+    explained = verdicts.get("filippov", {}).get("message", "")
     lyap = verdicts.get("lyapunov", {})
     parts = (lyap.get("witness") or lyap.get("counterexample") or {}) if lyap else {}
     return {
@@ -73,6 +74,9 @@ def _one(args: tuple[str, int, int, int, int]) -> dict[str, Any]:
         "seconds": row["seconds"],
         "seed": seed,
         "agents": agents,
+        "explained": explained,
+        "still_contracting": row["spread_final"] <= 0.9 * row["spread_half"],
+        "row": row,
     }
 
 
@@ -80,6 +84,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=8, help="seeds per cell (default 8)")
     parser.add_argument("--agents", type=int, nargs="+", default=[8, 12])
+    parser.add_argument("--out", help="write each campaign's summary.json and summary.html here")
     args = parser.parse_args()
     jobs = [
         (family, theorem, args.seeds, agents, seed)
@@ -111,6 +116,7 @@ def main() -> None:
                 f"{statistics.median(r['seconds'] for r in cell):.2f} |"
             )
     print()
+    _summaries(rows, args)
     for r in rows:
         if r["error"] or not (r["trusted"] and r["monotone"] and r["contraction"]):
             what = "error" if r["error"] else ""
@@ -120,6 +126,39 @@ def main() -> None:
             print(f"{r['family']} thm{r['theorem']} n={r['agents']} seed {r['seed']}:{what}")
             if r["error"]:
                 print(f"    {r['message'][:200]}")
+            if r["explained"]:
+                print(f"    {r['explained'][:400]}")
+        if not r["error"] and not r["reached"]:
+            how = "still contracting" if r["still_contracting"] else "stalled"
+            print(f"{r['family']} thm{r['theorem']} n={r['agents']} seed {r['seed']}: not reached "
+                  f"by the horizon, {how} (spread {r['row']['spread_half']:.3g} at half the "
+                  f"horizon, {r['row']['spread_final']:.3g} at its end)")  # fmt: skip
+
+
+def _summaries(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
+    """Each campaign's summary, written as ``optcoord campaign`` writes it."""
+    import tempfile
+    from pathlib import Path
+
+    import pyarrow as pa
+
+    from optcoord.campaign.engine import _schema
+    from optcoord.campaign.summary import write_summary
+    from optcoord.campaign.tasks import COLUMNS
+
+    root = Path(args.out or tempfile.mkdtemp(prefix="verdict-campaign-"))
+    written = 0
+    for family in FAMILIES:
+        for theorem in (1, 2):
+            for agents in args.agents:
+                which = (family, theorem, agents)
+                cell = [r["row"] for r in rows if (r["family"], r["theorem"], r["agents"]) == which]
+                table = pa.Table.from_pylist([{c: r[c] for c in COLUMNS} for r in cell], _schema())
+                out = root / f"{family}-thm{theorem}-n{agents}"
+                out.mkdir(parents=True, exist_ok=True)
+                write_summary(_campaign(family, theorem, args.seeds, agents), table, out)
+                written += (out / "summary.html").exists()
+    print(f"{written} summaries written under {root}\n")
 
 
 if __name__ == "__main__":

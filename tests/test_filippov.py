@@ -106,9 +106,7 @@ def test_the_pricing_step_finds_the_best_ordering():
         np.fill_diagonal(a, 0.0)
         y = rng.normal(size=m)
         value, order = filippov._best_order(a, y)
-        best = max(
-            y @ filippov._field(a, np.zeros(m), p) for p in itertools.permutations(range(m))
-        )
+        best = max(y @ filippov._field(a, np.zeros(m), p) for p in itertools.permutations(range(m)))
         assert value == pytest.approx(best, abs=1e-12)
         assert y @ filippov._field(a, np.zeros(m), order) == pytest.approx(best, abs=1e-12)
 

@@ -129,6 +129,7 @@ def summarise(campaign: Campaign, table: Any) -> dict[str, Any]:
                 "seed": int(get["seed"][k]),
                 "status": str(status[k]),
                 "spread_final": _finite(float(spread[k])),
+                "spread_half": _finite(float(get["spread_half"][k])),
                 "margin": _finite(float(get["margin"][k])),
                 "message": str(get["message"][k]),
                 "commands": _commands(campaign, method, int(get["seed"][k])),
@@ -137,6 +138,11 @@ def summarise(campaign: Campaign, table: Any) -> dict[str, Any]:
         ]
         out["methods"].append(entry)
     return out
+
+
+STILL_CONTRACTING = 0.9
+"""A run not at consensus by the horizon is still contracting when its spread at the horizon is
+at most this fraction of its spread at half the horizon; else it stalled."""
 
 
 def _answers(get: dict[str, np.ndarray], status: np.ndarray) -> dict[str, Any]:
@@ -152,7 +158,7 @@ def _answers(get: dict[str, np.ndarray], status: np.ndarray) -> dict[str, Any]:
     final = get["spread_final"].astype(float)
     half = get["spread_half"].astype(float)
     missed = trusted & ~reached
-    contracting = missed & (final < half)
+    contracting = missed & (final <= STILL_CONTRACTING * half)
     return {
         "errors": int(np.sum(~ran)),
         "untrusted": int(np.sum(ran & ~trusted)),
@@ -176,8 +182,9 @@ ANSWER_TEXT = {
     "hypotheses_violated": "hypotheses: the gain conditions fail at some instant",
     "not_reached": "conclusion: consensus not reached by the horizon",
     "not_reached_still_contracting": "... of which still contracting at the horizon (spread at "
-    "the end below the spread at half the horizon: a longer horizon may reach it)",
-    "not_reached_stalled": "... of which stalled (the spread did not shrink over the second half)",
+    "the end at most 0.9 of the spread at half the horizon: a longer horizon may reach it)",
+    "not_reached_stalled": "... of which stalled (the spread shrank by less than 10% over the "
+    "second half of the horizon)",
     "proof_points_failed": "proof points (a) monotone extremes or (b) contraction (18)-(19) fail "
     "on the simulated run (the conclusion is counted apart)",
     "proof_step_fails_for_a_genuine_solution": "... of which a genuine Filippov solution through "
