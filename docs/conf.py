@@ -83,7 +83,7 @@ nitpick_ignore_regex = [
     (r"py:.*", r"(casadi|ca|sympy|matplotlib|pyarrow)(\..*)?"),
     # annotations autodoc cannot evaluate (imported for type checking only, to break an
     # import cycle) are shown as written
-    (r"py:class", r"FloatArray|np\.random\.Generator"),
+    (r"py:class", r"FloatArray|NDArray|np\.(int8|intp)|np\.random\.Generator"),
 ]
 
 sphinx_gallery_conf = {

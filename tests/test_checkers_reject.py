@@ -172,7 +172,24 @@ def _check_run_consistency():
     return v
 
 
+def _check_tied_extremes():
+    from verify.filippov import check_tied_extremes
+
+    # agents 0, 1, 2 tied at the minimum on a directed cycle, 0 pulled up by agent 3 (gain
+    # 0.1): their common Filippov velocities are [-0.3, 11/30], so a genuine solution lowers
+    # the minimum, although this run keeps it
+    alpha = np.zeros((4, 4))
+    alpha[0, 2] = alpha[1, 0] = alpha[2, 1] = alpha[3, 0] = 1.0
+    alpha[0, 3] = 0.1
+    t, x = [0.0, 1.0], [[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]]
+    v = check_tied_extremes(t, x, [0.0], [alpha])
+    assert v.counterexample["agents"] == [0, 1, 2] and v.counterexample["extreme"] == "minimum"
+    assert v.counterexample["range"] == pytest.approx([-0.3, 11 / 30])
+    return v
+
+
 REJECTS = {
+    "verify.filippov.check_tied_extremes": _check_tied_extremes,
     "verify.completeness.check_sequence": _check_sequence,
     "verify.completeness.check_matrix": _check_matrix,
     "verify.gain_conditions.check_gain_conditions": _check_gain_conditions,

@@ -103,9 +103,10 @@ def follower(excess, h=0.5, gain=1.0):
 
 def test_the_velocity_tolerance_is_relative_to_the_agents_gains():
     # allowed: velocity_rtol (1e-9) of the agent's gain sum, plus the samples' rounding
-    # 8 eps (max |x| / h + |v|) = 8 eps (0.5 gain / 0.5 + gain) = 16 eps gain
+    # 8 eps ((max |x| + |v| max |t|) / h + |v|) = 8 eps ((0.5 gain + 0.5 gain) / 0.5 + gain)
+    # = 24 eps gain
     for gain in (1.0, 1e-6, 1e-12):
-        allowed = 1e-9 + 16 * np.finfo(float).eps
+        allowed = 1e-9 + 24 * np.finfo(float).eps
         assert follower(0.98 * allowed, gain=gain).holds, gain
         refused = follower(1.02 * allowed, gain=gain)
         assert not refused.holds, gain

@@ -53,6 +53,7 @@ def test_the_links_path_is_the_dense_path_to_the_bit(seed, n, k, delay):
 @settings(max_examples=12, deadline=None)
 @given(st.integers(0, 10**6), st.integers(2, 6), st.integers(1, 3), st.booleans())
 @example(seed=0, n=3, k=2, delay=True)  # a delayed link back on an undelayed contact
+@example(seed=166503, n=6, k=1, delay=True)  # a segment of 1.5e-11 s: the times' rounding
 def test_the_checkers_give_the_same_verdicts_on_sparse_and_dense_input(seed, n, k, delay):
     seq, x0 = random_network(seed, n, k, delay)
     theorem = 2 if delay else 1

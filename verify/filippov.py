@@ -53,7 +53,14 @@ from scipy.sparse.csgraph import connected_components
 from verify.inputs import InvalidInput, instant_matrices
 from verify.verdict import Verdict
 
-__all__ = ["MAX_GROUP", "GroupRange", "check_tied_extremes", "common_velocity_range"]
+__all__ = [
+    "MAX_ENUMERATED",
+    "MAX_GROUP",
+    "MAX_ROUNDS",
+    "GroupRange",
+    "check_tied_extremes",
+    "common_velocity_range",
+]
 
 FloatArray = NDArray[np.float64]
 

@@ -20,14 +20,18 @@ Tolerances are stated, and relative to the law's own scale, so that the check me
 at every magnitude of the gains.  States agree (points 2-3) when within ``state_rtol (1 +
 max |x|)``.  On a segment ``[t_i, t_i + h]`` agent l's velocity may differ from its sign law by
 
-``velocity_rtol * sum_j alpha_lj  +  8 eps (max(|x_i|, |x_{i+1}|) / h + |v|)``:
+``velocity_rtol * sum_j alpha_lj  +  8 eps ((max |x| + |v| max |t|) / h + |v|)``
 
-the first term is relative to the agent's own gains (the sign law is homogeneous of degree
-one in them, so a gain changed by more than ``velocity_rtol`` of the agent's total is refused
-whatever the gains' magnitude); the second is the rounding of the samples themselves - a
-velocity read back as ``(x_{i+1} - x_i) / h`` from floating-point states carries an error of
-about ``eps |x| / h`` from their last bits and ``eps |v|`` from the division, with a factor 8
-for the interpolation of merged coordinates and the simulator's own update.  The checker is
+(the maxima over the segment's two samples): the first term is relative to the agent's own
+gains (the sign law is homogeneous of degree one in them, so a gain changed by more than
+``velocity_rtol`` of the agent's total is refused whatever the gains' magnitude); the second is
+the rounding of the samples themselves - a velocity read back as ``(x_{i+1} - x_i) / h`` from
+floating-point samples carries an error of about ``eps |x| / h`` from the states' last bits,
+``eps |v| |t| / h`` from the times' (a state interpolated at a time known to ``eps |t|`` is off
+by ``|v|`` times that), and ``eps |v|`` from the division, with a factor 8 for the
+interpolation of merged coordinates and the simulator's own update.  On a segment of 1e-11 s
+at t = 0.74 the second term is about 3e-5 of the velocity: such a segment says little, and is not refused
+for it.  The checker is
 written from the definitions above and shares no code with optcoord's simulator.
 """
 
@@ -310,8 +314,9 @@ def _segments(
 
     centre = per_agent(sgn)
     slack = per_agent(contact.astype(np.float64))
-    rounding = np.maximum(np.abs(xs[seg]), np.abs(xs[seg + 1])) / h[:, None, None]
-    rounding = 8.0 * _EPS * (rounding + np.abs(velocity))
+    last = np.maximum(np.abs(ts[seg]), np.abs(ts[seg + 1]))[:, None, None]
+    size = np.maximum(np.abs(xs[seg]), np.abs(xs[seg + 1])) + np.abs(velocity) * last
+    rounding = 8.0 * _EPS * (size / h[:, None, None] + np.abs(velocity))
     allowed = rounding + velocity_rtol * total[None, :, None]
     excess = np.abs(velocity - centre) - slack - allowed
     bad = np.argwhere(excess > 0)

@@ -255,7 +255,14 @@ def write_summary(campaign: Campaign, table: Any, out_dir: str | Path) -> dict[s
             rate = f"{f['rate']:.3f} (95% CI {lo:.3f}-{hi:.3f})"
         parts.append(
             f"<h2>{html.escape(m['method'])}</h2><p>{m['tasks']} tasks, "
-            f"{m['errors']} errors; failure rate {rate}</p>"
+            f"{m['errors']} errors; some verdict fails (failure rate) in {rate}"
+            + (
+                ": which verdict, and whether it says anything about the theorem, is in the "
+                "table of answers below"
+                if "answers" in m
+                else ""
+            )
+            + "</p>"
         )
         if "no_consensus" in m and m["no_consensus"]["of"]:
             c = m["no_consensus"]
