@@ -30,9 +30,9 @@ floating-point samples carries an error of about ``eps |x| / h`` from the states
 ``eps |v| |t| / h`` from the times' (a state interpolated at a time known to ``eps |t|`` is off
 by ``|v|`` times that), and ``eps |v|`` from the division, with a factor 8 for the
 interpolation of merged coordinates and the simulator's own update.  On a segment of 1e-11 s
-at t = 0.74 the second term is about 3e-5 of the velocity: such a segment says little, and is not refused
-for it.  The checker is
-written from the definitions above and shares no code with optcoord's simulator.
+at t = 0.74 the second term is about 3e-5 of the velocity: such a segment says little, and is
+not refused for it.  The checker is written from the definitions above and shares no code with
+optcoord's simulator.
 """
 
 from __future__ import annotations
