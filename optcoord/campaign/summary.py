@@ -248,57 +248,7 @@ def write_summary(campaign: Campaign, table: Any, out_dir: str | Path) -> dict[s
         f"<p>{html.escape(campaign.source)}: {data['rows']} rows</p>",
     ]
     for m in data["methods"]:
-        f = m["failure"]
-        rate = "n/a (no rows)"
-        if f["rate"] is not None:
-            lo, hi = f["ci95"]
-            rate = f"{f['rate']:.3f} (95% CI {lo:.3f}-{hi:.3f})"
-        parts.append(
-            f"<h2>{html.escape(m['method'])}</h2><p>{m['tasks']} tasks, "
-            f"{m['errors']} errors; some verdict fails (failure rate) in {rate}"
-            + (
-                ": which verdict, and whether it says anything about the theorem, is in the "
-                "table of answers below"
-                if "answers" in m
-                else ""
-            )
-            + "</p>"
-        )
-        if "no_consensus" in m and m["no_consensus"]["of"]:
-            c = m["no_consensus"]
-            parts.append(
-                f"<p>no consensus: {c['count']} of {c['of']} "
-                f"(95% CI {c['ci95'][0]:.3f}-{c['ci95'][1]:.3f})</p>"
-            )
-        if "answers" in m:
-            lines = "".join(
-                f"<tr><td>{html.escape(ANSWER_TEXT[k])}</td><td>{v}</td></tr>"
-                for k, v in m["answers"].items()
-            )
-            parts.append(f"<table><tr><th>answer</th><th>runs</th></tr>{lines}</table>")
-        for column in ("failure_by_dwell", "failure_by_delay"):
-            bins = "".join(
-                f"<tr><td>{b['low']:.3g}-{b['high']:.3g}</td><td>{b['count']} of {b['of']}</td>"
-                f"<td>{b['ci95'][0]:.3f}-{b['ci95'][1]:.3f}</td></tr>"
-                for b in m[column]
-            )
-            if bins:
-                what = column.removeprefix("failure_by_")
-                parts.append(
-                    f"<table><tr><th>{what} (s)</th><th>failures</th>"
-                    f"<th>95% CI</th></tr>{bins}</table>"
-                )
-        rows = "".join(
-            f"<tr><td>{w['seed']}</td><td>{html.escape(w['status'])}</td>"
-            f"<td>{w['spread_final']}</td><td>{w['margin']}</td>"
-            f"<td><code>{html.escape(' && '.join(w['commands']))}</code></td></tr>"
-            for w in m["worst"]
-        )
-        if rows:
-            parts.append(
-                "<table><tr><th>seed</th><th>status</th><th>final spread</th>"
-                f"<th>margin</th><th>reproduce</th></tr>{rows}</table>"
-            )
+        parts.extend(_method_html(m))
     for column, title in (("t_converged", "convergence time (s)"), ("margin", "margin")):
         png = _figure(campaign, table, column, title)
         if png is not None:
@@ -306,3 +256,57 @@ def write_summary(campaign: Campaign, table: Any, out_dir: str | Path) -> dict[s
     page = "<!doctype html><meta charset=utf-8><title>campaign</title>" + "".join(parts)
     _atomic(out / "summary.html", page)
     return data
+
+
+def _method_html(m: dict[str, Any]) -> list[str]:
+    """One method's part of summary.html, from its summary.json entry."""
+    f = m["failure"]
+    rate = "n/a (no rows)"
+    if f["rate"] is not None:
+        lo, hi = f["ci95"]
+        rate = f"{f['rate']:.3f} (95% CI {lo:.3f}-{hi:.3f})"
+    which = (
+        ": which verdict, and whether it says anything about the theorem, is in the table of "
+        "answers below"
+        if "answers" in m
+        else ""
+    )
+    parts = [
+        f"<h2>{html.escape(m['method'])}</h2><p>{m['tasks']} tasks, {m['errors']} errors; some "
+        f"verdict fails (failure rate) in {rate}{which}</p>"
+    ]
+    if "no_consensus" in m and m["no_consensus"]["of"]:
+        c = m["no_consensus"]
+        parts.append(
+            f"<p>no consensus: {c['count']} of {c['of']} "
+            f"(95% CI {c['ci95'][0]:.3f}-{c['ci95'][1]:.3f})</p>"
+        )
+    if "answers" in m:
+        lines = "".join(
+            f"<tr><td>{html.escape(ANSWER_TEXT[k])}</td><td>{v}</td></tr>"
+            for k, v in m["answers"].items()
+        )
+        parts.append(f"<table><tr><th>answer</th><th>runs</th></tr>{lines}</table>")
+    for column in ("failure_by_dwell", "failure_by_delay"):
+        bins = "".join(
+            f"<tr><td>{b['low']:.3g}-{b['high']:.3g}</td><td>{b['count']} of {b['of']}</td>"
+            f"<td>{b['ci95'][0]:.3f}-{b['ci95'][1]:.3f}</td></tr>"
+            for b in m[column]
+        )
+        if bins:
+            what = column.removeprefix("failure_by_")
+            parts.append(
+                f"<table><tr><th>{what} (s)</th><th>failures</th><th>95% CI</th></tr>{bins}</table>"
+            )
+    rows = "".join(
+        f"<tr><td>{w['seed']}</td><td>{html.escape(w['status'])}</td>"
+        f"<td>{w['spread_final']}</td><td>{w['margin']}</td>"
+        f"<td><code>{html.escape(' && '.join(w['commands']))}</code></td></tr>"
+        for w in m["worst"]
+    )
+    if rows:
+        parts.append(
+            "<table><tr><th>seed</th><th>status</th><th>final spread</th>"
+            f"<th>margin</th><th>reproduce</th></tr>{rows}</table>"
+        )
+    return parts
