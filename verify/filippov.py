@@ -280,12 +280,15 @@ def check_tied_extremes(
     At each segment start of the run (Theorem 1: no delays), in each coordinate not yet at consensus
     (spread above the tie tolerance), the agents tied with the maximum (within ``tie_rtol (1 + max
     |x|)``) and linked to it among themselves form a group, and so for the minimum;
-    :func:`common_velocity_range` gives the common velocities it admits.  The verdict holds when
-    point (a) holds for every solution through every such group (``w_max <= 0`` at a maximum,
-    ``w_min >= 0`` at a minimum, to 1e-9 of the group's gains); its counterexample names the first
-    instant where a genuine solution breaks it - the time, the coordinate, the agents, their gains
-    and constant terms and the range - and the witness counts, for step (21), the groups where every
-    solution moves inwards, where only some do, and where the simulated one does.
+    :func:`common_velocity_range` gives the common velocities it admits.  The verdict holds when,
+    for every solution that keeps such a group together, point (a) holds (``w_max <= 0`` at a
+    maximum, ``w_min >= 0`` at a minimum, to 1e-9 of the group's gains) and step (21) is not
+    contradicted (a group with a member hearing an agent inwards admits some common velocity
+    inwards).  Its counterexample names the first group where point (a) fails, else the first
+    where step (21) fails for every such solution - the point, the time, the coordinate, the
+    agents, their gains and constant terms, the range and the simulated velocity - with the
+    counts: the groups where every, some or none of the common velocities move inwards, where
+    the simulated solution does, and where some moves outwards.
 
     Parameters
     ----------
@@ -349,12 +352,15 @@ def _tied_extreme_groups(
 
 
 class _Tally:
-    """The counts of :func:`check_tied_extremes` and the first group that breaks point (a)."""
+    """The counts of :func:`check_tied_extremes` and the first group that breaks point (a) or,
+    failing that, step (21)."""
 
     def __init__(self) -> None:
         names = ("groups", "inward_every", "inward_some_not_every", "inward_simulated")
-        self.counts = dict.fromkeys((*names, "outward_some", "undecided"), 0)
+        more = ("outward_some", "inward_none", "undecided")
+        self.counts = dict.fromkeys((*names, *more), 0)
         self.first: dict[str, Any] | None = None
+        self.first_step: dict[str, Any] | None = None
         self.worst = 0.0
 
     def add(
@@ -378,46 +384,56 @@ class _Tally:
         outward = found.high if side > 0 else -found.low  # up at a maximum, down at a minimum
         every = (found.high < -slack) if side > 0 else (found.low > slack)
         some = (found.low < -slack) if side > 0 else (found.high > slack)
+        pulled = bool(np.any(constant != 0.0))  # a member hears an agent inwards: (21) applies
         # the simulated extreme: its fastest member outwards (the group may split)
         sim = float(velocity[group].max() if side > 0 else velocity[group].min())
         self.counts["inward_every"] += int(every)
         self.counts["inward_some_not_every"] += int(some and not every)
         self.counts["inward_simulated"] += int(side * sim < -slack)
-        if outward <= slack:
-            return
-        self.counts["outward_some"] += 1
-        self.worst = max(self.worst, outward / size)
-        if self.first is None:
-            self.first = {
-                **{k: v for k, v in place.items() if k != "side"},
-                "extreme": "maximum" if side > 0 else "minimum",
-                "agents": group.tolist(),
-                "gains": sub.tolist(),
-                "constant": constant.tolist(),
-                "range": [found.low, found.high],
-                "simulated": sim,
-            }
+        record = {
+            **{k: v for k, v in place.items() if k != "side"},
+            "extreme": "maximum" if side > 0 else "minimum",
+            "agents": group.tolist(),
+            "gains": sub.tolist(),
+            "constant": constant.tolist(),
+            "range": [found.low, found.high],
+            "simulated": sim,
+        }
+        if pulled and not some:
+            self.counts["inward_none"] += 1
+            if self.first_step is None:
+                self.first_step = {**record, "point": "step (21)"}
+        if outward > slack:
+            self.counts["outward_some"] += 1
+            self.worst = max(self.worst, outward / size)
+            if self.first is None:
+                self.first = {**record, "point": "point (a)"}
 
     def verdict(self) -> Verdict:
-        counts, first = self.counts, self.first
-        name = "point (a) for every Filippov solution at the tied extremes"
+        counts = self.counts
+        name = "proof points (a) and (21) for every Filippov solution at the tied extremes"
+        first = self.first or self.first_step
         if first is not None:
             where = first["extreme"]
-            move = "rise" if where == "maximum" else "fall"
             low, high = first["range"]
-            return Verdict(
-                name,
-                False,
-                -self.worst,
-                1e-9,
-                None,
-                {**first, **counts},
+            head = (
                 f"at t = {first['time']:.6g} agents {first['agents']} tied at the {where} admit "
-                f"common velocities [{low:.3g}, {high:.3g}]: a genuine Filippov solution lets "
-                f"the {where} {move} (the simulated one moves at {first['simulated']:.3g}), so "
-                f"proof point (a) fails for it ({counts['outward_some']} of {counts['groups']} "
-                "groups)",
+                f"common velocities [{low:.3g}, {high:.3g}]"
             )
+            if self.first is not None:
+                move = "rise" if where == "maximum" else "fall"
+                why = (
+                    f": a genuine Filippov solution lets the {where} {move} (the simulated one "
+                    f"moves at {first['simulated']:.3g}), so proof point (a) fails for it "
+                    f"({counts['outward_some']} of {counts['groups']} groups)"
+                )
+            else:
+                why = (
+                    ", none of them inwards although a member hears an agent inwards: step (21) "
+                    "fails for every solution that keeps them together "
+                    f"({counts['inward_none']} of {counts['groups']} groups)"
+                )
+            return Verdict(name, False, -self.worst, 1e-9, None, {**first, **counts}, head + why)
         undecided = counts["undecided"]
         return Verdict(
             name,

@@ -187,9 +187,9 @@ ANSWER_TEXT = {
     "second half of the horizon)",
     "proof_points_failed": "proof points (a) monotone extremes or (b) contraction (18)-(19) fail "
     "on the simulated run (the conclusion is counted apart)",
-    "proof_step_fails_for_a_genuine_solution": "... of which a genuine Filippov solution through "
-    "a tied extreme breaks point (a): the report's proof step fails, not only the simulated "
-    "solution's choice (verify.filippov)",
+    "proof_step_fails_for_a_genuine_solution": "... of which genuine Filippov solutions through "
+    "a tied extreme break point (a) or step (21): the report's proof step fails, not only the "
+    "simulated solution's choice (verify.filippov)",
 }
 """The summary's line for each count of :func:`_answers`."""
 

@@ -12,9 +12,9 @@ Row columns (docs/campaigns.md): ``key``, ``seed``, ``method``, ``job``, ``statu
 reached, the final spread - the largest over coordinates of max_l x_l - min_l x_l - at most
 1e-6 (1 + initial spread)), ``proof_points`` (the proof's points (a) monotone extremes and (b)
 contraction (18)-(19) hold on the simulated run), ``proof_genuine_failure`` (a Theorem 1 run
-whose proof points fail: a genuine Filippov solution through its tied extremes breaks point (a),
-:func:`verify.filippov.check_tied_extremes`, so the proof's step fails, not only the simulated
-solution); ``margin`` (sign consensus: the independent
+whose proof points fail: genuine Filippov solutions through its tied extremes break point (a) or
+step (21), :func:`verify.filippov.check_tied_extremes`, so the proof's step fails, not only the
+simulated solution); ``margin`` (sign consensus: the independent
 checker's smallest ``B_l - sum_j alpha_lj`` over agents and instants, in gain units, negative
 exactly when ``hypotheses`` is false; optimality: the largest relative epsilon-Nash gap of the
 last iterate),
