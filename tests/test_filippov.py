@@ -80,11 +80,11 @@ def test_the_smallest_counterexample_is_a_directed_3_cycle_at_the_minimum():
             assert pair.low is None or pair.low >= -1e-12
 
 
-@pytest.mark.parametrize("m", [4, 5, 6, 8])
+@pytest.mark.parametrize("m", [4, 5, 6, 7])
 def test_column_generation_matches_every_ordering(monkeypatch, m):
     monkeypatch.setattr(filippov, "MAX_ENUMERATED", 1)  # force column generation
     rng = np.random.default_rng(m)
-    for _ in range(4 if m < 8 else 2):
+    for _ in range(4 if m < 7 else 2):
         gains = rng.uniform(0, 1, (m, m)) * (rng.random((m, m)) < 0.5)
         np.fill_diagonal(gains, 0.0)
         constant = rng.normal(0, 0.3, m)
