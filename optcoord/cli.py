@@ -13,6 +13,7 @@ import json
 import os
 import signal
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -153,9 +154,16 @@ def _draw(args: argparse.Namespace) -> int:
     if target.exists() and not args.force:
         raise SpecError("command line", "--out", f"{target} exists: give --force to replace it")
     data, _ = draw_problem(campaign, args.seed)
-    tmp = target.parent / f".{target.name}.tmp"
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, target)
+    # a fresh name made with O_EXCL (mkstemp): nothing planted at a predictable name is written
+    fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, "w") as stream:
+            stream.write(json.dumps(data, indent=2))
+        os.replace(name, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(name)
+        raise
     print(f"wrote {target} (seed {args.seed} of {args.file})")
     return EXIT_HOLDS
 

@@ -349,3 +349,64 @@ def test_an_untrusted_run_is_never_counted_as_a_theorem_failure():
         "proof_points_failed": 1,
         "proof_step_fails_for_a_genuine_solution": 1,  # the untrusted run's is not counted
     }
+
+
+# --- nothing served or written where it should not be ---------------------------------------
+
+
+def test_a_local_cluster_listens_on_loopback_only():
+    import psutil
+
+    from optcoord.campaign.engine import connect
+
+    with connect(None, 2) as client:
+        assert "127.0.0.1" in client.dashboard_link
+        me = psutil.Process()
+        listening = [
+            c.laddr.ip
+            for p in [me, *me.children(recursive=True)]
+            for c in p.net_connections(kind="inet")
+            if c.status == psutil.CONN_LISTEN
+        ]
+    assert len(listening) >= 3  # the scheduler, the dashboard, the workers
+    assert set(listening) <= {"127.0.0.1", "::1"}, listening
+
+
+def test_draw_never_writes_through_a_file_planted_at_a_temporary_name(tmp_path):
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps(SMALL))
+    victim = tmp_path / "victim"
+    (tmp_path / ".seed3.json.tmp").symlink_to(victim)  # the name draw once wrote first
+    problem = tmp_path / "seed3.json"
+    assert main(["draw", str(path), "--seed", "3", "--out", str(problem)]) == 0
+    assert not victim.exists() and json.loads(problem.read_text())["network"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".seed3.json.tmp", "c.json", "seed3.json"]
+
+
+def test_an_output_lock_planted_as_a_symlink_is_refused_and_nothing_is_created(tmp_path, capsys):
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps(SMALL))
+    problem = tmp_path / "seed3.json"
+    assert main(["draw", str(path), "--seed", "3", "--out", str(problem)]) == 0
+    victim = tmp_path / "victim"
+    (tmp_path / ".run.optcoord-lock").symlink_to(victim)
+    capsys.readouterr()
+    code = main(["synth", "gains", str(problem), "--horizon", "1", "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "run" in err[0]
+    assert not victim.exists() and not (tmp_path / "run").exists()
+
+
+def test_reproduce_commands_are_quoted_for_the_shell(tmp_path):
+    import shlex
+
+    from optcoord.campaign.summary import _commands
+
+    source = "c;$(touch PWNED) `touch PWNED2`.toml"
+    c = campaign_from_dict(SMALL, source=source)
+    for method in c.methods:
+        for command in _commands(c, method, 3):
+            assert source in shlex.split(command)[2:3] or source not in command
+            harmless = command.replace("optcoord", "true", 1)
+            subprocess.run(["sh", "-c", harmless], cwd=tmp_path, check=True)
+    assert not (tmp_path / "PWNED").exists() and not (tmp_path / "PWNED2").exists()

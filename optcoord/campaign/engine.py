@@ -164,8 +164,9 @@ def _error_row(campaign: Campaign, index: int, seed: int, exc: BaseException) ->
 @contextmanager
 def connect(scheduler: str | None, workers: int | None) -> Iterator[Any]:
     """A Dask client: of a new LocalCluster (``workers`` single-threaded processes, default
-    one per core) when ``scheduler`` is None, else of the scheduler at that address or in that
-    scheduler file."""
+    one per core, every socket on 127.0.0.1: the dashboard serves the workers' logs and call
+    stacks, so it is not offered to the network) when ``scheduler`` is None, else of the
+    scheduler at that address or in that scheduler file."""
     from dask.distributed import Client, LocalCluster
 
     if scheduler is None:
@@ -175,7 +176,8 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Any]:
                 n_workers=n,
                 threads_per_worker=1,
                 processes=True,
-                dashboard_address=":0",
+                host="127.0.0.1",  # the scheduler, the workers and the dashboard: loopback only
+                dashboard_address="127.0.0.1:0",
                 silence_logs=40,
             ) as cluster,
             Client(cluster) as client,

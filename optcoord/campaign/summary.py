@@ -16,6 +16,7 @@ import itertools
 import json
 import math
 import os
+import shlex
 import uuid
 from pathlib import Path
 from typing import Any
@@ -74,17 +75,24 @@ def _binned(x: np.ndarray, holds: np.ndarray) -> list[dict[str, Any]]:
 
 
 def _commands(campaign: Campaign, method: Method, seed: int) -> list[str]:
+    """The two commands that reproduce one task, every argument quoted for a POSIX shell
+    (:func:`shlex.quote`): a campaign file named ``c;$(touch X).toml`` runs nothing when
+    pasted."""
     problem = f"seed{seed}.json"
-    draw = f"optcoord draw {campaign.source} --seed {seed} --out {problem}"
+    draw = f"optcoord draw {shlex.quote(str(campaign.source))} --seed {seed} --out {problem}"
     s = method.settings
     if method.job == "synth_gains":
-        flags = "".join(f" --{k} {s[k]}" for k in ("theorem", "objective", "horizon") if k in s)
+        flags = "".join(
+            f" --{k} {shlex.quote(str(s[k]))}"
+            for k in ("theorem", "objective", "horizon")
+            if k in s
+        )
         run = f"optcoord synth gains {problem}{flags} --out run{seed}"
     elif method.job == "check_completeness":
-        window = f" --window {s['window']}" if "window" in s else ""
+        window = f" --window {shlex.quote(str(s['window']))}" if "window" in s else ""
         run = f"optcoord check completeness {problem}{window}"
     else:
-        flags = "".join(f" --{k} {s[k]}" for k in ("method", "basis") if k in s)
+        flags = "".join(f" --{k} {shlex.quote(str(s[k]))}" for k in ("method", "basis") if k in s)
         run = f"optcoord {method.job} {problem}{flags} --out {method.job}{seed}"
     return [draw, run]
 

@@ -116,7 +116,8 @@ def _lock(path: Path, shown: str) -> int:
     """
     while True:
         try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            # O_NOFOLLOW: a symlink planted at the lock's name is refused, never followed
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
         except OSError as exc:
             raise OutputError(
                 f"{shown}: cannot write in its folder ({exc.strerror or exc})"
