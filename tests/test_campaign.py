@@ -410,3 +410,18 @@ def test_reproduce_commands_are_quoted_for_the_shell(tmp_path):
             harmless = command.replace("optcoord", "true", 1)
             subprocess.run(["sh", "-c", harmless], cwd=tmp_path, check=True)
     assert not (tmp_path / "PWNED").exists() and not (tmp_path / "PWNED2").exists()
+
+
+@pytest.mark.parametrize("label", ["$x^$", "a $\\frac{ label", "x" * 100_000])
+def test_a_method_label_is_drawn_as_plain_short_text(tmp_path, label):
+    from optcoord.campaign.summary import _legend_label, write_summary
+
+    data = json.loads(json.dumps(SMALL))
+    data["campaign"]["seeds"] = 1
+    data["methods"] = [{"job": "synth_gains", "theorem": 1, "objective": "report", "label": label}]
+    c = campaign_from_dict(data, source="labels.toml")
+    run_campaign(c, tmp_path, scheduler="synchronous")
+    write_summary(c, read_results(tmp_path), tmp_path)
+    assert (tmp_path / "summary.html").stat().st_size > 0
+    shown = _legend_label(label)
+    assert len(shown.replace("\\$", "$")) <= 60 and shown.count("$") == shown.count("\\$")

@@ -218,7 +218,7 @@ def _figure(campaign: Campaign, table: Any, column: str, title: str) -> bytes | 
         )
         v = v[np.isfinite(v)]
         if v.size:
-            ax.hist(v, alpha=0.6, label=method.label, **_bins(v))
+            ax.hist(v, alpha=0.6, label=_legend_label(method.label), **_bins(v))
             drawn = True
     if not drawn:
         return None
@@ -226,6 +226,14 @@ def _figure(campaign: Campaign, table: Any, column: str, title: str) -> bytes | 
     ax.legend(fontsize=7)
     fig.tight_layout()
     return figure_png(fig)
+
+
+def _legend_label(text: str, width: int = 60) -> str:
+    """A method's label as a legend shows it: literal text (``$`` escaped, so that matplotlib
+    never parses it as mathtext) and at most ``width`` characters (a label of a million
+    characters is not laid out)."""
+    short = text if len(text) <= width else text[: width - 1] + "\u2026"
+    return short.replace("$", r"\$")
 
 
 def _bins(v: np.ndarray) -> dict[str, Any]:
