@@ -56,7 +56,11 @@ def rows_of(folder):
 @pytest.fixture(scope="module")
 def cluster():
     with LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
     ) as c:
         yield c
 
@@ -354,22 +358,26 @@ def test_an_untrusted_run_is_never_counted_as_a_theorem_failure():
 # --- nothing served or written where it should not be ---------------------------------------
 
 
+LISTENING = """
+import json, psutil
+from optcoord.campaign.engine import connect
+with connect(None, 2) as client:
+    me = psutil.Process()
+    found = [c.laddr.ip for p in [me, *me.children(recursive=True)]
+             for c in p.net_connections(kind="inet") if c.status == psutil.CONN_LISTEN]
+    print(json.dumps({"link": client.dashboard_link, "listening": found}))
+"""
+
+
 def test_a_local_cluster_listens_on_loopback_only():
-    import psutil
-
-    from optcoord.campaign.engine import connect
-
-    with connect(None, 2) as client:
-        assert "127.0.0.1" in client.dashboard_link
-        me = psutil.Process()
-        listening = [
-            c.laddr.ip
-            for p in [me, *me.children(recursive=True)]
-            for c in p.net_connections(kind="inet")
-            if c.status == psutil.CONN_LISTEN
-        ]
-    assert len(listening) >= 3  # the scheduler, the dashboard, the workers
-    assert set(listening) <= {"127.0.0.1", "::1"}, listening
+    # in a process of its own: the suite's other clusters must not be counted
+    done = subprocess.run(
+        [sys.executable, "-c", LISTENING], capture_output=True, text=True, check=True, timeout=120
+    )
+    seen = json.loads(done.stdout.strip().splitlines()[-1])
+    assert "127.0.0.1" in seen["link"]
+    assert len(seen["listening"]) >= 3  # the scheduler, the dashboard, the workers
+    assert set(seen["listening"]) <= {"127.0.0.1", "::1"}, seen["listening"]
 
 
 def test_draw_never_writes_through_a_file_planted_at_a_temporary_name(tmp_path):

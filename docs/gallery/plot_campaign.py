@@ -42,7 +42,10 @@ campaign = campaign_from_dict(
     }
 )
 
-cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0")
+# in-process workers; the dashboard (the workers' logs and call stacks) on loopback only
+cluster = LocalCluster(
+    n_workers=2, threads_per_worker=1, processes=False, dashboard_address="127.0.0.1:0"
+)
 with cluster, tempfile.TemporaryDirectory() as out:
     outcome = run_campaign(campaign, out, scheduler=cluster.scheduler_address)
     table = read_results(out)
