@@ -104,7 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--theorem",
         type=int,
         choices=(1, 2),
-        help="default: run.json's theorem, else the file's [gains] theorem, else 1",
+        help="default: run.json's theorem, else the file's [gains] theorem, else 2 on a network "
+        "with delays and 1 without",
     )
     gains.add_argument("--json", action="store_true", help="print both verdicts as JSON")
 
@@ -114,7 +115,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sg = synths.add_parser("gains", help="Theorem 1/2 sign-consensus gains, simulated and checked")
     sg.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
-    sg.add_argument("--theorem", type=int, choices=(1, 2), help="default: [gains] theorem, or 1")
+    sg.add_argument(
+        "--theorem",
+        type=int,
+        choices=(1, 2),
+        help="default: [gains] theorem, else 2 on a network with delays and 1 without",
+    )
     sg.add_argument(
         "--objective", choices=OBJECTIVES, help=f"default: [gains] objective, or {OBJECTIVES[0]}"
     )
@@ -162,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--horizon", type=positive_float, default=10.0, metavar="T")
     rec.add_argument("--dt", type=positive_float, default=0.01, metavar="H")
     rec.add_argument("--noise", type=float, default=0.5, metavar="A", help="probing amplitude")
-    rec.add_argument("--seed", type=int, default=0)
+    rec.add_argument("--seed", type=nonnegative_int, default=0, help="random seed (default 0)")
 
     opt = commands.add_parser("optimality", help="policy iteration + the optimality report")
     opt.add_argument(
@@ -199,7 +205,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     draw = commands.add_parser("draw", help="write the problem file of one campaign seed")
     draw.add_argument("file", metavar="FILE", help="campaign file")
-    draw.add_argument("--seed", type=int, required=True)
+    draw.add_argument(
+        "--seed", type=nonnegative_int, required=True, help="the campaign seed, an integer >= 0"
+    )
     draw.add_argument("--out", dest="problem_out", required=True, metavar="PROBLEM.json")
     draw.add_argument("--force", action="store_true", help="replace an existing file")
 
@@ -250,6 +258,17 @@ def positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
     if not (value > 0 and value < float("inf")):
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text}")
+    return value
+
+
+def nonnegative_int(text: str) -> int:
+    """An integer >= 0 (a random seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
     return value
 
 

@@ -260,3 +260,58 @@ def test_gain_synthesis_and_its_checks_on_12000_agents_stay_sparse(tmp_path, cap
     assert verdicts["gain_conditions"]["witness"]["agents"] == n
     with np.load(out / "run.npz") as arrays:
         assert "alpha" not in arrays.files and arrays["alpha_values"].size == 3 * n
+
+
+# --- numbers past the float range or the sign a seed can take --------------------------------
+
+NETWORK = """
+[network]
+matrices = [[[1, 0], [1, 1]]]
+dwell = 0.1
+periodic = true
+
+[[agents]]
+preset = "single_integrator"
+count = 2
+initial = [[0.0], [1.0]]
+
+[cost]
+Q = 1.0
+R = 1.0
+"""
+
+
+def exit_code(args):
+    """main's exit status, whether it returns it or the parser exits with it."""
+    try:
+        return main(args)
+    except SystemExit as stop:
+        return stop.code
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["synth", "gains", "{file}", "--horizon", "1e308", "--out", "{out}"], "horizon"),
+        (["record", "{file}", "--dt", "5e-324", "--out", "{out}.npz"], "state values"),
+        (["record", "{file}", "--seed", "-1", "--out", "{out}.npz"], "--seed"),
+    ],
+)
+def test_numbers_out_of_range_exit_2_with_one_line(argv, fragment, tmp_path, capsys):
+    path = tmp_path / "net.toml"
+    path.write_text(NETWORK)
+    out = tmp_path / "out"
+    code = exit_code([a.format(file=path, out=out) for a in argv])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and fragment in err[0], err
+    assert not any(p.name.startswith("out") for p in tmp_path.iterdir())
+
+
+def test_a_negative_draw_seed_is_refused_by_the_parser(tmp_path, capsys):
+    from optcoord.io.examples import example_path
+
+    campaign = str(example_path("campaign_small.toml"))
+    code = exit_code(["draw", campaign, "--seed", "-5", "--out", str(tmp_path / "s.json")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "integer >= 0, got -5" in err[0]
+    assert not (tmp_path / "s.json").exists()

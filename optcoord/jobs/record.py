@@ -77,7 +77,8 @@ def prepare_record(
         if not ok:
             raise SpecError("command line", flag, f"got {value}: see `optcoord record --help`")
     limits.require("horizon", horizon, "horizon (seconds)")
-    samples = episodes * (round(horizon / dt) + 1)
+    steps = horizon / dt  # inf for a dt of 5e-324: compared with the limits before any int()
+    samples = episodes * (round(steps) + 1) if math.isfinite(steps) else math.inf
     if isinstance(problem, GameProblem):
         limits.require("states", samples * problem.n_states, "state values of the record")
         game = GameOCP(problem)

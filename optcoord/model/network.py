@@ -379,11 +379,12 @@ class SwitchingSequence:
         if not self.periodic:
             return starts[starts < horizon]
         period = float(self.dwell.sum())
-        repeats = int(np.ceil((horizon - self.t0) / period))
         limits.require("horizon", horizon, "horizon (seconds)")
+        periods = float(np.ceil((horizon - self.t0) / period))  # inf past the float range
         limits.require(
-            "instants", repeats * len(self.matrices), f"switching instants before t = {horizon:g} s"
+            "instants", periods * len(self.matrices), f"switching instants before t = {horizon:g} s"
         )
+        repeats = int(periods)
         times = (starts[None, :] + period * np.arange(repeats)[:, None]).ravel()
         return times[times < horizon]
 
