@@ -339,3 +339,12 @@ def test_every_gain_halved_is_refused_at_every_magnitude_down_to_1e_12():
             assert refused.counterexample["first_agent"] == l
             tried += 1
     assert tried == len(alpha) * len(links) == 40
+
+
+def test_the_contact_threshold_is_1e_11_of_the_state_scale():
+    """Agent 1 stays just below agent 0 (at 10) although it listens to it at gain 1: a
+    contact (its term anywhere in [-1, 1]) only when the gap is within 1e-11 (1 + 10)."""
+    for gap, holds in ((5e-12, True), (1e-10, True), (1.2e-10, False), (5e-10, False)):
+        x = [[[10.0], [10.0 - gap]], [[10.0], [10.0 - gap]]]
+        v = check_run_consistency([0.0, 0.5], x, [0.0], ALPHA, schedule=[0.0], initial=x[0])
+        assert v.holds is holds, gap
