@@ -133,5 +133,45 @@ def test_a_run_through_the_3_cycle_reports_the_proof_step_failing():
     where = verdict.counterexample
     assert where["time"] == 0.0 and where["extreme"] == "minimum" and where["agents"] == [0, 1, 2]
     assert where["range"] == pytest.approx([-0.3, 11 / 30], abs=1e-9)
-    assert where["simulated"] >= 0.0  # the simulated solution does not lower the minimum
-    assert "proof point (a) fails" in verdict.message
+    assert where["simulated"] == 0.0  # the simulated solution keeps the minimum
+    assert where["point"] == "point (a)" and "proof point (a) fails" in verdict.message
+    # the range has inward velocities too, and the simulated solution moves nowhere
+    assert (where["groups"], where["outward_some"], where["inward_none"]) == (1, 1, 0)
+    assert (where["inward_some_not_every"], where["inward_simulated"]) == (1, 0)
+
+
+def test_the_counts_of_a_run_whose_tied_extremes_all_behave():
+    """One segment: agents 0, 1 tied at the minimum, mutual (gain 1), both pulled up by agent
+    2 (gain 0.5): every common velocity is 0.5, inwards; agents 3, 4 tied at the maximum,
+    mutual, hearing nobody below: their only common velocity is 0, and step (21) does not
+    apply (nobody pulls them)."""
+    alpha = np.zeros((5, 5))
+    alpha[0, 1] = alpha[1, 0] = alpha[3, 4] = alpha[4, 3] = alpha[2, 0] = 1.0
+    alpha[0, 2] = alpha[1, 2] = 0.5
+    t = [0.0, 0.5]
+    x = [[0.0, 0.0, 1.0, 2.0, 2.0], [0.25, 0.25, 0.5, 2.0, 2.0]]
+    verdict = check_tied_extremes(t, x, [0.0], [alpha])
+    assert verdict.holds, verdict.message
+    assert verdict.witness == {
+        "groups": 2,
+        "inward_every": 1,
+        "inward_some_not_every": 0,
+        "inward_simulated": 1,
+        "outward_some": 0,
+        "inward_none": 0,
+        "undecided": 0,
+    }
+
+
+def test_a_pulled_agent_held_by_a_tied_one_fails_step_21_for_every_solution():
+    # agent 0 hears agent 2 above (0.1) and agent 1 beside it (1.0); agent 1 hears nobody, so
+    # the pair's only common velocity is agent 1's, 0: agent 0 cannot rise as (21) says
+    alpha = np.zeros((3, 3))
+    alpha[0, 2], alpha[0, 1], alpha[2, 0] = 0.1, 1.0, 1.0
+    verdict = check_tied_extremes([0.0, 0.5], [[0.0, 0.0, 1.0], [0.0, 0.0, 0.5]], [0.0], [alpha])
+    assert not verdict.holds and verdict.counterexample["point"] == "step (21)"
+    assert verdict.counterexample["range"] == pytest.approx([0.0, 0.0], abs=1e-12)
+    assert (
+        verdict.counterexample["inward_none"] == 1 and verdict.counterexample["outward_some"] == 0
+    )
+    assert "step (21) fails for every solution" in verdict.message
