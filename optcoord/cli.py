@@ -13,7 +13,6 @@ import json
 import os
 import signal
 import sys
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -23,7 +22,13 @@ import numpy as np
 from optcoord import interrupts, limits, progress
 from optcoord.cli_parser import build_parser
 from optcoord.errors import Interrupted, OptcoordError, OutputError, SpecError
-from optcoord.io.staged_output import claim_output, release_outputs, staged_directory
+from optcoord.io.staged_output import (
+    claim_output,
+    lock_output,
+    release_outputs,
+    staged_directory,
+    write_files,
+)
 from verify.inputs import InvalidInput
 
 __all__ = ["EXIT_FAILS", "EXIT_HOLDS", "EXIT_UNUSABLE", "main"]
@@ -71,13 +76,40 @@ def _interrupted(number: int) -> int:
     return interrupts.exit_status(number)
 
 
+def _budgeted(args: argparse.Namespace) -> int:
+    """The command, with a run past the time budget turned into exit 2 and one line (named
+    here, while the limits are in force); other signals go on to :func:`main`."""
+    try:
+        status = _dispatch(args)
+        interrupts.raise_if_interrupted()  # a solver may have swallowed the signal
+        return status
+    except Interrupted as exc:
+        number: int | None = exc.signal_number
+    except Exception:
+        number = interrupts.received()  # the signal surfaced as a solver's own exception
+        if number is None:
+            raise
+    if number is not None and number != signal.SIGALRM:
+        raise Interrupted(number)
+    interrupts.acknowledge()
+    return _unusable(f"{_over_budget()}; no result was written")
+
+
+def _over_budget() -> str:
+    seconds = limits.current().seconds
+    return (
+        f"stopped after {seconds:g} s, the time budget seconds = {seconds:g} "
+        "(raise it with --limit seconds=VALUE)"
+    )
+
+
 def _run(args: argparse.Namespace) -> int:
     try:
         bounds = limits.DEFAULTS
         for text in args.limit:
             bounds = limits.parse_limit(text, bounds)
-        with limits.using(bounds):
-            return _dispatch(args)
+        with limits.using(bounds), interrupts.time_budget(bounds.seconds):
+            return _budgeted(args)
     except (SpecError, OutputError) as exc:
         return _unusable(str(exc))
     except (OptcoordError, InvalidInput) as exc:
@@ -121,6 +153,7 @@ def _campaign(args: argparse.Namespace) -> int:
     from optcoord.campaign.spec import load_campaign
     from optcoord.campaign.summary import write_summary
 
+    lock_output(args.campaign_out)  # a second campaign on the folder is refused at once
     campaign = load_campaign(args.file)
     outcome = run_campaign(
         campaign, args.campaign_out, scheduler=args.scheduler, workers=args.workers
@@ -131,12 +164,13 @@ def _campaign(args: argparse.Namespace) -> int:
     )
     if outcome.interrupted:
         number = interrupts.acknowledge() or signal.SIGINT
+        why = _over_budget() if number == signal.SIGALRM else "interrupted"
         print(
-            f"optcoord: interrupted; the {outcome.skipped + outcome.ran} finished rows are kept "
+            f"optcoord: {why}; the {outcome.skipped + outcome.ran} finished rows are kept "
             f"in {args.campaign_out}/results: run the same command again to resume",
             file=sys.stderr,
         )
-        return interrupts.exit_status(number)
+        return EXIT_UNUSABLE if number == signal.SIGALRM else interrupts.exit_status(number)
     summary = write_summary(campaign, read_results(args.campaign_out), args.campaign_out)
     for m in summary["methods"]:
         f = m["failure"]
@@ -154,16 +188,7 @@ def _draw(args: argparse.Namespace) -> int:
     if target.exists() and not args.force:
         raise SpecError("command line", "--out", f"{target} exists: give --force to replace it")
     data, _ = draw_problem(campaign, args.seed)
-    # a fresh name made with O_EXCL (mkstemp): nothing planted at a predictable name is written
-    fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w") as stream:
-            stream.write(json.dumps(data, indent=2))
-        os.replace(name, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(name)
-        raise
+    write_files({target: json.dumps(data, indent=2).encode()})
     print(f"wrote {target} (seed {args.seed} of {args.file})")
     return EXIT_HOLDS
 

@@ -89,7 +89,8 @@ class OutputError(OptcoordError):
 
 
 class Interrupted(KeyboardInterrupt):
-    """The run was stopped by a signal (SIGINT or SIGTERM); see :mod:`optcoord.interrupts`.
+    """The run was stopped by a signal (SIGINT or SIGTERM, or SIGALRM when it passed its time
+    budget); see :mod:`optcoord.interrupts`.
 
     A :class:`KeyboardInterrupt` (not an :class:`Exception`), so that no ``except Exception``
     on the way up can swallow it.

@@ -3,7 +3,16 @@
 :func:`handling` installs handlers that record the signal and raise
 :class:`~optcoord.errors.Interrupted` (a :class:`KeyboardInterrupt`), so ``finally`` blocks run
 and staged output is removed (:mod:`optcoord.io.staged_output` commits nothing once a signal was
-received).  Native solvers catch the exception themselves: CasADi turns it into IPOPT's
+received).  :func:`time_budget` delivers SIGALRM to the same handler when a command passes its
+time budget (the ``seconds`` limit), so a run over budget stops exactly as an interrupted one.
+
+**The late-interrupt contract.**  A result is committed inside :func:`committing`: the signals
+are held back for the instant of the commit (a rename), and from then on they are ignored, so
+the command finishes (prints its summary) and exits with its own status.  An interrupt
+therefore gives either exit 0 (or 1) with the complete output, or 130/143 with no output -
+never an output and 130, never a partial one.
+
+Native solvers catch the exception themselves: CasADi turns it into IPOPT's
 ``User_Requested_Stop`` or ``NonIpopt_Exception_Thrown`` and returns.  Every solver call site
 therefore asks :func:`raise_if_interrupted` after the solve, so that an interrupted solve is
 never reported as a result.
@@ -24,10 +33,15 @@ from optcoord.errors import Interrupted
 __all__ = [
     "SOLVER_INTERRUPT_STATUSES",
     "acknowledge",
+    "committed",
+    "committing",
     "exit_status",
     "handling",
+    "install",
     "raise_if_interrupted",
     "received",
+    "time_budget",
+    "without_interrupts",
 ]
 
 SOLVER_INTERRUPT_STATUSES = frozenset({"User_Requested_Stop", "NonIpopt_Exception_Thrown"})
@@ -35,7 +49,24 @@ SOLVER_INTERRUPT_STATUSES = frozenset({"User_Requested_Stop", "NonIpopt_Exceptio
 interrupted (``User_Requested_Stop`` is one in any case)."""
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_HELD = (signal.SIGINT, signal.SIGTERM, signal.SIGALRM)
 _received: list[int] = []
+_committed: list[bool] = []
+
+
+def committed() -> bool:
+    """Whether this command's result was committed (signals are ignored from then on)."""
+    return bool(_committed)
+
+
+@contextmanager
+def committing() -> Iterator[None]:
+    """Commit a result: raise if a signal was received, else run the block (the rename that
+    publishes the result) with the signals held back, and ignore every signal after it."""
+    raise_if_interrupted()
+    with without_interrupts():
+        yield
+        _committed.append(True)
 
 
 def received() -> int | None:
@@ -67,6 +98,8 @@ def acknowledge() -> int | None:
 
 
 def _handler(number: int, frame: FrameType | None) -> None:
+    if _committed:  # the result is complete: the command finishes with its own status
+        return
     first = not _received
     _received.append(number)
     if first:  # a second signal during cleanup must not interrupt the cleanup itself
@@ -103,11 +136,30 @@ class _WithoutSolverInterruptWarnings(io.TextIOBase):
 
 
 @contextmanager
+def without_interrupts() -> Iterator[None]:
+    """Hold back SIGINT, SIGTERM and SIGALRM in this thread for the block; a signal that
+    arrives meanwhile is delivered when the block ends."""
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def install() -> None:
+    """Install the handlers of :func:`handling` for the rest of the process (the executable's
+    start-up, :mod:`optcoord.launcher`); main thread only."""
+    for s in _SIGNALS:
+        signal.signal(s, _handler)
+
+
+@contextmanager
 def handling() -> Iterator[None]:
     """Record SIGINT and SIGTERM and raise :class:`~optcoord.errors.Interrupted` on the first one;
     the previous handlers (and ``sys.stderr``) are restored on exit.  Only the main thread can
     install handlers; elsewhere this is a no-op."""
     _received.clear()
+    _committed.clear()
     try:
         previous = {s: signal.signal(s, _handler) for s in _SIGNALS}
     except ValueError:  # not the main thread
@@ -122,3 +174,21 @@ def handling() -> Iterator[None]:
         sys.stderr = stderr
         for s, h in previous.items():
             signal.signal(s, h)
+
+
+@contextmanager
+def time_budget(seconds: float) -> Iterator[None]:
+    """Deliver SIGALRM to the handler of :func:`handling` after ``seconds`` of wall-clock time:
+    the block stops as an interrupted one, with :attr:`~optcoord.errors.Interrupted.signal_number`
+    SIGALRM.  Only the main thread can set the alarm; elsewhere this is a no-op."""
+    try:
+        previous = signal.signal(signal.SIGALRM, _handler)
+    except ValueError:  # not the main thread
+        yield
+        return
+    signal.setitimer(signal.ITIMER_REAL, min(seconds, 1e9))  # 1e9 s: the timer's own range
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)

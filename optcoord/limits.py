@@ -61,8 +61,17 @@ class Limits:
         Characters of one expression string (10,000).
     expression_depth : int
         Nesting depth of one expression (200).
+    expression_degree : int
+        Polynomial degree of one expression in its atoms, ``(x+1)**(999*999)`` has 998,001
+        (100; :mod:`optcoord.model.expression_size`).
+    expression_terms : int
+        Monomials of one expression's full expansion, an upper bound computed without
+        expanding: ``(p+v+1)**1000`` has 501,501 (10,000).
     campaign_tasks : int
         Tasks (seeds x methods) of one campaign (10,000,000).
+    seconds : float
+        Wall-clock time of one command (3,600 s): past it the command stops as an interrupted
+        one does, with exit 2 and nothing written (a campaign keeps its finished rows).
     """
 
     file_bytes: int = 16 << 20
@@ -76,7 +85,10 @@ class Limits:
     horizon: float = 1e7
     expression_length: int = 10_000
     expression_depth: int = 200
+    expression_degree: int = 100
+    expression_terms: int = 10_000
     campaign_tasks: int = 10_000_000
+    seconds: float = 3600.0
 
     def replace(self, **changes: float) -> Limits:
         """A copy with some limits changed (each checked as by :func:`parse_limit`)."""

@@ -5,6 +5,7 @@ statistics of the summary against references written here."""
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -17,10 +18,11 @@ import pytest
 from dask.distributed import Client, LocalCluster
 
 from optcoord.campaign.engine import read_results, run_campaign
-from optcoord.campaign.spec import campaign_from_dict
+from optcoord.campaign.spec import MAX_LABEL, campaign_from_dict
 from optcoord.campaign.summary import wilson_interval
 from optcoord.campaign.tasks import run_task
 from optcoord.cli import main
+from optcoord.errors import SpecError
 from optcoord.io.examples import example_path
 
 SMALL = {
@@ -420,7 +422,7 @@ def test_reproduce_commands_are_quoted_for_the_shell(tmp_path):
     assert not (tmp_path / "PWNED").exists() and not (tmp_path / "PWNED2").exists()
 
 
-@pytest.mark.parametrize("label", ["$x^$", "a $\\frac{ label", "x" * 100_000])
+@pytest.mark.parametrize("label", ["$x^$", "a $\\frac{ label", "x" * MAX_LABEL])
 def test_a_method_label_is_drawn_as_plain_short_text(tmp_path, label):
     from optcoord.campaign.summary import _legend_label, write_summary
 
@@ -433,3 +435,26 @@ def test_a_method_label_is_drawn_as_plain_short_text(tmp_path, label):
     assert (tmp_path / "summary.html").stat().st_size > 0
     shown = _legend_label(label)
     assert len(shown.replace("\\$", "$")) <= 60 and shown.count("$") == shown.count("\\$")
+
+
+@pytest.mark.parametrize(
+    ("where", "value"),
+    [
+        ("label", "ends in NUL\x00"),
+        ("label", "tab\there"),
+        ("label", "x" * (MAX_LABEL + 1)),
+        ("label", "   "),
+        ("name", "two\nlines"),
+        ("name", [1, 2]),
+    ],
+)
+def test_a_name_that_cannot_be_shown_is_refused_with_its_key(where, value):
+    data = json.loads(json.dumps(SMALL))
+    if where == "label":
+        data["methods"][0]["label"] = value
+        key = "methods[0].label"
+    else:
+        data["campaign"]["name"] = value
+        key = "campaign.name"
+    with pytest.raises(SpecError, match=re.escape(key)):
+        campaign_from_dict(data, source="names.toml")

@@ -217,9 +217,9 @@ def _rewrite(directory, arrays, info=None):
         (directory / "run.json").write_text(json.dumps(info))
 
 
-def _check(problem, directory, capsys):
+def _check(problem, directory, capsys, *extra):
     capsys.readouterr()
-    status = main(["check", "gains", str(problem), str(directory), "--json"])
+    status = main(["check", "gains", str(problem), str(directory), "--json", *extra])
     out, err = capsys.readouterr()
     return status, (json.loads(out) if out else None), err
 
@@ -310,6 +310,9 @@ def test_an_unknown_theorem_in_run_json_is_unusable(problem, genuine, capsys, va
             "alpha_values",
             "pickles",
         ),
+        (lambda a: dict(a, bonus=np.ones(3)), "bonus", "unknown array"),
+        (lambda a: dict(a, matrix_index=a["matrix_index"] * (1 + 0j)), "matrix_index", "complex"),
+        (lambda a: dict(a, matrix_index=a["matrix_index"][:-1]), "matrix_index", "shape"),
     ],
 )
 def test_truncated_complex_and_pickled_arrays_are_unusable(
@@ -324,17 +327,16 @@ def test_truncated_complex_and_pickled_arrays_are_unusable(
 
 
 def test_an_oversized_archive_is_refused_unread(problem, genuine, capsys, monkeypatch):
-    from optcoord.io import run_directory
+    from optcoord.io import npz
 
     out, arrays = genuine
-    np.savez_compressed(out / "run.npz", **arrays, padding=np.zeros(4 << 20))  # 32 MiB of zeros
+    np.savez_compressed(out / "run.npz", **arrays, matrices=np.zeros(4 << 20))  # 32 MiB of zeros
     assert (out / "run.npz").stat().st_size < 1 << 20  # the archive itself is small
-    monkeypatch.setattr(run_directory, "MAX_RUN_BYTES", 16 << 20)
     read = []
-    monkeypatch.setattr(run_directory.np, "load", lambda *a, **k: read.append(a))
-    status, _, err = _check(problem, out, capsys)
+    monkeypatch.setattr(npz, "_read_member", lambda *a, **k: read.append(a))
+    status, _, err = _check(problem, out, capsys, "--limit", "record_bytes=16e6")
     assert status == 2 and read == []  # refused from the archive's directory, not unpacked
-    assert "run.npz" in err and "padding" in err and "refused unread" in err
+    assert "run.npz" in err and "record_bytes" in err and "refused unread" in err
 
 
 def test_the_dense_form_of_the_gains_gives_the_same_verdicts(problem, genuine, capsys):

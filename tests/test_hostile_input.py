@@ -90,14 +90,17 @@ def test_deeply_nested_toml_is_refused(tmp_path, capsys):
     assert status == 2 and len(lines) == 1 and str(path) in lines[0]
 
 
-def test_an_endless_file_is_read_only_up_to_the_limit(tmp_path, capsys):
-    """``/dev/zero`` (as a .toml name) reports size 0: the bounded read still stops it."""
+def test_a_device_is_refused_unread(tmp_path, capsys, monkeypatch):
+    """``/dev/zero`` (as a .toml name) reports size 0 and never ends: it is refused from its
+    status, before it is opened for reading."""
     link = tmp_path / "zero.toml"
     os.symlink("/dev/zero", link)
-    with limits.using(limits.Limits(file_bytes=1 << 20)):
-        status, lines = run(["check", "completeness", str(link)], capsys)
-    assert status == 2 and len(lines) == 1
-    assert "file_bytes" in lines[0] and str(link) in lines[0]
+    opened = []
+    real_open = os.open
+    monkeypatch.setattr(os, "open", lambda p, *a, **k: opened.append(p) or real_open(p, *a, **k))
+    status, lines = run(["check", "completeness", str(link)], capsys)
+    assert status == 2 and len(lines) == 1 and opened == []
+    assert str(link) in lines[0] and "is a device, not a regular file" in lines[0]
     status, lines = run(["check", "completeness", "/dev/zero"], capsys)
     assert status == 2 and "expected a .toml or .json" in lines[0]
 

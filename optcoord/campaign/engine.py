@@ -32,6 +32,8 @@ from typing import Any
 from optcoord.campaign.spec import Campaign
 from optcoord.campaign.tasks import COLUMNS, run_task, task_key
 from optcoord.errors import SpecError
+from optcoord.io.documents import read_json
+from optcoord.io.staged_output import write_files
 
 __all__ = ["CampaignOutcome", "connect", "finished_keys", "read_results", "run_campaign"]
 
@@ -96,9 +98,13 @@ def _bind(campaign: Campaign, out_dir: Path) -> None:
     stamp = out_dir / "campaign.json"
     if out_dir.exists() and not out_dir.is_dir():
         raise SpecError("command line", "--out", f"{out_dir} exists and is not a folder")
-    if stamp.is_file():
-        held = json.loads(stamp.read_text())
-        if held.get("digest") != campaign.digest:
+    if stamp.exists() or stamp.is_symlink():
+        held = read_json(stamp)
+        if not isinstance(held, dict) or not isinstance(held.get("digest"), str):
+            raise SpecError(
+                str(stamp), "digest", "expected the JSON object optcoord writes ({digest, source})"
+            )
+        if held["digest"] != campaign.digest:
             raise SpecError(
                 "command line",
                 "--out",
@@ -109,9 +115,8 @@ def _bind(campaign: Campaign, out_dir: Path) -> None:
     if out_dir.is_dir() and any(out_dir.iterdir()):
         raise SpecError("command line", "--out", f"{out_dir} is not empty and not a campaign")
     (out_dir / "results").mkdir(parents=True, exist_ok=True)
-    tmp = out_dir / f".campaign.{uuid.uuid4().hex}.json"
-    tmp.write_text(json.dumps({"digest": campaign.digest, "source": campaign.source}, indent=2))
-    os.replace(tmp, stamp)
+    stamp_text = json.dumps({"digest": campaign.digest, "source": campaign.source}, indent=2)
+    write_files({stamp: stamp_text.encode()}, result=False)
 
 
 class _Writer:
@@ -179,6 +184,7 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Any]:
                 host="127.0.0.1",  # the scheduler, the workers and the dashboard: loopback only
                 dashboard_address="127.0.0.1:0",
                 silence_logs=40,
+                preload=["optcoord.campaign.worker_setup"],  # workers ignore Ctrl-C
             ) as cluster,
             Client(cluster) as client,
         ):

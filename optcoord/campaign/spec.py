@@ -20,13 +20,25 @@ from optcoord.io.documents import read_document
 from optcoord.io.problem_file import load_problem
 from optcoord.io.problem_values import ValueReader
 
-__all__ = ["FAMILIES", "JOBS", "Campaign", "Method", "campaign_from_dict", "load_campaign"]
+__all__ = [
+    "FAMILIES",
+    "JOBS",
+    "MAX_LABEL",
+    "Campaign",
+    "Method",
+    "campaign_from_dict",
+    "load_campaign",
+]
 
 FAMILIES = ("erdos_renyi", "k_out", "ring_chords", "geometric")
 """Graph families of the generator."""
 
 JOBS = ("synth_gains", "check_completeness", "pi", "optimality")
 """Jobs a method may run."""
+
+MAX_LABEL = 200
+"""Characters of a method's ``label`` (printable ones only: it names the method in the summary's
+tables and figures)."""
 
 _SCHEMA: Mapping[str, frozenset[str]] = {
     "": frozenset({"campaign", "generator", "methods"}),
@@ -142,8 +154,21 @@ class _Reader(ValueReader):
             sort_keys=True,
         )
         digest = hashlib.sha256(canonical.encode()).hexdigest()
-        name = str(table.get("name", Path(self.source).stem))
+        name = self.text(table["name"], "campaign.name") if "name" in table else ""
+        name = name or Path(self.source).stem
         return Campaign(seeds, methods, generator, problem, initial, self.source, name, digest)
+
+    def text(self, value: Any, at: str) -> str:
+        """A name shown in the summary: a non-empty string of printable characters."""
+        if not isinstance(value, str) or not value.strip():
+            raise self.fail(at, "expected a non-empty string")
+        if len(value) > MAX_LABEL or not value.isprintable():
+            raise self.fail(
+                at,
+                f"expected at most {MAX_LABEL} printable characters (no control characters such "
+                "as NUL, tab or newline)",
+            )
+        return value
 
     def base_problem(self, value: Any, base: Path) -> dict[str, Any]:
         if not isinstance(value, str):
@@ -228,7 +253,5 @@ class _Reader(ValueReader):
             settings["window"] = self.integer(m["window"], f"{at}.window", minimum=1)
         label = " ".join([job, *(f"{k}={v}" for k, v in sorted(settings.items()))])
         if "label" in m:
-            if not isinstance(m["label"], str) or not m["label"].strip():
-                raise self.fail(f"{at}.label", "expected a non-empty string")
-            label = m["label"]
+            label = self.text(m["label"], f"{at}.label")
         return Method(job, settings, label)

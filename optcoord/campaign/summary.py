@@ -15,9 +15,7 @@ import html
 import itertools
 import json
 import math
-import os
 import shlex
-import uuid
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +24,7 @@ from matplotlib.figure import Figure
 
 from optcoord.campaign.spec import Campaign, Method
 from optcoord.io.figures import figure_png, png_data_uri
+from optcoord.io.staged_output import write_files
 
 __all__ = ["summarise", "wilson_interval", "write_summary"]
 
@@ -248,17 +247,10 @@ def _bins(v: np.ndarray) -> dict[str, Any]:
     return {"bins": 1, "range": (low - width, high + width)}
 
 
-def _atomic(path: Path, text: str) -> None:
-    tmp = path.parent / f".{path.name}.{uuid.uuid4().hex}"
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_summary(campaign: Campaign, table: Any, out_dir: str | Path) -> dict[str, Any]:
     """Write summary.json and summary.html into ``out_dir``; returns the JSON data."""
     data = summarise(campaign, table)
     out = Path(out_dir)
-    _atomic(out / "summary.json", json.dumps(data, indent=2, allow_nan=False))
     parts = [
         f"<h1>Campaign {html.escape(campaign.name)}</h1>",
         f"<p>{html.escape(campaign.source)}: {data['rows']} rows</p>",
@@ -270,7 +262,12 @@ def write_summary(campaign: Campaign, table: Any, out_dir: str | Path) -> dict[s
         if png is not None:
             parts.append(f'<img alt="{title}" src="{png_data_uri(png)}">')
     page = "<!doctype html><meta charset=utf-8><title>campaign</title>" + "".join(parts)
-    _atomic(out / "summary.html", page)
+    write_files(
+        {
+            out / "summary.json": json.dumps(data, indent=2, allow_nan=False).encode(),
+            out / "summary.html": page.encode(),
+        }
+    )
     return data
 
 

@@ -28,7 +28,11 @@ from optcoord.model.game import GameProblem
 from optcoord.model.network import SwitchingSequence, Topology
 from optcoord.model.problem import MultiagentProblem
 
-__all__ = ["SCHEMA", "load_any", "load_problem", "problem_from_dict"]
+__all__ = ["SCHEMA", "SMALLEST_TIME", "load_any", "load_problem", "problem_from_dict"]
+
+SMALLEST_TIME = float(np.finfo(float).tiny)
+"""The shortest dwell time or positive delay accepted, in seconds (2.2e-308, the smallest normal
+float): a subnormal time has lost its precision, and the gain bounds divide by it."""
 
 SCHEMA: dict[str, frozenset[str]] = {
     "": frozenset({"network", "leader_signal", "agents", "cost", "gains"}),
@@ -197,8 +201,10 @@ class _Reader(CostReader, LeaderReader):
             )
             for i, d in enumerate(np.atleast_1d(dwell)):
                 at = f"network.dwell[{i}]" if isinstance(raw, list) else "network.dwell"
-                if d <= 0:
-                    raise self.fail(at, f"dwell times must be > 0 seconds, got {d:g}")
+                if not d >= SMALLEST_TIME:
+                    raise self.fail(
+                        at, f"dwell times must be at least {SMALLEST_TIME:.3g} seconds, got {d:g}"
+                    )
                 self.within("horizon", float(d), at, "dwell time (seconds)")
         delay: Any = 0.0
         if "delay" in net:
@@ -208,14 +214,17 @@ class _Reader(CostReader, LeaderReader):
                 if isinstance(raw, list)
                 else self.number(raw, "network.delay")
             )
-            bad = np.argwhere(np.atleast_2d(delay) < 0)
+            lags = np.atleast_2d(delay)
+            bad = np.argwhere((lags < 0) | ((lags > 0) & (lags < SMALLEST_TIME)))
             if bad.size:
                 at = "network.delay" + (
                     "".join(f"[{i}]" for i in bad[0]) if isinstance(raw, list) else ""
                 )
-                raise self.fail(at, "delays must be >= 0 seconds")
+                raise self.fail(
+                    at, f"delays must be 0 or at least {SMALLEST_TIME:.3g} seconds (and not < 0)"
+                )
         bounds = {
-            b: self.number(net[b], f"network.{b}", minimum=0.0, strict=True)
+            b: self.number(net[b], f"network.{b}", minimum=SMALLEST_TIME)
             for b in ("dwell_lower", "dwell_upper")
             if b in net
         }

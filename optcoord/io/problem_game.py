@@ -16,7 +16,7 @@ import numpy as np
 
 from optcoord.io.documents import read_document
 from optcoord.io.problem_values import ValueReader
-from optcoord.model.expressions import Expression
+from optcoord.model.expressions import Expression, is_variable_name
 from optcoord.model.game import GameProblem, Player
 
 __all__ = ["GAME_SCHEMA", "game_from_dict", "is_game", "load_game"]
@@ -52,9 +52,7 @@ class _GameReader(ValueReader):
             if key not in game:
                 raise self.fail(f"game.{key}", "missing")
         state = self.names(game["state"], "game.state")
-        if len(set(state)) != len(state) or any(
-            not s.isidentifier() or s in {"t", "pi"} for s in state
-        ):
+        if len(set(state)) != len(state) or any(not is_variable_name(s) for s in state):
             raise self.fail("game.state", "expected distinct variable names (not t or pi)")
         n = len(state)
         params = {}
@@ -80,7 +78,7 @@ class _GameReader(ValueReader):
             raise self.fail(key, "expected a table of name = number")
         out = {}
         for name, v in value.items():
-            if not str(name).isidentifier() or name in {"t", "pi"}:
+            if not is_variable_name(name):
                 raise self.fail(f"{key}.{name}", "expected a variable name")
             out[str(name)] = self.number(v, f"{key}.{name}")
         return out

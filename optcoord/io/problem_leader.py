@@ -13,7 +13,7 @@ from typing import Any
 from optcoord.errors import DimensionError, ExpressionError
 from optcoord.io.problem_values import ValueReader
 from optcoord.model.agents import AgentModel
-from optcoord.model.expressions import Expression
+from optcoord.model.expressions import Expression, is_variable_name
 from optcoord.model.leader import LeaderModel
 
 __all__ = ["LeaderReader"]
@@ -31,9 +31,7 @@ class LeaderReader(ValueReader):
         if (
             not isinstance(names, list)
             or len(names) != n
-            or not all(
-                isinstance(v, str) and v.isidentifier() and v not in {"t", "pi"} for v in names
-            )
+            or not all(is_variable_name(v) for v in names)
         ):
             raise self.fail("leader_signal.state", f"expected a list of {n} variable names")
         raw_f = sig["f"]

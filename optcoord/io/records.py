@@ -21,7 +21,6 @@ import csv
 import io
 import os
 import tempfile
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +28,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optcoord.errors import SpecError
-from optcoord.io.documents import read_bytes
+from optcoord.io.documents import decode_text, read_bytes
+from optcoord.io.npz import read_npz
+from optcoord.io.staged_output import write_files
 from optcoord.model.records import Record, from_arrays
 
 __all__ = ["Record", "check_destination", "read_record", "write_record"]
@@ -54,23 +55,20 @@ def read_record(path: str | Path) -> Record:
         return _from_csv(data, name)
     if not data.startswith(b"PK"):
         raise SpecError(name, "", "not an NPZ file (a CSV record needs the .csv suffix)")
-    try:
-        with np.load(io.BytesIO(data), allow_pickle=False) as archive:
-            arrays = {key: np.asarray(archive[key]) for key in archive.files}
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
-        what = "object arrays (pickles) are refused" if "pickle" in str(exc) else "not an NPZ file"
-        raise SpecError(name, "", f"{what} ({exc})") from exc
-    return from_arrays(arrays, name)
+    return from_arrays(read_npz(data, name, "record_bytes"), name)
 
 
 def _from_csv(data: bytes, name: str) -> Record:
+    rows = csv.reader(io.StringIO(decode_text(data, name)))
+    try:
+        return _rows_to_record(rows, name)
+    except csv.Error as exc:  # a field above the csv module's limit, a NUL byte, bad quoting
+        raise SpecError(name, f"row {rows.line_num}", f"not a readable CSV row ({exc})") from None
+
+
+def _rows_to_record(rows: Any, name: str) -> Record:
     # Long on purpose: one pass over the rows, each checked where it is read so that the error
     # names its row.
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise SpecError(name, "", f"not UTF-8 text ({exc})") from exc
-    rows = csv.reader(io.StringIO(text))
     header = [h.strip() for h in next(rows, [])]
     if header[:3] != ["episode", "t", "agent"]:
         raise SpecError(name, "row 1", "expected the header episode,t,agent,x0,...,u0,...")
@@ -140,7 +138,8 @@ def _from_csv(data: bytes, name: str) -> Record:
 
 def check_destination(path: str | Path, *, force: bool = False) -> None:
     """Refuse, before any work, a destination that cannot take a record: a folder, a missing
-    parent folder, or an existing file (unless ``force``)."""
+    parent folder or one that cannot be written in (read-only, no permission: a file is made
+    there and removed), or an existing file (unless ``force``)."""
     target = Path(path)
     if not target.name or target.is_dir():
         raise SpecError(str(path), "--out", "expected a file name ending in .npz or .csv")
@@ -150,6 +149,14 @@ def check_destination(path: str | Path, *, force: bool = False) -> None:
         raise SpecError(str(path), "--out", f"the folder {target.parent} does not exist")
     if target.exists() and not force:
         raise SpecError(str(path), "--out", "exists: refusing to overwrite it (use --force)")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+    except OSError as exc:
+        raise SpecError(
+            str(path), "--out", f"cannot write in {target.parent} ({exc.strerror or exc})"
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def write_record(path: str | Path, record: Record, *, force: bool = False) -> None:
@@ -157,25 +164,21 @@ def write_record(path: str | Path, record: Record, *, force: bool = False) -> No
     written beside, then renamed over.  An existing file is kept unless ``force``."""
     target = Path(path)
     check_destination(target, force=force)
-    fd, temp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent or Path("."))
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            if target.name.lower().endswith(".csv"):
-                handle.write(_csv_text(record).encode("utf-8"))
-            else:
-                arrays: dict[str, Any] = {
-                    "t": record.t,
-                    "x": record.x,
-                    "u": record.u,
-                    "episode": record.episode,
-                }
-                if record.leader is not None:
-                    arrays["x0"] = record.leader
-                np.savez_compressed(handle, **arrays)
-        os.replace(temp, target)
-    except BaseException:
-        Path(temp).unlink(missing_ok=True)
-        raise
+    if target.name.lower().endswith(".csv"):
+        data = _csv_text(record).encode("utf-8")
+    else:
+        arrays: dict[str, Any] = {
+            "t": record.t,
+            "x": record.x,
+            "u": record.u,
+            "episode": record.episode,
+        }
+        if record.leader is not None:
+            arrays["x0"] = record.leader
+        buffer = io.BytesIO()
+        np.savez_compressed(buffer, **arrays)
+        data = buffer.getvalue()
+    write_files({target: data})
 
 
 def _csv_text(record: Record) -> str:

@@ -17,9 +17,6 @@ as ``Verdict.to_dict()``.
 
 from __future__ import annotations
 
-import json
-import zipfile
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,16 +26,19 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from optcoord.errors import SpecError
+from optcoord.io.documents import open_regular, read_json
+from optcoord.io.npz import read_npz
 
-__all__ = ["MAX_RUN_BYTES", "REQUIRED_ARRAYS", "SPARSE_GAINS", "RunData", "read_run"]
+__all__ = ["OPTIONAL_ARRAYS", "REQUIRED_ARRAYS", "SPARSE_GAINS", "RunData", "read_run"]
 
 REQUIRED_ARRAYS = ("t", "x", "switch_times")
 """Always needed; the gains are ``alpha`` or ``alpha_links`` + ``alpha_values``."""
 
 SPARSE_GAINS = ("alpha_links", "alpha_values")
 
-MAX_RUN_BYTES = 1 << 30
-"""The largest uncompressed ``run.npz`` read (1 GiB): a larger archive is refused unread."""
+OPTIONAL_ARRAYS = ("alpha", *SPARSE_GAINS, "matrix_index", "matrices")
+"""The other arrays a run directory may hold (``matrices`` (K, N, N), written before the sparse
+form, is read and ignored); any array not named here or in ``REQUIRED_ARRAYS`` is refused."""
 
 
 @dataclass(frozen=True)
@@ -57,9 +57,10 @@ def read_run(directory: str | Path, n_agents: int) -> RunData:
     """Read and validate ``run.npz`` (and ``run.json`` when present) of a run directory.
 
     The archive is inspected before anything is unpacked: its members' uncompressed sizes
-    must add up to at most :data:`~optcoord.io.run_directory.MAX_RUN_BYTES`; object arrays (pickles)
-    are refused; every array must hold finite real numbers of the documented shapes, with at least
-    two samples.
+    must add up to at most the ``record_bytes`` limit (:mod:`optcoord.limits`); object arrays
+    (pickles) and arrays not in the contract are refused; ``run.npz`` and ``run.json`` must be
+    regular files; every array must hold finite real numbers of the documented shapes, with at
+    least two samples.
 
     Raises
     ------
@@ -69,9 +70,15 @@ def read_run(directory: str | Path, n_agents: int) -> RunData:
     path = Path(directory) / "run.npz"
     name = str(path)
     arrays = _load(path, name)
-    for key in (*REQUIRED_ARRAYS, "alpha", *SPARSE_GAINS):
-        if key not in arrays:
-            continue
+    unknown = sorted(set(arrays) - {*REQUIRED_ARRAYS, *OPTIONAL_ARRAYS})
+    if unknown:
+        raise SpecError(
+            name,
+            unknown[0],
+            "unknown array: expected only t, x, switch_times, the gains (alpha, or alpha_links "
+            "and alpha_values) and matrix_index",
+        )
+    for key in arrays:
         if np.iscomplexobj(arrays[key]):
             raise SpecError(name, key, "expected real numbers (found complex values)")
         if not np.issubdtype(arrays[key].dtype, np.number):
@@ -83,6 +90,11 @@ def read_run(directory: str | Path, n_agents: int) -> RunData:
         raise SpecError(name, missing[0], "missing array (needs t, x, switch_times and the gains)")
     t, x = arrays["t"].astype(float), arrays["x"].astype(float)
     tk = arrays["switch_times"].astype(float)
+    index = arrays.get("matrix_index")
+    if index is not None and (
+        not np.issubdtype(index.dtype, np.integer) or index.shape != tk.shape
+    ):
+        raise SpecError(name, "matrix_index", f"expected integers of shape {tk.shape}")
     x = x[:, :, None] if x.ndim == 2 else x
     if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) < 0) or t[0] < 0:
         raise SpecError(name, "t", "expected at least two non-decreasing times >= 0, shape (T,)")
@@ -147,46 +159,16 @@ def _gains(
 
 
 def _load(path: Path, name: str) -> dict[str, NDArray[Any]]:
-    """The arrays of ``run.npz``, after checking the archive's declared sizes."""
-    try:
-        with zipfile.ZipFile(path) as archive:
-            members = archive.infolist()
-    except FileNotFoundError:
-        raise SpecError(name, "", "missing: a run directory needs run.npz") from None
-    except (OSError, zipfile.BadZipFile) as exc:
-        raise SpecError(name, "", f"not a readable .npz file ({exc})") from exc
-    total = sum(m.file_size for m in members)
-    if total > MAX_RUN_BYTES:
-        big = max(members, key=lambda m: m.file_size)
-        raise SpecError(
-            name,
-            big.filename.removesuffix(".npy"),
-            f"the archive unpacks to {total / 2**20:.0f} MiB, above the limit of "
-            f"{MAX_RUN_BYTES / 2**20:.0f} MiB: refused unread",
-        )
-    arrays: dict[str, NDArray[Any]] = {}
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            for key in data.files:
-                try:
-                    arrays[key] = np.asarray(data[key])
-                except (ValueError, EOFError, zlib.error) as exc:
-                    what = (
-                        "object arrays (pickles) are refused"
-                        if "allow_pickle" in str(exc)
-                        else "not a readable array"
-                    )
-                    raise SpecError(name, key, f"{what} ({exc})") from exc
-    except (OSError, zipfile.BadZipFile) as exc:
-        raise SpecError(name, "", f"not a readable .npz file ({exc})") from exc
-    return arrays
+    """The arrays of ``run.npz``, after checking the archive's declared sizes
+    (:func:`~optcoord.io.npz.read_npz`, bounded by the ``record_bytes`` limit)."""
+    if not path.exists() and not path.is_symlink():
+        raise SpecError(name, "", "missing: a run directory needs run.npz")
+    with open_regular(path) as handle:
+        return read_npz(handle, name, "record_bytes")
 
 
 def _info(meta: Path) -> dict[str, Any]:
-    try:
-        info = json.loads(meta.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
-        raise SpecError(str(meta), "", f"not valid JSON ({exc})") from exc
+    info = read_json(meta)
     if not isinstance(info, dict):
         raise SpecError(str(meta), "", "expected a JSON object")
     return info

@@ -32,18 +32,26 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager, suppress
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager, nullcontext, suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from optcoord._version import __version__
-from optcoord.errors import OutputError
-from optcoord.interrupts import raise_if_interrupted
+from optcoord.errors import OutputError, SpecError
+from optcoord.interrupts import committing
+from optcoord.io.documents import read_json
 from verify.verdict import to_jsonable
 
-__all__ = ["MANIFEST", "claim_output", "release_outputs", "staged_directory", "write_json"]
+__all__ = [
+    "MANIFEST",
+    "claim_output",
+    "lock_output",
+    "release_outputs",
+    "staged_directory",
+    "write_json",
+]
 
 MANIFEST = ".optcoord-manifest.json"
 """The file, in every directory optcoord writes, that names the files it wrote."""
@@ -57,7 +65,7 @@ class _Claim:
     shown: str
     lock_path: Path
     lock_fd: int
-    mode: str  # "new", "owned" or "forced"
+    mode: str  # "new", "owned", "forced" or "in_place" (lock only)
     previous: frozenset[str]  # files of an earlier optcoord run in dest (forced mode)
 
 
@@ -77,19 +85,38 @@ def claim_output(destination: str | Path, *, force: bool = False) -> None:
     _claim(destination, force=force, explicit=True)
 
 
+def lock_output(destination: str | Path) -> Path:
+    """Take the lock of a directory a command writes in place (a campaign's folder, which it
+    fills part by part and resumes), without inspecting its contents; returns its absolute path.
+
+    Raises
+    ------
+    OutputError
+        For an empty path, an existing file, a folder that cannot be created, or another run
+        holding the lock (refused at once, as :func:`claim_output` refuses).
+    """
+    shown = str(destination)
+    dest = _absolute(destination)
+    if dest not in _claims:
+        lock_path, fd = _lock_beside(dest, shown)
+        _claims[dest] = _Claim(dest, shown, lock_path, fd, "in_place", frozenset())
+    return dest
+
+
 def release_outputs() -> None:
     """Release every claim of this process (the command line does so on exit)."""
     for claim in list(_claims.values()):
         _release(claim)
 
 
-def _claim(destination: str | Path, *, force: bool, explicit: bool) -> tuple[_Claim, bool]:
-    shown = str(destination)
-    if not shown.strip():
+def _absolute(destination: str | Path) -> Path:
+    if not str(destination).strip():
         raise OutputError("--out: expected a directory path, got an empty string")
-    dest = Path(os.path.abspath(Path(destination).expanduser()))
-    if dest in _claims:
-        return _claims[dest], False
+    return Path(os.path.abspath(Path(destination).expanduser()))
+
+
+def _lock_beside(dest: Path, shown: str) -> tuple[Path, int]:
+    """Check ``dest`` can be a directory, create its folder, and lock ``.NAME.optcoord-lock``."""
     if dest.exists() and not dest.is_dir():
         raise OutputError(f"{shown}: exists and is not a directory; give a directory for --out")
     try:
@@ -97,7 +124,15 @@ def _claim(destination: str | Path, *, force: bool, explicit: bool) -> tuple[_Cl
     except OSError as exc:
         raise OutputError(f"{shown}: cannot create its folder ({exc.strerror or exc})") from None
     lock_path = dest.parent / f".{dest.name}.optcoord-lock"
-    fd = _lock(lock_path, shown)
+    return lock_path, _lock(lock_path, shown)
+
+
+def _claim(destination: str | Path, *, force: bool, explicit: bool) -> tuple[_Claim, bool]:
+    shown = str(destination)
+    dest = _absolute(destination)
+    if dest in _claims:
+        return _claims[dest], False
+    lock_path, fd = _lock_beside(dest, shown)
     try:
         mode, previous = _inspect(dest, shown, force)
     except BaseException:
@@ -160,9 +195,9 @@ def _files(root: Path) -> list[str]:
 def _manifest_files(directory: Path) -> frozenset[str] | None:
     """The files the manifest of ``directory`` names, or None without a readable manifest."""
     try:
-        data = json.loads((directory / MANIFEST).read_text())
+        data = read_json(directory / MANIFEST)
         files = data["files"]
-    except (OSError, ValueError, KeyError, TypeError):
+    except (SpecError, KeyError, TypeError):
         return None
     if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
         return None
@@ -207,13 +242,20 @@ def staged_directory(destination: str | Path, *, force: bool = False) -> Iterato
     os.umask(umask)
     stage.chmod(0o777 & ~umask)  # mkdtemp makes 0700; the result should be an ordinary folder
     try:
-        yield stage
-        raise_if_interrupted()  # a signal a native solver swallowed still cancels the commit
-        written = _files(stage)
-        (stage / MANIFEST).write_text(
-            json.dumps({"written_by": f"optcoord {__version__}", "files": written}, indent=2)
-        )
-        _commit(claim, stage, written)
+        try:
+            yield stage
+            written = _files(stage)
+            (stage / MANIFEST).write_text(
+                json.dumps({"written_by": f"optcoord {__version__}", "files": written}, indent=2)
+            )
+        except OSError as exc:  # disk full, a file size limit: the staged files are incomplete
+            raise OutputError(
+                f"{claim.shown}: cannot write the result ({exc.strerror or exc}); nothing was "
+                "written"
+            ) from None
+        # a signal a native solver swallowed still cancels the commit; one after it is ignored
+        with committing():
+            _commit(claim, stage, written)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
         if own:
@@ -283,6 +325,41 @@ def _exchange(a: Path, b: Path) -> None:
     b.rename(old)
     a.rename(b)
     old.rename(a)
+
+
+def write_files(contents: Mapping[Path, bytes], *, result: bool = True) -> None:
+    """Write each file whole or not at all: into a fresh temporary file beside it (``mkstemp``:
+    O_EXCL, a name nothing could have planted), then renamed over it, all renames together.
+
+    With ``result`` (the command's output) the renames are the commit of
+    :func:`~optcoord.interrupts.committing`: a signal received before cancels them, one after
+    is ignored.
+
+    Raises
+    ------
+    OutputError
+        Naming the file that could not be written (disk full, read-only, too large) - nothing
+        was renamed into place then.
+    """
+    temps: dict[Path, str] = {}
+    try:
+        for target, data in contents.items():
+            try:
+                fd, temp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+                temps[target] = temp
+                with os.fdopen(fd, "wb") as handle:
+                    handle.write(data)
+            except OSError as exc:
+                raise OutputError(
+                    f"{target}: cannot write it ({exc.strerror or exc}); nothing was written"
+                ) from None
+        with committing() if result else nullcontext():
+            for target, temp in temps.items():
+                os.replace(temp, target)
+    finally:
+        for temp in temps.values():
+            with suppress(FileNotFoundError):
+                os.unlink(temp)
 
 
 def write_json(path: Path, data: Any) -> None:

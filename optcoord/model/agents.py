@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optcoord.errors import DimensionError, ExpressionError
-from optcoord.model.expressions import Expression, parse_expression
+from optcoord.model.expressions import Expression, is_variable_name, parse_expression
 
 if TYPE_CHECKING:
     import casadi as ca
@@ -131,7 +131,7 @@ class AgentModel:
         if repeated:
             raise ExpressionError(f"state: name {repeated[0]!r} is used twice", token=repeated[0])
         for n in names:
-            if not n.isidentifier() or n in {"t", "pi"}:
+            if not is_variable_name(n):
                 raise ExpressionError(f"state: {n!r} is not a usable variable name", token=n)
         n_x, n_u = len(state), len(inputs)
         if n_x == 0 or n_u == 0:

@@ -15,19 +15,23 @@ cannot disagree about what an expression means.
 from __future__ import annotations
 
 import ast
+import keyword
 import math
+import unicodedata
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, cast
 
 from optcoord import limits
 from optcoord.errors import ExpressionError
+from optcoord.model.expression_size import expanded_size
 
 __all__ = [
     "FUNCTIONS",
     "MAX_EXPONENT",
     "MAX_LENGTH",
     "Expression",
+    "is_variable_name",
     "parse_expression",
 ]
 
@@ -112,6 +116,39 @@ class Expression:
         return self.text
 
 
+RESERVED = frozenset({"t", "pi"})
+"""Names no variable may take: the time and the constant pi."""
+
+
+def is_variable_name(text: object) -> bool:
+    """Whether ``text`` may name a state, an input or a parameter: an ASCII identifier that is
+    not a Python keyword, ``t`` or ``pi``.
+
+    ASCII only: Python reads identifiers in NFKC form, so a fullwidth ``ｘ`` or a mathematical
+    ``𝑥`` would silently be the same name as ``x``.
+    """
+    return (
+        isinstance(text, str)
+        and text.isascii()
+        and text.isidentifier()
+        and not keyword.iskeyword(text)
+        and text not in RESERVED
+    )
+
+
+def _refuse_non_ascii(text: str) -> None:
+    """Expressions are ASCII: a look-alike letter (``ｘ``, ``𝑥``, a Greek or Cyrillic letter) is
+    refused, never read as the ASCII letter Python's NFKC normalisation makes of it."""
+    for position, char in enumerate(text):
+        if not char.isascii():
+            name = unicodedata.name(char, f"U+{ord(char):04X}")
+            raise ExpressionError(
+                f"character {position + 1} is not ASCII ({name}) in {text[:60]!r}: expressions "
+                "use ASCII letters, digits and operators",
+                token=char,
+            )
+
+
 def parse_expression(
     text: str,
     allowed: Mapping[str, Any] | frozenset[str] | set[str] | tuple[str, ...],
@@ -154,6 +191,7 @@ def parse_expression(
         )
     if not text.strip():
         raise ExpressionError("empty expression", token="")
+    _refuse_non_ascii(text)
     try:
         tree = ast.parse(text.strip(), mode="eval").body
     except SyntaxError as exc:
@@ -163,6 +201,18 @@ def parse_expression(
     checker = _Checker(frozenset(allowed), frozenset(indexable), max_index)
     checker.max_depth = bounds.expression_depth
     checker.check(tree, 0)
+    terms, degree = expanded_size(tree, checker.exponents)
+    for name, value, what in [
+        ("expression_degree", degree, "its degree"),
+        ("expression_terms", terms, "the monomials of its expansion"),
+    ]:
+        bound = getattr(bounds, name)
+        if value > bound:
+            raise ExpressionError(
+                f"{what} ({value:,}): above the limit {name} = {bound:,} in {text[:60]!r} "
+                f"(raise it with --limit {name}=VALUE)",
+                token=text[:60],
+            )
     return Expression(
         text=text, tree=tree, names=frozenset(checker.names), indexed=frozenset(checker.indexed)
     )
@@ -177,6 +227,7 @@ class _Checker:
         self.max_index = max_index
         self.names: set[str] = set()
         self.indexed: set[tuple[str, int]] = set()
+        self.exponents: dict[int, float] = {}
 
     max_depth: int = MAX_DEPTH
 
@@ -211,7 +262,7 @@ class _Checker:
             left = self.check(node.left, depth + 1)
             right = self.check(node.right, depth + 1)
             if isinstance(node.op, ast.Pow):
-                self._check_exponent(node)
+                self._check_exponent(node, right)
             if isinstance(node.op, ast.Div) and right == 0.0:
                 raise self.reject(node, "division by a constant zero")
             if left is None or right is None:
@@ -272,16 +323,14 @@ class _Checker:
             raise self.reject(node, f"neighbour index out of range ({bound})")
         self.indexed.add((base.id, j))
 
-    def _check_exponent(self, node: ast.BinOp) -> None:
+    def _check_exponent(self, node: ast.BinOp, value: float | None) -> None:
+        """A constant exponent (a literal or a folded sub-expression such as ``999*999``) is
+        bounded by :data:`MAX_EXPONENT` and kept for the size of the expansion."""
         exponent = node.right
-        if isinstance(exponent, ast.UnaryOp) and isinstance(exponent.operand, ast.Constant):
-            exponent = exponent.operand
-        if (
-            isinstance(exponent, ast.Constant)
-            and isinstance(exponent.value, (int, float))
-            and abs(exponent.value) > MAX_EXPONENT
-        ):
-            raise self.reject(node, f"constant exponents are limited to |p| <= {MAX_EXPONENT}")
+        if value is not None:
+            if abs(value) > MAX_EXPONENT:
+                raise self.reject(node, f"constant exponents are limited to |p| <= {MAX_EXPONENT}")
+            self.exponents[id(node)] = value
         if isinstance(exponent, ast.BinOp) and isinstance(exponent.op, ast.Pow):
             raise self.reject(node, "nested powers a**b**c are not allowed; use parentheses")
 

@@ -1,0 +1,5 @@
+"""``python -m optcoord``: the ``optcoord`` command (:mod:`optcoord.launcher`)."""
+
+from optcoord.launcher import main
+
+raise SystemExit(main())
