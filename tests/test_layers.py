@@ -32,6 +32,8 @@ RANKS = {
     "studies": 7,  # the studies, the demo and `optcoord study`
     "optcoord.cli": 8,
     "optcoord.cli_parser": 7.5,  # the grammar, below the dispatch that uses it
+    "optcoord.launcher": 8.5,  # the executable: signals handled, then the command line
+    "optcoord.__main__": 8.5,
     "optcoord": 9,  # the public facade (lazy names), imported by scripts only
 }
 
