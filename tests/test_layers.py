@@ -33,7 +33,7 @@ RANKS = {
     "optcoord.cli": 8,
     "optcoord.cli_parser": 7.5,  # the grammar, below the dispatch that uses it
     "optcoord.launcher": 8.5,  # the executable: signals handled, then the command line
-    "optcoord.__main__": 8.5,
+    "optcoord.__main__": 8.75,  # `python -m optcoord`: the launcher
     "optcoord": 9,  # the public facade (lazy names), imported by scripts only
 }
 
