@@ -179,8 +179,9 @@ def handling() -> Iterator[None]:
 @contextmanager
 def time_budget(seconds: float) -> Iterator[None]:
     """Deliver SIGALRM to the handler of :func:`handling` after ``seconds`` of wall-clock time:
-    the block stops as an interrupted one, with :attr:`~optcoord.errors.Interrupted.signal_number`
-    SIGALRM.  Only the main thread can set the alarm; elsewhere this is a no-op."""
+    the block stops as an interrupted one (:class:`~optcoord.errors.Interrupted` with
+    ``signal_number`` SIGALRM).  Only the main thread can set the alarm; elsewhere this is a
+    no-op."""
     try:
         previous = signal.signal(signal.SIGALRM, _handler)
     except ValueError:  # not the main thread

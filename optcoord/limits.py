@@ -154,6 +154,14 @@ def require(name: str, value: float, what: str) -> None:
     bound = getattr(current(), name)
     if value > bound:
         raise LimitError(
-            f"{what}: {value:g} is above the limit {name} = {bound:g} "
+            f"{what}: {_shown(value)} is above the limit {name} = {bound:g} "
             f"(raise it with --limit {name}=VALUE)"
         )
+
+
+def _shown(value: float) -> str:
+    """A value for a message: an integer beyond a float (or beyond Python's 4300-digit string
+    conversion) by its number of digits."""
+    if isinstance(value, int) and value.bit_length() > 64:
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+    return f"{value:g}"

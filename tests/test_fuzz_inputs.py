@@ -1,11 +1,14 @@
-"""No input a user can type escapes the project's own errors (issue 11, part 6).
+"""No input a user can type escapes the project's own errors.
 
 Every shipped example and documented snippet, mutated structurally and byte-wise
-(``tests/fuzz_cases.py``), then loaded and validated by each command.  Fixed seed (the
+(``tests/fuzz_cases.py``), then loaded and validated by each command; problem files with
+text-level faults, damaged records, run directories and campaign files
+(``tests/fuzz_files.py``), each read by its reader.  Fixed seed (the
 derandomized profile) and a bounded budget; the long run is ``benchmarks/fuzz_inputs.py``.
 """
 
 from fuzz_cases import SEEDS, bytewise, run_case, structural, to_text
+from fuzz_files import FILE_KINDS, run_file_case
 from hypothesis import HealthCheck, given, settings
 
 BUDGET = settings(
@@ -35,3 +38,30 @@ def test_structural_mutations_load_or_are_refused_cleanly(case):
 def test_bytewise_mutations_load_or_are_refused_cleanly(case):
     _, raw = case
     run_case(".toml", raw)
+
+
+FILE_BUDGET = settings(BUDGET, max_examples=400)
+
+
+@FILE_BUDGET
+@given(FILE_KINDS["problem text"])
+def test_text_faults_of_problem_files_are_refused_or_read_cleanly(case):
+    run_file_case("problem text", case)
+
+
+@FILE_BUDGET
+@given(FILE_KINDS["record"])
+def test_damaged_records_are_refused_or_read_cleanly(case):
+    run_file_case("record", case)
+
+
+@FILE_BUDGET
+@given(FILE_KINDS["run directory"])
+def test_damaged_run_directories_are_refused_or_read_cleanly(case):
+    run_file_case("run directory", case)
+
+
+@FILE_BUDGET
+@given(FILE_KINDS["campaign"])
+def test_damaged_campaign_files_are_refused_or_read_cleanly(case):
+    run_file_case("campaign", case)

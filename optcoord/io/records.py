@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from optcoord import limits
 from optcoord.errors import SpecError
 from optcoord.io.documents import decode_text, read_bytes
 from optcoord.io.npz import read_npz
@@ -91,8 +92,13 @@ def _rows_to_record(rows: Any, name: str) -> Record:
             inputs = [float(v) for v in row[3 + n :]] if agent >= 0 else []
         except ValueError as exc:
             raise SpecError(name, where, f"expected numbers ({exc})") from exc
-        if agent < -1:
-            raise SpecError(name, where, f"agent {agent}: expected -1 (the leader) or >= 0")
+        if agent < -1 or agent >= limits.current().agents:
+            raise SpecError(
+                name,
+                where,
+                f"agent {_short(agent)}: expected -1 (the leader) or 0 .. agents - 1, below "
+                f"the limit agents = {limits.current().agents}",
+            )
         if agent == -1 and any(v.strip() for v in row[3 + n :]):
             raise SpecError(name, where, "a leader row (agent -1) has no inputs: leave them empty")
         if not np.all(np.isfinite(state + inputs + [t])):
@@ -179,6 +185,11 @@ def write_record(path: str | Path, record: Record, *, force: bool = False) -> No
         np.savez_compressed(buffer, **arrays)
         data = buffer.getvalue()
     write_files({target: data})
+
+
+def _short(number: int) -> str:
+    text = str(number)  # at most 4300 digits: int() of the field refused longer ones
+    return text if len(text) <= 20 else f"{text[:8]}...({len(text)} digits)"
 
 
 def _csv_text(record: Record) -> str:

@@ -11,9 +11,9 @@ by what expanding it costs, computed from its checked syntax tree without expand
   numerator's and denominator's degrees;
 * **terms** - an upper bound on the monomials of its full expansion: sums add, products
   multiply, ``a**p`` with ``t`` terms in ``a`` and a constant integer p has at most
-  C(|p| + t - 1, t - 1) (the monomials of degree |p| in t symbols; sympy expands a negative
-  power's base too); a quotient counts its numerator's terms, and every sub-expression
-  (a denominator, a function's argument) is bounded on its own.
+  ``C(|p| + t - 1, t - 1)`` (the monomials of degree ``|p|`` in t symbols; sympy expands a
+  negative power's base too); a quotient counts its numerator's terms, and every
+  sub-expression (a denominator, a function's argument) is bounded on its own.
 
 The limits are ``expression_degree`` and ``expression_terms`` (:mod:`optcoord.limits`).
 
