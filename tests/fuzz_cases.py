@@ -13,6 +13,7 @@ or :class:`~verify.inputs.InvalidInput` is a failure.
 
 from __future__ import annotations
 
+import copy
 import json
 import re
 import tempfile
@@ -87,7 +88,7 @@ AWKWARD = st.one_of(
     st.lists(st.lists(st.integers(0, 1), max_size=4), max_size=4),
     st.dictionaries(st.text(max_size=8), st.integers(), max_size=3),
     st.none(),
-)
+).map(copy.deepcopy)  # a fresh copy: a mutation must never change the sampled constants
 
 
 def _paths(value: Any, prefix: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
