@@ -118,10 +118,19 @@ def _run(args: argparse.Namespace) -> int:
     except BrokenPipeError:  # the reader of stdout went away (e.g. `| head`)
         _silence_stdout()
         return EXIT_UNUSABLE
-    except OSError as exc:
-        return _unusable(f"{exc.filename or ''}: {exc.strerror or exc}")
+    except OSError as exc:  # an OSError no reader or writer named: name what the command writes
+        return _unusable(f"{exc.filename or _destination(args)}: {exc.strerror or exc}")
     finally:
         release_outputs()
+
+
+def _destination(args: argparse.Namespace) -> str:
+    """What the command writes (or else reads), to name in a message about the disk."""
+    for name in ("out", "campaign_out", "record", "problem_out", "file"):
+        value = getattr(args, name, None)
+        if value:
+            return str(value)
+    return "optcoord"
 
 
 def _dispatch(args: argparse.Namespace) -> int:

@@ -7,8 +7,8 @@ received).  :func:`time_budget` delivers SIGALRM to the same handler when a comm
 time budget (the ``seconds`` limit), so a run over budget stops exactly as an interrupted one.
 
 **The late-interrupt contract.**  A result is committed inside :func:`committing`: the signals
-are held back for the instant of the commit (a rename), and from then on they are ignored, so
-the command finishes (prints its summary) and exits with its own status.  An interrupt
+are ignored from the instant the commit (a rename) starts, so the command finishes (prints its
+summary) and exits with its own status.  An interrupt
 therefore gives either exit 0 (or 1) with the complete output, or 130/143 with no output -
 never an output and 130, never a partial one.
 
@@ -41,7 +41,6 @@ __all__ = [
     "raise_if_interrupted",
     "received",
     "time_budget",
-    "without_interrupts",
 ]
 
 SOLVER_INTERRUPT_STATUSES = frozenset({"User_Requested_Stop", "NonIpopt_Exception_Thrown"})
@@ -49,9 +48,9 @@ SOLVER_INTERRUPT_STATUSES = frozenset({"User_Requested_Stop", "NonIpopt_Exceptio
 interrupted (``User_Requested_Stop`` is one in any case)."""
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
-_HELD = (signal.SIGINT, signal.SIGTERM, signal.SIGALRM)
 _received: list[int] = []
 _committed: list[bool] = []
+_committing: list[bool] = []
 
 
 def committed() -> bool:
@@ -62,11 +61,18 @@ def committed() -> bool:
 @contextmanager
 def committing() -> Iterator[None]:
     """Commit a result: raise if a signal was received, else run the block (the rename that
-    publishes the result) with the signals held back, and ignore every signal after it."""
+    publishes the result), ignoring the signals during it and after it.
+
+    The handler itself ignores them (a thread's signal mask would not do: a signal sent to the
+    process is delivered through any thread that does not block it, and native libraries start
+    threads of their own)."""
     raise_if_interrupted()
-    with without_interrupts():
+    _committing.append(True)
+    try:
         yield
         _committed.append(True)
+    finally:
+        _committing.clear()
 
 
 def received() -> int | None:
@@ -98,7 +104,7 @@ def acknowledge() -> int | None:
 
 
 def _handler(number: int, frame: FrameType | None) -> None:
-    if _committed:  # the result is complete: the command finishes with its own status
+    if _committed or _committing:  # the result is (being) published: the command finishes
         return
     first = not _received
     _received.append(number)
@@ -135,17 +141,6 @@ class _WithoutSolverInterruptWarnings(io.TextIOBase):
         return self.stream.fileno()
 
 
-@contextmanager
-def without_interrupts() -> Iterator[None]:
-    """Hold back SIGINT, SIGTERM and SIGALRM in this thread for the block; a signal that
-    arrives meanwhile is delivered when the block ends."""
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
-
-
 def install() -> None:
     """Install the handlers of :func:`handling` for the rest of the process (the executable's
     start-up, :mod:`optcoord.launcher`); main thread only."""
@@ -174,6 +169,7 @@ def handling() -> Iterator[None]:
         sys.stderr = stderr
         for s, h in previous.items():
             signal.signal(s, h)
+        _received.clear()  # the block's signals were its own (a script may run several)
 
 
 @contextmanager

@@ -38,35 +38,40 @@ FORMULAS = ["=1+1", "=cmd|' /C calc'!A0", "@SUM(A1)", "+1", "-1e3", '"1,2"', '""
 """CSV fields that spreadsheets treat as formulas, and quoting that splits or merges fields."""
 
 
+TEXT_FAULTS = ("bom", "crlf", "nul", "table twice", "datetime", "look-alike", "utf16")
+
+
 @st.composite
 def problem_text(draw: Any) -> tuple[str, bytes]:
-    """A seed's text with a text-level fault: a BOM, CRLF lines, NUL bytes, UTF-16, a table
-    given twice, a datetime for a number, look-alike letters."""
+    """A seed's text with one to three text-level faults: a BOM, CRLF lines, NUL bytes, a table
+    given twice, a datetime for a number, look-alike letters, UTF-16 (applied last)."""
     name = draw(st.sampled_from(sorted(SEEDS)))
     text = SEEDS[name]
-    fault = draw(
-        st.sampled_from(["bom", "crlf", "nul", "utf16", "table twice", "datetime", "look-alike"])
-    )
-    if fault == "utf16":
-        return ".toml", text.encode("utf-16")
-    if fault == "bom":
-        return ".toml", b"\xef\xbb\xbf" + text.encode()
-    if fault == "crlf":
-        return ".toml", text.replace("\n", "\r\n").encode()
-    if fault == "nul":
-        at = draw(st.integers(0, len(text)))
-        return ".toml", (text[:at] + "\0" + text[at:]).encode()
-    if fault == "table twice":
-        start = text.find("[network]")
-        block = text[start : text.find("\n[", start + 1)] if start >= 0 else "[network]\n"
-        return ".toml", (text + "\n" + block + "\n").encode()
-    if fault == "datetime":
-        value = draw(st.sampled_from(["1979-05-27T07:32:00Z", "1979-05-27", "07:32:00"]))
-        for key in ("dwell", "horizon", "R", "count", "t0"):
+    faults = draw(st.lists(st.sampled_from(TEXT_FAULTS), min_size=1, max_size=3, unique=True))
+    prefix = ""
+    for fault in sorted(faults, key=TEXT_FAULTS.index):
+        if fault == "bom":
+            prefix = "\ufeff"
+        elif fault == "crlf":
+            text = text.replace("\n", "\r\n")
+        elif fault == "nul":
+            at = draw(st.integers(0, len(text)))
+            text = text[:at] + "\0" + text[at:]
+        elif fault == "table twice":
+            start = text.find("[network]")
+            block = text[start : text.find("\n[", start + 1)] if start >= 0 else "[network]\n"
+            text = text + "\n" + block + "\n"
+        elif fault == "datetime":
+            value = draw(st.sampled_from(["1979-05-27T07:32:00Z", "1979-05-27", "07:32:00"]))
+            key = draw(st.sampled_from(["dwell", "horizon", "R", "count", "t0", "seeds"]))
             text = text.replace(f"{key} = ", f"{key} = {value} #", 1)
-        return ".toml", text.encode()
-    letter = draw(st.sampled_from(sorted(LOOK_ALIKES)))
-    return ".toml", text.replace(letter, LOOK_ALIKES[letter], draw(st.integers(1, 3))).encode()
+        elif fault == "look-alike":
+            letter = draw(st.sampled_from(sorted(LOOK_ALIKES)))
+            at = draw(st.integers(0, len(text)))
+            text = text[:at] + text[at:].replace(letter, LOOK_ALIKES[letter], 1)
+        else:
+            return ".toml", (prefix + text).encode("utf-16")
+    return ".toml", (prefix + text).encode()
 
 
 def _record_arrays() -> dict[str, Any]:

@@ -372,14 +372,20 @@ def test_the_alarm_is_cancelled_when_the_command_ends():
 
 
 def test_a_signal_after_the_commit_is_ignored_and_one_before_cancels_it():
-    """The late-interrupt contract, in process: inside ``committing`` a signal is held back and
-    then ignored; before it, the commit does not happen."""
+    """The late-interrupt contract, in process: during and after ``committing`` a signal is
+    ignored; before it, the commit does not happen.  (Native libraries leave threads behind, so
+    a signal sent to the process may be delivered through any of them: a thread's signal mask
+    would not hold it back, the handler does.)"""
+    import numpy  # noqa: F401  (BLAS threads of its own)
+
     published = []
     with interrupts.handling():
         with interrupts.committing():
-            os.kill(os.getpid(), signal.SIGINT)  # held back until the block ends
+            os.kill(os.getpid(), signal.SIGINT)  # during the commit: ignored
+            time.sleep(0.05)
             published.append("result")
-        time.sleep(0.05)  # delivered now, and ignored
+        os.kill(os.getpid(), signal.SIGTERM)  # after it: ignored too
+        time.sleep(0.05)
         assert interrupts.committed() and interrupts.received() is None
     assert published == ["result"]
     with pytest.raises(KeyboardInterrupt), interrupts.handling():
@@ -395,8 +401,10 @@ def test_a_signal_after_the_commit_is_ignored_and_one_before_cancels_it():
 
 
 def test_an_interrupt_during_start_up_is_one_line(tmp_path):
-    """SIGINT while the command imports its libraries (before the run's own handlers)."""
-    for delay in (0.05, 0.3):
+    """SIGINT while the command imports its libraries (before the run's own handlers; the
+    interpreter's own first tens of milliseconds, before optcoord's code runs, are not
+    covered)."""
+    for delay in (0.4, 0.8):
         proc = subprocess.Popen(
             [EXE, "synth", "gains", str(SEQUENCE), "--out", str(tmp_path / "run")],
             stdout=subprocess.PIPE,
@@ -450,3 +458,18 @@ def test_ctrl_c_to_a_campaigns_process_group_prints_one_line(tmp_path):
     lines = err.strip().splitlines()
     assert proc.returncode == 130, err
     assert len(lines) == 1 and "finished rows are kept" in lines[0], err
+
+
+def test_a_planted_or_damaged_results_part_is_named(tmp_path, capsys):
+    from optcoord.campaign.engine import read_results
+    from optcoord.errors import SpecError
+
+    folder = tmp_path / "results"
+    folder.mkdir()
+    os.mkfifo(folder / "part-1.parquet")
+    with pytest.raises(SpecError, match=r"part-1\.parquet: expected a results part"):
+        read_results(tmp_path)
+    (folder / "part-1.parquet").unlink()
+    (folder / "part-2.parquet").write_bytes(b"PAR1 not really")
+    with pytest.raises(SpecError, match="a results part cannot be read"):
+        read_results(tmp_path)

@@ -80,12 +80,24 @@ def _schema() -> Any:
 
 def read_results(out_dir: str | Path) -> Any:
     """The campaign's results as a pyarrow Table (empty when none)."""
+    import pyarrow as pa
     import pyarrow.dataset as ds
 
     folder = Path(out_dir) / "results"
-    if not folder.is_dir() or not any(folder.glob("part-*.parquet")):
+    if not folder.is_dir():
         return _schema().empty_table()
-    return ds.dataset(folder, format="parquet", schema=_schema()).to_table()
+    parts = sorted(folder.glob("part-*.parquet"))
+    for part in parts:  # a FIFO planted among the parts would block the reader
+        if not part.is_file() or part.is_symlink():
+            raise SpecError(
+                str(part), "", "expected a results part (a regular file) optcoord wrote"
+            )
+    if not parts:
+        return _schema().empty_table()
+    try:
+        return ds.dataset([str(p) for p in parts], format="parquet", schema=_schema()).to_table()
+    except (pa.ArrowException, OSError) as exc:
+        raise SpecError(str(folder), "", f"a results part cannot be read ({exc})") from None
 
 
 def finished_keys(out_dir: str | Path) -> set[str]:
@@ -141,9 +153,10 @@ class _Writer:
             return
         table = pa.Table.from_pylist([{c: r[c] for c in COLUMNS} for r in self.rows], _schema())
         name = f"part-{time.time_ns()}-{uuid.uuid4().hex[:8]}.parquet"
-        tmp = self.folder / f".{name}"
-        pq.write_table(table, tmp)
-        os.replace(tmp, self.folder / name)
+        buffer = pa.BufferOutputStream()
+        pq.write_table(table, buffer)
+        # written whole under a fresh O_EXCL name, then renamed: a part is whole or absent
+        write_files({self.folder / name: buffer.getvalue().to_pybytes()}, result=False)
         self.rows = []
 
 

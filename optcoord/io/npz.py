@@ -29,9 +29,18 @@ from optcoord.errors import SpecError
 
 __all__ = ["read_npz"]
 
-_DAMAGED = (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, NotImplementedError)
+_DAMAGED = (
+    zipfile.BadZipFile,
+    zlib.error,
+    EOFError,
+    OSError,
+    ValueError,
+    NotImplementedError,
+    RuntimeError,
+)
 """What a damaged archive raises while it is read: bad CRC or directory, a corrupt deflate
-stream, a truncated member, an unsupported compression method, an encrypted member."""
+stream, a truncated member, an unsupported compression method, and (``RuntimeError``) a member
+whose flags say it is encrypted."""
 
 
 def read_npz(source: bytes | IO[bytes], name: str, limit: str) -> dict[str, NDArray[Any]]:

@@ -203,7 +203,9 @@ class _Reader(CostReader, LeaderReader):
                 at = f"network.dwell[{i}]" if isinstance(raw, list) else "network.dwell"
                 if not d >= SMALLEST_TIME:
                     raise self.fail(
-                        at, f"dwell times must be at least {SMALLEST_TIME:.3g} seconds, got {d:g}"
+                        at,
+                        f"dwell times must be > 0 seconds (at least {SMALLEST_TIME:.3g}), "
+                        f"got {d:g}",
                     )
                 self.within("horizon", float(d), at, "dwell time (seconds)")
         delay: Any = 0.0
@@ -221,7 +223,7 @@ class _Reader(CostReader, LeaderReader):
                     "".join(f"[{i}]" for i in bad[0]) if isinstance(raw, list) else ""
                 )
                 raise self.fail(
-                    at, f"delays must be 0 or at least {SMALLEST_TIME:.3g} seconds (and not < 0)"
+                    at, f"delays must be >= 0 seconds (0, or at least {SMALLEST_TIME:.3g})"
                 )
         bounds = {
             b: self.number(net[b], f"network.{b}", minimum=SMALLEST_TIME)

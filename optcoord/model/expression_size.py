@@ -18,7 +18,8 @@ by what expanding it costs, computed from its checked syntax tree without expand
 The limits are ``expression_degree`` and ``expression_terms`` (:mod:`optcoord.limits`).
 
 >>> import ast
->>> expanded_size(ast.parse("(x + y + 1)**3", mode="eval").body, {})
+>>> tree = ast.parse("(x + y + 1)**3", mode="eval").body
+>>> expanded_size(tree, {id(tree): 3})  # the power's exponent, as the checker folds it
 (10, 3)
 """
 

@@ -429,10 +429,12 @@ def _dwell_array(dwell: ArrayLike, k: int) -> FloatArray:
         raise DimensionError(
             f"dwell: expected one number or {k} numbers (one per matrix), got shape {d.shape}"
         )
-    if not np.all(np.isfinite(d)) or np.any(d <= 0):
-        bad = int(np.flatnonzero(~np.isfinite(d) | (d <= 0))[0])
+    tiny = np.finfo(np.float64).tiny  # a subnormal time has lost its precision
+    if not np.all(np.isfinite(d)) or np.any(d < tiny):
+        bad = int(np.flatnonzero(~np.isfinite(d) | (d < tiny))[0])
         raise TopologyError(
-            f"dwell[{bad}]: dwell times must be finite and > 0 seconds, got {d[bad]:g}"
+            f"dwell[{bad}]: dwell times must be finite and at least {tiny:.3g} seconds, "
+            f"got {d[bad]:g}"
         )
     return d
 
