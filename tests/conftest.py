@@ -7,15 +7,32 @@ import os
 import numpy as np
 import pytest
 import scipy.linalg as sla
-from hypothesis import settings
+from hypothesis import is_hypothesis_test, settings
 
 from optcoord.model.agents import AgentModel
 from optcoord.optimal.network_ocp import NetworkOCP
 
-# CI runs the same examples every time (reproducible); local runs explore new ones.
+# CI's test run draws the same examples every time (reproducible); local runs explore new ones.
+# OPTCOORD_HYPOTHESIS=random draws new examples whatever the machine: .ci/run's second pass over
+# the property tests, with a seed that changes every day and is printed in the log (docs/testing.md).
 settings.register_profile("ci", derandomize=True, print_blob=True)
-if os.environ.get("CI"):
+settings.register_profile("random", derandomize=False, print_blob=True)
+if os.environ.get("OPTCOORD_HYPOTHESIS") == "random":
+    settings.load_profile("random")
+elif os.environ.get("CI"):
     settings.load_profile("ci")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark ``property`` the hypothesis tests whose examples are drawn (not those that fix
+    their own examples with ``derandomize=True``, such as the input fuzz)."""
+    for item in items:
+        function = getattr(item, "obj", None)
+        if not is_hypothesis_test(function):
+            continue
+        own = getattr(function, "_hypothesis_internal_use_settings", None)
+        if own is None or not own.derandomize or settings.default.derandomize:
+            item.add_marker(pytest.mark.property)
 
 
 @pytest.fixture(scope="session")

@@ -15,7 +15,13 @@ import sys
 from pathlib import Path
 
 import pytest
-from sphinx.util.inventory import InventoryFile
+
+# The site needs the docs extras (`pip install -e '.[docs]'`, which '.[dev]' includes): without
+# them these tests are skipped, with this reason in the report (-rs).
+for _extra in ("sphinx", "numpydoc", "myst_parser", "sphinx_gallery"):
+    pytest.importorskip(_extra, reason=f"the docs tests need {_extra}: pip install -e '.[docs]'")
+
+from sphinx.util.inventory import InventoryFile  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "docs" / "_ext"))
