@@ -1,4 +1,4 @@
-"""Benchmark: the campaign engine on Dask against a plain loop (issue 14).
+"""Benchmark: the campaign engine on Dask against a plain loop.
 
 One campaign of sign-consensus tasks (random ring-plus-chords networks of 6 agents, Theorem 1
 gains, horizon ``--horizon`` s; about 50-150 ms per task here) run three ways:

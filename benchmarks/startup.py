@@ -2,7 +2,7 @@
 
 Named baseline: ``python -c "import numpy, scipy.sparse"`` (the floor of any command that reads
 a network).  Each command is run in a fresh process; the best of ``--repeat`` runs is kept.
-Target (issue 15): within 1.5x of the baseline.
+Target: within 1.5x of the baseline.
 
     python benchmarks/startup.py [--repeat 7]
 """

@@ -3,7 +3,7 @@
 Exceptions are for input that cannot be run: a malformed problem file, an array of the wrong
 shape, a matrix that is not a sensing/communication matrix.  Outcomes of a computation that ran
 (an infeasible gain problem, a policy that is not admissible, a condition that does not hold) are
-statuses on result objects, never exceptions (see DESIGN.md, "Results and verdicts").
+statuses on result objects, never exceptions (docs/architecture.md).
 
 Every class refines the built-in it specialises, so ``except ValueError`` keeps working for
 callers who do not know optcoord's types.

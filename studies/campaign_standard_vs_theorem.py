@@ -1,4 +1,4 @@
-"""Standard gains (11) against Theorem 1 and 2 gains over random switching networks (issue 14).
+"""Standard gains (11) against Theorem 1 and 2 gains over random switching networks.
 
 Two campaigns of random "ring plus chords" sequences (the directed ring spread over the period,
 so every period's union is complete; chords with probability 0.15 in every matrix), single

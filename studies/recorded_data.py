@@ -1,4 +1,4 @@
-"""How much data learning needs: off-policy learning from records (issue 12; Jiang & Jiang,
+"""How much data learning needs: off-policy learning from records (Jiang & Jiang,
 Automatica 2012).
 
 One unstable agent x' = A x + B u (A = [[0, 1], [1, -1]], B = (0, 1)), pinned to a leader at

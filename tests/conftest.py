@@ -14,7 +14,7 @@ from optcoord.optimal.network_ocp import NetworkOCP
 
 # CI's test run draws the same examples every time (reproducible); local runs explore new ones.
 # OPTCOORD_HYPOTHESIS=random draws new examples whatever the machine: .ci/run's second pass over
-# the property tests, with a seed that changes every day and is printed in the log (docs/testing.md).
+# the property tests, with a daily seed printed in the log (docs/testing.md).
 settings.register_profile("ci", derandomize=True, print_blob=True)
 settings.register_profile("random", derandomize=False, print_blob=True)
 if os.environ.get("OPTCOORD_HYPOTHESIS") == "random":

@@ -1,4 +1,4 @@
-"""Campaigns on Dask (issue 14): a small campaign on a 2-worker LocalCluster, a worker killed
+"""Campaigns on Dask: a small campaign on a 2-worker LocalCluster, a worker killed
 mid-run, resuming, a separately started scheduler and worker, bad campaign files, and the
 statistics of the summary against references written here."""
 

@@ -199,7 +199,7 @@ def test_usage_errors_exit_2(argv, capsys):
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
-# --- a run is re-derived, not trusted (issue 10): one test per tamper class -----------------
+# --- a run is re-derived, not trusted: one test per tamper class -----------------
 
 
 @pytest.fixture

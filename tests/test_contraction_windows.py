@@ -1,5 +1,5 @@
 """The window search of the contraction check (18)-(19) against the search it replaced: for
-every start, try every end and re-check the union (issue 11: cubic when no window is complete).
+every start, try every end and re-check the union (cubic when no window is complete).
 """
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Cells limited by a sensing disc (issue 13): moments of V_i ∩ B(p_i, r_s) against an
+"""Cells limited by a sensing disc: moments of V_i ∩ B(p_i, r_s) against an
 independent geometry written here (vertical slices of the polygon and the disc, nested scipy
 quad), closed forms, and the limited-range cost whose gradient the deployment follows."""
 

@@ -115,7 +115,7 @@ def test_the_verdict_names_instant_agent_reason_and_the_worst_place():
     assert delayed.holds and delayed.margin == pytest.approx(0.4 / 0.7 - 0.3, rel=1e-12)
 
 
-# --- survivors of the mutation run of issue 16's session ---------------------------------------
+# --- delays, ties, stray gains and what the verdict reports ---------------------------------
 
 GOOD = [[0.0, 0.5, 0.5], [0.0, 0.0, 0.3], [0.0, 0.0, 0.0]]
 

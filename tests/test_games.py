@@ -1,4 +1,4 @@
-"""Shared-state multi-player games (issue 13; Vamvoudakis & Lewis, Automatica 2011): the
+"""Shared-state multi-player games (Vamvoudakis & Lewis, Automatica 2011): the
 ``[game]`` file, policy iteration on the coupled HJ equations, collocation best responses and
 the epsilon-Nash report, against a closed-form value (converse HJB, checked here with sympy)
 and coupled algebraic Riccati equations solved here (scipy Lyapunov iterations)."""

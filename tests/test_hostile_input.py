@@ -1,4 +1,4 @@
-"""Issue 11's reproducers: input a user can type never crashes, hangs or exhausts the machine.
+"""Reproducers: input a user can type never crashes, hangs or exhausts the machine.
 
 Each case is a problem file (or flag) that once gave a traceback, an unbounded allocation or a
 hang; each must now exit 2 with one line naming the file and the key, before any work.
@@ -207,7 +207,7 @@ def test_a_non_finite_linearisation_is_not_admissible_with_the_agent(tmp_path, c
 
 
 def test_a_large_network_by_edges_never_allocates_n_by_n(tmp_path, capsys):
-    """Issue 11: the edges form requested 74.5 GiB for a dense delay matrix at 10^5 agents.  A
+    """The edges form once requested 74.5 GiB for a dense delay matrix at 10^5 agents.  A
     ring of 30,000 agents (a dense delay matrix: 7.2 GB) now loads and is checked within 256 MiB
     of Python allocations (tracemalloc; benchmarks/large_network.py runs 10^5); policy
     iteration, which is dense by nature, refuses it with the limit that says so."""

@@ -1,5 +1,5 @@
 """SIGINT and SIGTERM stop a run with 130 or 143 and one line, inside IPOPT too, and leave no
-output that looks complete (issue 11, part 4)."""
+output that looks complete."""
 
 import fcntl
 import os

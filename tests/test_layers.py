@@ -1,4 +1,4 @@
-"""The layers import downwards only (DESIGN.md, docs/architecture.md), and verify/ imports
+"""The layers import downwards only (docs/architecture.md), and verify/ imports
 nothing of optcoord, transitively."""
 
 import ast

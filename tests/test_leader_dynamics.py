@@ -1,4 +1,4 @@
-"""Leaders with dynamics x_0' = f_0(x_0) (issue 13): problem files, policy iteration,
+"""Leaders with dynamics x_0' = f_0(x_0): problem files, policy iteration,
 collocation best responses, the optimality references and learning from records, against a
 coupled-Riccati Nash equilibrium of the tracking errors written here (scipy Lyapunov
 iterations) - nothing of optcoord's LQ oracles."""

@@ -1,4 +1,4 @@
-"""Gain synthesis on the links alone (issue 11, part 2): the same gains as the dense API, on any
+"""Gain synthesis on the links alone: the same gains as the dense API, on any
 instance, and a network of 10^5 agents synthesised without an N x N array."""
 
 import tracemalloc

@@ -1,4 +1,4 @@
-"""The LQ game oracles on pinned networks, the graphical game and shared-state games (issue 13),
+"""The LQ game oracles on pinned networks, the graphical game and shared-state games,
 against references written here from the papers' equations: the local-error dynamics of
 Vamvoudakis, Lewis & Hudas (2012), coupled Riccati equations solved by simultaneous Lyapunov
 iterations with scipy (not python-control, not Gauss-Seidel), and direct integration."""

@@ -29,7 +29,7 @@ def test_laplacian_matches_definition_and_annihilates_ones():
     s = (rng.random((7, 7)) < 0.4).astype(int)
     np.fill_diagonal(s, 1)
     lap = Topology(s).laplacian().toarray()
-    expected = np.diag(s.sum(axis=1)) - s  # DESIGN.md convention, written out
+    expected = np.diag(s.sum(axis=1)) - s  # the Laplacian D - S, written out
     assert_allclose(lap, expected, atol=0)
     assert_allclose(lap @ np.ones(7), 0.0, atol=0)
 

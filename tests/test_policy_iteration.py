@@ -261,7 +261,7 @@ def test_probing_noise_biases_the_fit_by_its_square():
     assert 2.5 < errors[1] / errors[0] < 5.5  # O(a^2): doubling a roughly quadruples the bias
 
 
-# --- admissibility on the consensus manifold, decided numerically (issue 10) ---------------
+# --- admissibility on the consensus manifold, decided numerically ---------------
 
 
 def _admissible(ocp, policies):
@@ -325,7 +325,7 @@ def test_listing_agents_or_counting_them_gives_the_same_iteration():
         np.testing.assert_allclose(ta, tb, rtol=1e-12, atol=1e-14)
 
 
-# --- `converged` is earned (issue 10) -------------------------------------------------------
+# --- `converged` is earned -------------------------------------------------------
 
 
 def _quartic_basis():

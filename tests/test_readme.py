@@ -1,4 +1,4 @@
-"""The README's Python blocks run as written (issue 9: snippets define every name they use)."""
+"""The README's Python blocks run as written (snippets define every name they use)."""
 
 import re
 from pathlib import Path

@@ -247,7 +247,7 @@ def test_a_gain_on_the_diagonal_adds_no_slack():
     assert not v.holds and v.counterexample["allowed"] == [1.0, 1.0]
 
 
-# --- survivors of the mutation run of issue 16's session ---------------------------------------
+# --- counting, starts, repeated samples, input errors and the tolerances ----------------------
 
 
 def test_violating_segments_are_counted_over_every_instant_and_block():

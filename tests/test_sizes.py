@@ -1,4 +1,4 @@
-"""STYLE.md and issue 9: modules of at most 500 lines; functions over 60 lines of code (the
+"""Readable sizes: modules of at most 500 lines; functions over 60 lines of code (the
 docstring aside) only with a comment that says why."""
 
 import ast

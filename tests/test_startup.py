@@ -1,4 +1,4 @@
-"""Instant start (issue 15): the commands that need no solver import none.
+"""Instant start: the commands that need no solver import none.
 
 `optcoord --version`, `--help` and `check completeness` on a small file must not import cvxpy,
 casadi, matplotlib or sympy (the heavy libraries are imported by the modules that use them, on

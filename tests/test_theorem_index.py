@@ -1,4 +1,4 @@
-"""docs/theorems.md: every function, test and study it names exists (issue 9)."""
+"""docs/theorems.md: every function, test and study it names exists."""
 
 import ast
 import importlib

@@ -1,4 +1,4 @@
-"""Coverage with a sensing radius r_s (issue 13; Cortés, Martínez & Bullo, "Spatially-
+"""Coverage with a sensing radius r_s (Cortés, Martínez & Bullo, "Spatially-
 distributed coverage optimization and control with limited-range interactions", 2005).
 
 A robot senses only the disc B(p_i, r_s): its cell is ``W_i = V_i ∩ B(p_i, r_s)``, a convex

@@ -1,4 +1,4 @@
-"""Verification campaigns (issue 14): thousands of synthesise-simulate-verify tasks over random
+"""Verification campaigns: thousands of synthesise-simulate-verify tasks over random
 switching networks, run on Dask (:mod:`optcoord.campaign.engine`), with Parquet results and a
 summary.  Campaign files are described in docs/campaigns.md.
 

@@ -1,5 +1,5 @@
 """The optimality-comparison report: ``report.html`` (self-contained), ``report.md`` and
-``report.json`` (docs/report-json.md), written whole or not at all.
+``report.json`` (docs/optimality.md, "report.json"), written whole or not at all.
 
 ``report.json`` holds ``problem``, ``status`` (of policy iteration), ``initial_states``,
 ``iterations`` (one entry per iterate with ``iteration`` and ``agents``: one entry per agent

@@ -1,4 +1,4 @@
-"""Policy iteration and its references for a shared-state game (a ``[game]`` file; issue 13).
+"""Policy iteration and its references for a shared-state game (a ``[game]`` file).
 
 The same machinery as a network's (:mod:`optcoord.jobs.pi`, :mod:`optcoord.jobs.optimality`)
 on a :class:`~optcoord.optimal.game_ocp.GameOCP`: one value basis per player over the whole

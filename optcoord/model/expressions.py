@@ -1,8 +1,9 @@
 """Whitelisting parser for the expression strings of problem files.
 
-Grammar (DESIGN.md, "Problem files"): numbers, names, ``+ - * / **``, unary minus and plus,
-the functions ``sin cos tan exp log sqrt tanh abs sign`` of one argument, parentheses, and -
-where the caller allows it - a neighbour's variable ``x1[j]`` with an integer literal j.
+Grammar (docs/problem-files.md, "Expressions"): numbers, names, ``+ - * / **``, unary minus
+and plus, the functions ``sin cos tan exp log sqrt tanh abs sign`` of one argument,
+parentheses, and - where the caller allows it - a neighbour's variable ``x1[j]`` with an
+integer literal j.
 
 The text is turned into a syntax tree by :func:`ast.parse` (which only parses; nothing is
 compiled to code or run) and every node is checked against the whitelist.  Anything else -

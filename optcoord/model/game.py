@@ -1,4 +1,4 @@
-"""Shared-state nonzero-sum games (Vamvoudakis & Lewis, Automatica 2011; issue 13).
+"""Shared-state nonzero-sum games (Vamvoudakis & Lewis, Automatica 2011).
 
 One state x in R^n and M players, each with its input u_k in R^{m_k}::
 

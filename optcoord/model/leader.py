@@ -1,4 +1,4 @@
-"""A leader with dynamics ``x_0' = f_0(x_0)`` (issue 13; beyond the report's static leader).
+"""A leader with dynamics ``x_0' = f_0(x_0)`` (beyond the report's static leader).
 
 The report's leader is a fixed point or a given trajectory x_0(t).  A :class:`LeaderModel` is
 an autonomous system the agents synchronise to (an oscillator, a ramp): policy iteration,

@@ -1,7 +1,7 @@
 """Sensing/communication topologies and switching sequences (report Section 3.2, (6)).
 
-Conventions (DESIGN.md): ``S[i, j] = 1`` means agent i receives information from agent j, and
-``S[i, i] = 1`` always.  The edge of the information graph points ``j -> i``.  Neighbour sets
+Conventions (docs/problem-files.md): ``S[i, j] = 1`` means agent i receives information from
+agent j, and ``S[i, i] = 1`` always.  The edge of the information graph points ``j -> i``.  Neighbour sets
 ``N_i`` exclude i itself.  The Laplacian is ``L = diag(sum_j S[i, j]) - S`` (the self-loops
 cancel) and the leader pinning matrix is ``B = diag(b_i0)``.
 

@@ -1,4 +1,4 @@
-"""MultiagentProblem: agents + network + costs + leader (DESIGN.md data flow)."""
+"""MultiagentProblem: agents + network + costs + leader, the input of every job."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Best responses by direct collocation (CasADi + IPOPT), the optimality reference of issue 5.
+"""Best responses by direct collocation (CasADi + IPOPT), the optimality reference.
 
 Agent i's optimal control problem with every other agent at its feedback policy *inside the
 dynamics*: minimise ``int_0^T r_i(X, u_i) dt (+ V_tail(X(T)))`` subject to

@@ -1,4 +1,4 @@
-"""The shared-state game as an optimal-control problem per player (issue 13).
+"""The shared-state game as an optimal-control problem per player.
 
 :class:`GameOCP` gives the residuals, policy iteration, collocation best responses and the
 optimality report what :class:`~optcoord.optimal.network_ocp.NetworkOCP` gives them for a

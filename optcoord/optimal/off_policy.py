@@ -1,4 +1,4 @@
-"""Off-policy, model-free multiagent policy iteration from one recorded batch (issue 12).
+"""Off-policy, model-free multiagent policy iteration from one recorded batch.
 
 In the style of Jiang & Jiang (Automatica 2012) and its nonlinear-affine extension (Bian,
 Jiang & Jiang 2014), carried to the multiagent cost (22).  The record was made under any

@@ -1,4 +1,4 @@
-"""Batch Q-policy iteration from logged transitions, without the model (issue 12).
+"""Batch Q-policy iteration from logged transitions, without the model.
 
 For discrete-time agents ``x_i(k+1) = F_i(x_i(k), u_i(k))`` a record's consecutive samples of an
 episode are transitions ``(X_k, U_k, X_{k+1})``.  Agent i's Q-function is quadratic in
