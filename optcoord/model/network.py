@@ -2,8 +2,8 @@
 
 Conventions (docs/problem-files.md): ``S[i, j] = 1`` means agent i receives information from
 agent j, and ``S[i, i] = 1`` always.  The edge of the information graph points ``j -> i``.
-Neighbour sets ``N_i`` exclude i itself.  The Laplacian is ``L = diag(sum_j S[i, j]) - S`` (the self-loops
-cancel) and the leader pinning matrix is ``B = diag(b_i0)``.
+Neighbour sets ``N_i`` exclude i itself.  The Laplacian is ``L = diag(sum_j S[i, j]) - S``
+(the self-loops cancel) and the leader pinning matrix is ``B = diag(b_i0)``.
 
 Matrices are held as ``scipy.sparse.csr_array`` of ``int8`` so that networks of 10^4 agents
 cost memory in their links, not in N^2.  Every public function accepts dense arrays, nested
