@@ -15,9 +15,6 @@ import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
-
-import numpy as np
 
 from optcoord import interrupts, limits, progress
 from optcoord.cli_parser import build_parser
@@ -36,8 +33,6 @@ __all__ = ["EXIT_FAILS", "EXIT_HOLDS", "EXIT_UNUSABLE", "main"]
 EXIT_HOLDS = 0
 EXIT_FAILS = 1
 EXIT_UNUSABLE = 2
-
-_SHOWN_TREE_EDGES = 20
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -138,23 +133,51 @@ def _dispatch(args: argparse.Namespace) -> int:
         claim_output(args.out, force=args.force)
     if args.command == "demo":
         return _demo(args)
-    if args.command == "synth":
-        return _synth_gains(args)
     if args.command == "study":
         return _study(args)
-    if args.command == "pi":
-        return _pi(args)
-    if args.command == "optimality":
-        return _optimality(args)
-    if args.command == "record":
-        return _record(args)
     if args.command == "campaign":
         return _campaign(args)
     if args.command == "draw":
         return _draw(args)
-    if args.condition == "gains":
-        return _check_gains(args)
-    return _check_completeness(args)
+    return _job(args)
+
+
+def _job_name(args: argparse.Namespace) -> str:
+    if args.command == "check":
+        return "check_gains" if args.condition == "gains" else "check_completeness"
+    return "synth_gains" if args.command == "synth" else str(args.command)
+
+
+_OPTIONS = (
+    *("window", "theorem", "objective", "horizon", "method", "basis", "data"),
+    *("quadrature", "interval", "algorithm", "gamma", "run_dir"),
+    *("record", "force", "episodes", "dt", "noise", "seed"),
+)
+"""The flags a job reads as options (each job takes the ones it knows)."""
+
+
+def _job(args: argparse.Namespace) -> int:
+    """A command that is a job (:data:`~optcoord.jobs.registry.JOBS`): prepare, run, write, and
+    print; exit 0 exactly when the outcome holds."""
+    from optcoord.io.problem_file import load_any, load_problem
+    from optcoord.jobs.registry import JOBS
+
+    name = _job_name(args)
+    job = JOBS[name]
+    options = {k: getattr(args, k) for k in _OPTIONS if getattr(args, k, None) is not None}
+    if name == "record":  # the destination, before the file is even read
+        from optcoord.io.records import check_destination
+
+        check_destination(args.record, force=args.force)
+    problem = (load_any if name in ("pi", "optimality", "record") else load_problem)(args.file)
+    outcome = job.run(job.prepare(problem, options), show_progress=True)
+    destination = str(args.record if name == "record" else getattr(args, "out", ""))
+    wrote = job.write(outcome, destination) if job.writes else ""
+    for line in job.lines(outcome, as_json=getattr(args, "json", False)):
+        print(line)
+    if wrote:
+        print(wrote)
+    return EXIT_HOLDS if outcome.holds else EXIT_FAILS
 
 
 def _campaign(args: argparse.Namespace) -> int:
@@ -202,16 +225,6 @@ def _draw(args: argparse.Namespace) -> int:
     return EXIT_HOLDS
 
 
-def _iterations(bar: Any) -> Any:
-    """An ``on_iteration(l, change)`` that moves a progress bar."""
-
-    def moved(iteration: int, change: float) -> None:
-        bar.update(iteration - bar.n)
-        bar.set_postfix_str(f"change {change:.2e}", refresh=False)
-
-    return moved
-
-
 def _unusable(message: str) -> int:
     print(f"optcoord: {message}", file=sys.stderr)
     return EXIT_UNUSABLE
@@ -226,172 +239,6 @@ def _demo(args: argparse.Namespace) -> int:
         "with the report)"
     )
     return EXIT_HOLDS if agrees else EXIT_FAILS
-
-
-def _check_completeness(args: argparse.Namespace) -> int:
-    from optcoord.io.problem_file import load_problem
-    from verify.completeness import check_sequence
-
-    problem = load_problem(args.file)
-    window = args.window if args.window is not None else problem.window
-    if window is not None and not problem.network.periodic and window > len(problem.network):
-        raise SpecError(
-            args.file,
-            "--window",
-            f"a window of {window} is longer than the "
-            f"{len(problem.network)} matrices of a finite sequence",
-        )
-    net = problem.network
-    verdict = check_sequence(net.sparse_matrices(), window=window, periodic=net.periodic)
-    if args.json:
-        print(json.dumps(verdict.to_dict(), indent=2))
-    else:
-        print(_describe(verdict.to_dict()))
-    return EXIT_HOLDS if verdict.holds else EXIT_FAILS
-
-
-def _synth_gains(args: argparse.Namespace) -> int:
-    from optcoord.io.problem_file import load_problem
-    from optcoord.jobs.synth_gains import run_sign_consensus, write_run
-
-    problem = load_problem(args.file)
-    with progress.bar(None, "simulating", unit="s") as bar:
-
-        def simulated(t: float) -> None:
-            bar.update(t - bar.n)
-
-        run = run_sign_consensus(
-            problem,
-            theorem=args.theorem,
-            objective=args.objective,
-            horizon=args.horizon,
-            progress=simulated,
-        )
-    info = write_run(args.out, problem, run)
-    print(f"{run.trajectory.message}; final spread {info['spread_final']}")
-    print(("HOLDS: " if run.gain_conditions.holds else "VIOLATED: ") + run.gain_conditions.message)
-    print(("HOLDS: " if run.lyapunov.holds else "VIOLATED: ") + run.lyapunov.message)
-    print(("HOLDS: " if run.consistency.holds else "VIOLATED: ") + run.consistency.message)
-    if run.filippov is not None:  # why the proof points failed: the proof, or the choice made
-        print(("NOTE: " if run.filippov.holds else "PROOF STEP FAILS: ") + run.filippov.message)
-    if not run.trajectory.success:
-        print(f"STOPPED: {run.trajectory.status}: {run.trajectory.message}")
-    print(f"wrote {args.out}/run.npz, run.json, run.png")
-    return EXIT_HOLDS if run.holds else EXIT_FAILS
-
-
-def _pi(args: argparse.Namespace) -> int:
-    from optcoord.io.problem_file import load_any
-    from optcoord.jobs.pi import run_pi, write_pi
-    from optcoord.model.game import GameProblem
-
-    problem = load_any(args.file)
-    game = isinstance(problem, GameProblem)
-    if args.data is not None:
-        return _pi_from_record(args, problem)
-    with progress.bar(None, "policy iteration", unit="iteration") as bar:
-        result, origin = run_pi(
-            problem, method=args.method, basis=args.basis, on_iteration=_iterations(bar)
-        )
-    write_pi(args.out, result, method=args.method, origin=origin, players=game)
-    print(f"{result.status.upper()}: {result.message}")
-    print(f"initial policy: {origin}")
-    for i, theta in enumerate(result.theta):
-        who = "player" if game else "agent"
-        print(f"  {who} {i}: theta = {np.array2string(theta, precision=6)}")
-    print(f"wrote {args.out}/pi.json")
-    return EXIT_HOLDS if result.success else EXIT_FAILS
-
-
-def _record(args: argparse.Namespace) -> int:
-    from optcoord.io.problem_file import load_any
-    from optcoord.io.records import check_destination, write_record
-    from optcoord.jobs.record import make_record, prepare_record
-
-    check_destination(args.record, force=args.force)  # before any work
-    problem = load_any(args.file)
-    plan = prepare_record(
-        problem,
-        episodes=args.episodes,
-        horizon=args.horizon,
-        dt=args.dt,
-        noise=args.noise,
-        seed=args.seed,
-    )
-    try:
-        record = make_record(problem, plan)
-    except RuntimeError as exc:
-        print(f"NON_FINITE: {exc}; nothing written")
-        return EXIT_FAILS
-    write_record(args.record, record, force=args.force)
-    print(f"recorded {args.episodes} episode(s) of {record.t.size // args.episodes} samples")
-    print(f"policy: {plan.origin}; probing amplitude {args.noise:g}; wrote {args.record}")
-    return EXIT_HOLDS
-
-
-def _pi_from_record(args: argparse.Namespace, problem: Any) -> int:
-    from optcoord.jobs.learn import learn_and_write
-
-    result, origin = learn_and_write(
-        problem,
-        args.data,
-        args.out,
-        basis=args.basis,
-        rule=args.quadrature,
-        per=args.interval,
-        algorithm=args.algorithm,
-        gamma=args.gamma,
-    )
-    print(f"{result.status.upper()}: {result.message}")
-    print(f"learned {args.algorithm} from {args.data}; policy: {origin}")
-    from optcoord.model.game import GameProblem
-
-    who = "player" if isinstance(problem, GameProblem) else "agent"
-    for i, theta in enumerate(result.theta):
-        print(f"  {who} {i}: theta = {np.array2string(theta, precision=6)}")
-    print(f"wrote {args.out}/pi.json")
-    return EXIT_HOLDS if result.success else EXIT_FAILS
-
-
-def _optimality(args: argparse.Namespace) -> int:
-    from optcoord.io.optimality_report import closed_loop, write_report
-    from optcoord.io.problem_file import load_any
-    from optcoord.jobs.optimality import run_optimality
-    from optcoord.jobs.pi import write_pi
-    from optcoord.model.game import GameProblem
-
-    problem = load_any(args.file)
-    learning = progress.bar(None, "policy iteration", unit="iteration")
-    comparing = progress.bar(None, "comparing iterates", unit="iterate")
-
-    def compared(done: int, total: int) -> None:
-        learning.close()
-        comparing.total = total
-        comparing.update(done - comparing.n)
-
-    with learning, comparing:
-        result, comparison, ocp, x0 = run_optimality(
-            problem,
-            method=args.method,
-            basis=args.basis,
-            progress=compared,
-            data=args.data,
-            quadrature=args.quadrature,
-            on_iteration=_iterations(learning),
-        )
-    what = "learning from the record" if args.data else "policy iteration"
-    print(f"{what}: {result.status.upper()}: {result.message}")
-    if comparison is None:
-        game = isinstance(problem, GameProblem)
-        write_pi(args.out, result, method=args.method, origin="", players=game)
-        print(f"no iterates to compare; wrote {args.out}/pi.json")
-        return EXIT_FAILS
-    write_report(args.out, problem.source, result, comparison, closed_loop(ocp, result, x0))
-    for v in (comparison.converged, comparison.monotone, comparison.nash_gap):
-        print(("HOLDS: " if v.holds else "DOES NOT HOLD: ") + f"{v.condition}: {v.message}")
-    print(f"wrote {args.out}/report.html, report.md, report.json")
-    verdicts = comparison.converged.holds and comparison.nash_gap.holds
-    return EXIT_HOLDS if result.success and verdicts else EXIT_FAILS
 
 
 def _study(args: argparse.Namespace) -> int:
@@ -427,62 +274,6 @@ def _one_study(name: str, out: str, *, quick: bool, shown: str) -> int:
         print(f"  {line}")
     print(f"wrote {shown}/summary.json")
     return EXIT_HOLDS if claims_agree(summary) else EXIT_FAILS
-
-
-def _check_gains(args: argparse.Namespace) -> int:
-    from optcoord.io.problem_file import load_problem
-    from optcoord.io.run_directory import read_run
-    from optcoord.jobs.check_gains import check_run
-
-    problem = load_problem(args.file)
-    data = read_run(args.run_dir, problem.n_agents)
-    consistency, gains, lyapunov = check_run(problem, data, theorem=args.theorem)
-    holds = consistency.holds and gains.holds and lyapunov.holds
-    if args.json:
-        print(
-            json.dumps(
-                {
-                    "holds": holds,
-                    "consistency": consistency.to_dict(),
-                    "gain_conditions": gains.to_dict(),
-                    "lyapunov": lyapunov.to_dict(),
-                },
-                indent=2,
-            )
-        )
-    else:
-        for v in (consistency, gains, lyapunov):
-            print(("HOLDS: " if v.holds else "VIOLATED: ") + f"{v.condition}: {v.message}")
-    return EXIT_HOLDS if holds else EXIT_FAILS
-
-
-def _describe(d: dict[str, Any]) -> str:
-    lines = [("HOLDS: " if d["holds"] else "DOES NOT HOLD: ") + d["message"]]
-    if d["witness"]:
-        for w in d["witness"]["windows"][:3]:
-            tree = w["tree"]
-            shown = ", ".join(f"{s}->{r}@S[{k}]" for s, r, k in tree[:_SHOWN_TREE_EDGES])
-            more = (
-                f" (+{len(tree) - _SHOWN_TREE_EDGES} more)" if len(tree) > _SHOWN_TREE_EDGES else ""
-            )
-            lines.append(
-                f"  window from {w['start']}: root block {w['root_block']}; "
-                f"spanning tree {shown or '(single agent)'}{more}"
-            )
-        extra = len(d["witness"]["windows"]) - 3
-        if extra > 0:
-            lines.append(f"  ... and {extra} more windows (use --json for all)")
-    if d["counterexample"]:
-        c = d["counterexample"]
-        lines.append(
-            f"  first failing window: start {c['first_failing_window']['start']}, "
-            f"matrices {c['first_failing_window']['matrices']}"
-        )
-        lines.append(
-            "  groups that receive from nobody outside themselves: "
-            + "; ".join(str(g) for g in c["groups"])
-        )
-    return "\n".join(lines)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -155,3 +155,21 @@ def test_verify_imports_nothing_of_optcoord_transitively():
 def test_the_independence_probe_sees_a_transitive_import():
     # the probe is not vacuous: a module known to pull optcoord in is reported
     assert "optcoord.errors" in loaded_by(["optcoord.model.network"])
+
+
+def test_the_command_line_and_the_campaign_reach_jobs_through_the_registry_only():
+    """One registry (:data:`optcoord.jobs.registry.JOBS`): the command line and the campaign
+    engine import it and no job module, so a job's steps and its ``holds`` are the same for
+    both."""
+    from optcoord.jobs.registry import JOBS
+
+    users = [ROOT / "optcoord" / "cli.py", *sorted((ROOT / "optcoord" / "campaign").glob("*.py"))]
+    for path in users:
+        named = {m for m in imports(path) if m.startswith("optcoord.jobs")}
+        registry = {"optcoord.jobs.registry", "optcoord.jobs.registry.JOBS"}
+        assert named <= registry, (path.name, sorted(named))
+    assert any("optcoord.jobs.registry" in imports(p) for p in users)
+    for name, job in JOBS.items():
+        assert job.name == name
+        for step in ("prepare", "run", "write", "summary", "lines"):
+            assert callable(getattr(job, step)), (name, step)

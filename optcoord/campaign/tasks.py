@@ -37,6 +37,7 @@ import numpy as np
 from optcoord.campaign.generator import draw_problem
 from optcoord.campaign.spec import Campaign, Method
 from optcoord.io.problem_file import problem_from_dict
+from optcoord.jobs.registry import JOBS
 
 __all__ = ["COLUMNS", "run_task", "task_key"]
 
@@ -63,9 +64,6 @@ COLUMNS = (
     "verdicts",
 )
 """The columns of every result row, in order."""
-
-CONSENSUS_TOLERANCE = 1e-6
-"""Reached: the spread is at most this times (1 + the initial spread)."""
 
 
 def task_key(campaign: Campaign, method: Method, seed: int) -> str:
@@ -103,107 +101,15 @@ def run_task(campaign: Campaign, index: int, seed: int) -> dict[str, Any]:
         data, drawn = draw_problem(campaign, seed)
         row.update(drawn)
         problem = problem_from_dict(data, source=f"{campaign.source}#seed={seed}")
-        row.update(_JOBS[method.job](problem, dict(method.settings)))
+        job = JOBS[method.job]
+        facts = job.summary(job.run(job.prepare(problem, dict(method.settings))))
+        if "verdicts" in facts:
+            facts["verdicts"] = json.dumps(facts["verdicts"], default=_plain)
+        row.update(facts)
     except Exception as exc:  # a task reports, never raises: one row per task
         row["status"], row["message"] = "error", f"{type(exc).__name__}: {exc}"[:2000]
     row["seconds"] = time.perf_counter() - start
     return row
-
-
-def _synth_gains(problem: Any, settings: dict[str, Any]) -> dict[str, Any]:
-    from optcoord.jobs.synth_gains import run_sign_consensus
-
-    run = run_sign_consensus(
-        problem,
-        theorem=settings.get("theorem"),
-        objective=settings.get("objective"),
-        horizon=settings.get("horizon"),
-    )
-    traj = run.trajectory
-    spread = np.asarray(traj.spread, dtype=np.float64).max(axis=1)  # the worst coordinate
-    tol = CONSENSUS_TOLERANCE * (1.0 + float(spread[0]))
-    within = np.flatnonzero(spread <= tol)
-    margin = run.gain_conditions.margin  # the checker's, so that margin and hypotheses agree
-    verdicts = {
-        "gain_conditions": run.gain_conditions.to_dict(),
-        "lyapunov": run.lyapunov.to_dict(),
-        "consistency": run.consistency.to_dict(),
-        **({} if run.filippov is None else {"filippov": run.filippov.to_dict()}),
-    }
-    return {
-        "status": traj.status,
-        "holds": bool(run.holds),
-        "trusted": bool(traj.success and run.consistency.holds),
-        "hypotheses": bool(run.gain_conditions.holds),
-        "reached": bool(spread[-1] <= tol),
-        "proof_points": bool(run.lyapunov.holds),
-        "proof_genuine_failure": bool(run.filippov is not None and not run.filippov.holds),
-        "margin": float(margin) if margin is not None else math.nan,
-        "spread_final": float(spread[-1]),
-        "spread_half": float(spread[min(np.searchsorted(traj.t, traj.t[-1] / 2), spread.size - 1)]),
-        "t_converged": float(traj.t[within[0]]) if within.size else math.nan,
-        "message": traj.message,
-        "verdicts": json.dumps(verdicts, default=_plain),
-    }
-
-
-def _check_completeness(problem: Any, settings: dict[str, Any]) -> dict[str, Any]:
-    from verify.completeness import check_sequence
-
-    net = problem.network
-    window = settings.get("window", len(net))
-    verdict = check_sequence(net.sparse_matrices(), window=window, periodic=net.periodic)
-    return {
-        "status": "holds" if verdict.holds else "fails",
-        "holds": bool(verdict.holds),
-        "message": verdict.message,
-        "verdicts": json.dumps({"completeness": verdict.to_dict()}, default=_plain),
-    }
-
-
-def _pi(problem: Any, settings: dict[str, Any]) -> dict[str, Any]:
-    from optcoord.jobs.pi import run_pi
-
-    result, _ = run_pi(
-        problem, method=settings.get("method", "model"), basis=settings.get("basis", "quadratic")
-    )
-    return {
-        "status": result.status,
-        "holds": bool(result.success),
-        "message": result.message,
-        "verdicts": json.dumps({"pi": {"status": result.status, "message": result.message}}),
-    }
-
-
-def _optimality(problem: Any, settings: dict[str, Any]) -> dict[str, Any]:
-    from optcoord.jobs.optimality import run_optimality
-
-    result, comparison, _, _ = run_optimality(
-        problem, method=settings.get("method", "model"), basis=settings.get("basis", "quadratic")
-    )
-    if comparison is None:
-        return {"status": result.status, "holds": False, "message": result.message}
-    verdicts = {
-        "converged": comparison.converged.to_dict(),
-        "nash_gap": comparison.nash_gap.to_dict(),
-    }
-    last = comparison.iteration(max(r.iteration for r in comparison.rows))
-    gap = max((abs(r.gap) / (1.0 + r.best_response) for r in last), default=math.nan)
-    return {
-        "status": result.status,
-        "holds": bool(comparison.converged.holds and comparison.nash_gap.holds),
-        "margin": float(gap),
-        "message": comparison.nash_gap.message,
-        "verdicts": json.dumps(verdicts, default=_plain),
-    }
-
-
-_JOBS = {
-    "synth_gains": _synth_gains,
-    "check_completeness": _check_completeness,
-    "pi": _pi,
-    "optimality": _optimality,
-}
 
 
 def _plain(value: Any) -> Any:

@@ -1,5 +1,7 @@
 """One module per command: read the inputs, run the layers below, call :mod:`verify`, write the
-outputs.  ``synth_gains`` (``optcoord synth gains``), ``check_gains``, ``pi``, ``optimality``.
+outputs.  Each command's job follows one contract (:mod:`optcoord.jobs.contract`: prepare, run,
+write, summary) and is found by name in :data:`~optcoord.jobs.registry.JOBS`:
+``check_completeness``, ``synth_gains``, ``check_gains``, ``pi``, ``optimality``, ``record``.
 The demo and ``optcoord study`` run the studies and live in :mod:`studies`.
 
 May import every layer below and :mod:`verify`; never :mod:`studies` or :mod:`optcoord.cli`.
@@ -8,6 +10,8 @@ May import every layer below and :mod:`verify`; never :mod:`studies` or :mod:`op
 from optcoord._exports import lazy_exports
 
 _TABLE = {
+    "JOBS": "registry",
+    "Outcome": "contract",
     "check_run": "check_gains",
     "run_optimality": "optimality",
     "run_pi": "pi",

@@ -10,13 +10,18 @@ The gains and the states are only trusted once the first verdict holds.
 
 from __future__ import annotations
 
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from optcoord.consensus.bounds import THEOREMS
 from optcoord.errors import SpecError
-from optcoord.io.run_directory import RunData
+from optcoord.io.run_directory import RunData, read_run
+from optcoord.jobs.contract import Outcome
 from optcoord.jobs.synth_gains import (
     choose_theorem,
     instant_matrices,
@@ -26,7 +31,7 @@ from optcoord.jobs.synth_gains import (
 from optcoord.model.problem import MultiagentProblem
 from verify.verdict import Verdict
 
-__all__ = ["check_run", "run_theorem"]
+__all__ = ["CheckGainsJob", "CheckGainsPlan", "check_run", "run_theorem"]
 
 
 def run_theorem(problem: MultiagentProblem, data: RunData, theorem: int | None) -> int:
@@ -69,3 +74,61 @@ def check_run(
         theorem=chosen,
     )
     return consistency, gains, lyapunov
+
+
+@dataclass(frozen=True)
+class CheckGainsPlan:
+    """A problem, the run directory read and validated against it, and the theorem asked."""
+
+    problem: MultiagentProblem
+    data: RunData
+    theorem: int | None
+
+
+class CheckGainsJob:
+    """``check gains``: options ``run_dir`` (read and validated in ``prepare``) and
+    ``theorem``; ``holds`` when all three verdicts hold; nothing is written."""
+
+    name = "check_gains"
+    writes = False
+
+    def prepare(self, problem: MultiagentProblem, options: Mapping[str, Any]) -> CheckGainsPlan:
+        data = read_run(options["run_dir"], problem.n_agents)
+        return CheckGainsPlan(problem, data, options.get("theorem"))
+
+    def run(self, plan: CheckGainsPlan, *, show_progress: bool = False) -> Outcome:
+        consistency, gains, lyapunov = check_run(plan.problem, plan.data, theorem=plan.theorem)
+        holds = bool(consistency.holds and gains.holds and lyapunov.holds)
+        verdicts = {"consistency": consistency, "gain_conditions": gains, "lyapunov": lyapunov}
+        failing = [v.message for v in verdicts.values() if not v.holds]
+        return Outcome(
+            self.name,
+            "holds" if holds else "fails",
+            True,
+            failing[0] if failing else consistency.message,
+            holds,
+            verdicts,
+            None,
+        )
+
+    def write(self, outcome: Outcome, directory: str | Path) -> str:
+        raise TypeError("check gains writes nothing")
+
+    def summary(self, outcome: Outcome) -> dict[str, Any]:
+        return {
+            "status": outcome.status,
+            "holds": outcome.holds,
+            "message": outcome.message,
+            "verdicts": {k: v.to_dict() for k, v in outcome.verdicts.items()},
+        }
+
+    def lines(self, outcome: Outcome, *, as_json: bool = False) -> list[str]:
+        if as_json:
+            document = {"holds": outcome.holds} | {
+                k: v.to_dict() for k, v in outcome.verdicts.items()
+            }
+            return [json.dumps(document, indent=2)]
+        return [
+            ("HOLDS: " if v.holds else "VIOLATED: ") + f"{v.condition}: {v.message}"
+            for v in outcome.verdicts.values()
+        ]

@@ -36,7 +36,14 @@ from optcoord.optimal.off_policy import (
 from optcoord.optimal.q_from_record import QRecordResult, q_iteration_from_record
 from optcoord.optimal.record_evaluation import OnPolicyResult, evaluate_on_policy
 
-__all__ = ["learn_and_write", "learn_from_record", "learning_summary", "write_learning"]
+__all__ = [
+    "learn",
+    "learn_and_write",
+    "learn_from_record",
+    "learning_settings",
+    "learning_summary",
+    "write_learning",
+]
 
 
 def learn_from_record(
@@ -160,6 +167,52 @@ def write_learning(out_dir: str | Path, summary: dict[str, Any]) -> None:
         write_json(stage / "pi.json", summary)
 
 
+def learning_settings(
+    problem: MultiagentProblem | GameProblem, *, rule: str, per: int, algorithm: str
+) -> OffPolicySettings:
+    """The learning settings of ``pi --data``, checked before any work."""
+    try:
+        settings = OffPolicySettings(samples_per_interval=per, quadrature=rule)
+    except ValueError as exc:
+        raise SpecError("command line", "--interval", str(exc)) from exc
+    if isinstance(problem, GameProblem) and algorithm != "off-policy":
+        raise SpecError("command line", "--algorithm", "a game learns off-policy only")
+    return settings
+
+
+def learn(
+    problem: MultiagentProblem | GameProblem,
+    record_path: str,
+    *,
+    basis: str,
+    settings: OffPolicySettings,
+    algorithm: str = "off-policy",
+    gamma: float = 0.98,
+) -> tuple[OffPolicyResult | OnPolicyResult | QRecordResult, str, dict[str, Any]]:
+    """``optcoord pi FILE --data REC [--algorithm]``: the result, where its initial policy came
+    from, and the pi.json document."""
+    if isinstance(problem, GameProblem):
+        learned, origin = learn_game_from_record(
+            problem, record_path, basis=basis, settings=settings
+        )
+        summary = learning_summary(learned, record=record_path, origin=origin, settings=settings)
+        return learned, origin, as_players(summary)
+    if algorithm == "q-learning":
+        q_result, origin = q_learn_record(problem, record_path, gamma=gamma)
+        return q_result, origin, q_summary(q_result, record=record_path, origin=origin, gamma=gamma)
+    if algorithm == "on-policy":
+        result, origin, bases = evaluate_record(
+            problem, record_path, basis=basis, settings=settings
+        )
+        summary = evaluation_summary(
+            result, bases, record=record_path, origin=origin, settings=settings
+        )
+        return result, origin, summary
+    learned, origin = learn_from_record(problem, record_path, basis=basis, settings=settings)
+    summary = learning_summary(learned, record=record_path, origin=origin, settings=settings)
+    return learned, origin, summary
+
+
 def learn_and_write(
     problem: MultiagentProblem | GameProblem,
     record_path: str,
@@ -171,39 +224,13 @@ def learn_and_write(
     algorithm: str = "off-policy",
     gamma: float = 0.98,
 ) -> tuple[OffPolicyResult | OnPolicyResult | QRecordResult, str]:
-    """``optcoord pi FILE --data REC [--algorithm]``: learn, then write pi.json; the settings
-    checked first."""
-    try:
-        settings = OffPolicySettings(samples_per_interval=per, quadrature=rule)
-    except ValueError as exc:
-        raise SpecError("command line", "--interval", str(exc)) from exc
-    if isinstance(problem, GameProblem):
-        if algorithm != "off-policy":
-            raise SpecError("command line", "--algorithm", "a game learns off-policy only")
-        learned, origin = learn_game_from_record(
-            problem, record_path, basis=basis, settings=settings
-        )
-        summary = learning_summary(learned, record=record_path, origin=origin, settings=settings)
-        write_learning(out_dir, as_players(summary))
-        return learned, origin
-    if algorithm == "q-learning":
-        q_result, origin = q_learn_record(problem, record_path, gamma=gamma)
-        write_learning(out_dir, q_summary(q_result, record=record_path, origin=origin, gamma=gamma))
-        return q_result, origin
-    if algorithm == "on-policy":
-        result, origin, bases = evaluate_record(
-            problem, record_path, basis=basis, settings=settings
-        )
-        write_learning(
-            out_dir,
-            evaluation_summary(result, bases, record=record_path, origin=origin, settings=settings),
-        )
-        return result, origin
-    learned, origin = learn_from_record(problem, record_path, basis=basis, settings=settings)
-    write_learning(
-        out_dir, learning_summary(learned, record=record_path, origin=origin, settings=settings)
+    """:func:`learn`, then pi.json written; the settings checked first."""
+    settings = learning_settings(problem, rule=rule, per=per, algorithm=algorithm)
+    result, origin, summary = learn(
+        problem, record_path, basis=basis, settings=settings, algorithm=algorithm, gamma=gamma
     )
-    return learned, origin
+    write_learning(out_dir, summary)
+    return result, origin
 
 
 def evaluate_record(

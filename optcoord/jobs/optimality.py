@@ -9,16 +9,19 @@ with its own code.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from optcoord.errors import SpecError
+from optcoord.jobs.contract import Outcome, following
 from optcoord.jobs.game import linear_game, run_game_pi
 from optcoord.jobs.learn import learn_from_record
-from optcoord.jobs.pi import run_pi
+from optcoord.jobs.pi import iteration_bar, run_pi
 from optcoord.model.game import GameProblem
 from optcoord.model.problem import MultiagentProblem
 from optcoord.optimal.bases import Basis
@@ -33,7 +36,7 @@ from optcoord.optimal.references import basis_data, problem_data, reference_rows
 from verify.optimality import OptimalityComparison
 from verify.optimality import compare_iterates as verify_iterates
 
-__all__ = ["compare_iterates", "run_optimality"]
+__all__ = ["OptimalityJob", "compare_iterates", "run_optimality"]
 
 
 def compare_iterates(
@@ -164,3 +167,104 @@ def _compared(
     if not iterates:
         return None
     return compare_iterates(ocp, result.bases, iterates, [x0], lq=lq, progress=progress)
+
+
+class OptimalityJob:
+    """``optimality``: policy iteration (or learning from ``data``), every iterate compared with
+    the references, and the closed loop of the last policy for the report; options
+    ``method``, ``basis``, ``data``, ``quadrature``.  ``holds`` when the run succeeded, the
+    iterates converged and the last one is an epsilon-Nash equilibrium."""
+
+    name = "optimality"
+    writes = True
+
+    def prepare(
+        self, problem: MultiagentProblem | GameProblem, options: Mapping[str, Any]
+    ) -> tuple[MultiagentProblem | GameProblem, Mapping[str, Any]]:
+        return problem, options
+
+    def run(
+        self,
+        plan: tuple[MultiagentProblem | GameProblem, Mapping[str, Any]],
+        *,
+        show_progress: bool = False,
+    ) -> Outcome:
+        from optcoord.io.optimality_report import closed_loop
+
+        problem, o = plan
+        with (
+            following(show_progress, "policy iteration", "iteration") as learning,
+            following(show_progress, "comparing iterates", "iterate") as comparing,
+        ):
+
+            def compared(done: int, total: int) -> None:
+                learning.close()
+                comparing.total = total
+                comparing.update(done - comparing.n)
+
+            result, comparison, ocp, x0 = run_optimality(
+                problem,
+                method=o.get("method", "model"),
+                basis=o.get("basis", "quadratic"),
+                progress=compared if show_progress else None,
+                data=o.get("data"),
+                quadrature=o.get("quadrature", "trapezoid"),
+                on_iteration=None if learning is None else iteration_bar(learning),
+            )
+        facts: dict[str, Any] = {
+            "problem": problem,
+            "method": o.get("method", "model"),
+            "what": "learning from the record" if o.get("data") else "policy iteration",
+        }
+        if comparison is None:
+            return Outcome(
+                self.name, result.status, False, result.message, False, {}, result, facts
+            )
+        facts |= {"comparison": comparison, "loop": closed_loop(ocp, result, x0)}
+        verdicts = {
+            "converged": comparison.converged,
+            "monotone": comparison.monotone,
+            "nash_gap": comparison.nash_gap,
+        }
+        holds = bool(result.success and comparison.converged.holds and comparison.nash_gap.holds)
+        return Outcome(
+            self.name, result.status, result.success, result.message, holds, verdicts, result, facts
+        )
+
+    def write(self, outcome: Outcome, directory: str | Path) -> str:
+        from optcoord.io.optimality_report import write_report
+        from optcoord.jobs.pi import write_pi
+
+        f = outcome.facts
+        if "comparison" not in f:
+            game = isinstance(f["problem"], GameProblem)
+            write_pi(directory, outcome.result, method=f["method"], origin="", players=game)
+            return f"no iterates to compare; wrote {directory}/pi.json"
+        write_report(directory, f["problem"].source, outcome.result, f["comparison"], f["loop"])
+        return f"wrote {directory}/report.html, report.md, report.json"
+
+    def summary(self, outcome: Outcome) -> dict[str, Any]:
+        if "comparison" not in outcome.facts:
+            return {"status": outcome.status, "holds": False, "message": outcome.message}
+        comparison = outcome.facts["comparison"]
+        last = comparison.iteration(max(r.iteration for r in comparison.rows))
+        gap = max((abs(r.gap) / (1.0 + r.best_response) for r in last), default=math.nan)
+        return {
+            "status": outcome.status,
+            "holds": outcome.holds,
+            "margin": float(gap),
+            "message": comparison.nash_gap.message,
+            "verdicts": {
+                "converged": comparison.converged.to_dict(),
+                "nash_gap": comparison.nash_gap.to_dict(),
+            },
+        }
+
+    def lines(self, outcome: Outcome, *, as_json: bool = False) -> list[str]:
+        f = outcome.facts
+        out = [f"{f['what']}: {outcome.status.upper()}: {outcome.message}"]
+        for v in outcome.verdicts.values():
+            out.append(
+                ("HOLDS: " if v.holds else "DOES NOT HOLD: ") + f"{v.condition}: {v.message}"
+            )
+        return out

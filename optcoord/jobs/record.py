@@ -16,14 +16,17 @@ state (``x`` of shape (T, 1, n)), and every player's inputs side by side (``u`` 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from optcoord import limits
 from optcoord.errors import SpecError
+from optcoord.jobs.contract import Outcome
 from optcoord.jobs.game import game_policies
 from optcoord.jobs.pi import initial_policies
 from optcoord.model.game import GameProblem
@@ -32,7 +35,7 @@ from optcoord.model.records import Record, from_arrays
 from optcoord.optimal.game_ocp import GameOCP
 from optcoord.optimal.network_ocp import NetworkOCP
 
-__all__ = ["RecordPlan", "make_record", "prepare_record"]
+__all__ = ["RecordJob", "RecordPlan", "make_record", "prepare_record"]
 
 SINUSOIDS = 10
 """Sinusoids per input in the probing noise."""
@@ -177,3 +180,65 @@ def _record_arrays(
     elif ocp.pinning.any():
         out["x0"] = np.broadcast_to(ocp.leader, (t.size, n)).copy()
     return out
+
+
+class RecordJob:
+    """``record``: options ``episodes``, ``horizon``, ``dt``, ``noise``, ``seed`` and the
+    destination ``record`` (with ``force``), checked in ``prepare`` before any work; ``holds``
+    unless the simulation left the finite numbers."""
+
+    name = "record"
+    writes = True
+
+    def prepare(
+        self, problem: MultiagentProblem | GameProblem, options: Mapping[str, Any]
+    ) -> tuple[MultiagentProblem | GameProblem, RecordPlan, Mapping[str, Any]]:
+        from optcoord.io.records import check_destination
+
+        check_destination(options["record"], force=options.get("force", False))
+        plan = prepare_record(
+            problem,
+            episodes=options["episodes"],
+            horizon=options["horizon"],
+            dt=options["dt"],
+            noise=options["noise"],
+            seed=options["seed"],
+        )
+        return problem, plan, options
+
+    def run(
+        self,
+        plan: tuple[MultiagentProblem | GameProblem, RecordPlan, Mapping[str, Any]],
+        *,
+        show_progress: bool = False,
+    ) -> Outcome:
+        problem, prepared, options = plan
+        facts = {"plan": prepared, "options": options}
+        try:
+            record = make_record(problem, prepared)
+        except RuntimeError as exc:
+            return Outcome(self.name, "non_finite", False, str(exc), False, {}, None, facts)
+        return Outcome(self.name, "recorded", True, "", True, {}, record, facts)
+
+    def write(self, outcome: Outcome, directory: str | Path) -> str:
+        from optcoord.io.records import write_record
+
+        options = outcome.facts["options"]
+        if outcome.result is None:
+            return ""
+        write_record(directory, outcome.result, force=options.get("force", False))
+        return ""
+
+    def summary(self, outcome: Outcome) -> dict[str, Any]:
+        return {"status": outcome.status, "holds": outcome.holds, "message": outcome.message}
+
+    def lines(self, outcome: Outcome, *, as_json: bool = False) -> list[str]:
+        options, plan = outcome.facts["options"], outcome.facts["plan"]
+        if outcome.result is None:
+            return [f"NON_FINITE: {outcome.message}; nothing written"]
+        episodes = options["episodes"]
+        return [
+            f"recorded {episodes} episode(s) of {outcome.result.t.size // episodes} samples",
+            f"policy: {plan.origin}; probing amplitude {options['noise']:g}; "
+            f"wrote {options['record']}",
+        ]

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,6 +26,7 @@ from optcoord.consensus.trajectory import Trajectory
 from optcoord.errors import SpecError
 from optcoord.io.figures import figure_png
 from optcoord.io.staged_output import staged_directory, write_json
+from optcoord.jobs.contract import Outcome, following
 from optcoord.model.network import SwitchingSequence
 from optcoord.model.problem import MultiagentProblem
 from verify.filippov import check_tied_extremes
@@ -35,18 +36,24 @@ from verify.run_consistency import check_run_consistency
 from verify.verdict import Verdict
 
 __all__ = [
+    "CONSENSUS_TOLERANCE",
     "SignConsensusPlan",
     "SignConsensusRun",
+    "SynthGainsJob",
     "choose_theorem",
     "default_horizon",
     "instant_matrices",
     "prepare_sign_consensus",
     "run_consistency",
+    "run_plan",
     "run_sign_consensus",
     "sparse_gains",
     "verify_trajectory",
     "write_run",
 ]
+
+CONSENSUS_TOLERANCE = 1e-6
+"""Consensus is reached when the spread is at most this times (1 + the initial spread)."""
 
 
 @dataclass(frozen=True)
@@ -194,6 +201,16 @@ def run_sign_consensus(
 ) -> SignConsensusRun:
     """Synthesise gains at every switching instant, simulate exactly, and check the result."""
     plan = prepare_sign_consensus(problem, theorem=theorem, objective=objective, horizon=horizon)
+    return run_plan(problem, plan, progress=progress)
+
+
+def run_plan(
+    problem: MultiagentProblem,
+    plan: SignConsensusPlan,
+    *,
+    progress: Callable[[float], None] | None = None,
+) -> SignConsensusRun:
+    """The run of a prepared plan (:func:`prepare_sign_consensus`)."""
     traj = simulate_event_driven(
         problem.network, plan.x0, plan.synthesizer, horizon=plan.horizon, progress=progress
     )
@@ -360,3 +377,88 @@ def plot_run(traj: Trajectory, *, title: str = "") -> Figure:
         axes[0].set_title(title, fontsize=10)
     fig.tight_layout()
     return fig
+
+
+class SynthGainsJob:
+    """``synth gains`` (:mod:`optcoord.jobs.contract`): options ``theorem``, ``objective``,
+    ``horizon``; ``holds`` is :attr:`SignConsensusRun.holds`."""
+
+    name = "synth_gains"
+    writes = True
+
+    def prepare(
+        self, problem: MultiagentProblem, options: Mapping[str, Any]
+    ) -> tuple[MultiagentProblem, SignConsensusPlan]:
+        plan = prepare_sign_consensus(
+            problem,
+            theorem=options.get("theorem"),
+            objective=options.get("objective"),
+            horizon=options.get("horizon"),
+        )
+        return problem, plan
+
+    def run(
+        self, plan: tuple[MultiagentProblem, SignConsensusPlan], *, show_progress: bool = False
+    ) -> Outcome:
+        problem, prepared = plan
+        with following(show_progress, "simulating", "s") as bar:
+            moved = None if bar is None else (lambda t: bar.update(t - bar.n))
+            run = run_plan(problem, prepared, progress=moved)
+        traj = run.trajectory
+        verdicts = {
+            "gain_conditions": run.gain_conditions,
+            "lyapunov": run.lyapunov,
+            "consistency": run.consistency,
+            **({} if run.filippov is None else {"filippov": run.filippov}),
+        }
+        return Outcome(
+            self.name,
+            traj.status,
+            traj.success,
+            traj.message,
+            run.holds,
+            verdicts,
+            run,
+            {"problem": problem},
+        )
+
+    def write(self, outcome: Outcome, directory: str | Path) -> str:
+        write_run(directory, outcome.facts["problem"], outcome.result)
+        return f"wrote {directory}/run.npz, run.json, run.png"
+
+    def summary(self, outcome: Outcome) -> dict[str, Any]:
+        """The campaign row's columns: the four kinds of answer apart (docs/campaigns.md)."""
+        run = outcome.result
+        traj = run.trajectory
+        spread = np.asarray(traj.spread, dtype=np.float64).max(axis=1)  # the worst coordinate
+        tol = CONSENSUS_TOLERANCE * (1.0 + float(spread[0]))
+        within = np.flatnonzero(spread <= tol)
+        margin = run.gain_conditions.margin  # the checker's: margin and hypotheses agree
+        half = min(int(np.searchsorted(traj.t, traj.t[-1] / 2)), spread.size - 1)
+        return {
+            "status": traj.status,
+            "holds": outcome.holds,
+            "trusted": bool(traj.success and run.consistency.holds),
+            "hypotheses": bool(run.gain_conditions.holds),
+            "reached": bool(spread[-1] <= tol),
+            "proof_points": bool(run.lyapunov.holds),
+            "proof_genuine_failure": bool(run.filippov is not None and not run.filippov.holds),
+            "margin": float(margin) if margin is not None else math.nan,
+            "spread_final": float(spread[-1]),
+            "spread_half": float(spread[half]),
+            "t_converged": float(traj.t[within[0]]) if within.size else math.nan,
+            "message": traj.message,
+            "verdicts": {k: v.to_dict() for k, v in outcome.verdicts.items()},
+        }
+
+    def lines(self, outcome: Outcome, *, as_json: bool = False) -> list[str]:
+        run = outcome.result
+        out = [f"{run.trajectory.message}; final spread {np.asarray(run.trajectory.spread[-1])}"]
+        for v in (run.gain_conditions, run.lyapunov, run.consistency):
+            out.append(("HOLDS: " if v.holds else "VIOLATED: ") + v.message)
+        if run.filippov is not None:  # why the proof points failed: the proof, or the choice made
+            note = "NOTE: " if run.filippov.holds else "PROOF STEP FAILS: "
+            out.append(note + run.filippov.message)
+        if not run.trajectory.success:
+            out.append(f"STOPPED: {run.trajectory.status}: {run.trajectory.message}")
+        return out

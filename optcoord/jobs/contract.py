@@ -1,0 +1,94 @@
+"""The job contract: every command and campaign task runs a job in four steps.
+
+A job (one per command, :data:`~optcoord.jobs.registry.JOBS` by name) is an object with
+
+``prepare(problem, options) -> plan``
+    validation only, no work: every key, flag and limit is checked, so that a bad input fails
+    before anything runs;
+``run(plan, *, show_progress=False) -> Outcome``
+    the work: the results, every named verdict, and the one ``holds`` that the command's exit
+    status and the campaign's row both read;
+``write(outcome, directory) -> str``
+    the job's files, whole or not at all, and the line that says what was written (jobs that
+    write nothing have ``writes = False``);
+``summary(outcome) -> dict``
+    the plain facts of the outcome: the columns of a campaign row (``status``, ``holds``,
+    ``message``, ``verdicts`` and the job's own);
+
+and ``lines(outcome, *, as_json=False)``, what the command prints.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+from verify.verdict import Verdict
+
+__all__ = ["Job", "Outcome", "following"]
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a job's ``run`` returns.
+
+    Attributes
+    ----------
+    job : str
+        The job's name (a key of :data:`~optcoord.jobs.registry.JOBS`).
+    status, success, message
+        The run's own status: ``success`` is False when it stopped early (a solver's failure,
+        an event limit, a non-admissible initial policy), with ``message`` saying why.
+    holds : bool
+        Everything the job checks holds: the command exits 0 exactly then, and the campaign
+        row's ``holds`` is this value.
+    verdicts : mapping of str to Verdict
+        Every verdict of the run, by name.
+    result : object
+        The job's own results (a trajectory run, a policy-iteration result, ...).
+    facts : mapping
+        Job-specific values its ``write`` and ``summary`` need (e.g. the optimality report's
+        closed loop).
+    """
+
+    job: str
+    status: str
+    success: bool
+    message: str
+    holds: bool
+    verdicts: Mapping[str, Verdict]
+    result: Any
+    facts: Mapping[str, Any] = field(default_factory=dict)
+
+
+class Job(Protocol):
+    """The four steps of the module docstring."""
+
+    name: str
+    writes: bool
+
+    def prepare(self, problem: Any, options: Mapping[str, Any]) -> Any: ...
+
+    def run(self, plan: Any, *, show_progress: bool = False) -> Outcome: ...
+
+    def write(self, outcome: Outcome, directory: str | Path) -> str: ...
+
+    def summary(self, outcome: Outcome) -> dict[str, Any]: ...
+
+    def lines(self, outcome: Outcome, *, as_json: bool = False) -> list[str]: ...
+
+
+@contextmanager
+def following(show: bool, description: str, unit: str) -> Iterator[Any]:
+    """A progress bar (:mod:`optcoord.progress`) when ``show``, else None: a job draws one for
+    the command line, never inside a campaign task."""
+    if not show:
+        yield None
+        return
+    from optcoord import progress
+
+    with progress.bar(None, description, unit=unit) as bar:
+        yield bar
