@@ -32,12 +32,11 @@ import math
 import time
 from typing import Any
 
-import numpy as np
-
 from optcoord.campaign.generator import draw_problem
 from optcoord.campaign.spec import Campaign, Method
 from optcoord.io.problem_file import problem_from_dict
 from optcoord.jobs.registry import JOBS
+from verify.verdict import to_jsonable
 
 __all__ = ["COLUMNS", "run_task", "task_key"]
 
@@ -104,18 +103,9 @@ def run_task(campaign: Campaign, index: int, seed: int) -> dict[str, Any]:
         job = JOBS[method.job]
         facts = job.summary(job.run(job.prepare(problem, dict(method.settings))))
         if "verdicts" in facts:
-            facts["verdicts"] = json.dumps(facts["verdicts"], default=_plain)
+            facts["verdicts"] = json.dumps(to_jsonable(facts["verdicts"]), allow_nan=False)
         row.update(facts)
     except Exception as exc:  # a task reports, never raises: one row per task
         row["status"], row["message"] = "error", f"{type(exc).__name__}: {exc}"[:2000]
     row["seconds"] = time.perf_counter() - start
     return row
-
-
-def _plain(value: Any) -> Any:
-    """JSON for numpy values inside verdicts."""
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return str(value)

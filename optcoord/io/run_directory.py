@@ -1,4 +1,5 @@
-"""The run directory of ``optcoord synth gains``: a documented contract (docs/run-directory.md).
+"""The run directory of ``optcoord synth gains``: a documented contract (docs/run-directory.md),
+written (:func:`write_run_files`) and read (:func:`read_run`) here, with its names defined once.
 
 ``run.npz`` holds at least
 
@@ -17,19 +18,37 @@ as ``Verdict.to_dict()``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from optcoord.errors import SpecError
 from optcoord.io.documents import open_regular, read_json
 from optcoord.io.npz import read_npz
+from optcoord.io.staged_output import write_json
 
-__all__ = ["OPTIONAL_ARRAYS", "REQUIRED_ARRAYS", "SPARSE_GAINS", "RunData", "read_run"]
+__all__ = [
+    "ARRAYS_FILE",
+    "INFO_FILE",
+    "OPTIONAL_ARRAYS",
+    "REQUIRED_ARRAYS",
+    "SPARSE_GAINS",
+    "RunData",
+    "read_run",
+    "sparse_gains",
+    "write_run_files",
+]
+
+ARRAYS_FILE = "run.npz"
+"""The arrays of a run directory."""
+
+INFO_FILE = "run.json"
+"""The run's facts and verdicts."""
 
 REQUIRED_ARRAYS = ("t", "x", "switch_times")
 """Always needed; the gains are ``alpha`` or ``alpha_links`` + ``alpha_values``."""
@@ -50,7 +69,7 @@ class RunData:
     switch_times: NDArray[np.float64]
     alpha: tuple[sp.csr_array, ...]
     info: dict[str, Any]
-    info_path: str = "run.json"
+    info_path: str = INFO_FILE
 
 
 def read_run(directory: str | Path, n_agents: int) -> RunData:
@@ -67,7 +86,7 @@ def read_run(directory: str | Path, n_agents: int) -> RunData:
     SpecError
         Naming the file and the array that is missing or malformed.
     """
-    path = Path(directory) / "run.npz"
+    path = Path(directory) / ARRAYS_FILE
     name = str(path)
     arrays = _load(path, name)
     unknown = sorted(set(arrays) - {*REQUIRED_ARRAYS, *OPTIONAL_ARRAYS})
@@ -103,7 +122,7 @@ def read_run(directory: str | Path, n_agents: int) -> RunData:
     if tk.ndim != 1 or tk.size == 0 or np.any(np.diff(tk) <= 0) or tk[0] < 0:
         raise SpecError(name, "switch_times", "expected increasing times >= 0, shape (K,), K >= 1")
     alpha = _gains(arrays, name, tk.size, n_agents)
-    meta = Path(directory) / "run.json"
+    meta = Path(directory) / INFO_FILE
     info = _info(meta) if meta.exists() else {}
     return RunData(t=t, x=x, switch_times=tk, alpha=alpha, info=info, info_path=str(meta))
 
@@ -172,3 +191,38 @@ def _info(meta: Path) -> dict[str, Any]:
     if not isinstance(info, dict):
         raise SpecError(str(meta), "", "expected a JSON object")
     return info
+
+
+def sparse_gains(alpha: Sequence[Any]) -> dict[str, NDArray[Any]]:
+    """The gains of K instants in the sparse form (module docstring): ``alpha_links`` (E, 3)
+    int64 rows ``(k, l, j)`` and ``alpha_values`` (E,)."""
+    parts = [sp.coo_array(a) for a in alpha]
+    links = np.concatenate(
+        [np.zeros((0, 3), dtype=np.int64)]
+        + [
+            np.column_stack([np.full(c.nnz, k), c.row, c.col]).astype(np.int64)
+            for k, c in enumerate(parts)
+        ]
+    )
+    values = np.concatenate([np.zeros(0)] + [np.asarray(c.data, dtype=np.float64) for c in parts])
+    links_key, values_key = SPARSE_GAINS
+    return {links_key: links, values_key: values}
+
+
+def write_run_files(
+    directory: Path,
+    *,
+    t: ArrayLike,
+    x: ArrayLike,
+    switch_times: ArrayLike,
+    matrix_index: ArrayLike,
+    alpha: Sequence[Any],
+    info: dict[str, Any],
+) -> None:
+    """Write ``run.npz`` and ``run.json`` into ``directory`` (a staged directory: the caller
+    commits it whole), in the form :func:`read_run` reads."""
+    values = (t, x, switch_times)
+    arrays: dict[str, Any] = dict(zip(REQUIRED_ARRAYS, values, strict=True))
+    arrays |= {"matrix_index": np.asarray(matrix_index), **sparse_gains(alpha)}
+    np.savez_compressed(directory / ARRAYS_FILE, **arrays)
+    write_json(directory / INFO_FILE, info)

@@ -25,7 +25,8 @@ from optcoord.consensus.simulation import simulate_event_driven
 from optcoord.consensus.trajectory import Trajectory
 from optcoord.errors import SpecError
 from optcoord.io.figures import figure_png
-from optcoord.io.staged_output import staged_directory, write_json
+from optcoord.io.run_directory import write_run_files
+from optcoord.io.staged_output import staged_directory
 from optcoord.jobs.contract import Outcome, following
 from optcoord.model.network import SwitchingSequence
 from optcoord.model.problem import MultiagentProblem
@@ -47,7 +48,6 @@ __all__ = [
     "run_consistency",
     "run_plan",
     "run_sign_consensus",
-    "sparse_gains",
     "verify_trajectory",
     "write_run",
 ]
@@ -289,21 +289,6 @@ def instant_matrices(problem: MultiagentProblem, index: np.ndarray) -> list[sp.c
     return [mats[int(i)] for i in index]
 
 
-def sparse_gains(alpha: Sequence[Any]) -> dict[str, NDArray[Any]]:
-    """The gains of K instants in the run directory's sparse form (docs/run-directory.md):
-    ``alpha_links`` (E, 3) int64 rows ``(k, l, j)`` and ``alpha_values`` (E,)."""
-    parts = [sp.coo_array(a) for a in alpha]
-    links = np.concatenate(
-        [np.zeros((0, 3), dtype=np.int64)]
-        + [
-            np.column_stack([np.full(c.nnz, k), c.row, c.col]).astype(np.int64)
-            for k, c in enumerate(parts)
-        ]
-    )
-    values = np.concatenate([np.zeros(0)] + [np.asarray(c.data, dtype=np.float64) for c in parts])
-    return {"alpha_links": links, "alpha_values": values}
-
-
 def write_run(
     out_dir: str | Path, problem: MultiagentProblem, run: SignConsensusRun
 ) -> dict[str, Any]:
@@ -328,16 +313,16 @@ def write_run(
         "filippov": None if run.filippov is None else run.filippov.to_dict(),
         "holds": run.holds,
     }
-    arrays: dict[str, Any] = {
-        "t": traj.t,
-        "x": traj.x,
-        "switch_times": traj.switch_times,
-        "matrix_index": traj.matrix_index,
-        **sparse_gains(traj.alpha),
-    }
     with staged_directory(out_dir) as stage:
-        np.savez_compressed(stage / "run.npz", **arrays)
-        write_json(stage / "run.json", info)
+        write_run_files(
+            stage,
+            t=traj.t,
+            x=traj.x,
+            switch_times=traj.switch_times,
+            matrix_index=traj.matrix_index,
+            alpha=traj.alpha,
+            info=info,
+        )
         title = (
             "standard gains (11), which ignore the theorem"
             if run.objective == "standard"
