@@ -21,7 +21,7 @@ from optcoord.errors import SpecError
 from optcoord.io.records import read_record
 from optcoord.io.staged_output import staged_directory, write_json
 from optcoord.jobs.game import learn_game_from_record
-from optcoord.jobs.pi import as_players, initial_policies, value_bases
+from optcoord.jobs.pi import agent_entry, as_players, initial_policies, value_bases
 from optcoord.model.game import GameProblem
 from optcoord.model.problem import MultiagentProblem
 from optcoord.model.records import Record
@@ -146,12 +146,8 @@ def learning_summary(
         "samples_per_interval": settings.samples_per_interval,
         "iterations": result.iterations,
         "agents": [
-            {
-                "agent": b.agent,
-                "basis_name": b.name,
-                "variables": [list(v) for v in b.variables],
-                "basis": b.strings(),
-                "theta": result.theta[i].tolist(),
+            agent_entry(b, result.theta[i])
+            | {
                 "policy_features": [sympy.sstr(e) for e in result.features[i]],
                 "policy_weights": result.policy_weights[i].tolist(),
             }
@@ -263,14 +259,8 @@ def evaluation_summary(
         "samples_per_interval": settings.samples_per_interval,
         "iterations": 1,
         "agents": [
-            {
-                "agent": b.agent,
-                "basis_name": b.name,
-                "variables": [list(v) for v in b.variables],
-                "basis": b.strings(),
-                "theta": result.theta[i].tolist(),
-                "improved_policy": [sympy.sstr(e) for e in result.improved[i]],
-            }
+            agent_entry(b, result.theta[i])
+            | {"improved_policy": [sympy.sstr(e) for e in result.improved[i]]}
             for i, b in enumerate(bases)
         ],
         "history": [{"iteration": 1, "agents": list(result.diagnostics)}],

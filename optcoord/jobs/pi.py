@@ -37,6 +37,7 @@ from optcoord.optimal.policy_iteration import (
 __all__ = [
     "PIJob",
     "PIPlan",
+    "agent_entry",
     "as_players",
     "initial_policies",
     "pi_summary",
@@ -147,6 +148,19 @@ def as_players(summary: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def agent_entry(basis: Basis, theta: Any) -> dict[str, Any]:
+    """One agent's block of ``pi.json`` (docs/pi-json.md): its basis (variables as
+    ``[name, agent_index, state_index]``, functions as sympy-parsable strings) and its weights
+    (None when it has none); the learning jobs add their own keys to it."""
+    return {
+        "agent": basis.agent,
+        "basis_name": basis.name,
+        "variables": [list(v) for v in basis.variables],
+        "basis": basis.strings(),
+        "theta": None if theta is None else np.asarray(theta).tolist(),
+    }
+
+
 def _summary(result: PIResult, *, method: str, origin: str) -> dict[str, Any]:
     return {
         "status": result.status,
@@ -157,13 +171,7 @@ def _summary(result: PIResult, *, method: str, origin: str) -> dict[str, Any]:
         "iterations": result.iterations,
         "monotone": result.monotone,
         "agents": [
-            {
-                "agent": b.agent,
-                "basis_name": b.name,
-                "variables": [list(v) for v in b.variables],
-                "basis": b.strings(),
-                "theta": (result.theta[i].tolist() if i < len(result.theta) else None),
-            }
+            agent_entry(b, result.theta[i] if i < len(result.theta) else None)
             for i, b in enumerate(result.bases)
         ],
         "history": [
