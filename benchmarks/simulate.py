@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import time
+import tomllib
 from collections.abc import Callable
 
 import numpy as np
@@ -30,13 +31,11 @@ from optcoord.consensus import simulation
 from optcoord.consensus.gains import GainSettings, GainSynthesizer
 from optcoord.consensus.simulation import simulate_event_driven, simulate_fixed_step
 from optcoord.consensus.trajectory import Trajectory
+from optcoord.io.examples import example_path
 from optcoord.model.network import SwitchingSequence
 
-S5 = [
-    [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
-    [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
-    [[1, 0, 0], [0, 1, 0], [0, 1, 1]],
-]
+S5 = tomllib.loads(example_path("report_sequence_5.toml").read_text())["network"]["matrices"]
+"""The report's sequence (5), from the shipped example."""
 
 
 def best_of(repeats: int, run: Callable[[], Trajectory]) -> tuple[float, Trajectory]:

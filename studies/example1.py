@@ -17,16 +17,17 @@ import numpy as np
 
 from optcoord.consensus.gains import GainSettings, GainSynthesizer
 from optcoord.consensus.simulation import simulate_event_driven
+from optcoord.io.examples import example_path
+from optcoord.io.problem_file import load_problem
 from optcoord.jobs.synth_gains import verify_trajectory
 from optcoord.model.network import SwitchingSequence
 from studies._common import Claim, consensus_time, save_study, spread_figure
 
-SEQUENCE_5 = [
-    [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
-    [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
-    [[1, 0, 0], [0, 1, 0], [0, 1, 1]],
-]
-X0 = (0.01, -0.01, 0.1)
+_EXAMPLE = load_problem(example_path("report_sequence_5.toml"))  # the shipped problem file
+SEQUENCE_5 = [m.toarray().astype(int).tolist() for m in _EXAMPLE.network.sparse_matrices()]
+"""The report's sequence (5), as the shipped example gives it."""
+X0 = tuple(float(v) for v in np.ravel(np.asarray(_EXAMPLE.initial)))
+"""The example's initial states, (0.01, -0.01, 0.1)."""
 
 
 def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:

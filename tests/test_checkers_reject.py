@@ -11,15 +11,12 @@ import pkgutil
 
 import numpy as np
 import pytest
+from problems import SEQUENCE_5
 
 import verify
 from verify.verdict import Verdict
 
-S5 = [
-    [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
-    [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
-    [[1, 0, 0], [0, 1, 0], [0, 1, 1]],
-]
+S5 = SEQUENCE_5
 
 
 def _check_sequence():

@@ -4,6 +4,7 @@ import scipy.sparse as sp
 from conftest import has_spanning_tree, reach_closure
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from problems import SEQUENCE_5, SEQUENCE_7
 
 from optcoord.model.network import SwitchingSequence
 from verify import completeness
@@ -19,18 +20,9 @@ from verify.completeness import (
 from verify.inputs import InvalidInput
 
 # report (7)
-S7 = [
-    [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
-    [[1, 1, 0], [0, 1, 0], [0, 0, 1]],
-    [[1, 0, 0], [0, 1, 0], [1, 0, 1]],
-    [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
-]
+S7 = SEQUENCE_7
 # discontinuous-control paper (5), Example 1
-S5 = [
-    [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
-    [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
-    [[1, 0, 0], [0, 1, 0], [0, 1, 1]],
-]
+S5 = SEQUENCE_5
 
 
 def test_report_sequence_7_is_complete_with_the_reports_block_structure():
@@ -247,11 +239,7 @@ def test_module_names_its_condition():
 def test_a_periodic_window_far_beyond_the_period_is_one_union():
     """A window of 10**18 on a 3-matrix period is answered as the window of 3, at once (issue
     11: the list of members was built first)."""
-    ring = [
-        [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
-        [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
-        [[1, 0, 0], [0, 1, 0], [0, 1, 1]],
-    ]
+    ring = SEQUENCE_5
     huge = check_sequence(ring, window=10**18, periodic=True)
     three = check_sequence(ring, window=3, periodic=True)
     assert huge.holds and three.holds

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
+from problems import SEQUENCE_5
 
 from optcoord.consensus.contacts import Contact, contact_velocities
 from optcoord.consensus.gains import GainResult, GainSettings, GainSynthesizer
@@ -10,11 +11,7 @@ from optcoord.model.network import SwitchingSequence
 from verify.completeness import check_sequence
 from verify.lyapunov import check_extremes_monotone, check_sign_consensus_lyapunov
 
-S5 = [
-    [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
-    [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
-    [[1, 0, 0], [0, 1, 0], [0, 1, 1]],
-]
+S5 = SEQUENCE_5
 EXAMPLE_1 = SwitchingSequence(S5, 0.1, periodic=True)
 X0 = [0.01, -0.01, 0.1]
 

@@ -3,6 +3,7 @@ that each closed vocabulary of statuses has a scenario for every member and noth
 
 import numpy as np
 import pytest
+from problems import SEQUENCE_5
 
 from optcoord.apps.adaptive import ADAPTIVE_STATUSES
 from optcoord.apps.coverage import DEPLOY_STATUSES
@@ -14,11 +15,7 @@ from optcoord.optimal.lq_oracles import LQ_STATUSES
 from optcoord.optimal.policy_iteration import PI_STATUSES
 from optcoord.optimal.qlearning import Q_STATUSES
 
-RING3 = [
-    [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
-    [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
-    [[1, 0, 0], [0, 1, 0], [0, 1, 1]],
-]
+RING3 = SEQUENCE_5
 X0 = [0.01, -0.01, 0.1]
 SQUARE = [[0, 0], [4, 0], [4, 4], [0, 4]]
 

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from problems import SEQUENCE_5
 
 from verify.lyapunov import check_contraction
 from verify.verdict import Verdict
@@ -60,11 +61,7 @@ def test_example_1_standard_gains_fail_contraction_robustly():
     from optcoord.consensus.simulation import simulate_event_driven
     from optcoord.model.network import SwitchingSequence
 
-    s5 = [
-        [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
-        [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
-        [[1, 0, 0], [0, 1, 0], [0, 1, 1]],
-    ]
+    s5 = SEQUENCE_5
     seq = SwitchingSequence(s5, 0.1, periodic=True)
     synth = GainSynthesizer(seq, settings=GainSettings(objective="standard"))
     traj = simulate_event_driven(seq, [0.01, -0.01, 0.1], synth, horizon=3.0)
