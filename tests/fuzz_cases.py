@@ -138,19 +138,29 @@ def structural(draw: Any) -> tuple[str, Any]:
 def bytewise(draw: Any) -> tuple[str, bytes]:
     """A seed's bytes with one to four byte-level mutations; ``(name, bytes)``."""
     name = draw(st.sampled_from(sorted(SEEDS)))
-    raw = bytearray(SEEDS[name].encode())
-    for _ in range(draw(st.integers(1, 4))):
-        at = draw(st.integers(0, max(len(raw) - 1, 0)))
-        action = draw(st.sampled_from(["flip", "insert", "delete", "duplicate"]))
-        if action == "flip" and raw:
-            raw[at] ^= 1 << draw(st.integers(0, 7))
+    return name, mutate_bytes(
+        draw, SEEDS[name].encode(), ("flip", "insert", "delete", "duplicate"), 4
+    )
+
+
+def mutate_bytes(draw: Any, raw: bytes, actions: tuple[str, ...], most: int) -> bytes:
+    """``raw`` with one to ``most`` byte-level mutations drawn from ``actions`` (a flip of an
+    empty string becomes the last action: ``duplicate`` or ``truncate``)."""
+    out = bytearray(raw)
+    for _ in range(draw(st.integers(1, most))):
+        at = draw(st.integers(0, max(len(out) - 1, 0)))
+        action = draw(st.sampled_from(actions))
+        if action == "flip" and out:
+            out[at] ^= 1 << draw(st.integers(0, 7))
         elif action == "insert":
-            raw[at:at] = draw(st.binary(min_size=1, max_size=8))
+            out[at:at] = draw(st.binary(min_size=1, max_size=8))
         elif action == "delete":
-            del raw[at : at + draw(st.integers(1, 16))]
+            del out[at : at + draw(st.integers(1, 16))]
+        elif actions[-1] == "duplicate":
+            out[at:at] = out[at : at + draw(st.integers(1, 64))] * draw(st.integers(1, 20))
         else:
-            raw[at:at] = raw[at : at + draw(st.integers(1, 64))] * draw(st.integers(1, 20))
-    return name, bytes(raw)
+            del out[at:]
+    return bytes(out)
 
 
 def to_text(data: Any) -> tuple[str, bytes]:

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from fuzz_cases import AWKWARD, FUZZ_LIMITS, SEEDS, run_case
+from fuzz_cases import AWKWARD, FUZZ_LIMITS, SEEDS, mutate_bytes, run_case
 from hypothesis import strategies as st
 
 from optcoord.campaign.engine import _bind
@@ -113,19 +113,7 @@ def _npz_bytes(arrays: dict[str, Any]) -> bytes:
 
 
 def _mutate_bytes(draw: Any, raw: bytes) -> bytes:
-    out = bytearray(raw)
-    for _ in range(draw(st.integers(1, 3))):
-        at = draw(st.integers(0, max(len(out) - 1, 0)))
-        action = draw(st.sampled_from(["flip", "insert", "delete", "truncate"]))
-        if action == "flip" and out:
-            out[at] ^= 1 << draw(st.integers(0, 7))
-        elif action == "insert":
-            out[at:at] = draw(st.binary(min_size=1, max_size=8))
-        elif action == "delete":
-            del out[at : at + draw(st.integers(1, 16))]
-        else:
-            del out[at:]
-    return bytes(out)
+    return mutate_bytes(draw, raw, ("flip", "insert", "delete", "truncate"), 3)
 
 
 @st.composite

@@ -7,9 +7,11 @@ text-level faults, damaged records, run directories and campaign files
 derandomized profile) and a bounded budget; the long run is ``benchmarks/fuzz_inputs.py``.
 """
 
+import pytest
 from fuzz_cases import SEEDS, bytewise, run_case, structural, to_text
 from fuzz_files import FILE_KINDS, run_file_case
 from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 BUDGET = settings(
     max_examples=3500,  # a fixed, derandomized set; the long run covers 100,000
@@ -43,25 +45,9 @@ def test_bytewise_mutations_load_or_are_refused_cleanly(case):
 FILE_BUDGET = settings(BUDGET, max_examples=400)
 
 
+@pytest.mark.parametrize("kind", sorted(FILE_KINDS))
 @FILE_BUDGET
-@given(FILE_KINDS["problem text"])
-def test_text_faults_of_problem_files_are_refused_or_read_cleanly(case):
-    run_file_case("problem text", case)
-
-
-@FILE_BUDGET
-@given(FILE_KINDS["record"])
-def test_damaged_records_are_refused_or_read_cleanly(case):
-    run_file_case("record", case)
-
-
-@FILE_BUDGET
-@given(FILE_KINDS["run directory"])
-def test_damaged_run_directories_are_refused_or_read_cleanly(case):
-    run_file_case("run directory", case)
-
-
-@FILE_BUDGET
-@given(FILE_KINDS["campaign"])
-def test_damaged_campaign_files_are_refused_or_read_cleanly(case):
-    run_file_case("campaign", case)
+@given(data=st.data())
+def test_damaged_files_of_each_kind_are_refused_or_read_cleanly(kind, data):
+    """Problem text with text-level faults, records, run directories and campaign files."""
+    run_file_case(kind, data.draw(FILE_KINDS[kind]))

@@ -24,6 +24,7 @@ import json
 import os
 import stat
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -52,14 +53,9 @@ def read_document(path: str | Path) -> Any:
     text = decode_text(read_bytes(path), name)
     if suffix == ".json":
         return parse_json(text, name)
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(name, "", f"not valid TOML: {exc}") from exc
-    except (RecursionError, MemoryError) as exc:
-        raise SpecError(name, "", "nested too deeply to read") from exc
-    except ValueError as exc:  # e.g. an integer literal beyond Python's 4300-digit limit
-        raise SpecError(name, "", f"cannot read a value ({exc})") from exc
+    return _parsed(
+        tomllib.loads, text, name, tomllib.TOMLDecodeError, lambda e: f"not valid TOML: {e}"
+    )
 
 
 def read_json(path: str | Path, limit: str = "file_bytes") -> Any:
@@ -106,12 +102,31 @@ def parse_json(text: str, name: str) -> Any:
     SpecError
         Naming the file and the line, or the repeated key.
     """
-    try:
+
+    def loads(text: str) -> Any:
         return json.loads(text, object_pairs_hook=_unique_keys)
+
+    def describe(exc: Any) -> str:
+        return f"not valid JSON: {exc.msg} (line {exc.lineno})"
+
+    return _parsed(loads, text, name, json.JSONDecodeError, describe)
+
+
+def _parsed(
+    loads: Callable[[str], Any],
+    text: str,
+    name: str,
+    fault: type[Exception],
+    describe: Callable[[Any], str],
+) -> Any:
+    """``loads(text)``, every failure a SpecError naming the file (``fault``: the format's own
+    syntax error, told by ``describe``)."""
+    try:
+        return loads(text)
     except _DuplicateKey as exc:
         raise SpecError(name, str(exc), "the key appears twice in one object") from None
-    except json.JSONDecodeError as exc:
-        raise SpecError(name, "", f"not valid JSON: {exc.msg} (line {exc.lineno})") from exc
+    except fault as exc:
+        raise SpecError(name, "", describe(exc)) from exc
     except (RecursionError, MemoryError) as exc:
         raise SpecError(name, "", "nested too deeply to read") from exc
     except ValueError as exc:  # e.g. an integer literal beyond Python's 4300-digit limit

@@ -11,11 +11,10 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from optcoord.errors import SpecError
-from optcoord.jobs.contract import Outcome
+from optcoord.jobs.contract import Outcome, VerdictOnlyJob
 from optcoord.model.problem import MultiagentProblem
 
 __all__ = ["CompletenessJob", "CompletenessPlan"]
@@ -31,11 +30,10 @@ class CompletenessPlan:
     window: int | None
 
 
-class CompletenessJob:
+class CompletenessJob(VerdictOnlyJob):
     """``check completeness``: nothing is written; ``holds`` is the verdict's."""
 
     name = "check_completeness"
-    writes = False
 
     def prepare(self, problem: MultiagentProblem, options: Mapping[str, Any]) -> CompletenessPlan:
         """The window (an option, else the file's), refused when longer than a finite list."""
@@ -64,17 +62,6 @@ class CompletenessJob:
             verdicts={"completeness": verdict},
             result=verdict,
         )
-
-    def write(self, outcome: Outcome, directory: str | Path) -> str:
-        raise TypeError("check completeness writes nothing")
-
-    def summary(self, outcome: Outcome) -> dict[str, Any]:
-        return {
-            "status": outcome.status,
-            "holds": outcome.holds,
-            "message": outcome.message,
-            "verdicts": {k: v.to_dict() for k, v in outcome.verdicts.items()},
-        }
 
     def lines(self, outcome: Outcome, *, as_json: bool = False) -> list[str]:
         d = outcome.result.to_dict()

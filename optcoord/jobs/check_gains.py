@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,7 +20,7 @@ import numpy as np
 from optcoord.consensus.bounds import THEOREMS
 from optcoord.errors import SpecError
 from optcoord.io.run_directory import RunData, read_run
-from optcoord.jobs.contract import Outcome
+from optcoord.jobs.contract import Outcome, VerdictOnlyJob
 from optcoord.jobs.synth_gains import (
     choose_theorem,
     instant_matrices,
@@ -85,12 +84,11 @@ class CheckGainsPlan:
     theorem: int | None
 
 
-class CheckGainsJob:
+class CheckGainsJob(VerdictOnlyJob):
     """``check gains``: options ``run_dir`` (read and validated in ``prepare``) and
     ``theorem``; ``holds`` when all three verdicts hold; nothing is written."""
 
     name = "check_gains"
-    writes = False
 
     def prepare(self, problem: MultiagentProblem, options: Mapping[str, Any]) -> CheckGainsPlan:
         data = read_run(options["run_dir"], problem.n_agents)
@@ -110,17 +108,6 @@ class CheckGainsJob:
             verdicts,
             None,
         )
-
-    def write(self, outcome: Outcome, directory: str | Path) -> str:
-        raise TypeError("check gains writes nothing")
-
-    def summary(self, outcome: Outcome) -> dict[str, Any]:
-        return {
-            "status": outcome.status,
-            "holds": outcome.holds,
-            "message": outcome.message,
-            "verdicts": {k: v.to_dict() for k, v in outcome.verdicts.items()},
-        }
 
     def lines(self, outcome: Outcome, *, as_json: bool = False) -> list[str]:
         if as_json:

@@ -28,7 +28,7 @@ from typing import Any, Protocol
 
 from verify.verdict import Verdict
 
-__all__ = ["Job", "Outcome", "following"]
+__all__ = ["Job", "Outcome", "VerdictOnlyJob", "following"]
 
 
 @dataclass(frozen=True)
@@ -92,3 +92,21 @@ def following(show: bool, description: str, unit: str) -> Iterator[Any]:
 
     with progress.bar(None, description, unit=unit) as bar:
         yield bar
+
+
+class VerdictOnlyJob:
+    """The steps of a job that writes nothing and whose row is its verdicts: ``write`` refuses,
+    ``summary`` gives ``status``, ``holds``, ``message`` and every verdict."""
+
+    writes = False
+
+    def write(self, outcome: Outcome, directory: str | Path) -> str:
+        raise TypeError(f"{outcome.job} writes nothing")
+
+    def summary(self, outcome: Outcome) -> dict[str, Any]:
+        return {
+            "status": outcome.status,
+            "holds": outcome.holds,
+            "message": outcome.message,
+            "verdicts": {k: v.to_dict() for k, v in outcome.verdicts.items()},
+        }

@@ -38,7 +38,6 @@ from optcoord.optimal.record_evaluation import OnPolicyResult, evaluate_on_polic
 
 __all__ = [
     "learn",
-    "learn_and_write",
     "learn_from_record",
     "learning_settings",
     "learning_summary",
@@ -207,26 +206,6 @@ def learn(
     learned, origin = learn_from_record(problem, record_path, basis=basis, settings=settings)
     summary = learning_summary(learned, record=record_path, origin=origin, settings=settings)
     return learned, origin, summary
-
-
-def learn_and_write(
-    problem: MultiagentProblem | GameProblem,
-    record_path: str,
-    out_dir: str | Path,
-    *,
-    basis: str,
-    rule: str,
-    per: int,
-    algorithm: str = "off-policy",
-    gamma: float = 0.98,
-) -> tuple[OffPolicyResult | OnPolicyResult | QRecordResult, str]:
-    """:func:`learn`, then pi.json written; the settings checked first."""
-    settings = learning_settings(problem, rule=rule, per=per, algorithm=algorithm)
-    result, origin, summary = learn(
-        problem, record_path, basis=basis, settings=settings, algorithm=algorithm, gamma=gamma
-    )
-    write_learning(out_dir, summary)
-    return result, origin
 
 
 def evaluate_record(
