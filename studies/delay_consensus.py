@@ -16,10 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from optcoord.consensus.gains import GainSettings, GainSynthesizer
-from optcoord.consensus.simulation import simulate_event_driven
-from optcoord.jobs.synth_gains import verify_trajectory
-from optcoord.model.network import SwitchingSequence
+from optcoord.io.problem_file import problem_from_dict
+from optcoord.jobs.registry import JOBS
 from studies._common import Claim, save_study, spread_figure
 from studies.example1 import SEQUENCE_5, X0
 from verify.completeness import check_sequence
@@ -40,6 +38,21 @@ def _random_network(seed: int) -> tuple[list[np.ndarray], np.ndarray, np.ndarray
     return mats, tau, rng.normal(size=5)
 
 
+def _problem(matrices: Any, tau: Any, x0: Any) -> dict[str, Any]:
+    """The problem file (as tables) of one case: the network, its delays, the agents."""
+    delay = tau.tolist() if isinstance(tau, np.ndarray) else float(tau)
+    initial = [[float(v)] for v in np.ravel(x0)]
+    return {
+        "network": {
+            "matrices": [np.asarray(m).astype(int).tolist() for m in matrices],
+            "dwell": 0.1,
+            "periodic": True,
+            "delay": delay,
+        },
+        "agents": [{"preset": "single_integrator", "count": len(initial), "initial": initial}],
+    }
+
+
 def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     """Run every case; write one figure per network and summary.json."""
     horizon = 15.0 if quick else 30.0
@@ -51,26 +64,25 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     }
     summary: dict[str, Any] = {"horizon": horizon, "cases": {}}
     figures = {}
+    job = JOBS["synth_gains"]  # each network as a problem file, through its job
     for name, (matrices, tau, x0) in networks.items():
-        seq = SwitchingSequence(matrices, 0.1, periodic=True, delay=tau)
+        problem = problem_from_dict(_problem(matrices, tau, x0), source=name)
         runs = {}
         for label, objective in (
             ("standard gains (11)", "standard"),
             ("Theorem 2 gains", "balanced"),
         ):
-            synth = GainSynthesizer(seq, theorem=2, settings=GainSettings(objective=objective))
-            traj = simulate_event_driven(seq, x0, synth, horizon=horizon)
-            used = [np.asarray(matrices[i]) for i in traj.matrix_index]
-            gains, lyap = verify_trajectory(
-                seq, traj.t, traj.x, traj.switch_times, used, traj.alpha, theorem=2
-            )
+            options = {"theorem": 2, "objective": objective, "horizon": horizon}
+            run = job.run(job.prepare(problem, options)).result
+            traj, gains, lyap = run.trajectory, run.gain_conditions, run.lyapunov
             runs[label] = traj
             summary["cases"].setdefault(name, {})[label] = {
-                "delay_bound": seq.delay_bound,
+                "delay_bound": problem.network.delay_bound,
                 "spread_initial": float(traj.spread[0, 0]),
                 "spread_end": float(traj.spread[-1, 0]),
                 "events": traj.events,
                 "gain_conditions_hold": gains.holds,
+                "run_consistent": run.consistency.holds,
                 "lyapunov_holds": lyap.holds,
                 "lyapunov_message": lyap.message,
             }

@@ -15,12 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from optcoord.consensus.gains import GainSettings, GainSynthesizer
-from optcoord.consensus.simulation import simulate_event_driven
 from optcoord.io.examples import example_path
 from optcoord.io.problem_file import load_problem
-from optcoord.jobs.synth_gains import verify_trajectory
-from optcoord.model.network import SwitchingSequence
+from optcoord.jobs.registry import JOBS
 from studies._common import Claim, consensus_time, save_study, spread_figure
 
 _EXAMPLE = load_problem(example_path("report_sequence_5.toml"))  # the shipped problem file
@@ -32,17 +29,14 @@ X0 = tuple(float(v) for v in np.ravel(np.asarray(_EXAMPLE.initial)))
 
 def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     """Simulate both designs; write fig1_standard.png, fig2_theorem1.png and summary.json."""
-    seq = SwitchingSequence(SEQUENCE_5, 0.1, periodic=True)
     horizon = 15.0 if quick else 30.0
     runs: dict[str, Any] = {}
     summary: dict[str, Any] = {"horizon": horizon, "x0": X0, "dwell": 0.1, "runs": {}}
+    job = JOBS["synth_gains"]  # the user's path: the shipped problem file through its job
     for objective in ("standard", "balanced", "report"):
-        synth = GainSynthesizer(seq, theorem=1, settings=GainSettings(objective=objective))
-        traj = simulate_event_driven(seq, X0, synth, horizon=horizon)
-        mats = [SEQUENCE_5[i] for i in traj.matrix_index]
-        gains, lyap = verify_trajectory(
-            seq, traj.t, traj.x, traj.switch_times, mats, traj.alpha, theorem=1
-        )
+        options = {"theorem": 1, "objective": objective, "horizon": horizon}
+        run = job.run(job.prepare(_EXAMPLE, options)).result
+        traj, gains, lyap = run.trajectory, run.gain_conditions, run.lyapunov
         late = traj.spread[traj.t >= horizon / 2, 0]
         runs[objective] = traj
         summary["runs"][objective] = {
@@ -52,6 +46,7 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
             "events": traj.events,
             "consensus_time_1pct": consensus_time(traj),
             "gain_conditions_hold": gains.holds,
+            "run_consistent": run.consistency.holds,
             "lyapunov_holds": lyap.holds,
             "lyapunov_message": lyap.message,
         }

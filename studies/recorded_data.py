@@ -24,7 +24,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from optcoord.io.problem_file import problem_from_dict
-from optcoord.jobs.record import make_record, prepare_record
+from optcoord.jobs.registry import JOBS
 from optcoord.model.records import Record
 from optcoord.optimal.bases import make_basis
 from optcoord.optimal.network_ocp import NetworkOCP
@@ -92,8 +92,9 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     rng = np.random.default_rng(0)
     rows = []
     for horizon in horizons:
-        plan = prepare_record(problem, horizon=horizon, dt=DT, noise=0.5, seed=1)
-        clean = make_record(problem, plan)
+        recorder = JOBS["record"]
+        options = {"horizon": horizon, "dt": DT, "noise": 0.5, "seed": 1}
+        clean = recorder.run(recorder.prepare(problem, options)).result
         for sigma in sigmas:
             noisy = Record.from_arrays(
                 clean.t, clean.x + sigma * rng.standard_normal(clean.x.shape), clean.u

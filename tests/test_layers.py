@@ -157,17 +157,29 @@ def test_the_independence_probe_sees_a_transitive_import():
     assert "optcoord.errors" in loaded_by(["optcoord.model.network"])
 
 
-def test_the_command_line_and_the_campaign_reach_jobs_through_the_registry_only():
-    """One registry (:data:`optcoord.jobs.registry.JOBS`): the command line and the campaign
-    engine import it and no job module, so a job's steps and its ``holds`` are the same for
-    both."""
+# The optimality study compares the iterates of its own bases (several per example), which the
+# optimality job does not take as options yet: it still calls the comparison directly.
+STILL_DIRECT = {
+    "studies/_common.py": {"optcoord.jobs.optimality", "optcoord.jobs.optimality.compare_iterates"}
+}
+
+
+def test_the_command_line_the_campaign_and_the_studies_reach_jobs_through_the_registry():
+    """One registry (:data:`optcoord.jobs.registry.JOBS`): the command line, the campaign
+    engine and the studies import it and no job module, so a job's steps and its ``holds`` are
+    the same for all of them."""
     from optcoord.jobs.registry import JOBS
 
-    users = [ROOT / "optcoord" / "cli.py", *sorted((ROOT / "optcoord" / "campaign").glob("*.py"))]
+    users = [
+        ROOT / "optcoord" / "cli.py",
+        *sorted((ROOT / "optcoord" / "campaign").glob("*.py")),
+        *sorted((ROOT / "studies").glob("*.py")),
+    ]
     for path in users:
         named = {m for m in imports(path) if m.startswith("optcoord.jobs")}
         registry = {"optcoord.jobs.registry", "optcoord.jobs.registry.JOBS"}
-        assert named <= registry, (path.name, sorted(named))
+        allowed = registry | STILL_DIRECT.get(str(path.relative_to(ROOT)), set())
+        assert named <= allowed, (path.name, sorted(named))
     assert any("optcoord.jobs.registry" in imports(p) for p in users)
     for name, job in JOBS.items():
         assert job.name == name

@@ -183,9 +183,10 @@ def _record_arrays(
 
 
 class RecordJob:
-    """``record``: options ``episodes``, ``horizon``, ``dt``, ``noise``, ``seed`` and the
-    destination ``record`` (with ``force``), checked in ``prepare`` before any work; ``holds``
-    unless the simulation left the finite numbers."""
+    """``record``: options ``episodes``, ``horizon``, ``dt``, ``noise``, ``seed`` (the defaults
+    of :func:`prepare_record`) and the destination ``record`` (with ``force``), checked in
+    ``prepare`` before any work; ``holds`` unless the simulation left the finite numbers.  The
+    outcome's ``result`` is the :class:`~optcoord.model.records.Record`."""
 
     name = "record"
     writes = True
@@ -195,16 +196,12 @@ class RecordJob:
     ) -> tuple[MultiagentProblem | GameProblem, RecordPlan, Mapping[str, Any]]:
         from optcoord.io.records import check_destination
 
-        check_destination(options["record"], force=options.get("force", False))
-        plan = prepare_record(
-            problem,
-            episodes=options["episodes"],
-            horizon=options["horizon"],
-            dt=options["dt"],
-            noise=options["noise"],
-            seed=options["seed"],
-        )
-        return problem, plan, options
+        if "record" in options:  # a file to write (a script may keep the record in memory)
+            check_destination(options["record"], force=options.get("force", False))
+        settings = {
+            k: options[k] for k in ("episodes", "horizon", "dt", "noise", "seed") if k in options
+        }
+        return problem, prepare_record(problem, **settings), options
 
     def run(
         self,
@@ -236,9 +233,9 @@ class RecordJob:
         options, plan = outcome.facts["options"], outcome.facts["plan"]
         if outcome.result is None:
             return [f"NON_FINITE: {outcome.message}; nothing written"]
-        episodes = options["episodes"]
+        episodes = plan.episodes
         return [
             f"recorded {episodes} episode(s) of {outcome.result.t.size // episodes} samples",
-            f"policy: {plan.origin}; probing amplitude {options['noise']:g}; "
-            f"wrote {options['record']}",
+            f"policy: {plan.origin}; probing amplitude {plan.noise:g}; "
+            f"wrote {options.get('record')}",
         ]
