@@ -22,7 +22,8 @@ from optcoord.model.agents import preset
 from optcoord.optimal.bases import make_basis
 from optcoord.optimal.lq_oracles import LQNetwork, nash_equilibrium
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.policy_iteration import PISettings, policy_iteration
+from optcoord.optimal.pi_settings import PISettings
+from optcoord.optimal.policy_iteration import policy_iteration
 from optcoord.optimal.residuals import Residuals
 
 

@@ -29,7 +29,8 @@ from optcoord.model.agents import preset
 from optcoord.optimal.bases import make_basis
 from optcoord.optimal.collocation import CollocationBestResponse, CollocationSettings
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.policy_iteration import PISettings, policy_iteration
+from optcoord.optimal.pi_settings import PISettings
+from optcoord.optimal.policy_iteration import policy_iteration
 
 
 def network(n: int) -> tuple[NetworkOCP, list[list[int]]]:

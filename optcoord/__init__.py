@@ -46,7 +46,7 @@ _TABLE = {
     # learning (Sec. 5)
     "NetworkOCP": "optimal.network_ocp",
     "make_basis": "optimal.bases",
-    "PISettings": "optimal.policy_iteration",
+    "PISettings": "optimal.pi_settings",
     "policy_iteration": "optimal.policy_iteration",
     "q_policy_iteration": "optimal.qlearning",
     "td_q_learning": "optimal.qlearning",

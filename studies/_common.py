@@ -162,7 +162,8 @@ def _optimality_cases(
     from optcoord.jobs.optimality import compare_iterates
     from optcoord.optimal.collocation import CollocationSettings
     from optcoord.optimal.lq_oracles import linear_network
-    from optcoord.optimal.policy_iteration import PISettings, policy_iteration
+    from optcoord.optimal.pi_settings import PISettings
+    from optcoord.optimal.policy_iteration import policy_iteration
 
     settings = PISettings(
         samples=60 if quick else 200, max_iterations=12 if quick else 40, epsilon=1e-14

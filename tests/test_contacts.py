@@ -5,7 +5,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from optcoord.consensus import contact_groups, contacts
-from optcoord.consensus.contacts import Contact, contact_velocities
+from optcoord.consensus.contact_surface import Contact
+from optcoord.consensus.contacts import contact_velocities
 
 
 def general_route(external: np.ndarray, group: list[Contact]) -> np.ndarray:

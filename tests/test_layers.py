@@ -185,3 +185,32 @@ def test_the_command_line_the_campaign_and_the_studies_reach_jobs_through_the_re
         assert job.name == name
         for step in ("prepare", "run", "write", "summary", "lines"):
             assert callable(getattr(job, step)), (name, step)
+
+
+def test_no_module_imports_one_that_imports_it_back():
+    """No import circles inside a package, not even for type checking: a circle means two
+    modules split by length rather than by concept."""
+    graph: dict[str, set[str]] = {}
+    paths = [p for tree in ("optcoord", "verify") for p in (ROOT / tree).rglob("*.py")]
+    for path in paths:
+        graph[module_name(path)] = set()
+    for path in paths:
+        name = module_name(path)
+        for imported in imports(path):
+            while imported and imported not in graph:
+                imported = imported.rpartition(".")[0]
+            if imported and imported != name:
+                graph[name].add(imported)
+    packages = {name for name in graph if (ROOT / name.replace(".", "/") / "__init__.py").exists()}
+
+    def reach(start: str) -> set[str]:
+        seen, todo = set(), [start]
+        while todo:
+            for nxt in graph[todo.pop()] - packages:  # a package's lazy facade is no circle
+                if nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
+        return seen
+
+    circles = sorted(name for name in graph if name not in packages and name in reach(name))
+    assert circles == []

@@ -42,7 +42,8 @@ def test_a_contact_milp_prints_nothing():
     # a group of six contacts goes past the enumeration to HiGHS's MILP
     code = """
 import numpy as np
-from optcoord.consensus.contacts import Contact, contact_velocities
+from optcoord.consensus.contact_surface import Contact
+from optcoord.consensus.contacts import contact_velocities
 e = np.array([0.3, -0.2, 0.1, 0.4])
 group = [Contact(0, 1, 0.5, 0.2), Contact(1, 2, 0.3, 0.4), Contact(2, 3, 0.1, 0.6),
          Contact(3, 0, 0.2, 0.2), Contact(0, 2, 0.4, 0.1), Contact(1, 3, 0.3, 0.3)]

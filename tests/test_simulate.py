@@ -4,7 +4,8 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from problems import SEQUENCE_5
 
-from optcoord.consensus.contacts import Contact, contact_velocities
+from optcoord.consensus.contact_surface import Contact
+from optcoord.consensus.contacts import contact_velocities
 from optcoord.consensus.gains import GainResult, GainSettings, GainSynthesizer
 from optcoord.consensus.simulation import simulate_event_driven, simulate_fixed_step
 from optcoord.model.network import SwitchingSequence

@@ -10,7 +10,8 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import connected_components
 
-from optcoord.consensus.contacts import Contact, contact_velocities, pair_velocities
+from optcoord.consensus.contact_surface import Contact
+from optcoord.consensus.contacts import contact_velocities, pair_velocities
 
 __all__ = ["group_velocities"]
 

@@ -15,13 +15,11 @@ answers, returns None: the caller then solves the MILP, so this path is never a 
 from __future__ import annotations
 
 import itertools
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    from optcoord.consensus.contacts import Contact
+from optcoord.consensus.contact_surface import Contact
 
 __all__ = [
     "MAX_CONTACTS",

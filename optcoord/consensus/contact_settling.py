@@ -10,13 +10,10 @@ exact up to :data:`SETTLE_RTOL` of the numbers of the agents concerned.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    from optcoord.consensus.contacts import Contact
+from optcoord.consensus.contact_surface import Contact
 
 __all__ = ["SETTLE_RTOL", "fixed_point_velocities", "settle", "single_agent_velocity"]
 

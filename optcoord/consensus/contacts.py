@@ -31,7 +31,6 @@ literally.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -51,40 +50,15 @@ from optcoord.consensus.contact_settling import (
     settle,
     single_agent_velocity,
 )
+from optcoord.consensus.contact_surface import Contact
 
-__all__ = ["Contact", "ContactError", "contact_velocities", "pair_velocities"]
+__all__ = ["ContactError", "contact_velocities", "pair_velocities"]
 
 FloatArray = NDArray[np.float64]
 
 
 class ContactError(RuntimeError):
     """HiGHS found no consistent velocity assignment (should not happen: one always exists)."""
-
-
-@dataclass(frozen=True)
-class Contact:
-    """One sliding surface.
-
-    ``agent`` meets either another agent of the group (``other`` >= 0, zero delay) or an
-    exogenous signal of known slope (``other = -1``, a delayed neighbour value).
-
-    Attributes
-    ----------
-    agent, other : int
-        Local indices; ``other = -1`` for an exogenous signal.
-    gain : float
-        ``alpha_{agent, other}`` (0 when only ``other`` listens to ``agent``).
-    gain_back : float
-        ``alpha_{other, agent}`` for a shared undelayed surface, else 0.
-    slope : float
-        The exogenous signal's slope (``other = -1`` only).
-    """
-
-    agent: int
-    other: int
-    gain: float
-    gain_back: float = 0.0
-    slope: float = 0.0
 
 
 def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatArray:

@@ -20,7 +20,7 @@ and ``lines(outcome, *, as_json=False)``, what the command prints.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +28,7 @@ from typing import Any, Protocol
 
 from verify.verdict import Verdict
 
-__all__ = ["Job", "Outcome", "VerdictOnlyJob", "following"]
+__all__ = ["Job", "Outcome", "VerdictOnlyJob", "following", "iteration_bar"]
 
 
 @dataclass(frozen=True)
@@ -110,3 +110,13 @@ class VerdictOnlyJob:
             "message": outcome.message,
             "verdicts": {k: v.to_dict() for k, v in outcome.verdicts.items()},
         }
+
+
+def iteration_bar(bar: Any) -> Callable[[int, float], None]:
+    """An ``on_iteration(l, change)`` that moves a progress bar."""
+
+    def moved(iteration: int, change: float) -> None:
+        bar.update(iteration - bar.n)
+        bar.set_postfix_str(f"change {change:.2e}", refresh=False)
+
+    return moved

@@ -28,7 +28,8 @@ from optcoord.optimal.off_policy import (
     numeric_policy,
     off_policy_iteration,
 )
-from optcoord.optimal.policy_iteration import PIResult, PISettings, policy_iteration
+from optcoord.optimal.pi_settings import PISettings
+from optcoord.optimal.policy_iteration import PIResult, policy_iteration
 from optcoord.optimal.residuals import Residuals
 
 __all__ = ["game_bases", "game_policies", "learn_game_from_record", "linear_game", "run_game_pi"]

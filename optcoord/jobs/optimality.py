@@ -18,10 +18,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from optcoord.errors import SpecError
-from optcoord.jobs.contract import Outcome, following
+from optcoord.jobs.contract import Outcome, following, iteration_bar
 from optcoord.jobs.game import linear_game, run_game_pi
 from optcoord.jobs.learn import learn_from_record
-from optcoord.jobs.pi import iteration_bar, run_pi
+from optcoord.jobs.pi import run_pi
 from optcoord.model.game import GameProblem
 from optcoord.model.problem import MultiagentProblem
 from optcoord.optimal.bases import Basis

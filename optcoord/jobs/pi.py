@@ -9,7 +9,7 @@ norm, values on the probe states).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,20 +22,15 @@ from optcoord import limits
 from optcoord.errors import SpecError
 from optcoord.io.figures import figure_png
 from optcoord.io.staged_output import staged_directory, write_json
-from optcoord.jobs.contract import Outcome, following
 from optcoord.model.game import GameProblem
 from optcoord.model.problem import MultiagentProblem
 from optcoord.optimal.admissibility import default_policies
 from optcoord.optimal.bases import BASES, Basis, make_basis
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.policy_iteration import (
-    PIResult,
-    PISettings,
-    policy_iteration,
-)
+from optcoord.optimal.pi_settings import PISettings
+from optcoord.optimal.policy_iteration import PIResult, policy_iteration
 
 __all__ = [
-    "PIJob",
     "PIPlan",
     "agent_entry",
     "as_players",
@@ -232,120 +227,3 @@ def write_pi(
         if result.history:
             (stage / "convergence.png").write_bytes(figure_png(plot_convergence(result)))
     return summary
-
-
-@dataclass(frozen=True)
-class _PIJobPlan:
-    problem: MultiagentProblem | GameProblem
-    options: Mapping[str, Any]
-    prepared: PIPlan | None  # a network's, from the model
-    learning: Any  # the learning settings, with ``data``
-
-
-class PIJob:
-    """``pi``: policy iteration from the model (options ``method``, ``basis``), or learning
-    from a record (``data``, with ``quadrature``, ``interval``, ``algorithm``, ``gamma``);
-    ``holds`` is the result's ``success``."""
-
-    name = "pi"
-    writes = True
-
-    def prepare(
-        self, problem: MultiagentProblem | GameProblem, options: Mapping[str, Any]
-    ) -> _PIJobPlan:
-        basis = options.get("basis", "quadratic")
-        if options.get("data") is not None:
-            from optcoord.jobs.learn import learning_settings
-
-            learning = learning_settings(
-                problem,
-                rule=options.get("quadrature", "trapezoid"),
-                per=options.get("interval", 1),
-                algorithm=options.get("algorithm", "off-policy"),
-            )
-            return _PIJobPlan(problem, options, None, learning)
-        prepared = None if isinstance(problem, GameProblem) else prepare_pi(problem, basis=basis)
-        return _PIJobPlan(problem, options, prepared, None)
-
-    def run(self, plan: _PIJobPlan, *, show_progress: bool = False) -> Outcome:
-        o, problem = plan.options, plan.problem
-        basis, method = o.get("basis", "quadratic"), o.get("method", "model")
-        facts: dict[str, Any] = {"players": isinstance(problem, GameProblem), "method": method}
-        result: Any
-        if plan.learning is not None:
-            from optcoord.jobs.learn import learn
-
-            algorithm = o.get("algorithm", "off-policy")
-            result, origin, document = learn(
-                problem,
-                o["data"],
-                basis=basis,
-                settings=plan.learning,
-                algorithm=algorithm,
-                gamma=o.get("gamma", 0.98),
-            )
-            facts |= {"document": document, "origin": f"learned {algorithm} from {o['data']}; "}
-        else:
-            with following(show_progress, "policy iteration", "iteration") as bar:
-                result, origin = run_pi(
-                    problem,
-                    method=method,
-                    basis=basis,
-                    on_iteration=None if bar is None else iteration_bar(bar),
-                    plan=plan.prepared,
-                )
-            facts["origin"] = "initial "
-        facts["policy"] = origin
-        verdicts: dict[str, Any] = {}
-        return Outcome(
-            self.name,
-            result.status,
-            result.success,
-            result.message,
-            bool(result.success),
-            verdicts,
-            result,
-            facts,
-        )
-
-    def write(self, outcome: Outcome, directory: str | Path) -> str:
-        f = outcome.facts
-        if "document" in f:
-            from optcoord.jobs.learn import write_learning
-
-            write_learning(directory, f["document"])
-        else:
-            write_pi(
-                directory,
-                outcome.result,
-                method=f["method"],
-                origin=f["policy"],
-                players=f["players"],
-            )
-        return f"wrote {directory}/pi.json"
-
-    def summary(self, outcome: Outcome) -> dict[str, Any]:
-        return {
-            "status": outcome.status,
-            "holds": outcome.holds,
-            "message": outcome.message,
-            "verdicts": {"pi": {"status": outcome.status, "message": outcome.message}},
-        }
-
-    def lines(self, outcome: Outcome, *, as_json: bool = False) -> list[str]:
-        f, result = outcome.facts, outcome.result
-        out = [f"{result.status.upper()}: {result.message}", f"{f['origin']}policy: {f['policy']}"]
-        who = "player" if f["players"] else "agent"
-        for i, theta in enumerate(result.theta):
-            out.append(f"  {who} {i}: theta = {np.array2string(theta, precision=6)}")
-        return out
-
-
-def iteration_bar(bar: Any) -> Callable[[int, float], None]:
-    """An ``on_iteration(l, change)`` that moves a progress bar."""
-
-    def moved(iteration: int, change: float) -> None:
-        bar.update(iteration - bar.n)
-        bar.set_postfix_str(f"change {change:.2e}", refresh=False)
-
-    return moved

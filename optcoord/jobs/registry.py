@@ -18,7 +18,7 @@ _PLACES = {
     "check_completeness": "optcoord.jobs.check_completeness:CompletenessJob",
     "synth_gains": "optcoord.jobs.synth_gains:SynthGainsJob",
     "check_gains": "optcoord.jobs.check_gains:CheckGainsJob",
-    "pi": "optcoord.jobs.pi:PIJob",
+    "pi": "optcoord.jobs.pi_job:PIJob",
     "optimality": "optcoord.jobs.optimality:OptimalityJob",
     "record": "optcoord.jobs.record:RecordJob",
 }

@@ -25,7 +25,7 @@ _TABLE = {
     "NashResult": "lq_oracles",
     "NetworkOCP": "network_ocp",
     "PIResult": "policy_iteration",
-    "PISettings": "policy_iteration",
+    "PISettings": "pi_settings",
     "PI_STATUSES": "policy_iteration",
     "QBasis": "qlearning",
     "QResult": "qlearning",

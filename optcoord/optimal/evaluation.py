@@ -12,12 +12,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optcoord.interrupts import raise_if_interrupted
+from optcoord.optimal.pi_settings import PISettings
 from optcoord.optimal.residuals import Residuals
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
-
-    from optcoord.optimal.policy_iteration import PISettings
 
 __all__ = ["evaluation_regression", "kaczmarz_target", "solve_evaluation"]
 
