@@ -90,7 +90,7 @@ def test_plain_data_it_cannot_use_is_refused():
         )
 
 
-# --- exact tolerances, keys and messages (from the mutation run's survivors) -------------------
+# --- exact tolerances, keys and messages ----------------------------------------------------
 
 
 def follower(excess, h=0.5, gain=1.0):

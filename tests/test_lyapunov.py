@@ -1,5 +1,5 @@
 """verify.lyapunov value by value: the delayed contraction path, the combined verdict, Theorem 4's
-identity and conditions, and check_nonincreasing (from the mutation run's survivors)."""
+identity and conditions, and check_nonincreasing."""
 
 import numpy as np
 import pytest

@@ -1,5 +1,4 @@
-"""Exact values and boundaries of the checkers, so that a changed formula fails a test (these
-were found by the mutation run of docs/mutation-testing.md)."""
+"""Exact values and boundaries of the checkers, so that a changed formula fails a test."""
 
 import numpy as np
 import pytest
@@ -212,7 +211,7 @@ def test_run_consistency_verdicts_keep_their_contract():
     assert bad["message"].startswith("solution: on [0, 0.5] agent 1 moves at 1, but")
 
 
-# --- the gain conditions: defaults and the holding message (mutation survivors) --------------
+# --- the gain conditions: defaults and the holding message ---------------------------------
 
 
 def test_gain_conditions_default_to_theorem_1_and_a_1e_12_tie_tolerance():

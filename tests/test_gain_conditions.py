@@ -1,5 +1,5 @@
 """verify.gain_conditions.gain_condition_table value by value: cases, bounds, codes and margins
-of one instant written out by hand (from the mutation run's survivors)."""
+of one instant written out by hand."""
 
 import numpy as np
 import pytest

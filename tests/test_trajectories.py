@@ -1,5 +1,5 @@
 """verify.trajectories.interpolate and the delay-window extremes of verify.lyapunov against slow
-references written here (from the mutation run's survivors)."""
+references written here."""
 
 import numpy as np
 from hypothesis import given, settings
