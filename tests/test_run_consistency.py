@@ -348,3 +348,19 @@ def test_the_contact_threshold_is_1e_11_of_the_state_scale():
         x = [[[10.0], [10.0 - gap]], [[10.0], [10.0 - gap]]]
         v = check_run_consistency([0.0, 0.5], x, [0.0], ALPHA, schedule=[0.0], initial=x[0])
         assert v.holds is holds, gap
+
+
+def test_the_rounding_allowance_is_eight_ulps_of_the_samples_scale():
+    """An agent with no gains (law velocity 0) drifting by a few ulps: refused past the documented
+    rounding term ``8 eps ((max |x| + |v| max |t|) / h + |v|)`` and accepted within it (agent 1
+    follows agent 0 at speed 1, far below it)."""
+    h, eps = 1e-3, np.finfo(float).eps
+    for factor, holds in ((0.75, True), (1.5, False)):
+        bound = 8 * eps * (1.0 / h)  # the other terms are below 1e-15 of it here
+        drift = np.nextafter(1.0, 2.0) - 1.0
+        steps = round(factor * bound * h / drift)  # a whole number of ulps of 1.0
+        x = [[[1.0], [-5.0]], [[1.0 + steps * drift], [-5.0 + h]]]
+        v = check_run_consistency([0.0, h], x, [0.0], ALPHA, schedule=[0.0], initial=x[0])
+        assert v.holds is holds, factor
+        if not holds:
+            assert v.counterexample["first_agent"] == 0
