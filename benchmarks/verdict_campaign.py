@@ -22,40 +22,21 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 from typing import Any
 
-FAMILIES = {"erdos_renyi": 0.3, "k_out": 2, "ring_chords": 0.15, "geometric": 0.5}
-
-
-def _campaign(family: str, theorem: int, seeds: int, agents: int) -> Any:
-    from optcoord.campaign.spec import campaign_from_dict
-
-    delay = [0.0, 0.0] if theorem == 1 else [0.02, 0.08]
-    return campaign_from_dict(
-        {
-            "campaign": {"seeds": seeds, "name": f"{family}-thm{theorem}-n{agents}"},
-            "generator": {
-                "family": family,
-                "agents": agents,
-                "p": FAMILIES[family],
-                "matrices": 3,
-                "dwell": [0.1, 0.3],
-                "delay": delay,
-                "horizon": 20.0,
-            },
-            "methods": [{"job": "synth_gains", "theorem": theorem, "objective": "report"}],
-        },
-        source=f"verdict-benchmark-{family}-{theorem}.toml",
-    )
+sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
+from problems import FAMILIES, verdict_campaign
 
 
 def _one(args: tuple[str, int, int, int, int]) -> dict[str, Any]:
     from optcoord.campaign.tasks import run_task
 
     family, theorem, seeds, agents, seed = args
-    row = run_task(_campaign(family, theorem, seeds, agents), 0, seed)
+    row = run_task(verdict_campaign(family, theorem, seeds, agents), 0, seed)
     verdicts = json.loads(row["verdicts"] or "{}")
     explained = verdicts.get("filippov", {}).get("message", "")
     lyap = verdicts.get("lyapunov", {})
@@ -156,7 +137,7 @@ def _summaries(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
                 table = pa.Table.from_pylist([{c: r[c] for c in COLUMNS} for r in cell], _schema())
                 out = root / f"{family}-thm{theorem}-n{agents}"
                 out.mkdir(parents=True, exist_ok=True)
-                write_summary(_campaign(family, theorem, args.seeds, agents), table, out)
+                write_summary(verdict_campaign(family, theorem, args.seeds, agents), table, out)
                 written += (out / "summary.html").exists()
     print(f"{written} summaries written under {root}\n")
 

@@ -1,7 +1,9 @@
-"""Problems shared by the tests, read from the files optcoord ships, so that no matrix of the
-report is pasted into a test: the sequences (5) and (7) of the report's Example 1."""
+"""Problems shared by the tests (and the benchmarks), so that none is pasted twice: the
+sequences (5) and (7) of the report's Example 1, read from the files optcoord ships, and the
+random-network campaigns of ``benchmarks/verdict_campaign.py``."""
 
 import tomllib
+from typing import Any
 
 from optcoord.io.examples import example_path
 
@@ -16,3 +18,32 @@ SEQUENCE_5 = network_matrices("report_sequence_5.toml")
 
 SEQUENCE_7 = network_matrices("report_sequence_7.toml")
 """The report's sequence (7)."""
+
+
+FAMILIES = {"erdos_renyi": 0.3, "k_out": 2, "ring_chords": 0.15, "geometric": 0.5}
+"""The generator families of the verdict campaigns, with their parameter ``p``."""
+
+
+def verdict_campaign(family: str, theorem: int, seeds: int, agents: int) -> Any:
+    """One campaign of ``benchmarks/verdict_campaign.py``: ``seeds`` random networks of a family,
+    3 matrices, dwell 0.1-0.3 s, no delays under Theorem 1 and 0.02-0.08 s under Theorem 2, the
+    ``report`` objective to 20 s (its draws are a function of all of these)."""
+    from optcoord.campaign.spec import campaign_from_dict
+
+    delay = [0.0, 0.0] if theorem == 1 else [0.02, 0.08]
+    return campaign_from_dict(
+        {
+            "campaign": {"seeds": seeds, "name": f"{family}-thm{theorem}-n{agents}"},
+            "generator": {
+                "family": family,
+                "agents": agents,
+                "p": FAMILIES[family],
+                "matrices": 3,
+                "dwell": [0.1, 0.3],
+                "delay": delay,
+                "horizon": 20.0,
+            },
+            "methods": [{"job": "synth_gains", "theorem": theorem, "objective": "report"}],
+        },
+        source=f"verdict-benchmark-{family}-{theorem}.toml",
+    )

@@ -2,33 +2,15 @@
 closed loop, as the independent run checker reads them (gains there span 1e-12 to 1)."""
 
 import pytest
+from problems import verdict_campaign
 
 from optcoord.campaign.generator import draw_problem
-from optcoord.campaign.spec import campaign_from_dict
 from optcoord.io.problem_file import problem_from_dict
 from optcoord.jobs.synth_gains import run_sign_consensus
 
-PARAMETER = {"erdos_renyi": 0.3, "k_out": 2, "ring_chords": 0.15, "geometric": 0.5}
-
 
 def drawn(family, theorem, agents, seed):
-    delay = [0.0, 0.0] if theorem == 1 else [0.02, 0.08]
-    campaign = campaign_from_dict(
-        {
-            "campaign": {"seeds": 8, "name": f"{family}-thm{theorem}-n{agents}"},
-            "generator": {
-                "family": family,
-                "agents": agents,
-                "p": PARAMETER[family],
-                "matrices": 3,
-                "dwell": [0.1, 0.3],
-                "delay": delay,
-                "horizon": 20.0,
-            },
-            "methods": [{"job": "synth_gains", "theorem": theorem, "objective": "report"}],
-        },
-        source=f"verdict-benchmark-{family}-{theorem}.toml",
-    )
+    campaign = verdict_campaign(family, theorem, 8, agents)  # the benchmark's 8 seeds
     data, _ = draw_problem(campaign, seed)
     return problem_from_dict(data, source="drawn")
 
