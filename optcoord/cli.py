@@ -165,10 +165,6 @@ def _job(args: argparse.Namespace) -> int:
     name = _job_name(args)
     job = JOBS[name]
     options = {k: getattr(args, k) for k in _OPTIONS if getattr(args, k, None) is not None}
-    if name == "record":  # the destination, before the file is even read
-        from optcoord.io.records import check_destination
-
-        check_destination(args.record, force=args.force)
     problem = (load_any if name in ("pi", "optimality", "record") else load_problem)(args.file)
     outcome = job.run(job.prepare(problem, options), show_progress=True)
     destination = str(args.record if name == "record" else getattr(args, "out", ""))

@@ -16,6 +16,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+from typing import NoReturn
 
 from optcoord import interrupts
 
@@ -39,14 +40,13 @@ def main() -> int:
         if number is None:
             raise  # argparse's SystemExit, or a genuine error (with its traceback)
         _stop_during_start_up(number)  # during start-up, before the run's own handlers
-        raise  # not reached: the process has exited
     finally:
         for number in (signal.SIGINT, signal.SIGTERM):
             signal.signal(number, signal.SIG_IGN)  # the status is decided: nothing interrupts it
     return status
 
 
-def _stop_during_start_up(number: int) -> None:
+def _stop_during_start_up(number: int) -> NoReturn:
     """One line and the shell's status, without the interpreter's finalisation: a library whose
     import was interrupted half-way (its native threads started, its module not) can crash
     while the interpreter shuts down, and nothing of the command exists yet to clean up."""

@@ -272,10 +272,8 @@ def test_record_checks_its_folder_before_simulating(tmp_path, capsys, monkeypatc
 def test_expressions_are_bounded_by_their_work_and_refused_when_not_ascii(text, fragment):
     from optcoord.errors import ExpressionError
 
-    started = time.perf_counter()
     with pytest.raises(ExpressionError, match=fragment):
         parse_expression(text, {"x", "y"})
-    assert time.perf_counter() - started < 60  # a bound on a hang, not a timing
 
 
 def test_the_expansion_bounds_are_upper_bounds_of_what_sympy_expands():

@@ -93,12 +93,12 @@ def _read_member(handle: IO[bytes], size: int, name: str, key: str) -> NDArray[A
     shape, fortran, dtype = reader(handle)
     if dtype.hasobject:
         raise SpecError(name, key, "object arrays (pickles) are refused")
-    declared = math.prod(shape) * dtype.itemsize
+    count = math.prod(shape)
+    declared = count * dtype.itemsize
     if declared > size:
         raise SpecError(
             name, key, f"the header declares {declared} bytes, more than the member's {size}"
         )
-    count = math.prod(shape)
     data = handle.read(declared + 1)
     if len(data) != declared:
         raise SpecError(name, key, f"expected {declared} bytes of data, found {len(data)}")

@@ -36,7 +36,7 @@ from optcoord.optimal.references import basis_data, problem_data, reference_rows
 from verify.optimality import OptimalityComparison
 from verify.optimality import compare_iterates as verify_iterates
 
-__all__ = ["OptimalityJob", "compare_iterates", "run_optimality"]
+__all__ = ["OptimalityJob", "compare_iterates", "require_comparable", "run_optimality"]
 
 
 def compare_iterates(
@@ -125,14 +125,12 @@ def run_optimality(
     initial states (the references need the model: f and g).  A ``[game]`` file's players are
     compared from the game's ``initial`` state.  ``on_iteration(l, change)`` follows policy
     iteration, ``progress(done, total)`` the comparison of the iterates."""
+    require_comparable(problem, data)
     if isinstance(problem, GameProblem):
         return _game_optimality(
-            problem, method=method, basis=basis, progress=progress, data=data, on=on_iteration
+            problem, method=method, basis=basis, progress=progress, on=on_iteration
         )
-    if problem.initial is None:
-        raise SpecError(problem.source, "agents", "the optimality report needs `initial` states")
     if data is not None:
-        problem.require_models("the comparison with the best response (collocation, Riccati)")
         learned, _ = learn_from_record(
             problem, data, basis=basis, settings=OffPolicySettings(quadrature=quadrature)
         )
@@ -140,19 +138,37 @@ def run_optimality(
     else:
         result, _ = run_pi(problem, method=method, basis=basis, on_iteration=on_iteration)
     ocp = NetworkOCP.from_problem(problem)
+    assert problem.initial is not None  # require_comparable
     x0 = ocp.network_state(problem.initial)
     return result, _compared(result, ocp, x0, linear_network(ocp), progress), ocp, x0
 
 
-def _game_optimality(
-    game: GameProblem, *, method: str, basis: str, progress: Any, data: str | None, on: Any
-) -> tuple[PIResult, Any, GameOCP, np.ndarray]:
-    if game.initial is None:
-        raise SpecError(
-            game.source, "game.initial", "the optimality report needs the initial state"
-        )
+def require_comparable(problem: MultiagentProblem | GameProblem, data: str | None) -> None:
+    """What the comparison needs, checked before any work: the initial states, and with a
+    record (``data``, a network only) the model, which the references need.
+
+    Raises
+    ------
+    SpecError
+        Naming the key or flag.
+    """
+    if isinstance(problem, GameProblem):
+        if problem.initial is None:
+            raise SpecError(
+                problem.source, "game.initial", "the optimality report needs the initial state"
+            )
+        if data is not None:
+            raise SpecError("command line", "--data", "a game is compared from its model only")
+        return
+    if problem.initial is None:
+        raise SpecError(problem.source, "agents", "the optimality report needs `initial` states")
     if data is not None:
-        raise SpecError("command line", "--data", "a game is compared from its model only")
+        problem.require_models("the comparison with the best response (collocation, Riccati)")
+
+
+def _game_optimality(
+    game: GameProblem, *, method: str, basis: str, progress: Any, on: Any
+) -> tuple[PIResult, Any, GameOCP, np.ndarray]:
     result, _ = run_game_pi(game, method=method, basis=basis, on_iteration=on)
     ocp = GameOCP(game)
     x0 = np.asarray(game.initial, dtype=np.float64)
@@ -181,6 +197,7 @@ class OptimalityJob:
     def prepare(
         self, problem: MultiagentProblem | GameProblem, options: Mapping[str, Any]
     ) -> tuple[MultiagentProblem | GameProblem, Mapping[str, Any]]:
+        require_comparable(problem, options.get("data"))
         return problem, options
 
     def run(
