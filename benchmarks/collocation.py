@@ -17,8 +17,8 @@ import casadi as ca
 import numpy as np
 
 from optcoord.model.agents import AgentModel
-from optcoord.optimal.collocation import CollocationBestResponse, CollocationSettings
 from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.oracles.collocation import CollocationBestResponse, CollocationSettings
 
 MODEL = AgentModel.from_strings(
     ["x1", "x2"],

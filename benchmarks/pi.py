@@ -4,7 +4,7 @@ Ten single integrators on a directed ring with chords, Q_ij = 1, R_i = 0.25; eve
 value basis is quadratic in its differences to all agents (full information), so the PI fixed
 point is the full-information Nash equilibrium.  The named baseline is that oracle: the coupled
 Riccati equations solved by best responses (python-control ``care``,
-optcoord.optimal.lq_oracles).  Prints iterations, times, their ratio, and the largest gain
+optcoord.optimal.oracles.lq_oracles).  Prints iterations, times, their ratio, and the largest gain
 difference.
 
     python benchmarks/pi.py [--agents 10]
@@ -20,10 +20,10 @@ import numpy as np
 
 from optcoord.model.agents import preset
 from optcoord.optimal.bases import make_basis
-from optcoord.optimal.lq_oracles import LQNetwork, nash_equilibrium
+from optcoord.optimal.model_based.pi_settings import PISettings
+from optcoord.optimal.model_based.policy_iteration import policy_iteration
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.pi_settings import PISettings
-from optcoord.optimal.policy_iteration import policy_iteration
+from optcoord.optimal.oracles.lq_oracles import LQNetwork, nash_equilibrium
 from optcoord.optimal.residuals import Residuals
 
 

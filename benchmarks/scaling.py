@@ -27,10 +27,10 @@ import numpy as np
 
 from optcoord.model.agents import preset
 from optcoord.optimal.bases import make_basis
-from optcoord.optimal.collocation import CollocationBestResponse, CollocationSettings
+from optcoord.optimal.model_based.pi_settings import PISettings
+from optcoord.optimal.model_based.policy_iteration import policy_iteration
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.pi_settings import PISettings
-from optcoord.optimal.policy_iteration import policy_iteration
+from optcoord.optimal.oracles.collocation import CollocationBestResponse, CollocationSettings
 
 
 def network(n: int) -> tuple[NetworkOCP, list[list[int]]]:

@@ -123,9 +123,8 @@ def _summaries(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
 
     import pyarrow as pa
 
-    from optcoord.campaign.engine import _schema
+    from optcoord.campaign.rows import COLUMNS, schema
     from optcoord.campaign.summary import write_summary
-    from optcoord.campaign.tasks import COLUMNS
 
     root = Path(args.out or tempfile.mkdtemp(prefix="verdict-campaign-"))
     written = 0
@@ -134,7 +133,7 @@ def _summaries(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
             for agents in args.agents:
                 which = (family, theorem, agents)
                 cell = [r["row"] for r in rows if (r["family"], r["theorem"], r["agents"]) == which]
-                table = pa.Table.from_pylist([{c: r[c] for c in COLUMNS} for r in cell], _schema())
+                table = pa.Table.from_pylist([{c: r[c] for c in COLUMNS} for r in cell], schema())
                 out = root / f"{family}-thm{theorem}-n{agents}"
                 out.mkdir(parents=True, exist_ok=True)
                 write_summary(verdict_campaign(family, theorem, args.seeds, agents), table, out)

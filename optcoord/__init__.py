@@ -26,34 +26,23 @@ from optcoord._exports import lazy_exports
 from optcoord._version import __version__
 from optcoord.errors import DimensionError, ExpressionError, OptcoordError, SpecError, TopologyError
 
-_TABLE = {
-    # networks and problems
-    "SwitchingSequence": "model.network",
-    "Topology": "model.network",
-    "pinning": "model.network",
-    "range_topology": "model.network",
-    "union": "model.network",
-    "AgentModel": "model.agents",
-    "preset": "model.agents",
-    "MultiagentProblem": "model.problem",
-    "load_problem": "io.problem_file",
-    "problem_from_dict": "io.problem_file",
-    # synthesis and simulation (Theorems 1-2)
-    "GainSettings": "consensus.gains",
-    "GainSynthesizer": "consensus.gains",
-    "simulate_event_driven": "consensus.simulation",
-    "simulate_fixed_step": "consensus.simulation",
-    # learning (Sec. 5)
-    "NetworkOCP": "optimal.network_ocp",
-    "make_basis": "optimal.bases",
-    "PISettings": "optimal.pi_settings",
-    "policy_iteration": "optimal.policy_iteration",
-    "q_policy_iteration": "optimal.qlearning",
-    "td_q_learning": "optimal.qlearning",
-    # reports
-    "run_optimality": "jobs.optimality",
-    "write_report": "io.optimality_report",
+_MODULES = {
+    "consensus.gains": ("GainSettings", "GainSynthesizer"),
+    "consensus.simulation": ("simulate_event_driven", "simulate_fixed_step"),
+    "io.optimality_report": ("write_report",),
+    "io.problem_file": ("load_problem", "problem_from_dict"),
+    "jobs.optimality": ("run_optimality",),
+    "model.agents": ("AgentModel", "preset"),
+    "model.network": ("SwitchingSequence", "Topology", "pinning", "range_topology", "union"),
+    "model.problem": ("MultiagentProblem",),
+    "optimal.bases": ("make_basis",),
+    "optimal.from_data.qlearning": ("q_policy_iteration", "td_q_learning"),
+    "optimal.model_based.pi_settings": ("PISettings",),
+    "optimal.model_based.policy_iteration": ("policy_iteration",),
+    "optimal.network_ocp": ("NetworkOCP",),
 }
+
+__getattr__, __dir__, _lazy = lazy_exports("optcoord", _MODULES)
 
 __all__ = [
     "DimensionError",
@@ -62,6 +51,5 @@ __all__ = [
     "SpecError",
     "TopologyError",
     "__version__",
-    *sorted(_TABLE),
+    *_lazy,
 ]
-__getattr__, __dir__ = lazy_exports("optcoord", _TABLE)

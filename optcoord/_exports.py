@@ -4,8 +4,8 @@ A subpackage lists its public names and the submodule that defines each; the sub
 imported on first access (PEP 562), so that ``import optcoord`` and the light commands never
 import cvxpy, casadi or matplotlib.
 
-A public name may be the name of a submodule too (``optcoord.optimal.policy_iteration`` is the
-function of the module ``optcoord/optimal/policy_iteration.py``).  Importing a submodule binds
+A public name may be the name of a submodule too (a function ``f`` of a module ``pkg/f.py``,
+exported by ``pkg``).  Importing a submodule binds
 it on its package under its name, which would hide the function; the package is therefore of a
 module class that keeps its public names (:class:`_Exports`): the name is the function whatever
 was imported before, and the submodule stays in ``sys.modules`` for ``from ... import``.
@@ -37,16 +37,18 @@ class _Exports(types.ModuleType):
 
 
 def lazy_exports(
-    package: str, table: Mapping[str, str]
-) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
-    """``(__getattr__, __dir__)`` for a package whose name ``X`` lives in ``package.table[X]``.
+    package: str, modules: Mapping[str, tuple[str, ...]]
+) -> tuple[Callable[[str], Any], Callable[[], list[str]], list[str]]:
+    """``(__getattr__, __dir__, __all__)`` for a package whose submodule ``package.M`` defines
+    the names ``modules[M]``.
 
     Examples
     --------
-    >>> getattr_, dir_ = lazy_exports("optcoord.model", {"Topology": "network"})
-    >>> getattr_("Topology").__name__, dir_()
-    ('Topology', ['Topology'])
+    >>> getattr_, dir_, all_ = lazy_exports("optcoord.model", {"network": ("Topology",)})
+    >>> getattr_("Topology").__name__, dir_(), all_
+    ('Topology', ['Topology'], ['Topology'])
     """
+    table = {name: home for home, names in modules.items() for name in names}
     module = sys.modules.get(package)
     if module is not None and type(module) is types.ModuleType:
         module._public_names = frozenset(table)  # type: ignore[attr-defined]
@@ -60,4 +62,4 @@ def lazy_exports(
     def __dir__() -> list[str]:
         return sorted(table)
 
-    return __getattr__, __dir__
+    return __getattr__, __dir__, sorted(table)

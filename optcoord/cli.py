@@ -149,7 +149,7 @@ def _job_name(args: argparse.Namespace) -> str:
 
 
 _OPTIONS = (
-    *("window", "theorem", "objective", "horizon", "method", "basis", "data"),
+    *("window", "theorem", "objective", "horizon", "method", "basis", "information", "data"),
     *("quadrature", "interval", "algorithm", "gamma", "run_dir"),
     *("record", "force", "episodes", "dt", "noise", "seed"),
 )
@@ -177,7 +177,8 @@ def _job(args: argparse.Namespace) -> int:
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    from optcoord.campaign.engine import read_results, run_campaign
+    from optcoord.campaign.engine import run_campaign
+    from optcoord.campaign.rows import read_results
     from optcoord.campaign.spec import load_campaign
     from optcoord.campaign.summary import write_summary
 

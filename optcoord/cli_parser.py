@@ -176,6 +176,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     opt.add_argument("--method", choices=METHODS, default="model")
     opt.add_argument("--basis", choices=BASES, default="quadratic")
+    opt.add_argument(
+        "--information",
+        choices=("neighbours", "full"),
+        default="neighbours",
+        help="each agent's value basis over its neighbours (the report's) or every agent",
+    )
     opt.add_argument("--data", metavar="REC", help="compare the policy learned from this record")
     opt.add_argument("--quadrature", choices=QUADRATURES, default="trapezoid", help="with --data")
     add_out(opt, "output directory")

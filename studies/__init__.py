@@ -1,26 +1,28 @@
 """Reproductions of the report's simulations, one module per figure group; the demo.
 
-Each study is a function ``run(out_dir, *, quick=False)`` returning its summary, in a module
-with a ``main()`` guard; tests run them with ``quick=True``.  :data:`STUDIES` names them and
-:func:`run_study` runs one.  :mod:`studies.demo` (``optcoord demo``) runs them all.
+Each study is a function ``run(out_dir, *, quick=False)`` returning its summary; tests run them
+with ``quick=True``.  :data:`STUDIES` names them, :func:`run_study` runs one and :func:`main`
+is the command line of one (``python -m studies NAME``, as ``optcoord study NAME``).
+:mod:`studies.demo` (``optcoord demo``) runs them all.
 
 The top layer below the command line: may import every optcoord layer and :mod:`verify`.
 """
 
 from __future__ import annotations
 
+import argparse
 import importlib
 from pathlib import Path
 from typing import Any
 
-__all__ = ["STUDIES", "claim_lines", "claims_agree", "run_study"]
+__all__ = ["STUDIES", "claim_lines", "claims_agree", "main", "run_study"]
 
 STUDIES = {
     "example1": "studies.example1:run",
     "delay_consensus": "studies.delay_consensus:run",
     "four_robots": "studies.four_robots:run",
-    "mpi_linear": "studies.mpi_linear:run",
-    "mpi_nonlinear": "studies.mpi_nonlinear:run",
+    "mpi_linear": "studies.mpi:run_linear",
+    "mpi_nonlinear": "studies.mpi:run_nonlinear",
     "qlearning": "studies.qlearning:run",
     "adaptive_tracking": "studies.adaptive_tracking:run",
     "formation_shapes": "studies.formation_shapes:run",
@@ -63,3 +65,19 @@ def claim_lines(summary: dict[str, Any]) -> list[str]:
             line += f"; why: {c['why']}"
         lines.append(line)
     return lines or ["NO CLAIM: the study declares nothing it reproduces"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m studies NAME [--out DIR] [--quick]``: run the study, print its claim lines;
+    0 when every claim agrees with its declaration, 1 otherwise."""
+    parser = argparse.ArgumentParser(prog="python -m studies", description=__doc__.splitlines()[0])
+    parser.add_argument("name", choices=sorted(STUDIES))
+    parser.add_argument("--out", help="output folder (default out/NAME)")
+    parser.add_argument("--quick", action="store_true", help="the reduced size the tests run")
+    args = parser.parse_args(argv)
+    out = args.out or f"out/{args.name}"
+    summary = run_study(args.name, out, quick=args.quick)
+    for line in claim_lines(summary):
+        print(line)
+    print(f"wrote {out}/summary.json")
+    return 0 if claims_agree(summary) else 1

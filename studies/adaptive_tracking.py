@@ -7,12 +7,11 @@ k; Gamma = 1/k; k = 1 also tracks, more slowly: error 0.93 over 50-60 s against 
 k = 5).  Initial states x(0) = (1, -1, 0.5), x_0(0) = 0, estimates 0 (not given in the
 report either).  The tracking error is measured; V (48) is checked non-increasing.
 
-    python -m studies.adaptive_tracking --out out/adaptive_tracking [--quick]
+    python -m studies adaptive_tracking --out out/adaptive_tracking [--quick]
 """
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
@@ -95,17 +94,3 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     ]
     save_study(out_dir, {"adaptive": fig}, summary, claims)
     return summary
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/adaptive_tracking")
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args()
-    summary = run(args.out, quick=args.quick)
-    print(f"tracking error over the last 10 s: {summary['max_tracking_error_last_10s']:.3g}")
-    print(f"V non-increasing: {summary['lyapunov_nonincreasing']['holds']}")
-
-
-if __name__ == "__main__":
-    main()

@@ -18,12 +18,11 @@ sequence (their conditions hold by construction); gains (11) are not covered and
 (Example 1 is a case where they do).  Full size runs on a Dask LocalCluster; ``quick`` runs the
 same tasks in-process.
 
-    python -m studies.campaign_standard_vs_theorem --out out/campaign [--quick]
+    python -m studies campaign_standard_vs_theorem --out out/campaign [--quick]
 """
 
 from __future__ import annotations
 
-import argparse
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -31,7 +30,8 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from optcoord.campaign.engine import read_results, run_campaign
+from optcoord.campaign.engine import run_campaign
+from optcoord.campaign.rows import read_results
 from optcoord.campaign.spec import campaign_from_dict
 from optcoord.campaign.summary import summarise
 from studies._common import Claim, save_study
@@ -127,15 +127,3 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     }
     save_study(out_dir, {"campaign": _figure(summaries)}, summary, claims)
     return summary
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/campaign_standard_vs_theorem")
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args()
-    run(args.out, quick=args.quick)
-
-
-if __name__ == "__main__":
-    main()

@@ -11,13 +11,12 @@ by the gradient law (77) through the off-centre point.
 Initial poses are not given in the report; they are stated in the summary.  The cost (73) is
 checked non-increasing with full communication and the final configurations centroidal.
 
-    python -m studies.coverage --case full --out out/coverage_full [--quick]
-    python -m studies.coverage --case limited --out out/coverage_limited [--quick]
+    python -m studies coverage_full --out out/coverage_full [--quick]
+    python -m studies coverage_limited --out out/coverage_limited [--quick]
 """
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
@@ -198,18 +197,3 @@ def run_full(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
 def run_limited(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     """The study ``coverage_limited``: ten robots, limited range from C(0) (Figures 31-33)."""
     return run(out_dir, quick=quick, case="limited")
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--case", choices=("full", "limited"), default="full")
-    parser.add_argument("--out", default=None)
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args()
-    out = args.out or f"out/coverage_{args.case}"
-    for key, data in run(out, quick=args.quick, case=args.case).items():
-        print(key, data["status"], f"{data['cost_initial']:.4g} -> {data['cost_final']:.4g}")
-
-
-if __name__ == "__main__":
-    main()

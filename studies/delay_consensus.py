@@ -5,12 +5,11 @@ dwell (tau = 0.05 s < c_upper = 0.1 s) and a longer one (tau = 0.3 s, so max(c_u
 with the standard gains (11) and with Theorem 2 gains; and a random five-agent network with
 per-link delays.  Each run is checked by the independent verifiers.
 
-    python -m studies.delay_consensus --out out/delay_consensus [--quick]
+    python -m studies delay_consensus --out out/delay_consensus [--quick]
 """
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
@@ -106,21 +105,3 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     ]
     save_study(out_dir, figures, summary, claims)
     return summary
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/delay_consensus")
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args()
-    summary = run(args.out, quick=args.quick)
-    for case, runs in summary["cases"].items():
-        for label, r in runs.items():
-            print(
-                f"{case:24s} {label:20s} spread {r['spread_initial']:.3g} -> {r['spread_end']:.3g}"
-            )
-    print(f"wrote {args.out}")
-
-
-if __name__ == "__main__":
-    main()

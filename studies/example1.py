@@ -9,7 +9,6 @@ Three agents, dwell 0.1 s, x(0) = (0.01, -0.01, 0.1) (the report's values; the p
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
@@ -98,21 +97,3 @@ def _claims(summary: dict[str, Any], horizon: float) -> list[Claim]:
             "checked",
         ),
     ]
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/example1")
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args()
-    summary = run(args.out, quick=args.quick)
-    for name, r in summary["runs"].items():
-        print(
-            f"{name:9s} spread at t = {summary['horizon']:g}: {r['spread_end']:.3g} "
-            f"(min over the second half {r['spread_min_second_half']:.3g})"
-        )
-    print(f"wrote {args.out}")
-
-
-if __name__ == "__main__":
-    main()

@@ -13,12 +13,11 @@ meets the singularity unless the observers track closely), for the paper's equal
 gains and for the tree gains of :func:`optcoord.apps.formation.observer_gains`, with margin
 0.5 and a margin large enough to make up for the time robots spend disconnected.
 
-    python -m studies.formation_observers --out out/formation_observers [--quick]
+    python -m studies formation_observers --out out/formation_observers [--quick]
 """
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
@@ -127,20 +126,3 @@ def _claims(summary: dict[str, Any]) -> list[Claim]:
             "(the estimates stay within a neighbourhood, the formation error does not vanish)",
         )
     ]
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/formation_observers")
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args()
-    for name, v in run(args.out, quick=args.quick)["variants"].items():
-        print(
-            f"{name:40s} {v['status']:10s} until {v['ran_until_s']:5.1f} s, formation "
-            f"error {v['formation_error_end']:.3g}, "
-            f"observer error {v['observer_error_last_10s']:.3g}"
-        )
-
-
-if __name__ == "__main__":
-    main()

@@ -6,12 +6,11 @@ paper quotes 100 mm/s), gains chosen at every 0.1 s (c_upper = 0.1 s), off-centr
 R = 0.1 m; each shape is held 15 s.  The formation error (largest deviation from the shape,
 up to the common translation the law leaves free) is measured at the end of every shape.
 
-    python -m studies.formation_shapes --out out/formation_shapes [--quick]
+    python -m studies formation_shapes --out out/formation_shapes [--quick]
 """
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
@@ -83,15 +82,3 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     ]
     save_study(out_dir, {"formation_sign": fig}, summary, claims)
     return summary
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/formation_shapes")
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args()
-    print(run(args.out, quick=args.quick))
-
-
-if __name__ == "__main__":
-    main()

@@ -9,12 +9,11 @@ update time t_s = 0.05 s is the dwell; the fourth matrix of (18), printed "s2" a
 Positions are the 2-D off-centre points of the robots (experimental-validation paper (10)),
 each coordinate with its own sign.
 
-    python -m studies.four_robots --out out/four_robots [--quick]
+    python -m studies four_robots --out out/four_robots [--quick]
 """
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -153,18 +152,3 @@ def _claims(summary: dict[str, Any], horizon: float) -> list[Claim]:
             f"control {linear['consensus_time_s']} (None: not within {horizon:g} s)",
         ),
     ]
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/four_robots")
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args()
-    summary = run(args.out, quick=args.quick)
-    for name, r in summary["runs"].items():
-        print(f"{name:60s} time to consensus: {r['consensus_time_s']}")
-    print(f"wrote {args.out}")
-
-
-if __name__ == "__main__":
-    main()

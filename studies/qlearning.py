@@ -10,12 +10,11 @@ alpha = 0.5, x(0) = (0.5, 0.2, 0.3).
   with the same T, Q, R and gamma, whose learned Q-function is compared with the discounted
   DARE solution.
 
-    python -m studies.qlearning --out out/qlearning [--quick]
+    python -m studies qlearning --out out/qlearning [--quick]
 """
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
@@ -24,8 +23,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from optcoord.model.agents import preset
+from optcoord.optimal.from_data.qlearning import make_q_basis, q_policy_iteration, td_q_learning
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.qlearning import make_q_basis, q_policy_iteration, td_q_learning
 from studies._common import Claim, save_study
 
 T, Q_D, R_D, GAMMA, ALPHA = 0.05, 10.0, 5.0, 0.98, 0.5
@@ -127,17 +126,3 @@ def _claims(summary: dict[str, Any]) -> list[Claim]:
             "(docs/policy-iteration.md)",
         ),
     ]
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/qlearning")
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args()
-    summary = run(args.out, quick=args.quick)
-    for key in ("report_q_td", "quadratic_q_batch", "dare_reference_single_agent"):
-        print(key, summary[key])
-
-
-if __name__ == "__main__":
-    main()

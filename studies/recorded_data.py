@@ -10,12 +10,11 @@ above the noise).  The error is the largest relative error of the learned value 
 python-control's ``care``.  The figure is the error against the number of samples, one line
 per noise level; a user reads off how long a record their noise level needs.
 
-    python -m studies.recorded_data --out out/recorded_data [--quick]
+    python -m studies recorded_data --out out/recorded_data [--quick]
 """
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
@@ -27,8 +26,8 @@ from optcoord.io.problem_file import problem_from_dict
 from optcoord.jobs.registry import JOBS
 from optcoord.model.records import Record
 from optcoord.optimal.bases import make_basis
+from optcoord.optimal.from_data.off_policy import OffPolicySettings, off_policy_iteration
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.off_policy import OffPolicySettings, off_policy_iteration
 from studies._common import Claim, save_study
 
 A = np.array([[0.0, 1.0], [1.0, -1.0]])
@@ -137,20 +136,3 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     ]
     save_study(out_dir, {"recorded_data": fig}, summary, claims)
     return summary
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/recorded_data")
-    parser.add_argument("--quick", action="store_true")
-    args = parser.parse_args()
-    summary = run(args.out, quick=args.quick)
-    for r in summary["runs"]:
-        print(
-            f"samples {r['samples']:6d}  sigma {r['sigma']:7.0e}  {r['status']:15s} "
-            f"error {r['relative_error']:.3g}"
-        )
-
-
-if __name__ == "__main__":
-    main()

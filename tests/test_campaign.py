@@ -17,7 +17,8 @@ import pyarrow.dataset as ds
 import pytest
 from dask.distributed import Client, LocalCluster
 
-from optcoord.campaign.engine import read_results, run_campaign
+from optcoord.campaign.engine import run_campaign
+from optcoord.campaign.rows import read_results
 from optcoord.campaign.spec import MAX_LABEL, campaign_from_dict
 from optcoord.campaign.summary import wilson_interval
 from optcoord.campaign.tasks import run_task

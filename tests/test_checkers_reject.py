@@ -113,7 +113,7 @@ def _compare_iterates():
     from optcoord.model.agents import preset
     from optcoord.optimal.bases import make_basis
     from optcoord.optimal.network_ocp import NetworkOCP
-    from optcoord.optimal.references import basis_data, problem_data
+    from optcoord.optimal.oracles.references import basis_data, problem_data
     from verify.optimality import compare_iterates
 
     ocp = NetworkOCP.build([preset("single_integrator")], [[1]], q=2.0, r=0.5, pinning=[1.0])

@@ -4,9 +4,9 @@ import pytest
 from conftest import converse
 
 from optcoord.model.agents import preset
-from optcoord.optimal.collocation import CollocationBestResponse, CollocationSettings
-from optcoord.optimal.lq_oracles import LQNetwork, best_response
 from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.oracles.collocation import CollocationBestResponse, CollocationSettings
+from optcoord.optimal.oracles.lq_oracles import LQNetwork, best_response
 
 RING = np.array([[1, 1, 0], [0, 1, 1], [1, 0, 1]])
 LINKS = RING.astype(bool) & ~np.eye(3, dtype=bool)
@@ -87,7 +87,7 @@ def test_settings_are_validated():
 def test_cost_quadrature_is_exact_to_the_schemes_degree(scheme, degree):
     import casadi as ca
 
-    from optcoord.optimal.collocation import _coefficients
+    from optcoord.optimal.oracles.collocation import _coefficients
 
     tau = [0.0, *ca.collocation_points(degree, scheme)]
     _, _, weights = _coefficients(tau)

@@ -1,7 +1,7 @@
 """The packages' public names are what ``__all__`` says, whatever was imported before.
 
-``optcoord.optimal.policy_iteration`` is a function and the name of its module: importing the
-module must not hide the function (it did: ``from optcoord.optimal import policy_iteration``
+``optcoord.optimal.policy_iteration`` is a function and was the name of its module: importing
+the module must not hide the function (it did: ``from optcoord.optimal import policy_iteration``
 gave the module)."""
 
 import importlib
@@ -19,21 +19,21 @@ PACKAGES = [
 
 def test_a_function_named_like_its_module_stays_the_function_in_a_fresh_interpreter():
     code = (
-        "import optcoord.optimal.qlearning, optcoord.optimal.admissibility\n"
-        "import optcoord.optimal.policy_iteration\n"
+        "import optcoord.optimal.from_data.qlearning, optcoord.optimal.model_based.admissibility\n"
+        "import optcoord.optimal.model_based.policy_iteration\n"
         "from optcoord.optimal import policy_iteration, admissibility\n"
         "import optcoord.optimal as o, sys\n"
         "assert callable(policy_iteration) and callable(admissibility)\n"
-        "assert o.policy_iteration is sys.modules['optcoord.optimal.policy_iteration']"
+        "assert o.policy_iteration is sys.modules['optcoord.optimal.model_based.policy_iteration']"
         ".policy_iteration\n"
-        "from optcoord.optimal.policy_iteration import PISettings\n"
+        "from optcoord.optimal.model_based.policy_iteration import PISettings\n"
         "print(policy_iteration.__module__, admissibility.__module__)\n"
     )
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert run.stdout.split() == [
-        "optcoord.optimal.policy_iteration",
-        "optcoord.optimal.admissibility",
+        "optcoord.optimal.model_based.policy_iteration",
+        "optcoord.optimal.model_based.admissibility",
     ]
 
 

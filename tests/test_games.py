@@ -149,7 +149,7 @@ def test_a_game_file_given_to_a_network_command_exits_2(tmp_path, capsys):
 def test_a_game_cost_bug_planted_in_optcoord_is_caught_by_verify(monkeypatch, tmp_path):
     """The learner forgets the other player's input in each cost (R_kj, j != k): its world is
     self-consistent, verify prices the policies with the file's cost and the gap appears."""
-    from optcoord.optimal.game_ocp import GameOCP
+    from optcoord.optimal.games.game_ocp import GameOCP
 
     original = GameOCP.running_cost
 

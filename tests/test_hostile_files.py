@@ -459,7 +459,7 @@ def test_ctrl_c_to_a_campaigns_process_group_prints_one_line(tmp_path):
 
 
 def test_a_planted_or_damaged_results_part_is_named(tmp_path, capsys):
-    from optcoord.campaign.engine import read_results
+    from optcoord.campaign.rows import read_results
     from optcoord.errors import SpecError
 
     folder = tmp_path / "results"

@@ -111,7 +111,7 @@ SCRIPT = textwrap.dedent(
     from optcoord import interrupts
     from optcoord.errors import Interrupted
     from optcoord.model.agents import AgentModel
-    from optcoord.optimal.collocation import CollocationBestResponse, CollocationSettings
+    from optcoord.optimal.oracles.collocation import CollocationBestResponse, CollocationSettings
     from optcoord.optimal.network_ocp import NetworkOCP
 
     model = AgentModel.from_strings(

@@ -19,6 +19,7 @@ RANKS = {
     "optcoord.interrupts": 0.5,
     "optcoord.native_output": 0.5,
     "optcoord.progress": 0.5,  # progress bars on stderr (tqdm), for any layer's long work
+    "optcoord.results": 0.5,  # the shape every result shares (status, success, message)
     "optcoord._exports": 0,
     "optcoord._version": 0,
     "optcoord.model": 1,
@@ -117,11 +118,13 @@ def test_the_check_fails_on_an_upward_import(tmp_path, monkeypatch):
         "optcoord.model.planted_for_test (optcoord.model) imports optcoord.jobs.pi.run_pi "
         "(optcoord.jobs)",
     ]
-    monkeypatch.setattr(Path, "read_text", lambda self: "import optcoord.optimal.lq_oracles\n")
+    monkeypatch.setattr(
+        Path, "read_text", lambda self: "import optcoord.optimal.oracles.lq_oracles\n"
+    )
     sibling = ROOT / "optcoord" / "consensus" / "planted_for_test.py"
     assert upward_imports(sibling) == [
         "optcoord.consensus.planted_for_test (optcoord.consensus) imports "
-        "optcoord.optimal.lq_oracles (optcoord.optimal)"
+        "optcoord.optimal.oracles.lq_oracles (optcoord.optimal)"
     ]
 
 
@@ -157,13 +160,6 @@ def test_the_independence_probe_sees_a_transitive_import():
     assert "optcoord.errors" in loaded_by(["optcoord.model.network"])
 
 
-# The optimality study compares the iterates of its own bases (several per example), which the
-# optimality job does not take as options yet: it still calls the comparison directly.
-STILL_DIRECT = {
-    "studies/_common.py": {"optcoord.jobs.optimality", "optcoord.jobs.optimality.compare_iterates"}
-}
-
-
 def test_the_command_line_the_campaign_and_the_studies_reach_jobs_through_the_registry():
     """One registry (:data:`optcoord.jobs.registry.JOBS`): the command line, the campaign
     engine and the studies import it and no job module, so a job's steps and its ``holds`` are
@@ -178,8 +174,7 @@ def test_the_command_line_the_campaign_and_the_studies_reach_jobs_through_the_re
     for path in users:
         named = {m for m in imports(path) if m.startswith("optcoord.jobs")}
         registry = {"optcoord.jobs.registry", "optcoord.jobs.registry.JOBS"}
-        allowed = registry | STILL_DIRECT.get(str(path.relative_to(ROOT)), set())
-        assert named <= allowed, (path.name, sorted(named))
+        assert named <= registry, (path.name, sorted(named))
     assert any("optcoord.jobs.registry" in imports(p) for p in users)
     for name, job in JOBS.items():
         assert job.name == name
@@ -214,3 +209,70 @@ def test_no_module_imports_one_that_imports_it_back():
 
     circles = sorted(name for name in graph if name not in packages and name in reach(name))
     assert circles == []
+
+
+# The types of the two families of optimal-control problems (a network of agents, a game of
+# players on one state) and of their LQ forms.
+FAMILY_TYPES = {"GameProblem", "MultiagentProblem", "GameOCP", "NetworkOCP", "LQGame", "LQNetwork"}
+FAMILY_MODULE = "optcoord/jobs/families.py"
+
+
+def family_tests(path: Path) -> list[str]:
+    """The ``isinstance`` calls of a file that ask for a family's type, as ``file:line``."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "isinstance":
+            named = {n.id for n in ast.walk(node.args[1]) if isinstance(n, ast.Name)}
+            named |= {n.attr for n in ast.walk(node.args[1]) if isinstance(n, ast.Attribute)}
+            if named & FAMILY_TYPES:
+                found.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+    return found
+
+
+def test_only_the_families_module_tells_a_network_from_a_game():
+    """Everything else reads a problem through its protocol (optcoord.optimal.ocp, the LQ
+    forms' methods, optcoord.jobs.families)."""
+    found = [hit for path in SOURCES for hit in family_tests(path)]
+    assert [hit for hit in found if not hit.startswith(FAMILY_MODULE)] == []
+    assert found, "the families module decides the family with one isinstance"
+
+
+def test_the_family_check_sees_a_type_test(monkeypatch):
+    planted = ROOT / "optcoord" / "planted_for_test.py"
+    source = "if isinstance(p, (GameOCP, int)): pass\nif isinstance(p, m.LQNetwork | float): pass\n"
+    monkeypatch.setattr(Path, "read_text", lambda self: source)
+    assert family_tests(planted) == [
+        "optcoord/planted_for_test.py:1",
+        "optcoord/planted_for_test.py:2",
+    ]
+
+
+OPTIMAL_TOPICS = ("model_based", "from_data", "games", "oracles")
+
+
+def test_the_topics_of_the_optimal_package_import_downwards():
+    """optcoord/optimal: the problem and what every solver shares at the top import no topic;
+    the topics (model_based, from_data, games, oracles) import each other without circles."""
+    root = ROOT / "optcoord" / "optimal"
+    edges: dict[str, set[str]] = {t: set() for t in ("core", *OPTIMAL_TOPICS)}
+    for path in root.rglob("*.py"):
+        rel = path.relative_to(root).parts
+        mine = rel[0] if len(rel) > 1 else "core"
+        for target in imports(path):
+            parts = target.split(".")
+            if parts[:2] == ["optcoord", "optimal"] and len(parts) > 2:
+                theirs = parts[2] if parts[2] in OPTIMAL_TOPICS else "core"
+                if theirs != mine:
+                    edges[mine].add(theirs)
+    assert edges["core"] == set()
+
+    def reach(start: str) -> set[str]:
+        seen, todo = set(), [start]
+        while todo:
+            for nxt in edges[todo.pop()]:
+                if nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
+        return seen
+
+    assert [t for t in OPTIMAL_TOPICS if t in reach(t)] == []

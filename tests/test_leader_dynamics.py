@@ -16,8 +16,8 @@ from optcoord.jobs.optimality import compare_iterates
 from optcoord.jobs.pi import run_pi
 from optcoord.model.agents import AgentModel
 from optcoord.model.leader import LeaderModel
-from optcoord.optimal.lq_oracles import linear_network
 from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.oracles.lq_oracles import linear_network
 from optcoord.optimal.residuals import Residuals
 
 EXAMPLE = example_path("oscillating_leader.toml")

@@ -4,7 +4,7 @@ import pytest
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
 
-from optcoord.optimal.lq_oracles import (
+from optcoord.optimal.oracles.lq_oracles import (
     LQNetwork,
     best_response,
     joint_policy_cost,
@@ -175,8 +175,8 @@ def test_linear_network_reads_a_b_links_and_weights_from_the_problem():
     """linear_network, against the matrices written out: two double integrators and a
     damped agent on a directed line, heterogeneous weights; None whenever it cannot apply."""
     from optcoord.model.agents import AgentModel
-    from optcoord.optimal.lq_oracles import linear_network
     from optcoord.optimal.network_ocp import NetworkOCP
+    from optcoord.optimal.oracles.lq_oracles import linear_network
 
     double = AgentModel.linear([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]])
     damped = AgentModel.from_strings(["p", "v"], ["u"], ["v", "-0.5*v + 0.25*p"], [["0"], ["2"]])

@@ -11,9 +11,14 @@ from scipy.integrate import solve_ivp
 
 from optcoord.errors import DimensionError
 from optcoord.model.agents import AgentModel
-from optcoord.optimal.lq_games import LQGame, best_response, joint_policy_cost, nash_equilibrium
-from optcoord.optimal.lq_oracles import LQNetwork, consensus_start, linear_network
+from optcoord.optimal.games.lq_games import (
+    LQGame,
+    best_response,
+    joint_policy_cost,
+    nash_equilibrium,
+)
 from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.oracles.lq_oracles import LQNetwork, consensus_start, linear_network
 
 OSCILLATOR = np.array([[0.0, 1.0], [-1.0, 0.0]])  # the leader x_0' = A x_0: a harmonic orbit
 S = np.array([[1, 0, 0], [1, 1, 0], [1, 1, 1]])  # 0 <- leader; 1 <- 0; 2 <- 0, 1

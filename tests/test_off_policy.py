@@ -1,7 +1,7 @@
 """Off-policy, model-free policy iteration from one recorded batch, against independent answers:
 python-control's `care` for one agent, the coupled-Riccati Nash equilibrium of
-optcoord.optimal.lq_oracles for a network, and the loss of excitation when the record does not
-explore.  The records are made here by scipy's solve_ivp from the true (A, B), which the
+optcoord.optimal.oracles.lq_oracles for a network, and the loss of excitation when the record does
+not explore.  The records are made here by scipy's solve_ivp from the true (A, B), which the
 learner never sees."""
 
 import control
@@ -13,9 +13,9 @@ from scipy.integrate import solve_ivp
 from optcoord.io.records import Record
 from optcoord.model.agents import AgentModel
 from optcoord.optimal.bases import make_basis
-from optcoord.optimal.lq_oracles import LQNetwork, nash_equilibrium
+from optcoord.optimal.from_data.off_policy import OffPolicySettings, off_policy_iteration
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.off_policy import OffPolicySettings, off_policy_iteration
+from optcoord.optimal.oracles.lq_oracles import LQNetwork, nash_equilibrium
 
 
 def record_of(a_joint, b_blocks, k0, x0, *, amplitude=0.5, horizon=10.0, dt=1e-3, seed=0):

@@ -5,10 +5,10 @@ from conftest import converse
 from optcoord.jobs.optimality import compare_iterates
 from optcoord.model.agents import preset
 from optcoord.optimal.bases import make_basis
-from optcoord.optimal.collocation import CollocationSettings
-from optcoord.optimal.lq_oracles import LQNetwork
+from optcoord.optimal.model_based.policy_iteration import PISettings, policy_iteration
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.policy_iteration import PISettings, policy_iteration
+from optcoord.optimal.oracles.collocation import CollocationSettings
+from optcoord.optimal.oracles.lq_oracles import LQNetwork
 
 FAST = CollocationSettings(horizon=25, intervals=150)
 
@@ -79,7 +79,7 @@ def test_a_failed_solve_is_failed_in_the_report_table_and_null_in_the_json(tmp_p
     import json
 
     from optcoord.io.optimality_report import write_report
-    from optcoord.optimal.policy_iteration import PIResult
+    from optcoord.optimal.model_based.policy_iteration import PIResult
 
     basis = [make_basis("quadratic", 0, [], 2, pinned=1.0)]
     bad = CollocationSettings(horizon=25, intervals=60, max_iterations=1)
@@ -178,7 +178,7 @@ def test_a_dynamics_bug_planted_in_optcoord_is_caught_by_verify(monkeypatch):
 
 
 def test_a_best_response_dearer_than_the_policy_is_an_inconsistent_reference():
-    from optcoord.optimal.references import basis_data, problem_data
+    from optcoord.optimal.oracles.references import basis_data, problem_data
     from verify.optimality import compare_iterates as check
 
     ocp = _pinned_integrator()
@@ -196,7 +196,7 @@ def test_a_best_response_dearer_than_the_policy_is_an_inconsistent_reference():
 
 
 def test_verify_rejects_plain_data_it_cannot_use():
-    from optcoord.optimal.references import basis_data, problem_data
+    from optcoord.optimal.oracles.references import basis_data, problem_data
     from verify.inputs import InvalidInput
     from verify.optimality import compare_iterates as check
 
@@ -214,8 +214,8 @@ def test_verify_rejects_plain_data_it_cannot_use():
 
 def test_iterates_are_labelled_by_their_real_numbers(tmp_path):
     from optcoord.io.optimality_report import write_report
-    from optcoord.optimal.policy_iteration import PIResult
-    from optcoord.optimal.references import basis_data, problem_data
+    from optcoord.optimal.model_based.policy_iteration import PIResult
+    from optcoord.optimal.oracles.references import basis_data, problem_data
     from verify.optimality import compare_iterates as check
 
     ocp = _pinned_integrator()

@@ -8,9 +8,9 @@ from conftest import CONVERSE
 
 from optcoord.model.agents import AgentModel, preset
 from optcoord.optimal.bases import BASES, make_basis
-from optcoord.optimal.lq_oracles import LQNetwork, nash_equilibrium
+from optcoord.optimal.model_based.policy_iteration import PI_STATUSES, PISettings, policy_iteration
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.policy_iteration import PI_STATUSES, PISettings, policy_iteration
+from optcoord.optimal.oracles.lq_oracles import LQNetwork, nash_equilibrium
 from optcoord.optimal.residuals import Residuals
 
 THETA_STAR = np.array([0.5, 0.0, 1.0])  # on the basis x1^2, x1 x2, x2^2
@@ -265,7 +265,7 @@ def test_probing_noise_biases_the_fit_by_its_square():
 
 
 def _admissible(ocp, policies):
-    from optcoord.optimal.admissibility import admissibility
+    from optcoord.optimal.model_based.admissibility import admissibility
 
     res = Residuals(ocp, [make_basis("report", i, ocp.neighbours(i), 1) for i in range(3)])
     return admissibility(
@@ -380,7 +380,7 @@ def test_a_kaczmarz_estimate_short_of_its_fixed_point_is_stalled():
 
 
 def test_monotone_is_recorded_in_both_directions():
-    from optcoord.optimal.policy_iteration import IterationRecord, _monotone
+    from optcoord.optimal.model_based.policy_iteration import IterationRecord, _monotone
 
     def record(values):
         return IterationRecord((), (), (), (), (np.asarray(values),), 0.0)
@@ -403,7 +403,7 @@ def test_monotone_is_recorded_in_both_directions():
 def test_regressions_built_once_equal_those_of_composed_policies(options):
     # iterations after the first evaluate Functions of the weights built once; they must give
     # the rows and targets of the improved policies composed into the dynamics afresh
-    from optcoord.optimal.evaluation import evaluation_regression
+    from optcoord.optimal.model_based.evaluation import evaluation_regression
 
     n = 3
     links = np.array([[0, 1, 0], [0, 0, 1], [1, 0, 0]], dtype=bool)

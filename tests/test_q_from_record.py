@@ -9,8 +9,8 @@ import pytest
 from optcoord.errors import DimensionError
 from optcoord.model.agents import AgentModel
 from optcoord.model.records import Record
+from optcoord.optimal.from_data.q_from_record import q_iteration_from_record
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.q_from_record import q_iteration_from_record
 
 GAMMA = 0.95
 

@@ -3,8 +3,13 @@ import numpy as np
 import pytest
 
 from optcoord.model.agents import AgentModel, preset
+from optcoord.optimal.from_data.qlearning import (
+    Q_BASES,
+    make_q_basis,
+    q_policy_iteration,
+    td_q_learning,
+)
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.qlearning import Q_BASES, make_q_basis, q_policy_iteration, td_q_learning
 
 A = np.array([[0.0, 1.0], [-1.0, -0.5]])
 B = np.array([[0.0], [1.0]])
@@ -91,7 +96,7 @@ def test_q_basis_names():
 
 def test_non_affine_discrete_model_and_the_q_bellman_function():
     from optcoord.model.agents import DiscreteAgentModel
-    from optcoord.optimal.qlearning import q_bellman_function
+    from optcoord.optimal.from_data.qlearning import q_bellman_function
 
     ocp = one_agent()
     # the same Euler step written as a discrete model: Q-PI must give the same answer

@@ -10,9 +10,9 @@ from test_off_policy import K0, A, B, linear_policy, record_of
 from optcoord.model.agents import AgentModel
 from optcoord.model.records import Record
 from optcoord.optimal.bases import make_basis
+from optcoord.optimal.from_data.off_policy import OffPolicySettings
+from optcoord.optimal.from_data.record_evaluation import evaluate_on_policy
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.off_policy import OffPolicySettings
-from optcoord.optimal.record_evaluation import evaluate_on_policy
 
 
 def problem():

@@ -11,9 +11,9 @@ from optcoord.apps.formation import CHAINED_STATUSES
 from optcoord.consensus.gains import STATUSES as GAIN_STATUSES
 from optcoord.consensus.simulation import SIM_STATUSES
 from optcoord.model.network import SwitchingSequence
-from optcoord.optimal.lq_oracles import LQ_STATUSES
-from optcoord.optimal.policy_iteration import PI_STATUSES
-from optcoord.optimal.qlearning import Q_STATUSES
+from optcoord.optimal.from_data.qlearning import Q_STATUSES
+from optcoord.optimal.model_based.policy_iteration import PI_STATUSES
+from optcoord.optimal.oracles.lq_oracles import LQ_STATUSES
 
 RING3 = SEQUENCE_5
 X0 = [0.01, -0.01, 0.1]
@@ -72,7 +72,7 @@ def _simulation(monkeypatch, status):
 
 
 def _lq(status):
-    from optcoord.optimal.lq_oracles import LQNetwork, best_response, kleinman
+    from optcoord.optimal.oracles.lq_oracles import LQNetwork, best_response, kleinman
 
     if status == "not_stabilizable":  # x' = x with no input: the disagreement grows, unreached
         net = LQNetwork.build([[[1.0]]] * 2, [[[0.0]]] * 2, [[1, 1], [1, 1]], q=1.0, r=1.0)
@@ -93,8 +93,8 @@ def _pi(status):
 
     from optcoord.model.agents import AgentModel, preset
     from optcoord.optimal.bases import Basis, make_basis
+    from optcoord.optimal.model_based.policy_iteration import PISettings, policy_iteration
     from optcoord.optimal.network_ocp import NetworkOCP
-    from optcoord.optimal.policy_iteration import PISettings, policy_iteration
 
     one = NetworkOCP.build([preset("single_integrator")], [[1]], pinning=[1.0])
     quad = [make_basis("quadratic", 0, [], 1, pinned=1.0)]
@@ -139,8 +139,8 @@ def _pi(status):
 
 def _q(status):
     from optcoord.model.agents import preset
+    from optcoord.optimal.from_data.qlearning import make_q_basis, q_policy_iteration, td_q_learning
     from optcoord.optimal.network_ocp import NetworkOCP
-    from optcoord.optimal.qlearning import make_q_basis, q_policy_iteration, td_q_learning
 
     ocp = NetworkOCP.build([preset("single_integrator")], [[1]], pinning=[1.0])
     basis = [make_q_basis("quadratic", ocp, 0)]
@@ -232,7 +232,7 @@ def test_every_status_is_reached(family, status, monkeypatch):
 
 
 def test_the_status_vocabularies_are_closed_and_listed():
-    import optcoord.optimal.collocation as collocation
+    import optcoord.optimal.oracles.collocation as collocation
 
     # every vocabulary above is a module constant; collocation's statuses are IPOPT's own
     # (only Solve_Succeeded counts, tested in test_collocation.py)

@@ -31,7 +31,7 @@ class ClosedLoop:
         (N, N), ``q`` (N, N, n, n), ``r`` (N of (m, m)), ``pinning`` (N,), ``leader`` (n,),
         ``q_leader`` (n, n), and optionally ``form``, ``q_agent``, ``r_cross`` and
         ``leader_model`` (``state``, ``f``, ``params``: leader dynamics): the keys of
-        :func:`optcoord.optimal.references.problem_data`.
+        :func:`optcoord.optimal.oracles.references.problem_data`.
     bases : sequence of mapping
         Per agent ``variables`` ([name, agent, state index]; agent -1: the leader) and
         ``functions`` (strings).

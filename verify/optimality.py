@@ -3,7 +3,7 @@
 The checker takes plain data only: the problem (agents' dynamics as expression strings, the
 links, the weights of report (22), the leader), the value bases as strings, the weights of
 every iterate, and the references computed elsewhere (best responses, Riccati and Nash
-values; see :func:`optcoord.optimal.references.reference_rows`).  With its own code
+values; see :func:`optcoord.optimal.oracles.references.reference_rows`).  With its own code
 (:mod:`verify.expressions`, sympy, scipy's DOP853) it derives for each iterate l, agent i and
 initial state x0:
 

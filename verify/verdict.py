@@ -12,25 +12,28 @@ import numpy as np
 __all__ = ["Verdict", "to_jsonable"]
 
 
-def to_jsonable(value: Any) -> Any:
+def to_jsonable(value: Any, *, null_non_finite: bool = False) -> Any:
     """Convert numpy scalars/arrays, tuples and nested mappings to JSON-safe Python values.
 
     Non-finite floats become the strings ``"inf"``, ``"-inf"`` and ``"nan"`` so that the output
-    is strict JSON.
+    is strict JSON - or, with ``null_non_finite``, ``None`` (a number that could not be
+    computed, such as a failed solve's cost).
     """
     if isinstance(value, Mapping):
-        return {str(k): to_jsonable(v) for k, v in value.items()}
+        return {str(k): to_jsonable(v, null_non_finite=null_non_finite) for k, v in value.items()}
     if isinstance(value, np.ndarray):
-        return to_jsonable(value.tolist())
+        return to_jsonable(value.tolist(), null_non_finite=null_non_finite)
     if isinstance(value, Sequence) and not isinstance(value, (str, bytes)):
-        return [to_jsonable(v) for v in value]
+        return [to_jsonable(v, null_non_finite=null_non_finite) for v in value]
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
     if isinstance(value, (int, np.integer)):
         return int(value)
     if isinstance(value, (float, np.floating)):
         f = float(value)
-        return f if math.isfinite(f) else str(f)
+        if math.isfinite(f):
+            return f
+        return None if null_non_finite else str(f)
     if value is None or isinstance(value, str):
         return value
     raise TypeError(f"cannot convert {type(value).__name__} to JSON")

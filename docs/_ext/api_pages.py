@@ -161,6 +161,10 @@ def write_pages(out: Path) -> list[str]:
         f".. toctree::\n   :maxdepth: 1\n\n{toc}\n   studies\n"
     )
     _write(out / "index.rst", index)
+    kept = {f"{name}.rst" for name in modules} | {"studies.rst", "index.rst"}
+    for stale in out.glob("*.rst"):  # the page of a module moved or removed since
+        if stale.name not in kept:
+            stale.unlink()
     return modules
 
 
@@ -170,10 +174,10 @@ def _write(path: Path, text: str) -> None:
         path.write_text(text)
 
 
-def _generate(app: Any) -> None:
+def _generate(app: Any, config: Any) -> None:
     write_pages(Path(app.srcdir) / "api")
 
 
 def setup(app: Any) -> dict[str, Any]:
-    app.connect("builder-inited", _generate)
+    app.connect("config-inited", _generate)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

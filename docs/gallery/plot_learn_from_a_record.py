@@ -4,8 +4,8 @@ Learn an optimal policy from recorded data
 
 Your agent is x' = A x + B u, but you do not know A and B: you have a record of its states
 and inputs while it was driven by some stabilising controller plus an exploring signal.
-Off-policy policy iteration (:func:`~optcoord.optimal.off_policy.off_policy_iteration`, the
-data-driven side of Algorithm 1) learns the optimal value and policy from the record alone.
+Off-policy policy iteration (:func:`~optcoord.optimal.from_data.off_policy.off_policy_iteration`,
+the data-driven side of Algorithm 1) learns the optimal value and policy from the record alone.
 Here the record is simulated with scipy (as your data logger would give it), written to CSV
 and read back with the same checks as any user's file, and the learned value is compared
 with python-control's Riccati solution, which the learner never sees.
@@ -24,8 +24,8 @@ from optcoord.io.problem_file import problem_from_dict
 from optcoord.io.records import read_record, write_record
 from optcoord.model.records import Record
 from optcoord.optimal.bases import make_basis
+from optcoord.optimal.from_data.off_policy import OffPolicySettings, off_policy_iteration
 from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.off_policy import OffPolicySettings, off_policy_iteration
 
 QUICK = os.environ.get("OPTCOORD_DOCS_QUICK") == "1"
 A = np.array([[0.0, 1.0], [1.0, -1.0]])  # unstable; unknown to the learner

@@ -9,18 +9,11 @@ May import :mod:`optcoord.model`, :mod:`optcoord.consensus`, :mod:`optcoord.opti
 
 from optcoord._exports import lazy_exports
 
-_TABLE = {
-    "AdaptiveTracking": "adaptive",
-    "ConvexPolygon": "coverage_geometry",
-    "MovingFrame": "formation",
-    "chained_formation": "formation",
-    "coverage_cost": "coverage_geometry",
-    "deploy_chained": "coverage",
-    "deploy_gradient": "coverage",
-    "observer_gains": "formation",
-    "sign_formation": "formation",
-    "voronoi_cells": "coverage_geometry",
+_MODULES = {
+    "adaptive": ("AdaptiveTracking",),
+    "coverage": ("deploy_chained", "deploy_gradient"),
+    "coverage_geometry": ("ConvexPolygon", "coverage_cost", "voronoi_cells"),
+    "formation": ("MovingFrame", "chained_formation", "observer_gains", "sign_formation"),
 }
 
-__all__ = sorted(_TABLE)
-__getattr__, __dir__ = lazy_exports("optcoord.apps", _TABLE)
+__getattr__, __dir__, __all__ = lazy_exports("optcoord.apps", _MODULES)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -23,6 +24,7 @@ from scipy.integrate import solve_ivp
 
 from optcoord.errors import DimensionError
 from optcoord.model.network import Topology
+from optcoord.results import Result
 
 __all__ = [
     "ADAPTIVE_STATUSES",
@@ -37,8 +39,10 @@ FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class AdaptiveRun:
+class AdaptiveRun(Result):
     """A simulated run: samples of the states, leader, estimates, controls and V (48)."""
+
+    STATUSES: ClassVar[tuple[str, ...]] = ADAPTIVE_STATUSES
 
     t: FloatArray
     x: FloatArray  # (T, N)
@@ -47,9 +51,6 @@ class AdaptiveRun:
     w_hat: FloatArray  # (T, N, l)
     u: FloatArray  # (T, N)
     lyapunov: FloatArray  # (T,) V of (48), with the true a_i, a_0, w
-    status: str
-    success: bool
-    message: str
 
     @property
     def tracking_error(self) -> FloatArray:

@@ -33,6 +33,7 @@ from optcoord.apps.coverage_geometry import (
 )
 from optcoord.apps.coverage_sensing import sensed_cell_moments, sensed_coverage_cost
 from optcoord.errors import DimensionError
+from optcoord.results import Result
 
 __all__ = [
     "DEPLOY_STATUSES",
@@ -96,12 +97,9 @@ def follow_point(poses: FloatArray, u: FloatArray, offset: float, dt: float) -> 
 
 
 @dataclass(frozen=True)
-class DeploymentResult:
+class DeploymentResult(Result):
     """A deployment run, sampled at the sampling instants."""
 
-    status: str
-    success: bool
-    message: str
     t: FloatArray
     poses: FloatArray  # (K+1, N, 3)
     points: FloatArray  # (K+1, N, 2) off-centre points
@@ -212,12 +210,9 @@ def _cells(
 
 
 @dataclass(frozen=True)
-class ChainedDeploymentResult:
+class ChainedDeploymentResult(Result):
     """A run of the consensus-based centroid control (deployment paper (15)-(20))."""
 
-    status: str
-    success: bool
-    message: str
     t: FloatArray
     poses: FloatArray  # (K+1, N, 3) (x, y, theta), theta in (-pi/2, pi/2)
     centroids: FloatArray  # (K+1, N, 2)

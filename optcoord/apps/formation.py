@@ -22,6 +22,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -31,6 +32,7 @@ from optcoord.consensus.gains import GainSettings, GainSynthesizer
 from optcoord.consensus.simulation import simulate_event_driven
 from optcoord.errors import DimensionError
 from optcoord.model.network import SwitchingSequence
+from optcoord.results import Result
 
 __all__ = [
     "CHAINED_STATUSES",
@@ -85,7 +87,7 @@ def unicycle_inputs(theta: ArrayLike, u: ArrayLike, radius: float) -> FloatArray
 
 
 @dataclass(frozen=True)
-class FormationRun:
+class FormationRun(Result):
     """Samples of a formation run."""
 
     t: FloatArray
@@ -94,9 +96,6 @@ class FormationRun:
     desired: FloatArray  # (T, N, 2) q_0 + P_i
     theta: FloatArray  # (T, N) headings
     segments: tuple[float, ...]
-    status: str
-    success: bool
-    message: str
 
     @property
     def formation_error(self) -> FloatArray:
@@ -254,12 +253,11 @@ def observer_gains(
 
 
 @dataclass(frozen=True)
-class ChainedFormationRun:
+class ChainedFormationRun(Result):
     """Theorem 5 run at the sampling instants."""
 
-    status: str
-    success: bool
-    message: str
+    STATUSES: ClassVar[tuple[str, ...]] = CHAINED_STATUSES
+
     t: FloatArray
     poses: FloatArray  # (K+1, N, 3)
     estimates: FloatArray  # (K+1, N, 3) (x_i0, y_i0, th_i0)

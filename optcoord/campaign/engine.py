@@ -22,25 +22,20 @@ from __future__ import annotations
 import json
 import os
 import time
-import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from optcoord.campaign.rows import PartWriter, error_row, finished_keys
 from optcoord.campaign.spec import Campaign
-from optcoord.campaign.tasks import COLUMNS, run_task, task_key
+from optcoord.campaign.tasks import run_task, task_key
 from optcoord.errors import SpecError
 from optcoord.io.documents import read_json
 from optcoord.io.staged_output import write_files
 
-__all__ = ["CampaignOutcome", "connect", "finished_keys", "read_results", "run_campaign"]
-
-PART_ROWS = 200
-"""Rows per Parquet part (a part is also written every ``PART_SECONDS``)."""
-
-PART_SECONDS = 5.0
+__all__ = ["CampaignOutcome", "connect", "run_campaign"]
 
 IN_FLIGHT_PER_WORKER = 64
 """Tasks submitted ahead per worker: the client and scheduler hold a bounded window of
@@ -57,52 +52,6 @@ class CampaignOutcome:
     errors: int
     interrupted: bool
     seconds: float
-
-
-def _schema() -> Any:
-    import pyarrow as pa
-
-    text = {"key", "method", "job", "status", "message", "verdicts"}
-    flags = {"holds", "trusted", "hypotheses", "reached", "proof_points", "proof_genuine_failure"}
-    fields = []
-    for name in COLUMNS:
-        if name in text:
-            kind = pa.string()
-        elif name in flags:
-            kind = pa.bool_()
-        elif name == "seed":
-            kind = pa.int64()
-        else:
-            kind = pa.float64()
-        fields.append(pa.field(name, kind))
-    return pa.schema(fields)
-
-
-def read_results(out_dir: str | Path) -> Any:
-    """The campaign's results as a pyarrow Table (empty when none)."""
-    import pyarrow as pa
-    import pyarrow.dataset as ds
-
-    folder = Path(out_dir) / "results"
-    if not folder.is_dir():
-        return _schema().empty_table()
-    parts = sorted(folder.glob("part-*.parquet"))
-    for part in parts:  # a FIFO planted among the parts would block the reader
-        if not part.is_file() or part.is_symlink():
-            raise SpecError(
-                str(part), "", "expected a results part (a regular file) optcoord wrote"
-            )
-    if not parts:
-        return _schema().empty_table()
-    try:
-        return ds.dataset([str(p) for p in parts], format="parquet", schema=_schema()).to_table()
-    except (pa.ArrowException, OSError) as exc:
-        raise SpecError(str(folder), "", f"a results part cannot be read ({exc})") from None
-
-
-def finished_keys(out_dir: str | Path) -> set[str]:
-    """Keys of the rows already written."""
-    return set(read_results(out_dir).column("key").to_pylist())
 
 
 def _bind(campaign: Campaign, out_dir: Path) -> None:
@@ -129,54 +78,6 @@ def _bind(campaign: Campaign, out_dir: Path) -> None:
     (out_dir / "results").mkdir(parents=True, exist_ok=True)
     stamp_text = json.dumps({"digest": campaign.digest, "source": campaign.source}, indent=2)
     write_files({stamp: stamp_text.encode()}, result=False)
-
-
-class _Writer:
-    """Buffers rows and writes them as whole Parquet parts."""
-
-    def __init__(self, out_dir: Path) -> None:
-        self.folder = out_dir / "results"
-        self.rows: list[dict[str, Any]] = []
-        self.last = time.monotonic()
-
-    def add(self, row: dict[str, Any]) -> None:
-        self.rows.append(row)
-        if len(self.rows) >= PART_ROWS or time.monotonic() - self.last >= PART_SECONDS:
-            self.flush()
-
-    def flush(self) -> None:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
-        self.last = time.monotonic()
-        if not self.rows:
-            return
-        table = pa.Table.from_pylist([{c: r[c] for c in COLUMNS} for r in self.rows], _schema())
-        name = f"part-{time.time_ns()}-{uuid.uuid4().hex[:8]}.parquet"
-        buffer = pa.BufferOutputStream()
-        pq.write_table(table, buffer)
-        # written whole under a fresh O_EXCL name, then renamed: a part is whole or absent
-        write_files({self.folder / name: buffer.getvalue().to_pybytes()}, result=False)
-        self.rows = []
-
-
-def _error_row(campaign: Campaign, index: int, seed: int, exc: BaseException) -> dict[str, Any]:
-    """The row of a task the engine could not run (its worker died too often, ...)."""
-    nan = float("nan")
-    method = campaign.methods[index]
-    row: dict[str, Any] = dict.fromkeys(COLUMNS, nan)
-    row.update(
-        key=task_key(campaign, method, seed),
-        seed=seed,
-        method=method.label,
-        job=method.job,
-        status="error",
-        holds=False,
-        reached=False,
-        message=f"{type(exc).__name__}: {exc}"[:2000],
-        verdicts="{}",
-    )
-    return row
 
 
 @contextmanager
@@ -239,7 +140,7 @@ def run_campaign(
         if task_key(campaign, method, seed) not in done
     ]
     total = campaign.seeds * len(campaign.methods)
-    writer, bar = _Writer(out), _progress(len(tasks))
+    writer, bar = PartWriter(out), _progress(len(tasks))
     started, errors, ran, interrupted = time.monotonic(), 0, 0, False
 
     def keep(row: dict[str, Any]) -> None:
@@ -301,7 +202,10 @@ def _distributed(
                 try:
                     row = future.result()
                 except Exception as exc:  # the engine's failure, after the retries
-                    row = _error_row(campaign, i, seed, exc)
+                    method = campaign.methods[i]
+                    key = task_key(campaign, method, seed)
+                    why = f"{type(exc).__name__}: {exc}"
+                    row = error_row(key, seed, method.label, method.job, why)
                 keep(row)
                 future.release()
                 refill = submit()

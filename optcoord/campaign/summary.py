@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from optcoord.campaign.spec import Campaign, Method
 from optcoord.io.figures import figure_png, png_data_uri
 from optcoord.io.staged_output import write_files
+from verify.verdict import to_jsonable
 
 __all__ = ["summarise", "wilson_interval", "write_summary"]
 
@@ -98,7 +99,7 @@ def _commands(campaign: Campaign, method: Method, seed: int) -> list[str]:
 
 def summarise(campaign: Campaign, table: Any) -> dict[str, Any]:
     """summary.json's contents from the results table
-    (:func:`~optcoord.campaign.engine.read_results`)."""
+    (:func:`~optcoord.campaign.rows.read_results`)."""
     cols = table.to_pydict()
     method_of = np.asarray(cols["method"], dtype=object)
     out: dict[str, Any] = {
@@ -135,9 +136,9 @@ def summarise(campaign: Campaign, table: Any) -> dict[str, Any]:
             {
                 "seed": int(get["seed"][k]),
                 "status": str(status[k]),
-                "spread_final": _finite(float(spread[k])),
-                "spread_half": _finite(float(get["spread_half"][k])),
-                "margin": _finite(float(get["margin"][k])),
+                "spread_final": to_jsonable(float(spread[k]), null_non_finite=True),
+                "spread_half": to_jsonable(float(get["spread_half"][k]), null_non_finite=True),
+                "margin": to_jsonable(float(get["margin"][k]), null_non_finite=True),
                 "message": str(get["message"][k]),
                 "commands": _commands(campaign, method, int(get["seed"][k])),
             }
@@ -199,10 +200,6 @@ ANSWER_TEXT = {
     "simulated solution's choice (verify.filippov)",
 }
 """The summary's line for each count of :func:`_answers`."""
-
-
-def _finite(v: float) -> float | None:
-    return v if math.isfinite(v) else None
 
 
 def _figure(campaign: Campaign, table: Any, column: str, title: str) -> bytes | None:

@@ -5,64 +5,24 @@ campaign's digest, the method's label and the seed.  Every failure inside a task
 an infeasible gain problem, a solver error - is a row with status ``error`` and its message,
 never an exception, so a campaign always has one row per task.
 
-Row columns (docs/campaigns.md): ``key``, ``seed``, ``method``, ``job``, ``status``,
-``holds`` (every verdict of the task holds); for sign consensus the four kinds of answer apart:
-``trusted`` (the simulation's trust: the run is a solution of its closed loop), ``hypotheses``
-(the theorem's gain conditions hold at every instant), ``reached`` (its conclusion: consensus
-reached, the final spread - the largest over coordinates of max_l x_l - min_l x_l - at most
-1e-6 (1 + initial spread)), ``proof_points`` (the proof's points (a) monotone extremes and (b)
-contraction (18)-(19) hold on the simulated run), ``proof_genuine_failure`` (a Theorem 1 run
-whose proof points fail: genuine Filippov solutions through its tied extremes break point (a) or
-step (21), :func:`verify.filippov.check_tied_extremes`, so the proof's step fails, not only the
-simulated solution); ``margin`` (sign consensus: the independent
-checker's smallest ``B_l - sum_j alpha_lj`` over agents and instants, in gain units, negative
-exactly when ``hypotheses`` is false; optimality: the largest relative epsilon-Nash gap of the
-last iterate),
-``spread_final``, ``spread_half`` (the spread at half the horizon: a run still contracting
-at its end has spread_final < spread_half), ``t_converged`` (the first time the spread is
-within that tolerance; NaN if never), ``seconds``, ``dwell_max``, ``delay``, ``message``
-and ``verdicts`` (the verdicts as JSON).
+The row's columns are those of :mod:`optcoord.campaign.rows`.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import math
 import time
 from typing import Any
 
 from optcoord.campaign.generator import draw_problem
+from optcoord.campaign.rows import error_row
 from optcoord.campaign.spec import Campaign, Method
 from optcoord.io.problem_file import problem_from_dict
 from optcoord.jobs.registry import JOBS
 from verify.verdict import to_jsonable
 
-__all__ = ["COLUMNS", "run_task", "task_key"]
-
-COLUMNS = (
-    "key",
-    "seed",
-    "method",
-    "job",
-    "status",
-    "holds",
-    "trusted",
-    "hypotheses",
-    "reached",
-    "proof_points",
-    "proof_genuine_failure",
-    "margin",
-    "spread_final",
-    "spread_half",
-    "t_converged",
-    "seconds",
-    "dwell_max",
-    "delay",
-    "message",
-    "verdicts",
-)
-"""The columns of every result row, in order."""
+__all__ = ["run_task", "task_key"]
 
 
 def task_key(campaign: Campaign, method: Method, seed: int) -> str:
@@ -74,27 +34,7 @@ def task_key(campaign: Campaign, method: Method, seed: int) -> str:
 def run_task(campaign: Campaign, index: int, seed: int) -> dict[str, Any]:
     """Run method ``index`` on seed ``seed``: one row (see the module docstring)."""
     method = campaign.methods[index]
-    row: dict[str, Any] = {
-        "key": task_key(campaign, method, seed),
-        "seed": int(seed),
-        "method": method.label,
-        "job": method.job,
-        "status": "error",
-        "holds": False,
-        "trusted": False,
-        "hypotheses": False,
-        "reached": False,
-        "proof_points": False,
-        "proof_genuine_failure": False,
-        "margin": math.nan,
-        "spread_final": math.nan,
-        "spread_half": math.nan,
-        "t_converged": math.nan,
-        "dwell_max": math.nan,
-        "delay": math.nan,
-        "message": "",
-        "verdicts": "{}",
-    }
+    row = error_row(task_key(campaign, method, seed), seed, method.label, method.job)
     start = time.perf_counter()
     try:
         data, drawn = draw_problem(campaign, seed)

@@ -11,25 +11,18 @@ the layers above, or :mod:`verify`.
 
 from optcoord._exports import lazy_exports
 
-_TABLE = {
-    "CASES": "bounds",
-    "GainResult": "gain_result",
-    "GainSettings": "gain_settings",
-    "GainSynthesizer": "gains",
-    "METHODS": "gain_settings",
-    "OBJECTIVES": "gains",
-    "SIM_STATUSES": "simulation",
-    "STATUSES": "gain_result",
-    "THEOREMS": "bounds",
-    "Trajectory": "trajectory",
-    "interpolate": "trajectory",
-    "link_bounds": "bounds",
-    "simulate_event_driven": "simulation",
-    "simulate_fixed_step": "simulation",
-    "simulate_linear_consensus": "simulation",
-    "snap_ties": "bounds",
-    "theorem_bounds": "bounds",
+_MODULES = {
+    "bounds": ("CASES", "THEOREMS", "link_bounds", "snap_ties", "theorem_bounds"),
+    "gain_result": ("GainResult", "STATUSES"),
+    "gain_settings": ("GainSettings", "METHODS"),
+    "gains": ("GainSynthesizer", "OBJECTIVES"),
+    "simulation": (
+        "SIM_STATUSES",
+        "simulate_event_driven",
+        "simulate_fixed_step",
+        "simulate_linear_consensus",
+    ),
+    "trajectory": ("Trajectory", "interpolate"),
 }
 
-__all__ = sorted(_TABLE)
-__getattr__, __dir__ = lazy_exports("optcoord.consensus", _TABLE)
+__getattr__, __dir__, __all__ = lazy_exports("optcoord.consensus", _MODULES)

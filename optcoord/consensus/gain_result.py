@@ -2,41 +2,45 @@
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from typing import Any, ClassVar
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from optcoord.results import Result
+
 __all__ = ["INACCURATE", "INFEASIBLE", "OPTIMAL", "SOLVER_ERROR", "STATUSES", "GainResult"]
 
 FloatArray = NDArray[np.float64]
 
-OPTIMAL, INACCURATE, INFEASIBLE, SOLVER_ERROR = (
-    "optimal",
-    "inaccurate",
-    "infeasible",
-    "solver_error",
-)
-STATUSES = (OPTIMAL, INACCURATE, INFEASIBLE, SOLVER_ERROR)
+STATUSES = ("optimal", "inaccurate", "infeasible", "solver_error")
 """Statuses of a :class:`GainResult`; only ``optimal`` is a success."""
+OPTIMAL, INACCURATE, INFEASIBLE, SOLVER_ERROR = STATUSES
 
 
-class GainResult:
+@dataclass(frozen=True, eq=False)
+class GainResult(Result):
     """Gains at one switching instant.
 
     Attributes
     ----------
     status, success, message
-        ``status`` in :data:`STATUSES`; ``success`` only for ``optimal``.
+        ``status`` in :data:`STATUSES`; ``success`` only for ``optimal``
+        (:class:`~optcoord.results.Result`).
     instant : int
         k of t_k.
     time : float
         t_k.
+    matrix : (N, N) ndarray, or None
+        The gains as given (None for gains on the links alone: see ``alpha``).
     alpha : (N, N) ndarray, or CSR array
-        ``alpha[l, j]`` on the links of S(t_k), zero elsewhere (a CSR array holding exactly
-        the links from :meth:`~optcoord.consensus.gains.GainSynthesizer.synthesize_links`, built on
-        first access).
+        ``alpha[l, j]`` on the links of S(t_k), zero elsewhere: ``matrix``, or a CSR array
+        holding exactly the links from
+        :meth:`~optcoord.consensus.gains.GainSynthesizer.synthesize_links`, built on first
+        access.
     bound : (N,) ndarray
         B_l (inf: case 1 in every coordinate).
     budget : (N,) ndarray
@@ -52,29 +56,23 @@ class GainResult:
     Notes
     -----
     A gain rule of the simulator may build one from a matrix:
-    ``GainResult(status, success, message, instant, time, alpha, bound, budget, cases)``.
+    ``GainResult(status, success, message, instant, time, matrix, bound, budget, cases)``.
     """
 
-    def __init__(
-        self,
-        status: str,
-        success: bool,
-        message: str,
-        instant: int,
-        time: float,
-        alpha: Any,
-        bound: FloatArray,
-        budget: FloatArray,
-        cases: NDArray[np.int8],
-        agent: int | None = None,
-    ) -> None:
-        self.status, self.success, self.message = status, success, message
-        self.instant, self.time = instant, time
-        self.bound, self.budget, self.cases, self.agent = bound, budget, cases, agent
-        self._alpha = alpha
-        self.link_alpha: FloatArray | None = None
-        self._pattern: tuple[int, NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]] | None
-        self._pattern = None
+    instant: int
+    time: float
+    matrix: Any = field(repr=False)
+    bound: FloatArray = field(repr=False)
+    budget: FloatArray = field(repr=False)
+    cases: NDArray[np.int8] = field(repr=False)
+    agent: int | None = None
+    link_alpha: FloatArray | None = field(default=None, repr=False)
+    pattern: tuple[int, NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]] | None = field(
+        default=None, repr=False
+    )
+
+    STATUSES: ClassVar[tuple[str, ...]] = STATUSES
+    SUCCESSES: ClassVar[frozenset[str] | None] = frozenset({OPTIMAL})
 
     @classmethod
     def on_links(
@@ -86,25 +84,21 @@ class GainResult:
     ) -> GainResult:
         """A result holding the gains of the links ``(rows, cols, indptr)`` (CSR order) alone;
         the sparse matrix ``alpha`` is built only when it is asked for."""
-        result = cls(alpha=None, **fields)
-        result.link_alpha, result._pattern = link_alpha, (n, *links)
-        return result
+        return cls(matrix=None, link_alpha=link_alpha, pattern=(n, *links), **fields)
 
-    @property
+    def with_matrix(self, matrix: FloatArray) -> GainResult:
+        """The same result with its gains as the dense ``matrix`` (no longer on links)."""
+        return replace(self, matrix=matrix, pattern=None)
+
+    @cached_property
     def alpha(self) -> Any:
-        if self._alpha is None and self._pattern is not None:
-            n, _, cols, indptr = self._pattern
-            self._alpha = sp.csr_array((self.link_alpha, cols, indptr), shape=(n, n))
-        return self._alpha
+        if self.matrix is not None or self.pattern is None:
+            return self.matrix
+        n, _, cols, indptr = self.pattern
+        return sp.csr_array((self.link_alpha, cols, indptr), shape=(n, n))
 
     def links(self) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray] | None:
         """``(rows, cols, link_alpha)`` of a result from links (CSR order), else None."""
-        if self._pattern is None or self.link_alpha is None:
+        if self.pattern is None or self.link_alpha is None:
             return None
-        return self._pattern[1], self._pattern[2], self.link_alpha
-
-    def __repr__(self) -> str:
-        return (
-            f"GainResult(status={self.status!r}, instant={self.instant}, time={self.time:g}, "
-            f"message={self.message!r})"
-        )
+        return self.pattern[1], self.pattern[2], self.link_alpha

@@ -149,8 +149,7 @@ class GainSynthesizer:
         result = self._on_links(k, time, xs, pattern, link_seen)
         alpha = np.zeros((n_agents, n_agents))
         alpha[pattern.rows, pattern.cols] = result.link_alpha
-        result._alpha, result._pattern = alpha, None
-        return result
+        return result.with_matrix(alpha)
 
     def synthesize_links(
         self, k: int, time: float, x: ArrayLike, seen: ArrayLike | None = None

@@ -34,7 +34,17 @@ from optcoord import limits
 from optcoord.consensus.contact_groups import group_velocities
 from optcoord.consensus.gains import GainResult
 from optcoord.consensus.held_gains import HeldGains, held_gains, held_links
-from optcoord.consensus.trajectory import IntervalGains, SignalHistory, Trajectory, interpolate
+from optcoord.consensus.trajectory import (
+    COMPLETED,
+    EVENT_LIMIT,
+    GAIN_FAILED,
+    INACCURATE,
+    SIM_STATUSES,
+    IntervalGains,
+    SignalHistory,
+    Trajectory,
+    interpolate,
+)
 from optcoord.errors import DimensionError
 from optcoord.model.network import SwitchingSequence
 
@@ -47,17 +57,6 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 GainRule = Callable[[int, float, FloatArray, FloatArray], GainResult]
-
-COMPLETED, GAIN_FAILED, EVENT_LIMIT, INACCURATE = (
-    "completed",
-    "gain_failed",
-    "event_limit",
-    "inaccurate",
-)
-SIM_STATUSES = (COMPLETED, GAIN_FAILED, EVENT_LIMIT, INACCURATE)
-"""Statuses of a :class:`~optcoord.consensus.trajectory.Trajectory`: only ``completed`` is a
-success; ``inaccurate`` is a run to the horizon in which some gains were solved inaccurately
-(cvxpy ``optimal_inaccurate``)."""
 
 
 def _velocities(

@@ -7,12 +7,13 @@ from __future__ import annotations
 import bisect
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, overload
+from typing import Any, ClassVar, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from optcoord.consensus.gains import GainResult
+from optcoord.results import Result
 
 __all__ = ["IntervalGains", "SignalHistory", "Trajectory", "interpolate"]
 
@@ -52,8 +53,15 @@ class IntervalGains(Sequence[Any]):
         return f"IntervalGains({len(self._items)} intervals)"
 
 
+SIM_STATUSES = ("completed", "gain_failed", "event_limit", "inaccurate")
+"""Statuses of a :class:`Trajectory`: only ``completed`` is a
+success; ``inaccurate`` is a run to the horizon in which some gains were solved inaccurately
+(cvxpy ``optimal_inaccurate``)."""
+COMPLETED, GAIN_FAILED, EVENT_LIMIT, INACCURATE = SIM_STATUSES
+
+
 @dataclass(frozen=True)
-class Trajectory:
+class Trajectory(Result):
     """A simulated closed loop.
 
     Attributes
@@ -77,15 +85,14 @@ class Trajectory:
         Number of events (event-driven) or steps (fixed step).
     """
 
+    STATUSES: ClassVar[tuple[str, ...]] = SIM_STATUSES
+
     t: FloatArray
     x: FloatArray
     switch_times: FloatArray
     alpha: IntervalGains
     matrix_index: NDArray[np.intp]
     gain_results: tuple[GainResult, ...]
-    status: str
-    success: bool
-    message: str
     events: int
     horizon: float
     method: str = "event"

@@ -8,16 +8,12 @@ May import :mod:`optcoord.model`, :mod:`optcoord.consensus`, :mod:`optcoord.opti
 
 from optcoord._exports import lazy_exports
 
-_TABLE = {
-    "RunData": "run_directory",
-    "example_path": "examples",
-    "load_problem": "problem_file",
-    "problem_from_dict": "problem_file",
-    "read_run": "run_directory",
-    "staged_directory": "staged_output",
-    "write_json": "staged_output",
-    "write_report": "optimality_report",
+_MODULES = {
+    "examples": ("example_path",),
+    "optimality_report": ("write_report",),
+    "problem_file": ("load_problem", "problem_from_dict"),
+    "run_directory": ("RunData", "read_run"),
+    "staged_output": ("staged_directory", "write_json"),
 }
 
-__all__ = sorted(_TABLE)
-__getattr__, __dir__ = lazy_exports("optcoord.io", _TABLE)
+__getattr__, __dir__, __all__ = lazy_exports("optcoord.io", _MODULES)

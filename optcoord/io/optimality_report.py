@@ -13,28 +13,35 @@ its IPOPT status, never a value.
 from __future__ import annotations
 
 import html
-import math
 from pathlib import Path
 from typing import Any
 
-import casadi as ca
 import numpy as np
 from matplotlib.figure import Figure
 
+from optcoord.errors import SpecError
+from optcoord.io.documents import read_json
 from optcoord.io.figures import figure_png, png_data_uri
 from optcoord.io.staged_output import staged_directory, write_json
-from optcoord.optimal.game_ocp import AnyOCP
-from optcoord.optimal.policy_iteration import PIResult
-from optcoord.optimal.residuals import Residuals
+from optcoord.optimal.model_based.policy_iteration import PIResult
 from verify.optimality import OptimalityComparison
+from verify.verdict import to_jsonable
 
-__all__ = ["closed_loop", "report_data", "write_report"]
+__all__ = ["KEYS", "read_report", "report_data", "write_report"]
+
+KEYS = (
+    "problem",
+    "status",
+    "message",
+    "initial_states",
+    "iterations",
+    "converged",
+    "monotone",
+    "nash_gap",
+)
+"""The keys of ``report.json``."""
 
 _COLUMNS = ("claimed", "actual", "best_response", "gap", "hjb_max", "status")
-
-
-def _number(value: Any) -> Any:
-    return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
 def report_data(source: str, result: PIResult, comparison: OptimalityComparison) -> dict[str, Any]:
@@ -49,7 +56,11 @@ def report_data(source: str, result: PIResult, comparison: OptimalityComparison)
             {
                 "iteration": l,
                 "agents": [
-                    {k: _number(v) for k, v in r.to_dict().items() if k != "iteration"}
+                    {
+                        k: v
+                        for k, v in to_jsonable(r.to_dict(), null_non_finite=True).items()
+                        if k != "iteration"
+                    }
                     for r in comparison.iteration(l)
                 ],
             }
@@ -59,34 +70,6 @@ def report_data(source: str, result: PIResult, comparison: OptimalityComparison)
         "monotone": comparison.monotone.to_dict(),
         "nash_gap": comparison.nash_gap.to_dict(),
     }
-
-
-def closed_loop(
-    ocp: AnyOCP, result: PIResult, x0: np.ndarray, *, horizon: float = 5.0, points: int = 201
-) -> dict[str, np.ndarray]:
-    """States, controls and instantaneous costs of the final joint policy from x0 (CVODES)."""
-    res = Residuals(ocp, result.bases)
-    x = res.x
-    inputs = [res.minimizer(i)(x, ca.DM(result.theta[i])) for i in range(ocp.n_agents)]
-    grid = np.linspace(0.0, horizon, points)
-    flow = ca.integrator(
-        "report_loop",
-        "cvodes",
-        {"x": x, "ode": ocp.dynamics(x, inputs)},
-        0.0,
-        grid[1:],
-        {"abstol": 1e-12, "reltol": 1e-10},
-    )
-    states = np.column_stack([x0, np.asarray(flow(x0=x0)["xf"])]).T
-    u_fun = ca.Function("u", [x], [ca.vertcat(*inputs)])
-    r_fun = ca.Function(
-        "r",
-        [x],
-        [ca.vertcat(*[ocp.running_cost(i, x, inputs[i], inputs) for i in range(ocp.n_agents)])],
-    )
-    controls = np.asarray(u_fun.map(points)(states.T)).T
-    costs = np.asarray(r_fun.map(points)(states.T)).T
-    return {"t": grid, "x": states, "u": controls, "cost": costs}
 
 
 def _figures(result: PIResult, loop: dict[str, np.ndarray]) -> dict[str, bytes]:
@@ -224,4 +207,23 @@ gap = actual &minus; best response.</p>
         write_json(stage / "report.json", data)
         (stage / "report.md").write_text("\n".join(md) + "\n")
         (stage / "report.html").write_text(page)
+    return data
+
+
+def read_report(directory: str | Path) -> dict[str, Any]:
+    """The ``report.json`` of an optimality run directory, checked for its keys (a failed
+    best-response solve's numbers are ``None``).
+
+    Raises
+    ------
+    SpecError
+        Naming the file and the first key that is missing.
+    """
+    file = Path(directory) / "report.json"
+    data = read_json(file)
+    if not isinstance(data, dict):
+        raise SpecError(str(file), "(top level)", "expected a JSON object")
+    for key in KEYS:
+        if key not in data:
+            raise SpecError(str(file), key, "missing (docs/optimality.md, report.json)")
     return data

@@ -9,17 +9,13 @@ May import every layer below and :mod:`verify`; never :mod:`studies` or :mod:`op
 
 from optcoord._exports import lazy_exports
 
-_TABLE = {
-    "JOBS": "registry",
-    "Outcome": "contract",
-    "check_run": "check_gains",
-    "run_optimality": "optimality",
-    "run_pi": "pi",
-    "run_sign_consensus": "synth_gains",
-    "verify_trajectory": "synth_gains",
-    "write_pi": "pi",
-    "write_run": "synth_gains",
+_MODULES = {
+    "check_gains": ("check_run",),
+    "contract": ("Outcome",),
+    "optimality": ("run_optimality",),
+    "pi": ("run_pi", "write_pi"),
+    "registry": ("JOBS",),
+    "synth_gains": ("run_sign_consensus", "verify_trajectory", "write_run"),
 }
 
-__all__ = sorted(_TABLE)
-__getattr__, __dir__ = lazy_exports("optcoord.jobs", _TABLE)
+__getattr__, __dir__, __all__ = lazy_exports("optcoord.jobs", _MODULES)

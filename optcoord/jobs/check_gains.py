@@ -100,13 +100,13 @@ class CheckGainsJob(VerdictOnlyJob):
         verdicts = {"consistency": consistency, "gain_conditions": gains, "lyapunov": lyapunov}
         failing = [v.message for v in verdicts.values() if not v.holds]
         return Outcome(
-            self.name,
-            "holds" if holds else "fails",
-            True,
-            failing[0] if failing else consistency.message,
-            holds,
-            verdicts,
-            None,
+            job=self.name,
+            status="holds" if holds else "fails",
+            success=True,
+            message=failing[0] if failing else consistency.message,
+            holds=holds,
+            verdicts=verdicts,
+            result=None,
         )
 
     def lines(self, outcome: Outcome, *, as_json: bool = False) -> list[str]:

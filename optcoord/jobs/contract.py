@@ -22,17 +22,20 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from verify.verdict import Verdict
+from optcoord.results import EmptyMapping, Result
 
-__all__ = ["Job", "Outcome", "VerdictOnlyJob", "following", "iteration_bar"]
+__all__ = ["NO_FACTS", "Job", "Outcome", "VerdictOnlyJob", "following", "iteration_bar"]
+
+NO_FACTS: Mapping[str, Any] = EmptyMapping("NO_FACTS")
+"""The facts of an outcome whose job keeps none."""
 
 
 @dataclass(frozen=True)
-class Outcome:
+class Outcome(Result):
     """What a job's ``run`` returns.
 
     Attributes
@@ -55,13 +58,9 @@ class Outcome:
     """
 
     job: str
-    status: str
-    success: bool
-    message: str
     holds: bool
-    verdicts: Mapping[str, Verdict]
     result: Any
-    facts: Mapping[str, Any] = field(default_factory=dict)
+    facts: Mapping[str, Any] = NO_FACTS
 
 
 class Job(Protocol):

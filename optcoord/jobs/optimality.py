@@ -2,7 +2,7 @@
 the references (docs/optimality.md).
 
 :func:`compare_iterates` is the bridge: optcoord computes the references
-(:mod:`optcoord.optimal.references`) and writes the problem as plain data; the verdicts come
+(:mod:`optcoord.optimal.oracles.references`) and writes the problem as plain data; the verdicts come
 from :func:`verify.optimality.compare_iterates`, which evaluates the costs and the closed loop
 with its own code.
 """
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -19,28 +20,34 @@ from numpy.typing import ArrayLike
 
 from optcoord.errors import SpecError
 from optcoord.jobs.contract import Outcome, following, iteration_bar
-from optcoord.jobs.game import linear_game, run_game_pi
+from optcoord.jobs.families import PIPlan, ProblemFile, family
 from optcoord.jobs.learn import learn_from_record
 from optcoord.jobs.pi import run_pi
-from optcoord.model.game import GameProblem
-from optcoord.model.problem import MultiagentProblem
 from optcoord.optimal.bases import Basis
-from optcoord.optimal.collocation import CollocationSettings
-from optcoord.optimal.game_ocp import AnyOCP, GameOCP
-from optcoord.optimal.lq_games import LQGame
-from optcoord.optimal.lq_oracles import LQNetwork, linear_network
-from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.off_policy import OffPolicyResult, OffPolicySettings
-from optcoord.optimal.policy_iteration import IterationRecord, PIResult
-from optcoord.optimal.references import basis_data, problem_data, reference_rows
+from optcoord.optimal.closed_loop import closed_loop
+from optcoord.optimal.from_data.off_policy import OffPolicyResult, OffPolicySettings
+from optcoord.optimal.games.lq_games import LQGame
+from optcoord.optimal.model_based.pi_settings import PISettings
+from optcoord.optimal.model_based.policy_iteration import IterationRecord, PIResult
+from optcoord.optimal.ocp import OptimalControlProblem
+from optcoord.optimal.oracles.collocation import CollocationSettings
+from optcoord.optimal.oracles.lq_oracles import LQNetwork
+from optcoord.optimal.oracles.references import basis_data, problem_data, reference_rows
 from verify.optimality import OptimalityComparison
 from verify.optimality import compare_iterates as verify_iterates
 
-__all__ = ["OptimalityJob", "compare_iterates", "require_comparable", "run_optimality"]
+__all__ = [
+    "INFORMATION",
+    "ITERATES",
+    "OptimalityJob",
+    "OptimalityOptions",
+    "compare_iterates",
+    "run_optimality",
+]
 
 
 def compare_iterates(
-    ocp: AnyOCP,
+    ocp: OptimalControlProblem,
     bases: Sequence[Basis],
     iterates: Sequence[Sequence[ArrayLike]],
     initial_states: ArrayLike,
@@ -60,7 +67,7 @@ def compare_iterates(
 
     Parameters are those of the two functions it joins: ``collocation``, ``lq`` and
     ``progress`` (called with (iterate, count) after each iterate's best responses) go to
-    :func:`~optcoord.optimal.references.reference_rows`; the tolerances, ``horizon``,
+    :func:`~optcoord.optimal.oracles.references.reference_rows`; the tolerances, ``horizon``,
     ``samples``, ``seed`` and ``iterations`` (the real iteration number of each iterate) to
     the checker.
     """
@@ -110,105 +117,138 @@ def as_pi_result(learned: OffPolicyResult) -> PIResult:
     )
 
 
+ITERATES = ("all", "ends")
+"""Which iterates are compared: every one, or the first and the last two (quick studies)."""
+
+INFORMATION = ("neighbours", "full")
+"""A network agent's value basis over its neighbourhood, or over every other agent."""
+
+
+@dataclass(frozen=True)
+class OptimalityOptions:
+    """The options of :class:`OptimalityJob` (and of ``optcoord optimality``).
+
+    Attributes
+    ----------
+    method : str
+        ``model`` or ``data`` policy evaluation (:data:`~optcoord.optimal.names.PI_METHODS`).
+    basis : str
+        The value bases' kind (:data:`~optcoord.optimal.names.BASES`).
+    information : str
+        ``neighbours`` (the report's distributed bases) or ``full`` (every other agent's state).
+    data : str or None
+        A record to learn from (off-policy) in place of policy iteration from the model.
+    quadrature : str
+        The learner's quadrature rule, with ``data``.
+    settings : PISettings or None
+        Policy iteration's settings (default: ``PISettings(method=method)``).
+    collocation : CollocationSettings or None
+        The best responses' collocation settings (default: ``CollocationSettings()``).
+    iterates : str
+        ``all`` or ``ends`` (:data:`ITERATES`).
+    """
+
+    method: str = "model"
+    basis: str = "quadratic"
+    information: str = "neighbours"
+    data: str | None = None
+    quadrature: str = "trapezoid"
+    settings: PISettings | None = None
+    collocation: CollocationSettings | None = None
+    iterates: str = "all"
+
+    @classmethod
+    def from_mapping(cls, options: Mapping[str, Any]) -> OptimalityOptions:
+        """From a job's options mapping (missing keys: the defaults), checked.
+
+        Raises
+        ------
+        SpecError
+            For an ``information`` or ``iterates`` that is not one of its choices.
+        """
+        names = {f.name for f in fields(cls)}
+        made = cls(**{k: v for k, v in options.items() if k in names and v is not None})
+        for key, value, allowed in (
+            ("information", made.information, INFORMATION),
+            ("iterates", made.iterates, ITERATES),
+        ):
+            if value not in allowed:
+                raise SpecError("options", key, f"expected one of {', '.join(allowed)}")
+        return made
+
+
 def run_optimality(
-    problem: MultiagentProblem | GameProblem,
+    problem: ProblemFile,
+    options: OptimalityOptions | None = None,
     *,
-    method: str = "model",
-    basis: str = "quadratic",
+    plan: PIPlan | None = None,
     progress: Any = None,
-    data: str | None = None,
-    quadrature: str = "trapezoid",
     on_iteration: Any = None,
-) -> tuple[PIResult, Any, AnyOCP, np.ndarray]:
-    """Policy iteration - or, with ``data``, off-policy learning from that record - then every
-    iterate compared with the references of :mod:`verify.optimality` from the problem's
-    initial states (the references need the model: f and g).  A ``[game]`` file's players are
-    compared from the game's ``initial`` state.  ``on_iteration(l, change)`` follows policy
-    iteration, ``progress(done, total)`` the comparison of the iterates."""
-    require_comparable(problem, data)
-    if isinstance(problem, GameProblem):
-        return _game_optimality(
-            problem, method=method, basis=basis, progress=progress, on=on_iteration
-        )
-    if data is not None:
-        learned, _ = learn_from_record(
-            problem, data, basis=basis, settings=OffPolicySettings(quadrature=quadrature)
-        )
+) -> tuple[PIResult, Any, OptimalControlProblem, np.ndarray]:
+    """Policy iteration - or, with ``options.data``, off-policy learning from that record -
+    then the iterates compared with the references of :mod:`verify.optimality` from the
+    problem's initial states (the references need the model: f and g).
+
+    ``plan`` is :func:`~optcoord.jobs.pi.prepare_pi`'s, when already made;
+    ``on_iteration(l, change)`` follows policy iteration, ``progress(done, total)`` the
+    comparison of the iterates.  Returns the result, the comparison (None without iterates),
+    the OCP and the initial network state.
+    """
+    o = options or OptimalityOptions()
+    kind = family(problem)
+    kind.require_comparable(problem, o.data)
+    if o.data is not None:
+        rule = OffPolicySettings(quadrature=o.quadrature)
+        learned, _ = learn_from_record(problem, o.data, basis=o.basis, settings=rule)
         result = as_pi_result(learned)
     else:
-        result, _ = run_pi(problem, method=method, basis=basis, on_iteration=on_iteration)
-    ocp = NetworkOCP.from_problem(problem)
-    assert problem.initial is not None  # require_comparable
-    x0 = ocp.network_state(problem.initial)
-    return result, _compared(result, ocp, x0, linear_network(ocp), progress), ocp, x0
-
-
-def require_comparable(problem: MultiagentProblem | GameProblem, data: str | None) -> None:
-    """What the comparison needs, checked before any work: the initial states, and with a
-    record (``data``, a network only) the model, which the references need.
-
-    Raises
-    ------
-    SpecError
-        Naming the key or flag.
-    """
-    if isinstance(problem, GameProblem):
-        if problem.initial is None:
-            raise SpecError(
-                problem.source, "game.initial", "the optimality report needs the initial state"
-            )
-        if data is not None:
-            raise SpecError("command line", "--data", "a game is compared from its model only")
-        return
-    if problem.initial is None:
-        raise SpecError(problem.source, "agents", "the optimality report needs `initial` states")
-    if data is not None:
-        problem.require_models("the comparison with the best response (collocation, Riccati)")
-
-
-def _game_optimality(
-    game: GameProblem, *, method: str, basis: str, progress: Any, on: Any
-) -> tuple[PIResult, Any, GameOCP, np.ndarray]:
-    result, _ = run_game_pi(game, method=method, basis=basis, on_iteration=on)
-    ocp = GameOCP(game)
-    x0 = np.asarray(game.initial, dtype=np.float64)
-    return result, _compared(result, ocp, x0, linear_game(ocp), progress), ocp, x0
-
-
-def _compared(
-    result: PIResult, ocp: AnyOCP, x0: np.ndarray, lq: LQNetwork | LQGame | None, progress: Any
-) -> OptimalityComparison | None:
-    """Every iterate of ``result`` against the references from x0; None without iterates."""
-    iterates = [rec.theta for rec in result.history]
-    if not iterates:
-        return None
-    return compare_iterates(ocp, result.bases, iterates, [x0], lq=lq, progress=progress)
+        plan = plan or kind.prepare_pi(problem, o.basis, o.information)
+        settings = o.settings or PISettings(method=o.method)
+        result, _ = run_pi(problem, settings=settings, on_iteration=on_iteration, plan=plan)
+    ocp, x0, lq = kind.comparison_start(problem)
+    numbers = list(range(1, len(result.history) + 1))
+    if o.iterates == "ends" and len(numbers) > 3:  # the first and the last two, as numbered
+        numbers = numbers[:1] + numbers[-2:]
+    if not numbers:
+        return result, None, ocp, x0
+    comparison = compare_iterates(
+        ocp,
+        result.bases,
+        [result.history[k - 1].theta for k in numbers],
+        [x0],
+        collocation=o.collocation,
+        lq=lq,
+        progress=progress,
+        iterations=numbers,
+    )
+    return result, comparison, ocp, x0
 
 
 class OptimalityJob:
     """``optimality``: policy iteration (or learning from ``data``), every iterate compared with
     the references, and the closed loop of the last policy for the report; options
-    ``method``, ``basis``, ``data``, ``quadrature``.  ``holds`` when the run succeeded, the
+    those of :class:`OptimalityOptions`.  ``holds`` when the run succeeded, the
     iterates converged and the last one is an epsilon-Nash equilibrium."""
 
     name = "optimality"
     writes = True
 
     def prepare(
-        self, problem: MultiagentProblem | GameProblem, options: Mapping[str, Any]
-    ) -> tuple[MultiagentProblem | GameProblem, Mapping[str, Any]]:
-        require_comparable(problem, options.get("data"))
-        return problem, options
+        self, problem: ProblemFile, options: Mapping[str, Any]
+    ) -> tuple[ProblemFile, OptimalityOptions, PIPlan | None]:
+        o = OptimalityOptions.from_mapping(options)
+        kind = family(problem)
+        kind.require_comparable(problem, o.data)
+        plan = None if o.data is not None else kind.prepare_pi(problem, o.basis, o.information)
+        return problem, o, plan
 
     def run(
         self,
-        plan: tuple[MultiagentProblem | GameProblem, Mapping[str, Any]],
+        plan: tuple[ProblemFile, OptimalityOptions, PIPlan | None],
         *,
         show_progress: bool = False,
     ) -> Outcome:
-        from optcoord.io.optimality_report import closed_loop
-
-        problem, o = plan
+        problem, o, prepared = plan
         with (
             following(show_progress, "policy iteration", "iteration") as learning,
             following(show_progress, "comparing iterates", "iterate") as comparing,
@@ -221,23 +261,33 @@ class OptimalityJob:
 
             result, comparison, ocp, x0 = run_optimality(
                 problem,
-                method=o.get("method", "model"),
-                basis=o.get("basis", "quadratic"),
+                o,
+                plan=prepared,
                 progress=compared if show_progress else None,
-                data=o.get("data"),
-                quadrature=o.get("quadrature", "trapezoid"),
                 on_iteration=None if learning is None else iteration_bar(learning),
             )
         facts: dict[str, Any] = {
             "problem": problem,
-            "method": o.get("method", "model"),
-            "what": "learning from the record" if o.get("data") else "policy iteration",
+            "method": o.method,
+            "what": "learning from the record" if o.data else "policy iteration",
+            "ocp": ocp,
+            "x0": x0,
         }
         if comparison is None:
             return Outcome(
-                self.name, result.status, False, result.message, False, {}, result, facts
+                job=self.name,
+                status=result.status,
+                success=False,
+                message=result.message,
+                holds=False,
+                verdicts={},
+                result=result,
+                facts=facts,
             )
-        facts |= {"comparison": comparison, "loop": closed_loop(ocp, result, x0)}
+        facts |= {
+            "comparison": comparison,
+            "loop": closed_loop(ocp, result.bases, result.theta, x0),
+        }
         verdicts = {
             "converged": comparison.converged,
             "monotone": comparison.monotone,
@@ -245,7 +295,14 @@ class OptimalityJob:
         }
         holds = bool(result.success and comparison.converged.holds and comparison.nash_gap.holds)
         return Outcome(
-            self.name, result.status, result.success, result.message, holds, verdicts, result, facts
+            job=self.name,
+            status=result.status,
+            success=result.success,
+            message=result.message,
+            holds=holds,
+            verdicts=verdicts,
+            result=result,
+            facts=facts,
         )
 
     def write(self, outcome: Outcome, directory: str | Path) -> str:
@@ -254,8 +311,8 @@ class OptimalityJob:
 
         f = outcome.facts
         if "comparison" not in f:
-            game = isinstance(f["problem"], GameProblem)
-            write_pi(directory, outcome.result, method=f["method"], origin="", players=game)
+            players = family(f["problem"]).players
+            write_pi(directory, outcome.result, method=f["method"], origin="", players=players)
             return f"no iterates to compare; wrote {directory}/pi.json"
         write_report(directory, f["problem"].source, outcome.result, f["comparison"], f["loop"])
         return f"wrote {directory}/report.html, report.md, report.json"

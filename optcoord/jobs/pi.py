@@ -10,88 +10,34 @@ norm, values on the probe states).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import casadi as ca
 import numpy as np
 from matplotlib.figure import Figure
 
-from optcoord import limits
-from optcoord.errors import SpecError
 from optcoord.io.figures import figure_png
-from optcoord.io.staged_output import staged_directory, write_json
-from optcoord.model.game import GameProblem
-from optcoord.model.problem import MultiagentProblem
-from optcoord.optimal.admissibility import default_policies
-from optcoord.optimal.bases import BASES, Basis, make_basis
-from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.pi_settings import PISettings
-from optcoord.optimal.policy_iteration import PIResult, policy_iteration
+from optcoord.io.pi_json import pi_summary, write_pi_json
+from optcoord.jobs.families import PIPlan, ProblemFile, family
+from optcoord.optimal.model_based.pi_settings import PISettings
+from optcoord.optimal.model_based.policy_iteration import PIResult, policy_iteration
 
 __all__ = [
-    "PIPlan",
-    "agent_entry",
-    "as_players",
-    "initial_policies",
-    "pi_summary",
     "prepare_pi",
     "run_pi",
-    "value_bases",
     "write_pi",
 ]
 
 
-@dataclass(frozen=True)
-class PIPlan:
-    """What :func:`prepare_pi` validated and built: the problem's OCP, bases and policies."""
-
-    ocp: NetworkOCP
-    bases: tuple[Any, ...]
-    policies: Any
-    origin: str
-
-
-def prepare_pi(problem: MultiagentProblem, *, basis: str = "quadratic") -> PIPlan:
-    """Validate and build what policy iteration needs, before iterating: the network OCP
-    (agents, costs, leader), one value basis per agent and the initial policies (the file's,
-    or a default one checked admissible; ``policies`` is None with the reason in ``origin``
-    when none is)."""
-    if basis not in BASES:
-        raise SpecError(problem.source, "--basis", f"expected one of {', '.join(BASES)}")
-    limits.require("dense_agents", problem.n_agents, "agents for policy iteration")
-    problem.require_models("policy iteration from the model (without --data)")
-    ocp = NetworkOCP.from_problem(problem)
-    policies, origin = initial_policies(problem, ocp)
-    return PIPlan(ocp, value_bases(ocp, basis), policies, origin)
-
-
-def value_bases(ocp: NetworkOCP, basis: str) -> tuple[Basis, ...]:
-    """One value basis of the named kind per agent, over its neighbourhood and, in a network
-    with a leader, its difference to the leader (pinned or not: see ``make_basis``)."""
-    led = bool(ocp.pinning.any())
-    return tuple(
-        make_basis(
-            basis, i, ocp.neighbours(i), ocp.n_states, pinned=float(ocp.pinning[i]), leader=led
-        )
-        for i in range(ocp.n_agents)
-    )
-
-
-def initial_policies(
-    problem: MultiagentProblem, ocp: NetworkOCP
-) -> tuple[list[ca.Function] | None, str]:
-    """The file's `policy`, else the default admissible consensus feedback (it needs f and g);
-    ``None`` with the reason when there is none."""
-    policies = ocp.policy_functions(problem)
-    if policies is not None:
-        return policies, "the problem file's `policy`"
-    return default_policies(ocp)
+def prepare_pi(problem: ProblemFile, *, basis: str = "quadratic") -> PIPlan:
+    """Validate and build what policy iteration needs, before iterating: the problem's OCP, one
+    value basis per agent (player) and the initial policies (the file's, or a default one
+    checked admissible; ``policies`` is None with the reason in ``origin`` when none is)."""
+    return family(problem).prepare_pi(problem, basis)
 
 
 def run_pi(
-    problem: MultiagentProblem | GameProblem,
+    problem: ProblemFile,
     *,
     method: str = "model",
     basis: str = "quadratic",
@@ -100,16 +46,12 @@ def run_pi(
     plan: PIPlan | None = None,
 ) -> tuple[PIResult, str]:
     """Policy iteration on a problem file's agents, network, costs and leader - or on a
-    ``[game]`` file's players (:func:`optcoord.jobs.game.run_game_pi`).
+    ``[game]`` file's players (the coupled HJ equations).
 
     Returns the result and a sentence on where the initial policy came from;
     ``on_iteration(l, change)`` is called after each iteration (a progress bar).  ``plan`` is
     :func:`prepare_pi`'s for this problem and basis, when already made.
     """
-    if isinstance(problem, GameProblem):
-        from optcoord.jobs.game import run_game_pi
-
-        return run_game_pi(problem, method=method, basis=basis, on_iteration=on_iteration)
     plan = plan or prepare_pi(problem, basis=basis)
     if plan.policies is None:
         result = PIResult("not_admissible", False, plan.origin, (), 0, (), plan.bases)
@@ -119,76 +61,6 @@ def run_pi(
         plan.ocp, list(plan.bases), plan.policies, settings=s, progress=on_iteration
     )
     return result, plan.origin
-
-
-def pi_summary(
-    result: PIResult, *, method: str, origin: str, players: bool = False
-) -> dict[str, Any]:
-    """The pi.json contract; a game's lists ``players`` (each with ``player``) in place of
-    ``agents``."""
-    summary = _summary(result, method=method, origin=origin)
-    return as_players(summary) if players else summary
-
-
-def as_players(summary: dict[str, Any]) -> dict[str, Any]:
-    """A pi.json of a ``[game]`` file: ``problem`` is ``"game"`` and ``players`` (each with
-    ``player``) replaces ``agents`` (docs/pi-json.md)."""
-    agents = summary.pop("agents")
-    return {
-        **summary,
-        "problem": "game",
-        "players": [
-            {"player": a["agent"], **{k: v for k, v in a.items() if k != "agent"}} for a in agents
-        ],
-    }
-
-
-def agent_entry(basis: Basis, theta: Any) -> dict[str, Any]:
-    """One agent's block of ``pi.json`` (docs/pi-json.md): its basis (variables as
-    ``[name, agent_index, state_index]``, functions as sympy-parsable strings) and its weights
-    (None when it has none); the learning jobs add their own keys to it."""
-    return {
-        "agent": basis.agent,
-        "basis_name": basis.name,
-        "variables": [list(v) for v in basis.variables],
-        "basis": basis.strings(),
-        "theta": None if theta is None else np.asarray(theta).tolist(),
-    }
-
-
-def _summary(result: PIResult, *, method: str, origin: str) -> dict[str, Any]:
-    return {
-        "status": result.status,
-        "success": result.success,
-        "message": result.message,
-        "method": method,
-        "initial_policy": origin,
-        "iterations": result.iterations,
-        "monotone": result.monotone,
-        "agents": [
-            agent_entry(b, result.theta[i] if i < len(result.theta) else None)
-            for i, b in enumerate(result.bases)
-        ],
-        "history": [
-            {
-                "iteration": k + 1,
-                "change": rec.change,
-                "agents": [
-                    {
-                        "theta": rec.theta[i],
-                        "rank": rec.rank[i],
-                        "condition": rec.condition[i],
-                        "residual_norm": rec.residual_norm[i],
-                        "relative_residual": rec.relative_residual[i],
-                        "fixed_point_error": rec.fixed_point_error[i],
-                        "probe_values": rec.probe_values[i],
-                    }
-                    for i in range(len(rec.theta))
-                ],
-            }
-            for k, rec in enumerate(result.history)
-        ],
-    }
 
 
 def plot_convergence(result: PIResult) -> Figure:
@@ -221,9 +93,7 @@ def write_pi(
     out_dir: str | Path, result: PIResult, *, method: str, origin: str, players: bool = False
 ) -> dict[str, Any]:
     """Write pi.json and convergence.png, whole or not at all (``players``: a game's)."""
-    summary = pi_summary(result, method=method, origin=origin, players=players)
-    with staged_directory(out_dir) as stage:
-        write_json(stage / "pi.json", summary)
-        if result.history:
-            (stage / "convergence.png").write_bytes(figure_png(plot_convergence(result)))
-    return summary
+    document = pi_summary(result, method=method, origin=origin, players=players)
+    plot = {"convergence.png": figure_png(plot_convergence(result))} if result.history else {}
+    write_pi_json(out_dir, document, plot)
+    return document

@@ -12,20 +12,20 @@ from typing import Any
 
 import numpy as np
 
+from optcoord.io.pi_json import write_pi_json
 from optcoord.jobs.contract import Outcome, following, iteration_bar
-from optcoord.jobs.learn import learn, learning_settings, write_learning
-from optcoord.jobs.pi import PIPlan, prepare_pi, run_pi, write_pi
-from optcoord.model.game import GameProblem
-from optcoord.model.problem import MultiagentProblem
+from optcoord.jobs.families import PIPlan, ProblemFile, family
+from optcoord.jobs.learn import learn, learning_settings
+from optcoord.jobs.pi import prepare_pi, run_pi, write_pi
 
 __all__ = ["PIJob"]
 
 
 @dataclass(frozen=True)
 class _PIJobPlan:
-    problem: MultiagentProblem | GameProblem
+    problem: ProblemFile
     options: Mapping[str, Any]
-    prepared: PIPlan | None  # a network's, from the model
+    prepared: PIPlan | None  # from the model (None with ``data``)
     learning: Any  # the learning settings, with ``data``
 
 
@@ -37,9 +37,7 @@ class PIJob:
     name = "pi"
     writes = True
 
-    def prepare(
-        self, problem: MultiagentProblem | GameProblem, options: Mapping[str, Any]
-    ) -> _PIJobPlan:
+    def prepare(self, problem: ProblemFile, options: Mapping[str, Any]) -> _PIJobPlan:
         basis = options.get("basis", "quadratic")
         if options.get("data") is not None:
             learning = learning_settings(
@@ -49,13 +47,12 @@ class PIJob:
                 algorithm=options.get("algorithm", "off-policy"),
             )
             return _PIJobPlan(problem, options, None, learning)
-        prepared = None if isinstance(problem, GameProblem) else prepare_pi(problem, basis=basis)
-        return _PIJobPlan(problem, options, prepared, None)
+        return _PIJobPlan(problem, options, prepare_pi(problem, basis=basis), None)
 
     def run(self, plan: _PIJobPlan, *, show_progress: bool = False) -> Outcome:
         o, problem = plan.options, plan.problem
         basis, method = o.get("basis", "quadratic"), o.get("method", "model")
-        facts: dict[str, Any] = {"players": isinstance(problem, GameProblem), "method": method}
+        facts: dict[str, Any] = {"players": family(problem).players, "method": method}
         result: Any
         if plan.learning is not None:
             algorithm = o.get("algorithm", "off-policy")
@@ -81,20 +78,20 @@ class PIJob:
         facts["policy"] = origin
         verdicts: dict[str, Any] = {}
         return Outcome(
-            self.name,
-            result.status,
-            result.success,
-            result.message,
-            bool(result.success),
-            verdicts,
-            result,
-            facts,
+            job=self.name,
+            status=result.status,
+            success=result.success,
+            message=result.message,
+            holds=bool(result.success),
+            verdicts=verdicts,
+            result=result,
+            facts=facts,
         )
 
     def write(self, outcome: Outcome, directory: str | Path) -> str:
         f = outcome.facts
         if "document" in f:
-            write_learning(directory, f["document"])
+            write_pi_json(directory, f["document"])
         else:
             write_pi(
                 directory,

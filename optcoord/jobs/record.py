@@ -27,13 +27,9 @@ import numpy as np
 from optcoord import limits
 from optcoord.errors import SpecError
 from optcoord.jobs.contract import Outcome
-from optcoord.jobs.game import game_policies
-from optcoord.jobs.pi import initial_policies
-from optcoord.model.game import GameProblem
-from optcoord.model.problem import MultiagentProblem
+from optcoord.jobs.families import ProblemFile, family
 from optcoord.model.records import Record, from_arrays
-from optcoord.optimal.game_ocp import GameOCP
-from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.ocp import OptimalControlProblem
 
 __all__ = ["RecordJob", "RecordPlan", "make_record", "prepare_record"]
 
@@ -45,7 +41,7 @@ SINUSOIDS = 10
 class RecordPlan:
     """What :func:`prepare_record` validated."""
 
-    ocp: NetworkOCP | GameOCP
+    ocp: OptimalControlProblem
     policies: list[ca.Function]
     origin: str
     episodes: int
@@ -56,7 +52,7 @@ class RecordPlan:
 
 
 def prepare_record(
-    problem: MultiagentProblem | GameProblem,
+    problem: ProblemFile,
     *,
     episodes: int = 1,
     horizon: float = 10.0,
@@ -82,27 +78,15 @@ def prepare_record(
     limits.require("horizon", horizon, "horizon (seconds)")
     steps = horizon / dt  # inf for a dt of 5e-324: compared with the limits before any int()
     samples = episodes * (round(steps) + 1) if math.isfinite(steps) else math.inf
-    if isinstance(problem, GameProblem):
-        limits.require("states", samples * problem.n_states, "state values of the record")
-        game = GameOCP(problem)
-        policies, origin = game_policies(problem, game)
-        if policies is None:
-            raise SpecError(problem.source, "game.players", f"no admissible policy: {origin}")
-        return RecordPlan(game, policies, origin, episodes, horizon, dt, noise, seed)
-    limits.require("dense_agents", problem.n_agents, "agents for a recorded closed loop")
-    values = samples * problem.n_agents * problem.agents[0].n_states if problem.agents else 0
-    limits.require("states", values, "state values of the record")
-    problem.require_models("`optcoord record` (it simulates the agents)")
-    ocp = NetworkOCP.from_problem(problem)
-    policies, origin = initial_policies(problem, ocp)
-    if policies is None:
-        raise SpecError(problem.source, "agents.policy", f"no admissible policy: {origin}")
+    kind = family(problem)
+    kind.require_record_size(problem, samples)
+    ocp, policies, origin = kind.controlled(problem, "`optcoord record` (it simulates the agents)")
     return RecordPlan(ocp, policies, origin, episodes, horizon, dt, noise, seed)
 
 
 def _starts(
-    problem: MultiagentProblem | GameProblem,
-    ocp: NetworkOCP | GameOCP,
+    problem: ProblemFile,
+    ocp: OptimalControlProblem,
     episodes: int,
     rng: np.random.Generator,
 ) -> list[np.ndarray]:
@@ -119,7 +103,7 @@ def _starts(
     ]
 
 
-def make_record(problem: MultiagentProblem | GameProblem, plan: RecordPlan) -> Record:
+def make_record(problem: ProblemFile, plan: RecordPlan) -> Record:
     """Simulate the plan's episodes; a CVODES failure is a RuntimeError naming the episode."""
     ocp = plan.ocp
     rng = np.random.default_rng(plan.seed)
@@ -158,28 +142,8 @@ def make_record(problem: MultiagentProblem | GameProblem, plan: RecordPlan) -> R
         paths.append(states.T)
         ts.append(grid)
         ep.append(np.full(grid.size, e))
-    arrays = _record_arrays(ocp, np.concatenate(ts), np.concatenate(paths), np.concatenate(us))
+    arrays = ocp.record_arrays(np.concatenate(ts), np.concatenate(paths), np.concatenate(us))
     return from_arrays({**arrays, "episode": np.concatenate(ep)}, str(Path(problem.source)))
-
-
-def _record_arrays(
-    ocp: NetworkOCP | GameOCP, t: np.ndarray, states: np.ndarray, inputs: np.ndarray
-) -> dict[str, np.ndarray]:
-    """``t``, ``x``, ``u`` and (with a leader) ``x0`` from the sampled network states (T, size)
-    and inputs (T, sum m): a game's are one agent (the shared state) with every input."""
-    if isinstance(ocp, GameOCP):
-        return {"t": t, "x": states[:, None, :], "u": inputs[:, None, :]}
-    big_n, n, m = ocp.n_agents, ocp.n_states, ocp.input_sizes[0]
-    out = {
-        "t": t,
-        "x": states[:, : big_n * n].reshape(t.size, big_n, n),
-        "u": inputs.reshape(t.size, big_n, m),
-    }
-    if ocp.moving:
-        out["x0"] = states[:, big_n * n :]
-    elif ocp.pinning.any():
-        out["x0"] = np.broadcast_to(ocp.leader, (t.size, n)).copy()
-    return out
 
 
 class RecordJob:
@@ -192,8 +156,8 @@ class RecordJob:
     writes = True
 
     def prepare(
-        self, problem: MultiagentProblem | GameProblem, options: Mapping[str, Any]
-    ) -> tuple[MultiagentProblem | GameProblem, RecordPlan, Mapping[str, Any]]:
+        self, problem: ProblemFile, options: Mapping[str, Any]
+    ) -> tuple[ProblemFile, RecordPlan, Mapping[str, Any]]:
         from optcoord.io.records import check_destination
 
         if "record" in options:  # a file to write (a script may keep the record in memory)
@@ -205,7 +169,7 @@ class RecordJob:
 
     def run(
         self,
-        plan: tuple[MultiagentProblem | GameProblem, RecordPlan, Mapping[str, Any]],
+        plan: tuple[ProblemFile, RecordPlan, Mapping[str, Any]],
         *,
         show_progress: bool = False,
     ) -> Outcome:
@@ -214,8 +178,26 @@ class RecordJob:
         try:
             record = make_record(problem, prepared)
         except RuntimeError as exc:
-            return Outcome(self.name, "non_finite", False, str(exc), False, {}, None, facts)
-        return Outcome(self.name, "recorded", True, "", True, {}, record, facts)
+            return Outcome(
+                job=self.name,
+                status="non_finite",
+                success=False,
+                message=str(exc),
+                holds=False,
+                verdicts={},
+                result=None,
+                facts=facts,
+            )
+        return Outcome(
+            job=self.name,
+            status="recorded",
+            success=True,
+            message="",
+            holds=True,
+            verdicts={},
+            result=record,
+            facts=facts,
+        )
 
     def write(self, outcome: Outcome, directory: str | Path) -> str:
         from optcoord.io.records import write_record

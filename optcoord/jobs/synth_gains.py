@@ -397,14 +397,14 @@ class SynthGainsJob:
             **({} if run.filippov is None else {"filippov": run.filippov}),
         }
         return Outcome(
-            self.name,
-            traj.status,
-            traj.success,
-            traj.message,
-            run.holds,
-            verdicts,
-            run,
-            {"problem": problem},
+            job=self.name,
+            status=traj.status,
+            success=traj.success,
+            message=traj.message,
+            holds=run.holds,
+            verdicts=verdicts,
+            result=run,
+            facts={"problem": problem},
         )
 
     def write(self, outcome: Outcome, directory: str | Path) -> str:

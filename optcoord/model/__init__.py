@@ -7,23 +7,19 @@ Imports only :mod:`optcoord.errors`; every other layer builds on this one.
 
 from optcoord._exports import lazy_exports
 
-_TABLE = {
-    "AgentModel": "agents",
-    "Cost": "problem",
-    "DiscreteAgentModel": "agents",
-    "Expression": "expressions",
-    "MultiagentProblem": "problem",
-    "PRESETS": "agents",
-    "SwitchingSequence": "network",
-    "Topology": "network",
-    "as_topology": "network",
-    "delay_matrix": "network",
-    "parse_expression": "expressions",
-    "pinning": "network",
-    "preset": "agents",
-    "range_topology": "network",
-    "union": "network",
+_MODULES = {
+    "agents": ("AgentModel", "DiscreteAgentModel", "PRESETS", "preset"),
+    "expressions": ("Expression", "parse_expression"),
+    "network": (
+        "SwitchingSequence",
+        "Topology",
+        "as_topology",
+        "delay_matrix",
+        "pinning",
+        "range_topology",
+        "union",
+    ),
+    "problem": ("Cost", "MultiagentProblem"),
 }
 
-__all__ = sorted(_TABLE)
-__getattr__, __dir__ = lazy_exports("optcoord.model", _TABLE)
+__getattr__, __dir__, __all__ = lazy_exports("optcoord.model", _MODULES)

@@ -3,48 +3,60 @@ value bases (34), the CasADi residuals (HJB, policy evaluation, integral Bellman
 iteration (model-based (29) and Algorithm 1), cooperative Q-learning (41), LQ oracles (Riccati,
 coupled-Riccati Nash) and direct-collocation best responses.
 
+The problem and what every solver shares are at the top (:mod:`~optcoord.optimal.ocp`, the one
+interface of networks and games; :mod:`~optcoord.optimal.network_ocp`, the bases, the
+residuals, the weights and quadratures); the solvers by topic below: ``model_based/`` (policy
+iteration from the model), ``from_data/`` (learning from records, Q-learning), ``games/``
+(shared-state games, LQ games) and ``oracles/`` (collocation, Riccati references).
+
 May import :mod:`optcoord.model` and :mod:`optcoord.errors`; never :mod:`optcoord.consensus`,
 the layers above, or :mod:`verify`.
 """
 
 from optcoord._exports import lazy_exports
 
-_TABLE = {
-    "admissibility": "admissibility",
-    "default_policies": "admissibility",
-    "BASES": "bases",
-    "Basis": "bases",
-    "BestResponseResult": "collocation",
-    "CollocationBestResponse": "collocation",
-    "CollocationSettings": "collocation",
-    "IterationRecord": "policy_iteration",
-    "JointCost": "lq_oracles",
-    "LQNetwork": "lq_oracles",
-    "LQ_STATUSES": "lq_oracles",
-    "METHODS": "policy_iteration",
-    "NashResult": "lq_oracles",
-    "NetworkOCP": "network_ocp",
-    "PIResult": "policy_iteration",
-    "PISettings": "pi_settings",
-    "PI_STATUSES": "policy_iteration",
-    "QBasis": "qlearning",
-    "QResult": "qlearning",
-    "Q_BASES": "qlearning",
-    "Residuals": "residuals",
-    "RiccatiResult": "lq_oracles",
-    "SCHEMES": "collocation",
-    "best_response": "lq_oracles",
-    "joint_policy_cost": "lq_oracles",
-    "kleinman": "lq_oracles",
-    "linear_network": "lq_oracles",
-    "make_basis": "bases",
-    "make_q_basis": "qlearning",
-    "nash_equilibrium": "lq_oracles",
-    "policy_iteration": "policy_iteration",
-    "q_bellman_function": "qlearning",
-    "q_policy_iteration": "qlearning",
-    "td_q_learning": "qlearning",
+_MODULES = {
+    "bases": ("BASES", "Basis", "make_basis"),
+    "from_data.qlearning": (
+        "QBasis",
+        "QResult",
+        "Q_BASES",
+        "make_q_basis",
+        "q_bellman_function",
+        "q_policy_iteration",
+        "td_q_learning",
+    ),
+    "games.game_ocp": ("GameOCP",),
+    "model_based.admissibility": ("admissibility", "default_policies"),
+    "model_based.pi_settings": ("PISettings",),
+    "model_based.policy_iteration": (
+        "IterationRecord",
+        "METHODS",
+        "PIResult",
+        "PI_STATUSES",
+        "policy_iteration",
+    ),
+    "network_ocp": ("NetworkOCP",),
+    "ocp": ("OptimalControlProblem",),
+    "oracles.collocation": (
+        "BestResponseResult",
+        "CollocationBestResponse",
+        "CollocationSettings",
+        "SCHEMES",
+    ),
+    "oracles.lq_oracles": (
+        "JointCost",
+        "LQNetwork",
+        "LQ_STATUSES",
+        "NashResult",
+        "RiccatiResult",
+        "best_response",
+        "joint_policy_cost",
+        "kleinman",
+        "linear_network",
+        "nash_equilibrium",
+    ),
+    "residuals": ("Residuals",),
 }
 
-__all__ = sorted(_TABLE)
-__getattr__, __dir__ = lazy_exports("optcoord.optimal", _TABLE)
+__getattr__, __dir__, __all__ = lazy_exports("optcoord.optimal", _MODULES)

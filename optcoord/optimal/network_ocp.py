@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
@@ -19,6 +20,7 @@ from optcoord.errors import DimensionError, SpecError
 from optcoord.model.agents import AgentModel
 from optcoord.model.leader import LeaderModel
 from optcoord.model.problem import MultiagentProblem
+from optcoord.model.records import Record
 from optcoord.optimal.weights import Weights, read_cost_weights
 
 __all__ = ["NetworkOCP"]
@@ -65,6 +67,9 @@ class NetworkOCP:
     q_agent: tuple[FloatArray, ...] = ()
     r_cross: dict[tuple[int, int], FloatArray] = field(default_factory=dict)
     leader_model: LeaderModel | None = None
+
+    kind: ClassVar[str] = "network"
+    shared_state: ClassVar[bool] = False
 
     @classmethod
     def build(
@@ -230,6 +235,101 @@ class NetworkOCP:
                 f"agents' states: expected {self.n_agents * self.n_states} numbers"
             )
         return np.concatenate([x, self.leader]) if self.moving else x
+
+    @property
+    def consensus_subspace(self) -> bool:
+        """Leaderless agents (more than one): consensus, a subspace of equilibria, is the goal."""
+        return not self.pinning.any() and self.n_agents > 1
+
+    def equilibrium(self) -> FloatArray:
+        """X with every agent at the leader (or at the origin); with leader dynamics, every
+        agent and the leader at x_0(0) (the linearisation point of the tracking error at the
+        start of the leader's motion)."""
+        rest = self.leader if (self.pinning.any() or self.moving) else np.zeros(self.n_states)
+        return self.network_state(np.tile(rest, self.n_agents))
+
+    def record_arrays(
+        self, t: FloatArray, states: FloatArray, inputs: FloatArray
+    ) -> dict[str, FloatArray]:
+        """``t``, ``x`` (T, N, n), ``u`` (T, N, m) and, with a leader, ``x0`` (T, n) from
+        sampled X (T, state_size) and inputs (T, N m)."""
+        big_n, n, m = self.n_agents, self.n_states, self.input_sizes[0]
+        out = {
+            "t": t,
+            "x": states[:, : big_n * n].reshape(t.size, big_n, n),
+            "u": inputs.reshape(t.size, big_n, m),
+        }
+        if self.moving:
+            out["x0"] = states[:, big_n * n :]
+        elif self.pinning.any():
+            out["x0"] = np.broadcast_to(self.leader, (t.size, n)).copy()
+        return out
+
+    def record_samples(self, record: Record, min_samples: int) -> tuple[FloatArray, FloatArray]:
+        """The record checked against the network (agents, sizes, a leader iff it moves) as
+        X (T, state_size) and the inputs (T, N, m); with leader dynamics the recorded x_0(t) is
+        the last block of X."""
+        record.check_against(
+            n_agents=self.n_agents,
+            n_states=self.n_states,
+            n_inputs=self.input_sizes[0],
+            leader=self.moving,
+            min_samples=min_samples,
+        )
+        states = record.x.reshape(record.t.size, self.n_agents * self.n_states)
+        if self.moving:
+            if record.leader is None:
+                raise DimensionError("record: the problem's leader moves: the record needs x0")
+            states = np.hstack([states, record.leader])
+        return np.asarray(states, dtype=np.float64), record.u
+
+    def to_data(self) -> dict[str, Any]:
+        """The problem of report (22) as plain data (lists, arrays, expression strings).
+
+        Keys: ``agents`` (per agent ``state``, ``input``, ``f``, ``g`` as strings and
+        ``params``), ``links`` (N, N) 0/1, ``q`` (N, N, n, n) with zeros where there is no link,
+        ``r`` (N, m, m) as a list, ``pinning`` (N,), ``leader`` (n,), ``q_leader`` (n, n),
+        ``form`` (``report`` or ``graphical_game``), ``q_agent`` (N, n, n; the graphical game's
+        Q_i, else empty) and ``r_cross`` (a list of ``[i, j, R_ij]``) and, with leader dynamics,
+        ``leader_model`` (``state`` names and ``f`` strings; ``leader`` is then x_0(0) and the
+        leader's state the last block of X).
+        """
+        q = np.zeros((self.n_agents, self.n_agents, self.n_states, self.n_states))
+        for (i, j), weight in self.q.items():
+            q[i, j] = weight
+        model = self.leader_model
+        return {
+            "agents": [
+                {
+                    "state": list(a.state),
+                    "input": list(a.inputs),
+                    "f": [e.text for e in a.f],
+                    "g": [[e.text for e in row] for row in a.g],
+                    "params": {k: float(v) for k, v in a.params.items()},
+                }
+                for a in self.agents
+            ],
+            "links": self.links.astype(int),
+            "q": q,
+            "r": [np.asarray(r, dtype=np.float64) for r in self.r],
+            "pinning": np.asarray(self.pinning, dtype=np.float64),
+            "leader": np.asarray(self.leader, dtype=np.float64),
+            "q_leader": np.asarray(self.q_leader, dtype=np.float64),
+            "form": self.form,
+            "q_agent": [np.asarray(w, dtype=np.float64) for w in self.q_agent],
+            "r_cross": [
+                [i, j, np.asarray(w, dtype=np.float64)] for (i, j), w in self.r_cross.items()
+            ],
+            "leader_model": (
+                None
+                if model is None
+                else {
+                    "state": list(model.state),
+                    "f": [e.text for e in model.f],
+                    "params": {k: float(v) for k, v in model.params.items()},
+                }
+            ),
+        }
 
     @property
     def input_sizes(self) -> tuple[int, ...]:

@@ -26,8 +26,7 @@ from numpy.typing import NDArray
 
 from optcoord.errors import DimensionError
 from optcoord.optimal.bases import Basis
-from optcoord.optimal.game_ocp import GameOCP
-from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.ocp import OptimalControlProblem
 
 __all__ = ["Residuals"]
 
@@ -37,7 +36,7 @@ FloatArray = NDArray[np.float64]
 class Residuals:
     """CasADi Functions of the residuals for one OCP and one basis per agent."""
 
-    def __init__(self, ocp: NetworkOCP | GameOCP, bases: Sequence[Basis]) -> None:
+    def __init__(self, ocp: OptimalControlProblem, bases: Sequence[Basis]) -> None:
         if len(bases) != ocp.n_agents:
             raise DimensionError(f"bases: expected {ocp.n_agents}, got {len(bases)}")
         self.ocp = ocp

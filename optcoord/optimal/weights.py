@@ -1,5 +1,5 @@
 """Cost weights: the one check that a Q is symmetric positive semidefinite and an R positive
-definite (report (22); the LQ games of :mod:`optcoord.optimal.lq_games`)."""
+definite (report (22); the LQ games of :mod:`optcoord.optimal.games.lq_games`)."""
 
 from __future__ import annotations
 

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optcoord.interrupts import raise_if_interrupted
-from optcoord.optimal.pi_settings import PISettings
+from optcoord.optimal.model_based.pi_settings import PISettings
 from optcoord.optimal.residuals import Residuals
 
 if TYPE_CHECKING:

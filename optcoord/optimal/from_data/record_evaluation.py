@@ -6,7 +6,8 @@ the recorded inputs, so ``theta_i`` is one least-squares problem on the recorded
 needs neither f nor g; the improvement (39) ``u_i = -1/2 R_i^{-1} g_i^T dV_i/dx_i`` needs g_i,
 taken from the problem file.  One record evaluates one policy: the next iteration of the
 on-policy algorithm needs a record made under the improved policy (``optcoord record`` with
-that policy), which is what off-policy learning (:mod:`optcoord.optimal.off_policy`) avoids.
+that policy), which is what off-policy learning (:mod:`optcoord.optimal.from_data.off_policy`)
+avoids.
 
 The record is checked against the policy: where the recorded inputs differ from the policy at
 the recorded states by more than ``on_policy_tolerance`` (relative), the status is
@@ -18,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import sympy
@@ -26,14 +27,14 @@ from numpy.typing import NDArray
 
 from optcoord.model.records import Record
 from optcoord.optimal.bases import Basis
-from optcoord.optimal.network_ocp import NetworkOCP
-from optcoord.optimal.off_policy import (
+from optcoord.optimal.from_data.off_policy import (
     OffPolicySettings,
     RecordRegression,
     interval_edges,
-    record_states,
 )
+from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.quadrature import integrals_between
+from optcoord.results import Result
 
 __all__ = ["ON_POLICY_STATUSES", "OnPolicyResult", "evaluate_on_policy"]
 
@@ -44,7 +45,7 @@ ON_POLICY_STATUSES = ("evaluated", "not_on_policy", "excitation_lost", "evaluati
 
 
 @dataclass(frozen=True)
-class OnPolicyResult:
+class OnPolicyResult(Result):
     """The value of the recorded policy and its improvement.
 
     Attributes
@@ -59,9 +60,9 @@ class OnPolicyResult:
         ``policy_difference`` (largest relative ``|u_recorded - policy|``).
     """
 
-    status: str
-    success: bool
-    message: str
+    STATUSES: ClassVar[tuple[str, ...]] = ON_POLICY_STATUSES
+    SUCCESSES: ClassVar[frozenset[str] | None] = frozenset({"evaluated"})
+
     theta: tuple[FloatArray, ...]
     improved: tuple[list[sympy.Expr], ...]
     diagnostics: tuple[dict[str, Any], ...]
@@ -82,15 +83,8 @@ def evaluate_on_policy(
     record should have been made by, checked against the recorded inputs.
     """
     s = settings or OffPolicySettings()
-    n_agents, n = ocp.n_agents, ocp.n_states
-    record.check_against(
-        n_agents=n_agents,
-        n_states=n,
-        n_inputs=ocp.agents[0].n_inputs,
-        leader=ocp.moving,
-        min_samples=s.samples_per_interval + 1,
-    )
-    states = record_states(record, ocp)
+    n_agents = ocp.n_agents
+    states, _ = ocp.record_samples(record, s.samples_per_interval + 1)
     edges = interval_edges(record, s.samples_per_interval)
     thetas, improved, diagnostics = [], [], []
     status, message = "evaluated", ""

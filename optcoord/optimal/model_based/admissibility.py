@@ -18,8 +18,8 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
-from optcoord.optimal.game_ocp import GameOCP
 from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.ocp import OptimalControlProblem
 from optcoord.optimal.residuals import Residuals
 
 __all__ = [
@@ -27,7 +27,6 @@ __all__ = [
     "admissibility",
     "default_game_policies",
     "default_policies",
-    "equilibrium",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -37,18 +36,8 @@ INVARIANCE_TOLERANCE = 1e-9
 invariant under the linearised closed loop A."""
 
 
-def equilibrium(ocp: NetworkOCP | GameOCP) -> FloatArray:
-    """The stacked state with every agent at the leader (or at the origin); with leader
-    dynamics, every agent and the leader at x_0(0) (the linearisation point of the tracking
-    error at the start of the leader's motion); a game's origin."""
-    if isinstance(ocp, GameOCP):
-        return np.zeros(ocp.state_size)
-    rest = ocp.leader if (ocp.pinning.any() or ocp.moving) else np.zeros(ocp.n_states)
-    return ocp.network_state(np.tile(rest, ocp.n_agents))
-
-
 def _tracking_error(
-    ocp: NetworkOCP, a: FloatArray, drift: FloatArray, which: str
+    ocp: OptimalControlProblem, a: FloatArray, drift: FloatArray, which: str
 ) -> tuple[FloatArray, str | None]:
     """The Jacobian of the tracking errors e_i = x_i - x_0 on themselves (leader dynamics), and
     why the policy does not follow the leader, if it does not.
@@ -79,7 +68,7 @@ def _tracking_error(
 
 
 def admissibility(
-    ocp: NetworkOCP | GameOCP,
+    ocp: OptimalControlProblem,
     residuals: Residuals,
     policies: Sequence[ca.Function],
     *,
@@ -97,7 +86,7 @@ def admissibility(
     """
     x = residuals.x
     closed = ca.Function("cl", [x], [ca.jacobian(ocp.dynamics(x, [p(x) for p in policies]), x)])
-    a = np.asarray(closed(equilibrium(ocp)), dtype=np.float64)
+    a = np.asarray(closed(ocp.equilibrium()), dtype=np.float64)
     if not np.all(np.isfinite(a)):
         row = int(np.flatnonzero(~np.isfinite(a).all(axis=1))[0])
         return False, (
@@ -105,17 +94,15 @@ def admissibility(
             f"agent {row // ocp.n_states}, state {row % ocp.n_states} has a NaN or infinite "
             "derivative (check the model's expressions)"
         )
-    if isinstance(ocp, GameOCP):
-        return _hurwitz(a, "at the origin", which, "game")
     where = "at the equilibrium"
     if ocp.moving:
         flow = ca.Function("flow", [x], [ocp.dynamics(x, [p(x) for p in policies])])
-        drift = np.asarray(flow(equilibrium(ocp)), dtype=np.float64).ravel()
+        drift = np.asarray(flow(ocp.equilibrium()), dtype=np.float64).ravel()
         a, why = _tracking_error(ocp, a, drift, which)
         if why is not None:
             return False, why
         where = "in tracking-error coordinates at x_0(0) (the leader's own modes excluded)"
-    if not ocp.pinning.any() and ocp.n_agents > 1:
+    if ocp.consensus_subspace:
         t_c = np.kron(np.ones((ocp.n_agents, 1)) / np.sqrt(ocp.n_agents), np.eye(ocp.n_states))
         w = sla.null_space(t_c.T)
         leak = float(np.linalg.norm(w.T @ a @ t_c, 2) / (1.0 + np.linalg.norm(a, 2)))
@@ -127,7 +114,7 @@ def admissibility(
                 f"on the full state (the consensus subspace is not invariant under it: "
                 f"relative leak {leak:.3g})"
             )
-    return _hurwitz(a, where, which)
+    return _hurwitz(a, where, which, ocp.kind)
 
 
 def _hurwitz(a: FloatArray, where: str, which: str, what: str = "network") -> tuple[bool, str]:
@@ -143,7 +130,7 @@ def _hurwitz(a: FloatArray, where: str, which: str, what: str = "network") -> tu
 
 
 def default_game_policies(
-    ocp: GameOCP, residuals: Residuals
+    ocp: OptimalControlProblem, residuals: Residuals
 ) -> tuple[list[ca.Function] | None, str]:
     """An admissible initial policy of a game's players when the file gives none:
     ``u_k = -c g_k(x)^T x`` for c = 0.5, 1, 2, 4, 8, 16, the first whose linearised closed

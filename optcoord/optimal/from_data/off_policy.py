@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
@@ -41,9 +41,9 @@ from numpy.typing import NDArray
 from optcoord.errors import DimensionError
 from optcoord.model.records import Record
 from optcoord.optimal.bases import Basis
-from optcoord.optimal.game_ocp import AnyOCP, GameOCP
-from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.optimal.ocp import OptimalControlProblem
 from optcoord.optimal.quadrature import QUADRATURES, integrals_between
+from optcoord.results import Result
 
 __all__ = [
     "STATUSES",
@@ -51,10 +51,8 @@ __all__ = [
     "OffPolicySettings",
     "RecordRegression",
     "interval_edges",
-    "learning_arrays",
     "numeric_policy",
     "off_policy_iteration",
-    "record_states",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -102,7 +100,7 @@ class OffPolicySettings:
 
 
 @dataclass(frozen=True)
-class OffPolicyResult:
+class OffPolicyResult(Result):
     """Learned weights with their diagnostics.
 
     Attributes
@@ -120,9 +118,9 @@ class OffPolicyResult:
     iterations : int
     """
 
-    status: str
-    success: bool
-    message: str
+    STATUSES: ClassVar[tuple[str, ...]] = STATUSES
+    SUCCESSES: ClassVar[frozenset[str] | None] = frozenset({"converged"})
+
     theta: tuple[FloatArray, ...]
     policy_weights: tuple[FloatArray, ...]
     features: tuple[list[sympy.Expr], ...]
@@ -133,7 +131,7 @@ class OffPolicyResult:
 
 def off_policy_iteration(
     record: Record,
-    ocp: AnyOCP,
+    ocp: OptimalControlProblem,
     bases: Sequence[Basis],
     initial: Sequence[Policy],
     settings: OffPolicySettings | None = None,
@@ -165,7 +163,7 @@ def off_policy_iteration(
     s = settings or OffPolicySettings()
     n_agents = ocp.n_agents
     m = ocp.input_sizes[0]
-    states, inputs = learning_arrays(record, ocp, s.samples_per_interval + 1)
+    states, inputs = ocp.record_samples(record, s.samples_per_interval + 1)
     edges = interval_edges(record, s.samples_per_interval)
     if edges[0].size == 0:
         raise DimensionError("record: no interval of samples_per_interval samples")
@@ -260,12 +258,12 @@ class RecordRegression:
     """One agent's terms on a record: the basis at every sample (``phi``), the policy
     features ``psi_i`` (``features``, ``symbolic``), the interval ends, and the running cost
     (22); shared by the off-policy iteration and the on-policy evaluation
-    (:mod:`optcoord.optimal.record_evaluation`)."""
+    (:mod:`optcoord.optimal.from_data.record_evaluation`)."""
 
     def __init__(
         self,
         i: int,
-        ocp: AnyOCP,
+        ocp: OptimalControlProblem,
         basis: Basis,
         record: Record,
         states: FloatArray,
@@ -290,7 +288,7 @@ class RecordRegression:
         own = [sym for sym, _, _ in kept]
         columns = [(a if a >= 0 else ocp.n_agents) * n + k for _, a, k in kept]
         self.group = sorted({a for _, a, _ in basis.variables if a >= 0})
-        if isinstance(ocp, GameOCP):  # every player's input moves the shared state
+        if ocp.shared_state:  # every player's input moves the shared state
             self.group = list(range(ocp.n_agents))
         exprs = [e.subs(leader) for e in basis.expressions]
         self.own, self.expressions = own, exprs  # the basis's state symbols, Phi_i in them
@@ -365,47 +363,6 @@ def numeric_policy(policy: ca.Function) -> Policy:
         return np.asarray(out, dtype=np.float64).T.reshape(states.shape[0], -1)
 
     return call
-
-
-def learning_arrays(record: Record, ocp: AnyOCP, min_samples: int) -> tuple[FloatArray, FloatArray]:
-    """The record checked against the problem, as network states (T, state size) and inputs
-    (T, N, m) per agent - or, for a game, per player (its record has one "agent", the shared
-    state, with every player's inputs side by side; the players' inputs must be of one size).
-    """
-    if isinstance(ocp, GameOCP):
-        sizes = ocp.input_sizes
-        if len(set(sizes)) != 1:
-            raise DimensionError(
-                f"learning a game from a record needs the players' inputs of one size, got {sizes}"
-            )
-        record.check_against(
-            n_agents=1,
-            n_states=ocp.n_states,
-            n_inputs=sum(sizes),
-            leader=False,
-            min_samples=min_samples,
-        )
-        size = record.t.size
-        return record.x.reshape(size, ocp.n_states), record.u.reshape(size, len(sizes), sizes[0])
-    record.check_against(
-        n_agents=ocp.n_agents,
-        n_states=ocp.n_states,
-        n_inputs=ocp.input_sizes[0],
-        leader=ocp.moving,
-        min_samples=min_samples,
-    )
-    return record_states(record, ocp), record.u
-
-
-def record_states(record: Record, ocp: NetworkOCP) -> FloatArray:
-    """The network states X of a record's samples, (T, N n); with leader dynamics the
-    recorded leader x_0(t) is its last block, (T, (N + 1) n)."""
-    states = record.x.reshape(record.t.size, ocp.n_agents * ocp.n_states)
-    if ocp.moving:
-        if record.leader is None:
-            raise DimensionError("record: the problem's leader moves: the record needs x0")
-        states = np.hstack([states, record.leader])
-    return np.asarray(states, dtype=np.float64)
 
 
 def _columns(value: Any, size: int) -> FloatArray:

@@ -1,6 +1,7 @@
 """The settings of policy iteration (Algorithm 1): a module of its own, so that the policy
-evaluation (:mod:`optcoord.optimal.evaluation`) and the iteration
-(:mod:`optcoord.optimal.policy_iteration`) both read them without importing each other."""
+evaluation (:mod:`optcoord.optimal.model_based.evaluation`) and the iteration
+(:mod:`optcoord.optimal.model_based.policy_iteration`) both read them without importing each
+other."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ INTEGRALS = ("exact", "trapezoid")
 
 @dataclass(frozen=True)
 class PISettings:
-    """Settings of :func:`~optcoord.optimal.policy_iteration.policy_iteration`.
+    """Settings of :func:`~optcoord.optimal.model_based.policy_iteration.policy_iteration`.
 
     Attributes
     ----------

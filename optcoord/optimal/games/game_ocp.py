@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
@@ -21,9 +22,9 @@ from numpy.typing import NDArray
 
 from optcoord.errors import DimensionError
 from optcoord.model.game import GameProblem
-from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.model.records import Record
 
-__all__ = ["AnyOCP", "GameOCP"]
+__all__ = ["GameOCP"]
 
 FloatArray = NDArray[np.float64]
 
@@ -38,6 +39,9 @@ class GameOCP:
     """
 
     game: GameProblem
+
+    kind: ClassVar[str] = "game"
+    shared_state: ClassVar[bool] = True
 
     @property
     def n_agents(self) -> int:
@@ -64,6 +68,61 @@ class GameOCP:
     @property
     def moving(self) -> bool:
         return False
+
+    @property
+    def consensus_subspace(self) -> bool:
+        """A game's rest point is one point, the origin."""
+        return False
+
+    def equilibrium(self) -> FloatArray:
+        """The origin of the shared state."""
+        return np.zeros(self.state_size)
+
+    def record_arrays(
+        self, t: FloatArray, states: FloatArray, inputs: FloatArray
+    ) -> dict[str, FloatArray]:
+        """A game's record has one "agent", the shared state (T, 1, n), with every player's
+        inputs side by side (T, 1, m_1 + ... + m_M)."""
+        return {"t": t, "x": states[:, None, :], "u": inputs[:, None, :]}
+
+    def record_samples(self, record: Record, min_samples: int) -> tuple[FloatArray, FloatArray]:
+        """The record (one agent: the shared state, with every player's inputs) checked against
+        the game, as X (T, n) and the inputs per player (T, M, m); the players' inputs must be
+        of one size."""
+        sizes = self.input_sizes
+        if len(set(sizes)) != 1:
+            raise DimensionError(
+                f"learning a game from a record needs the players' inputs of one size, got {sizes}"
+            )
+        record.check_against(
+            n_agents=1,
+            n_states=self.n_states,
+            n_inputs=sum(sizes),
+            leader=False,
+            min_samples=min_samples,
+        )
+        size = record.t.size
+        return record.x.reshape(size, self.n_states), record.u.reshape(size, len(sizes), sizes[0])
+
+    def to_data(self) -> dict[str, Any]:
+        """The game as plain data: ``game`` with ``state``, ``f``, ``params`` and ``players``
+        (each ``g`` strings, ``q`` (n, n), ``r`` the list of R_kj)."""
+        game = self.game
+        return {
+            "game": {
+                "state": list(game.state),
+                "f": [e.text for e in game.f],
+                "params": {k: float(v) for k, v in game.params.items()},
+                "players": [
+                    {
+                        "g": [[e.text for e in row] for row in p.g],
+                        "q": np.asarray(p.q, dtype=np.float64),
+                        "r": [np.asarray(w, dtype=np.float64) for w in p.r],
+                    }
+                    for p in game.players
+                ],
+            }
+        }
 
     @property
     def leader(self) -> FloatArray:
@@ -136,7 +195,3 @@ class GameOCP:
             ca.Function(f"u{k}", [x], [ca.vertcat(*[e.to_casadi(table) for e in p.policy or ()])])
             for k, p in enumerate(self.game.players)
         ]
-
-
-AnyOCP = NetworkOCP | GameOCP
-"""The problems the residuals, policy iteration and the best responses accept."""

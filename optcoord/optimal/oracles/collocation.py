@@ -24,7 +24,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from optcoord.errors import DimensionError
 from optcoord.interrupts import raise_if_interrupted
-from optcoord.optimal.game_ocp import AnyOCP
+from optcoord.optimal.ocp import OptimalControlProblem
+from optcoord.results import Result
 
 __all__ = ["SCHEMES", "BestResponseResult", "CollocationBestResponse", "CollocationSettings"]
 
@@ -51,15 +52,12 @@ class CollocationSettings:
 
 
 @dataclass(frozen=True)
-class BestResponseResult:
+class BestResponseResult(Result):
     """One best-response solve.
 
     ``cost`` is NaN unless ``success``; ``status`` is IPOPT's return status.
     """
 
-    status: str
-    success: bool
-    message: str
     cost: float
     running_cost: float
     tail_value: float
@@ -88,7 +86,7 @@ class CollocationBestResponse:
 
     def __init__(
         self,
-        ocp: AnyOCP,
+        ocp: OptimalControlProblem,
         agent: int,
         policies: Sequence[ca.Function],
         *,

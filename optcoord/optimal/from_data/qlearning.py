@@ -27,6 +27,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import ClassVar
 
 import casadi as ca
 import numpy as np
@@ -37,6 +38,7 @@ from optcoord.errors import DimensionError
 from optcoord.model.agents import DiscreteAgentModel
 from optcoord.optimal.bases import _to_casadi
 from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.results import Result
 
 __all__ = [
     "Q_BASES",
@@ -108,12 +110,11 @@ def make_q_basis(name: str, ocp: NetworkOCP, agent: int) -> QBasis:
 
 
 @dataclass(frozen=True)
-class QResult:
+class QResult(Result):
     """The outcome of a Q-learning run."""
 
-    status: str
-    success: bool
-    message: str
+    STATUSES: ClassVar[tuple[str, ...]] = Q_STATUSES
+
     theta: tuple[FloatArray, ...]
     iterations: int
     history: tuple[tuple[FloatArray, ...], ...]

@@ -23,6 +23,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +31,7 @@ from numpy.typing import NDArray
 from optcoord.errors import DimensionError
 from optcoord.model.records import Record
 from optcoord.optimal.network_ocp import NetworkOCP
+from optcoord.results import Result
 
 __all__ = ["Q_RECORD_STATUSES", "QRecordResult", "q_iteration_from_record"]
 
@@ -40,16 +42,16 @@ Q_RECORD_STATUSES = ("converged", "max_iterations", "excitation_lost", "no_greed
 
 
 @dataclass(frozen=True)
-class QRecordResult:
+class QRecordResult(Result):
     """Learned Q-functions and the joint greedy policy ``u = -gain X``.
 
     ``theta[i][p]`` weighs ``z_a z_b`` for ``(a, b) = pairs[i][p]``, ``z`` named by
     ``variables[i]`` (differences, then inputs).
     """
 
-    status: str
-    success: bool
-    message: str
+    STATUSES: ClassVar[tuple[str, ...]] = Q_RECORD_STATUSES
+    SUCCESSES: ClassVar[frozenset[str] | None] = frozenset({"converged"})
+
     theta: tuple[FloatArray, ...]
     gain: FloatArray
     variables: tuple[tuple[str, ...], ...]

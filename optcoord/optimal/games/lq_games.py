@@ -6,8 +6,8 @@ One shared state z in R^nz, players i = 0..M-1 with inputs u_i in R^{m_i}, and::
 
 with M_i symmetric positive semidefinite, R_ii positive definite and R_ij (j != i) positive
 semidefinite.  Every multiagent problem of the package is one of these in suitable coordinates
-(:mod:`optcoord.optimal.lq_oracles` builds them): the report's cost (22) on the stacked agents,
-its pinned form in tracking-error coordinates z = X - 1 kron x_0, the graphical game of
+(:mod:`optcoord.optimal.oracles.lq_oracles` builds them): the report's cost (22) on the stacked
+agents, its pinned form in tracking-error coordinates z = X - 1 kron x_0, the graphical game of
 Vamvoudakis, Lewis & Hudas (2012), and the shared-state multi-player game of Vamvoudakis &
 Lewis (2011).
 
@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 import control
 import numpy as np
@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from optcoord.errors import DimensionError
 from optcoord.optimal.weights import check_weight
+from optcoord.results import Result
 
 __all__ = [
     "LQ_STATUSES",
@@ -52,13 +53,10 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-CONVERGED, MAX_ITERATIONS, UNSTABLE, NOT_STABILIZABLE = (
-    "converged",
-    "max_iterations",
-    "unstable",
-    "not_stabilizable",
-)
-LQ_STATUSES = (CONVERGED, MAX_ITERATIONS, UNSTABLE, NOT_STABILIZABLE)
+LQ_STATUSES = ("converged", "max_iterations", "unstable", "not_stabilizable")
+"""Statuses of the LQ solutions (:class:`RiccatiResult`, :class:`NashResult`,
+:class:`JointCost`); only ``converged`` is a success."""
+CONVERGED, MAX_ITERATIONS, UNSTABLE, NOT_STABILIZABLE = LQ_STATUSES
 
 
 def _matrix(value: ArrayLike) -> FloatArray:
@@ -137,6 +135,28 @@ class LQGame:
         """T, or the identity when there is no reduction."""
         return self.reduction if self.reduction is not None else np.eye(self.n_states)
 
+    def game(self) -> LQGame:
+        """The game itself (an :class:`~optcoord.optimal.oracles.lq_oracles.LQNetwork` builds
+        its own): the solvers accept either."""
+        return self
+
+    @property
+    def width(self) -> int:
+        """The columns of a feedback gain on z."""
+        return int(self.a.shape[0])
+
+    def coordinates(self, x: ArrayLike) -> FloatArray:
+        """The game's coordinates of a state: the state itself."""
+        return np.asarray(x, dtype=np.float64).ravel()
+
+    def rest_point(self, size: int) -> FloatArray:
+        """Where a policy is linearised to read its gain: the origin of the ``size`` states."""
+        return np.zeros(size)
+
+    def start_gains(self) -> list[FloatArray]:
+        """The stabilising gains the Nash iteration starts from (:func:`stabilizing_start`)."""
+        return stabilizing_start(self)
+
 
 class _HasGame(Protocol):
     def game(self) -> LQGame: ...
@@ -144,20 +164,19 @@ class _HasGame(Protocol):
 
 def as_game(problem: LQGame | _HasGame) -> LQGame:
     """The game itself, or the game of an object that builds one (``LQNetwork.game``)."""
-    return problem if isinstance(problem, LQGame) else problem.game()
+    return problem.game()
 
 
 @dataclass(frozen=True)
-class JointCost:
+class JointCost(Result):
     """Costs of a joint linear policy: ``J_i(z0) = z0^T P_i z0``.
 
     ``status`` is ``converged`` (the reduced closed loop is Hurwitz) or ``unstable``; ``p``
     then holds NaN matrices.
     """
 
-    status: str
-    success: bool
-    message: str
+    STATUSES: ClassVar[tuple[str, ...]] = LQ_STATUSES
+
     p: tuple[FloatArray, ...]
     spectral_abscissa: float
 
@@ -223,12 +242,11 @@ def joint_policy_cost(game: LQGame | _HasGame, gains: Sequence[ArrayLike]) -> Jo
 
 
 @dataclass(frozen=True)
-class RiccatiResult:
+class RiccatiResult(Result):
     """A best response ``u_i = -K z`` and its value ``z^T P z``."""
 
-    status: str
-    success: bool
-    message: str
+    STATUSES: ClassVar[tuple[str, ...]] = LQ_STATUSES
+
     k: FloatArray
     p: FloatArray
     iterations: int = 0
@@ -278,12 +296,11 @@ def best_response(game: LQGame | _HasGame, i: int, gains: Sequence[ArrayLike]) -
 
 
 @dataclass(frozen=True)
-class NashResult:
+class NashResult(Result):
     """A full-information Nash equilibrium of the players' LQ games."""
 
-    status: str
-    success: bool
-    message: str
+    STATUSES: ClassVar[tuple[str, ...]] = LQ_STATUSES
+
     gains: tuple[FloatArray, ...]
     values: tuple[FloatArray, ...]
     iterations: int

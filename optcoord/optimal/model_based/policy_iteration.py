@@ -15,8 +15,8 @@ Every agent i approximates ``V_i = Phi_i^T theta_i`` and, at iteration l:
 
 until ``max_i ||theta_{i,l+1} - theta_{i,l}||^2 <= eps``.
 
-Admissibility (:func:`optcoord.optimal.admissibility.admissibility`) is decided on the closed
-loop linearised at the equilibrium (all agents at the leader, or at the origin).  Without a
+Admissibility (:func:`optcoord.optimal.model_based.admissibility.admissibility`) is decided on the
+closed loop linearised at the equilibrium (all agents at the leader, or at the origin).  Without a
 leader, consensus is a
 subspace of equilibria: when that subspace is invariant under the linearised closed loop
 (checked numerically, whatever the agents and however they were listed), the disagreement
@@ -43,19 +43,25 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import ClassVar
 
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
 from optcoord.errors import DimensionError
-from optcoord.optimal.admissibility import admissibility, equilibrium
 from optcoord.optimal.bases import Basis
-from optcoord.optimal.evaluation import evaluation_regression, kaczmarz_target, solve_evaluation
-from optcoord.optimal.game_ocp import AnyOCP
+from optcoord.optimal.model_based.admissibility import admissibility
+from optcoord.optimal.model_based.evaluation import (
+    evaluation_regression,
+    kaczmarz_target,
+    solve_evaluation,
+)
+from optcoord.optimal.model_based.pi_settings import PISettings
 from optcoord.optimal.names import PI_METHODS
-from optcoord.optimal.pi_settings import PISettings
+from optcoord.optimal.ocp import OptimalControlProblem
 from optcoord.optimal.residuals import Residuals
+from optcoord.results import Result
 
 __all__ = [
     "METHODS",
@@ -67,29 +73,13 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-CONVERGED, MAX_ITERATIONS, NOT_ADMISSIBLE, EXCITATION_LOST = (
-    "converged",
-    "max_iterations",
-    "not_admissible",
-    "excitation_lost",
-)
-EVALUATION_INACCURATE, STALLED, FINAL_NOT_ADMISSIBLE, NON_FINITE = (
-    "evaluation_inaccurate",
-    "stalled",
-    "final_not_admissible",
-    "non_finite",
-)
 PI_STATUSES = (
-    CONVERGED,
-    MAX_ITERATIONS,
-    NOT_ADMISSIBLE,
-    EXCITATION_LOST,
-    EVALUATION_INACCURATE,
-    STALLED,
-    FINAL_NOT_ADMISSIBLE,
-    NON_FINITE,
+    *("converged", "max_iterations", "not_admissible", "excitation_lost"),
+    *("evaluation_inaccurate", "stalled", "final_not_admissible", "non_finite"),
 )
 """Statuses of :class:`PIResult`; only ``converged`` is a success."""
+CONVERGED, MAX_ITERATIONS, NOT_ADMISSIBLE, EXCITATION_LOST = PI_STATUSES[:4]
+EVALUATION_INACCURATE, STALLED, FINAL_NOT_ADMISSIBLE, NON_FINITE = PI_STATUSES[4:]
 
 METHODS = PI_METHODS
 
@@ -112,12 +102,12 @@ class IterationRecord:
 
 
 @dataclass(frozen=True)
-class PIResult:
+class PIResult(Result):
     """The outcome of policy iteration."""
 
-    status: str
-    success: bool
-    message: str
+    STATUSES: ClassVar[tuple[str, ...]] = PI_STATUSES
+    SUCCESSES: ClassVar[frozenset[str] | None] = frozenset({CONVERGED})
+
     theta: tuple[FloatArray, ...]
     iterations: int
     history: tuple[IterationRecord, ...]
@@ -127,7 +117,7 @@ class PIResult:
 
 
 def policy_iteration(
-    ocp: AnyOCP,
+    ocp: OptimalControlProblem,
     bases: Sequence[Basis],
     initial: Sequence[ca.Function] | Sequence[Callable[[ca.SX], ca.SX]],
     *,
@@ -164,7 +154,7 @@ def policy_iteration(
         return PIResult(NOT_ADMISSIBLE, False, reason, (), 0, (), tuple(bases))
     rng = np.random.default_rng(s.seed)
     dim = ocp.state_size
-    centre = equilibrium(ocp)
+    centre = ocp.equilibrium()
     probe_states = (
         centre + rng.uniform(-s.box, s.box, (5, dim))
         if probe is None
@@ -282,7 +272,7 @@ def _sample_text(row: int, s: PISettings) -> str:
 
 
 def _earned(
-    ocp: AnyOCP,
+    ocp: OptimalControlProblem,
     res: Residuals,
     policies: Sequence[ca.Function],
     last: IterationRecord,

@@ -3,7 +3,7 @@
 Agents ``x_i' = A_i x_i + B_i u_i`` (x_i in R^n) on links S, joint linear policies
 ``u_i = -K_i X`` on the stacked state X in R^{Nn}.  :class:`LQNetwork` holds the network and
 one of two cost forms, and :meth:`LQNetwork.game` writes it as an
-:class:`~optcoord.optimal.lq_games.LQGame` (Riccati best responses, coupled-Riccati Nash,
+:class:`~optcoord.optimal.games.lq_games.LQGame` (Riccati best responses, coupled-Riccati Nash,
 Lyapunov costs of joint policies are solved there):
 
 * ``report`` - cost (22) with its leader term::
@@ -46,7 +46,7 @@ import sympy
 from numpy.typing import ArrayLike, NDArray
 
 from optcoord.errors import DimensionError
-from optcoord.optimal.lq_games import (
+from optcoord.optimal.games.lq_games import (
     CONVERGED,
     LQ_STATUSES,
     MAX_ITERATIONS,
@@ -149,7 +149,7 @@ class LQNetwork:
         ------
         DimensionError
             For shapes that do not fit, weights that are not symmetric positive (semi)definite
-            (checked by :class:`~optcoord.optimal.lq_games.LQGame`), or a leader whose motion
+            (checked by :class:`~optcoord.optimal.games.lq_games.LQGame`), or a leader whose motion
             drives the tracking error (see the module docstring).
         """
         am = tuple(np.atleast_2d(np.asarray(x, dtype=np.float64)) for x in a)
@@ -228,6 +228,21 @@ class LQNetwork:
         size = self.n_agents * self.n_states
         leader = xs[size:] if xs.size > size else self.leader
         return xs[:size] - np.tile(leader, self.n_agents) if self.pinned else xs[:size]
+
+    @property
+    def width(self) -> int:
+        """The columns of a feedback gain on z: the agents' N n states (a moving leader's
+        columns excluded)."""
+        return self.n_agents * self.n_states
+
+    def rest_point(self, size: int) -> FloatArray:
+        """Where a policy is linearised to read its gain: every agent (and a moving leader) at
+        x_0(0) when pinned, else the origin; ``size`` is the length of X."""
+        return np.tile(self.leader, size // self.n_states) if self.pinned else np.zeros(size)
+
+    def start_gains(self) -> list[FloatArray]:
+        """The consensus gains the Nash iteration starts from (:func:`consensus_start`)."""
+        return consensus_start(self)
 
     def stacked(self) -> tuple[FloatArray, list[FloatArray]]:
         """``A = blockdiag(A_i)`` (Nn x Nn) and the input matrices ``B_i`` in full coordinates."""
