@@ -11,21 +11,20 @@ start.  Prints the times and the ratio.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from optcoord.model.agents import AgentModel
 from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.oracles.collocation import CollocationBestResponse, CollocationSettings
 
-MODEL = AgentModel.from_strings(
-    ["x1", "x2"],
-    ["u"],
-    ["-x1 + x2", "-0.5*x1 - 0.5*x2*(1 - (cos(2*x1) + 2)**2)"],
-    [["0"], ["cos(2*x1) + 2"]],
-)
+sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
+from problems import converse_agent
+
+MODEL = converse_agent()
 
 
 def main() -> None:

@@ -14,23 +14,16 @@ two searches must agree.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from verify.completeness import check_sequence
+sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
+from problems import first_complete_windows
+
 from verify.lyapunov import _shortest_complete_windows, check_contraction
-
-
-def exhaustive_windows(mats: list[np.ndarray]) -> list[tuple[int, int]]:
-    """The replaced search, kept here as the baseline."""
-    out = []
-    for k in range(len(mats)):
-        for end in range(k + 1, len(mats)):
-            if check_sequence(mats[k:end], witness=False).holds:
-                out.append((k, end))
-                break
-    return out
 
 
 def main() -> None:
@@ -45,7 +38,7 @@ def main() -> None:
         verdict = check_contraction(t, x, np.arange(float(k)), np.stack(mats))
         fast = time.perf_counter() - start
         start = time.perf_counter()
-        baseline = exhaustive_windows(mats)
+        baseline = first_complete_windows(mats)
         slow = time.perf_counter() - start
         assert baseline == _shortest_complete_windows(mats) == []
         print(

@@ -83,12 +83,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--quick", action="store_true", help="every study at reduced size (as the tests run it)"
     )
 
-    check = commands.add_parser("check", leaf=False, help="check a condition of a problem file")
-    checks = Subcommands(
-        check.add_subparsers(dest="condition", required=True, parser_class=Parser), common
+    checks = commands.add_group("check", "condition", help="check a condition of a problem file")
+    comp = checks.add_parser(
+        "completeness",
+        help="sequential completeness (Definitions 2-3)",
+        file="problem file (.toml or .json)",
     )
-    comp = checks.add_parser("completeness", help="sequential completeness (Definitions 2-3)")
-    comp.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
     comp.add_argument(
         "--window",
         type=positive_int,
@@ -97,30 +97,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     comp.add_argument("--json", action="store_true", help="print Verdict.to_dict() as JSON")
 
-    gains = checks.add_parser("gains", help="re-check a run directory (Theorem 1/2 conditions)")
-    gains.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
-    gains.add_argument("run_dir", metavar="RUN_DIR", help="directory with run.npz (and run.json)")
-    gains.add_argument(
-        "--theorem",
-        type=int,
-        choices=(1, 2),
-        help="default: run.json's theorem, else the file's [gains] theorem, else 2 on a network "
-        "with delays and 1 without",
+    gains = checks.add_parser(
+        "gains",
+        help="re-check a run directory (Theorem 1/2 conditions)",
+        file="problem file (.toml or .json)",
     )
+    gains.add_argument("run_dir", metavar="RUN_DIR", help="directory with run.npz (and run.json)")
+    add_theorem(gains, "run.json's theorem, else the file's [gains] theorem")
     gains.add_argument("--json", action="store_true", help="print both verdicts as JSON")
 
-    synth = commands.add_parser("synth", leaf=False, help="synthesise controller gains")
-    synths = Subcommands(
-        synth.add_subparsers(dest="what", required=True, parser_class=Parser), common
+    synths = commands.add_group("synth", "what", help="synthesise controller gains")
+    sg = synths.add_parser(
+        "gains",
+        help="Theorem 1/2 sign-consensus gains, simulated and checked",
+        file="problem file (.toml or .json)",
     )
-    sg = synths.add_parser("gains", help="Theorem 1/2 sign-consensus gains, simulated and checked")
-    sg.add_argument("file", metavar="FILE", help="problem file (.toml or .json)")
-    sg.add_argument(
-        "--theorem",
-        type=int,
-        choices=(1, 2),
-        help="default: [gains] theorem, else 2 on a network with delays and 1 without",
-    )
+    add_theorem(sg, "[gains] theorem")
     sg.add_argument(
         "--objective", choices=OBJECTIVES, help=f"default: [gains] objective, or {OBJECTIVES[0]}"
     )
@@ -135,8 +127,11 @@ def build_parser() -> argparse.ArgumentParser:
     from optcoord.optimal.names import BASES, QUADRATURES
     from optcoord.optimal.names import PI_METHODS as METHODS
 
-    pi = commands.add_parser("pi", help="multiagent policy iteration (report Sec. 5.1)")
-    pi.add_argument("file", metavar="FILE", help="problem file with [[agents]] and [cost]")
+    pi = commands.add_parser(
+        "pi",
+        help="multiagent policy iteration (report Sec. 5.1)",
+        file="problem file with [[agents]] and [cost]",
+    )
     pi.add_argument(
         "--method",
         choices=METHODS,
@@ -160,8 +155,11 @@ def build_parser() -> argparse.ArgumentParser:
     pi.add_argument("--gamma", type=float, default=0.98, help="discount (q-learning)")
     add_out(pi, "output directory")
 
-    rec = commands.add_parser("record", help="simulate the agents into a record (docs/records.md)")
-    rec.add_argument("file", metavar="FILE", help="problem file with [[agents]] and [cost]")
+    rec = commands.add_parser(
+        "record",
+        help="simulate the agents into a record (docs/records.md)",
+        file="problem file with [[agents]] and [cost]",
+    )
     rec.add_argument("--out", dest="record", required=True, metavar="REC", help=".npz or .csv")
     rec.add_argument("--force", action="store_true", help="replace an existing REC")
     rec.add_argument("--episodes", type=positive_int, default=1, metavar="E")
@@ -170,9 +168,10 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--noise", type=float, default=0.5, metavar="A", help="probing amplitude")
     rec.add_argument("--seed", type=nonnegative_int, default=0, help="random seed (default 0)")
 
-    opt = commands.add_parser("optimality", help="policy iteration + the optimality report")
-    opt.add_argument(
-        "file", metavar="FILE", help="problem file with [[agents]] (initial) and [cost]"
+    opt = commands.add_parser(
+        "optimality",
+        help="policy iteration + the optimality report",
+        file="problem file with [[agents]] (initial) and [cost]",
     )
     opt.add_argument("--method", choices=METHODS, default="model")
     opt.add_argument("--basis", choices=BASES, default="quadratic")
@@ -187,9 +186,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_out(opt, "output directory")
 
     camp = commands.add_parser(
-        "campaign", help="run a verification campaign on Dask (docs/campaigns.md)"
+        "campaign",
+        help="run a verification campaign on Dask (docs/campaigns.md)",
+        file="campaign file (TOML or JSON)",
     )
-    camp.add_argument("file", metavar="FILE", help="campaign file (TOML or JSON)")
     camp.add_argument(
         "--out",
         dest="campaign_out",
@@ -209,8 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="W",
         help="local worker processes (default: one per core)",
     )
-    draw = commands.add_parser("draw", help="write the problem file of one campaign seed")
-    draw.add_argument("file", metavar="FILE", help="campaign file")
+    draw = commands.add_parser(
+        "draw", help="write the problem file of one campaign seed", file="campaign file"
+    )
     draw.add_argument(
         "--seed", type=nonnegative_int, required=True, help="the campaign seed, an integer >= 0"
     )
@@ -243,18 +244,41 @@ def add_out(parser: argparse.ArgumentParser, text: str, *, default: str | None =
     )
 
 
+def add_theorem(parser: argparse.ArgumentParser, first: str) -> None:
+    """``--theorem {1,2}``, whose default is ``first``, else 2 on a network with delays and 1
+    without."""
+    parser.add_argument(
+        "--theorem",
+        type=int,
+        choices=(1, 2),
+        help=f"default: {first}, else 2 on a network with delays and 1 without",
+    )
+
+
 class Subcommands:
     """Adds subcommands that all take the common flags (``--limit``)."""
 
     def __init__(self, action: Any, common: argparse.ArgumentParser) -> None:
         self.action, self.common = action, common
 
-    def add_parser(self, name: str, *, leaf: bool = True, **kwargs: Any) -> argparse.ArgumentParser:
+    def add_parser(
+        self, name: str, *, leaf: bool = True, file: str | None = None, **kwargs: Any
+    ) -> argparse.ArgumentParser:
         """A subcommand; ``leaf=False`` for one that only groups others (``check``, ``synth``),
-        so that a flag given before the inner command is not reset by its default."""
+        so that a flag given before the inner command is not reset by its default; ``file``,
+        the help of its ``FILE`` argument (the file it reads)."""
         parents = [self.common] if leaf else []
         parser: argparse.ArgumentParser = self.action.add_parser(name, parents=parents, **kwargs)
+        if file is not None:
+            parser.add_argument("file", metavar="FILE", help=file)
         return parser
+
+    def add_group(self, name: str, dest: str, *, help: str) -> Subcommands:
+        """A subcommand that groups others (``check completeness``, ``synth gains``): the
+        inner command's name is ``dest``."""
+        group = self.add_parser(name, leaf=False, help=help)
+        inner = group.add_subparsers(dest=dest, required=True, parser_class=Parser)
+        return Subcommands(inner, self.common)
 
 
 def positive_float(text: str) -> float:

@@ -71,6 +71,16 @@ FIVE = np.array(
 )
 
 
+def _deployed(run: Any) -> dict[str, Any]:
+    """A deployment's status, steps and coverage cost at its start and end."""
+    return {
+        "status": run.status,
+        "steps": int(run.t.size - 1),
+        "cost_initial": float(run.cost[0]),
+        "cost_final": float(run.cost[-1]),
+    }
+
+
 def _full(out_dir: str | Path, steps: int) -> dict[str, Any]:
     full = deploy_gradient(SQUARE, FIVE, sample_time=0.05, gain=2.0, max_steps=steps)
     # the chained form needs |theta| < pi/2: robot 2's heading 2.0 is singular for it
@@ -82,20 +92,14 @@ def _full(out_dir: str | Path, steps: int) -> dict[str, Any]:
     summary: dict[str, Any] = {
         "five_full_communication": {
             "x0": FIVE,
-            "status": full.status,
-            "steps": int(full.t.size - 1),
-            "cost_initial": float(full.cost[0]),
-            "cost_final": float(full.cost[-1]),
+            **_deployed(full),
             "cost_nonincreasing": check_cost_nonincreasing(
                 full.t, full.points, SQUARE.vertices, claimed=full.cost
             ).to_dict(),
             "centroidal": check_centroidal(full.points[-1], SQUARE.vertices).to_dict(),
         },
         "five_consensus_based_chained": {
-            "status": chained.status,
-            "steps": int(chained.t.size - 1),
-            "cost_initial": float(chained.cost[0]),
-            "cost_final": float(chained.cost[-1]),
+            **_deployed(chained),
             "final_offsets_from_centroids": offsets,
             "largest_distance_to_centroid": float(np.linalg.norm(offsets, axis=1).max()),
             "min_cos_theta": chained.min_cos_theta,
@@ -156,10 +160,7 @@ def _limited(out_dir: str | Path, steps: int) -> dict[str, Any]:
             "x0": ring,
             "comm_range": r_c,
             "initial_topology": initial_topology,
-            "status": limited.status,
-            "steps": int(limited.t.size - 1),
-            "cost_initial": float(limited.cost[0]),
-            "cost_final": float(limited.cost[-1]),
+            **_deployed(limited),
             "centroidal_with_local_cells": check_centroidal(
                 limited.points[-1], SQUARE.vertices, comm_range=r_c
             ).to_dict(),

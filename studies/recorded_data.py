@@ -22,7 +22,8 @@ import control
 import numpy as np
 from matplotlib.figure import Figure
 
-from optcoord.io.problem_file import problem_from_dict
+from optcoord.io.examples import example_path
+from optcoord.io.problem_file import load_problem
 from optcoord.jobs.registry import JOBS
 from optcoord.model.records import Record
 from optcoord.optimal.bases import make_basis
@@ -32,20 +33,7 @@ from studies._common import Claim, save_study
 
 A = np.array([[0.0, 1.0], [1.0, -1.0]])
 B = np.array([[0.0], [1.0]])
-PROBLEM = {
-    "network": {"matrices": [[[1]]], "leader": [1.0]},
-    "agents": [
-        {
-            "state": ["p", "v"],
-            "input": ["u"],
-            "f": ["v", "p - v"],
-            "g": [["0"], ["1"]],
-            "policy": ["-3*p - 2*v"],
-            "initial": [1.0, -1.0],
-        }
-    ],
-    "cost": {"Q": 1.0, "R": 1.0},
-}
+EXAMPLE = "unstable_agent.toml"
 DT = 0.002
 
 
@@ -82,7 +70,7 @@ def _figure(rows: list[dict[str, Any]], sigmas: list[float]) -> Figure:
 
 def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     """Writes recorded_data.png and summary.json."""
-    problem = problem_from_dict(PROBLEM, source="studies.recorded_data")
+    problem = load_problem(example_path(EXAMPLE))
     horizons = [1.0, 4.0] if quick else [1.0, 2.0, 4.0, 8.0, 16.0]
     sigmas = [0.0, 1e-3] if quick else [0.0, 1e-4, 1e-3, 1e-2]
     p = control.care(A, B, np.eye(2), np.eye(1))[0]

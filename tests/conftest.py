@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 from hypothesis import is_hypothesis_test, settings
+from problems import converse_agent
 
-from optcoord.model.agents import AgentModel
 from optcoord.optimal.network_ocp import NetworkOCP
 
 # CI's test run draws the same examples every time (reproducible); local runs explore new ones.
@@ -63,18 +63,13 @@ def has_spanning_tree(s: np.ndarray) -> bool:
     return bool(reach_closure(s).all(axis=1).any())
 
 
-# The converse-HJB problem (Nevistic-Primbs): V* = x1^2/2 + x2^2, u* = -(cos(2 x1) + 2) x2
-CONVERSE = AgentModel.from_strings(
-    ["x1", "x2"],
-    ["u"],
-    ["-x1 + x2", "-0.5*x1 - 0.5*x2*(1 - (cos(2*x1) + 2)**2)"],
-    [["0"], ["cos(2*x1) + 2"]],
-)
-
-
 def converse() -> NetworkOCP:
     """The converse-HJB problem as a single agent pinned to a leader at the origin."""
     return NetworkOCP.build([CONVERSE], [[1]], pinning=[1.0])
+
+
+CONVERSE = converse_agent()
+"""The converse-HJB agent (:func:`problems.converse_agent`)."""
 
 
 def lyapunov_nash(a, bs, ms, rs, k0, iterations=400):

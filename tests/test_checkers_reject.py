@@ -101,6 +101,16 @@ def _check_nonincreasing():
     return v
 
 
+def _no_rise():
+    from verify.verdict import no_rise
+
+    # a rise of 0.25 just above the tolerance 0.2499 (the first rise, at t = 1, is reported)
+    v = no_rise("f non-increasing", [0.0, 1.0, 2.0, 3.0], [1.0, 1.25, 1.0, 2.0], 0.2499)
+    assert v.counterexample == {"first_time": 1.0, "rise": 0.25}
+    assert v.message == "rose by 0.25 at t = 1"
+    return v
+
+
 def _adaptive_lyapunov_identity():
     from verify.lyapunov import adaptive_lyapunov_identity
 
@@ -195,6 +205,7 @@ REJECTS = {
     "verify.lyapunov.check_sign_consensus_lyapunov": _check_sign_consensus_lyapunov,
     "verify.lyapunov.check_theorem4_conditions": _check_theorem4_conditions,
     "verify.lyapunov.check_nonincreasing": _check_nonincreasing,
+    "verify.verdict.no_rise": _no_rise,
     "verify.lyapunov.adaptive_lyapunov_identity": _adaptive_lyapunov_identity,
     "verify.optimality.compare_iterates": _compare_iterates,
     "verify.observers.check_observer_gains": _check_observer_gains,

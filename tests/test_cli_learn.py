@@ -7,24 +7,12 @@ import numpy as np
 import pytest
 
 from optcoord.cli import main
+from optcoord.io.examples import example_path
 from optcoord.io.records import write_record
+from tests.test_cli_pi import CONVERSE
 
-PROBLEM = """
-[network]
-matrices = [[[1]]]
-leader = [1.0]
-
-[[agents]]
-state = ["p", "v"]
-input = ["u"]
-f = ["v", "p - v"]
-g = [["0"], ["1"]]
-policy = ["-3*p - 2*v"]
-
-[cost]
-Q = 1.0
-R = 1.0
-"""
+# the shipped problem without its initial states (the tests that need them add them)
+PROBLEM = example_path("unstable_agent.toml").read_text().replace("initial = [1.0, -1.0]\n", "")
 
 
 @pytest.fixture
@@ -224,30 +212,30 @@ def test_a_malformed_unknown_agent_is_a_load_error(tmp_path, capsys, edit, key, 
     assert status == 2 and key in err and fragment in err, err
 
 
-def test_an_unknown_agent_without_a_policy_cannot_learn(files, tmp_path, capsys):
+@pytest.mark.parametrize(
+    "command, edit, expected",
+    [
+        # without f and g no admissible policy can be chosen: the file must give one
+        ("pi", ('policy = ["-3*p - 2*v"]\n', ""), "agents.policy: give every agent"),
+        # the comparison's references need the model the learner did without
+        ("optimality", ("[cost]", "initial = [1.0, -1.0]\n[cost]"), "agents[0].model"),
+    ],
+)
+def test_an_unknown_agent_learns_only_what_needs_no_model(
+    files, tmp_path, capsys, command, edit, expected
+):
     _, rec = files
-    problem = tmp_path / "nopolicy.toml"
-    problem.write_text(UNKNOWN.replace('policy = ["-3*p - 2*v"]\n', ""))
-    status = main(["pi", str(problem), "--data", str(rec), "--out", str(tmp_path / "o")])
-    assert status == 2 and "agents.policy: give every agent" in capsys.readouterr().err
+    problem = tmp_path / "unknown.toml"
+    problem.write_text(UNKNOWN.replace(*edit))
+    status = main([command, str(problem), "--data", str(rec), "--out", str(tmp_path / "o")])
+    assert status == 2 and expected in capsys.readouterr().err
 
 
-CONVERSE_UNKNOWN = """
-[network]
-matrices = [[[1]]]
-leader = [1.0]
-
-[[agents]]
-state = ["x1", "x2"]
-input = ["u"]
-model = "unknown"
-policy = ["-3*x2"]
-multipliers = ["cos(2*x1)"]
-
-[cost]
-Q = 1.0
-R = 1.0
-"""
+# the converse problem's agent without its model, with the multiplier its g needs
+_MODEL = CONVERSE[CONVERSE.index("f = ") : CONVERSE.index("policy = ")]
+CONVERSE_UNKNOWN = CONVERSE.replace(_MODEL, 'model = "unknown"\n').replace(
+    'policy = ["-3*x2"]\n', 'policy = ["-3*x2"]\nmultipliers = ["cos(2*x1)"]\n'
+)
 
 
 def test_the_converse_hjb_agent_from_the_command_line(tmp_path, capsys):
@@ -319,29 +307,7 @@ def test_optimality_compares_the_learned_policy_with_the_best_response(files, tm
     assert abs(report["nash_gap"]["witness"]["largest_gap"]) < 1e-6
 
 
-def test_optimality_of_a_record_needs_the_model(files, tmp_path, capsys):
-    _, rec = files
-    problem = tmp_path / "unknown.toml"
-    problem.write_text(UNKNOWN.replace("[cost]", "initial = [1.0, -1.0]\n[cost]"))
-    status = main(["optimality", str(problem), "--data", str(rec), "--out", str(tmp_path / "o")])
-    assert status == 2 and "agents[0].model" in capsys.readouterr().err
-
-
-Q_PROBLEM = """
-[network]
-matrices = [[[1]]]
-leader = [1.0]
-
-[[agents]]
-state = ["p", "v"]
-input = ["u"]
-model = "unknown"
-policy = ["-2*p - 3*v"]
-
-[cost]
-Q = 1.0
-R = 0.5
-"""
+Q_PROBLEM = UNKNOWN.replace('"-3*p - 2*v"', '"-2*p - 3*v"').replace("R = 1.0", "R = 0.5")
 
 
 def test_q_learning_from_a_log_file_gives_the_discounted_dare_gain(tmp_path, capsys):

@@ -4,7 +4,7 @@ import scipy.sparse as sp
 from conftest import has_spanning_tree, reach_closure
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from problems import SEQUENCE_5, SEQUENCE_7
+from problems import SEQUENCE_5, SEQUENCE_7, random_sequence
 
 from optcoord.model.network import SwitchingSequence
 from verify import completeness
@@ -115,14 +115,8 @@ def sequences(draw):
     n = draw(st.integers(1, 7))
     k = draw(st.integers(1, 5))
     p = draw(st.floats(0.0, 0.5))
-    seed = draw(st.integers(0, 2**32 - 1))
-    rng = np.random.default_rng(seed)
-    mats = []
-    for _ in range(k):
-        m = (rng.random((n, n)) < p).astype(np.int64)
-        np.fill_diagonal(m, 1)
-        mats.append(m)
-    return mats
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    return random_sequence(rng, n, k, p)
 
 
 @settings(max_examples=300, deadline=None)

@@ -5,22 +5,11 @@ every start, try every end and re-check the union (cubic when no window is compl
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from problems import first_complete_windows, random_sequence
 
 from verify import lyapunov
 from verify.completeness import check_sequence
 from verify.lyapunov import _shortest_complete_windows
-
-
-def slow_windows(mats):
-    """The obviously-correct search: for each k, the first end whose union of k..end-1 is
-    complete, with end an instant of the run (end <= K - 1)."""
-    out = []
-    for k in range(len(mats)):
-        for end in range(k + 1, len(mats)):
-            if check_sequence(mats[k:end], witness=False).holds:
-                out.append((k, end))
-                break
-    return out
 
 
 @st.composite
@@ -28,19 +17,13 @@ def sequences(draw):
     n = draw(st.integers(1, 5))
     k = draw(st.integers(0, 9))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
-    density = draw(st.floats(0.0, 0.6))
-    mats = []
-    for _ in range(k):
-        m = (rng.random((n, n)) < density).astype(np.int8)
-        np.fill_diagonal(m, 1)
-        mats.append(m)
-    return mats
+    return random_sequence(rng, n, k, draw(st.floats(0.0, 0.6)), np.int8)
 
 
 @settings(max_examples=300, deadline=None)
 @given(sequences())
 def test_two_pointer_search_equals_the_exhaustive_one(mats):
-    assert _shortest_complete_windows(mats) == slow_windows(mats)
+    assert _shortest_complete_windows(mats) == first_complete_windows(mats)
 
 
 def test_no_complete_window_is_found_in_linear_work(monkeypatch):

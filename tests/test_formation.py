@@ -76,20 +76,22 @@ def test_observer_gains_meet_12_13_where_links_exist():
     assert verdict.counterexample["total"] == 0.0 and verdict.margin == pytest.approx(-0.2)
 
 
+# three robots on a complete network, robot 0 sees the leader moving along x at 0.1 m/s; in a
+# line behind it (offsets), from poses off the line
+CHAINED_LINE = (
+    SwitchingSequence([[[1, 1, 1], [1, 1, 1], [1, 1, 1]]], 0.1, periodic=True),
+    lambda t: [0.1 * t, 0.0, 0.0],
+    0.1,
+    [True, False, False],
+    [[0, 0], [-1, 0], [-2, 0]],
+    [[0, 0, 0], [-1, 0.5, 0], [-2, -0.5, 0]],
+)
+
+
 def test_observers_converge_in_finite_time_to_a_sampling_neighbourhood():
     from optcoord.apps.formation import chained_formation
 
-    full = [[1, 1, 1], [1, 1, 1], [1, 1, 1]]
-    seq = SwitchingSequence([full], 0.1, periodic=True)
-    run = chained_formation(
-        seq,
-        lambda t: [0.1 * t, 0.0, 0.0],
-        0.1,
-        [True, False, False],
-        [[0, 0], [-1, 0], [-2, 0]],
-        [[0, 0, 0], [-1, 0.5, 0], [-2, -0.5, 0]],
-        horizon=30.0,
-    )
+    run = chained_formation(*CHAINED_LINE, horizon=30.0)
     assert run.success
     late = run.t >= 20
     # finite-time convergence to a neighbourhood set by the sampling: a few steps of size
@@ -134,18 +136,8 @@ def test_off_centre_and_chained_transformations_round_trip_and_report_singularit
 def test_observers_fail_to_track_when_12_13_are_violated():
     from optcoord.apps.formation import chained_formation
 
-    full = [[1, 1, 1], [1, 1, 1], [1, 1, 1]]
-    seq = SwitchingSequence([full], 0.1, periodic=True)
-    args = (
-        seq,
-        lambda t: [0.1 * t, 0.0, 0.0],
-        0.1,
-        [True, False, False],
-        [[0, 0], [-1, 0], [-2, 0]],
-        [[0, 0, 0], [-1, 0.5, 0], [-2, -0.5, 0]],
-    )
-    good = chained_formation(*args, horizon=30.0)
-    bad = chained_formation(*args, horizon=30.0, observer_margin=-0.5)  # total 0.5 d < d
+    good = chained_formation(*CHAINED_LINE, horizon=30.0)
+    bad = chained_formation(*CHAINED_LINE, horizon=30.0, observer_margin=-0.5)  # total 0.5 d < d
     v_good = check_observer_gains(
         good.observer_gains, good.leader_gains, good.sees_leader, good.leader_rates
     )

@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -276,3 +277,56 @@ def test_the_topics_of_the_optimal_package_import_downwards():
         return seen
 
     assert [t for t in OPTIMAL_TOPICS if t in reach(t)] == []
+
+
+def entered_modules(run: Any) -> dict[str, set[str]]:
+    """Which repository modules each module calls into while ``run()`` runs (cProfile's
+    caller -> callee pairs, by the files of the functions)."""
+    import cProfile
+    import pstats
+
+    profiler = cProfile.Profile()
+    profiler.runcall(run)
+
+    def name(filename: str) -> str | None:
+        path = Path(filename)
+        if not path.is_absolute() or ROOT not in path.resolve().parents:
+            return None
+        rel = path.resolve().relative_to(ROOT)
+        return module_name(ROOT / rel) if rel.parts[0] in ("optcoord", "verify") else None
+
+    edges: dict[str, set[str]] = {}
+    for (file, _, _), (*_, callers) in pstats.Stats(profiler).stats.items():  # type: ignore[attr-defined]
+        callee = name(file)
+        for caller_file, _, _ in callers:
+            caller = name(caller_file)
+            if callee and caller and callee != caller:
+                edges.setdefault(caller, set()).add(callee)
+    return edges
+
+
+@pytest.mark.parametrize("learned", [False, True], ids=["model", "record"])
+def test_a_problem_file_walks_through_at_most_8_modules_in_optimality(tmp_path, capsys, learned):
+    """The optimality job's module and the modules it hands the work to (the references, the
+    checker, the report, policy iteration or learning, the families): at most 8 - and no job
+    module it calls calls another job module."""
+    from optcoord.cli import main
+    from tests.test_cli_pi import CONVERSE
+
+    path = tmp_path / "converse.toml"
+    path.write_text(
+        CONVERSE.replace('policy = ["-3*x2"]', 'policy = ["-3*x2"]\ninitial = [0.5, -0.2]')
+    )
+    argv = ["optimality", str(path), "--out", str(tmp_path / "report")]
+    if learned:
+        record = tmp_path / "rec.npz"
+        assert main(["record", str(path), "--out", str(record), "--horizon", "4"]) == 0
+        argv += ["--data", str(record), "--quadrature", "simpson"]
+    edges = entered_modules(lambda: main(argv))
+    walk = {"optcoord.jobs.optimality"} | edges["optcoord.jobs.optimality"]
+    assert len(walk) <= 8, sorted(walk)
+    assert "verify.optimality" in walk and "optcoord.io.optimality_report" in walk
+    jobs = {m for m in walk if m.startswith("optcoord.jobs.")} - {"optcoord.jobs.optimality"}
+    for job in jobs:
+        deeper = {m for m in edges.get(job, ()) if m.startswith("optcoord.jobs.")}
+        assert deeper <= {"optcoord.jobs.families", "optcoord.jobs.contract"}, (job, deeper)

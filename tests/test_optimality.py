@@ -13,6 +13,12 @@ from optcoord.optimal.oracles.lq_oracles import LQNetwork
 FAST = CollocationSettings(horizon=25, intervals=150)
 
 
+def resting_loop(states: int) -> dict[str, np.ndarray]:
+    """A closed loop at rest at the origin (one input, one agent), for the report's figures."""
+    zeros = {"x": np.zeros((3, states)), "u": np.zeros((3, 1)), "cost": np.zeros((3, 1))}
+    return {"t": np.linspace(0, 1, 3), **zeros}
+
+
 def test_optimal_policy_has_no_gap_and_a_suboptimal_one_a_positive_gap():
     basis = [make_basis("quadratic", 0, [], 2, pinned=1.0)]
     x0s = [[0.5, -0.3], [-0.4, 0.6]]
@@ -87,12 +93,7 @@ def test_a_failed_solve_is_failed_in_the_report_table_and_null_in_the_json(tmp_p
         converse(), basis, [[[0.5, 0.0, 1.0]]], [[1.5, -1.0]], collocation=bad, horizon=30.0
     )
     result = PIResult("converged", True, "given", (np.array([0.5, 0.0, 1.0]),), 1, (), tuple(basis))
-    loop = {
-        "t": np.linspace(0, 1, 3),
-        "x": np.zeros((3, 2)),
-        "u": np.zeros((3, 1)),
-        "cost": np.zeros((3, 1)),
-    }
+    loop = resting_loop(2)
     data = write_report(tmp_path / "r", "converse", result, comparison, loop)
     row = data["iterations"][0]["agents"][0]
     assert row["best_response"] is None and row["gap"] is None
@@ -234,12 +235,7 @@ def test_iterates_are_labelled_by_their_real_numbers(tmp_path):
     assert not skip.converged.holds and skip.converged.margin is None
     assert "not successive" in skip.converged.no_margin
     result = PIResult("converged", True, "given", (np.array([1.0]),), 12, (), tuple(basis))
-    loop = {
-        "t": np.linspace(0, 1, 3),
-        "x": np.zeros((3, 1)),
-        "u": np.zeros((3, 1)),
-        "cost": np.zeros((3, 1)),
-    }
+    loop = resting_loop(1)
     report = write_report(tmp_path / "r", "pinned", result, c, loop)
     assert [it["iteration"] for it in report["iterations"]] == [1, 11, 12]
     with pytest.raises(ValueError, match="increasing"):

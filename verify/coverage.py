@@ -16,7 +16,7 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 from verify.inputs import InvalidInput
-from verify.verdict import Verdict
+from verify.verdict import Verdict, no_rise
 
 __all__ = ["cell_moments", "check_centroidal", "check_cost_nonincreasing", "coverage_cells"]
 
@@ -146,28 +146,9 @@ def check_cost_nonincreasing(
                 f"the reported cost {c.ravel()[k]:.10g} at t = {ts[k]:g} is not the cost of "
                 f"the positions ({j[k]:.10g})",
             )
-    rise = np.diff(j)
-    worst = float(rise.max(initial=-np.inf))
-    if worst > tol:
-        k = int(np.argmax(rise > tol))
-        return Verdict(
-            name,
-            False,
-            -worst,
-            tol,
-            None,
-            {"first_time": float(ts[k + 1]), "rise": float(rise[k])},
-            f"the cost rose by {rise[k]:.3g} at t = {ts[k + 1]:g}",
-        )
-    return Verdict(
-        name,
-        True,
-        -worst if np.isfinite(worst) else 0.0,
-        tol,
-        {"samples": int(j.size), "cost_initial": float(j[0]), "cost_final": float(j[-1])},
-        None,
-        f"the cost fell from {j[0]:.6g} to {j[-1]:.6g} and never rose",
-    )
+    witness = {"samples": int(j.size), "cost_initial": float(j[0]), "cost_final": float(j[-1])}
+    held = f"the cost fell from {j[0]:.6g} to {j[-1]:.6g} and never rose"
+    return no_rise(name, ts, j, tol, noun="the cost", witness=witness, held=held)
 
 
 def check_centroidal(

@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from verify.completeness import check_sequence
 from verify.trajectories import interpolate
-from verify.verdict import Verdict
+from verify.verdict import Verdict, no_rise
 
 __all__ = [
     "adaptive_lyapunov_identity",
@@ -415,25 +415,5 @@ def check_nonincreasing(
     """A sampled function never rises by more than ``rtol * (1 + |values[0]|)``."""
     ts, v = np.asarray(t, dtype=np.float64), np.asarray(values, dtype=np.float64)
     tol = rtol * (1.0 + abs(float(v[0])))
-    rise = np.diff(v)
-    worst = float(rise.max(initial=-np.inf))
-    if worst > tol:
-        k = int(np.argmax(rise > tol))
-        return Verdict(
-            name,
-            False,
-            -worst,
-            tol,
-            None,
-            {"first_time": float(ts[k + 1]), "rise": float(rise[k])},
-            f"rose by {rise[k]:.3g} at t = {ts[k + 1]:g}",
-        )
-    return Verdict(
-        name,
-        True,
-        -worst if np.isfinite(worst) else 0.0,  # one sample: nothing could rise
-        tol,
-        {"samples": int(v.size)},
-        None,
-        f"never rose over {v.size} samples ({v[0]:.6g} -> {v[-1]:.6g})",
-    )
+    held = f"never rose over {v.size} samples ({v[0]:.6g} -> {v[-1]:.6g})"
+    return no_rise(name, ts, v, tol, held=held)

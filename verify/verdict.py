@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Verdict", "to_jsonable"]
+__all__ = ["Verdict", "no_rise", "to_jsonable"]
 
 
 def to_jsonable(value: Any, *, null_non_finite: bool = False) -> Any:
@@ -121,3 +121,35 @@ class Verdict:
             }
         )
         return result
+
+
+def no_rise(
+    name: str,
+    t: Any,
+    values: Any,
+    tol: float,
+    *,
+    noun: str = "",
+    witness: dict[str, Any] | None = None,
+    held: str = "",
+) -> Verdict:
+    """Whether a sampled function of time (``values`` at the times ``t``) never rises by more
+    than ``tol`` between two samples; the first rise is the counterexample (its time and
+    size), ``held`` the message when it never rises (``noun`` names the function in the
+    message of a rise)."""
+    ts, v = np.asarray(t, dtype=np.float64), np.asarray(values, dtype=np.float64)
+    rise = np.diff(v)
+    worst = float(rise.max(initial=-np.inf))
+    if worst > tol:
+        k = int(np.argmax(rise > tol))
+        return Verdict(
+            name,
+            False,
+            -worst,
+            tol,
+            None,
+            {"first_time": float(ts[k + 1]), "rise": float(rise[k])},
+            f"{noun + ' ' if noun else ''}rose by {rise[k]:.3g} at t = {ts[k + 1]:g}",
+        )
+    margin = -worst if np.isfinite(worst) else 0.0  # one sample: nothing could rise
+    return Verdict(name, True, margin, tol, witness or {"samples": int(v.size)}, None, held)

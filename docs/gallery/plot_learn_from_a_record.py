@@ -20,7 +20,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from optcoord.io.problem_file import problem_from_dict
+from optcoord.io.examples import example_path
+from optcoord.io.problem_file import load_problem
 from optcoord.io.records import read_record, write_record
 from optcoord.model.records import Record
 from optcoord.optimal.bases import make_basis
@@ -63,23 +64,7 @@ print(f"{path.name}: {record.t.size} samples")
 # What the learner is told: the cost (Q = I, R = 1), the agent's state and input names, and
 # a stabilising start policy.  The problem's f and g are there for the schema; off-policy
 # learning reads only the record.
-problem = problem_from_dict(
-    {
-        "network": {"matrices": [[[1]]], "leader": [1.0]},
-        "agents": [
-            {
-                "state": ["p", "v"],
-                "input": ["u"],
-                "f": ["v", "p - v"],
-                "g": [["0"], ["1"]],
-                "policy": ["-3*p - 2*v"],
-                "initial": [1.0, -1.0],
-            }
-        ],
-        "cost": {"Q": 1.0, "R": 1.0},
-    },
-    source="gallery",
-)
+problem = load_problem(example_path("unstable_agent.toml"))  # shipped with optcoord
 ocp = NetworkOCP.from_problem(problem)
 basis = make_basis("quadratic", 0, [], 2, pinned=1.0)  # V = w1 p^2 + w2 p v + w3 v^2
 result = off_policy_iteration(

@@ -8,12 +8,10 @@ the max-min fair (water-filling) allocation of ``balanced`` and the fractional k
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["greedy_fill", "greedy_fill_links", "water_fill", "water_fill_links"]
+__all__ = ["greedy_fill_links", "water_fill_links"]
 
 FloatArray = NDArray[np.float64]
 
@@ -38,36 +36,6 @@ def _padded(
     return used, out
 
 
-def _dense(
-    kernel: Any,
-    lower: FloatArray,
-    upper: FloatArray,
-    weights: FloatArray,
-    budget: FloatArray,
-    links: NDArray[np.bool_],
-) -> FloatArray:
-    """Run a link kernel on dense (N, N) inputs; the result scattered back to (N, N)."""
-    rows, cols = np.nonzero(links)
-    indptr = np.concatenate([[0], np.cumsum(np.count_nonzero(links, axis=1))])
-    alpha = np.zeros(links.shape)
-    alpha[rows, cols] = kernel(
-        lower[rows, cols], upper[rows, cols], weights[rows, cols], budget, indptr
-    )
-    return alpha
-
-
-def water_fill(
-    lower: FloatArray,
-    upper: FloatArray,
-    weights: FloatArray,
-    budget: FloatArray,
-    links: NDArray[np.bool_],
-) -> FloatArray:
-    """Exact max-min fair allocation ``alpha = clip(t w, lower, upper)`` with sum = budget, on
-    dense (N, N) arrays (see :func:`water_fill_links`)."""
-    return _dense(water_fill_links, lower, upper, weights, budget, links)
-
-
 def water_fill_links(
     lower: FloatArray,
     upper: FloatArray,
@@ -75,8 +43,9 @@ def water_fill_links(
     budget: FloatArray,
     indptr: NDArray[np.intp],
 ) -> FloatArray:
-    """:func:`water_fill` on link arrays (E,) in CSR order (agent l's links are
-    ``indptr[l]:indptr[l + 1]``); returns the gains of the links, O(N D) memory.
+    """Exact max-min fair allocation ``alpha = clip(t w, lower, upper)`` with sum = budget, on
+    link arrays (E,) in CSR order (agent l's links are ``indptr[l]:indptr[l + 1]``); returns
+    the gains of the links, O(N D) memory.
 
     ``f(t) = sum_j clip(t w_j, lo_j, hi_j)`` is piecewise linear with breakpoints lo/w, hi/w;
     it is evaluated at every breakpoint and inverted on the right segment.
@@ -99,18 +68,6 @@ def water_fill_links(
     return np.asarray(alloc[used], dtype=np.float64)
 
 
-def greedy_fill(
-    lower: FloatArray,
-    upper: FloatArray,
-    weights: FloatArray,
-    budget: FloatArray,
-    links: NDArray[np.bool_],
-) -> FloatArray:
-    """Exact maximiser of ``sum w alpha`` (a fractional knapsack) on dense (N, N) arrays (see
-    :func:`greedy_fill_links`)."""
-    return _dense(greedy_fill_links, lower, upper, weights, budget, links)
-
-
 def greedy_fill_links(
     lower: FloatArray,
     upper: FloatArray,
@@ -118,8 +75,9 @@ def greedy_fill_links(
     budget: FloatArray,
     indptr: NDArray[np.intp],
 ) -> FloatArray:
-    """:func:`greedy_fill` on link arrays (E,) in CSR order: lower bounds first, then the
-    remaining budget to the heaviest links in turn, each up to its cap."""
+    """Exact maximiser of ``sum w alpha`` (a fractional knapsack) on link arrays (E,) in CSR
+    order: lower bounds first, then the remaining budget to the heaviest links in turn, each up
+    to its cap."""
     used, (lo, hi, w) = _padded(indptr, lower, upper, weights)
     w = np.where(used, w, 0.0)
     order = np.argsort(-w, axis=1, kind="stable")

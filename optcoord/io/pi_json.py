@@ -133,6 +133,14 @@ def _header(result: Any, algorithm: str, record: str, origin: str) -> dict[str, 
     }
 
 
+def _integrals(settings: OffPolicySettings) -> dict[str, Any]:
+    """How the integrals of a record were taken."""
+    return {
+        "quadrature": settings.quadrature,
+        "samples_per_interval": settings.samples_per_interval,
+    }
+
+
 def learning_summary(
     result: OffPolicyResult,
     *,
@@ -143,8 +151,7 @@ def learning_summary(
     """pi.json of a learned run (docs/pi-json.md, "from a record")."""
     return {
         **_header(result, "off-policy", record, origin),
-        "quadrature": settings.quadrature,
-        "samples_per_interval": settings.samples_per_interval,
+        **_integrals(settings),
         "iterations": result.iterations,
         "agents": [
             agent_entry(b, result.theta[i])
@@ -169,8 +176,7 @@ def evaluation_summary(
     """pi.json of an on-policy evaluation (docs/pi-json.md, "from a record")."""
     return {
         **_header(result, "on-policy", record, origin),
-        "quadrature": settings.quadrature,
-        "samples_per_interval": settings.samples_per_interval,
+        **_integrals(settings),
         "iterations": 1,
         "agents": [
             agent_entry(b, result.theta[i])

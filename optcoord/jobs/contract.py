@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from optcoord.results import EmptyMapping, Result
+from optcoord.results import NO_VERDICTS, EmptyMapping, Result
 
 __all__ = ["NO_FACTS", "Job", "Outcome", "VerdictOnlyJob", "following", "iteration_bar"]
 
@@ -61,6 +61,30 @@ class Outcome(Result):
     holds: bool
     result: Any
     facts: Mapping[str, Any] = NO_FACTS
+
+    @classmethod
+    def of(
+        cls,
+        job: str,
+        run: Result,
+        *,
+        holds: bool,
+        verdicts: Mapping[str, Any] = NO_VERDICTS,
+        result: Any = None,
+        facts: Mapping[str, Any] = NO_FACTS,
+    ) -> Outcome:
+        """The outcome of a job whose own status is its run's (``run``'s ``status``,
+        ``success`` and ``message``); ``result`` defaults to ``run``."""
+        return cls(
+            run.status,
+            bool(run.success),
+            run.message,
+            verdicts=verdicts,
+            job=job,
+            holds=holds,
+            result=run if result is None else result,
+            facts=facts,
+        )
 
 
 class Job(Protocol):

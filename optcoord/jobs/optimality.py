@@ -54,40 +54,23 @@ def compare_iterates(
     *,
     collocation: CollocationSettings | None = None,
     lq: LQNetwork | LQGame | None = None,
-    horizon: float = 40.0,
-    samples: int = 200,
-    gap_tolerance: float = 1e-4,
-    tail_tolerance: float = 1e-9,
-    change_tolerance: float = 1e-10,
-    seed: int = 0,
     progress: Any = None,
-    iterations: Sequence[int] | None = None,
+    **check: Any,
 ) -> OptimalityComparison:
     """The references of every iterate, checked by :func:`verify.optimality.compare_iterates`.
 
-    Parameters are those of the two functions it joins: ``collocation``, ``lq`` and
-    ``progress`` (called with (iterate, count) after each iterate's best responses) go to
-    :func:`~optcoord.optimal.oracles.references.reference_rows`; the tolerances, ``horizon``,
-    ``samples``, ``seed`` and ``iterations`` (the real iteration number of each iterate) to
-    the checker.
+    ``collocation``, ``lq`` and ``progress`` (called with (iterate, count) after each
+    iterate's best responses) go to
+    :func:`~optcoord.optimal.oracles.references.reference_rows`; ``check`` - the checker's
+    ``horizon``, ``samples``, ``gap_tolerance``, ``tail_tolerance``, ``change_tolerance``,
+    ``seed`` and ``iterations`` (the real iteration number of each iterate), with the
+    checker's defaults - to :func:`verify.optimality.compare_iterates`.
     """
     references = reference_rows(
         ocp, bases, iterates, initial_states, collocation=collocation, lq=lq, progress=progress
     )
-    return verify_iterates(
-        problem_data(ocp),
-        basis_data(bases),
-        iterates,
-        initial_states,
-        references,
-        horizon=horizon,
-        samples=samples,
-        gap_tolerance=gap_tolerance,
-        tail_tolerance=tail_tolerance,
-        change_tolerance=change_tolerance,
-        seed=seed,
-        iterations=iterations,
-    )
+    data = problem_data(ocp), basis_data(bases)
+    return verify_iterates(*data, iterates, initial_states, references, **check)
 
 
 def as_pi_result(learned: OffPolicyResult) -> PIResult:
@@ -274,16 +257,8 @@ class OptimalityJob:
             "x0": x0,
         }
         if comparison is None:
-            return Outcome(
-                job=self.name,
-                status=result.status,
-                success=False,
-                message=result.message,
-                holds=False,
-                verdicts={},
-                result=result,
-                facts=facts,
-            )
+            # no iterate to compare: a run that yields no report
+            return Outcome(result.status, False, result.message, self.name, False, result, facts)
         facts |= {
             "comparison": comparison,
             "loop": closed_loop(ocp, result.bases, result.theta, x0),
@@ -294,16 +269,7 @@ class OptimalityJob:
             "nash_gap": comparison.nash_gap,
         }
         holds = bool(result.success and comparison.converged.holds and comparison.nash_gap.holds)
-        return Outcome(
-            job=self.name,
-            status=result.status,
-            success=result.success,
-            message=result.message,
-            holds=holds,
-            verdicts=verdicts,
-            result=result,
-            facts=facts,
-        )
+        return Outcome.of(self.name, result, holds=holds, verdicts=verdicts, facts=facts)
 
     def write(self, outcome: Outcome, directory: str | Path) -> str:
         from optcoord.io.optimality_report import write_report

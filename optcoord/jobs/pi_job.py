@@ -76,17 +76,7 @@ class PIJob:
                 )
             facts["origin"] = "initial "
         facts["policy"] = origin
-        verdicts: dict[str, Any] = {}
-        return Outcome(
-            job=self.name,
-            status=result.status,
-            success=result.success,
-            message=result.message,
-            holds=bool(result.success),
-            verdicts=verdicts,
-            result=result,
-            facts=facts,
-        )
+        return Outcome.of(self.name, result, holds=bool(result.success), facts=facts)
 
     def write(self, outcome: Outcome, directory: str | Path) -> str:
         f = outcome.facts

@@ -178,26 +178,8 @@ class RecordJob:
         try:
             record = make_record(problem, prepared)
         except RuntimeError as exc:
-            return Outcome(
-                job=self.name,
-                status="non_finite",
-                success=False,
-                message=str(exc),
-                holds=False,
-                verdicts={},
-                result=None,
-                facts=facts,
-            )
-        return Outcome(
-            job=self.name,
-            status="recorded",
-            success=True,
-            message="",
-            holds=True,
-            verdicts={},
-            result=record,
-            facts=facts,
-        )
+            return Outcome("non_finite", False, str(exc), self.name, False, None, facts)
+        return Outcome("recorded", True, "", self.name, True, record, facts)
 
     def write(self, outcome: Outcome, directory: str | Path) -> str:
         from optcoord.io.records import write_record

@@ -396,15 +396,9 @@ class SynthGainsJob:
             "consistency": run.consistency,
             **({} if run.filippov is None else {"filippov": run.filippov}),
         }
-        return Outcome(
-            job=self.name,
-            status=traj.status,
-            success=traj.success,
-            message=traj.message,
-            holds=run.holds,
-            verdicts=verdicts,
-            result=run,
-            facts={"problem": problem},
+        facts = {"problem": problem}
+        return Outcome.of(
+            self.name, traj, holds=run.holds, verdicts=verdicts, result=run, facts=facts
         )
 
     def write(self, outcome: Outcome, directory: str | Path) -> str:

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optcoord.errors import DimensionError, ExpressionError
+from optcoord.model.dimensions import NamedInputs
 from optcoord.model.expressions import Expression, is_variable_name, parse_expression
 
 if TYPE_CHECKING:
@@ -53,7 +54,7 @@ PRESETS = tuple(sorted(_PRESET_TABLE))
 
 
 @dataclass(frozen=True)
-class AgentModel:
+class AgentModel(NamedInputs):
     """One agent ``x' = f(x) + g(x) u`` with ``x`` in R^n and ``u`` in R^m.
 
     Attributes
@@ -168,16 +169,6 @@ class AgentModel:
         g = [[repr(float(bm[i, j])) for j in range(m)] for i in range(n)]
         return cls.from_strings(state, [f"u{k}" for k in range(m)], f, g, name=name)
 
-    @property
-    def n_states(self) -> int:
-        """State dimension n."""
-        return len(self.state)
-
-    @property
-    def n_inputs(self) -> int:
-        """Input dimension m."""
-        return len(self.inputs)
-
     def sympy_model(self) -> tuple[sympy.Matrix, sympy.Matrix, sympy.Matrix, sympy.Matrix]:
         """``(x, u, f(x), g(x))`` as sympy matrices of shapes (n,1), (m,1), (n,1), (n,m)."""
         import sympy
@@ -248,7 +239,7 @@ def preset(name: str, *, params: Mapping[str, float] | None = None) -> AgentMode
 
 
 @dataclass(frozen=True)
-class DiscreteAgentModel:
+class DiscreteAgentModel(NamedInputs):
     """A discrete-time agent ``x(k+1) = f(x(k), u(k))`` (report (2), Sec. 5.2.1), not
     necessarily affine in u.  ``f`` may use the state and input names and ``params``."""
 
@@ -277,14 +268,6 @@ class DiscreteAgentModel:
             tuple(_parse(t, allowed, f"f[{i}]") for i, t in enumerate(f)),
             params,
         )
-
-    @property
-    def n_states(self) -> int:
-        return len(self.state)
-
-    @property
-    def n_inputs(self) -> int:
-        return len(self.inputs)
 
     def casadi_step(self) -> ca.Function:
         """``(x, u) -> x(k+1)``."""

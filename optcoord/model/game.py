@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from optcoord.model.dimensions import NamedState
 from optcoord.model.expressions import Expression
 
 if TYPE_CHECKING:
@@ -60,7 +61,7 @@ class Player:
 
 
 @dataclass(frozen=True)
-class GameProblem:
+class GameProblem(NamedState):
     """A ``[game]`` problem file, validated.
 
     Attributes
@@ -79,10 +80,6 @@ class GameProblem:
     initial: FloatArray | None = None
     params: Mapping[str, float] = field(default_factory=dict)
     source: str = "<dict>"
-
-    @property
-    def n_states(self) -> int:
-        return len(self.state)
 
     @property
     def n_players(self) -> int:

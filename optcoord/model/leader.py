@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optcoord.errors import DimensionError, ExpressionError
+from optcoord.model.dimensions import NamedState
 from optcoord.model.expressions import Expression, parse_expression
 
 if TYPE_CHECKING:
@@ -29,7 +30,7 @@ FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class LeaderModel:
+class LeaderModel(NamedState):
     """``x_0' = f_0(x_0)`` from ``initial``.
 
     Attributes
@@ -83,10 +84,6 @@ class LeaderModel:
             except ExpressionError as exc:
                 raise ExpressionError(f"f[{i}]: {exc}", token=exc.token) from exc
         return cls(tuple(state), tuple(exprs), x0, dict(params or {}))
-
-    @property
-    def n_states(self) -> int:
-        return len(self.state)
 
     def casadi_function(self) -> ca.Function:
         """``x_0 -> f_0(x_0)``."""

@@ -28,6 +28,8 @@ from optcoord.model.records import Record
 __all__ = ["OptimalControlProblem"]
 
 FloatArray = NDArray[np.float64]
+Inputs = Sequence[FloatArray] | None
+"""Every agent's sampled inputs, when a cost weighs other agents' inputs."""
 
 
 class OptimalControlProblem(Protocol):
@@ -108,13 +110,9 @@ class OptimalControlProblem(Protocol):
         ...
 
     def running_cost_samples(
-        self,
-        i: int,
-        states: FloatArray,
-        u_i: FloatArray,
-        inputs: Sequence[FloatArray] | None = None,
+        self, i: int, states: FloatArray, u_i: FloatArray, inputs: Inputs = None
     ) -> FloatArray:
-        """:meth:`running_cost` at T samples of X -> (T,)."""
+        """:meth:`running_cost` at T samples of X -> (T,) (``inputs``: every agent's (T, m_j))."""
         ...
 
     def record_arrays(
