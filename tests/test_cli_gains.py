@@ -5,22 +5,10 @@ import numpy as np
 import pytest
 
 from optcoord.cli import main
+from optcoord.io.examples import example_path
 
-EXAMPLE_1 = """
-[network]
-matrices = [
-  [[1, 0, 0], [1, 1, 0], [0, 0, 1]],
-  [[1, 0, 1], [0, 1, 0], [0, 0, 1]],
-  [[1, 0, 0], [0, 1, 0], [0, 1, 1]],
-]
-dwell = 0.1
-periodic = true
-
-[[agents]]
-preset = "single_integrator"
-count = 3
-initial = [[0.01], [-0.01], [0.1]]
-"""
+EXAMPLE_1 = example_path("report_sequence_5.toml").read_text()
+"""Report Example 1: sequence (5), dwell 0.1 s, three single integrators."""
 
 
 @pytest.fixture

@@ -14,6 +14,7 @@ import pytest
 from optcoord import limits
 from optcoord.cli import main
 from optcoord.errors import LimitError
+from optcoord.io.examples import example_path
 
 RING = "[network]\nmatrices = [[[1, 1, 0], [0, 1, 1], [1, 0, 1]]]\n"
 AGENTS = '[[agents]]\npreset = "single_integrator"\ncount = 3\ninitial = [[0.5], [0.2], [0.3]]\n'
@@ -127,11 +128,8 @@ def test_matrix_and_agent_counts_are_bounded_before_building(tmp_path, capsys):
 
 def test_a_huge_periodic_window_is_reduced_before_work(tmp_path, capsys):
     path = tmp_path / "ring.toml"
-    path.write_text(
-        "[network]\nperiodic = true\nwindow = 1000000000000000000\nmatrices = [\n"
-        "  [[1, 0, 0], [1, 1, 0], [0, 0, 1]],\n  [[1, 0, 1], [0, 1, 0], [0, 0, 1]],\n"
-        "  [[1, 0, 0], [0, 1, 0], [0, 1, 1]],\n]\n"
-    )
+    sequence_5 = example_path("report_sequence_5.toml").read_text()
+    path.write_text(sequence_5.replace("[network]\n", "[network]\nwindow = 1000000000000000000\n"))
     began = time.process_time()
     assert main(["check", "completeness", str(path)]) == 0
     assert main(["check", "completeness", str(path), "--window", "1000000"]) == 0
