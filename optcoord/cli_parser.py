@@ -124,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_out(sg, "run directory to write")
 
-    from optcoord.optimal.names import BASES, QUADRATURES
+    from optcoord.optimal.names import BASES
     from optcoord.optimal.names import PI_METHODS as METHODS
 
     pi = commands.add_parser(
@@ -144,8 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="REC",
         help="learn off-policy from this record (docs/records.md), without the model",
     )
-    pi.add_argument("--quadrature", choices=QUADRATURES, default="trapezoid", help="with --data")
-    pi.add_argument("--interval", type=int, default=10, metavar="S", help="samples per interval")
+    add_record_flags(pi)
     pi.add_argument(
         "--algorithm",
         choices=("off-policy", "on-policy", "q-learning"),
@@ -182,7 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="each agent's value basis over its neighbours (the report's) or every agent",
     )
     opt.add_argument("--data", metavar="REC", help="compare the policy learned from this record")
-    opt.add_argument("--quadrature", choices=QUADRATURES, default="trapezoid", help="with --data")
+    add_record_flags(opt)
     add_out(opt, "output directory")
 
     camp = commands.add_parser(
@@ -241,6 +240,24 @@ def add_out(parser: argparse.ArgumentParser, text: str, *, default: str | None =
         "--force",
         action="store_true",
         help="write into a DIR that holds files optcoord did not write (they are kept)",
+    )
+
+
+def add_record_flags(parser: argparse.ArgumentParser) -> None:
+    """How a record is integrated, with ``--data`` (defaults: ``OffPolicySettings``')."""
+    from optcoord.optimal.names import QUADRATURES
+
+    parser.add_argument(
+        "--quadrature", choices=QUADRATURES, help="with --data: the rule (default simpson)"
+    )
+    parser.add_argument(
+        "--interval", type=int, metavar="S", help="with --data: steps per interval (default 10)"
+    )
+    parser.add_argument(
+        "--tolerance",
+        type=float,
+        metavar="T",
+        help="with --data: largest relative residual of a converged evaluation (default 1e-3)",
     )
 
 

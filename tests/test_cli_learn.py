@@ -334,3 +334,68 @@ def test_q_learning_from_a_log_file_gives_the_discounted_dare_gain(tmp_path, cap
     problem.write_text(Q_PROBLEM.replace('"-2*p - 3*v"', '"-2*p - 3*v**3"'))
     status = main([*argv, "--out", str(tmp_path / "q2")])
     assert status == 2 and "needs linear policies" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("dt", [0.002, 0.01])
+def test_the_defaults_learn_a_noise_free_record_to_1e_5(tmp_path, capsys, dt):
+    """Simpson on 10 steps per interval by default: at the sample rates of the docs (2 ms, and
+    10 ms as `optcoord record` writes) the value is within 1e-5 of python-control's care."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_off_policy import K0, A, B, record_of
+
+    problem, rec = tmp_path / "agent.toml", tmp_path / "rec.npz"
+    problem.write_text(PROBLEM)
+    write_record(rec, record_of(A, [B], [K0], [1.0, -1.0], horizon=10.0, dt=dt))
+    assert main(["pi", str(problem), "--data", str(rec), "--out", str(tmp_path / "o")]) == 0
+    info = json.loads((tmp_path / "o" / "pi.json").read_text())
+    assert (info["quadrature"], info["samples_per_interval"]) == ("simpson", 10)
+    p = control.care(A, B, np.eye(2), np.eye(1))[0]
+    expected = np.array([p[0, 0], 2 * p[0, 1], p[1, 1]])
+    error = np.abs(np.array(info["agents"][0]["theta"]) - expected).max() / np.abs(expected).max()
+    assert error < 1e-5, error
+
+
+@pytest.mark.parametrize(
+    ("flags", "fragment"),
+    [
+        (["--interval", "5"], "--interval: samples_per_interval: simpson needs an even number"),
+        (["--tolerance", "0"], "--tolerance: evaluation_tolerance: expected a number in (0, 1)"),
+        (["--interval", "0"], "--interval: samples_per_interval: expected >= 1"),
+    ],
+)
+def test_bad_integration_settings_are_exit_2_naming_the_flag(
+    files, tmp_path, capsys, flags, fragment
+):
+    problem, rec = files
+    argv = ["pi", str(problem), "--data", str(rec), *flags, "--out", str(tmp_path / "o")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert fragment in err and "\n" not in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_tolerance_decides_converged(files, tmp_path, capsys):
+    """The trapezoid's bias (about 1e-4 relative on this record) passes the default residual
+    tolerance and fails a tolerance below it: then the status says the evaluation is not
+    solved, never converged."""
+    problem, rec = files
+    base = ["pi", str(problem), "--data", str(rec), "--quadrature", "trapezoid"]
+    assert main([*base, "--out", str(tmp_path / "a")]) == 0
+    assert main([*base, "--tolerance", "1e-9", "--out", str(tmp_path / "b")]) == 1
+    info = json.loads((tmp_path / "b" / "pi.json").read_text())
+    assert info["status"] == "evaluation_inaccurate" and "> 1e-09" in info["message"]
+
+
+def test_a_record_without_excitation_writes_nulls_not_nan(tmp_path, capsys):
+    problem, rec = tmp_path / "agent.toml", tmp_path / "rec.npz"
+    problem.write_text(PROBLEM.replace("[cost]", "initial = [1.0, -1.0]\n[cost]"))
+    assert main(["record", str(problem), "--out", str(rec), "--noise", "0", "--horizon", "4"]) == 0
+    assert main(["pi", str(problem), "--data", str(rec), "--out", str(tmp_path / "o")]) == 1
+    text = (tmp_path / "o" / "pi.json").read_text()
+    info = json.loads(text)
+    assert info["status"] == "excitation_lost" and '"nan"' not in text
+    assert info["agents"][0]["theta"] is None
+    assert info["history"][0]["agents"][0]["residual"] is None

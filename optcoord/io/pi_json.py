@@ -148,13 +148,15 @@ def learning_summary(
     origin: str,
     settings: OffPolicySettings,
 ) -> dict[str, Any]:
-    """pi.json of a learned run (docs/pi-json.md, "from a record")."""
+    """pi.json of a learned run (docs/pi-json.md, "from a record"); ``theta`` is null when no
+    evaluation was solved (excitation lost at the first iteration)."""
+    estimated = any(h.get("theta") is not None for h in result.history)
     return {
         **_header(result, "off-policy", record, origin),
         **_integrals(settings),
         "iterations": result.iterations,
         "agents": [
-            agent_entry(b, result.theta[i])
+            agent_entry(b, result.theta[i] if estimated else None)
             | {
                 "policy_features": [sympy.sstr(e) for e in result.features[i]],
                 "policy_weights": result.policy_weights[i].tolist(),
@@ -213,7 +215,7 @@ def write_pi_json(
     """Write ``pi.json`` (and the ``extra`` files, such as a convergence plot) into ``out_dir``,
     whole or not at all."""
     with staged_directory(out_dir) as stage:
-        write_json(stage / FILE, document)
+        write_json(stage / FILE, document, null_non_finite=True)
         for name, content in (extra or {}).items():
             (stage / name).write_bytes(content)
 

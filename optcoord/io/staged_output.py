@@ -362,6 +362,8 @@ def write_files(contents: Mapping[Path, bytes], *, result: bool = True) -> None:
                 os.unlink(temp)
 
 
-def write_json(path: Path, data: Any) -> None:
-    """Write ``data`` as strict, indented JSON (numpy values converted)."""
-    path.write_text(json.dumps(to_jsonable(data), indent=2, allow_nan=False) + "\n")
+def write_json(path: Path, data: Any, *, null_non_finite: bool = False) -> None:
+    """Write ``data`` as strict, indented JSON (numpy values converted; a non-finite number as
+    its string, or with ``null_non_finite`` as ``null``)."""
+    plain = to_jsonable(data, null_non_finite=null_non_finite)
+    path.write_text(json.dumps(plain, indent=2, allow_nan=False) + "\n")

@@ -8,6 +8,7 @@ the default admissible one, as ``optcoord pi`` does).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, cast
 
@@ -73,14 +74,37 @@ def learn_from_record(
     return result, setup.origin
 
 
-def learning_settings(
-    problem: ProblemFile, *, rule: str, per: int, algorithm: str
-) -> OffPolicySettings:
-    """The learning settings of ``pi --data``, checked before any work."""
+def record_settings(options: Mapping[str, Any]) -> OffPolicySettings:
+    """The settings of learning from a record from a job's options ``quadrature``,
+    ``interval`` and ``tolerance`` (absent or None: :class:`OffPolicySettings`' defaults),
+    checked before any work.
+
+    Raises
+    ------
+    SpecError
+        Naming the flag and what was expected.
+    """
+    given = {
+        field: options[key]
+        for key, field in (
+            ("quadrature", "quadrature"),
+            ("interval", "samples_per_interval"),
+            ("tolerance", "evaluation_tolerance"),
+        )
+        if options.get(key) is not None
+    }
     try:
-        settings = OffPolicySettings(samples_per_interval=per, quadrature=rule)
+        return OffPolicySettings(**given)
     except ValueError as exc:
-        raise SpecError("command line", "--interval", str(exc)) from exc
+        flag = "--tolerance" if str(exc).startswith("evaluation") else "--interval"
+        raise SpecError("command line", flag, str(exc)) from exc
+
+
+def learning_settings(problem: ProblemFile, options: Mapping[str, Any]) -> OffPolicySettings:
+    """The learning settings of ``pi --data`` (:func:`record_settings`) and its
+    ``algorithm``, checked before any work."""
+    settings = record_settings(options)
+    algorithm = options.get("algorithm", "off-policy")
     kind = family(problem)
     if algorithm not in kind.algorithms:
         raise SpecError(

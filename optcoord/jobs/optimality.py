@@ -21,11 +21,11 @@ from numpy.typing import ArrayLike
 from optcoord.errors import SpecError
 from optcoord.jobs.contract import Outcome, following, iteration_bar
 from optcoord.jobs.families import PIPlan, ProblemFile, family
-from optcoord.jobs.learn import learn_from_record
+from optcoord.jobs.learn import learn_from_record, record_settings
 from optcoord.jobs.pi import run_pi
 from optcoord.optimal.bases import Basis
 from optcoord.optimal.closed_loop import closed_loop
-from optcoord.optimal.from_data.off_policy import OffPolicyResult, OffPolicySettings
+from optcoord.optimal.from_data.off_policy import OffPolicyResult
 from optcoord.optimal.games.lq_games import LQGame
 from optcoord.optimal.model_based.pi_settings import PISettings
 from optcoord.optimal.model_based.policy_iteration import IterationRecord, PIResult
@@ -121,8 +121,10 @@ class OptimalityOptions:
         ``neighbours`` (the report's distributed bases) or ``full`` (every other agent's state).
     data : str or None
         A record to learn from (off-policy) in place of policy iteration from the model.
-    quadrature : str
-        The learner's quadrature rule, with ``data``.
+    quadrature, interval, tolerance : str, int, float, or None
+        With ``data``: the learner's quadrature rule, steps per interval and evaluation
+        tolerance (None: :class:`~optcoord.optimal.from_data.off_policy.OffPolicySettings`'
+        defaults).
     settings : PISettings or None
         Policy iteration's settings (default: ``PISettings(method=method)``).
     collocation : CollocationSettings or None
@@ -135,7 +137,9 @@ class OptimalityOptions:
     basis: str = "quadratic"
     information: str = "neighbours"
     data: str | None = None
-    quadrature: str = "trapezoid"
+    quadrature: str | None = None
+    interval: int | None = None
+    tolerance: float | None = None
     settings: PISettings | None = None
     collocation: CollocationSettings | None = None
     iterates: str = "all"
@@ -181,7 +185,7 @@ def run_optimality(
     kind = family(problem)
     kind.require_comparable(problem, o.data)
     if o.data is not None:
-        rule = OffPolicySettings(quadrature=o.quadrature)
+        rule = record_settings(vars(o))
         learned, _ = learn_from_record(problem, o.data, basis=o.basis, settings=rule)
         result = as_pi_result(learned)
     else:
@@ -222,6 +226,8 @@ class OptimalityJob:
         o = OptimalityOptions.from_mapping(options)
         kind = family(problem)
         kind.require_comparable(problem, o.data)
+        if o.data is not None:
+            record_settings(vars(o))
         plan = None if o.data is not None else kind.prepare_pi(problem, o.basis, o.information)
         return problem, o, plan
 

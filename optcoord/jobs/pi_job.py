@@ -31,7 +31,8 @@ class _PIJobPlan:
 
 class PIJob:
     """``pi``: policy iteration from the model (options ``method``, ``basis``), or learning
-    from a record (``data``, with ``quadrature``, ``interval``, ``algorithm``, ``gamma``);
+    from a record (``data``, with ``quadrature``, ``interval``, ``tolerance``, ``algorithm``,
+    ``gamma``);
     ``holds`` is the result's ``success``."""
 
     name = "pi"
@@ -40,13 +41,7 @@ class PIJob:
     def prepare(self, problem: ProblemFile, options: Mapping[str, Any]) -> _PIJobPlan:
         basis = options.get("basis", "quadratic")
         if options.get("data") is not None:
-            learning = learning_settings(
-                problem,
-                rule=options.get("quadrature", "trapezoid"),
-                per=options.get("interval", 1),
-                algorithm=options.get("algorithm", "off-policy"),
-            )
-            return _PIJobPlan(problem, options, None, learning)
+            return _PIJobPlan(problem, options, None, learning_settings(problem, options))
         return _PIJobPlan(problem, options, prepare_pi(problem, basis=basis), None)
 
     def run(self, plan: _PIJobPlan, *, show_progress: bool = False) -> Outcome:

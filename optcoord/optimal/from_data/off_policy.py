@@ -70,19 +70,24 @@ class OffPolicySettings:
     Attributes
     ----------
     samples_per_interval : int
-        Record samples per integration interval (even for ``simpson``'s fourth order).
-    quadrature : {"trapezoid", "simpson"}
+        Record steps per integration interval; even for ``simpson`` (its fourth order holds on
+        an even number of steps: an odd one is refused).
+    quadrature : {"simpson", "trapezoid"}
+        ``simpson`` by default: on the noise-free records of the docs (2-10 ms sampling, 10
+        steps per interval) its bias is below 1e-5 relative, the trapezoid's about 1e-2.
     epsilon : float
         Stop when ``max_i ||theta_i^{l+1} - theta_i^l||^2 <= epsilon``.
     max_iterations : int
     evaluation_tolerance : float
-        Largest relative residual ``|A w - b| / |b|`` of a converged evaluation.
+        Largest relative residual ``|A w - b| / |b|`` of the interval equations of a
+        ``converged`` evaluation (``--tolerance``); above it the status is
+        ``evaluation_inaccurate``.
     rank_tolerance : float
         Singular values below this fraction of the largest count as zero.
     """
 
     samples_per_interval: int = 10
-    quadrature: str = "trapezoid"
+    quadrature: str = "simpson"
     epsilon: float = 1e-12
     max_iterations: int = 30
     evaluation_tolerance: float = 1e-3
@@ -95,6 +100,16 @@ class OffPolicySettings:
             )
         if self.quadrature not in QUADRATURES:
             raise ValueError(f"quadrature: expected one of {', '.join(QUADRATURES)}")
+        if self.quadrature == "simpson" and self.samples_per_interval % 2:
+            raise ValueError(
+                f"samples_per_interval: simpson needs an even number of steps per interval, got "
+                f"{self.samples_per_interval} (give an even count, or the trapezoid rule)"
+            )
+        if not (0 < self.evaluation_tolerance < 1):
+            raise ValueError(
+                "evaluation_tolerance: expected a number in (0, 1), got "
+                f"{self.evaluation_tolerance}"
+            )
         if not (self.epsilon > 0 and self.max_iterations >= 1):
             raise ValueError("epsilon > 0 and max_iterations >= 1 are needed")
 
