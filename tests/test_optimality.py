@@ -240,3 +240,46 @@ def test_iterates_are_labelled_by_their_real_numbers(tmp_path):
     assert [it["iteration"] for it in report["iterations"]] == [1, 11, 12]
     with pytest.raises(ValueError, match="increasing"):
         check(data, bases, thetas, [[0.8]], [ref] * 3, iterations=[1, 12, 11])
+
+
+DOUBLE_RING = (
+    "[network]\nmatrices = [[[1, 1, 0], [0, 1, 1], [1, 0, 1]]]\nleader = [1.0, 1.0, 1.0]\n"
+    + "".join(
+        f'[[agents]]\nstate = ["p", "v"]\ninput = ["u"]\nf = ["v", "0"]\ng = [["0"], ["1"]]\n'
+        f'policy = ["-p - 2*v"]\ninitial = {x0}\n'
+        for x0 in ([1.0, 0.0], [-0.5, 0.3], [0.2, -0.1])
+    )
+    + "[cost]\nQ = 1.0\nR = 1.0\n"
+)
+
+
+def test_double_integrators_get_their_nash_column_from_an_admissible_start(tmp_path, capsys):
+    """Three double integrators on the directed ring, all pinned: from the consensus start
+    (velocity feedback only) the first best response is not stabilisable, so the Nash oracle
+    starts from the iterates' admissible policies; its values equal coupled Riccati equations
+    solved here by Lyapunov iterations (scipy) from the file's own policy."""
+    import json
+
+    import scipy.linalg as sla
+    from conftest import lyapunov_nash
+
+    from optcoord.cli import main
+
+    path = tmp_path / "ring.toml"
+    path.write_text(DOUBLE_RING)
+    main(["optimality", str(path), "--basis", "quadratic", "--out", str(tmp_path / "r")])
+    report = json.loads((tmp_path / "r" / "report.json").read_text())
+    a = sla.block_diag(*[np.array([[0.0, 1.0], [0.0, 0.0]])] * 3)
+    bs = [np.kron(np.eye(3)[:, [i]], np.array([[0.0], [1.0]])) for i in range(3)]
+    ms = []
+    for i, j in ((0, 1), (1, 2), (2, 0)):  # agent i receives from j, and is pinned
+        d = np.eye(3)[i] - np.eye(3)[j]
+        ms.append(np.kron(np.outer(d, d) + np.outer(np.eye(3)[i], np.eye(3)[i]), np.eye(2)))
+    rs = [[np.eye(1) if j == i else np.zeros((1, 1)) for j in range(3)] for i in range(3)]
+    k0 = [np.kron(np.eye(3)[[i]], np.array([[1.0, 2.0]])) for i in range(3)]
+    _, ps = lyapunov_nash(a, bs, ms, rs, k0)
+    x0 = np.array([1.0, 0.0, -0.5, 0.3, 0.2, -0.1])
+    rows = report["iterations"][-1]["agents"]
+    assert all(r["nash_value"] is not None for r in rows), rows
+    for r in rows:
+        assert r["nash_value"] == pytest.approx(x0 @ ps[r["agent"]] @ x0, rel=1e-9)

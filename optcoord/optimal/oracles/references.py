@@ -17,7 +17,7 @@ code.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import casadi as ca
@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from optcoord.optimal.bases import Basis
-from optcoord.optimal.games.lq_games import LQGame
+from optcoord.optimal.games.lq_games import LQGame, stabilizing_start
 from optcoord.optimal.ocp import OptimalControlProblem
 from optcoord.optimal.oracles.collocation import CollocationBestResponse, CollocationSettings
 from optcoord.optimal.oracles.lq_oracles import (
@@ -73,12 +73,13 @@ def reference_rows(
     x0s = np.atleast_2d(np.asarray(initial_states, dtype=np.float64))
     residuals = Residuals(ocp, bases)
     solvers = _parametric_solvers(ocp, residuals, settings=collocation or CollocationSettings())
-    nash = _nash(lq) if lq is not None else None
+    all_weights = [[np.asarray(t, dtype=np.float64).ravel() for t in thetas] for thetas in iterates]
+    gains = [_policy_gains(lq, residuals, w) for w in all_weights] if lq is not None else []
+    nash = _nash(lq, gains[::-1]) if lq is not None else None
     rows: list[dict[str, Any]] = []
-    for l, thetas in enumerate(iterates):
-        weights = [np.asarray(t, dtype=np.float64).ravel() for t in thetas]
+    for l, weights in enumerate(all_weights):
         flat = np.concatenate(weights)
-        riccati = _riccati(lq, residuals, weights) if lq is not None else None
+        riccati = _riccati(lq, gains[l]) if lq is not None else None
         for i in range(ocp.n_agents):
             for s, x0 in enumerate(x0s):
                 br = solvers[i].solve(x0, parameters=flat)
@@ -122,11 +123,11 @@ def _parametric_solvers(
     ]
 
 
-def _riccati(
+def _policy_gains(
     lq: LQNetwork | LQGame, residuals: Residuals, weights: Sequence[FloatArray]
-) -> list[FloatArray | None]:
-    """Each agent's Riccati best response to the others' policies linearised at the
-    equilibrium (every agent at the leader, or at the origin): u_j = -K_j z."""
+) -> list[FloatArray]:
+    """The agents' policies ``u_j = -1/2 R_j^{-1} g_j^T dV_j/dx`` of the weights, linearised at
+    the equilibrium (every agent at the leader, or at the origin): u_j = -K_j z."""
     x = residuals.x
     rest, size = lq.rest_point(x.shape[0]), lq.width
     gains = [
@@ -137,14 +138,36 @@ def _riccati(
     ]
     # a moving leader's columns: an error feedback u = -K (x - 1 kron x_0) puts -K (1 kron I)
     # there, so the game's gain on the tracking errors is the agents' columns
-    gains = [k[:, :size] for k in gains]
+    return [k[:, :size] for k in gains]
+
+
+def _riccati(lq: LQNetwork | LQGame, gains: Sequence[FloatArray]) -> list[FloatArray | None]:
+    """Each agent's Riccati best response to the others' linearised policies ``gains``."""
     out: list[FloatArray | None] = []
-    for i in range(len(weights)):
-        result = best_response(lq, i, gains)
+    for i in range(len(gains)):
+        result = best_response(lq, i, list(gains))
         out.append(result.p if result.success else None)
     return out
 
 
-def _nash(lq: LQNetwork | LQGame) -> tuple[FloatArray, ...] | None:
-    result = nash_equilibrium(lq, lq.start_gains())
-    return result.values if result.success else None
+def _nash(
+    lq: LQNetwork | LQGame, policies: Sequence[Sequence[FloatArray]]
+) -> tuple[FloatArray, ...] | None:
+    """The coupled-Riccati Nash values, from the first start that converges: the form's own
+    start (the consensus feedback of a network, the joint LQR of a game), then the linearised
+    policies of the iterates (admissible, last first), then the joint LQR of all inputs (which
+    stabilises whenever the network is stabilisable); None when none does."""
+
+    def starts() -> Iterator[Sequence[FloatArray]]:
+        yield lq.start_gains()
+        yield from policies
+        try:
+            yield stabilizing_start(lq)
+        except (ValueError, np.linalg.LinAlgError, ArithmeticError):
+            return  # not stabilisable by all inputs together: no start left
+
+    for start in starts():
+        result = nash_equilibrium(lq, list(start))
+        if result.success:
+            return result.values
+    return None
