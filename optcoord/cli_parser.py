@@ -139,6 +139,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="model: policy evaluation (29); data: Algorithm 1 (33)/(38)",
     )
     pi.add_argument("--basis", choices=BASES, default="quadratic", help="value basis")
+    add_information(pi)
     pi.add_argument(
         "--data",
         metavar="REC",
@@ -174,12 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     opt.add_argument("--method", choices=METHODS, default="model")
     opt.add_argument("--basis", choices=BASES, default="quadratic")
-    opt.add_argument(
-        "--information",
-        choices=("neighbours", "full"),
-        default="neighbours",
-        help="each agent's value basis over its neighbours (the report's) or every agent",
-    )
+    add_information(opt)
     opt.add_argument("--data", metavar="REC", help="compare the policy learned from this record")
     add_record_flags(opt)
     add_out(opt, "output directory")
@@ -240,6 +236,17 @@ def add_out(parser: argparse.ArgumentParser, text: str, *, default: str | None =
         "--force",
         action="store_true",
         help="write into a DIR that holds files optcoord did not write (they are kept)",
+    )
+
+
+def add_information(parser: argparse.ArgumentParser) -> None:
+    """``--information``: each agent's value basis over its neighbours or every agent."""
+    parser.add_argument(
+        "--information",
+        choices=("neighbours", "full"),
+        default="neighbours",
+        help="each agent's value basis over its neighbours (the report's) or every agent "
+        "(values that are not local: directed rings, chords)",
     )
 
 

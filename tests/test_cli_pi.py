@@ -151,3 +151,33 @@ def test_optimality_needs_initial_states(tmp_path, capsys):
     path.write_text(CONVERSE)
     assert main(["optimality", str(path), "--out", str(tmp_path / "o")]) == 2
     assert "initial" in capsys.readouterr().err
+
+
+def test_on_the_directed_ring_the_full_information_basis_reaches_the_nash_values(tmp_path, capsys):
+    """The report's ring of three single integrators: the values of its Nash equilibrium depend
+    on every agent, so the neighbourhood bases end evaluation_inaccurate (saying what to try),
+    and the quadratic bases over every agent converge to the coupled-Riccati Nash values of
+    lq_oracles within 1e-6 (sampled at random states)."""
+    from optcoord.optimal.oracles.lq_oracles import LQNetwork, consensus_start, nash_equilibrium
+
+    ring = example_path("report_mpi_ring.toml")
+    local = ["pi", str(ring), "--out", str(tmp_path / "local")]
+    assert main(local) == 1
+    assert "try --information full" in capsys.readouterr().out
+    assert main(["pi", str(ring), "--information", "full", "--out", str(tmp_path / "full")]) == 0
+    info = json.loads((tmp_path / "full" / "pi.json").read_text())
+    links = [[1, 1, 0], [0, 1, 1], [1, 0, 1]]
+    net = LQNetwork.build([[[0.0]]] * 3, [[[1.0]]] * 3, links, q=1.0, r=0.25)
+    nash = nash_equilibrium(net, consensus_start(net))
+    assert nash.success
+    rng = np.random.default_rng(0)
+    for i, agent in enumerate(info["agents"]):
+        assert {v[1] for v in agent["variables"]} == {0, 1, 2}
+        names = sympy.symbols([v[0] for v in agent["variables"]])
+        value = sympy.lambdify(
+            names,
+            sum(w * sympy.sympify(f) for w, f in zip(agent["theta"], agent["basis"], strict=True)),
+        )
+        for x in rng.normal(size=(5, 3)):
+            point = [x[a] for _, a, _ in agent["variables"]]
+            assert value(*point) == pytest.approx(x @ nash.values[i] @ x, rel=1e-6, abs=1e-9)

@@ -36,6 +36,7 @@ __all__ = [
     "learn",
     "learn_from_record",
     "learning_settings",
+    "record_settings",
 ]
 
 

@@ -10,12 +10,14 @@ norm, values on the probe states).
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from optcoord.errors import SpecError
 from optcoord.io.figures import figure_png
 from optcoord.io.pi_json import pi_summary, write_pi_json
 from optcoord.jobs.families import PIPlan, ProblemFile, family
@@ -29,11 +31,23 @@ __all__ = [
 ]
 
 
-def prepare_pi(problem: ProblemFile, *, basis: str = "quadratic") -> PIPlan:
+LOCAL_HINT = (
+    "; every basis sees only its agent's neighbourhood, and on a directed ring or with chords "
+    "the values depend on every agent: try --information full (each basis over every agent)"
+)
+"""Appended to an inaccurate evaluation's message when the bases are local."""
+
+
+def prepare_pi(
+    problem: ProblemFile, *, basis: str = "quadratic", information: str = "neighbours"
+) -> PIPlan:
     """Validate and build what policy iteration needs, before iterating: the problem's OCP, one
-    value basis per agent (player) and the initial policies (the file's, or a default one
-    checked admissible; ``policies`` is None with the reason in ``origin`` when none is)."""
-    return family(problem).prepare_pi(problem, basis)
+    value basis per agent (player; over its neighbourhood, or with ``information`` ``full``
+    over every agent) and the initial policies (the file's, or a default one checked
+    admissible; ``policies`` is None with the reason in ``origin`` when none is)."""
+    if information not in ("neighbours", "full"):
+        raise SpecError("options", "information", "expected neighbours or full")
+    return family(problem).prepare_pi(problem, basis, information)
 
 
 def run_pi(
@@ -60,6 +74,11 @@ def run_pi(
     result = policy_iteration(
         plan.ocp, list(plan.bases), plan.policies, settings=s, progress=on_iteration
     )
+    if result.status == "evaluation_inaccurate" and not plan.ocp.shared_state:
+        everyone = set(range(plan.ocp.n_agents))
+        local = any({a for _, a, _ in b.variables if a >= 0} != everyone for b in plan.bases)
+        if local and plan.ocp.n_agents > 2:
+            result = replace(result, message=result.message + LOCAL_HINT)
     return result, plan.origin
 
 

@@ -42,7 +42,12 @@ class PIJob:
         basis = options.get("basis", "quadratic")
         if options.get("data") is not None:
             return _PIJobPlan(problem, options, None, learning_settings(problem, options))
-        return _PIJobPlan(problem, options, prepare_pi(problem, basis=basis), None)
+        return _PIJobPlan(
+            problem,
+            options,
+            prepare_pi(problem, basis=basis, information=options.get("information", "neighbours")),
+            None,
+        )
 
     def run(self, plan: _PIJobPlan, *, show_progress: bool = False) -> Outcome:
         o, problem = plan.options, plan.problem
