@@ -77,7 +77,8 @@ def learn_from_record(
 
 def record_settings(options: Mapping[str, Any]) -> OffPolicySettings:
     """The settings of learning from a record from a job's options ``quadrature``,
-    ``interval`` and ``tolerance`` (absent or None: :class:`OffPolicySettings`' defaults),
+    ``interval`` and ``tolerance`` (absent or None: the defaults of
+    :class:`~optcoord.optimal.from_data.off_policy.OffPolicySettings`),
     checked before any work.
 
     Raises
