@@ -266,6 +266,12 @@ def add_record_flags(parser: argparse.ArgumentParser) -> None:
         metavar="T",
         help="with --data: largest relative residual of a converged evaluation (default 1e-3)",
     )
+    parser.add_argument(
+        "--mapping",
+        metavar="MAP",
+        help="with --data a ROS 2 bag or MCAP file: which topic and field is which state or "
+        "input (docs/records.md)",
+    )
 
 
 def add_theorem(parser: argparse.ArgumentParser, first: str) -> None:

@@ -21,6 +21,7 @@ import csv
 import io
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -34,13 +35,24 @@ from optcoord.io.npz import read_npz
 from optcoord.io.staged_output import write_files
 from optcoord.model.records import Record, from_arrays
 
-__all__ = ["Record", "check_destination", "read_record", "write_record"]
+__all__ = ["Record", "RecordFile", "check_destination", "read_record", "write_record"]
 
 FloatArray = NDArray[np.float64]
 
 
-def read_record(path: str | Path) -> Record:
-    """Read and validate a record: NPZ, or CSV when the name ends in ``.csv``.
+@dataclass(frozen=True)
+class RecordFile:
+    """Where a record is: a file (NPZ or CSV), or a robot log (a ROS 2 bag or an MCAP file)
+    with the ``mapping`` file that says which topic and field is which state or input
+    (:mod:`optcoord.io.robot_logs`)."""
+
+    path: str | Path
+    mapping: str | Path | None = None
+
+
+def read_record(source: str | Path | RecordFile) -> Record:
+    """Read and validate a record: NPZ, CSV when the name ends in ``.csv``, or a robot log
+    through its mapping (a :class:`RecordFile` with ``mapping``).
 
     The file's size is bounded by the ``record_bytes`` limit before it is read; NPZ object
     arrays (pickles) are refused.
@@ -50,7 +62,18 @@ def read_record(path: str | Path) -> Record:
     SpecError
         Naming the file, the array index or CSV row, and what was expected.
     """
-    name = str(path)
+    from optcoord.io.robot_logs import is_robot_log, read_robot_log
+
+    file = source if isinstance(source, RecordFile) else RecordFile(source)
+    path, name = file.path, str(file.path)
+    if is_robot_log(path):
+        if file.mapping is None:
+            raise SpecError(
+                name, "", "a robot log needs --mapping FILE: which topic is which state or input"
+            )
+        return read_robot_log(path, file.mapping)
+    if file.mapping is not None:
+        raise SpecError("command line", "--mapping", "only for a ROS 2 bag or an MCAP file")
     data = read_bytes(path, "record_bytes")
     if name.lower().endswith(".csv"):
         return _from_csv(data, name)

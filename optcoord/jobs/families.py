@@ -28,7 +28,7 @@ import sympy
 
 from optcoord import limits
 from optcoord.errors import SpecError
-from optcoord.io.records import read_record
+from optcoord.io.records import RecordFile, read_record
 from optcoord.model.game import GameProblem
 from optcoord.model.problem import MultiagentProblem
 from optcoord.model.records import Record
@@ -109,7 +109,9 @@ class Family(Protocol):
         ``information`` ``full`` over every agent) and the initial policies, checked."""
         ...
 
-    def learning_setup(self, problem: Any, record_path: str | Path, basis: str) -> LearningSetup:
+    def learning_setup(
+        self, problem: Any, record_path: str | Path | RecordFile, basis: str
+    ) -> LearningSetup:
         """What off-policy learning from the record needs, checked."""
         ...
 
@@ -196,7 +198,7 @@ class NetworkFamily:
         return default_policies(ocp)
 
     def learning_setup(
-        self, problem: MultiagentProblem, record_path: str | Path, basis: str
+        self, problem: MultiagentProblem, record_path: str | Path | RecordFile, basis: str
     ) -> LearningSetup:
         """The basis name, the size limit, the OCP, the record (its leader static like the
         problem's), the bases and the initial policies; the agents' f and g are needed only
@@ -307,7 +309,7 @@ class GameFamily:
         return default_game_policies(ocp, Residuals(ocp, bases or self.value_bases(game)))
 
     def learning_setup(
-        self, problem: GameProblem, record_path: str | Path, basis: str
+        self, problem: GameProblem, record_path: str | Path | RecordFile, basis: str
     ) -> LearningSetup:
         """Neither f nor any g_k is read, only the costs; every player's ``multipliers`` go into
         every regression."""

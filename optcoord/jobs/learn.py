@@ -18,7 +18,7 @@ import numpy as np
 from optcoord import limits
 from optcoord.errors import DimensionError, SpecError
 from optcoord.io.pi_json import as_players, evaluation_summary, learning_summary, q_summary
-from optcoord.io.records import read_record
+from optcoord.io.records import RecordFile, read_record
 from optcoord.jobs.families import NETWORK, ProblemFile, family
 from optcoord.model.problem import MultiagentProblem
 from optcoord.optimal.bases import Basis
@@ -42,7 +42,7 @@ __all__ = [
 
 def learn_from_record(
     problem: ProblemFile,
-    record_path: str | Path,
+    record_path: str | Path | RecordFile,
     *,
     basis: str = "quadratic",
     settings: OffPolicySettings | None = None,
@@ -121,6 +121,7 @@ def learn(
     problem: ProblemFile,
     record_path: str,
     *,
+    mapping: str | None = None,
     basis: str,
     settings: OffPolicySettings,
     algorithm: str = "off-policy",
@@ -128,27 +129,29 @@ def learn(
 ) -> tuple[OffPolicyResult | OnPolicyResult | QRecordResult, str, dict[str, Any]]:
     """``optcoord pi FILE --data REC [--algorithm]``: the result, where its initial policy came
     from, and the pi.json document (``algorithm`` as :func:`learning_settings` admitted it for
-    the problem's family: on-policy and q-learning for a network only)."""
+    the problem's family: on-policy and q-learning for a network only); a robot log is read
+    through its ``mapping`` file."""
+    source = RecordFile(record_path, mapping)
     if algorithm == "q-learning":
         network = cast(MultiagentProblem, problem)
-        q_result, origin = q_learn_record(network, record_path, gamma=gamma)
+        q_result, origin = q_learn_record(network, source, gamma=gamma)
         return q_result, origin, q_summary(q_result, record=record_path, origin=origin, gamma=gamma)
     if algorithm == "on-policy":
         result, origin, bases = evaluate_record(
-            cast(MultiagentProblem, problem), record_path, basis=basis, settings=settings
+            cast(MultiagentProblem, problem), source, basis=basis, settings=settings
         )
         summary = evaluation_summary(
             result, bases, record=record_path, origin=origin, settings=settings
         )
         return result, origin, summary
-    learned, origin = learn_from_record(problem, record_path, basis=basis, settings=settings)
+    learned, origin = learn_from_record(problem, source, basis=basis, settings=settings)
     summary = learning_summary(learned, record=record_path, origin=origin, settings=settings)
     return learned, origin, as_players(summary) if family(problem).players else summary
 
 
 def evaluate_record(
     problem: MultiagentProblem,
-    record_path: str | Path,
+    record_path: str | Path | RecordFile,
     *,
     basis: str,
     settings: OffPolicySettings,
@@ -164,7 +167,7 @@ def evaluate_record(
 
 
 def q_learn_record(
-    problem: MultiagentProblem, record_path: str | Path, *, gamma: float
+    problem: MultiagentProblem, record_path: str | Path | RecordFile, *, gamma: float
 ) -> tuple[QRecordResult, str]:
     """Batch Q-policy iteration on a record of discrete-time steps, from the file's linear
     initial policy ``u = -K X`` (its Jacobian, checked linear)."""

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from optcoord.errors import SpecError
+from optcoord.io.records import RecordFile
 from optcoord.jobs.contract import Outcome, following, iteration_bar
 from optcoord.jobs.families import PIPlan, ProblemFile, family
 from optcoord.jobs.learn import learn_from_record, record_settings
@@ -125,6 +126,8 @@ class OptimalityOptions:
         With ``data``: the learner's quadrature rule, steps per interval and evaluation
         tolerance (None: :class:`~optcoord.optimal.from_data.off_policy.OffPolicySettings`'
         defaults).
+    mapping : str or None
+        With ``data`` a robot log: the mapping file of its topics (docs/records.md).
     settings : PISettings or None
         Policy iteration's settings (default: ``PISettings(method=method)``).
     collocation : CollocationSettings or None
@@ -140,6 +143,7 @@ class OptimalityOptions:
     quadrature: str | None = None
     interval: int | None = None
     tolerance: float | None = None
+    mapping: str | None = None
     settings: PISettings | None = None
     collocation: CollocationSettings | None = None
     iterates: str = "all"
@@ -186,7 +190,8 @@ def run_optimality(
     kind.require_comparable(problem, o.data)
     if o.data is not None:
         rule = record_settings(vars(o))
-        learned, _ = learn_from_record(problem, o.data, basis=o.basis, settings=rule)
+        source = RecordFile(o.data, o.mapping)
+        learned, _ = learn_from_record(problem, source, basis=o.basis, settings=rule)
         result = as_pi_result(learned)
     else:
         plan = plan or kind.prepare_pi(problem, o.basis, o.information)

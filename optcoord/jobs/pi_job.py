@@ -32,7 +32,7 @@ class _PIJobPlan:
 class PIJob:
     """``pi``: policy iteration from the model (options ``method``, ``basis``), or learning
     from a record (``data``, with ``quadrature``, ``interval``, ``tolerance``, ``algorithm``,
-    ``gamma``);
+    ``gamma``, and ``mapping`` for a robot log);
     ``holds`` is the result's ``success``."""
 
     name = "pi"
@@ -59,6 +59,7 @@ class PIJob:
             result, origin, document = learn(
                 problem,
                 o["data"],
+                mapping=o.get("mapping"),
                 basis=basis,
                 settings=plan.learning,
                 algorithm=algorithm,
