@@ -189,3 +189,12 @@ def test_a_robot_log_without_a_mapping_is_exit_2_with_one_line(tmp_path, capsys,
     assert main(["pi", str(problem), "--data", str(bag), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert "--mapping" in err and "\n" not in err
+
+
+def test_a_missing_mcap_file_is_named(tmp_path):
+    from optcoord.io.robot_logs import read_robot_log
+
+    mapping = tmp_path / "map.toml"
+    mapping.write_text(MAPPING)
+    with pytest.raises(SpecError, match="absent.mcap: no such file"):
+        read_robot_log(tmp_path / "absent.mcap", mapping)

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from optcoord import limits
 from optcoord.errors import SpecError
 from optcoord.io.documents import read_document
 from optcoord.model.records import Record, from_arrays
@@ -121,17 +122,31 @@ def read_robot_log(path: str | Path, mapping: str | Path) -> Record:
     signals, dt, stamp = read_mapping(mapping)
     shape = _shape(str(mapping), signals)
     name = str(path)
+    files = (
+        [f for f in Path(path).rglob("*") if f.is_file()] if Path(path).is_dir() else [Path(path)]
+    )
+    limits.require("record_bytes", sum(f.stat().st_size for f in files), f"bytes of {name}")
     samples: dict[str, list[tuple[float, Any]]] = {s.topic: [] for s in signals}
     for topic, time, message in _messages(path, set(samples), stamp):
         samples[topic].append((time, message))
     series = [_series(name, s, samples[s.topic]) for s in signals]
     grid = _grid(name, series, dt)
+    limits.require("states", grid.size * shape[0] * shape[1], "state values of the record")
     x = np.zeros((grid.size, shape[0], shape[1]))
     u = np.zeros((grid.size, shape[0], shape[2]))
     for s, (times, values) in zip(signals, series, strict=True):
         target = x if s.kind == "state" else u
         target[:, s.agent, s.index] = np.interp(grid, times, values)
     return from_arrays({"t": grid - grid[0], "x": x, "u": u}, name)
+
+
+def _log_bytes(path: Path) -> int:
+    """The size of a log: its file, or every file of a bag's folder."""
+    if path.is_dir():
+        return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+    if not path.is_file():
+        raise SpecError(str(path), "", "no such file (an MCAP file, or a ROS 2 bag's folder)")
+    return path.stat().st_size
 
 
 def _shape(name: str, signals: list[Signal]) -> tuple[int, int, int]:
@@ -191,9 +206,11 @@ def _grid(name: str, series: list[tuple[FloatArray, FloatArray]], dt: float | No
     """The common times: from the latest first sample to the earliest last one, every dt."""
     start = max(float(times[0]) for times, _ in series)
     end = min(float(times[-1]) for times, _ in series)
-    step = dt or max(float(np.median(np.diff(times))) for times, _ in series if times.size > 1)
-    if not end - start >= step:
+    periods = [float(np.median(np.diff(times))) for times, _ in series if times.size > 1]
+    step = dt or max(periods, default=0.0)
+    if not (step > 0 and end - start >= step):
         raise SpecError(name, "t", "the signals share less than one sampling period of time")
+    limits.require("instants", (end - start) / step, "common sampling times of the record")
     return np.asarray(start + step * np.arange(int(np.floor((end - start) / step + 1e-9)) + 1))
 
 
