@@ -196,5 +196,5 @@ def test_a_missing_mcap_file_is_named(tmp_path):
 
     mapping = tmp_path / "map.toml"
     mapping.write_text(MAPPING)
-    with pytest.raises(SpecError, match="absent.mcap: no such file"):
+    with pytest.raises(SpecError, match=r"absent\.mcap: no such file"):
         read_robot_log(tmp_path / "absent.mcap", mapping)

@@ -122,10 +122,7 @@ def read_robot_log(path: str | Path, mapping: str | Path) -> Record:
     signals, dt, stamp = read_mapping(mapping)
     shape = _shape(str(mapping), signals)
     name = str(path)
-    files = (
-        [f for f in Path(path).rglob("*") if f.is_file()] if Path(path).is_dir() else [Path(path)]
-    )
-    limits.require("record_bytes", sum(f.stat().st_size for f in files), f"bytes of {name}")
+    limits.require("record_bytes", _log_bytes(Path(path)), f"bytes of {name}")
     samples: dict[str, list[tuple[float, Any]]] = {s.topic: [] for s in signals}
     for topic, time, message in _messages(path, set(samples), stamp):
         samples[topic].append((time, message))
