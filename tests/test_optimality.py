@@ -283,3 +283,29 @@ def test_double_integrators_get_their_nash_column_from_an_admissible_start(tmp_p
     assert all(r["nash_value"] is not None for r in rows), rows
     for r in rows:
         assert r["nash_value"] == pytest.approx(x0 @ ps[r["agent"]] @ x0, rel=1e-9)
+
+
+def test_an_lq_problem_without_a_nash_reference_says_why(tmp_path, capsys, monkeypatch):
+    """When the coupled-Riccati iteration converges from no start, the report says so (and the
+    column stays empty, never a number); with a Nash reference there is no note."""
+    import json
+
+    from optcoord.cli import main
+    from optcoord.jobs.optimality import NO_NASH
+    from optcoord.optimal.games.lq_games import NashResult
+    from optcoord.optimal.oracles import references
+
+    path = tmp_path / "ring.toml"
+    path.write_text(DOUBLE_RING)
+    main(["optimality", str(path), "--out", str(tmp_path / "found")])
+    assert json.loads((tmp_path / "found" / "report.json").read_text())["notes"] == []
+
+    def failed(lq, start, **_):
+        return NashResult("not_stabilizable", False, "planted", (), (), 0, ())
+
+    monkeypatch.setattr(references, "nash_equilibrium", failed)
+    main(["optimality", str(path), "--out", str(tmp_path / "none")])
+    report = json.loads((tmp_path / "none" / "report.json").read_text())
+    assert report["notes"] == [NO_NASH]
+    assert all(r["nash_value"] is None for it in report["iterations"] for r in it["agents"])
+    assert NO_NASH in (tmp_path / "none" / "report.md").read_text()

@@ -13,6 +13,7 @@ its IPOPT status, never a value.
 from __future__ import annotations
 
 import html
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -44,10 +45,17 @@ KEYS = (
 _COLUMNS = ("claimed", "actual", "best_response", "gap", "hjb_max", "status")
 
 
-def report_data(source: str, result: PIResult, comparison: OptimalityComparison) -> dict[str, Any]:
-    """The report.json contract."""
+def report_data(
+    source: str,
+    result: PIResult,
+    comparison: OptimalityComparison,
+    notes: Sequence[str] = (),
+) -> dict[str, Any]:
+    """The report.json contract; ``notes``, the sentences on references that could not be
+    computed (``notes`` in report.json, shown under the verdicts)."""
     iterations = sorted({r.iteration for r in comparison.rows})
     return {
+        "notes": list(notes),
         "problem": source,
         "status": result.status,
         "message": result.message,
@@ -149,9 +157,11 @@ def write_report(
     result: PIResult,
     comparison: OptimalityComparison,
     loop: dict[str, np.ndarray],
+    notes: Sequence[str] = (),
 ) -> dict[str, Any]:
-    """Write report.html, report.md and report.json; returns the JSON data."""
-    data = report_data(source, result, comparison)
+    """Write report.html, report.md and report.json (with ``notes``, see :func:`report_data`);
+    returns the JSON data."""
+    data = report_data(source, result, comparison, notes)
     pngs = _figures(result, loop)
     verdicts = [comparison.converged, comparison.monotone, comparison.nash_gap]
     md = [
@@ -163,6 +173,7 @@ def write_report(
         "|---|---|---|",
     ]
     md += [f"| {v.condition} | {v.holds} | {v.message} |" for v in verdicts]
+    md += [f"\nNote: {n}" for n in notes]
     md += ["", "| " + " | ".join(_HEADER) + " |", "|" + "---|" * len(_HEADER)]
     md += ["| " + " | ".join(r) + " |" for r in _table_rows(data)]
     md += ["", "Figures: report.html (states, controls, instantaneous cost, weights)."]
@@ -194,6 +205,7 @@ table {{ border-collapse: collapse; }} td, th {{ border: 1px solid #ccc; padding
 <h1>Optimality report</h1>
 <p>Problem: <code>{html.escape(source)}</code>.
  Policy iteration: <b>{html.escape(result.status)}</b> &mdash; {html.escape(result.message)}</p>
+{"".join(f"<p>Note: {html.escape(n)}</p>" for n in notes)}
 <h2>Verdicts</h2><table><tr><th>verdict</th><th>holds</th><th>message</th></tr>{verdict_rows}</table>
 <h2>Per iterate and agent</h2>
 <p>claimed: the learner's V_i,l(x0); actual: the cost J_i of the joint policy (CVODES);

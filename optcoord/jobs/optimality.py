@@ -216,6 +216,23 @@ def run_optimality(
     return result, comparison, ocp, x0
 
 
+NO_NASH = (
+    "no Nash reference: the problem is linear-quadratic, but the coupled-Riccati iteration "
+    "converged from none of its starts (the consensus feedback, the iterates' linearised "
+    "policies, the joint LQR of all inputs); the epsilon-Nash gaps are against the best "
+    "responses only"
+)
+"""The report's note when an LQ problem has no Nash column."""
+
+
+def _notes(problem: ProblemFile, comparison: OptimalityComparison) -> list[str]:
+    """What the report says about references it could not compute."""
+    _, _, lq = family(problem).comparison_start(problem)
+    if lq is not None and all(r.nash_value is None for r in comparison.rows):
+        return [NO_NASH]
+    return []
+
+
 class OptimalityJob:
     """``optimality``: policy iteration (or learning from ``data``), every iterate compared with
     the references, and the closed loop of the last policy for the report; options
@@ -273,6 +290,7 @@ class OptimalityJob:
         facts |= {
             "comparison": comparison,
             "loop": closed_loop(ocp, result.bases, result.theta, x0),
+            "notes": _notes(problem, comparison),
         }
         verdicts = {
             "converged": comparison.converged,
@@ -291,7 +309,10 @@ class OptimalityJob:
             players = family(f["problem"]).players
             write_pi(directory, outcome.result, method=f["method"], origin="", players=players)
             return f"no iterates to compare; wrote {directory}/pi.json"
-        write_report(directory, f["problem"].source, outcome.result, f["comparison"], f["loop"])
+        notes = f.get("notes", ())
+        write_report(
+            directory, f["problem"].source, outcome.result, f["comparison"], f["loop"], notes
+        )
         return f"wrote {directory}/report.html, report.md, report.json"
 
     def summary(self, outcome: Outcome) -> dict[str, Any]:
