@@ -378,8 +378,8 @@ def test_bad_integration_settings_are_exit_2_naming_the_flag(
 
 
 def test_the_tolerance_decides_converged(files, tmp_path, capsys):
-    """The trapezoid's bias (about 1e-4 relative on this record) passes the default residual
-    tolerance and fails a tolerance below it: then the status says the evaluation is not
+    """The trapezoid's integrals of this 1 ms record leave interval-equation residuals that pass
+    the default tolerance 1e-3 and fail 1e-9: then the status says the evaluation is not
     solved, never converged."""
     problem, rec = files
     base = ["pi", str(problem), "--data", str(rec), "--quadrature", "trapezoid"]
