@@ -225,10 +225,12 @@ NO_NASH = (
 """The report's note when an LQ problem has no Nash column."""
 
 
-def _notes(problem: ProblemFile, comparison: OptimalityComparison) -> list[str]:
-    """What the report says about references it could not compute."""
-    _, _, lq = family(problem).comparison_start(problem)
-    if lq is not None and all(r.nash_value is None for r in comparison.rows):
+def _notes(comparison: OptimalityComparison) -> list[str]:
+    """What the report says about references it could not compute: an LQ problem (its
+    Riccati best responses are there) without a Nash value."""
+    rows = comparison.rows
+    lq = any(r.riccati_best_response is not None for r in rows)
+    if lq and all(r.nash_value is None for r in rows):
         return [NO_NASH]
     return []
 
@@ -290,7 +292,7 @@ class OptimalityJob:
         facts |= {
             "comparison": comparison,
             "loop": closed_loop(ocp, result.bases, result.theta, x0),
-            "notes": _notes(problem, comparison),
+            "notes": _notes(comparison),
         }
         verdicts = {
             "converged": comparison.converged,
