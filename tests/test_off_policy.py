@@ -300,10 +300,18 @@ def test_the_published_diesel_engine_example_learns_the_riccati_gain():
     )
     assert strict.status == "excitation_lost"
     settings = OffPolicySettings(
-        quadrature="simpson", samples_per_interval=100, rank_tolerance=1e-14
+        quadrature="simpson",
+        samples_per_interval=100,
+        rank_tolerance=1e-14,
+        evaluation_tolerance=1e-2,
     )
     result = off_policy_iteration(rec, ocp, [basis], start, settings)
     assert result.success, result.message
-    _, _, k = control.care(a, b, q, r)
+    p, _, k = control.care(a, b, q, r)
+    # the jackknife's bound holds the value's true relative error (6.6e-4; the bound 2.1e-3)
+    rows, cols = np.triu_indices(6)
+    truth = np.where(rows == cols, 1.0, 2.0) * p[rows, cols]
+    error = np.abs(result.theta[0] - truth).max() / np.abs(truth).max()
+    assert error <= result.error_estimate <= 1e-2
     gain = 0.5 * result.policy_weights[0]  # psi = (x0, ..., x5) in order
     assert np.abs(gain - k).max() / np.abs(k).max() < 1e-3

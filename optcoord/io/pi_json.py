@@ -133,11 +133,13 @@ def _header(result: Any, algorithm: str, record: str, origin: str) -> dict[str, 
     }
 
 
-def _integrals(settings: OffPolicySettings) -> dict[str, Any]:
-    """How the integrals of a record were taken."""
+def _integrals(settings: OffPolicySettings, interval: int | None = None) -> dict[str, Any]:
+    """How the integrals of a record were taken (``interval``: the one used, when the learner
+    chose it)."""
     return {
         "quadrature": settings.quadrature,
-        "samples_per_interval": settings.samples_per_interval,
+        "samples_per_interval": interval or settings.interval,
+        "tolerance": settings.evaluation_tolerance,
     }
 
 
@@ -153,7 +155,9 @@ def learning_summary(
     estimated = any(h.get("theta") is not None for h in result.history)
     return {
         **_header(result, "off-policy", record, origin),
-        **_integrals(settings),
+        **_integrals(settings, result.interval),
+        "error_estimate": result.error_estimate,
+        "noise": dict(result.noise),
         "iterations": result.iterations,
         "agents": [
             agent_entry(b, result.theta[i] if estimated else None)

@@ -23,14 +23,29 @@ Excitation is diagnosed per agent and iteration: the rank of the regression agai
 unknowns, its condition number, and the share of intervals that carry information (rows of
 norm above 1e-12 of the largest).  A rank below the unknowns is ``excitation_lost`` with those
 numbers.  Statuses (:data:`STATUSES`): ``converged``, ``max_iterations``, ``excitation_lost``,
-``evaluation_inaccurate`` (the weights stopped but the last regression's relative residual is
-above ``evaluation_tolerance``).
+numbers.  Statuses (:data:`STATUSES`): ``converged``, ``max_iterations``, ``excitation_lost``
+(also when the noise covers a direction of the excitation), ``evaluation_inaccurate`` (the
+weights stopped but the value is not known to ``evaluation_tolerance``).
+
+**Noise.**  Measured states carry noise, and plain least squares on them is biased (a value
+98% wrong at 2% noise).  When the record is noisy - ``state_noise`` given, or estimated from
+the record (:mod:`optcoord.optimal.from_data.noise`) - it is smoothed (the same Savitzky-Golay
+filter on states and inputs, exact for linear agents), the intervals overlap (a quarter
+interval apart), and the equations' means and normal matrix are corrected for the noise the
+filter leaves (:mod:`optcoord.optimal.from_data.errors_in_variables`).  The interval, and with
+it the window of ``2 interval + 1`` samples, is chosen from the data: of ``noise_intervals``,
+the one whose estimated error is smallest.
+
+**Converged means accurate.**  At the last iteration every agent's equations give a
+delete-one-block jackknife bound on the relative error of ``theta_i`` (``3 max sd / max
+|theta|``, :attr:`OffPolicyResult.error_estimate`); ``converged`` needs it within
+``evaluation_tolerance`` - and, on a noise-free record, the relative residual too.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar
 
 import casadi as ca
@@ -41,11 +56,15 @@ from numpy.typing import NDArray
 from optcoord.errors import DimensionError
 from optcoord.model.records import Record
 from optcoord.optimal.bases import Basis
+from optcoord.optimal.from_data.errors_in_variables import BLOCKS
+from optcoord.optimal.from_data.noise import Smoother, estimate_noise, noisy_columns, uniform_step
+from optcoord.optimal.from_data.regression import NoisePlan, RecordRegression
 from optcoord.optimal.ocp import OptimalControlProblem
-from optcoord.optimal.quadrature import QUADRATURES, integrals_between
-from optcoord.results import Result
+from optcoord.optimal.quadrature import QUADRATURES
+from optcoord.results import EmptyMapping, Result
 
 __all__ = [
+    "NO_NOISE",
     "STATUSES",
     "OffPolicyResult",
     "OffPolicySettings",
@@ -62,6 +81,9 @@ Policy = Callable[[FloatArray], FloatArray]
 STATUSES = ("converged", "max_iterations", "excitation_lost", "evaluation_inaccurate")
 """Statuses of :class:`OffPolicyResult`; only ``converged`` is a success."""
 
+NO_NOISE: Mapping[str, Any] = EmptyMapping("NO_NOISE")
+"""The noise report of a result made without looking at the record's noise."""
+
 
 @dataclass(frozen=True)
 class OffPolicySettings:
@@ -69,9 +91,10 @@ class OffPolicySettings:
 
     Attributes
     ----------
-    samples_per_interval : int
+    samples_per_interval : int or None
         Record steps per integration interval; even for ``simpson`` (its fourth order holds on
-        an even number of steps: an odd one is refused).
+        an even number of steps: an odd one is refused).  None: 10 on a noise-free record, and
+        chosen from ``noise_intervals`` on a noisy one (:attr:`interval`).
     quadrature : {"simpson", "trapezoid"}
         ``simpson`` by default: on the noise-free records of the docs (2-10 ms sampling, 10
         steps per interval) its bias is below 1e-5 relative, the trapezoid's about 1e-2.
@@ -79,39 +102,53 @@ class OffPolicySettings:
         Stop when ``max_i ||theta_i^{l+1} - theta_i^l||^2 <= epsilon``.
     max_iterations : int
     evaluation_tolerance : float
-        Largest relative residual ``|A w - b| / |b|`` of the interval equations of a
-        ``converged`` evaluation (``--tolerance``); above it the status is
-        ``evaluation_inaccurate``.
+        The largest estimated relative error of a ``converged`` value (``--tolerance``), and on
+        a noise-free record the largest relative residual ``|A w - b| / |b|`` of its
+        equations; above either the status is ``evaluation_inaccurate``.
     rank_tolerance : float
         Singular values below this fraction of the largest count as zero.
+    state_noise : float or None
+        The standard deviation of the noise on every recorded state (``--state-noise``);
+        0: the record is exact (no smoothing, no corrections); None: estimated per state
+        from the record (:func:`~optcoord.optimal.from_data.noise.estimate_noise`).
+    noise_intervals : tuple of int
+        The intervals tried on a noisy record when ``samples_per_interval`` is None.
     """
 
-    samples_per_interval: int = 10
+    samples_per_interval: int | None = None
     quadrature: str = "simpson"
     epsilon: float = 1e-12
     max_iterations: int = 30
     evaluation_tolerance: float = 1e-3
     rank_tolerance: float = 1e-10
+    state_noise: float | None = None
+    noise_intervals: tuple[int, ...] = (50, 100, 200, 400, 800)
 
     def __post_init__(self) -> None:
-        if self.samples_per_interval < 1:
-            raise ValueError(
-                f"samples_per_interval: expected >= 1, got {self.samples_per_interval}"
-            )
+        for count in (self.interval, *self.noise_intervals):
+            if count < 1:
+                raise ValueError(f"samples_per_interval: expected >= 1, got {count}")
+            if self.quadrature == "simpson" and count % 2:
+                raise ValueError(
+                    f"samples_per_interval: simpson needs an even number of steps per "
+                    f"interval, got {count} (give an even count, or the trapezoid rule)"
+                )
         if self.quadrature not in QUADRATURES:
             raise ValueError(f"quadrature: expected one of {', '.join(QUADRATURES)}")
-        if self.quadrature == "simpson" and self.samples_per_interval % 2:
-            raise ValueError(
-                f"samples_per_interval: simpson needs an even number of steps per interval, got "
-                f"{self.samples_per_interval} (give an even count, or the trapezoid rule)"
-            )
         if not (0 < self.evaluation_tolerance < 1):
             raise ValueError(
                 "evaluation_tolerance: expected a number in (0, 1), got "
                 f"{self.evaluation_tolerance}"
             )
+        if self.state_noise is not None and not (0 <= self.state_noise < float("inf")):
+            raise ValueError(f"state_noise: expected a number >= 0, got {self.state_noise}")
         if not (self.epsilon > 0 and self.max_iterations >= 1):
             raise ValueError("epsilon > 0 and max_iterations >= 1 are needed")
+
+    @property
+    def interval(self) -> int:
+        """The steps per interval on a noise-free record."""
+        return 10 if self.samples_per_interval is None else self.samples_per_interval
 
 
 @dataclass(frozen=True)
@@ -129,8 +166,18 @@ class OffPolicyResult(Result):
         ``psi_i`` per agent, in the basis's symbols.
     history : tuple of dict
         Per iteration: ``change`` and per agent ``rank``, ``unknowns``, ``condition``,
-        ``informative_share``, ``residual``.
+        ``informative_share``, ``residual`` (and, at the last, ``error_estimate``).
     iterations : int
+    bases : tuple of Basis
+    error_estimate : float
+        The largest agent's jackknife bound on the relative error of its value weights
+        (module docstring); infinite when no bound could be made.
+    interval : int
+        The steps per interval used.
+    noise : mapping
+        ``source`` (``given``/``estimated``), ``sigma`` per stacked state, ``noisy``, and on a
+        noisy record ``window`` and ``candidates`` (per interval tried: ``interval``,
+        ``status``, ``error_estimate``).
     """
 
     STATUSES: ClassVar[tuple[str, ...]] = STATUSES
@@ -142,6 +189,9 @@ class OffPolicyResult(Result):
     history: tuple[dict[str, Any], ...]
     iterations: int
     bases: tuple[Basis, ...] = field(default=())
+    error_estimate: float = float("inf")
+    interval: int = 0
+    noise: Mapping[str, Any] = field(default=NO_NOISE)
 
 
 def off_policy_iteration(
@@ -159,6 +209,7 @@ def off_policy_iteration(
     ----------
     record : Record
         Made under any exploring inputs; checked against the network's agents and sizes.
+        On a noisy record every episode must be uniformly sampled.
     ocp : NetworkOCP
         Only its topology, costs (22) and static leader are read - never f or g.
     bases : sequence of Basis
@@ -166,59 +217,109 @@ def off_policy_iteration(
     initial : sequence of callables
         The initial target policy of each agent on stacked states (T, N n) -> (T, m_i); it
         should be admissible (the learner cannot check that without a model).
+    settings : OffPolicySettings, optional
     multipliers : sequence of sequences of sympy.Expr, optional
         Per agent (or empty for none), functions h(x) in its basis's symbols
         (``sympy.Symbol("x0_0", real=True)``, ...) for an input matrix g that depends on the
         state: psi_i then also holds every monomial times every h, so ``g^T dV/dx`` is
         representable (the converse-HJB agent's ``g = (0, cos(2 x1) + 2)`` needs
         ``cos(2 x1)``).  Expressions, never strings: nothing is parsed or evaluated here.
+
+    Raises
+    ------
+    DimensionError
+        For a record that does not fit the problem, or a noisy one that is not uniformly
+        sampled or whose episodes are too short for the smallest interval tried.
     """
-    # Long on purpose: the iteration reads as the algorithm - evaluate every agent on the same
-    # intervals, diagnose, improve all at once, stop.
     s = settings or OffPolicySettings()
-    n_agents = ocp.n_agents
-    m = ocp.input_sizes[0]
-    states, inputs = ocp.record_samples(record, s.samples_per_interval + 1)
-    edges = interval_edges(record, s.samples_per_interval)
+    if multipliers and len(multipliers) != ocp.n_agents:
+        raise DimensionError(f"multipliers: expected one sequence per agent ({ocp.n_agents})")
+    extra = [tuple(multipliers[i]) if multipliers else () for i in range(ocp.n_agents)]
+    states, _ = ocp.record_samples(record, s.interval + 1)
+    sigma, source = _noise_level(record, states, s)
+    report: dict[str, Any] = {"source": source, "sigma": sigma.tolist()}
+    if not (noisy_columns(sigma, states) if source == "estimated" else sigma.any()):
+        result = _iterate(record, ocp, bases, initial, s, extra, None)
+        return replace(result, noise={**report, "noisy": False})
+    uniform_step(record)
+    tried = s.noise_intervals if s.samples_per_interval is None else (s.interval,)
+    runs = []
+    for per in tried:
+        smoother = Smoother(2 * per + 1)
+        if not smoother.fits(record, 4 * per):
+            continue
+        plan = NoisePlan(
+            sigma**2, smoother.variance_factor, smoother.autocorrelation, per, per // 4 or 1
+        )
+        runs.append(_iterate(smoother.apply(record), ocp, bases, initial, s, extra, plan))
+    if not runs:
+        shortest = min(p.stop - p.start for p in record.episodes())
+        raise DimensionError(
+            f"record: learning from a noisy record smooths it over 2 intervals + 1 samples and "
+            f"needs 4 intervals per episode after that: the shortest episode has {shortest} "
+            f"samples, the interval {min(tried)} needs {6 * min(tried) + 1}"
+        )
+    best = min(runs, key=lambda r: r.error_estimate)
+    candidates = [
+        {"interval": r.interval, "status": r.status, "error_estimate": r.error_estimate}
+        for r in runs
+    ]
+    noise = {**report, "noisy": True, "window": 2 * best.interval + 1, "candidates": candidates}
+    return replace(best, noise=noise)
+
+
+def _noise_level(
+    record: Record, states: FloatArray, s: OffPolicySettings
+) -> tuple[FloatArray, str]:
+    """The noise's standard deviation per stacked-state column, and whether it was given."""
+    if s.state_noise is not None:
+        return np.full(states.shape[1], float(s.state_noise)), "given"
+    return estimate_noise(states, record.episodes()), "estimated"
+
+
+def _iterate(
+    record: Record,
+    ocp: OptimalControlProblem,
+    bases: Sequence[Basis],
+    initial: Sequence[Policy],
+    s: OffPolicySettings,
+    extra: list[tuple[sympy.Expr, ...]],
+    plan: NoisePlan | None,
+) -> OffPolicyResult:
+    """The iteration on one (smoothed) record: evaluate every agent on the same intervals,
+    diagnose, improve all at once, stop; ``plan`` None for a noise-free record."""
+    # Long on purpose: the iteration reads as the algorithm.
+    per = s.interval if plan is None else plan.interval
+    states, inputs = ocp.record_samples(record, per + 1)
+    edges = interval_edges(record, per)
     if edges[0].size == 0:
         raise DimensionError("record: no interval of samples_per_interval samples")
-    if multipliers and len(multipliers) != n_agents:
-        raise DimensionError(f"multipliers: expected one sequence per agent ({n_agents})")
-    extra = [tuple(multipliers[i]) if multipliers else () for i in range(n_agents)]
     pieces = [
         RecordRegression(i, ocp, bases[i], record, states, edges, s, extra[i])
-        for i in range(n_agents)
+        for i in range(ocp.n_agents)
     ]
-    mu = np.stack(
-        [np.asarray(initial[i](states), dtype=np.float64) for i in range(n_agents)], axis=1
-    )
+    policies = list(initial)
     theta = [np.zeros(b.size) for b in bases]
-    weights: list[FloatArray] = [np.zeros((m, p.features.shape[1])) for p in pieces]
+    weights = [np.zeros((ocp.input_sizes[0], p.features.shape[1])) for p in pieces]
     history: list[dict[str, Any]] = []
-    status, message = "max_iterations", ""
+    done = {"status": "max_iterations", "message": ""}
     for iteration in range(1, s.max_iterations + 1):
-        diagnostics = []
-        new_theta = []
+        mu = None if plan else np.stack([np.asarray(p(states)) for p in policies], axis=1)
+        diagnostics, new_theta = [], []
         for i, piece in enumerate(pieces):
-            solved, diag = piece.evaluate(mu, inputs, s)
+            if plan is None:
+                solved, diag = piece.evaluate(mu, inputs, s)  # type: ignore[arg-type]
+            else:
+                solved, diag = piece.evaluate_noisy(policies, inputs, s, plan)
             diagnostics.append(diag)
             if solved is None:
                 history.append({"iteration": iteration, "change": None, "agents": diagnostics})
-                return OffPolicyResult(
-                    "excitation_lost",
-                    False,
-                    f"excitation lost at iteration {iteration}, agent {i}: rank {diag['rank']} "
-                    f"of {diag['unknowns']} unknowns (condition {diag['condition']:.3g}, "
-                    f"{100 * diag['informative_share']:.0f}% of the intervals informative)",
-                    tuple(theta),
-                    tuple(weights),
-                    tuple(p.symbolic for p in pieces),
-                    tuple(history),
-                    iteration,
-                    tuple(bases),
-                )
+                done = {"status": "excitation_lost", "message": _lost(iteration, i, diag)}
+                break
             new_theta.append(solved[0])
             weights[i] = solved[1]
+        if done["status"] == "excitation_lost":
+            break
         change = max(float(np.sum((a - b) ** 2)) for a, b in zip(new_theta, theta, strict=True))
         theta = new_theta
         history.append(
@@ -229,33 +330,84 @@ def off_policy_iteration(
                 "agents": diagnostics,
             }
         )
-        mu = np.stack([piece.improved(weights[i]) for i, piece in enumerate(pieces)], axis=1)
+        policies = [piece.policy(weights[i]) for i, piece in enumerate(pieces)]
         if iteration > 1 and change <= s.epsilon:
-            worst = max(d["residual"] for d in diagnostics)
-            if worst > s.evaluation_tolerance:
-                status = "evaluation_inaccurate"
-                message = (
-                    f"the weights stopped at iteration {iteration}, but the evaluation residual "
-                    f"is {worst:.3g} > {s.evaluation_tolerance:g}: the basis or the integrals "
-                    "cannot represent V_i"
-                )
-            else:
-                status = "converged"
-                message = f"converged in {iteration} iterations (change {change:.3g})"
+            done = _stopped(iteration, change, diagnostics, pieces, s, plan is None)
             break
     else:
-        message = f"no convergence in {s.max_iterations} iterations (change {change:.3g})"
+        done["message"] = f"no convergence in {s.max_iterations} iterations (change {change:.3g})"
+    estimates = [p.error_estimate() for p in pieces]
+    for diag, estimate in zip(history[-1]["agents"], estimates, strict=False):
+        diag["error_estimate"] = estimate
     return OffPolicyResult(
-        status,
-        status == "converged",
-        message,
+        done["status"],
+        done["status"] == "converged",
+        done["message"],
         tuple(theta),
         tuple(weights),
         tuple(p.symbolic for p in pieces),
         tuple(history),
         len(history),
         tuple(bases),
+        error_estimate=max(estimates) if done["status"] != "excitation_lost" else float("inf"),
+        interval=per,
     )
+
+
+def _lost(iteration: int, i: int, diag: dict[str, Any]) -> str:
+    """The message of lost excitation (or of noise that covers it)."""
+    if diag.get("noise_covers_excitation"):
+        return (
+            f"excitation lost at iteration {iteration}, agent {i}: the noise covers a direction "
+            "of the excitation (the corrected normal matrix is not positive definite); record "
+            "longer or probe harder"
+        )
+    return (
+        f"excitation lost at iteration {iteration}, agent {i}: rank {diag['rank']} "
+        f"of {diag['unknowns']} unknowns (condition {diag['condition']:.3g}, "
+        f"{100 * diag['informative_share']:.0f}% of the intervals informative)"
+    )
+
+
+def _stopped(
+    iteration: int,
+    change: float,
+    diagnostics: list[dict[str, Any]],
+    pieces: list[RecordRegression],
+    s: OffPolicySettings,
+    exact: bool,
+) -> dict[str, str]:
+    """The status once the weights stopped: converged only if every value is known to the
+    tolerance (and, on an exact record, its equations are solved to it)."""
+    estimates = [p.error_estimate() for p in pieces]
+    k = int(np.argmax(estimates))
+    tol = s.evaluation_tolerance
+    if estimates[k] > tol:
+        return {
+            "status": "evaluation_inaccurate",
+            "message": (
+                f"the weights stopped at iteration {iteration}, but agent {k}'s value has an "
+                f"estimated relative error of {estimates[k]:.3g} > {tol:g} (jackknife over "
+                f"{BLOCKS} blocks of intervals): record longer, probe harder, or give a "
+                "larger --tolerance"
+            ),
+        }
+    worst = max(d["residual"] for d in diagnostics)
+    if exact and worst > tol:
+        return {
+            "status": "evaluation_inaccurate",
+            "message": (
+                f"the weights stopped at iteration {iteration}, but the evaluation residual "
+                f"is {worst:.3g} > {tol:g}: the basis or the integrals cannot represent V_i"
+            ),
+        }
+    return {
+        "status": "converged",
+        "message": (
+            f"converged in {iteration} iterations (change {change:.3g}, estimated relative "
+            f"error {max(estimates):.2g})"
+        ),
+    }
 
 
 def interval_edges(record: Record, per: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -269,107 +421,6 @@ def interval_edges(record: Record, per: int) -> tuple[NDArray[np.intp], NDArray[
     return np.concatenate(starts).astype(np.intp), np.concatenate(ends).astype(np.intp)
 
 
-class RecordRegression:
-    """One agent's terms on a record: the basis at every sample (``phi``), the policy
-    features ``psi_i`` (``features``, ``symbolic``), the interval ends, and the running cost
-    (22); shared by the off-policy iteration and the on-policy evaluation
-    (:mod:`optcoord.optimal.from_data.record_evaluation`)."""
-
-    def __init__(
-        self,
-        i: int,
-        ocp: OptimalControlProblem,
-        basis: Basis,
-        record: Record,
-        states: FloatArray,
-        edges: tuple[NDArray[np.intp], NDArray[np.intp]],
-        settings: OffPolicySettings,
-        multipliers: tuple[sympy.Expr, ...],
-    ) -> None:
-        self.i, self.ocp, self.rule = i, ocp, settings.quadrature
-        self.t, self.edges = record.t, edges
-        n, moving = ocp.n_states, ocp.moving
-        symbols = basis.symbols()
-        leader = {  # a static leader is a constant; a moving one is read from the record
-            sym: float(ocp.leader[k])
-            for sym, (_, a, k) in zip(symbols, basis.variables, strict=True)
-            if a < 0 and not moving
-        }
-        kept = [
-            (sym, a, k)
-            for sym, (_, a, k) in zip(symbols, basis.variables, strict=True)
-            if a >= 0 or moving
-        ]
-        own = [sym for sym, _, _ in kept]
-        columns = [(a if a >= 0 else ocp.n_agents) * n + k for _, a, k in kept]
-        self.group = sorted({a for _, a, _ in basis.variables if a >= 0})
-        if ocp.shared_state:  # every player's input moves the shared state
-            self.group = list(range(ocp.n_agents))
-        exprs = [e.subs(leader) for e in basis.expressions]
-        self.own, self.expressions = own, exprs  # the basis's state symbols, Phi_i in them
-        phi = sympy.lambdify(own, exprs, "numpy")
-        local = states[:, columns]
-        self.phi = _columns(phi(*local.T), local.shape[0])
-        self.symbolic = _features(exprs, own)
-        stray = {str(v) for h in multipliers for v in h.free_symbols} - {str(v) for v in own}
-        if stray:
-            raise DimensionError(
-                f"multipliers: {sorted(stray)[0]} is not a state of agent {i}'s basis "
-                f"(its symbols: {', '.join(str(v) for v in own)})"
-            )
-        self.symbolic += [sympy.expand(f * h) for h in multipliers for f in self.symbolic]
-        psi = sympy.lambdify(own, self.symbolic, "numpy")
-        self.features = _columns(psi(*local.T), local.shape[0])
-        self.states = states
-
-    def evaluate(
-        self, mu: FloatArray, u: FloatArray, s: OffPolicySettings
-    ) -> tuple[tuple[FloatArray, FloatArray] | None, dict[str, Any]]:
-        """Solve agent i's interval equations under the joint target policy ``mu`` (T, N, m)."""
-        start, end = self.edges
-        integrand = [np.einsum("tm,tp->tmp", u[:, k] - mu[:, k], self.features) for k in self.group]
-        cost = self.running_cost(mu)
-        rows = [self.phi[end] - self.phi[start]]
-        for block in integrand:
-            flat = block.reshape(block.shape[0], -1)
-            rows.append(-integrals_between(self.t, flat, start, end, self.rule))
-        a = np.hstack(rows)
-        b = -integrals_between(self.t, cost[:, None], start, end, self.rule)[:, 0]
-        sv = np.linalg.svd(a, compute_uv=False)
-        rank = int(np.sum(sv > s.rank_tolerance * sv[0])) if sv.size and sv[0] > 0 else 0
-        norms = np.linalg.norm(a, axis=1)
-        diag: dict[str, Any] = {
-            "agent": self.i,
-            "rank": rank,
-            "unknowns": a.shape[1],
-            "intervals": a.shape[0],
-            "condition": float(sv[0] / sv[-1]) if sv.size and sv[-1] > 0 else float("inf"),
-            "informative_share": float(np.mean(norms > 1e-12 * norms.max())) if norms.size else 0.0,
-        }
-        if rank < a.shape[1]:
-            diag["residual"] = float("nan")
-            return None, diag
-        w: FloatArray = np.asarray(np.linalg.lstsq(a, b, rcond=None)[0], dtype=np.float64)
-        scale = max(float(np.linalg.norm(b)), 1e-300)
-        diag["residual"] = float(np.linalg.norm(a @ w - b)) / scale
-        size = self.phi.shape[1]
-        width = self.features.shape[1]
-        m = mu.shape[2]
-        own_block = self.group.index(self.i)
-        w_own = w[size + own_block * m * width : size + (own_block + 1) * m * width]
-        return (w[:size], np.asarray(w_own.reshape(m, width), dtype=np.float64)), diag
-
-    def improved(self, w_own: FloatArray) -> FloatArray:
-        """``mu_i = -1/2 R_i^{-1} W_ii psi_i`` at every sample, (T, m)."""
-        gain = -0.5 * np.linalg.solve(self.ocp.r[self.i], w_own)
-        return np.asarray(self.features @ gain.T, dtype=np.float64)
-
-    def running_cost(self, u: FloatArray) -> FloatArray:
-        """``r_i`` at every sample with the joint inputs ``u`` (T, N, m)."""
-        inputs = [u[:, j] for j in range(u.shape[1])]
-        return self.ocp.running_cost_samples(self.i, self.states, u[:, self.i], inputs)
-
-
 def numeric_policy(policy: ca.Function) -> Policy:
     """A CasADi policy of X as a function of stacked states (T, size) -> (T, m)."""
 
@@ -378,27 +429,3 @@ def numeric_policy(policy: ca.Function) -> Policy:
         return np.asarray(out, dtype=np.float64).T.reshape(states.shape[0], -1)
 
     return call
-
-
-def _columns(value: Any, size: int) -> FloatArray:
-    """lambdify's list output as a (T, P) array (constants broadcast)."""
-    return np.stack(
-        [np.broadcast_to(np.asarray(v, dtype=np.float64), (size,)) for v in value], axis=1
-    )
-
-
-def _features(exprs: Sequence[sympy.Expr], symbols: Sequence[sympy.Symbol]) -> list[sympy.Expr]:
-    """psi: the distinct monomials of the basis's derivatives (polynomial bases), else the
-    distinct nonzero derivatives themselves."""
-    derivatives = [sympy.expand(sympy.diff(e, v)) for e in exprs for v in symbols]
-    derivatives = [d for d in derivatives if d != 0]
-    if all(d.is_polynomial(*symbols) for d in derivatives):
-        monoms = sorted(
-            {mono for d in derivatives for mono in sympy.Poly(d, *symbols).monoms()}, reverse=True
-        )
-        return [sympy.Mul(*(v**p for v, p in zip(symbols, mono, strict=True))) for mono in monoms]
-    out: list[sympy.Expr] = []
-    for d in derivatives:
-        if not any(sympy.simplify(d - o) == 0 for o in out):
-            out.append(d)
-    return out

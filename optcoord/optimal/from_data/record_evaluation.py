@@ -84,8 +84,8 @@ def evaluate_on_policy(
     """
     s = settings or OffPolicySettings()
     n_agents = ocp.n_agents
-    states, _ = ocp.record_samples(record, s.samples_per_interval + 1)
-    edges = interval_edges(record, s.samples_per_interval)
+    states, _ = ocp.record_samples(record, s.interval + 1)
+    edges = interval_edges(record, s.interval)
     thetas, improved, diagnostics = [], [], []
     status, message = "evaluated", ""
     for i in range(n_agents):
