@@ -150,7 +150,16 @@ def _job_name(args: argparse.Namespace) -> str:
 
 _OPTIONS = (
     *("window", "theorem", "objective", "horizon", "method", "basis", "information", "data"),
-    *("quadrature", "interval", "tolerance", "mapping", "algorithm", "gamma", "run_dir"),
+    *(
+        "quadrature",
+        "interval",
+        "tolerance",
+        "state_noise",
+        "mapping",
+        "algorithm",
+        "gamma",
+        "run_dir",
+    ),
     *("record", "force", "episodes", "dt", "noise", "seed"),
 )
 """The flags a job reads as options (each job takes the ones it knows)."""

@@ -258,13 +258,25 @@ def add_record_flags(parser: argparse.ArgumentParser) -> None:
         "--quadrature", choices=QUADRATURES, help="with --data: the rule (default simpson)"
     )
     parser.add_argument(
-        "--interval", type=int, metavar="S", help="with --data: steps per interval (default 10)"
+        "--interval",
+        type=int,
+        metavar="S",
+        help="with --data: steps per interval (default 10, or chosen from the data on a noisy "
+        "record)",
     )
     parser.add_argument(
         "--tolerance",
         type=float,
         metavar="T",
-        help="with --data: largest relative residual of a converged evaluation (default 1e-3)",
+        help="with --data: largest estimated relative error of a converged value (and "
+        "residual of a noise-free record's equations; default 1e-3)",
+    )
+    parser.add_argument(
+        "--state-noise",
+        type=float,
+        metavar="SIGMA",
+        help="with --data: the standard deviation of the noise on the recorded states (0: "
+        "exact; default: estimated from the record)",
     )
     parser.add_argument(
         "--mapping",

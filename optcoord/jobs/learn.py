@@ -77,7 +77,7 @@ def learn_from_record(
 
 def record_settings(options: Mapping[str, Any]) -> OffPolicySettings:
     """The settings of learning from a record from a job's options ``quadrature``,
-    ``interval`` and ``tolerance`` (absent or None: the defaults of
+    ``interval``, ``tolerance`` and ``state_noise`` (absent or None: the defaults of
     :class:`~optcoord.optimal.from_data.off_policy.OffPolicySettings`),
     checked before any work.
 
@@ -92,13 +92,15 @@ def record_settings(options: Mapping[str, Any]) -> OffPolicySettings:
             ("quadrature", "quadrature"),
             ("interval", "samples_per_interval"),
             ("tolerance", "evaluation_tolerance"),
+            ("state_noise", "state_noise"),
         )
         if options.get(key) is not None
     }
     try:
         return OffPolicySettings(**given)
     except ValueError as exc:
-        flag = "--tolerance" if str(exc).startswith("evaluation") else "--interval"
+        flags = {"evaluation": "--tolerance", "state_noise": "--state-noise"}
+        flag = next((f for k, f in flags.items() if str(exc).startswith(k)), "--interval")
         raise SpecError("command line", flag, str(exc)) from exc
 
 

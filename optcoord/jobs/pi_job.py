@@ -107,4 +107,15 @@ class PIJob:
         who = "player" if f["players"] else "agent"
         for i, theta in enumerate(result.theta):
             out.append(f"  {who} {i}: theta = {np.array2string(theta, precision=6)}")
+        noise = getattr(result, "noise", None)
+        if noise and noise.get("noisy"):
+            sigma = noise["sigma"]
+            tried = ", ".join(
+                f"{c['interval']} ({c['error_estimate']:.2g})" for c in noise["candidates"]
+            )
+            out.append(
+                f"  noise: sigma {min(sigma):.3g}..{max(sigma):.3g} ({noise['source']}); smoothed "
+                f"over {noise['window']} samples; interval {result.interval} of {tried} (steps "
+                "and estimated relative errors)"
+            )
         return out

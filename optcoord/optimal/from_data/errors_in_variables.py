@@ -51,7 +51,9 @@ def corrected(
 ) -> tuple[FloatArray, FloatArray]:
     """The second-order unbiased value of ``function`` (T, S) -> (T, P) at the true states
     from the measured ``states``, and its Jacobian (T, P, S), for noise of ``variance`` (S,)
-    per column (zero: the column is exact and its Jacobian column is zero).
+    per column (zero: the column is exact and its Jacobian column is zero).  The Jacobian is
+    the central difference of step ``sqrt(v_j)``: exact to degree 2, ``f' + v f''' / 6`` for a
+    cubic - the order that the first-order covariance neglects anyway.
 
     Examples
     --------

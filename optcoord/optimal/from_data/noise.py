@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import convolve, savgol_coeffs
 
-from optcoord.errors import DimensionError
+from optcoord.errors import SpecError
 from optcoord.model.records import Record
 
 __all__ = ["NOISE_FLOOR", "Smoother", "estimate_noise", "noisy_columns", "uniform_step"]
@@ -90,18 +90,20 @@ def uniform_step(record: Record) -> float:
 
     Raises
     ------
-    DimensionError
-        Naming the episode and the steps found.
+    SpecError
+        On the record's ``t``, naming the episode and the steps found.
     """
     steps = np.concatenate([np.diff(record.t[p]) for p in record.episodes()])
     step = float(np.median(steps))
     for number, part in enumerate(record.episodes()):
         local = np.diff(record.t[part])
         if local.size and np.abs(local - step).max() > 1e-6 * step:
-            raise DimensionError(
-                f"record: episode {number + 1} is not uniformly sampled (steps "
+            raise SpecError(
+                record.source,
+                "t",
+                f"episode {number + 1} is not uniformly sampled (steps "
                 f"{local.min():g}..{local.max():g} s): learning from a noisy record smooths it, "
-                "which needs one step; resample it (a robot log's mapping sets dt)"
+                "which needs one step; resample it (a robot log's mapping sets dt)",
             )
     return step
 

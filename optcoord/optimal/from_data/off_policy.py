@@ -53,7 +53,7 @@ import numpy as np
 import sympy
 from numpy.typing import NDArray
 
-from optcoord.errors import DimensionError
+from optcoord.errors import DimensionError, SpecError
 from optcoord.model.records import Record
 from optcoord.optimal.bases import Basis
 from optcoord.optimal.from_data.errors_in_variables import BLOCKS
@@ -228,6 +228,8 @@ def off_policy_iteration(
     Raises
     ------
     DimensionError
+        For multipliers that do not fit the problem.
+    SpecError
         For a record that does not fit the problem, or a noisy one that is not uniformly
         sampled or whose episodes are too short for the smallest interval tried.
     """
@@ -254,10 +256,12 @@ def off_policy_iteration(
         runs.append(_iterate(smoother.apply(record), ocp, bases, initial, s, extra, plan))
     if not runs:
         shortest = min(p.stop - p.start for p in record.episodes())
-        raise DimensionError(
-            f"record: learning from a noisy record smooths it over 2 intervals + 1 samples and "
-            f"needs 4 intervals per episode after that: the shortest episode has {shortest} "
-            f"samples, the interval {min(tried)} needs {6 * min(tried) + 1}"
+        raise SpecError(
+            record.source,
+            "episode",
+            f"learning from a noisy record smooths it over 2 intervals + 1 samples and needs 4 "
+            f"intervals per episode after that: the shortest episode has {shortest} samples, "
+            f"the interval {min(tried)} needs {6 * min(tried) + 1}",
         )
     best = min(runs, key=lambda r: r.error_estimate)
     candidates = [
