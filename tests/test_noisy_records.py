@@ -1,15 +1,15 @@
 """Learning from records whose states are measured with noise, against independent answers:
 python-control's `care` for the learned value, sympy's Gaussian moments for the corrected
 features, a covariance built sample by sample for the normal-matrix correction, Monte Carlo for
-the smoother's noise, and solve_ivp's trajectories (which the learner never sees)."""
+the smoother's noise, and solve_ivp's trajectories (the recorded-data study's 3-state agent,
+which the learner never sees)."""
 
 import json
 
-import control
 import numpy as np
 import pytest
 import sympy
-from scipy.integrate import simpson, solve_ivp
+from scipy.integrate import simpson
 
 from optcoord.cli import main
 from optcoord.errors import SpecError
@@ -20,57 +20,20 @@ from optcoord.optimal.from_data.errors_in_variables import corrected, row_covari
 from optcoord.optimal.from_data.noise import Smoother, estimate_noise, noisy_columns
 from optcoord.optimal.from_data.off_policy import OffPolicySettings, off_policy_iteration
 from optcoord.optimal.network_ocp import NetworkOCP
+from studies.recorded_data import A3, B3, K3, probed_record, three_state_truth
 
-# A 3-state agent with one unstable eigenvalue (2.18), stabilised by an LQR gain; probed by ten
-# sinusoids in [0.5, 20] rad/s its states have an RMS of about 0.06.
-A = np.array(
-    [
-        [2.0409191213851825, -2.5556650313141818, 0.41809884672577885],
-        [-0.5677696061279298, -0.45264929211044586, -0.2155971630897659],
-        [-2.019986129147251, -0.23193237764418947, -0.8652130762749417],
-    ]
-)
-B = np.array([[3.3229995166448827], [0.22578661322792176], [-0.3526307943415954]])
-K0 = control.lqr(A, B, 10 * np.eye(3), np.eye(1))[0]
-
-
-def _record(episodes=4, horizon=16.0, dt=0.002, amplitude=0.18, seed=0):
-    """Episodes of x' = A x + B u, u = -K0 x + probing, by DOP853 at tolerance 1e-11."""
-    rng = np.random.default_rng(seed)
-    ts, xs, us, labels = [], [], [], []
-    for episode in range(episodes):
-        freq, phase = rng.uniform(0.5, 20.0, 10), rng.uniform(0, 2 * np.pi, 10)
-        x0 = rng.normal(scale=0.05, size=3)
-
-        def inputs(t, x, freq=freq, phase=phase):
-            return -(K0 @ x)[0] + amplitude * np.sin(freq * t + phase).sum()
-
-        t = np.arange(0.0, horizon + dt / 2, dt)
-        sol = solve_ivp(
-            lambda s, x: A @ x + B[:, 0] * inputs(s, x),
-            (0, t[-1]),
-            x0,
-            t_eval=t,
-            rtol=1e-11,
-            atol=1e-13,
-            method="DOP853",
-        )
-        ts.append(t + episode * (horizon + 1.0))
-        xs.append(sol.y.T)
-        us.append([inputs(s, x) for s, x in zip(t, sol.y.T, strict=True)])
-        labels.append(np.full(t.size, episode))
-    return np.concatenate(ts), np.concatenate(xs), np.concatenate(us), np.concatenate(labels)
+A, B, K0 = A3, B3, K3
 
 
 @pytest.fixture(scope="module")
 def clean():
-    return _record()
+    rec = probed_record()
+    return rec.t, rec.x[:, 0], rec.u[:, 0, 0], rec.episode
 
 
-def _truth():
-    p = control.care(A, B, np.eye(3), np.eye(1))[0]
-    rows, cols = np.triu_indices(3)
-    return np.where(rows == cols, 1.0, 2.0) * p[rows, cols]
+def _record(episodes, horizon, dt):
+    rec = probed_record(episodes, horizon, dt=dt)
+    return rec.t, rec.x[:, 0], rec.u[:, 0, 0], rec.episode
 
 
 def _learn(t, x, u, episode, **settings):
@@ -81,7 +44,7 @@ def _learn(t, x, u, episode, **settings):
     record = Record.from_arrays(t, x[:, None, :], u[:, None, None], episode)
     s = OffPolicySettings(max_iterations=40, **settings)
     result = off_policy_iteration(record, ocp, [basis], [lambda states: -states @ K0.T], s)
-    truth = _truth()
+    truth = three_state_truth()
     return result, float(np.abs(result.theta[0] - truth).max() / np.abs(truth).max())
 
 
@@ -265,7 +228,10 @@ def test_the_cli_reports_the_noise_and_the_error_estimate(clean, tmp_path, capsy
     assert info["status"] == "converged" and info["tolerance"] == 0.02
     assert info["error_estimate"] <= 0.02 and info["noise"]["noisy"] is True
     assert info["samples_per_interval"] == info["noise"]["window"] // 2
-    error = np.abs(np.array(info["agents"][0]["theta"]) - _truth()).max() / _truth().max()
+    error = (
+        np.abs(np.array(info["agents"][0]["theta"]) - three_state_truth()).max()
+        / three_state_truth().max()
+    )
     assert error <= info["error_estimate"]
     assert main([*argv[:4], "--state-noise", "-1", "--out", str(tmp_path / "p")]) == 2
     err = capsys.readouterr().err.strip()

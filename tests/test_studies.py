@@ -73,15 +73,21 @@ def test_every_study_is_registered():
 
 
 def test_recorded_data_study(quick_demo):
-    """Noise-free records give care's value (< 1e-6); a noisy record is never `converged`
-    with a large error: its status says the evaluation is inaccurate."""
+    """Noise-free records give care's value (< 1e-6); under noise the default estimator is
+    within its error estimate and far closer than plain least squares, and no run of either is
+    `converged` with an error above the tolerance (1e-3)."""
     summary, folder = studied(quick_demo, "recorded_data")
     assert claims_agree(summary) and (folder / "recorded_data.png").stat().st_size > 1000
-    for row in summary["runs"]:
-        if row["sigma"] == 0.0:
-            assert row["status"] == "converged" and row["relative_error"] < 1e-6
-        else:
-            assert row["status"] != "converged" or row["relative_error"] < 1e-2
+    cells = [(r, r["plain"]) for r in summary["runs"]]
+    cells += [(r["new"] | {"sigma": r["sigma"]}, r["plain"]) for r in summary["three_state_runs"]]
+    for new, plain in cells:
+        for cell in (new, plain):
+            assert cell["status"] != "converged" or cell["relative_error"] < 1e-3
+        if new["sigma"] == 0.0:
+            assert new["status"] == "converged" and new["relative_error"] < 1e-6
+        elif new["status"] != "excitation_lost":
+            assert new["relative_error"] <= new["error_estimate"]
+            assert new["relative_error"] < 0.1 * plain["relative_error"]
 
 
 def test_mpi_linear_reports(quick_demo):
