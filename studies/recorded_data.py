@@ -14,9 +14,9 @@ long a record their noise level needs.
 
 **Three states.** The case measured on real-sized records: a 3-state agent with an unstable
 eigenvalue 2.18, stabilised by an LQR gain, probed by ten sinusoids in [0.5, 20] rad/s (state
-RMS 0.057), recorded by scipy's DOP853 at tolerance 1e-11 every 2 ms (:func:`probed_record`),
+RMS 0.057), recorded by scipy's DOP853 at tolerance 1e-11 every 2 ms (``probed_record``),
 in 4, 16 and 4 x 16 s, with noise sigma 0, 1e-3 and 1e-2: both estimators' error and status
-(:func:`three_state_table`; ``benchmarks/noisy_records.py`` prints it with the times).
+(``three_state_table``; ``benchmarks/noisy_records.py`` prints it with the times).
 
     python -m studies recorded_data --out out/recorded_data [--quick]
 """

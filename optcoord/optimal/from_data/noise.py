@@ -14,15 +14,15 @@ estimate exceeds :data:`NOISE_FLOOR` times its standard deviation; below it the 
 smaller than the quadrature's error.
 
 **The smoothing.** Every state column *and every input* goes through the same cubic
-Savitzky-Golay filter (:func:`scipy.signal.savgol_coeffs`), per episode, keeping only the
+Savitzky-Golay filter (``scipy.signal.savgol_coeffs``), per episode, keeping only the
 samples where the whole window fits (the half window at each end of an episode is dropped).
 The same linear time-invariant filter on x and u keeps a trajectory a trajectory: for
 ``x' = A x + B u``, ``(h * x)' = A (h * x) + B (h * u)`` exactly, so for linear agents the
 smoothed record satisfies the same integral equations and the filter adds no bias.  For
 nonlinear agents its bias is that of the cubic fit over the window, ``O(window^4 x'''')``.
 What the filter leaves of the noise has, at each sample, the variance
-``sigma^2 sum_k h_k^2`` (:attr:`Smoother.variance_factor`) and, between samples ``d`` apart,
-the autocorrelation ``sigma^2 sum_k h_k h_{k+d}`` (:attr:`Smoother.autocorrelation`): the
+``sigma^2 sum_k h_k^2`` (``Smoother.variance_factor``) and, between samples ``d`` apart,
+the autocorrelation ``sigma^2 sum_k h_k h_{k+d}`` (``Smoother.autocorrelation``): the
 corrections of :mod:`optcoord.optimal.from_data.errors_in_variables` use both.
 """
 

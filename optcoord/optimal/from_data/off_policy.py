@@ -38,7 +38,7 @@ the one whose estimated error is smallest.
 
 **Converged means accurate.**  At the last iteration every agent's equations give a
 delete-one-block jackknife bound on the relative error of ``theta_i`` (``3 max sd / max
-|theta|``, :attr:`OffPolicyResult.error_estimate`); ``converged`` needs it within
+|theta|``, ``OffPolicyResult.error_estimate``); ``converged`` needs it within
 ``evaluation_tolerance`` - and, on a noise-free record, the relative residual too.
 """
 
