@@ -16,7 +16,7 @@ from optcoord.errors import SpecError
 from optcoord.io.records import Record, write_record
 from optcoord.model.agents import AgentModel
 from optcoord.optimal.bases import make_basis
-from optcoord.optimal.from_data.errors_in_variables import corrected, row_covariance
+from optcoord.optimal.from_data.errors_in_variables import corrected, row_covariances
 from optcoord.optimal.from_data.noise import Smoother, estimate_noise, noisy_columns
 from optcoord.optimal.from_data.off_policy import OffPolicySettings, off_policy_iteration
 from optcoord.optimal.network_ocp import NetworkOCP
@@ -109,7 +109,7 @@ def test_the_row_covariance_is_the_covariance_built_sample_by_sample():
     h = rng.normal(size=5)
     sens = rng.normal(size=(rows, length, p, s))
     variance = np.array([0.7, 0.2])
-    expected = np.zeros((p, p))
+    expected = np.zeros((rows, p, p))
     for k in range(rows):
         # raw samples 0 .. length + 3 feed the smoothed samples 0 .. length - 1
         mapping = np.zeros((p, s, length + h.size - 1))
@@ -117,8 +117,8 @@ def test_the_row_covariance_is_the_covariance_built_sample_by_sample():
             for j in range(h.size):
                 mapping[:, :, m + j] += sens[k, m] * h[j]
         for c in range(s):
-            expected += variance[c] * mapping[:, c, :] @ mapping[:, c, :].T
-    got = row_covariance(sens, np.correlate(h, h, mode="full"), variance)
+            expected[k] += variance[c] * mapping[:, c, :] @ mapping[:, c, :].T
+    got = row_covariances(sens, np.correlate(h, h, mode="full"), variance)
     np.testing.assert_allclose(got, expected, rtol=1e-12)
 
 

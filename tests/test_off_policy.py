@@ -315,3 +315,31 @@ def test_the_published_diesel_engine_example_learns_the_riccati_gain():
     assert error <= result.error_estimate <= 1e-2
     gain = 0.5 * result.policy_weights[0]  # psi = (x0, ..., x5) in order
     assert np.abs(gain - k).max() / np.abs(k).max() < 1e-3
+
+
+def test_a_noisy_record_of_the_converse_hjb_agent_is_learned_within_its_bound():
+    """The nonlinear agent with 1e-3 noise on its states (RMS 0.19 and 0.29): the default
+    estimator smooths and corrects (its bias for a nonlinear agent is the cubic fit's) to 4e-4,
+    within its error bound; plain least squares on the same record is 4e-2 off."""
+    rec = converse_record()
+    noisy = Record.from_arrays(
+        rec.t, rec.x + 1e-3 * np.random.default_rng(0).standard_normal(rec.x.shape), rec.u
+    )
+    agent = AgentModel.unknown(["x1", "x2"], ["u"])
+    ocp = NetworkOCP.build([agent], [[1]], q=1.0, r=1.0, pinning=[1.0], leader=[0.0, 0.0])
+    basis = make_basis("quadratic", 0, [], 2, pinned=1.0)
+    extra = [[sympy.cos(2 * sympy.Symbol("x0_0", real=True))]]
+    errors, bounds = [], []
+    for noise in (None, 0.0):
+        result = off_policy_iteration(
+            noisy,
+            ocp,
+            [basis],
+            [lambda s: -3.0 * s[:, [1]]],
+            OffPolicySettings(state_noise=noise),
+            multipliers=extra,
+        )
+        errors.append(float(np.abs(result.theta[0] - [0.5, 0.0, 1.0]).max()))
+        bounds.append(result.error_estimate)
+    assert result.noise["noisy"] is False  # state_noise=0: the plain estimator
+    assert errors[0] < 2e-3 and errors[0] <= bounds[0] and errors[1] > 2e-2, (errors, bounds)

@@ -36,14 +36,19 @@ __all__ = [
     "jackknife",
     "jackknife_spread",
     "relative_error",
-    "row_covariance",
+    "reweighted",
+    "row_covariances",
     "solve_normal",
+    "weighted_blocks",
 ]
 
 FloatArray = NDArray[np.float64]
 
 BLOCKS = 20
 """Blocks of the jackknife."""
+
+REWEIGHTINGS = 2
+"""Reweightings of the generalised least squares."""
 
 
 def corrected(
@@ -76,12 +81,12 @@ def corrected(
     return value, jacobian
 
 
-def row_covariance(
+def row_covariances(
     sensitivity: FloatArray, autocorrelation: FloatArray, variance: FloatArray
 ) -> FloatArray:
-    """``sum_k Cov_k`` (P, P) of rows whose sensitivities to the smoothed states at their
-    samples are ``sensitivity`` (K, L, P, S), for white noise of ``variance`` (S,) smoothed by a
-    filter of ``autocorrelation`` (2 W - 1,) (module docstring).
+    """``Cov_k`` (K, P, P) of rows whose sensitivities to the smoothed states at their samples
+    are ``sensitivity`` (K, L, P, S), for white noise of ``variance`` (S,) smoothed by a filter
+    of ``autocorrelation`` (2 W - 1,) (module docstring).
 
     Examples
     --------
@@ -89,8 +94,8 @@ def row_covariance(
 
     >>> sens = np.zeros((1, 3, 1, 1))
     >>> sens[0, 0], sens[0, 2] = -1.0, 1.0
-    >>> row_covariance(sens, np.array([1.0]), np.array([2.0])).tolist()
-    [[4.0]]
+    >>> row_covariances(sens, np.array([1.0]), np.array([2.0])).tolist()
+    [[[4.0]]]
     """
     width = (autocorrelation.size + 1) // 2
     k, length, p, s = sensitivity.shape
@@ -99,11 +104,45 @@ def row_covariance(
     lags[:near] = autocorrelation[width - 1 : width - 1 + near]
     toeplitz = lags[np.abs(np.arange(length)[:, None] - np.arange(length)[None, :])]
     spread = np.matmul(toeplitz, sensitivity.reshape(k, length, p * s)).reshape(k, length, p, s)
-    out = np.zeros((p, p))
-    for j in np.flatnonzero(variance > 0):
-        rows = sensitivity[..., j].reshape(-1, p)
-        out += variance[j] * (rows.T @ spread[..., j].reshape(-1, p))
-    return out
+    return np.asarray(
+        np.einsum("kmpj,kmqj,j->kpq", sensitivity, spread, variance), dtype=np.float64
+    )
+
+
+def weighted_blocks(
+    augmented: FloatArray, covariances: FloatArray, weights: FloatArray
+) -> list[FloatArray]:
+    """The bias-compensated normal matrices ``sum_k w_k (m_k m_k^T - Cov_k)`` of
+    :data:`BLOCKS` contiguous blocks of the rows ``augmented`` (K, P + 1)."""
+    blocks = []
+    for chunk in np.array_split(np.arange(augmented.shape[0]), BLOCKS):
+        rows = augmented[chunk] * np.sqrt(weights[chunk])[:, None]
+        blocks.append(rows.T @ rows - np.einsum("k,kpq->pq", weights[chunk], covariances[chunk]))
+    return blocks
+
+
+def reweighted(
+    augmented: FloatArray, covariances: FloatArray
+) -> tuple[FloatArray | None, list[FloatArray]]:
+    """Bias-compensated least squares weighted by each row's equation-noise variance
+    ``[w; -1]^T Cov_k [w; -1]`` at the previous estimate (feasible generalised least squares:
+    equal weights, then :data:`REWEIGHTINGS` reweightings; weights floored at 1e-3 of the
+    median's).  The weights and their blocks (None when a system is not positive definite)."""
+    weights = np.ones(augmented.shape[0])
+    blocks = weighted_blocks(augmented, covariances, weights)
+    solved = solve_normal(sum(blocks[1:], blocks[0].copy()))
+    for _ in range(REWEIGHTINGS):
+        if solved is None:
+            break
+        full = np.append(solved, -1.0)
+        spread = np.einsum("p,kpq,q->k", full, covariances, full)
+        spread = np.maximum(spread, 1e-3 * np.median(spread))
+        trial = weighted_blocks(augmented, covariances, np.median(spread) / spread)
+        again = solve_normal(sum(trial[1:], trial[0].copy()))
+        if again is None:
+            break
+        solved, blocks = again, trial
+    return solved, blocks
 
 
 def solve_normal(normal: FloatArray) -> FloatArray | None:

@@ -36,8 +36,8 @@ from optcoord.optimal.from_data.errors_in_variables import (
     jackknife,
     jackknife_spread,
     relative_error,
-    row_covariance,
-    solve_normal,
+    reweighted,
+    row_covariances,
 )
 from optcoord.optimal.ocp import OptimalControlProblem
 from optcoord.optimal.quadrature import integrals_between
@@ -207,14 +207,17 @@ class RecordRegression:
         )
         a, b = augmented[:, :-1], augmented[:, -1]
         diag = _diagnostics(self.i, a, s.rank_tolerance)
-        blocks = []
-        for chunk in np.array_split(np.arange(starts.size), BLOCKS):
-            normal = augmented[chunk].T @ augmented[chunk]
-            for part in np.array_split(chunk, max(1, chunk.size // CHUNK)):
-                sens = _sensitivity(part, rows, starts, ends, phi_jac, terms_jac, weights)
-                normal -= row_covariance(sens, plan.autocorrelation, plan.variance)
-            blocks.append(normal)
-        w = solve_normal(sum(blocks[1:], blocks[0].copy()))
+        covariances = np.concatenate(
+            [
+                row_covariances(
+                    _sensitivity(part, rows, starts, ends, phi_jac, terms_jac, weights),
+                    plan.autocorrelation,
+                    plan.variance,
+                )
+                for part in np.array_split(np.arange(starts.size), max(1, starts.size // CHUNK))
+            ]
+        )
+        w, blocks = reweighted(augmented, covariances)
         if diag["rank"] < a.shape[1] or w is None:
             diag["residual"] = float("nan")
             diag["noise_covers_excitation"] = w is None
