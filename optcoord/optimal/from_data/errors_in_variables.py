@@ -11,7 +11,7 @@ for a known (or estimated) noise variance, to second order in the noise:
 - **means** (:func:`corrected`): ``f(y) - 1/2 sum_j v_j d^2 f / dy_j^2`` at every sample, by
   central differences of step ``sqrt(v_j)``.  Exact for features of degree <= 3 in each state
   (quadratic bases with linear policies), ``O(v^2)`` otherwise;
-- **the normal matrix** (:func:`row_covariance`): to first order the noise of row ``k`` is
+- **the normal matrix** (:func:`row_covariances`): to first order the noise of row ``k`` is
   ``sum_m S_k[m] e~_m``, with ``S_k[m]`` the row's derivatives with respect to the smoothed
   states at its samples, so ``Cov_k = sum_{m, m'} S_k[m] R(m - m') S_k[m']^T`` with ``R`` the
   smoothed noise's autocorrelation; bias-compensated least squares solves
@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 __all__ = [
     "BLOCKS",
+    "REWEIGHTINGS",
     "corrected",
     "jackknife",
     "jackknife_spread",
