@@ -156,7 +156,8 @@ def test_a_noisy_record_is_learned_within_its_error_estimate(clean, sigma):
     (sigma 1e-2); the plain one, on the same record, is over 50% wrong."""
     t, x, u, episode = clean
     noisy = x + sigma * np.random.default_rng(5).standard_normal(x.shape)
-    result, error = _learn(t, noisy, u, episode)
+    # the interval the data choose here (the choice: test_converged_needs_the_error_estimate...)
+    result, error = _learn(t, noisy, u, episode, samples_per_interval=800)
     assert result.noise["noisy"] and result.noise["source"] == "estimated"
     assert error <= result.error_estimate, (error, result.error_estimate)
     assert error < 5.0 * sigma, error
@@ -220,14 +221,14 @@ def test_the_cli_reports_the_noise_and_the_error_estimate(clean, tmp_path, capsy
     k = [float(v) for v in K0[0]]
     problem.write_text(PROBLEM.format(policy=f"-({k[0]!r})*a - ({k[1]!r})*b - ({k[2]!r})*c"))
     write_record(rec, Record.from_arrays(t, noisy[:, None, :], u[:, None, None], episode))
-    argv = ["pi", str(problem), "--data", str(rec), "--state-noise", "0.001"]
+    argv = ["pi", str(problem), "--data", str(rec), "--state-noise", "0.001", "--interval", "800"]
     assert main([*argv, "--tolerance", "0.02", "--out", str(tmp_path / "o")]) == 0
     out = capsys.readouterr().out
     assert "noise: sigma 0.001..0.001 (given); smoothed over" in out
     info = json.loads((tmp_path / "o" / "pi.json").read_text())
     assert info["status"] == "converged" and info["tolerance"] == 0.02
     assert info["error_estimate"] <= 0.02 and info["noise"]["noisy"] is True
-    assert info["samples_per_interval"] == info["noise"]["window"] // 2
+    assert info["samples_per_interval"] == 800 == info["noise"]["window"] // 2
     error = (
         np.abs(np.array(info["agents"][0]["theta"]) - three_state_truth()).max()
         / three_state_truth().max()
