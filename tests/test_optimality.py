@@ -253,7 +253,22 @@ DOUBLE_RING = (
 )
 
 
-def test_double_integrators_get_their_nash_column_from_an_admissible_start(tmp_path, capsys):
+@pytest.fixture(scope="module")
+def double_ring_report(tmp_path_factory):
+    """``optimality`` on the double-integrator ring (quadratic basis): its run directory."""
+    from optcoord.cli import main
+
+    folder = tmp_path_factory.mktemp("double_ring")
+    path = folder / "ring.toml"
+    path.write_text(DOUBLE_RING)
+    assert main(["optimality", str(path), "--basis", "quadratic", "--out", str(folder / "r")]) in (
+        0,
+        1,
+    )
+    return folder / "r"
+
+
+def test_double_integrators_get_their_nash_column_from_an_admissible_start(double_ring_report):
     """Three double integrators on the directed ring, all pinned: from the consensus start
     (velocity feedback only) the first best response is not stabilisable, so the Nash oracle
     starts from the iterates' admissible policies; its values equal coupled Riccati equations
@@ -263,12 +278,7 @@ def test_double_integrators_get_their_nash_column_from_an_admissible_start(tmp_p
     import scipy.linalg as sla
     from conftest import lyapunov_nash
 
-    from optcoord.cli import main
-
-    path = tmp_path / "ring.toml"
-    path.write_text(DOUBLE_RING)
-    main(["optimality", str(path), "--basis", "quadratic", "--out", str(tmp_path / "r")])
-    report = json.loads((tmp_path / "r" / "report.json").read_text())
+    report = json.loads((double_ring_report / "report.json").read_text())
     a = sla.block_diag(*[np.array([[0.0, 1.0], [0.0, 0.0]])] * 3)
     bs = [np.kron(np.eye(3)[:, [i]], np.array([[0.0], [1.0]])) for i in range(3)]
     ms = []
@@ -285,7 +295,9 @@ def test_double_integrators_get_their_nash_column_from_an_admissible_start(tmp_p
         assert r["nash_value"] == pytest.approx(x0 @ ps[r["agent"]] @ x0, rel=1e-9)
 
 
-def test_an_lq_problem_without_a_nash_reference_says_why(tmp_path, capsys, monkeypatch):
+def test_an_lq_problem_without_a_nash_reference_says_why(
+    double_ring_report, tmp_path, capsys, monkeypatch
+):
     """When the coupled-Riccati iteration converges from no start, the report says so (and the
     column stays empty, never a number); with a Nash reference there is no note."""
     import json
@@ -295,10 +307,9 @@ def test_an_lq_problem_without_a_nash_reference_says_why(tmp_path, capsys, monke
     from optcoord.optimal.games.lq_games import NashResult
     from optcoord.optimal.oracles import references
 
+    assert json.loads((double_ring_report / "report.json").read_text())["notes"] == []
     path = tmp_path / "ring.toml"
     path.write_text(DOUBLE_RING)
-    main(["optimality", str(path), "--out", str(tmp_path / "found")])
-    assert json.loads((tmp_path / "found" / "report.json").read_text())["notes"] == []
 
     def failed(lq, start, **_):
         return NashResult("not_stabilizable", False, "planted", (), (), 0, ())
