@@ -36,14 +36,16 @@ def _record(episodes, horizon, dt):
     return rec.t, rec.x[:, 0], rec.u[:, 0, 0], rec.episode
 
 
-def _learn(t, x, u, episode, **settings):
+def _learn(t, x, u, episode, on_interval=None, **settings):
     ocp = NetworkOCP.build(
         [AgentModel.linear(A, B)], [[1]], q=1.0, r=1.0, pinning=[1.0], leader=[0.0] * 3
     )
     basis = make_basis("quadratic", 0, [], 3, pinned=1.0)
     record = Record.from_arrays(t, x[:, None, :], u[:, None, None], episode)
     s = OffPolicySettings(max_iterations=40, **settings)
-    result = off_policy_iteration(record, ocp, [basis], [lambda states: -states @ K0.T], s)
+    result = off_policy_iteration(
+        record, ocp, [basis], [lambda states: -states @ K0.T], s, on_interval=on_interval
+    )
     truth = three_state_truth()
     return result, float(np.abs(result.theta[0] - truth).max() / np.abs(truth).max())
 
@@ -169,10 +171,22 @@ def test_a_noisy_record_is_learned_within_its_error_estimate(clean, sigma):
 def test_converged_needs_the_error_estimate_within_the_tolerance(clean):
     t, x, u, episode = clean
     noisy = x + 1e-3 * np.random.default_rng(5).standard_normal(x.shape)
-    result, error = _learn(t, noisy, u, episode, state_noise=1e-3, evaluation_tolerance=2e-2)
+    seen = []
+    result, error = _learn(
+        t,
+        noisy,
+        u,
+        episode,
+        on_interval=lambda steps, bound: seen.append((steps, bound)),
+        state_noise=1e-3,
+        evaluation_tolerance=2e-2,
+    )
     assert result.status == "converged", result.message
     assert error <= result.error_estimate <= 2e-2
     assert result.noise["source"] == "given" and result.noise["sigma"] == [1e-3] * 3
+    # every interval tried was reported as it finished (a progress bar's hook)
+    assert seen == [(c["interval"], c["error_estimate"]) for c in result.noise["candidates"]]
+    assert [c["interval"] for c in result.noise["candidates"]] == [50, 100, 200, 400, 800]
     chosen = [c for c in result.noise["candidates"] if c["interval"] == result.interval]
     assert chosen[0]["error_estimate"] == min(
         c["error_estimate"] for c in result.noise["candidates"]

@@ -8,7 +8,7 @@ the default admissible one, as ``optcoord pi`` does).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, cast
 
@@ -46,10 +46,12 @@ def learn_from_record(
     *,
     basis: str = "quadratic",
     settings: OffPolicySettings | None = None,
+    on_interval: Callable[[int, float], None] | None = None,
 ) -> tuple[OffPolicyResult, str]:
     """Off-policy learning of every agent's (player's) value and policy from a record file:
     only the network (or the shared state), the costs, the static leader and the initial
-    policy are read from the problem, with the ``multipliers`` as extra regressors.
+    policy are read from the problem, with the ``multipliers`` as extra regressors;
+    ``on_interval`` follows the intervals a noisy record is tried on.
 
     Returns the result and where the initial target policy came from.
 
@@ -69,6 +71,7 @@ def learn_from_record(
             initial,
             settings or OffPolicySettings(),
             multipliers=setup.multipliers,
+            on_interval=on_interval,
         )
     except DimensionError as exc:
         raise SpecError(setup.record.source, "u", str(exc)) from exc
@@ -128,6 +131,7 @@ def learn(
     settings: OffPolicySettings,
     algorithm: str = "off-policy",
     gamma: float = 0.98,
+    on_interval: Callable[[int, float], None] | None = None,
 ) -> tuple[OffPolicyResult | OnPolicyResult | QRecordResult, str, dict[str, Any]]:
     """``optcoord pi FILE --data REC [--algorithm]``: the result, where its initial policy came
     from, and the pi.json document (``algorithm`` as :func:`learning_settings` admitted it for
@@ -146,7 +150,9 @@ def learn(
             result, bases, record=record_path, origin=origin, settings=settings
         )
         return result, origin, summary
-    learned, origin = learn_from_record(problem, source, basis=basis, settings=settings)
+    learned, origin = learn_from_record(
+        problem, source, basis=basis, settings=settings, on_interval=on_interval
+    )
     summary = learning_summary(learned, record=record_path, origin=origin, settings=settings)
     return learned, origin, as_players(summary) if family(problem).players else summary
 

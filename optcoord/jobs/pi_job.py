@@ -5,7 +5,7 @@ imports the other."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +27,16 @@ class _PIJobPlan:
     options: Mapping[str, Any]
     prepared: PIPlan | None  # from the model (None with ``data``)
     learning: Any  # the learning settings, with ``data``
+
+
+def _interval_bar(bar: Any) -> Callable[[int, float], None]:
+    """An ``on_interval(steps, estimate)`` that moves a progress bar."""
+
+    def moved(steps: int, estimate: float) -> None:
+        bar.update(1)
+        bar.set_postfix_str(f"interval {steps}: error estimate {estimate:.2g}", refresh=False)
+
+    return moved
 
 
 class PIJob:
@@ -56,15 +66,17 @@ class PIJob:
         result: Any
         if plan.learning is not None:
             algorithm = o.get("algorithm", "off-policy")
-            result, origin, document = learn(
-                problem,
-                o["data"],
-                mapping=o.get("mapping"),
-                basis=basis,
-                settings=plan.learning,
-                algorithm=algorithm,
-                gamma=o.get("gamma", 0.98),
-            )
+            with following(show_progress, "learning from the record", "interval") as bar:
+                result, origin, document = learn(
+                    problem,
+                    o["data"],
+                    mapping=o.get("mapping"),
+                    basis=basis,
+                    settings=plan.learning,
+                    algorithm=algorithm,
+                    gamma=o.get("gamma", 0.98),
+                    on_interval=None if bar is None else _interval_bar(bar),
+                )
             facts |= {"document": document, "origin": f"learned {algorithm} from {o['data']}; "}
         else:
             with following(show_progress, "policy iteration", "iteration") as bar:

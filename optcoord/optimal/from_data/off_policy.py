@@ -202,6 +202,7 @@ def off_policy_iteration(
     settings: OffPolicySettings | None = None,
     *,
     multipliers: Sequence[Sequence[sympy.Expr]] = (),
+    on_interval: Callable[[int, float], None] | None = None,
 ) -> OffPolicyResult:
     """Learn V_i and mu_i of every agent from ``record`` (module docstring).
 
@@ -224,6 +225,9 @@ def off_policy_iteration(
         state: psi_i then also holds every monomial times every h, so ``g^T dV/dx`` is
         representable (the converse-HJB agent's ``g = (0, cos(2 x1) + 2)`` needs
         ``cos(2 x1)``).  Expressions, never strings: nothing is parsed or evaluated here.
+    on_interval : callable, optional
+        On a noisy record, called after each interval tried with the interval and its error
+        estimate (a progress bar's hook).
 
     Raises
     ------
@@ -254,6 +258,8 @@ def off_policy_iteration(
             sigma**2, smoother.variance_factor, smoother.autocorrelation, per, per // 4 or 1
         )
         runs.append(_iterate(smoother.apply(record), ocp, bases, initial, s, extra, plan))
+        if on_interval is not None:
+            on_interval(per, runs[-1].error_estimate)
     if not runs:
         shortest = min(p.stop - p.start for p in record.episodes())
         raise SpecError(
