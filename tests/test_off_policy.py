@@ -129,6 +129,43 @@ def test_three_agents_learn_the_nash_equilibrium():
         np.testing.assert_allclose(gain, nash.gains[i][0], atol=1e-6)
 
 
+def test_three_agents_learn_the_nash_equilibrium_from_a_noisy_record():
+    """The same network recorded 8 s every 2 ms, states measured with noise 1e-2 (RMS 0.66):
+    every agent's value (over its neighbours' states too) is within 3% of the coupled-Riccati
+    Nash value and within the error bound; plain least squares on the same intervals is 30% off."""
+    b = [1.0, 0.5, 2.0]
+    s = np.ones((3, 3))
+    net = LQNetwork.build([[[0.2]]] * 3, [[[v]] for v in b], s, q=1.0, r=1.0)
+    k0 = [(2.0 * np.eye(3)[[i]] - (np.ones((1, 3)) - np.eye(3)[[i]])) / b[i] for i in range(3)]
+    nash = nash_equilibrium(net, k0)
+    blocks = [np.eye(3)[:, [i]] * b[i] for i in range(3)]
+    rec = record_of(
+        0.2 * np.eye(3), blocks, k0, [1.0, -0.5, 0.2], amplitude=0.3, horizon=8.0, dt=2e-3
+    )
+    noisy = Record.from_arrays(
+        rec.t, rec.x + 1e-2 * np.random.default_rng(2).standard_normal(rec.x.shape), rec.u
+    )
+    agents = [AgentModel.linear([[0.2]], [[v]]) for v in b]
+    ocp = NetworkOCP.build(agents, s, q=1.0, r=1.0)
+    bases = [make_basis("quadratic", i, [j for j in range(3) if j != i], 1) for i in range(3)]
+    points = np.random.default_rng(1).normal(size=(20, 3))
+    errors = []
+    for noise in (1e-2, 0.0):
+        settings = OffPolicySettings(max_iterations=60, state_noise=noise, samples_per_interval=200)
+        result = off_policy_iteration(noisy, ocp, bases, [linear_policy(k) for k in k0], settings)
+        worst = 0.0
+        for i, basis in enumerate(bases):
+            order = [a for _, a, _ in basis.variables]
+            phi = sympy.lambdify(basis.symbols(), list(basis.expressions), "numpy")
+            learned = np.array([np.dot(phi(*x[order]), result.theta[i]) for x in points])
+            oracle = np.einsum("pi,ij,pj->p", points, nash.values[i], points)
+            worst = max(worst, float(np.abs(learned - oracle).max() / np.abs(oracle).max()))
+        errors.append((worst, result.error_estimate, result.status))
+    (new, bound, status), (plain, _, _) = errors
+    assert new < 3e-2 and new <= bound and status == "evaluation_inaccurate", errors
+    assert plain > 0.2, errors
+
+
 def test_a_record_without_exploration_loses_excitation():
     """Recorded under the target policy itself (no probing), u - mu = 0: the policy weights
     are not identifiable, which is excitation_lost with the rank, never converged."""

@@ -105,9 +105,10 @@ def row_covariances(
     lags[:near] = autocorrelation[width - 1 : width - 1 + near]
     toeplitz = lags[np.abs(np.arange(length)[:, None] - np.arange(length)[None, :])]
     spread = np.matmul(toeplitz, sensitivity.reshape(k, length, p * s)).reshape(k, length, p, s)
-    return np.asarray(
-        np.einsum("kmpj,kmqj,j->kpq", sensitivity, spread, variance), dtype=np.float64
-    )
+    out = np.zeros((k, p, p))
+    for j in np.flatnonzero(variance > 0):  # batched matrix products (BLAS), not einsum
+        out += variance[j] * np.matmul(sensitivity[..., j].transpose(0, 2, 1), spread[..., j])
+    return out
 
 
 def weighted_blocks(
