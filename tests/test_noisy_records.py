@@ -248,6 +248,13 @@ def test_the_cli_reports_the_noise_and_the_error_estimate(clean, tmp_path, capsy
         / three_state_truth().max()
     )
     assert error <= info["error_estimate"]
+    np.testing.assert_allclose(info["noise"]["seen"], 1e-3, rtol=0.03)  # the record's own
+    assert "warning" not in out
+    # a noise level ten times the record's is used as given, with a warning
+    overstated = [*argv[:4], "--state-noise", "0.01", "--interval", "800"]
+    main([*overstated, "--out", str(tmp_path / "q")])
+    out = capsys.readouterr().out
+    assert "warning: the given --state-noise 0.01 is 10 times what the record shows" in out
     assert main([*argv[:4], "--state-noise", "-1", "--out", str(tmp_path / "p")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.endswith("--state-noise: state_noise: expected a number >= 0, got -1.0")

@@ -17,6 +17,7 @@ from optcoord.jobs.contract import Outcome, following, iteration_bar
 from optcoord.jobs.families import PIPlan, ProblemFile, family
 from optcoord.jobs.learn import learn, learning_settings
 from optcoord.jobs.pi import prepare_pi, run_pi, write_pi
+from optcoord.optimal.from_data.off_policy import noise_disagreement
 
 __all__ = ["PIJob"]
 
@@ -120,6 +121,8 @@ class PIJob:
         for i, theta in enumerate(result.theta):
             out.append(f"  {who} {i}: theta = {np.array2string(theta, precision=6)}")
         noise = getattr(result, "noise", None)
+        if noise and noise_disagreement(noise):
+            out.append(f"  warning: {noise_disagreement(noise)}")
         if noise and noise.get("noisy"):
             sigma = noise["sigma"]
             tried = ", ".join(

@@ -70,6 +70,7 @@ __all__ = [
     "OffPolicySettings",
     "RecordRegression",
     "interval_edges",
+    "noise_disagreement",
     "numeric_policy",
     "off_policy_iteration",
 ]
@@ -175,9 +176,10 @@ class OffPolicyResult(Result):
     interval : int
         The steps per interval used.
     noise : mapping
-        ``source`` (``given``/``estimated``), ``sigma`` per stacked state, ``noisy``, and on a
-        noisy record ``window`` and ``candidates`` (per interval tried: ``interval``,
-        ``status``, ``error_estimate``).
+        ``source`` (``given``/``estimated``), ``sigma`` per stacked state (the one used),
+        ``seen`` (the record's own estimate, :func:`noise_disagreement` compares them),
+        ``noisy``, and on a noisy record ``window`` and ``candidates`` (per interval tried:
+        ``interval``, ``status``, ``error_estimate``).
     """
 
     STATUSES: ClassVar[tuple[str, ...]] = STATUSES
@@ -243,7 +245,8 @@ def off_policy_iteration(
     extra = [tuple(multipliers[i]) if multipliers else () for i in range(ocp.n_agents)]
     states, _ = ocp.record_samples(record, s.interval + 1)
     sigma, source = _noise_level(record, states, s)
-    report: dict[str, Any] = {"source": source, "sigma": sigma.tolist()}
+    seen = estimate_noise(states, record.episodes())
+    report: dict[str, Any] = {"source": source, "sigma": sigma.tolist(), "seen": seen.tolist()}
     if not (noisy_columns(sigma, states) if source == "estimated" else sigma.any()):
         result = _iterate(record, ocp, bases, initial, s, extra, None)
         return replace(result, noise={**report, "noisy": False})
@@ -285,6 +288,22 @@ def _noise_level(
     if s.state_noise is not None:
         return np.full(states.shape[1], float(s.state_noise)), "given"
     return estimate_noise(states, record.episodes()), "estimated"
+
+
+def noise_disagreement(noise: Mapping[str, Any]) -> str:
+    """A sentence when a given noise level and the one the record shows differ by more than
+    3x in some state (the corrections assume the given one), else empty."""
+    if noise.get("source") != "given" or not noise.get("seen"):
+        return ""
+    given, seen = np.asarray(noise["sigma"]), np.asarray(noise["seen"])
+    ratio = np.maximum(given, 1e-300) / np.maximum(seen, 1e-300)
+    k = int(np.argmax(np.abs(np.log(ratio))))
+    if 1 / 3 <= ratio[k] <= 3:
+        return ""
+    return (
+        f"the given --state-noise {given[k]:.3g} is {ratio[k]:.2g} times what the record shows "
+        f"in state {k} ({seen[k]:.3g}): the corrections assume the given one"
+    )
 
 
 def _iterate(
