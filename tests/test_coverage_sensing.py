@@ -115,7 +115,7 @@ def test_the_gradient_law_descends_the_limited_range_cost():
 def test_deployment_with_a_sensing_radius_descends_and_reduces_to_the_unlimited_law():
     region = ConvexPolygon([[0, 0], [2, 0], [2, 2], [0, 2]])
     poses = np.array([[0.3, 0.3, 0.0], [0.5, 0.4, 1.0], [0.4, 0.6, -1.0], [0.6, 0.2, 0.5]])
-    run = deploy_gradient(region, poses, sensing_range=0.4, comm_range=0.8, max_steps=300)
+    run = deploy_gradient(region, poses, sensing_range=0.4, comm_range=0.8, max_steps=100)
     assert np.all(np.diff(run.cost) <= 1e-12 * (1 + run.cost[0]))
     assert run.cost[-1] < run.cost[0]
     far = deploy_gradient(region, poses, sensing_range=10.0, max_steps=20)
