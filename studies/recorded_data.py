@@ -24,6 +24,7 @@ in 4, 16 and 4 x 16 s, with noise sigma 0, 1e-3 and 1e-2: both estimators' error
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -137,15 +138,24 @@ def three_state_table(
             )
             row: dict[str, Any] = {"seconds": episodes * horizon, "sigma": sigma}
             for name, noise in (("new", None), ("plain", 0.0)):
-                start = time.perf_counter()
                 settings = OffPolicySettings(max_iterations=40, state_noise=noise)
-                result = off_policy_iteration(noisy, ocp, [basis], [lambda x: -x @ K3.T], settings)
-                row[name] = _cell(result, truth, time.perf_counter() - start)
+                row[name] = _cell(
+                    truth, off_policy_iteration, noisy, ocp, [basis], [_behaviour], settings
+                )
             rows.append(row)
     return rows
 
 
-def _cell(result: OffPolicyResult, truth: np.ndarray, seconds: float) -> dict[str, Any]:
+def _behaviour(x: np.ndarray) -> np.ndarray:
+    """The 3-state agent's behaviour policy -K3 x."""
+    return np.asarray(-x @ K3.T)
+
+
+def _cell(truth: np.ndarray, learn: Callable[..., OffPolicyResult], *args: Any) -> dict[str, Any]:
+    """``learn(*args)``, timed: its status, error against ``truth``, bound and interval."""
+    start = time.perf_counter()
+    result = learn(*args)
+    seconds = time.perf_counter() - start
     error = float(np.abs(result.theta[0] - truth).max() / np.abs(truth).max())
     return {
         "status": result.status,
@@ -227,7 +237,7 @@ def _two_state_rows(horizons: list[float], sigmas: list[float]) -> list[dict[str
             noisy = Record.from_arrays(
                 clean.t, clean.x + sigma * rng.standard_normal(clean.x.shape), clean.u
             )
-            new, plain = (_cell(_learn(noisy, ocp, noise), truth, 0.0) for noise in (None, 0.0))
+            new, plain = (_cell(truth, _learn, noisy, ocp, noise) for noise in (None, 0.0))
             rows.append(
                 {"horizon": horizon, "samples": int(clean.t.size), "sigma": sigma}
                 | new
@@ -254,7 +264,7 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     }
     clean_rows = [r for r in rows if r["sigma"] == 0.0]
     worst = max(r["relative_error"] for r in clean_rows)
-    cells = [r for r in rows] + [r["plain"] for r in rows]
+    cells = [*rows, *(r["plain"] for r in rows)]
     cells += [r[name] for r in table for name in ("new", "plain")]
     false = [c for c in cells if c["status"] == "converged" and c["relative_error"] > 1e-3]
     claims = [

@@ -399,3 +399,23 @@ def test_a_record_without_excitation_writes_nulls_not_nan(tmp_path, capsys):
     assert info["status"] == "excitation_lost" and '"nan"' not in text
     assert info["agents"][0]["theta"] is None
     assert info["history"][0]["agents"][0]["residual"] is None
+
+
+@pytest.mark.parametrize(
+    ("options", "flag"),
+    [
+        ({"quadrature": "midpoint"}, "--quadrature"),
+        ({"state_noise": -1.0}, "--state-noise"),
+        ({"tolerance": 2.0}, "--tolerance"),
+        ({"interval": 3}, "--interval"),
+    ],
+)
+def test_a_job_given_bad_learning_options_names_their_flag(options, flag):
+    """A script or campaign task gives the options without the parser's choices: each refusal
+    names the flag it stands for."""
+    from optcoord.errors import SpecError
+    from optcoord.jobs.learn import record_settings
+
+    with pytest.raises(SpecError) as info:
+        record_settings(options)
+    assert info.value.key == flag

@@ -16,7 +16,11 @@ from optcoord.errors import SpecError
 from optcoord.io.records import Record, write_record
 from optcoord.model.agents import AgentModel
 from optcoord.optimal.bases import make_basis
-from optcoord.optimal.from_data.errors_in_variables import corrected, row_covariances
+from optcoord.optimal.from_data.errors_in_variables import (
+    corrected,
+    lag_matrix,
+    row_covariances,
+)
 from optcoord.optimal.from_data.noise import Smoother, estimate_noise, noisy_columns
 from optcoord.optimal.from_data.off_policy import OffPolicySettings, off_policy_iteration
 from optcoord.optimal.network_ocp import NetworkOCP
@@ -120,7 +124,7 @@ def test_the_row_covariance_is_the_covariance_built_sample_by_sample():
                 mapping[:, :, m + j] += sens[k, m] * h[j]
         for c in range(s):
             expected[k] += variance[c] * mapping[:, c, :] @ mapping[:, c, :].T
-    got = row_covariances(sens, np.correlate(h, h, mode="full"), variance)
+    got = row_covariances(sens, lag_matrix(np.correlate(h, h, mode="full"), length), variance)
     np.testing.assert_allclose(got, expected, rtol=1e-12)
 
 

@@ -102,7 +102,11 @@ def record_settings(options: Mapping[str, Any]) -> OffPolicySettings:
     try:
         return OffPolicySettings(**given)
     except ValueError as exc:
-        flags = {"evaluation": "--tolerance", "state_noise": "--state-noise"}
+        flags = {
+            "evaluation": "--tolerance",
+            "state_noise": "--state-noise",
+            "quadrature": "--quadrature",
+        }
         flag = next((f for k, f in flags.items() if str(exc).startswith(k)), "--interval")
         raise SpecError("command line", flag, str(exc)) from exc
 

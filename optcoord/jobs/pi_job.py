@@ -120,10 +120,10 @@ class PIJob:
         who = "player" if f["players"] else "agent"
         for i, theta in enumerate(result.theta):
             out.append(f"  {who} {i}: theta = {np.array2string(theta, precision=6)}")
-        noise = getattr(result, "noise", None)
-        if noise and noise_disagreement(noise):
-            out.append(f"  warning: {noise_disagreement(noise)}")
-        if noise and noise.get("noisy"):
+        noise = getattr(result, "noise", None) or {}
+        if warning := noise_disagreement(noise):
+            out.append(f"  warning: {warning}")
+        if noise.get("noisy"):
             sigma = noise["sigma"]
             tried = ", ".join(
                 f"{c['interval']} ({c['error_estimate']:.2g})" for c in noise["candidates"]

@@ -29,6 +29,7 @@ from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import toeplitz
 
 __all__ = [
     "BLOCKS",
@@ -36,6 +37,7 @@ __all__ = [
     "corrected",
     "jackknife",
     "jackknife_spread",
+    "lag_matrix",
     "relative_error",
     "reweighted",
     "row_covariances",
@@ -82,12 +84,20 @@ def corrected(
     return value, jacobian
 
 
-def row_covariances(
-    sensitivity: FloatArray, autocorrelation: FloatArray, variance: FloatArray
-) -> FloatArray:
+def lag_matrix(autocorrelation: FloatArray, length: int) -> FloatArray:
+    """``R(m - m')`` for ``m, m' = 0 .. length - 1`` (length, length) from a filter's
+    ``autocorrelation`` (2 W - 1,), zero beyond the filter."""
+    width = (autocorrelation.size + 1) // 2
+    column = np.zeros(length)
+    near = min(length, width)
+    column[:near] = autocorrelation[width - 1 : width - 1 + near]
+    return np.asarray(toeplitz(column), dtype=np.float64)
+
+
+def row_covariances(sensitivity: FloatArray, lags: FloatArray, variance: FloatArray) -> FloatArray:
     """``Cov_k`` (K, P, P) of rows whose sensitivities to the smoothed states at their samples
     are ``sensitivity`` (K, L, P, S), for white noise of ``variance`` (S,) smoothed by a filter
-    of ``autocorrelation`` (2 W - 1,) (module docstring).
+    whose :func:`lag_matrix` (L, L) is ``lags`` (module docstring).
 
     Examples
     --------
@@ -95,16 +105,11 @@ def row_covariances(
 
     >>> sens = np.zeros((1, 3, 1, 1))
     >>> sens[0, 0], sens[0, 2] = -1.0, 1.0
-    >>> row_covariances(sens, np.array([1.0]), np.array([2.0])).tolist()
+    >>> row_covariances(sens, lag_matrix(np.array([1.0]), 3), np.array([2.0])).tolist()
     [[[4.0]]]
     """
-    width = (autocorrelation.size + 1) // 2
     k, length, p, s = sensitivity.shape
-    lags = np.zeros(length)
-    near = min(length, width)
-    lags[:near] = autocorrelation[width - 1 : width - 1 + near]
-    toeplitz = lags[np.abs(np.arange(length)[:, None] - np.arange(length)[None, :])]
-    spread = np.matmul(toeplitz, sensitivity.reshape(k, length, p * s)).reshape(k, length, p, s)
+    spread = np.matmul(lags, sensitivity.reshape(k, length, p * s)).reshape(k, length, p, s)
     out = np.zeros((k, p, p))
     for j in np.flatnonzero(variance > 0):  # batched matrix products (BLAS), not einsum
         out += variance[j] * np.matmul(sensitivity[..., j].transpose(0, 2, 1), spread[..., j])

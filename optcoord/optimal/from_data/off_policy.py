@@ -244,8 +244,9 @@ def off_policy_iteration(
         raise DimensionError(f"multipliers: expected one sequence per agent ({ocp.n_agents})")
     extra = [tuple(multipliers[i]) if multipliers else () for i in range(ocp.n_agents)]
     states, _ = ocp.record_samples(record, s.interval + 1)
-    sigma, source = _noise_level(record, states, s)
     seen = estimate_noise(states, record.episodes())
+    source = "estimated" if s.state_noise is None else "given"
+    sigma = seen if s.state_noise is None else np.full(states.shape[1], float(s.state_noise))
     report: dict[str, Any] = {"source": source, "sigma": sigma.tolist(), "seen": seen.tolist()}
     if not (noisy_columns(sigma, states) if source == "estimated" else sigma.any()):
         result = _iterate(record, ocp, bases, initial, s, extra, None)
@@ -279,15 +280,6 @@ def off_policy_iteration(
     ]
     noise = {**report, "noisy": True, "window": 2 * best.interval + 1, "candidates": candidates}
     return replace(best, noise=noise)
-
-
-def _noise_level(
-    record: Record, states: FloatArray, s: OffPolicySettings
-) -> tuple[FloatArray, str]:
-    """The noise's standard deviation per stacked-state column, and whether it was given."""
-    if s.state_noise is not None:
-        return np.full(states.shape[1], float(s.state_noise)), "given"
-    return estimate_noise(states, record.episodes()), "estimated"
 
 
 def noise_disagreement(noise: Mapping[str, Any]) -> str:
@@ -361,13 +353,17 @@ def _iterate(
         )
         policies = [piece.policy(weights[i]) for i, piece in enumerate(pieces)]
         if iteration > 1 and change <= s.epsilon:
-            done = _stopped(iteration, change, diagnostics, pieces, s, plan is None)
+            done["status"] = "stopped"
             break
     else:
         done["message"] = f"no convergence in {s.max_iterations} iterations (change {change:.3g})"
-    estimates = [p.error_estimate() for p in pieces]
-    for diag, estimate in zip(history[-1]["agents"], estimates, strict=False):
-        diag["error_estimate"] = estimate
+    estimates = [float("inf")] * len(pieces)
+    if done["status"] != "excitation_lost":  # the last equations of every agent were solved
+        estimates = [p.error_estimate() for p in pieces]
+        for diag, estimate in zip(history[-1]["agents"], estimates, strict=True):
+            diag["error_estimate"] = estimate
+    if done["status"] == "stopped":
+        done = _stopped(iteration, change, diagnostics, estimates, s, plan is None)
     return OffPolicyResult(
         done["status"],
         done["status"] == "converged",
@@ -378,7 +374,7 @@ def _iterate(
         tuple(history),
         len(history),
         tuple(bases),
-        error_estimate=max(estimates) if done["status"] != "excitation_lost" else float("inf"),
+        error_estimate=max(estimates),
         interval=per,
     )
 
@@ -402,13 +398,12 @@ def _stopped(
     iteration: int,
     change: float,
     diagnostics: list[dict[str, Any]],
-    pieces: list[RecordRegression],
+    estimates: list[float],
     s: OffPolicySettings,
     exact: bool,
 ) -> dict[str, str]:
     """The status once the weights stopped: converged only if every value is known to the
-    tolerance (and, on an exact record, its equations are solved to it)."""
-    estimates = [p.error_estimate() for p in pieces]
+    tolerance (its ``estimates``; and, on an exact record, its equations are solved to it)."""
     k = int(np.argmax(estimates))
     tol = s.evaluation_tolerance
     if estimates[k] > tol:

@@ -32,6 +32,7 @@ from optcoord.optimal.from_data.off_policy import (
     RecordRegression,
     interval_edges,
 )
+from optcoord.optimal.from_data.regression import diagnostics as regression_diagnostics
 from optcoord.optimal.network_ocp import NetworkOCP
 from optcoord.optimal.quadrature import integrals_between
 from optcoord.results import Result
@@ -56,7 +57,8 @@ class OnPolicyResult(Result):
     improved : tuple of list of sympy.Expr
         ``u_i = -1/2 R_i^{-1} g_i^T dV_i/dx_i`` per agent, in the basis's symbols.
     diagnostics : tuple of dict
-        Per agent: ``rank``, ``unknowns``, ``intervals``, ``condition``, ``residual``,
+        Per agent: ``rank``, ``unknowns``, ``intervals``, ``condition``,
+        ``informative_share``, ``residual``,
         ``policy_difference`` (largest relative ``|u_recorded - policy|``).
     """
 
@@ -97,16 +99,9 @@ def evaluate_on_policy(
         a = part.phi[end] - part.phi[start]
         cost = part.running_cost(record.u)[:, None]
         b = -integrals_between(record.t, cost, start, end, s.quadrature)
-        sv = np.linalg.svd(a, compute_uv=False)
-        rank = int(np.sum(sv > s.rank_tolerance * sv[0])) if sv.size and sv[0] > 0 else 0
         theta = np.asarray(np.linalg.lstsq(a, b[:, 0], rcond=None)[0], dtype=np.float64)
         scale = max(float(np.linalg.norm(b)), 1e-300)
-        diag = {
-            "agent": i,
-            "rank": rank,
-            "unknowns": a.shape[1],
-            "intervals": a.shape[0],
-            "condition": float(sv[0] / sv[-1]) if sv.size and sv[-1] > 0 else float("inf"),
+        diag = regression_diagnostics(i, a, s.rank_tolerance) | {
             "residual": float(np.linalg.norm(a @ theta - b[:, 0])) / scale,
             "policy_difference": gap,
         }

@@ -35,6 +35,7 @@ from optcoord.optimal.from_data.errors_in_variables import (
     corrected,
     jackknife,
     jackknife_spread,
+    lag_matrix,
     relative_error,
     reweighted,
     row_covariances,
@@ -42,7 +43,7 @@ from optcoord.optimal.from_data.errors_in_variables import (
 from optcoord.optimal.ocp import OptimalControlProblem
 from optcoord.optimal.quadrature import integrals_between
 
-__all__ = ["NoisePlan", "RecordRegression"]
+__all__ = ["NoisePlan", "RecordRegression", "diagnostics"]
 
 FloatArray = NDArray[np.float64]
 Policy = Callable[[FloatArray], FloatArray]
@@ -129,7 +130,8 @@ class RecordRegression:
         self.states = states
         self.phi = self.phi_at(states)
         self.features = self.psi_at(states)
-        self.last: dict[str, Any] = {}
+        self.last: dict[str, Any] = {}  # the last equations solved (for the error estimate)
+        self._phi_corrected: tuple[FloatArray, FloatArray] | None = None
 
     def phi_at(self, states: FloatArray) -> FloatArray:
         """``Phi_i`` at stacked states (T, S) -> (T, P)."""
@@ -145,11 +147,6 @@ class RecordRegression:
         """The improved policy ``mu_i = -1/2 R_i^{-1} W_ii psi_i`` as a function of X."""
         gain = -0.5 * np.linalg.solve(self.ocp.r[self.i], w_own)
         return lambda states: np.asarray(self.psi_at(states) @ gain.T, dtype=np.float64)
-
-    def improved(self, w_own: FloatArray) -> FloatArray:
-        """``mu_i = -1/2 R_i^{-1} W_ii psi_i`` at every sample, (T, m)."""
-        gain = -0.5 * np.linalg.solve(self.ocp.r[self.i], w_own)
-        return np.asarray(self.features @ gain.T, dtype=np.float64)
 
     def running_cost(self, u: FloatArray) -> FloatArray:
         """``r_i`` at every sample with the joint inputs ``u`` (T, N, m)."""
@@ -169,7 +166,7 @@ class RecordRegression:
             rows.append(-integrals_between(self.t, flat, start, end, self.rule))
         a = np.hstack(rows)
         b = -integrals_between(self.t, cost[:, None], start, end, self.rule)[:, 0]
-        diag = _diagnostics(self.i, a, s.rank_tolerance)
+        diag = diagnostics(self.i, a, s.rank_tolerance)
         if diag["rank"] < a.shape[1]:
             diag["residual"] = float("nan")
             return None, diag
@@ -185,9 +182,9 @@ class RecordRegression:
         """Solve agent i's equations on the smoothed noisy record, corrected for the noise of
         ``plan`` (module docstring)."""
         smoothed = plan.variance * plan.variance_factor
-        if "phi" not in self.last:
-            self.last["phi"] = corrected(self.phi_at, self.states, smoothed)
-        phi, phi_jac = self.last["phi"]
+        if self._phi_corrected is None:  # the basis does not depend on the policy
+            self._phi_corrected = corrected(self.phi_at, self.states, smoothed)
+        phi, phi_jac = self._phi_corrected
 
         def sample_terms(states: FloatArray) -> FloatArray:
             mu = [np.asarray(p(states), dtype=np.float64) for p in policies]
@@ -206,12 +203,13 @@ class RecordRegression:
             [phi[ends] - phi[starts], -np.einsum("m,kmp->kp", weights, terms[rows])]
         )
         a, b = augmented[:, :-1], augmented[:, -1]
-        diag = _diagnostics(self.i, a, s.rank_tolerance)
+        diag = diagnostics(self.i, a, s.rank_tolerance)
+        lags = lag_matrix(plan.autocorrelation, weights.size)  # once for all rows
         covariances = np.concatenate(
             [
                 row_covariances(
                     _sensitivity(part, rows, starts, ends, phi_jac, terms_jac, weights),
-                    plan.autocorrelation,
+                    lags,
                     plan.variance,
                 )
                 for part in np.array_split(np.arange(starts.size), max(1, starts.size // CHUNK))
@@ -261,7 +259,7 @@ def _jackknife_rows(a: FloatArray, b: FloatArray) -> FloatArray:
     return jackknife_spread(solved)
 
 
-def _diagnostics(i: int, a: FloatArray, rank_tolerance: float) -> dict[str, Any]:
+def diagnostics(i: int, a: FloatArray, rank_tolerance: float) -> dict[str, Any]:
     """Rank, unknowns, intervals, condition and informative share of a regression."""
     sv = np.linalg.svd(a, compute_uv=False)
     rank = int(np.sum(sv > rank_tolerance * sv[0])) if sv.size and sv[0] > 0 else 0
