@@ -162,3 +162,24 @@ def test_numpydoc_reads_every_public_docstring_without_taking_prose_for_a_parame
                         if " " in words and "," not in words and not words.startswith("*"):
                             problems.append(f"{name}: {section} entry {words[:60]!r}")
     assert not problems, problems
+
+
+def test_every_name_a_gallery_script_imports_exists():
+    # the build here does not run the gallery, so a name moved out of a module the gallery
+    # imports from would only fail in the full build; the import statements are checked here
+    import ast
+
+    missing = []
+    for script in sorted((ROOT / "docs" / "gallery").glob("plot_*.py")):
+        for node in ast.walk(ast.parse(script.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                module = importlib.import_module(node.module)
+                missing += [
+                    f"{script.name}: {node.module}.{alias.name}"
+                    for alias in node.names
+                    if not hasattr(module, alias.name)
+                ]
+            elif isinstance(node, ast.Import):
+                for alias in node.names:
+                    importlib.import_module(alias.name)
+    assert not missing, missing

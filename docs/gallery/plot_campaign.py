@@ -19,7 +19,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from dask.distributed import LocalCluster
 
-from optcoord.campaign.engine import read_results, run_campaign
+from optcoord.campaign.engine import run_campaign
+from optcoord.campaign.rows import read_results
 from optcoord.campaign.spec import campaign_from_dict
 from optcoord.campaign.summary import summarise
 
