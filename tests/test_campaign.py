@@ -18,7 +18,7 @@ import pytest
 from dask.distributed import Client, LocalCluster
 
 from optcoord.campaign.engine import run_campaign
-from optcoord.campaign.rows import read_results
+from optcoord.campaign.rows import COLUMNS, read_results, schema
 from optcoord.campaign.spec import MAX_LABEL, campaign_from_dict
 from optcoord.campaign.summary import wilson_interval
 from optcoord.campaign.tasks import run_task
@@ -425,7 +425,8 @@ def test_reproduce_commands_are_quoted_for_the_shell(tmp_path):
 
 @pytest.mark.parametrize("label", ["$x^$", "a $\\frac{ label", "x" * MAX_LABEL])
 def test_a_method_label_is_drawn_as_plain_short_text(tmp_path, label):
-    from optcoord.campaign.summary import _legend_label, write_summary
+    from optcoord.campaign.summary import write_summary
+    from optcoord.campaign.summary_page import _legend_label
 
     data = json.loads(json.dumps(SMALL))
     data["campaign"]["seeds"] = 1
@@ -459,3 +460,44 @@ def test_a_name_that_cannot_be_shown_is_refused_with_its_key(where, value):
         key = "campaign.name"
     with pytest.raises(SpecError, match=re.escape(key)):
         campaign_from_dict(data, source="names.toml")
+
+
+def test_the_summary_lists_the_worst_cases_of_every_kind_of_failure(tmp_path):
+    from optcoord.campaign.summary import write_summary
+
+    c = campaign_from_dict(
+        {**json.loads(json.dumps(SMALL)), "methods": [{"job": "synth_gains", "theorem": 1}]},
+        source=str(tmp_path / "camp" / "c.toml"),
+    )
+    base = {k: None for k in COLUMNS} | {
+        "method": c.methods[0].label, "job": "synth_gains", "status": "completed",
+        "trusted": True, "hypotheses": True, "reached": True, "proof_points": True,
+        "proof_genuine_failure": False, "margin": 0.1, "spread_half": 1e-2, "dwell_max": 1.0,
+        "delay": 0.0, "seconds": 0.2, "message": "", "verdicts": "{}", "t_converged": 1.0,
+    }  # fmt: skip
+    rows = [
+        base | {"seed": 0, "spread_final": 0.0, "holds": True},
+        base | {"seed": 1, "spread_final": 5e-3, "reached": False, "holds": False},  # contracting
+        base | {"seed": 2, "spread_final": 1e-2, "reached": False, "holds": False},  # stalled
+        base | {"seed": 3, "spread_final": 0.0, "hypotheses": False, "margin": -0.2,
+                "holds": False},
+        base | {"seed": 4, "spread_final": 0.3, "trusted": False, "holds": False},
+    ]  # fmt: skip
+    rows = [r | {"key": f"k{r['seed']}"} for r in rows]
+    table = pa.Table.from_pylist(rows, schema=schema())
+    (tmp_path / "out").mkdir()
+    data = write_summary(c, table, tmp_path / "out")
+    classes = data["methods"][0]["worst_by_class"]
+    assert {k: [w["seed"] for w in v] for k, v in classes.items()} == {
+        "untrusted": [4],
+        "hypotheses_violated": [3],
+        "not_reached_still_contracting": [1],
+        "not_reached_stalled": [2],
+    }
+    page = (tmp_path / "out" / "summary.html").read_text()
+    # the campaign file relative to the page, in the text and in the reproduce commands
+    assert str(tmp_path) not in page and "../camp/c.toml --seed 2" in page
+    assert "2 of 4 trusted runs did not reach consensus by the horizon: 1 still" in page
+    for heading in ("not trusted", "gain conditions violated", "still contracting", "stalled"):
+        assert heading in page, heading
+    assert "failure rate" in page and "Wilson" in page  # the terms are defined

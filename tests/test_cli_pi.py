@@ -142,8 +142,10 @@ def test_optimality_report_on_the_converse_problem(tmp_path, capsys):
     assert abs(final["gap"]) < 1e-5 and final["status"] == "Solve_Succeeded"
     assert data["nash_gap"]["holds"] and data["converged"]["holds"]
     page = (out / "report.html").read_text()
-    assert page.count("data:image/png;base64,") == 4 and f"{final['gap']:.6g}" in page
-    assert (out / "report.md").read_text().count("Solve_Succeeded") == len(data["iterations"])
+    assert page.count("data:image/png;base64,") == 4 and f"{final['gap']:.3g}" in page
+    # every number rounded: the claimed value to 6 digits, as its column says
+    assert f"{final['claimed']:.6g}" in page and repr(final["claimed"]) not in page
+    assert (out / "report.md").read_text().count("| Solve_Succeeded |") == len(data["iterations"])
 
 
 def test_optimality_needs_initial_states(tmp_path, capsys):

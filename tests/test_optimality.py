@@ -320,3 +320,40 @@ def test_an_lq_problem_without_a_nash_reference_says_why(
     assert report["notes"] == [NO_NASH]
     assert all(r["nash_value"] is None for it in report["iterations"] for r in it["agents"])
     assert NO_NASH in (tmp_path / "none" / "report.md").read_text()
+
+
+def _rising(rise: float, residual: float):
+    """Two iterates of the pinned integrator whose claimed value rises by ``rise`` * 0.64,
+    with the evaluation's relative residual ``residual`` recorded at the second."""
+    from optcoord.optimal.model_based.policy_iteration import IterationRecord, PIResult
+    from optcoord.optimal.oracles.references import basis_data, problem_data
+    from verify.optimality import compare_iterates as check
+
+    basis = [make_basis("quadratic", 0, [], 1, pinned=1.0)]
+    data, bases = problem_data(_pinned_integrator()), basis_data(basis)
+    ref = {"best_response": 0.64, "status": "Solve_Succeeded", "best_response_tail": 0.0}
+    thetas = [[[1.0]], [[1.0 + rise]]]
+    comparison = check(data, bases, thetas, [[0.8]], [ref] * 2, horizon=30)
+    records = tuple(
+        IterationRecord((np.array(t[0]),), (1,), (1.0,), (0.0,), (), 0.0, (r,))
+        for t, r in zip(thetas, (0.0, residual), strict=True)
+    )
+    result = PIResult("converged", True, "", (np.array(thetas[-1][0]),), 2, records, tuple(basis))
+    return comparison, result
+
+
+def test_the_theorem_3_sentence_tells_a_rise_within_the_evaluation_error_from_a_real_one():
+    from optcoord.io.optimality_report import theorem3_note
+
+    comparison, result = _rising(3e-8, 1e-6)
+    assert not comparison.monotone.holds  # the checker's own tolerance is 1e-12 (1 + |V|)
+    within = theorem3_note(comparison, result, game=False)
+    # the rise 3e-8 * 0.64 = 1.9e-8 of the value 0.64: relative 3e-8, below the residual 1e-6
+    assert "rose by 1.9e-08 (relative 3e-08)" in within and "within the evaluation" in within
+    comparison, result = _rising(3e-8, 1e-9)
+    beyond = theorem3_note(comparison, result, game=False)
+    assert "exceeds the evaluation's relative residual at that iterate (1e-09)" in beyond
+    assert "does not apply" in theorem3_note(comparison, result, game=True)
+    comparison, result = _rising(-1e-3, 0.0)
+    assert comparison.monotone.holds
+    assert "does not apply" not in theorem3_note(comparison, result, game=True)

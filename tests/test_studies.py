@@ -96,11 +96,17 @@ def test_mpi_linear_reports(quick_demo):
     full = summary["cases"]["quadratic_full_information"]
     assert max(abs(g) for g in full["final_gaps"]) < 1e-6  # full information: Nash, no gap
     assert all(g is not None and g > -1e-9 for g in summary["cases"]["report"]["final_gaps"])
+    shown = set()
     for name in summary["cases"]:
         data = json.loads((folder / name / "report.json").read_text())
         page = (folder / name / "report.html").read_text()
         for row in data["iterations"][-1]["agents"]:  # the HTML shows the JSON's numbers
-            assert f"{row['gap']:.6g}" in page and f"{row['claimed']:.6g}" in page
+            assert f"{row['gap']:.3g}" in page and f"{row['claimed']:.6g}" in page
+            for reference in ("riccati_best_response", "nash_value", "actual"):
+                if row.get(reference) is not None:
+                    assert f"{row[reference]:.6g}" in page, (name, reference)
+                    shown.add(reference)
+    assert shown == {"riccati_best_response", "nash_value", "actual"}  # linear agents
     assert (folder / "summary.json").exists()
 
 

@@ -11,7 +11,6 @@ whole or not at all (to a hidden temporary, then renamed).
 
 from __future__ import annotations
 
-import html
 import itertools
 import json
 import math
@@ -20,10 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from optcoord.campaign.spec import Campaign, Method
-from optcoord.io.figures import figure_png, png_data_uri
 from optcoord.io.staged_output import write_files
 from verify.verdict import to_jsonable
 
@@ -129,23 +126,59 @@ def summarise(campaign: Campaign, table: Any) -> dict[str, Any]:
             entry["margin"] = _quantiles(get["margin"].astype(float))
         entry["failure_by_dwell"] = _binned(get["dwell_max"].astype(float), holds)
         entry["failure_by_delay"] = _binned(get["delay"].astype(float), holds)
-        spread = get["spread_final"].astype(float)
-        order = np.argsort(-np.nan_to_num(spread, nan=-np.inf), kind="stable")
-        worst = [k for k in order if not holds[k]][:WORST]
-        entry["worst"] = [
-            {
-                "seed": int(get["seed"][k]),
-                "status": str(status[k]),
-                "spread_final": to_jsonable(float(spread[k]), null_non_finite=True),
-                "spread_half": to_jsonable(float(get["spread_half"][k]), null_non_finite=True),
-                "margin": to_jsonable(float(get["margin"][k]), null_non_finite=True),
-                "message": str(get["message"][k]),
-                "commands": _commands(campaign, method, int(get["seed"][k])),
-            }
-            for k in worst
-        ]
+        entry["worst"] = _worst(campaign, method, get, ~holds)
+        entry["worst_by_class"] = {
+            name: _worst(campaign, method, get, mask)
+            for name, mask in _failure_classes(method.job, get, status).items()
+            if mask.any()
+        }
         out["methods"].append(entry)
     return out
+
+
+def _worst(
+    campaign: Campaign, method: Method, get: dict[str, np.ndarray], mask: np.ndarray
+) -> list[dict[str, Any]]:
+    """The ``WORST`` tasks of ``mask`` with the largest final spread (then in table order),
+    each with the commands that reproduce it alone."""
+    spread = get["spread_final"].astype(float)
+    order = np.argsort(-np.nan_to_num(spread, nan=-np.inf), kind="stable")
+    return [
+        {
+            "seed": int(get["seed"][k]),
+            "status": str(get["status"][k]),
+            "spread_final": to_jsonable(float(spread[k]), null_non_finite=True),
+            "spread_half": to_jsonable(float(get["spread_half"][k]), null_non_finite=True),
+            "margin": to_jsonable(float(get["margin"][k]), null_non_finite=True),
+            "message": str(get["message"][k]),
+            "commands": _commands(campaign, method, int(get["seed"][k])),
+        }
+        for k in order
+        if mask[k]
+    ][:WORST]
+
+
+def _failure_classes(
+    job: str, get: dict[str, np.ndarray], status: np.ndarray
+) -> dict[str, np.ndarray]:
+    """Each kind of failure of a method's tasks as a mask: errors, and either (sign consensus)
+    the answers of :func:`_answers` that are failures, or (other jobs) a verdict failed."""
+    ran = status != "error"
+    if job != "synth_gains":
+        return {"errors": ~ran, "verdict_failed": ran & ~get["holds"].astype(bool)}
+    trusted = ran & get["trusted"].astype(bool)
+    missed = trusted & ~get["reached"].astype(bool)
+    contracting = missed & (
+        get["spread_final"].astype(float) <= STILL_CONTRACTING * get["spread_half"].astype(float)
+    )
+    return {
+        "errors": ~ran,
+        "untrusted": ran & ~trusted,
+        "hypotheses_violated": trusted & ~get["hypotheses"].astype(bool),
+        "not_reached_still_contracting": contracting,
+        "not_reached_stalled": missed & ~contracting,
+        "proof_points_failed": trusted & ~get["proof_points"].astype(bool),
+    }
 
 
 STILL_CONTRACTING = 0.9
@@ -160,163 +193,36 @@ def _answers(get: dict[str, np.ndarray], status: np.ndarray) -> dict[str, Any]:
     conclusion not reached by the horizon, split into runs still contracting at the end (the
     spread at the horizon below that at half the horizon) and runs that stalled; and the proof
     points (monotone extremes, contraction) failing on the simulated run."""
-    ran = status != "error"
-    trusted = ran & get["trusted"].astype(bool)
-    reached = get["reached"].astype(bool)
-    final = get["spread_final"].astype(float)
-    half = get["spread_half"].astype(float)
-    missed = trusted & ~reached
-    contracting = missed & (final <= STILL_CONTRACTING * half)
+    m = _failure_classes("synth_gains", get, status)
+    trusted = ~m["errors"] & ~m["untrusted"]
+    count = {k: int(np.sum(v)) for k, v in m.items()}
     return {
-        "errors": int(np.sum(~ran)),
-        "untrusted": int(np.sum(ran & ~trusted)),
+        "errors": count["errors"],
+        "untrusted": count["untrusted"],
         "trusted": int(np.sum(trusted)),
-        "hypotheses_violated": int(np.sum(trusted & ~get["hypotheses"].astype(bool))),
-        "not_reached": int(np.sum(missed)),
-        "not_reached_still_contracting": int(np.sum(contracting)),
-        "not_reached_stalled": int(np.sum(missed & ~contracting)),
-        "proof_points_failed": int(np.sum(trusted & ~get["proof_points"].astype(bool))),
+        "hypotheses_violated": count["hypotheses_violated"],
+        "not_reached": count["not_reached_still_contracting"] + count["not_reached_stalled"],
+        "not_reached_still_contracting": count["not_reached_still_contracting"],
+        "not_reached_stalled": count["not_reached_stalled"],
+        "proof_points_failed": count["proof_points_failed"],
         "proof_step_fails_for_a_genuine_solution": int(
             np.sum(trusted & get["proof_genuine_failure"].astype(bool))
         ),
     }
 
 
-ANSWER_TEXT = {
-    "errors": "errors (the task raised; the message says why)",
-    "untrusted": "runs not trusted: the simulation is not a solution of its closed loop, so they "
-    "say nothing about the theorem and are counted nowhere below",
-    "trusted": "runs trusted (a solution of the closed loop, checked independently)",
-    "hypotheses_violated": "hypotheses: the gain conditions fail at some instant",
-    "not_reached": "conclusion: consensus not reached by the horizon",
-    "not_reached_still_contracting": "... of which still contracting at the horizon (spread at "
-    "the end at most 0.9 of the spread at half the horizon: a longer horizon may reach it)",
-    "not_reached_stalled": "... of which stalled (the spread shrank by less than 10% over the "
-    "second half of the horizon)",
-    "proof_points_failed": "proof points (a) monotone extremes or (b) contraction (18)-(19) fail "
-    "on the simulated run (the conclusion is counted apart)",
-    "proof_step_fails_for_a_genuine_solution": "... of which genuine Filippov solutions through "
-    "a tied extreme break point (a) or step (21): the report's proof step fails, not only the "
-    "simulated solution's choice (verify.filippov)",
-}
-"""The summary's line for each count of :func:`_answers`."""
-
-
-def _figure(campaign: Campaign, table: Any, column: str, title: str) -> bytes | None:
-    cols = table.to_pydict()
-    fig = Figure(figsize=(6.0, 3.2))
-    ax = fig.subplots()
-    drawn = False
-    for method in campaign.methods:
-        v = np.array(
-            [x for m, x in zip(cols["method"], cols[column], strict=True) if m == method.label],
-            dtype=float,
-        )
-        v = v[np.isfinite(v)]
-        if v.size:
-            ax.hist(v, alpha=0.6, label=_legend_label(method.label), **_bins(v))
-            drawn = True
-    if not drawn:
-        return None
-    ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    return figure_png(fig)
-
-
-def _legend_label(text: str, width: int = 60) -> str:
-    """A method's label as a legend shows it: literal text (``$`` escaped, so that matplotlib
-    never parses it as mathtext) and at most ``width`` characters (a label of a million
-    characters is not laid out)."""
-    short = text if len(text) <= width else text[: width - 1] + "\u2026"
-    return short.replace("$", r"\$")
-
-
-def _bins(v: np.ndarray) -> dict[str, Any]:
-    """Twenty bins over the values' range; one bin of width ``max(1e-3 |v|, 1e-12)`` around
-    them when their range is too small for twenty distinct edges (equal margins)."""
-    low, high = float(v.min()), float(v.max())
-    width = max(1e-3 * max(abs(low), abs(high)), 1e-12)
-    if high - low > 1e-9 * width * 20:
-        edges = np.linspace(low, high, 21)
-        if np.unique(edges).size == 21:
-            return {"bins": edges}
-    return {"bins": 1, "range": (low - width, high + width)}
-
-
 def write_summary(campaign: Campaign, table: Any, out_dir: str | Path) -> dict[str, Any]:
-    """Write summary.json and summary.html into ``out_dir``; returns the JSON data."""
+    """Write summary.json and summary.html
+    (:func:`~optcoord.campaign.summary_page.summary_page`) into ``out_dir``; returns the JSON
+    data."""
+    from optcoord.campaign.summary_page import summary_page
+
     data = summarise(campaign, table)
     out = Path(out_dir)
-    parts = [
-        f"<h1>Campaign {html.escape(campaign.name)}</h1>",
-        f"<p>{html.escape(campaign.source)}: {data['rows']} rows</p>",
-    ]
-    for m in data["methods"]:
-        parts.extend(_method_html(m))
-    for column, title in (("t_converged", "convergence time (s)"), ("margin", "margin")):
-        png = _figure(campaign, table, column, title)
-        if png is not None:
-            parts.append(f'<img alt="{title}" src="{png_data_uri(png)}">')
-    page = "<!doctype html><meta charset=utf-8><title>campaign</title>" + "".join(parts)
     write_files(
         {
             out / "summary.json": json.dumps(data, indent=2, allow_nan=False).encode(),
-            out / "summary.html": page.encode(),
+            out / "summary.html": summary_page(campaign, table, data, out).encode(),
         }
     )
     return data
-
-
-def _method_html(m: dict[str, Any]) -> list[str]:
-    """One method's part of summary.html, from its summary.json entry."""
-    f = m["failure"]
-    rate = "n/a (no rows)"
-    if f["rate"] is not None:
-        lo, hi = f["ci95"]
-        rate = f"{f['rate']:.3f} (95% CI {lo:.3f}-{hi:.3f})"
-    which = (
-        ": which verdict, and whether it says anything about the theorem, is in the table of "
-        "answers below"
-        if "answers" in m
-        else ""
-    )
-    parts = [
-        f"<h2>{html.escape(m['method'])}</h2><p>{m['tasks']} tasks, {m['errors']} errors; some "
-        f"verdict fails (failure rate) in {rate}{which}</p>"
-    ]
-    if "no_consensus" in m and m["no_consensus"]["of"]:
-        c = m["no_consensus"]
-        parts.append(
-            f"<p>no consensus: {c['count']} of {c['of']} "
-            f"(95% CI {c['ci95'][0]:.3f}-{c['ci95'][1]:.3f})</p>"
-        )
-    if "answers" in m:
-        lines = "".join(
-            f"<tr><td>{html.escape(ANSWER_TEXT[k])}</td><td>{v}</td></tr>"
-            for k, v in m["answers"].items()
-        )
-        parts.append(f"<table><tr><th>answer</th><th>runs</th></tr>{lines}</table>")
-    for column in ("failure_by_dwell", "failure_by_delay"):
-        bins = "".join(
-            f"<tr><td>{b['low']:.3g}-{b['high']:.3g}</td><td>{b['count']} of {b['of']}</td>"
-            f"<td>{b['ci95'][0]:.3f}-{b['ci95'][1]:.3f}</td></tr>"
-            for b in m[column]
-        )
-        if bins:
-            what = column.removeprefix("failure_by_")
-            parts.append(
-                f"<table><tr><th>{what} (s)</th><th>failures</th><th>95% CI</th></tr>{bins}</table>"
-            )
-    rows = "".join(
-        f"<tr><td>{w['seed']}</td><td>{html.escape(w['status'])}</td>"
-        f"<td>{w['spread_final']}</td><td>{w['margin']}</td>"
-        f"<td><code>{html.escape(' && '.join(w['commands']))}</code></td></tr>"
-        for w in m["worst"]
-    )
-    if rows:
-        parts.append(
-            "<table><tr><th>seed</th><th>status</th><th>final spread</th>"
-            f"<th>margin</th><th>reproduce</th></tr>{rows}</table>"
-        )
-    return parts

@@ -13,6 +13,7 @@ its IPOPT status, never a value.
 from __future__ import annotations
 
 import html
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -23,12 +24,13 @@ from matplotlib.figure import Figure
 from optcoord.errors import SpecError
 from optcoord.io.documents import read_json
 from optcoord.io.figures import figure_png, png_data_uri
+from optcoord.io.html_page import Markup, figure, note, number, page, table
 from optcoord.io.staged_output import staged_directory, write_json
 from optcoord.optimal.model_based.policy_iteration import PIResult
 from verify.optimality import OptimalityComparison
 from verify.verdict import to_jsonable
 
-__all__ = ["KEYS", "read_report", "report_data", "write_report"]
+__all__ = ["KEYS", "TERMS", "read_report", "report_data", "theorem3_note", "write_report"]
 
 KEYS = (
     "problem",
@@ -41,8 +43,6 @@ KEYS = (
     "nash_gap",
 )
 """The keys of ``report.json``."""
-
-_COLUMNS = ("claimed", "actual", "best_response", "gap", "hjb_max", "status")
 
 
 def report_data(
@@ -115,40 +115,210 @@ def _figures(result: PIResult, loop: dict[str, np.ndarray]) -> dict[str, bytes]:
     return {k: figure_png(f) for k, f in figs.items()}
 
 
-def _fmt(value: Any) -> str:
-    if value is None:
-        return "failed"
-    if isinstance(value, float):
-        return f"{value:.6g}"
-    return str(value)
+_COLUMNS = (
+    ("claimed", "claimed V", 6),
+    ("actual", "actual J", 6),
+    ("best_response", "best response (collocation)", 6),
+    ("riccati_best_response", "best response (Riccati)", 6),
+    ("nash_value", "Nash value", 6),
+    ("gap", "gap", 3),
+    ("hjb_max", "HJB residual (max)", 3),
+    ("status", "IPOPT status", 0),
+)
+"""The report's numeric columns: report.json key, title, significant digits; a reference
+column no row has (Riccati and Nash values exist for linear-quadratic problems only) is left
+out."""
+
+TERMS = (
+    ("claimed V", "the learner's value V_i,l(x0) = Phi_i(x0)^T theta_i,l."),
+    (
+        "actual J",
+        "the cost J_i of the joint policy from x0, integrated by the checker "
+        "(scipy DOP853) from the problem's own expressions.",
+    ),
+    (
+        "best response (collocation)",
+        "agent i's optimal cost with the others held at their "
+        "policies: direct collocation solved by IPOPT (counted only on Solve_Succeeded).",
+    ),
+    (
+        "best response (Riccati)",
+        "the same best response from the algebraic Riccati equation "
+        "(python-control's care), for linear-quadratic problems.",
+    ),
+    (
+        "Nash value",
+        "agent i's value at the Nash equilibrium of the coupled Riccati equations, "
+        "for linear-quadratic problems.",
+    ),
+    ("gap", "actual J - best response (collocation): agent i's epsilon-Nash gap."),
+    ("HJB residual (max)", "the largest residual of agent i's HJB equation on sample states."),
+)
+"""The definition of every column, shown under the table."""
 
 
-def _table_rows(data: dict[str, Any]) -> list[list[str]]:
-    rows = []
-    for it in data["iterations"]:
-        for a in it["agents"]:
-            rows.append(
-                [
-                    str(it["iteration"]),
-                    str(a["agent"]),
-                    str(a["state"]),
-                    *[_fmt(a[c]) for c in _COLUMNS],
-                ]
-            )
-    return rows
+def _cell(value: Any) -> Any:
+    return "failed" if value is None else value
 
 
-_HEADER = [
-    "iterate",
-    "agent",
-    "x0",
-    "claimed V",
-    "actual J",
-    "best response",
-    "gap",
-    "HJB residual (max)",
-    "IPOPT status",
-]
+def _columns(data: dict[str, Any]) -> list[tuple[str, str, int]]:
+    """The columns some row has a value in (the collocation columns always)."""
+    rows = [a for it in data["iterations"] for a in it["agents"]]
+    optional = ("riccati_best_response", "nash_value")
+    return [
+        c for c in _COLUMNS if c[0] not in optional or any(r.get(c[0]) is not None for r in rows)
+    ]
+
+
+def _table(data: dict[str, Any]) -> tuple[list[str], list[list[Any]], list[int]]:
+    """The per-iterate table: header, rows (numbers unrounded) and digits per column."""
+    columns = _columns(data)
+    header = ["iterate", "agent", "start", *[title for _, title, _ in columns]]
+    rows = [
+        [it["iteration"], a["agent"], a["state"], *[_cell(a.get(k)) for k, _, _ in columns]]
+        for it in data["iterations"]
+        for a in it["agents"]
+    ]
+    return header, rows, [0, 0, 0, *[d for _, _, d in columns]]
+
+
+def theorem3_note(comparison: OptimalityComparison, result: PIResult, game: bool) -> str:
+    """What the ``monotone (Theorem 3)`` verdict means for this run: what it checks and its
+    tolerance, and - when it fails - whether the theorem applies (it is stated for exact
+    policy evaluation on the network problem (22), not for a game's players) and whether the
+    rise is within the evaluation's own error."""
+    what = (
+        "Theorem 3 (31): each agent's claimed value V_i,l(x0) does not rise from one iterate to "
+        "the next; checked to 1e-12 (1 + |V|), the rounding of the evaluation only."
+    )
+    v = comparison.monotone
+    if v.holds:
+        return what
+    if game:
+        return (
+            f"{what} It does not apply here: Theorem 3 is stated for the network problem (22); "
+            "a nonzero-sum game's players change each other's costs as they update, so their "
+            "values need not fall. The verdict is shown for information and does not count in "
+            "the run's verdict."
+        )
+    w = v.counterexample or {}
+    rise, l = float(w.get("rise", 0.0)), int(w.get("first_iteration", 0))
+    claimed = next(
+        (
+            r.claimed
+            for r in comparison.rows
+            if (r.iteration, r.agent, r.state) == (l, w.get("first_agent"), w.get("state"))
+        ),
+        math.nan,
+    )
+    relative = rise / max(abs(claimed), 1e-300)
+    error = _evaluation_error(result, l, int(w.get("first_agent", 0)))
+    within = (
+        f"; it is within the evaluation's own error at that iterate (relative residual "
+        f"{error:.2g}): Theorem 3 holds for exact evaluation, and a basis's claimed values "
+        "carry the evaluation's error"
+        if math.isfinite(error) and relative <= error
+        else "; it exceeds the evaluation's relative residual at that iterate"
+        + (f" ({error:.2g})" if math.isfinite(error) else "")
+        + ": the basis may not hold the values (try a richer --basis)"
+    )
+    return f"{what} The claimed value rose by {rise:.2g} (relative {relative:.2g}){within}."
+
+
+def _evaluation_error(result: PIResult, iteration: int, agent: int) -> float:
+    """The relative residual of agent ``agent``'s evaluation at iteration ``iteration``
+    (numbered from 1), nan when not recorded."""
+    if not 1 <= iteration <= len(result.history):
+        return math.nan
+    residuals = result.history[iteration - 1].relative_residual
+    return float(residuals[agent]) if agent < len(residuals) else math.nan
+
+
+def _markdown(
+    data: dict[str, Any], result: PIResult, verdicts: list[Any], explained: str
+) -> list[str]:
+    header, rows, digits = _table(data)
+    md = [
+        f"# Optimality report: {data['problem']}",
+        "",
+        f"Policy iteration: **{result.status}** - {result.message}",
+        "",
+        "| verdict | holds | message |",
+        "|---|---|---|",
+    ]
+    md += [f"| {v.condition} | {v.holds} | {v.message} |" for v in verdicts]
+    md += ["", explained]
+    md += [f"\nNote: {n}" for n in data["notes"]]
+    md += ["", "Initial states (start):", ""]
+    md += [f"- {k}: {_vector(x)}" for k, x in enumerate(data["initial_states"])]
+    md += ["", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    md += [
+        "| "
+        + " | ".join(number(c, d) if d else str(c) for c, d in zip(r, digits, strict=True))
+        + " |"
+        for r in rows
+    ]
+    md += ["", *[f"- **{t}**: {d}" for t, d in TERMS if t in header]]
+    md += ["", "Figures: report.html (states, controls, instantaneous cost, weights)."]
+    return md
+
+
+def _vector(x: Any) -> str:
+    return "[" + ", ".join(number(float(v)) for v in np.ravel(x)) + "]"
+
+
+CAPTIONS = {
+    "x": "states x_i(t) (as the report's Figures 6, 10)",
+    "u": "controls u_i(t) (Figures 8, 11)",
+    "cost": "instantaneous costs r_i(t) (Figures 7, 12)",
+    "theta": "weights over the iterations (Figures 9, 13)",
+}
+
+
+def _html(
+    data: dict[str, Any],
+    result: PIResult,
+    verdicts: list[Any],
+    explained: str,
+    pngs: dict[str, bytes],
+) -> str:
+    header, rows, digits = _table(data)
+    verdict_rows = [
+        [
+            Markup(html.escape(v.condition)),
+            Markup(
+                f'<span class="{"holds" if v.holds else "broken"}">'
+                f"{'holds' if v.holds else 'does not hold'}</span>"
+            ),
+            v.message,
+        ]
+        for v in verdicts
+    ]
+    starts = [[k, _vector(x)] for k, x in enumerate(data["initial_states"])]
+    terms = "".join(
+        f"<dt>{html.escape(t)}</dt><dd>{html.escape(d)}</dd>" for t, d in TERMS if t in header
+    )
+    body = [
+        f"<p>Problem: <code>{html.escape(data['problem'])}</code>. Policy iteration: "
+        f"<b>{html.escape(result.status)}</b> &mdash; {html.escape(result.message)}</p>",
+        '<h2 id="verdicts">Verdicts</h2>',
+        table(["verdict", "holds", "message"], verdict_rows),
+        note(explained, "note" if verdicts[1].holds else "why"),
+        *[note(n) for n in data["notes"]],
+        '<h2 id="iterates">Per iterate and agent</h2>',
+        "<p>Initial states (the column <i>start</i>):</p>",
+        table(["start", "x0"], starts),
+        table(header, rows, digits=[max(d, 1) for d in digits]),
+        f'<dl class="terms">{terms}</dl>',
+        '<h2 id="figures">Final policy from the first initial state</h2>',
+        *[figure(png_data_uri(p), CAPTIONS[k]) for k, p in pngs.items()],
+    ]
+    contents = [
+        ("verdicts", "Verdicts"),
+        ("iterates", "Per iterate and agent"),
+        ("figures", "Figures"),
+    ]
+    return page("Optimality report", "\n".join(body), contents=contents)
 
 
 def write_report(
@@ -158,67 +328,21 @@ def write_report(
     comparison: OptimalityComparison,
     loop: dict[str, np.ndarray],
     notes: Sequence[str] = (),
+    *,
+    game: bool = False,
 ) -> dict[str, Any]:
     """Write report.html, report.md and report.json (with ``notes``, see :func:`report_data`);
-    returns the JSON data."""
+    returns the JSON data.  ``game``: the problem is a game (the Theorem 3 sentence says the
+    theorem does not apply to it)."""
     data = report_data(source, result, comparison, notes)
-    pngs = _figures(result, loop)
     verdicts = [comparison.converged, comparison.monotone, comparison.nash_gap]
-    md = [
-        f"# Optimality report: {source}",
-        "",
-        f"Policy iteration: **{result.status}** - {result.message}",
-        "",
-        "| verdict | holds | message |",
-        "|---|---|---|",
-    ]
-    md += [f"| {v.condition} | {v.holds} | {v.message} |" for v in verdicts]
-    md += [f"\nNote: {n}" for n in notes]
-    md += ["", "| " + " | ".join(_HEADER) + " |", "|" + "---|" * len(_HEADER)]
-    md += ["| " + " | ".join(r) + " |" for r in _table_rows(data)]
-    md += ["", "Figures: report.html (states, controls, instantaneous cost, weights)."]
-    table = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
-        for r in _table_rows(data)
-    )
-    verdict_rows = "".join(
-        f"<tr><td>{html.escape(v.condition)}</td><td>{v.holds}</td>"
-        f"<td>{html.escape(v.message)}</td></tr>"
-        for v in verdicts
-    )
-    captions = {
-        "x": "states x_i(t) (as the report's Figures 6, 10)",
-        "u": "controls u_i(t) (Figures 8, 11)",
-        "cost": "instantaneous costs r_i(t) (Figures 7, 12)",
-        "theta": "weights over the iterations (Figures 9, 13)",
-    }
-    images = "".join(
-        f'<figure><img alt="{captions[k]}" src="{png_data_uri(p)}">'
-        f"<figcaption>{captions[k]}</figcaption></figure>"
-        for k, p in pngs.items()
-    )
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>optimality report</title>
-<style>body {{ font-family: sans-serif; max-width: 64em; margin: 2em auto; }}
-table {{ border-collapse: collapse; }} td, th {{ border: 1px solid #ccc; padding: 2px 6px; }}
-</style></head><body>
-<h1>Optimality report</h1>
-<p>Problem: <code>{html.escape(source)}</code>.
- Policy iteration: <b>{html.escape(result.status)}</b> &mdash; {html.escape(result.message)}</p>
-{"".join(f"<p>Note: {html.escape(n)}</p>" for n in notes)}
-<h2>Verdicts</h2><table><tr><th>verdict</th><th>holds</th><th>message</th></tr>{verdict_rows}</table>
-<h2>Per iterate and agent</h2>
-<p>claimed: the learner's V_i,l(x0); actual: the cost J_i of the joint policy (CVODES);
-best response: agent i's optimum with the others at their policies (direct collocation, IPOPT);
-gap = actual &minus; best response.</p>
-<table><tr>{"".join(f"<th>{h}</th>" for h in _HEADER)}</tr>{table}</table>
-<h2>Final policy from the first initial state</h2>{images}
-</body></html>
-"""
+    explained = theorem3_note(comparison, result, game)
+    md = _markdown(data, result, verdicts, explained)
+    page_html = _html(data, result, verdicts, explained, _figures(result, loop))
     with staged_directory(out_dir) as stage:
         write_json(stage / "report.json", data)
         (stage / "report.md").write_text("\n".join(md) + "\n")
-        (stage / "report.html").write_text(page)
+        (stage / "report.html").write_text(page_html)
     return data
 
 

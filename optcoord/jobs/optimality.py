@@ -312,9 +312,9 @@ class OptimalityJob:
             write_pi(directory, outcome.result, method=f["method"], origin="", players=players)
             return f"no iterates to compare; wrote {directory}/pi.json"
         notes = f.get("notes", ())
-        write_report(
-            directory, f["problem"].source, outcome.result, f["comparison"], f["loop"], notes
-        )
+        game = family(f["problem"]).players
+        report = (f["problem"].source, outcome.result, f["comparison"], f["loop"], notes)
+        write_report(directory, *report, game=game)
         return f"wrote {directory}/report.html, report.md, report.json"
 
     def summary(self, outcome: Outcome) -> dict[str, Any]:
@@ -341,4 +341,9 @@ class OptimalityJob:
             out.append(
                 ("HOLDS: " if v.holds else "DOES NOT HOLD: ") + f"{v.condition}: {v.message}"
             )
+        if "comparison" in f and not f["comparison"].monotone.holds:
+            from optcoord.io.optimality_report import theorem3_note
+
+            game = family(f["problem"]).players
+            out.append("  " + theorem3_note(f["comparison"], outcome.result, game))
         return out
