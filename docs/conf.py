@@ -33,6 +33,7 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.intersphinx",
     "sphinx.ext.mathjax",
+    "offline_mathjax",  # MathJax from the installed package: the site works offline
     "sphinx.ext.viewcode",
     "numpydoc",
     "myst_parser",
@@ -98,11 +99,14 @@ sphinx_gallery_conf = {
     "reset_modules": ("matplotlib",),
 }
 
-html_theme = "alabaster"
+html_theme = "pydata_sphinx_theme"
 html_title = f"optcoord {release}"
-html_static_path: list[str] = []
+html_static_path = ["_static"]
+html_css_files = ["optcoord.css"]
 html_theme_options = {
-    "description": "Design and verification of multiagent coordination controllers",
-    "page_width": "1100px",
-    "sidebar_width": "230px",
+    "navigation_with_keys": False,
+    "show_toc_level": 2,
+    "header_links_before_dropdown": 6,
+    "footer_start": ["copyright"],
+    "footer_end": ["sphinx-version"],
 }

@@ -13,6 +13,7 @@ import json
 import os
 import signal
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -258,10 +259,13 @@ def _study(args: argparse.Namespace) -> int:
         progress.bar(len(STUDIES), "studies", unit="study") as bar,
     ):
         summaries = {}
-        for name in STUDIES:
+        for k, name in enumerate(STUDIES, 1):
             bar.set_postfix_str(name)
+            started = time.perf_counter()
             summaries[name] = run_study(name, stage / name, quick=args.quick)
             bar.update(1)
+            seconds = time.perf_counter() - started
+            progress.line(f"study {name}: done in {seconds:.1f} s ({k} of {len(STUDIES)})")
     for name, summary in summaries.items():
         print(f"study {name}:")
         for line in claim_lines(summary):

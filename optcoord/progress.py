@@ -3,7 +3,9 @@
 Long commands - ``demo``, ``study``, ``pi``, ``optimality``, ``campaign``, ``synth gains`` -
 show a bar while they work: what is being done, how far, the rate and the time left.  Bars are
 drawn only when standard error is a terminal and ``--quiet`` was not given (:func:`set_quiet`),
-so logs, pipes and CI see none of them; results always go to standard output.
+so logs, pipes and CI see none of them; results always go to standard output.  Where a bar
+would be missing for minutes (the demo, every study), :func:`line` prints one plain line per
+finished part instead when standard error is not a terminal.
 
 Library code asks :func:`bar` for a bar and updates it; when bars are off it gets a silent one,
 so callers never test whether to report.
@@ -14,7 +16,7 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-__all__ = ["bar", "enabled", "set_quiet"]
+__all__ = ["bar", "enabled", "line", "set_quiet"]
 
 _QUIET = [False]
 
@@ -52,3 +54,10 @@ def bar(total: float | None, description: str, *, unit: str = "it", **options: A
         leave=False,
         **options,
     )
+
+
+def line(text: str) -> None:
+    """One plain progress line on standard error when bars are not drawn (not a terminal) and
+    ``--quiet`` was not given; nothing on a terminal, where the bar says it."""
+    if not _QUIET[0] and not _on_terminal():
+        print(text, file=sys.stderr, flush=True)

@@ -27,13 +27,13 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from matplotlib.figure import Figure
 
 from optcoord.campaign.engine import run_campaign
 from optcoord.campaign.rows import read_results
 from optcoord.campaign.spec import campaign_from_dict
 from optcoord.campaign.summary import summarise
+from optcoord.campaign.summary_page import rates_figure
 from studies._common import Claim, save_study
 
 
@@ -68,23 +68,43 @@ def _stalled(table: Any, label: str) -> int:
 
 
 def _figure(summaries: list[dict[str, Any]]) -> Figure:
-    fig = Figure(figsize=(6.5, 3.6))
-    ax = fig.subplots()
-    labels, rates, errs = [], [], []
-    for s in summaries:
-        for m in s["methods"]:
-            c = m["no_consensus"]
-            labels.append(m["method"].replace("synth_gains ", "").replace(" ", "\n"))
-            rates.append(c["rate"] or 0.0)
-            lo, hi = c["ci95"]
-            errs.append([max(0.0, (c["rate"] or 0.0) - lo), max(0.0, hi - (c["rate"] or 0.0))])
-    ax.bar(range(len(rates)), rates, yerr=np.array(errs).T, capsize=4)
-    ax.set_xticks(range(len(rates)), labels, fontsize=7)
-    ax.set_ylabel("share without consensus")
-    ax.set_ylim(0, 1)
-    ax.set_title("random complete switching sequences (95% Wilson intervals)", fontsize=10)
-    fig.tight_layout()
+    """Both campaigns' rates as points with their 95% Wilson intervals."""
+    methods = [
+        m | {"method": f"{m['method'].removeprefix('synth_gains ')}, {name}"}
+        for s, name in zip(summaries, ("no delays", "delays up to 0.1 s"), strict=True)
+        for m in s["methods"]
+    ]
+    fig = rates_figure(methods)
+    fig.axes[0].set_title("random complete switching sequences (95% Wilson intervals)", fontsize=9)
     return fig
+
+
+def _standard_note(standard: list[dict[str, Any]]) -> str:
+    """The figure's standard-gain points read like failures: what they mean."""
+    broke = sum(m["answers"]["hypotheses_violated"] for m in standard)
+    runs = sum(m["tasks"] for m in standard)
+    reached = runs - sum(m["no_consensus"]["count"] for m in standard)
+    if not broke:
+        return ""
+    return (
+        f"the standard gains (11) break Theorem 1/2's gain conditions in {broke} of {runs} runs "
+        f"(their failure rate in the figure), yet {reached} of the {runs} reach consensus: the "
+        "conditions are sufficient, not necessary; Example 1 is a sequence where the standard "
+        "gains fail"
+    )
+
+
+def _failed(m: dict[str, Any]) -> str:
+    """Which verdicts failed in a method's runs, from its answers."""
+    a = m["answers"]
+    kinds = [
+        (a["hypotheses_violated"], "broke the gain conditions"),
+        (a["proof_points_failed"], "failed a proof point on the simulated run"),
+        (a["untrusted"], "were not trusted as solutions"),
+        (a["errors"], "raised"),
+    ]
+    said = [f"{n} {what}" for n, what in kinds if n]
+    return "; ".join(said) if said else "no verdict failed"
 
 
 def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
@@ -114,10 +134,10 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
             "; ".join(
                 f"{m['method']}: {m['no_consensus']['count']} of {m['no_consensus']['of']} "
                 f"not yet at consensus at the horizon, {n} of those no longer contracting "
-                f"(spread at the end >= at half the horizon); {m['failure']['count']} with "
-                "some verdict failed (see summary.json's worst cases)"
+                f"(spread at the end >= at half the horizon); {_failed(m)}"
                 for m, n in zip(theorem_rows, stalled, strict=True)
             ),
+            note=_standard_note(standard_rows),
         )
     ]
     summary = {

@@ -1,8 +1,12 @@
-"""``optcoord demo``: the main job on built-in problems, written as one HTML page.
+"""``optcoord demo``: every study of the report and the completeness cases, on one HTML page.
 
-For now the demo checks the completeness claims of report Section 4.1 and of the
-discontinuous-control paper (sequences (7) and (5) and the subsequences of (5)) and draws the
-union graphs with their spanning trees.  Later capabilities add their sections here.
+The page (:mod:`optcoord.io.html_page`'s look) opens with the tally and a table of contents;
+the completeness claims of report Section 4.1 and of the discontinuous-control paper
+(sequences (7) and (5) and the subsequences of (5)) with their union graphs and spanning trees;
+then every study (:data:`studies.STUDIES`): the report's statements beside the measurements, a
+sentence for every claim declared not reproducible and every figure that reads like a failure,
+links to the files each study wrote (hidden manifests left out) and its figures.  Off a
+terminal, one plain line per finished part goes to standard error (:func:`optcoord.progress.line`).
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import numpy as np
 from optcoord import progress
 from optcoord.io.examples import example_path
 from optcoord.io.figures import draw_information_graph, figure_png, png_data_uri
+from optcoord.io.html_page import note, page
 from optcoord.io.problem_file import load_problem
 from optcoord.io.staged_output import staged_directory, write_json
 from optcoord.model.network import union
@@ -72,15 +77,17 @@ def run_demo(out_dir: str | Path, *, quick: bool = False) -> bool:
     from studies import STUDIES
 
     with progress.bar(len(DEMO_CASES) + len(STUDIES), "demo", unit="part") as bar:
+        started = time.perf_counter()
         for case in DEMO_CASES:
             bar.set_postfix_str(case.file)
             rows.append(_case(case, summary))
             bar.update(1)
+        took = time.perf_counter() - started
+        progress.line(f"demo: {len(DEMO_CASES)} completeness cases done in {took:.1f} s")
         with staged_directory(out_dir) as stage:
             studies = _run_studies(stage, bar, quick)
             tally = _tally(summary, studies)
-            page = _page(rows, tally).replace("</body>", _studies_html(stage, studies) + "</body>")
-            (stage / "index.html").write_text(page)
+            (stage / "index.html").write_text(_page(rows, tally, _studies_html(stage, studies)))
             write_json(
                 stage / "demo.json",
                 {
@@ -161,7 +168,7 @@ def _run_studies(stage: Path, bar: Any, quick_all: bool) -> dict[str, dict[str, 
     from studies import STUDIES, run_study
 
     results: dict[str, dict[str, Any]] = {}
-    for name in STUDIES:
+    for k, name in enumerate(STUDIES, 1):
         bar.set_postfix_str(name)
         out = stage / "studies" / name
         # the optimality studies run at reduced size in the demo (their full size is minutes)
@@ -170,6 +177,8 @@ def _run_studies(stage: Path, bar: Any, quick_all: bool) -> dict[str, dict[str, 
         results[name] = run_study(name, out, quick=quick)
         results[name]["seconds"] = round(time.perf_counter() - started, 1)
         bar.update(1)
+        took = results[name]["seconds"]
+        progress.line(f"demo: study {name} done in {took:.1f} s ({k} of {len(STUDIES)})")
     return results
 
 
@@ -178,7 +187,7 @@ def _studies_html(stage: Path, studies: dict[str, dict[str, Any]]) -> str:
     sentence for every claim declared not reproducible and for every figure that reads like a
     failure, links to every report and file the study wrote, and its figures."""
     parts = [
-        "<h1>Studies (report Sec. 4.2 and 5.1-5.2)</h1>",
+        '<h2 id="studies">Studies (report Sec. 4.2-6)</h2>',
         "<p>Each study reruns a simulation of the report (the optimality studies at reduced "
         "size; <code>optcoord study NAME</code> runs one at full size) and sets its "
         "measurements beside what the report states.</p>",
@@ -186,20 +195,18 @@ def _studies_html(stage: Path, studies: dict[str, dict[str, Any]]) -> str:
     ]
     for name, summary in studies.items():
         folder = Path("studies") / name
-        parts.append(f'<section id="{html.escape(name)}"><h2>{html.escape(name)}</h2>')
+        parts.append(f'<section id="{html.escape(name)}"><h3>{html.escape(name)}</h3>')
         parts.append(_claims_table(summary.get("claims", [])))
         for c in summary.get("claims", []):
             if not c["expected"]:
-                parts.append(
-                    f'<p class="why"><b>Declared not reproducible:</b> '
-                    f"{html.escape(c['statement'])}. Why: {html.escape(c['why'])}</p>"
-                )
+                why = f"Declared not reproducible: {c['statement']}. Why: {c['why']}"
+                parts.append(note(why, "why"))
             if c.get("note"):
-                parts.append(f'<p class="note"><b>Note:</b> {html.escape(c["note"])}</p>')
+                parts.append(note(f"Note: {c['note']}"))
         files = [
             p.relative_to(stage).as_posix()
             for p in sorted((stage / folder).rglob("*"))
-            if p.suffix in (".html", ".md", ".json") and p.is_file()
+            if p.suffix in (".html", ".md", ".json") and p.is_file() and not _hidden(p, stage)
         ]
         links = ", ".join(f'<a href="{html.escape(f)}">{html.escape(f)}</a>' for f in files)
         parts.append(f"<p>Written: {links}.</p>")
@@ -209,6 +216,12 @@ def _studies_html(stage: Path, studies: dict[str, dict[str, Any]]) -> str:
             )
         parts.append("</section>")
     return "\n".join(parts)
+
+
+def _hidden(path: Path, root: Path) -> bool:
+    """A file the user does not open: a dot-file (the run directories' manifests) or one in
+    a dot-directory below ``root``."""
+    return any(part.startswith(".") for part in path.relative_to(root).parts)
 
 
 def _contents(studies: dict[str, dict[str, Any]]) -> str:
@@ -267,7 +280,7 @@ def _case_html(
     agree = "agrees with" if agrees else "DISAGREES with"
     return f"""
 <section>
-  <h2>{html.escape(case.title)}</h2>
+  <h3>{html.escape(case.title)}</h3>
   <p><b>Verdict: {badge}</b> &mdash; {html.escape(message)}.
      This {agree} {html.escape(case.source)}.</p>
   <div class="row">
@@ -282,7 +295,8 @@ def _case_html(
 </section>"""
 
 
-def _page(rows: list[str], tally: dict[str, Any]) -> str:
+def _page(rows: list[str], tally: dict[str, Any], studies: str) -> str:
+    """The whole page: the tally, the contents, the completeness cases, then ``studies``."""
     counts = (
         f"the {tally['cases']} completeness cases and the {tally['claims']} claims of the "
         f"{tally['studies']} studies ({tally['claims_reproduced']} reproduced, "
@@ -296,27 +310,17 @@ def _page(rows: list[str], tally: dict[str, Any]) -> str:
         + html.escape("; ".join(tally["disagreeing"]))
         + f". Counted: {counts}."
     )
-    return f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>optcoord demo</title>
-<meta name="viewport" content="width=device-width, initial-scale=1">
-<style>
- body {{ font-family: sans-serif; max-width: 60em; margin: 2em auto; padding: 0 1em;
-        color: #222; overflow-wrap: anywhere; }}
- section {{ border-top: 1px solid #ccc; padding-top: 0.5em; }}
- .row {{ display: flex; flex-wrap: wrap; gap: 2em; align-items: flex-start; }}
- .row > * {{ min-width: 0; max-width: 100%; }}
- img {{ max-width: 100%; height: auto; }}
- pre {{ background: #f4f4f4; padding: 0.5em; white-space: pre-wrap; max-width: 100%; }}
- table {{ border-collapse: collapse; width: 100%; table-layout: fixed; margin: 0.5em 0; }}
- th, td {{ border: 1px solid #ccc; padding: 0.3em 0.5em; text-align: left;
-           vertical-align: top; }}
- .why, .note {{ background: #fff8e0; padding: 0.4em 0.6em; }}
-</style></head>
-<body>
-<h1>optcoord demo: sequential completeness (report Sec. 4.1)</h1>
-<p>{status} Arrows point from the agent that sends to the agent that receives
+    body = f"""<p>{status}</p>
+<h2 id="completeness">Sequential completeness (report Sec. 4.1)</h2>
+<p>Arrows point from the agent that sends to the agent that receives
 (<code>S[i][j] = 1</code>: i receives from j); bold arrows form the spanning tree of the
 witness; the outlined agents are the root block.</p>
 {"".join(rows)}
-</body></html>
-"""
+{studies}"""
+    contents = [("completeness", "Sequential completeness"), ("studies", "Studies")]
+    return page(
+        "optcoord demo: the report's studies and completeness cases",
+        body,
+        lead="Every simulation of the report rerun, each beside what the report states.",
+        contents=contents,
+    )

@@ -132,7 +132,7 @@ def _claims(summary: dict[str, Any], horizon: float) -> list[Claim]:
             "sign control with gain (14) reaches consensus (3.6 s in the paper)",
             "experimental-validation paper, Sec. IV",
             t14["consensus_time_s"] is not None,
-            f"1% consensus time {t14['consensus_time_s']}; spread at the end "
+            f"1% consensus {_when(t14['consensus_time_s'], horizon)}; spread at the end "
             f"{np.round(t14['spread_end'], 3).tolist()}",
             expected=False,
             why="a neighbour tied with the agent at t_k resists as soon as it moves, so with "
@@ -148,7 +148,32 @@ def _claims(summary: dict[str, Any], horizon: float) -> list[Claim]:
                 linear["consensus_time_s"] is None
                 or t1["consensus_time_s"] < linear["consensus_time_s"]
             ),
-            f"1% consensus: sign control with Theorem 1 gains {t1['consensus_time_s']}, linear "
-            f"control {linear['consensus_time_s']} (None: not within {horizon:g} s)",
+            f"1% consensus: sign control with Theorem 1 gains "
+            f"{_when(t1['consensus_time_s'], horizon)}, linear control "
+            f"{_when(linear['consensus_time_s'], horizon)}",
+            note=_stalled_note(r, horizon),
         ),
     ]
+
+
+def _when(seconds: float | None, horizon: float) -> str:
+    """A consensus time as the page prints it."""
+    return f"not reached within {horizon:g} s" if seconds is None else f"at {seconds:.3g} s"
+
+
+def _stalled_note(runs: dict[str, Any], horizon: float) -> str:
+    """The sentence for the figure's panels that stall (they read like a failure)."""
+    stalled = [
+        f"{name} (spread at the end {np.round(run['spread_end'], 3).tolist()})"
+        for name, run in runs.items()
+        if run["consensus_time_s"] is None and "linear" not in name and "not excluded" not in name
+    ]
+    if not stalled:
+        return ""
+    return (
+        f"the figure's panels {'; '.join(stalled)} stall within {horizon:g} s: these gains are "
+        "equal on a neighbour tied with the agent at t_k (the report's choice (12) is a closed "
+        "form that keeps them), so the agent sticks at a Filippov equilibrium that is not "
+        "consensus (see the declared difference above); the balanced Theorem 1 gains give "
+        "tied links zero gain and reach consensus"
+    )

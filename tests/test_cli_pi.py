@@ -159,15 +159,26 @@ def test_on_the_directed_ring_the_full_information_basis_reaches_the_nash_values
     """The report's ring of three single integrators: the values of its Nash equilibrium depend
     on every agent, so the neighbourhood bases end evaluation_inaccurate (saying what to try),
     and the quadratic bases over every agent converge to the coupled-Riccati Nash values of
-    lq_oracles within 1e-6 (sampled at random states)."""
-    from optcoord.optimal.oracles.lq_oracles import LQNetwork, consensus_start, nash_equilibrium
-
+    lq_oracles within 1e-6 (sampled at random states); learned from a noise-free record with
+    the same flag, within 1e-4 (the flag reaches the learner too)."""
     ring = example_path("report_mpi_ring.toml")
     local = ["pi", str(ring), "--out", str(tmp_path / "local")]
     assert main(local) == 1
     assert "try --information full" in capsys.readouterr().out
     assert main(["pi", str(ring), "--information", "full", "--out", str(tmp_path / "full")]) == 0
-    info = json.loads((tmp_path / "full" / "pi.json").read_text())
+    _assert_ring_nash(json.loads((tmp_path / "full" / "pi.json").read_text()), rel=1e-6)
+    record = tmp_path / "ring.npz"
+    assert (
+        main(["record", str(ring), "--out", str(record), "--episodes", "4", "--horizon", "10"]) == 0
+    )
+    learned = ["pi", str(ring), "--data", str(record), "--information", "full"]
+    assert main([*learned, "--out", str(tmp_path / "learned")]) == 0
+    _assert_ring_nash(json.loads((tmp_path / "learned" / "pi.json").read_text()), rel=1e-4)
+
+
+def _assert_ring_nash(info, rel):
+    from optcoord.optimal.oracles.lq_oracles import LQNetwork, consensus_start, nash_equilibrium
+
     links = [[1, 1, 0], [0, 1, 1], [1, 0, 1]]
     net = LQNetwork.build([[[0.0]]] * 3, [[[1.0]]] * 3, links, q=1.0, r=0.25)
     nash = nash_equilibrium(net, consensus_start(net))
@@ -182,4 +193,4 @@ def test_on_the_directed_ring_the_full_information_basis_reaches_the_nash_values
         )
         for x in rng.normal(size=(5, 3)):
             point = [x[a] for _, a, _ in agent["variables"]]
-            assert value(*point) == pytest.approx(x @ nash.values[i] @ x, rel=1e-6, abs=1e-9)
+            assert value(*point) == pytest.approx(x @ nash.values[i] @ x, rel=rel, abs=1e-9)

@@ -18,7 +18,14 @@ import pytest
 
 # The site needs the docs extras (`pip install -e '.[docs]'`, which '.[dev]' includes): without
 # them these tests are skipped, with this reason in the report (-rs).
-for _extra in ("sphinx", "numpydoc", "myst_parser", "sphinx_gallery"):
+for _extra in (
+    "sphinx",
+    "numpydoc",
+    "myst_parser",
+    "sphinx_gallery",
+    "pydata_sphinx_theme",
+    "sphinx-mathjax-offline",
+):
     pytest.importorskip(_extra, reason=f"the docs tests need {_extra}: pip install -e '.[docs]'")
 
 from sphinx.util.inventory import InventoryFile  # noqa: E402

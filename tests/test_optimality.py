@@ -352,7 +352,7 @@ def test_the_theorem_3_sentence_tells_a_rise_within_the_evaluation_error_from_a_
     assert "rose by 1.9e-08 (relative 3e-08)" in within and "within the evaluation" in within
     comparison, result = _rising(3e-8, 1e-9)
     beyond = theorem3_note(comparison, result, game=False)
-    assert "exceeds the evaluation's relative residual at that iterate (1e-09)" in beyond
+    assert "closer than that (relative residual 1e-09), so the rise is real" in beyond
     assert "does not apply" in theorem3_note(comparison, result, game=True)
     comparison, result = _rising(-1e-3, 0.0)
     assert comparison.monotone.holds

@@ -15,6 +15,7 @@ import ast
 import importlib
 import inspect
 import pkgutil
+import re
 import types
 from pathlib import Path
 from typing import Any
@@ -153,12 +154,14 @@ def write_pages(out: Path) -> list[str]:
         _write(out / f"{name}.rst", module_page(name, home))
     _write(out / "studies.rst", studies_page())
     toc = "\n".join(f"   {name}" for name in modules)
+    listing = "\n".join(f"* :mod:`{name}`: {first_paragraph(name)}" for name in modules)
     index = (
         _title("API reference")
         + "\nEvery public module of ``optcoord`` and of the independent checkers ``verify``, "
         "with every name of its ``__all__``.  Start from :mod:`optcoord` (the names a script "
         "needs) or :mod:`verify` (the checkers).\n\n"
-        f".. toctree::\n   :maxdepth: 1\n\n{toc}\n   studies\n"
+        f".. toctree::\n   :hidden:\n   :maxdepth: 1\n\n{toc}\n   studies\n\n"
+        f"{listing}\n* :doc:`studies`: the scripts that reproduce the report's simulations.\n"
     )
     _write(out / "index.rst", index)
     kept = {f"{name}.rst" for name in modules} | {"studies.rst", "index.rst"}
@@ -166,6 +169,24 @@ def write_pages(out: Path) -> list[str]:
         if stale.name not in kept:
             stale.unlink()
     return modules
+
+
+def first_paragraph(name: str) -> str:
+    """The first paragraph of a module's docstring on one line (its summary), or a note that
+    it has none."""
+    doc = inspect.getdoc(importlib.import_module(name)) or ""
+    paragraph = " ".join(doc.strip().split("\n\n", 1)[0].split())
+    # cross-references written relative to the module would not resolve on the index page:
+    # the names are shown as literals (the module's page links them)
+    return _ROLE.sub(_literal, paragraph) or "(no docstring)"
+
+
+_ROLE = re.compile(r":[a-z]+(?::[a-z]+)?:`(~?)([^`<]+?)(?:\s*<[^>]*>)?`")
+
+
+def _literal(found: re.Match[str]) -> str:
+    text = found.group(2).strip()
+    return f"``{text.rsplit('.', 1)[-1] if found.group(1) else text}``"
 
 
 def _write(path: Path, text: str) -> None:

@@ -24,7 +24,7 @@ from optcoord.campaign.spec import Campaign
 from optcoord.io.figures import figure_png, png_data_uri
 from optcoord.io.html_page import Markup, figure, note, number, page, table
 
-__all__ = ["ANSWER_TEXT", "CLASS_TEXT", "TERMS", "summary_page"]
+__all__ = ["ANSWER_TEXT", "CLASS_TEXT", "TERMS", "rates_figure", "summary_page"]
 
 TERMS = (
     (
@@ -226,6 +226,12 @@ def _figures(campaign: Campaign, table: Any, methods: list[dict[str, Any]]) -> l
 
 
 def _rates_png(methods: list[dict[str, Any]]) -> bytes:
+    return figure_png(rates_figure(methods))
+
+
+def rates_figure(methods: list[dict[str, Any]]) -> Figure:
+    """Each method's failure and no-consensus rates (summary.json's ``methods``) as points
+    with their 95% Wilson intervals, one row per method."""
     fig = Figure(figsize=(6.4, 0.6 + 0.45 * max(len(methods), 2)))
     ax = fig.subplots()
     for k, m in enumerate(methods):
@@ -256,7 +262,7 @@ def _rates_png(methods: list[dict[str, Any]]) -> bytes:
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    return figure_png(fig)
+    return fig
 
 
 def _spreads_png(campaign: Campaign, table: Any) -> bytes | None:

@@ -218,9 +218,12 @@ def theorem3_note(comparison: OptimalityComparison, result: PIResult, game: bool
         f"{error:.2g}): Theorem 3 holds for exact evaluation, and a basis's claimed values "
         "carry the evaluation's error"
         if math.isfinite(error) and relative <= error
-        else "; it exceeds the evaluation's relative residual at that iterate"
-        + (f" ({error:.2g})" if math.isfinite(error) else "")
-        + ": the basis may not hold the values (try a richer --basis)"
+        else "; the evaluation was solved far closer than that"
+        + (f" (relative residual {error:.2g})" if math.isfinite(error) else "")
+        + ", so the rise is real: every agent improves its policy at once (30), and agent "
+        "i's value depends on its neighbours' policies, so it can rise when they change "
+        "theirs. Theorem 3 rests on a proof for a single policy iteration ([31]); the verdict "
+        "marks where that does not carry over, and it does not count in the run's verdict"
     )
     return f"{what} The claimed value rose by {rise:.2g} (relative {relative:.2g}){within}."
 

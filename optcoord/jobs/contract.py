@@ -105,15 +105,18 @@ class Job(Protocol):
 
 
 @contextmanager
-def following(show: bool, description: str, unit: str) -> Iterator[Any]:
+def following(
+    show: bool, description: str, unit: str, total: float | None = None, **options: Any
+) -> Iterator[Any]:
     """A progress bar (:mod:`optcoord.progress`) when ``show``, else None: a job draws one for
-    the command line, never inside a campaign task."""
+    the command line, never inside a campaign task.  With a ``total`` the bar shows the time
+    left; ``options`` go to tqdm."""
     if not show:
         yield None
         return
     from optcoord import progress
 
-    with progress.bar(None, description, unit=unit) as bar:
+    with progress.bar(total, description, unit=unit, **options) as bar:
         yield bar
 
 

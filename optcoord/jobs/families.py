@@ -110,9 +110,14 @@ class Family(Protocol):
         ...
 
     def learning_setup(
-        self, problem: Any, record_path: str | Path | RecordFile, basis: str
+        self,
+        problem: Any,
+        record_path: str | Path | RecordFile,
+        basis: str,
+        information: str = "neighbours",
     ) -> LearningSetup:
-        """What off-policy learning from the record needs, checked."""
+        """What off-policy learning from the record needs, checked (``information`` as in
+        :meth:`prepare_pi`)."""
         ...
 
     def require_comparable(self, problem: Any, data: str | None) -> None:
@@ -198,7 +203,11 @@ class NetworkFamily:
         return default_policies(ocp)
 
     def learning_setup(
-        self, problem: MultiagentProblem, record_path: str | Path | RecordFile, basis: str
+        self,
+        problem: MultiagentProblem,
+        record_path: str | Path | RecordFile,
+        basis: str,
+        information: str = "neighbours",
     ) -> LearningSetup:
         """The basis name, the size limit, the OCP, the record (its leader static like the
         problem's), the bases and the initial policies; the agents' f and g are needed only
@@ -218,9 +227,8 @@ class NetworkFamily:
         policies, origin = self.initial_policies(problem, ocp)
         policies = _require_policies(problem.source, "agents.policy", policies, origin)
         extra = [_in_basis_symbols(problem, i) for i in range(ocp.n_agents)]
-        return LearningSetup(
-            ocp, record, list(self.value_bases(ocp, basis)), policies, origin, extra
-        )
+        bases = list(self.value_bases(ocp, basis, information))
+        return LearningSetup(ocp, record, bases, policies, origin, extra)
 
     def require_comparable(self, problem: MultiagentProblem, data: str | None) -> None:
         if problem.initial is None:
@@ -309,7 +317,11 @@ class GameFamily:
         return default_game_policies(ocp, Residuals(ocp, bases or self.value_bases(game)))
 
     def learning_setup(
-        self, problem: GameProblem, record_path: str | Path | RecordFile, basis: str
+        self,
+        problem: GameProblem,
+        record_path: str | Path | RecordFile,
+        basis: str,
+        information: str = "neighbours",
     ) -> LearningSetup:
         """Neither f nor any g_k is read, only the costs; every player's ``multipliers`` go into
         every regression."""

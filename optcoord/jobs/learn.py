@@ -47,11 +47,13 @@ def learn_from_record(
     basis: str = "quadratic",
     settings: OffPolicySettings | None = None,
     on_interval: Callable[[int, float], None] | None = None,
+    information: str = "neighbours",
 ) -> tuple[OffPolicyResult, str]:
     """Off-policy learning of every agent's (player's) value and policy from a record file:
     only the network (or the shared state), the costs, the static leader and the initial
     policy are read from the problem, with the ``multipliers`` as extra regressors;
-    ``on_interval`` follows the intervals a noisy record is tried on.
+    ``on_interval`` follows the intervals a noisy record is tried on; ``information`` ``full``
+    puts every agent's basis over every agent's state (``--information``).
 
     Returns the result and where the initial target policy came from.
 
@@ -61,7 +63,7 @@ def learn_from_record(
         For a record that cannot be read or does not fit the problem (docs/records.md), or
         a problem without an admissible initial policy.
     """
-    setup = family(problem).learning_setup(problem, record_path, basis)
+    setup = family(problem).learning_setup(problem, record_path, basis, information)
     initial = [numeric_policy(f) for f in setup.policies]
     try:
         result = off_policy_iteration(
@@ -136,6 +138,7 @@ def learn(
     algorithm: str = "off-policy",
     gamma: float = 0.98,
     on_interval: Callable[[int, float], None] | None = None,
+    information: str = "neighbours",
 ) -> tuple[OffPolicyResult | OnPolicyResult | QRecordResult, str, dict[str, Any]]:
     """``optcoord pi FILE --data REC [--algorithm]``: the result, where its initial policy came
     from, and the pi.json document (``algorithm`` as :func:`learning_settings` admitted it for
@@ -148,14 +151,23 @@ def learn(
         return q_result, origin, q_summary(q_result, record=record_path, origin=origin, gamma=gamma)
     if algorithm == "on-policy":
         result, origin, bases = evaluate_record(
-            cast(MultiagentProblem, problem), source, basis=basis, settings=settings
+            cast(MultiagentProblem, problem),
+            source,
+            basis=basis,
+            settings=settings,
+            information=information,
         )
         summary = evaluation_summary(
             result, bases, record=record_path, origin=origin, settings=settings
         )
         return result, origin, summary
     learned, origin = learn_from_record(
-        problem, source, basis=basis, settings=settings, on_interval=on_interval
+        problem,
+        source,
+        basis=basis,
+        settings=settings,
+        on_interval=on_interval,
+        information=information,
     )
     summary = learning_summary(learned, record=record_path, origin=origin, settings=settings)
     return learned, origin, as_players(summary) if family(problem).players else summary
@@ -167,11 +179,12 @@ def evaluate_record(
     *,
     basis: str,
     settings: OffPolicySettings,
+    information: str = "neighbours",
 ) -> tuple[OnPolicyResult, str, list[Basis]]:
     """On-policy evaluation (Algorithm 1's step) of the policy that made the record; g from
     the problem file (f is not read)."""
     problem.require_models("on-policy evaluation (the improvement (39) needs g)")
-    setup = NETWORK.learning_setup(problem, record_path, basis)
+    setup = NETWORK.learning_setup(problem, record_path, basis, information)
     numeric = [numeric_policy(f) for f in setup.policies]
     ocp = cast(NetworkOCP, setup.ocp)
     result = evaluate_on_policy(setup.record, ocp, setup.bases, numeric, settings)

@@ -191,7 +191,9 @@ def run_optimality(
     if o.data is not None:
         rule = record_settings(vars(o))
         source = RecordFile(o.data, o.mapping)
-        learned, _ = learn_from_record(problem, source, basis=o.basis, settings=rule)
+        learned, _ = learn_from_record(
+            problem, source, basis=o.basis, settings=rule, information=o.information
+        )
         result = as_pi_result(learned)
     else:
         plan = plan or kind.prepare_pi(problem, o.basis, o.information)

@@ -18,6 +18,7 @@ from optcoord.jobs.families import PIPlan, ProblemFile, family
 from optcoord.jobs.learn import learn, learning_settings
 from optcoord.jobs.pi import prepare_pi, run_pi, write_pi
 from optcoord.optimal.from_data.off_policy import noise_disagreement
+from optcoord.optimal.model_based.pi_settings import PISettings
 
 __all__ = ["PIJob"]
 
@@ -38,6 +39,22 @@ def _interval_bar(bar: Any) -> Callable[[int, float], None]:
         bar.set_postfix_str(f"interval {steps}: error estimate {estimate:.2g}", refresh=False)
 
     return moved
+
+
+SHOWN_TERMS = 8
+"""Terms of a learned value printed per agent (pi.json holds every weight and term)."""
+
+
+def weighted_value(i: int, theta: np.ndarray, terms: list[str] | None) -> str:
+    """Agent ``i``'s learned value as the weights times the basis terms they weigh
+    (``V_0 = 0.3236*((x0_0 - x1_0)**2) + ...``); the weights alone when the terms are not
+    known.  At most :data:`SHOWN_TERMS` terms, then how many more."""
+    if terms is None or len(terms) != len(theta):
+        return f"theta = {np.array2string(theta, precision=6)}"
+    shown = " + ".join(f"{w:.6g}*({t})" for w, t in zip(theta[:SHOWN_TERMS], terms, strict=False))
+    more = len(theta) - SHOWN_TERMS
+    rest = f" + ... ({more} more terms in pi.json)" if more > 0 else ""
+    return f"V_{i} = {shown}{rest}".replace("+ -", "- ")
 
 
 class PIJob:
@@ -77,10 +94,18 @@ class PIJob:
                     algorithm=algorithm,
                     gamma=o.get("gamma", 0.98),
                     on_interval=None if bar is None else _interval_bar(bar),
+                    information=o.get("information", "neighbours"),
                 )
-            facts |= {"document": document, "origin": f"learned {algorithm} from {o['data']}; "}
+            facts |= {
+                "document": document,
+                # the record was made by whatever policy its maker used; the policy named here
+                # is the first one the learning evaluates
+                "origin": f"learned {algorithm} from {o['data']}; "
+                "first evaluated (not the record's) ",
+            }
         else:
-            with following(show_progress, "policy iteration", "iteration") as bar:
+            budget = PISettings(method=method).max_iterations  # the bar's end, at most
+            with following(show_progress, "policy iteration", "iteration", total=budget) as bar:
                 result, origin = run_pi(
                     problem,
                     method=method,
@@ -118,8 +143,10 @@ class PIJob:
         f, result = outcome.facts, outcome.result
         out = [f"{result.status.upper()}: {result.message}", f"{f['origin']}policy: {f['policy']}"]
         who = "player" if f["players"] else "agent"
+        bases = getattr(result, "bases", ()) or ()
         for i, theta in enumerate(result.theta):
-            out.append(f"  {who} {i}: theta = {np.array2string(theta, precision=6)}")
+            terms = bases[i].strings() if i < len(bases) else None
+            out.append(f"  {who} {i}: {weighted_value(i, theta, terms)}")
         noise = getattr(result, "noise", None) or {}
         if warning := noise_disagreement(noise):
             out.append(f"  warning: {warning}")

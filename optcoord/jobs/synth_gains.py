@@ -386,8 +386,11 @@ class SynthGainsJob:
         self, plan: tuple[MultiagentProblem, SignConsensusPlan], *, show_progress: bool = False
     ) -> Outcome:
         problem, prepared = plan
-        with following(show_progress, "simulating", "s") as bar:
-            moved = None if bar is None else (lambda t: bar.update(t - bar.n))
+        shape = "{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]"
+        with following(
+            show_progress, "simulating", "s", total=prepared.horizon, bar_format=shape
+        ) as bar:
+            moved = None if bar is None else (lambda t: bar.update(min(t, bar.total) - bar.n))
             run = run_plan(problem, prepared, progress=moved)
         traj = run.trajectory
         verdicts = {
