@@ -93,7 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--window",
         type=positive_int,
         metavar="W",
-        help="check every window of W consecutive matrices (overrides the file)",
+        help="check every window of W consecutive matrices (default: the file's window, else "
+        "one period of a periodic sequence and the whole of a finite one)",
     )
     comp.add_argument("--json", action="store_true", help="print Verdict.to_dict() as JSON")
 
@@ -104,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     gains.add_argument("run_dir", metavar="RUN_DIR", help="directory with run.npz (and run.json)")
     add_theorem(gains, "run.json's theorem, else the file's [gains] theorem")
-    gains.add_argument("--json", action="store_true", help="print both verdicts as JSON")
+    gains.add_argument("--json", action="store_true", help="print the verdicts as JSON")
 
     synths = commands.add_group("synth", "what", help="synthesise controller gains")
     sg = synths.add_parser(
@@ -143,7 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
     pi.add_argument(
         "--data",
         metavar="REC",
-        help="learn off-policy from this record (docs/records.md), without the model",
+        help="learn off-policy from this record (docs/records.md), without the model "
+        "(default: none, iterate on the model)",
     )
     add_record_flags(pi)
     pi.add_argument(
@@ -162,9 +164,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rec.add_argument("--out", dest="record", required=True, metavar="REC", help=".npz or .csv")
     rec.add_argument("--force", action="store_true", help="replace an existing REC")
-    rec.add_argument("--episodes", type=positive_int, default=1, metavar="E")
-    rec.add_argument("--horizon", type=positive_float, default=10.0, metavar="T")
-    rec.add_argument("--dt", type=positive_float, default=0.01, metavar="H")
+    rec.add_argument(
+        "--episodes", type=positive_int, default=1, metavar="E", help="episodes to simulate"
+    )
+    rec.add_argument(
+        "--horizon", type=positive_float, default=10.0, metavar="T", help="seconds per episode"
+    )
+    rec.add_argument(
+        "--dt", type=positive_float, default=0.01, metavar="H", help="sampling step in seconds"
+    )
     rec.add_argument("--noise", type=float, default=0.5, metavar="A", help="probing amplitude")
     rec.add_argument("--seed", type=nonnegative_int, default=0, help="random seed (default 0)")
 
@@ -173,10 +181,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="policy iteration + the optimality report",
         file="problem file with [[agents]] (initial) and [cost]",
     )
-    opt.add_argument("--method", choices=METHODS, default="model")
-    opt.add_argument("--basis", choices=BASES, default="quadratic")
+    opt.add_argument(
+        "--method",
+        choices=METHODS,
+        default="model",
+        help="model: policy evaluation (29); data: Algorithm 1 (33)/(38)",
+    )
+    opt.add_argument("--basis", choices=BASES, default="quadratic", help="value basis")
     add_information(opt)
-    opt.add_argument("--data", metavar="REC", help="compare the policy learned from this record")
+    opt.add_argument(
+        "--data",
+        metavar="REC",
+        help="compare the policy learned from this record (default: none, the model's)",
+    )
     add_record_flags(opt)
     add_out(opt, "output directory")
 
@@ -210,7 +227,13 @@ def build_parser() -> argparse.ArgumentParser:
     draw.add_argument(
         "--seed", type=nonnegative_int, required=True, help="the campaign seed, an integer >= 0"
     )
-    draw.add_argument("--out", dest="problem_out", required=True, metavar="PROBLEM.json")
+    draw.add_argument(
+        "--out",
+        dest="problem_out",
+        required=True,
+        metavar="PROBLEM.json",
+        help="the problem file to write (JSON)",
+    )
     draw.add_argument("--force", action="store_true", help="replace an existing file")
 
     from studies import STUDIES
@@ -282,7 +305,7 @@ def add_record_flags(parser: argparse.ArgumentParser) -> None:
         "--mapping",
         metavar="MAP",
         help="with --data a ROS 2 bag or MCAP file: which topic and field is which state or "
-        "input (docs/records.md)",
+        "input (docs/records.md; default: none, required with a bag or MCAP file)",
     )
 
 

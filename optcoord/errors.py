@@ -11,6 +11,8 @@ callers who do not know optcoord's types.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 __all__ = [
     "DimensionError",
     "ExpressionError",
@@ -20,7 +22,20 @@ __all__ = [
     "OutputError",
     "SpecError",
     "TopologyError",
+    "did_you_mean",
 ]
+
+
+def did_you_mean(word: object, choices: Iterable[str]) -> str:
+    """``"did you mean 'X'? "`` for the choice closest to a misspelt ``word`` (difflib's
+    ratio at least 0.6), else the empty string: the start of a message that then lists every
+    choice."""
+    import difflib
+
+    if not isinstance(word, str):
+        return ""
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return f"did you mean {close[0]!r}? " if close else ""
 
 
 class OptcoordError(Exception):

@@ -24,7 +24,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
-from optcoord.errors import LimitError
+from optcoord.errors import LimitError, did_you_mean
 
 __all__ = ["DEFAULTS", "Limits", "current", "parse_limit", "require", "using"]
 
@@ -133,7 +133,8 @@ def parse_limit(text: str, base: Limits = DEFAULTS) -> Limits:
     name, sep, value = text.partition("=")
     name = name.strip().replace("-", "_")
     if not sep or name not in names:
-        raise LimitError(f"--limit: expected NAME=VALUE with NAME one of {', '.join(names)}")
+        hint = did_you_mean(name, names) if sep else ""
+        raise LimitError(f"--limit: {hint}expected NAME=VALUE with NAME one of {', '.join(names)}")
     kind = type(getattr(DEFAULTS, name))
     try:
         number = kind(float(value)) if kind is int else float(value)

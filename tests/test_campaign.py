@@ -217,6 +217,7 @@ def test_the_example_campaign_file_is_valid():
         ({"generator": {"dwell": [0.3, 0.1]}}, "generator.dwell", "low <= high"),
         ({"generator": {"agents": 1}}, "generator.agents", ">= 2"),
         ({"generator": {"colour": 1}}, "generator.colour", "unknown key"),
+        ({"generator": {"family": "ring_chord"}}, "generator.family", "did you mean 'ring_chords'"),
         ({"methods": []}, "methods", "one or more"),
         ({"methods": [{"job": "fly"}]}, "methods[0].job", "expected one of"),
         ({"methods": [{"job": "synth_gains", "theorem": 3}]}, "methods[0].theorem", "1 or 2"),

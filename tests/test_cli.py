@@ -149,3 +149,45 @@ def test_demo_writes_a_page_that_agrees_with_the_report(quick_demo):
     for report in out.glob("studies/**/report.html"):
         assert f'href="{report.relative_to(out).as_posix()}"' in page
     assert "<pre>{" not in page and '"claims":' not in page
+
+
+def _parsers(parser, path=("optcoord",)):
+    import argparse
+
+    yield path, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _parsers(sub, (*path, name))
+
+
+def test_every_flag_of_every_command_has_a_help_line_and_its_default():
+    """Read from the parsers themselves: a flag without help, or with a default the help page
+    does not show (a None default the text does not explain), is listed."""
+    import argparse
+
+    from optcoord.cli_parser import build_parser
+
+    missing, seen = [], 0
+    for path, parser in _parsers(build_parser()):
+        page = parser.format_help()
+        for action in parser._actions:
+            if not action.option_strings or isinstance(
+                action, argparse._HelpAction | argparse._VersionAction
+            ):
+                continue
+            seen += 1
+            flag, text = action.option_strings[-1], (action.help or "").strip()
+            flagged = isinstance(action, argparse._StoreTrueAction | argparse._AppendAction)
+            shown = action.default not in (None, False, [], argparse.SUPPRESS)
+            if not text:
+                missing.append(f"{' '.join(path)} {flag}: no help")
+            elif (
+                shown
+                and "default" not in text
+                and f"default: {action.default}" not in " ".join(page.split())
+            ):
+                missing.append(f"{' '.join(path)} {flag}: default {action.default} not shown")
+            elif not (action.required or flagged or shown or "default" in text):
+                missing.append(f"{' '.join(path)} {flag}: the default is not said")
+    assert seen > 60 and missing == []

@@ -194,3 +194,15 @@ def _assert_ring_nash(info, rel):
         for x in rng.normal(size=(5, 3)):
             point = [x[a] for _, a, _ in agent["variables"]]
             assert value(*point) == pytest.approx(x @ nash.values[i] @ x, rel=rel, abs=1e-9)
+
+
+def test_pi_on_a_switching_network_says_what_to_do_instead(tmp_path, capsys):
+    path = tmp_path / "switching.toml"
+    path.write_text(
+        "[network]\nmatrices = [[[1, 0], [1, 1]], [[1, 1], [0, 1]]]\ndwell = 0.1\n"
+        '[[agents]]\npreset = "single_integrator"\ncount = 2\n[cost]\nQ = 1.0\nR = 1.0\n'
+    )
+    assert main(["pi", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "network.matrices" in err and "got 2: give one matrix" in err
+    assert "`optcoord synth gains`" in err

@@ -316,3 +316,12 @@ def test_a_negative_draw_seed_is_refused_by_the_parser(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "integer >= 0, got -5" in err[0]
     assert not (tmp_path / "s.json").exists()
+
+
+def test_a_misspelt_limit_is_named_with_the_closest_name(tmp_path, capsys):
+    path = tmp_path / "p.toml"
+    path.write_text("[network]\nmatrices = [[[1]]]\n")
+    status, lines = run(["check", "completeness", str(path), "--limit", "agnts=5"], capsys)
+    assert status == 2 and "did you mean 'agents'?" in lines[0] and len(lines) == 1
+    status, lines = run(["check", "completeness", str(path), "--limit", "zzz=5"], capsys)
+    assert status == 2 and "did you mean" not in lines[0]

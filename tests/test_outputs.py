@@ -5,6 +5,7 @@ import json
 import multiprocessing
 import os
 
+import numpy as np
 import pytest
 
 from optcoord.cli import main
@@ -127,3 +128,18 @@ def test_the_cli_validates_out_before_computing(tmp_path, capsys):
     assert (users / "run.png").read_text() == "the user's figure"
     assert main(["synth", "gains", str(problem), "--out", ""]) == 2
     assert "empty string" in capsys.readouterr().err
+
+
+def test_the_weights_plot_names_every_line_or_says_how_many_there_are():
+    from matplotlib.figure import Figure
+
+    from optcoord.io.figures import LABELLED_LINES, plot_weights
+
+    history = [[np.ones(4) * l, np.ones(3) * l] for l in range(5)]  # 7 lines
+    ax = Figure().add_subplot()
+    plot_weights(ax, history)
+    assert len(ax.lines) == 7 and len(ax.get_legend().get_texts()) == 7
+    many = [[np.ones(LABELLED_LINES + 1) * l] for l in range(3)]
+    ax = Figure().add_subplot()
+    plot_weights(ax, many)
+    assert ax.get_legend() is None and ax.get_title() == "13 weights (one line each)"

@@ -118,18 +118,18 @@ BAD_INPUTS = [
     ),
     (
         {"network.matrices": [[[1, 0, 0], [1, 1, 0]]]},
-        "network.matrices[0]",
-        "square 2 x 2 matrix (as matrices[0]), got 2 rows of 3 entries",
+        "network.matrices[0][0]",
+        "expected 2 entries (a square matrix: 2 rows, so 2 entries in each), got 3",
     ),
     (
-        {"network.matrices": [[[1, 0, 0], [1, 1], [0, 0, 1]]]},
-        "network.matrices[0]",
-        "got 3 rows of 2, 3 entries",
+        {"network.matrices": [[[1, 0, 0], [1, 1], [0, 0, 1]]]},  # ragged: the row is named
+        "network.matrices[0][1]",
+        "expected 3 entries (a square matrix: 3 rows, so 3 entries in each), got 2",
     ),
     (
         {"network.matrices": [[[1, 0, 0], [1, 1, 0], [0, 0, 1]], [[1, 0], [0, 1]]]},
         "network.matrices[1]",
-        "square 3 x 3",
+        "expected 3 rows (every matrix is 3 x 3: the network's first matrix sets N = 3 agents)",
     ),
     (
         {"network.matrices": [[[1, float("nan"), 0], [1, 1, 0], [0, 0, 1]]]},
@@ -148,6 +148,8 @@ BAD_INPUTS = [
     ({"network.leader": [1, 0]}, "network.leader", "list of 3"),
     ({"network.window": 0}, "network.window", "integer >= 1"),
     ({"network.colour": 1}, "network.colour", "unknown key"),
+    ({"network.periodc": True}, "network.periodc", "unknown key (did you mean 'periodic'?"),
+    ({"agents.0.prest": "x"}, "agents[0].prest", "did you mean 'preset'?"),
     ({"extra": 1}, "extra", "unknown key"),
     ({"network": None}, "network", "missing"),
     ({"agents.0.preset": "rocket"}, "agents[0].preset", "expected one of"),

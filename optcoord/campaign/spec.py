@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from optcoord.errors import did_you_mean
 from optcoord.io.documents import read_document
 from optcoord.io.problem_file import load_problem
 from optcoord.io.problem_values import ValueReader
@@ -192,7 +193,8 @@ class _Reader(ValueReader):
         g = self.table(value, "generator", "generator")
         family = g.get("family", "erdos_renyi")
         if family not in FAMILIES:
-            raise self.fail("generator.family", f"expected one of {', '.join(FAMILIES)}")
+            hint = did_you_mean(family, FAMILIES)
+            raise self.fail("generator.family", f"{hint}expected one of {', '.join(FAMILIES)}")
         agents = self.integer(g.get("agents", 8), "generator.agents", minimum=2)
         self.within("dense_agents", agents, "generator.agents", "agents")
         p = self.number(g.get("p", 0.3), "generator.p", minimum=0.0)
@@ -226,7 +228,8 @@ class _Reader(ValueReader):
         m = self.table(value, at, "methods")
         job = m.get("job")
         if job not in JOBS:
-            raise self.fail(f"{at}.job", f"expected one of {', '.join(JOBS)}")
+            hint = did_you_mean(job, JOBS)
+            raise self.fail(f"{at}.job", f"{hint}expected one of {', '.join(JOBS)}")
         extra = sorted(set(m) - _METHOD_KEYS[job] - {"job", "label"})
         if extra:
             raise self.fail(f"{at}.{extra[0]}", f"not a setting of {job}")

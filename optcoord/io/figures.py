@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import io
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -14,7 +15,18 @@ from numpy.typing import ArrayLike
 
 from optcoord.model.network import Topology
 
-__all__ = ["MAX_DRAWN_AGENTS", "draw_information_graph", "figure_png", "png_data_uri"]
+__all__ = [
+    "LABELLED_LINES",
+    "MAX_DRAWN_AGENTS",
+    "draw_information_graph",
+    "figure_png",
+    "plot_weights",
+    "png_data_uri",
+]
+
+LABELLED_LINES = 12
+"""A weights plot with at most this many lines labels every one in its legend; with more, it
+labels none and says how many lines it draws."""
 
 MAX_DRAWN_AGENTS = 60
 """Graphs with more agents are not drawn (the picture would not be readable)."""
@@ -26,6 +38,27 @@ def figure_png(fig: Figure) -> bytes:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
     return buffer.getvalue()
+
+
+def plot_weights(ax: Any, history: Sequence[Sequence[ArrayLike]]) -> None:
+    """Every weight ``theta[i][k]`` over the iterations (``history[l][i]``: agent i's weights
+    at iteration l + 1), one line each; the legend names every line when there are at most
+    :data:`LABELLED_LINES`, else the axes' title says how many there are."""
+    if not history:
+        return
+    iters = np.arange(1, len(history) + 1)
+    sizes = [np.size(w) for w in history[0]]
+    labelled = sum(sizes) <= LABELLED_LINES
+    for i, size in enumerate(sizes):
+        values = np.array([np.ravel(rec[i]) for rec in history])
+        for k in range(size):
+            label = f"theta[{i}][{k}]" if labelled else None
+            ax.plot(iters, values[:, k], marker="o", markersize=3, label=label)
+    ax.set_ylabel("weights")
+    if labelled:
+        ax.legend(fontsize=6, ncol=min(4, max(1, sum(sizes))), loc="best")
+    else:
+        ax.set_title(f"{sum(sizes)} weights (one line each)", fontsize=8)
 
 
 def png_data_uri(png: bytes) -> str:

@@ -23,7 +23,7 @@ from matplotlib.figure import Figure
 
 from optcoord.errors import SpecError
 from optcoord.io.documents import read_json
-from optcoord.io.figures import figure_png, png_data_uri
+from optcoord.io.figures import figure_png, plot_weights, png_data_uri
 from optcoord.io.html_page import Markup, figure, note, number, page, table
 from optcoord.io.staged_output import staged_directory, write_json
 from optcoord.optimal.model_based.policy_iteration import PIResult
@@ -94,22 +94,8 @@ def _figures(result: PIResult, loop: dict[str, np.ndarray]) -> dict[str, bytes]:
         figs[key] = fig
     fig = Figure(figsize=(6.0, 2.6))
     ax = fig.add_subplot()
-    for i in range(len(result.bases)):
-        if not result.history:
-            break
-        values = np.array([rec.theta[i] for rec in result.history])
-        for k in range(values.shape[1]):
-            ax.plot(
-                np.arange(1, values.shape[0] + 1),
-                values[:, k],
-                marker="o",
-                markersize=3,
-                label=f"theta[{i}][{k}]" if values.shape[1] * len(result.bases) <= 12 else None,
-            )
+    plot_weights(ax, [rec.theta for rec in result.history])
     ax.set_xlabel("iteration")
-    ax.set_ylabel("weights")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=6, ncol=3)
     fig.tight_layout()
     figs["theta"] = fig
     return {k: figure_png(f) for k, f in figs.items()}

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optcoord import limits
-from optcoord.errors import ExpressionError, LimitError, SpecError
+from optcoord.errors import ExpressionError, LimitError, SpecError, did_you_mean
 from optcoord.model.expressions import Expression, parse_expression
 
 __all__ = ["ValueReader", "kind"]
@@ -40,8 +40,11 @@ class ValueReader:
         unknown = sorted(set(value) - self.schema[schema])
         if unknown:
             prefix = f"{key}." if key else ""
-            allowed = ", ".join(sorted(self.schema[schema]))
-            raise self.fail(f"{prefix}{unknown[0]}", f"unknown key (allowed here: {allowed})")
+            allowed = sorted(self.schema[schema])
+            hint = did_you_mean(unknown[0], allowed)
+            raise self.fail(
+                f"{prefix}{unknown[0]}", f"unknown key ({hint}allowed here: {', '.join(allowed)})"
+            )
         return value
 
     def number(

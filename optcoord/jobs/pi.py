@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from optcoord.errors import SpecError
-from optcoord.io.figures import figure_png
+from optcoord.io.figures import figure_png, plot_weights
 from optcoord.io.pi_json import pi_summary, write_pi_json
 from optcoord.jobs.families import PIPlan, ProblemFile, family
 from optcoord.optimal.model_based.pi_settings import PISettings
@@ -87,23 +87,11 @@ def plot_convergence(result: PIResult) -> Figure:
     fig = Figure(figsize=(7.0, 5.0))
     ax_theta, ax_change = fig.subplots(2, 1, sharex=True)
     iters = np.arange(1, len(result.history) + 1)
-    for i in range(len(result.bases)):
-        values = np.array([rec.theta[i] for rec in result.history])
-        for k in range(values.shape[1] if values.size else 0):
-            ax_theta.plot(
-                iters,
-                values[:, k],
-                marker="o",
-                markersize=3,
-                label=f"theta[{i}][{k}]" if values.shape[1] * len(result.bases) <= 12 else None,
-            )
-    ax_theta.set_ylabel("weights")
-    if ax_theta.get_legend_handles_labels()[0]:
-        ax_theta.legend(fontsize=6, ncol=3)
+    plot_weights(ax_theta, [rec.theta for rec in result.history])
     ax_change.semilogy(iters, [max(rec.change, 1e-300) for rec in result.history], marker="o")
     ax_change.set_ylabel("max ||theta_{l+1} - theta_l||^2")
     ax_change.set_xlabel("iteration")
-    ax_theta.set_title(f"policy iteration: {result.status}", fontsize=10)
+    fig.suptitle(f"policy iteration: {result.status}", fontsize=10)
     fig.tight_layout()
     return fig
 

@@ -150,7 +150,11 @@ class NetworkOCP:
             raise SpecError(
                 problem.source,
                 "network.matrices",
-                "policy iteration needs one fixed matrix (the approximate-PI paper's fixed S)",
+                f"policy iteration needs one fixed matrix (the approximate-PI paper's fixed S), "
+                f"got {len(problem.network)}: give one matrix (for example the union of the "
+                "period, or the matrix the agents spend most time in), or on this switching "
+                "network use `optcoord synth gains` (sign consensus, Theorems 1-2) or "
+                "`optcoord check completeness`",
             )
         s = problem.network.matrices[0].to_dense().astype(bool)
         np.fill_diagonal(s, False)
