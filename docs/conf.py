@@ -103,6 +103,7 @@ html_theme = "pydata_sphinx_theme"
 html_title = f"optcoord {release}"
 html_static_path = ["_static"]
 html_css_files = ["optcoord.css"]
+html_context = {"default_mode": "light"}  # the theme's mode before a reader picks one
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,

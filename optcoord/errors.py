@@ -11,7 +11,7 @@ callers who do not know optcoord's types.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Sequence
 
 __all__ = [
     "DimensionError",
@@ -26,7 +26,7 @@ __all__ = [
 ]
 
 
-def did_you_mean(word: object, choices: Iterable[str]) -> str:
+def did_you_mean(word: object, choices: Sequence[str]) -> str:
     """``"did you mean 'X'? "`` for the choice closest to a misspelt ``word`` (difflib's
     ratio at least 0.6), else the empty string: the start of a message that then lists every
     choice."""

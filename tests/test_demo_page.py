@@ -1,129 +1,84 @@
-"""The demo page in a real browser: headless Debian chromium (installed by .ci/run).
+"""The three pages a person reads, in a real browser (tests/browser.py): the demo page, an
+optimality report and a campaign summary.  Each: every image loads, every link resolves,
+nothing on the console, no horizontal overflow at 1280 pixels, and no number printed with more
+than 6 significant digits outside code and tables of raw data.
 
-The page is served over HTTP from the demo's directory beside a small harness page that loads
-it in a 1280-pixel-wide frame and reports, into its own DOM (printed by ``--dump-dom``):
-every image (loaded, with a natural width), every link (its HTTP status) and the frame's
-scroll width against its width.  Chromium's log on stderr carries every console message.
+``OPTCOORD_SCREENSHOTS=DIR`` also saves each page's screenshot (1280 pixels) into DIR.
 """
 
 from __future__ import annotations
 
-import functools
-import http.server
-import json
 import os
-import re
 import shutil
-import subprocess
-import threading
 from pathlib import Path
 
 import pytest
+from browser import WIDTH, browse, console_lines
 
-WIDTH = 1280
-
-HARNESS = """<!DOCTYPE html><html><body style="margin:0">
-<iframe id="page" src="index.html" style="width:{WIDTH}px;height:900px;border:0"></iframe>
-<script>
-document.getElementById("page").addEventListener("load", async () => {
-  const doc = document.getElementById("page").contentDocument;
-  const out = {images: [], links: [],
-               width: [doc.documentElement.scrollWidth, doc.documentElement.clientWidth]};
-  for (const img of doc.images) {
-    if (!img.complete) await new Promise(done => img.addEventListener("load", done));
-    out.images.push([img.getAttribute("src").slice(0, 60), img.naturalWidth]);
-  }
-  for (const a of doc.querySelectorAll("a[href]")) {
-    const href = a.getAttribute("href");
-    if (href.startsWith("#")) {
-      out.links.push([href, doc.getElementById(href.slice(1)) ? 200 : 404]);
-    } else {
-      const reply = await fetch(a.href, {method: "HEAD"}).catch(() => null);
-      out.links.push([href, reply ? reply.status : 0]);
-    }
-  }
-  const pre = document.createElement("pre");
-  pre.id = "result";
-  pre.textContent = JSON.stringify(out);
-  document.body.appendChild(pre);
-});
-</script></body></html>""".replace("{WIDTH}", str(WIDTH))
-
-
-def _chromium() -> str | None:
-    return shutil.which("chromium") or shutil.which("chromium-browser")
+PAGES = {
+    "demo": "index.html",
+    "optimality report": "studies/mpi_linear/report/report.html",
+    "campaign summary": "campaign/summary.html",
+}
 
 
 @pytest.fixture(scope="module")
-def browsed(quick_demo, tmp_path_factory):
-    browser = _chromium()
-    if browser is None:
-        if os.environ.get("OPTCOORD_REQUIRE_BROWSER"):
-            pytest.fail("chromium is not installed (apt-get install chromium)")
-        pytest.skip("chromium is not installed (apt-get install chromium; .ci/run does)")
-    site = tmp_path_factory.mktemp("site")
-    shutil.copytree(quick_demo, site, dirs_exist_ok=True)
-    (site / "harness.html").write_text(HARNESS)
-    handler = functools.partial(_Quiet, directory=str(site))
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
-    threading.Thread(target=server.serve_forever, daemon=True).start()
-    try:
-        run = subprocess.run(
-            [
-                browser,
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--enable-logging=stderr",
-                "--v=0",
-                f"--window-size={WIDTH},900",
-                "--virtual-time-budget=20000",
-                "--dump-dom",
-                f"http://127.0.0.1:{server.server_address[1]}/harness.html",
-            ],
-            capture_output=True,
-            text=True,
-            timeout=120,
-            check=False,
-        )
-    finally:
-        server.shutdown()
-    found = re.search(r'<pre id="result">(.*?)</pre>', run.stdout, re.S)
-    assert found, f"the harness reported nothing; chromium said: {run.stderr[-2000:]}"
-    return json.loads(_unescape(found.group(1))), run.stderr
+def site(quick_demo, tmp_path_factory):
+    """The quick demo's directory, with a campaign run beside it (20 seeds of the shipped
+    example, in-process) and its summary."""
+    from optcoord.campaign.engine import run_campaign
+    from optcoord.campaign.rows import read_results
+    from optcoord.campaign.spec import load_campaign
+    from optcoord.campaign.summary import write_summary
+    from optcoord.io.examples import example_path
+
+    root = tmp_path_factory.mktemp("site")
+    shutil.copytree(quick_demo, root, dirs_exist_ok=True)
+    campaign = load_campaign(example_path("campaign_small.toml"))
+    run_campaign(campaign, root / "campaign", scheduler="synchronous")
+    write_summary(campaign, read_results(root / "campaign"), root / "campaign")
+    return root
 
 
-class _Quiet(http.server.SimpleHTTPRequestHandler):
-    def log_message(self, format: str, *args: object) -> None:
-        pass
+@pytest.fixture(scope="module", params=list(PAGES), ids=list(PAGES))
+def browsed(site, request):
+    shots = os.environ.get("OPTCOORD_SCREENSHOTS")
+    shot = None
+    if shots:
+        Path(shots).mkdir(parents=True, exist_ok=True)
+        shot = Path(shots) / f"{request.param.replace(' ', '_')}.png"
+    result, log = browse(site, PAGES[request.param], screenshot=shot)
+    return request.param, result, log
 
 
-def _unescape(text: str) -> str:
-    return (
-        text.replace("&quot;", '"').replace("&lt;", "<").replace("&gt;", ">").replace("&amp;", "&")
-    )
+def test_every_image_loads(browsed):
+    name, result, _ = browsed
+    least = {"demo": 10, "optimality report": 4, "campaign summary": 3}[name]
+    assert len(result["images"]) >= least  # the union graphs and figures; the report's four
+    assert [src for src, width in result["images"] if width <= 0] == []
 
 
-def test_every_image_of_the_demo_page_loads(browsed):
-    result, _ = browsed
-    assert len(result["images"]) >= 10  # the four union graphs and the studies' figures
-    broken = [src for src, width in result["images"] if width <= 0]
-    assert broken == []
-
-
-def test_every_link_of_the_demo_page_resolves(browsed, quick_demo):
-    result, _ = browsed
-    reports = list(Path(quick_demo).glob("studies/**/report.html"))
-    assert len(result["links"]) >= len(reports) + 13  # the contents, the reports, the files
+def test_every_link_resolves(browsed, site):
+    name, result, _ = browsed
+    if name == "demo":
+        reports = list(Path(site).glob("studies/**/report.html"))
+        assert len(result["links"]) >= len(reports) + 13  # the contents, reports, files
+    else:
+        assert len(result["links"]) >= 3  # the table of contents
     assert [link for link in result["links"] if link[1] != 200] == []
 
 
-def test_the_demo_page_logs_nothing_to_the_console(browsed):
-    _, log = browsed
-    assert [line for line in log.splitlines() if ":CONSOLE" in line] == []
+def test_nothing_is_logged_to_the_console(browsed):
+    _, _, log = browsed
+    assert console_lines(log) == []
 
 
-def test_the_demo_page_is_no_wider_than_the_window(browsed):
-    result, _ = browsed
+def test_the_page_is_no_wider_than_the_window(browsed):
+    _, result, _ = browsed
     scroll, client = result["width"]  # the client width is the frame's less a scroll bar
     assert WIDTH - 30 < client <= WIDTH and scroll <= client
+
+
+def test_no_number_has_more_than_6_significant_digits(browsed):
+    _, result, _ = browsed
+    assert result["long_numbers"] == []

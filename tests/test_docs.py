@@ -190,3 +190,27 @@ def test_every_name_a_gallery_script_imports_exists():
                 for alias in node.names:
                     importlib.import_module(alias.name)
     assert not missing, missing
+
+
+@pytest.mark.parametrize(
+    "page", ["sign-consensus.html", "policy-iteration.html", "index.html", "getting-started.html"]
+)
+def test_the_site_renders_its_maths_offline_and_fits_the_window(site, page):
+    """In chromium, served from the build alone (no network): MathJax from the site's own
+    _static typesets every formula, nothing on the console, no sideways scrolling at 1280 px,
+    and every link of the page resolves."""
+    from browser import WIDTH, browse, console_lines
+
+    html, _ = site
+    text = (html / page).read_text()
+    formulas = text.count("math notranslate")  # the formulas Sphinx wrote for MathJax
+    assert "cdn.jsdelivr" not in text and "mathjax@" not in text
+    if formulas:  # Sphinx loads MathJax on the pages with maths only
+        assert 'src="_static/mathjax/tex-chtml.js"' in text
+    result, log = browse(html, page)
+    assert result["maths"] == formulas and (page.startswith(("index", "getting")) or formulas >= 3)
+    # the theme's own note of the colour mode it applied (console.log, not a warning)
+    assert console_lines(log, allowed=('"[PST]: Changed to light mode',)) == []
+    scroll, client = result["width"]
+    assert WIDTH - 30 < client <= WIDTH and scroll <= client
+    assert [link for link in result["links"] if link[1] != 200] == []

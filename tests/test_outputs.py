@@ -143,3 +143,12 @@ def test_the_weights_plot_names_every_line_or_says_how_many_there_are():
     ax = Figure().add_subplot()
     plot_weights(ax, many)
     assert ax.get_legend() is None and ax.get_title() == "13 weights (one line each)"
+
+
+def test_a_page_names_a_file_relative_to_itself_or_by_its_name(tmp_path):
+    from optcoord.io.html_page import shown_path
+
+    page = tmp_path / "runs" / "out"
+    assert shown_path(str(tmp_path / "runs" / "c.toml"), page) == ("../c.toml", True)
+    assert shown_path(str(tmp_path / "c.toml"), page) == ("../../c.toml", True)
+    assert shown_path("/etc/elsewhere/deep/c.toml", page) == ("c.toml", False)

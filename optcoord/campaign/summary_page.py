@@ -12,7 +12,6 @@ convergence time and of the margin.
 from __future__ import annotations
 
 import html
-import os
 import shlex
 from pathlib import Path
 from typing import Any
@@ -22,7 +21,7 @@ from matplotlib.figure import Figure
 
 from optcoord.campaign.spec import Campaign
 from optcoord.io.figures import figure_png, png_data_uri
-from optcoord.io.html_page import Markup, figure, note, number, page, table
+from optcoord.io.html_page import Markup, figure, note, number, page, shown_path, table
 
 __all__ = ["ANSWER_TEXT", "CLASS_TEXT", "TERMS", "rates_figure", "summary_page"]
 
@@ -87,10 +86,11 @@ ANSWER_TEXT = {
 
 def summary_page(campaign: Campaign, table: Any, data: dict[str, Any], out: Path) -> str:
     """summary.html for ``data`` (summary.json's contents) of ``table``, written in ``out``."""
-    source = _relative(str(campaign.source), out)
+    source, relative = shown_path(str(campaign.source), out)
+    where = "relative to this page" if relative else "run the commands from its directory"
     methods = data["methods"]
     body = [
-        f"<p>Campaign file <code>{html.escape(source)}</code> (relative to this page); "
+        f"<p>Campaign file <code>{html.escape(source)}</code> ({where}); "
         f"{data['rows']} result rows; digest <code>{html.escape(str(data['digest']))[:12]}"
         "</code>.</p>",
         _overview(methods),
@@ -106,13 +106,6 @@ def summary_page(campaign: Campaign, table: Any, data: dict[str, Any], out: Path
         (f"method-{k}", m["method"][:80]) for k, m in enumerate(methods)
     ]
     return page(f"Campaign {campaign.name}", "\n".join(body), contents=contents)
-
-
-def _relative(path: str, out: Path) -> str:
-    try:
-        return os.path.relpath(path, out)
-    except ValueError:  # another drive (Windows): the path as given
-        return path
 
 
 def _rate(r: dict[str, Any]) -> Any:

@@ -13,10 +13,22 @@ from __future__ import annotations
 
 import html
 import math
+import os
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
-__all__ = ["DIGITS", "STYLE", "Markup", "figure", "note", "number", "page", "table"]
+__all__ = [
+    "DIGITS",
+    "STYLE",
+    "Markup",
+    "figure",
+    "note",
+    "number",
+    "page",
+    "shown_path",
+    "table",
+]
 
 DIGITS = 4
 """Significant digits of a float in a table cell or sentence unless its column asks for more."""
@@ -36,7 +48,7 @@ nav.contents ol { margin: 0.3em 0; padding-left: 1.4em; }
 .scroll { overflow-x: auto; max-width: 100%; margin: 0.6em 0; }
 table { border-collapse: collapse; font-size: 0.92em; }
 th, td { border: 1px solid #d0d7de; padding: 0.3em 0.6em; text-align: left;
-         vertical-align: top; }
+         vertical-align: top; overflow-wrap: normal; }
 th { background: #f6f8fa; font-weight: 600; }
 tr:nth-child(even) td { background: #fbfbfc; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
@@ -59,6 +71,19 @@ dl.terms dt { font-weight: 600; margin-top: 0.4em; }
 dl.terms dd { margin-left: 1.5em; }
 """
 """The stylesheet every page carries inline."""
+
+
+def shown_path(path: str, page_dir: str | Path) -> tuple[str, bool]:
+    """A file as a page names it, and whether that name is relative to the page: the path
+    relative to the page's directory when it climbs at most two levels, else the file's name
+    alone (an absolute path says where the machine keeps it, not what it is)."""
+    try:
+        relative = os.path.relpath(path, page_dir)
+    except ValueError:  # another drive (Windows)
+        return Path(path).name, False
+    if relative.split(os.sep).count("..") <= 2:
+        return relative, True
+    return Path(path).name, False
 
 
 def number(value: Any, digits: int = DIGITS) -> str:

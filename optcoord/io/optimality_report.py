@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 from optcoord.errors import SpecError
 from optcoord.io.documents import read_json
 from optcoord.io.figures import figure_png, plot_weights, png_data_uri
-from optcoord.io.html_page import Markup, figure, note, number, page, table
+from optcoord.io.html_page import Markup, figure, note, number, page, shown_path, table
 from optcoord.io.staged_output import staged_directory, write_json
 from optcoord.optimal.model_based.policy_iteration import PIResult
 from verify.optimality import OptimalityComparison
@@ -270,6 +270,7 @@ def _html(
     verdicts: list[Any],
     explained: str,
     pngs: dict[str, bytes],
+    out_dir: str | Path,
 ) -> str:
     header, rows, digits = _table(data)
     verdict_rows = [
@@ -288,7 +289,8 @@ def _html(
         f"<dt>{html.escape(t)}</dt><dd>{html.escape(d)}</dd>" for t, d in TERMS if t in header
     )
     body = [
-        f"<p>Problem: <code>{html.escape(data['problem'])}</code>. Policy iteration: "
+        f"<p>Problem: <code>{html.escape(shown_path(data['problem'], out_dir)[0])}</code>. "
+        "Policy iteration: "
         f"<b>{html.escape(result.status)}</b> &mdash; {html.escape(result.message)}</p>",
         '<h2 id="verdicts">Verdicts</h2>',
         table(["verdict", "holds", "message"], verdict_rows),
@@ -327,7 +329,7 @@ def write_report(
     verdicts = [comparison.converged, comparison.monotone, comparison.nash_gap]
     explained = theorem3_note(comparison, result, game)
     md = _markdown(data, result, verdicts, explained)
-    page_html = _html(data, result, verdicts, explained, _figures(result, loop))
+    page_html = _html(data, result, verdicts, explained, _figures(result, loop), out_dir)
     with staged_directory(out_dir) as stage:
         write_json(stage / "report.json", data)
         (stage / "report.md").write_text("\n".join(md) + "\n")
