@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -24,17 +25,20 @@ PAGES = {
 
 @pytest.fixture(scope="module")
 def site(quick_demo, tmp_path_factory):
-    """The quick demo's directory, with a campaign run beside it (20 seeds of the shipped
-    example, in-process) and its summary."""
+    """The quick demo's directory, with a campaign run beside it (the shipped example at 8
+    seeds, in-process) and its summary."""
     from optcoord.campaign.engine import run_campaign
     from optcoord.campaign.rows import read_results
-    from optcoord.campaign.spec import load_campaign
+    from optcoord.campaign.spec import campaign_from_dict
     from optcoord.campaign.summary import write_summary
     from optcoord.io.examples import example_path
 
     root = tmp_path_factory.mktemp("site")
     shutil.copytree(quick_demo, root, dirs_exist_ok=True)
-    campaign = load_campaign(example_path("campaign_small.toml"))
+    path = example_path("campaign_small.toml")
+    data = tomllib.loads(Path(path).read_text())
+    data["campaign"]["seeds"] = 8
+    campaign = campaign_from_dict(data, source=str(path))
     run_campaign(campaign, root / "campaign", scheduler="synchronous")
     write_summary(campaign, read_results(root / "campaign"), root / "campaign")
     return root

@@ -282,25 +282,6 @@ class _Reader(CostReader, LeaderReader):
             tops.append(Topology(arr))
         return tops
 
-    def square(self, value: Any, key: str, n: int, *, first: bool = False) -> None:
-        """Check that ``value`` is a list of n rows of n entries; a wrong row is named by its
-        index, and the message says where n comes from (``first``: this matrix's own number
-        of rows; else the first matrix, which sets the number of agents)."""
-        if not isinstance(value, list):
-            raise self.fail(key, f"expected an N x N matrix (a list of rows), got {kind(value)}")
-        why = (
-            f"a square matrix: {n} rows, so {n} entries in each"
-            if first
-            else f"every matrix is {n} x {n}: the network's first matrix sets N = {n} agents"
-        )
-        if len(value) != n:
-            raise self.fail(key, f"expected {n} rows ({why}), got {len(value)}")
-        for i, row in enumerate(value):
-            if not isinstance(row, list):
-                raise self.fail(f"{key}[{i}]", f"expected a row (a list), got {kind(row)}")
-            if len(row) != n:
-                raise self.fail(f"{key}[{i}]", f"expected {n} entries ({why}), got {len(row)}")
-
     def edge_lists(self, value: Any, n: int) -> list[Topology]:
         key = "network.edges"
         if not isinstance(value, list) or not value:
