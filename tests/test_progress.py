@@ -1,5 +1,7 @@
 """Progress bars: on standard error, only on a terminal, never with --quiet; results on stdout."""
 
+import re
+
 import pytest
 
 from optcoord import progress
@@ -65,6 +67,18 @@ def test_a_bar_is_silent_unless_enabled(capsys, monkeypatch):
     assert "work" in capsys.readouterr().err
 
 
+def test_off_a_terminal_a_plain_line_is_printed_and_quiet_silences_it(capsys, monkeypatch):
+    monkeypatch.setattr(progress, "_on_terminal", lambda: False)
+    progress.line("demo: study example1 done in 2.4 s (1 of 13)")
+    assert capsys.readouterr().err == "demo: study example1 done in 2.4 s (1 of 13)\n"
+    progress.set_quiet(True)
+    progress.line("nothing")
+    progress.set_quiet(False)
+    monkeypatch.setattr(progress, "_on_terminal", lambda: True)  # the bar says it there
+    progress.line("nothing")
+    assert capsys.readouterr().err == ""
+
+
 def on_a_terminal(argv, cwd):
     """Run the command with stderr on a 40 x 120 pseudo-terminal; what it drew there."""
     import fcntl
@@ -102,5 +116,8 @@ def test_a_real_terminal_gets_the_bar_and_quiet_silences_it(tmp_path):
     argv = ["synth", "gains", str(example_path("report_sequence_5.toml"))]
     status, out, drawn = on_a_terminal([*argv, "--out", "a"], tmp_path)
     assert status == 0 and "wrote a/run.npz" in out and "simulating" in drawn
+    # the simulated seconds against the horizon, rounded, with the time left
+    assert re.search(r"\d+\.\d\d/30\.00 s \[\d\d:\d\d<", drawn), drawn[-300:]
+    assert "0000000" not in drawn
     status, out, drawn = on_a_terminal([*argv, "--quiet", "--out", "b"], tmp_path)
     assert status == 0 and "wrote b/run.npz" in out and drawn == ""
