@@ -97,6 +97,8 @@ sphinx_gallery_conf = {
     "show_memory": False,
     "matplotlib_animations": False,
     "reset_modules": ("matplotlib",),
+    # the execution-times page loads its tables' scripts from CDNs: the site stays offline
+    "write_computation_times": False,
 }
 
 html_theme = "pydata_sphinx_theme"
