@@ -44,7 +44,7 @@ extensions = [
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
-exclude_patterns = ["_build", "gallery/GALLERY_HEADER.rst", "**.ipynb_checkpoints"]
+exclude_patterns = ["_build", "screenshots", "gallery/GALLERY_HEADER.rst", "**.ipynb_checkpoints"]
 templates_path: list[str] = []
 
 # MyST: the Markdown pages link to each other's headings (`[...](file.md#heading)`).

@@ -502,3 +502,18 @@ def test_the_summary_lists_the_worst_cases_of_every_kind_of_failure(tmp_path):
     for heading in ("not trusted", "gain conditions violated", "still contracting", "stalled"):
         assert heading in page, heading
     assert "failure rate" in page and "Wilson" in page  # the terms are defined
+
+
+def test_the_rates_figure_names_both_rates_whatever_the_first_method_has():
+    from optcoord.campaign.summary_page import rates_figure
+
+    rate = {"count": 1, "of": 4, "rate": 0.25, "ci95": [0.05, 0.7]}
+    methods = [
+        {"method": "check_completeness", "failure": rate},  # no consensus rate here
+        {"method": "synth_gains", "failure": rate, "no_consensus": rate},
+    ]
+    ax = rates_figure(methods).axes[0]
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "failure rate",
+        "no consensus rate",
+    ]

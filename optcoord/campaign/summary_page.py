@@ -225,8 +225,9 @@ def _rates_png(methods: list[dict[str, Any]]) -> bytes:
 def rates_figure(methods: list[dict[str, Any]]) -> Figure:
     """Each method's failure and no-consensus rates (summary.json's ``methods``) as points
     with their 95% Wilson intervals, one row per method."""
-    fig = Figure(figsize=(6.4, 0.6 + 0.45 * max(len(methods), 2)))
+    fig = Figure(figsize=(6.4, 1.2 + 0.45 * max(len(methods), 2)))
     ax = fig.subplots()
+    labelled: set[str] = set()
     for k, m in enumerate(methods):
         for shift, key, marker, colour in (
             (-0.12, "failure", "o", "C3"),
@@ -244,16 +245,17 @@ def rates_figure(methods: list[dict[str, Any]]) -> Figure:
                 color=colour,
                 capsize=3,
                 markersize=6,
-                label=key.replace("_", " ") + " rate" if k == 0 else None,
+                label=None if key in labelled else key.replace("_", " ") + " rate",
             )
+            labelled.add(key)
     ax.set_yticks(
         range(len(methods)), [_legend_label(m["method"], 30) for m in methods], fontsize=7
     )
     ax.set_xlim(-0.02, 1.02)
     ax.set_xlabel("fraction of tasks")
     ax.grid(axis="x", alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7, loc="best")
+    if labelled:  # below the axes, so that it never covers a point
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.35), ncol=2)
     fig.tight_layout()
     return fig
 
