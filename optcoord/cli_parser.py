@@ -125,22 +125,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_out(sg, "run directory to write")
 
-    from optcoord.optimal.names import BASES
-    from optcoord.optimal.names import PI_METHODS as METHODS
-
     pi = commands.add_parser(
         "pi",
         help="multiagent policy iteration (report Sec. 5.1)",
         file="problem file with [[agents]] and [cost]",
     )
-    pi.add_argument(
-        "--method",
-        choices=METHODS,
-        default="model",
-        help="model: policy evaluation (29); data: Algorithm 1 (33)/(38)",
-    )
-    pi.add_argument("--basis", choices=BASES, default="quadratic", help="value basis")
-    add_information(pi)
+    add_iteration(pi)
     pi.add_argument(
         "--data",
         metavar="REC",
@@ -181,14 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="policy iteration + the optimality report",
         file="problem file with [[agents]] (initial) and [cost]",
     )
-    opt.add_argument(
-        "--method",
-        choices=METHODS,
-        default="model",
-        help="model: policy evaluation (29); data: Algorithm 1 (33)/(38)",
-    )
-    opt.add_argument("--basis", choices=BASES, default="quadratic", help="value basis")
-    add_information(opt)
+    add_iteration(opt)
     opt.add_argument(
         "--data",
         metavar="REC",
@@ -260,6 +243,20 @@ def add_out(parser: argparse.ArgumentParser, text: str, *, default: str | None =
         action="store_true",
         help="write into a DIR that holds files optcoord did not write (they are kept)",
     )
+
+
+def add_iteration(parser: argparse.ArgumentParser) -> None:
+    """``--method``, ``--basis`` and ``--information``: how policy iteration runs."""
+    from optcoord.optimal.names import BASES, PI_METHODS
+
+    parser.add_argument(
+        "--method",
+        choices=PI_METHODS,
+        default="model",
+        help="model: policy evaluation (29); data: Algorithm 1 (33)/(38)",
+    )
+    parser.add_argument("--basis", choices=BASES, default="quadratic", help="value basis")
+    add_information(parser)
 
 
 def add_information(parser: argparse.ArgumentParser) -> None:

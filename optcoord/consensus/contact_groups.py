@@ -49,7 +49,7 @@ def group_velocities(
     if _PAIRS_IN_BULK and not delayed.any() and _disjoint_pairs(v, external, recv, send, gain_of):
         return
     if recv.size <= _FEW_CONTACTS:
-        _few_group_velocities(v, external, recv, send, gains, delayed, slope, gain_of, cache)
+        _few_group_velocities(v, external, (recv, send, gains, delayed, slope), gain_of, cache)
         return
     und = ~delayed
     involved = np.unique(np.concatenate([recv, send[und]]))
@@ -121,16 +121,14 @@ _PAIRS_IN_BULK = True
 def _few_group_velocities(
     v: FloatArray,
     external: FloatArray,
-    recv: NDArray[np.intp],
-    send: NDArray[np.intp],
-    gains: FloatArray,
-    delayed: NDArray[np.bool_],
-    slope: FloatArray,
+    contacts: tuple[NDArray[np.intp], NDArray[np.intp], FloatArray, NDArray[np.bool_], FloatArray],
     gain_of: Callable[[NDArray[np.intp], NDArray[np.intp]], FloatArray],
     cache: dict[tuple[bytes, ...], FloatArray] | None,
 ) -> None:
-    """:func:`group_velocities` for a few contacts (the usual event): the same groups, keys
-    and solutions, found with Python sets and a union-find in place of array sorting."""
+    """:func:`group_velocities` for a few contacts (the usual event; ``contacts`` its
+    ``recv``, ``send``, ``gains``, ``delayed`` and ``slope``): the same groups, keys and
+    solutions, found with Python sets and a union-find in place of array sorting."""
+    recv, send, gains, delayed, slope = contacts
     recv_l, send_l, lagged = recv.tolist(), send.tolist(), delayed.tolist()
     parent: dict[int, int] = {}
 

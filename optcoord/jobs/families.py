@@ -50,11 +50,15 @@ __all__ = [
     "NetworkFamily",
     "PIPlan",
     "ProblemFile",
+    "RecordSource",
     "family",
 ]
 
 ProblemFile = MultiagentProblem | GameProblem
 """A problem file of either family, as :func:`optcoord.io.problem_file.load_problem` reads it."""
+
+RecordSource = str | Path | RecordFile
+"""A record: its path, or a robot log with its mapping file."""
 
 Policies = list[ca.Function]
 
@@ -110,11 +114,7 @@ class Family(Protocol):
         ...
 
     def learning_setup(
-        self,
-        problem: Any,
-        record_path: str | Path | RecordFile,
-        basis: str,
-        information: str = "neighbours",
+        self, problem: Any, source: RecordSource, basis: str, information: str
     ) -> LearningSetup:
         """What off-policy learning from the record needs, checked (``information`` as in
         :meth:`prepare_pi`)."""
@@ -203,11 +203,7 @@ class NetworkFamily:
         return default_policies(ocp)
 
     def learning_setup(
-        self,
-        problem: MultiagentProblem,
-        record_path: str | Path | RecordFile,
-        basis: str,
-        information: str = "neighbours",
+        self, problem: MultiagentProblem, source: RecordSource, basis: str, information: str
     ) -> LearningSetup:
         """The basis name, the size limit, the OCP, the record (its leader static like the
         problem's), the bases and the initial policies; the agents' f and g are needed only
@@ -216,7 +212,7 @@ class NetworkFamily:
             raise SpecError(problem.source, "--basis", f"expected one of {', '.join(BASES)}")
         limits.require("dense_agents", problem.n_agents, "agents for policy iteration")
         ocp = NetworkOCP.from_problem(problem)
-        record = read_record(record_path)
+        record = read_record(source)
         _require_static_leader(ocp, record)
         if ocp.policy_functions(problem) is None and not all(a.known for a in problem.agents):
             raise SpecError(
@@ -317,11 +313,7 @@ class GameFamily:
         return default_game_policies(ocp, Residuals(ocp, bases or self.value_bases(game)))
 
     def learning_setup(
-        self,
-        problem: GameProblem,
-        record_path: str | Path | RecordFile,
-        basis: str,
-        information: str = "neighbours",
+        self, problem: GameProblem, source: RecordSource, basis: str, information: str
     ) -> LearningSetup:
         """Neither f nor any g_k is read, only the costs; every player's ``multipliers`` go into
         every regression."""
@@ -329,7 +321,7 @@ class GameFamily:
         bases = self.value_bases(problem, basis)
         policies, origin = self.initial_policies(problem, ocp, bases)
         policies = _require_policies(problem.source, "game.players", policies, origin)
-        record = read_record(record_path)
+        record = read_record(source)
         x, _, _ = problem.sympy_model()
         table: dict[str, Any] = {s: x[k] for k, s in enumerate(problem.state)}
         table.update({k: sympy.Float(v) for k, v in problem.params.items()})
