@@ -100,6 +100,9 @@ def test_mpi_linear_reports(quick_demo):
     for name in summary["cases"]:
         data = json.loads((folder / name / "report.json").read_text())
         page = (folder / name / "report.html").read_text()
+        # a failed verdict reads like a failure: the page says what it means
+        assert ("could lower its cost" in page) == (not data["nash_gap"]["holds"]), name
+        assert ("weights still changed" in page) == (not data["converged"]["holds"]), name
         for row in data["iterations"][-1]["agents"]:  # the HTML shows the JSON's numbers
             assert f"{row['gap']:.3g}" in page and f"{row['claimed']:.6g}" in page
             for reference in ("riccati_best_response", "nash_value", "actual"):

@@ -30,7 +30,15 @@ from optcoord.optimal.model_based.policy_iteration import PIResult
 from verify.optimality import OptimalityComparison
 from verify.verdict import to_jsonable
 
-__all__ = ["KEYS", "TERMS", "read_report", "report_data", "theorem3_note", "write_report"]
+__all__ = [
+    "KEYS",
+    "TERMS",
+    "failure_sentences",
+    "read_report",
+    "report_data",
+    "theorem3_note",
+    "write_report",
+]
 
 KEYS = (
     "problem",
@@ -214,6 +222,29 @@ def theorem3_note(comparison: OptimalityComparison, result: PIResult, game: bool
     return f"{what} The claimed value rose by {rise:.2g} (relative {relative:.2g}){within}."
 
 
+def failure_sentences(comparison: OptimalityComparison, game: bool) -> list[str]:
+    """What each failed verdict but ``monotone`` (see :func:`theorem3_note`) means for the
+    user, and what to try."""
+    out = []
+    if not comparison.converged.holds:
+        out.append(
+            "weights stopped does not hold: the weights still changed between the last two "
+            "iterates compared, so the last one is not yet policy iteration's answer; the "
+            "references below judge it as it is (a larger iteration budget, or a basis that "
+            "holds the values, lets it settle)."
+        )
+    if not comparison.nash_gap.holds:
+        where = "a player" if game else "an agent"
+        out.append(
+            f"epsilon-Nash gap does not hold: {where} could lower its cost by more than the "
+            "tolerance by changing its policy alone (the gap column), so the last policies are "
+            "not a Nash equilibrium to that tolerance. A basis that cannot represent the values "
+            "(a neighbourhood basis on a directed ring or with chords: try --information full) "
+            "or a short horizon of the references (the message says so) are the usual causes."
+        )
+    return out
+
+
 def _evaluation_error(result: PIResult, iteration: int, agent: int) -> float:
     """The relative residual of agent ``agent``'s evaluation at iteration ``iteration``
     (numbered from 1), nan when not recorded."""
@@ -271,6 +302,7 @@ def _html(
     explained: str,
     pngs: dict[str, bytes],
     out_dir: str | Path,
+    failed: list[str],
 ) -> str:
     header, rows, digits = _table(data)
     verdict_rows = [
@@ -295,6 +327,7 @@ def _html(
         '<h2 id="verdicts">Verdicts</h2>',
         table(["verdict", "holds", "message"], verdict_rows),
         note(explained, "note" if verdicts[1].holds else "why"),
+        *[note(text, "fails") for text in failed],
         *[note(n) for n in data["notes"]],
         '<h2 id="iterates">Per iterate and agent</h2>',
         "<p>Initial states (the column <i>start</i>):</p>",
@@ -329,7 +362,9 @@ def write_report(
     verdicts = [comparison.converged, comparison.monotone, comparison.nash_gap]
     explained = theorem3_note(comparison, result, game)
     md = _markdown(data, result, verdicts, explained)
-    page_html = _html(data, result, verdicts, explained, _figures(result, loop), out_dir)
+    failed = failure_sentences(comparison, game)
+    md += ["", *failed]
+    page_html = _html(data, result, verdicts, explained, _figures(result, loop), out_dir, failed)
     with staged_directory(out_dir) as stage:
         write_json(stage / "report.json", data)
         (stage / "report.md").write_text("\n".join(md) + "\n")
