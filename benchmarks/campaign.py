@@ -1,7 +1,10 @@
 """Benchmark: the campaign engine on Dask against a plain loop.
 
-One campaign of sign-consensus tasks (random ring-plus-chords networks of 6 agents, Theorem 1
-gains, horizon ``--horizon`` s; about 50-150 ms per task here) run three ways:
+One campaign of sign-consensus tasks run three ways.  ``--task short`` (the default): random
+ring-plus-chords networks of 6 agents, Theorem 1 gains, horizon ``--horizon`` s (about
+50-150 ms per task here); ``--task realistic``: directed Erdos-Renyi networks of 8 agents, 3
+matrices per period, Theorem 1 gains, 20 s (about 2 s per task), with the CPU time of each
+stage of a task (draw, simulation, the three checkers) over ``--breakdown`` seeds:
 
 * the named baseline: a plain loop over the same tasks in this process (``run_task``);
 * the engine on a LocalCluster with 1 worker: its overhead per task against the loop;
@@ -26,6 +29,61 @@ from dask.distributed import Client
 from optcoord.campaign.engine import connect, run_campaign
 from optcoord.campaign.spec import campaign_from_dict
 from optcoord.campaign.tasks import run_task
+
+
+def _realistic(seeds: int):  # type: ignore[no-untyped-def]
+    return campaign_from_dict(
+        {
+            "campaign": {"seeds": seeds},
+            "generator": {
+                "family": "erdos_renyi",
+                "agents": 8,
+                "p": 0.3,
+                "matrices": 3,
+                "horizon": 20.0,
+                "delay": [0.0, 0.0],
+                "complete": True,
+            },
+            "methods": [{"job": "synth_gains", "theorem": 1, "objective": "report"}],
+        },
+        source="benchmark.toml",
+    )
+
+
+def _breakdown(campaign, seeds: int) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    """CPU seconds per task in each stage, over ``seeds`` tasks."""
+    from optcoord.campaign.generator import draw_problem
+    from optcoord.consensus.simulation import simulate_event_driven
+    from optcoord.io.problem_file import problem_from_dict
+    from optcoord.jobs.synth_gains import (
+        instant_matrices,
+        prepare_sign_consensus,
+        run_consistency,
+        verify_trajectory,
+    )
+
+    stages = dict.fromkeys(("draw and read", "simulation", "gain and Lyapunov checks",
+                            "run consistency"), 0.0)  # fmt: skip
+    for seed in range(seeds):
+        clock = time.process_time()
+        data, _ = draw_problem(campaign, seed)
+        problem = problem_from_dict(data, source="benchmark")
+        plan = prepare_sign_consensus(problem, theorem=1, objective="report")
+        stages["draw and read"] += time.process_time() - clock
+        clock = time.process_time()
+        traj = simulate_event_driven(
+            problem.network, plan.x0, plan.synthesizer, horizon=plan.horizon
+        )
+        stages["simulation"] += time.process_time() - clock
+        clock = time.process_time()
+        mats = instant_matrices(problem, traj.matrix_index)
+        args = (problem.network, traj.t, traj.x, traj.switch_times, mats, traj.alpha)
+        verify_trajectory(*args, theorem=1)
+        stages["gain and Lyapunov checks"] += time.process_time() - clock
+        clock = time.process_time()
+        run_consistency(problem, traj.t, traj.x, traj.switch_times, traj.alpha)
+        stages["run consistency"] += time.process_time() - clock
+    return {k: v / seeds for k, v in stages.items()}
 
 
 def _campaign(seeds: int, horizon: float):  # type: ignore[no-untyped-def]
@@ -71,8 +129,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=60)
     parser.add_argument("--horizon", type=float, default=6.0)
+    parser.add_argument("--task", choices=("short", "realistic"), default="short")
+    parser.add_argument("--breakdown", type=int, default=5, help="seeds timed stage by stage")
     args = parser.parse_args()
-    campaign = _campaign(args.seeds, args.horizon)
+    if args.task == "realistic":
+        campaign = _realistic(args.seeds)
+        for stage, cpu in _breakdown(campaign, args.breakdown).items():
+            print(f"per task, {stage}: {cpu:.3f} s CPU")
+    else:
+        campaign = _campaign(args.seeds, args.horizon)
     run_task(campaign, 0, 0)  # imports and caches, not counted
     start = time.perf_counter()
     for seed in range(args.seeds):

@@ -192,6 +192,12 @@ def _campaign(args: argparse.Namespace) -> int:
     from optcoord.campaign.spec import load_campaign
     from optcoord.campaign.summary import write_summary
 
+    if args.file == "summary" and args.results is not None:
+        return _campaign_summary(args.results)
+    if args.results is not None:
+        raise SpecError("command line", args.results, "unexpected: give DIR with --out DIR")
+    if args.campaign_out is None:
+        raise SpecError("command line", "--out", "required: the results folder (--out DIR)")
     lock_output(args.campaign_out)  # a second campaign on the folder is refused at once
     campaign = load_campaign(args.file)
     outcome = run_campaign(
@@ -215,6 +221,25 @@ def _campaign(args: argparse.Namespace) -> int:
         f = m["failure"]
         print(f"  {m['method']}: {f['count']} of {f['of']} fail ({m['errors']} errors)")
     print(f"wrote {args.campaign_out}/results/, summary.json, summary.html")
+    return EXIT_HOLDS
+
+
+def _campaign_summary(directory: str) -> int:
+    """``optcoord campaign summary DIR``: summary.json and summary.html from the rows written so
+    far (a running campaign writes whole parts only), for the campaign DIR belongs to."""
+    from optcoord.campaign.engine import bound_campaign
+    from optcoord.campaign.rows import read_results
+    from optcoord.campaign.summary import write_summary
+
+    campaign = bound_campaign(directory)
+    table = read_results(directory)
+    summary = write_summary(campaign, table, directory)
+    total = campaign.seeds * len(campaign.methods)
+    print(f"{summary['rows']} of {total} tasks done so far")
+    for m in summary["methods"]:
+        f = m["failure"]
+        print(f"  {m['method']}: {f['count']} of {f['of']} fail ({m['errors']} errors)")
+    print(f"wrote {directory}/summary.json, summary.html")
     return EXIT_HOLDS
 
 

@@ -183,14 +183,20 @@ def build_parser() -> argparse.ArgumentParser:
     camp = commands.add_parser(
         "campaign",
         help="run a verification campaign on Dask (docs/campaigns.md)",
-        file="campaign file (TOML or JSON)",
+        file="campaign file (TOML or JSON); or `summary` followed by DIR",
+    )
+    camp.add_argument(
+        "results",
+        nargs="?",
+        metavar="DIR",
+        help="with FILE `summary`: write DIR's summary from the rows so far (the campaign may "
+        "still run; default: none)",
     )
     camp.add_argument(
         "--out",
         dest="campaign_out",
-        required=True,
         metavar="DIR",
-        help="results folder (resumed when run again)",
+        help="results folder (resumed when run again); required to run a campaign (default: none)",
     )
     camp.add_argument(
         "--scheduler",

@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
@@ -146,44 +147,75 @@ def test_the_cli_resumes_and_refuses_another_campaign_in_the_folder(tmp_path, ca
     assert "another campaign" in capsys.readouterr().err
 
 
-def test_a_separately_started_scheduler_and_worker_run_the_campaign(tmp_path, capsys):
+def _dask(*argv, **options):
+    """The ``dask`` command of this environment (``dask scheduler``, ``dask worker``), as a user
+    starts a cluster on their machines."""
+    exe = Path(sys.executable).with_name("dask")
+    command = [str(exe)] if exe.exists() else [sys.executable, "-m", "dask"]
+    return subprocess.Popen([*command, *argv], stderr=subprocess.DEVNULL, **options)
+
+
+def _free_port():
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("how", ["address", "scheduler file"])
+def test_a_cluster_the_user_started_runs_the_campaign(tmp_path, capsys, how):
+    """``dask scheduler`` and ``dask worker`` processes on 127.0.0.1, started as a user starts
+    them; the campaign reaches them by address or by scheduler file, and its Parquet results
+    read the same with pyarrow, pandas and DuckDB."""
+    port = _free_port()
     file = tmp_path / "scheduler.json"
-    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
-    scheduler = subprocess.Popen(
-        [*dask, "--scheduler-file", str(file), "--port", "0", "--no-dashboard"],
-        stderr=subprocess.DEVNULL,
+    address = f"tcp://127.0.0.1:{port}"
+    where = ["--scheduler-file", str(file)] if how == "scheduler file" else []
+    scheduler = _dask(
+        "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard", *where
     )
     worker = None
     try:
-        deadline = time.monotonic() + 60
-        while not file.exists() and time.monotonic() < deadline:
-            time.sleep(0.2)
-        worker = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "distributed.cli.dask_worker",
-                "--scheduler-file",
-                str(file),
-                "--nworkers",
-                "1",
-                "--nthreads",
-                "1",
-                "--no-dashboard",
-            ],
-            stderr=subprocess.DEVNULL,
-        )
+        target = str(file) if how == "scheduler file" else address
+        worker = _dask(
+            "worker", *(["--scheduler-file", str(file)] if how == "scheduler file" else [address]),
+            "--host", "127.0.0.1", "--nworkers", "2", "--nthreads", "1", "--no-dashboard",
+        )  # fmt: skip
+        if how == "scheduler file":
+            deadline = time.monotonic() + 60
+            while not file.exists() and time.monotonic() < deadline:
+                time.sleep(0.2)
         path = tmp_path / "c.json"
         path.write_text(json.dumps(SMALL))
         out = tmp_path / "out"
-        assert main(["campaign", str(path), "--out", str(out), "--scheduler", str(file)]) == 0
+        assert main(["campaign", str(path), "--out", str(out), "--scheduler", target]) == 0
         rows, count = rows_of(out)
         assert count == len(rows) == 18
+        _assert_three_readers_agree(out)
     finally:
         for p in (worker, scheduler):
             if p is not None:
                 p.terminate()
                 p.wait(timeout=30)
+
+
+def _assert_three_readers_agree(out):
+    import duckdb
+    import pandas as pd
+
+    arrow = read_results(out).sort_by("key")
+    frame = pd.read_parquet(out / "results").sort_values("key").reset_index(drop=True)
+    glob = str(out / "results" / "*.parquet")
+    duck = duckdb.sql(f"SELECT key, seed, method, holds, spread_final FROM '{glob}' ORDER BY key")
+    rows = duck.fetchall()
+    assert [r[0] for r in rows] == arrow.column("key").to_pylist() == frame["key"].tolist()
+    assert [r[1] for r in rows] == arrow.column("seed").to_pylist() == frame["seed"].tolist()
+    assert [r[3] for r in rows] == arrow.column("holds").to_pylist() == frame["holds"].tolist()
+    spreads = arrow.column("spread_final").to_pylist()
+    assert np.array_equal(np.array([r[4] for r in rows], float), np.array(spreads, float), True)
+    assert np.array_equal(frame["spread_final"].to_numpy(float), np.array(spreads, float), True)
+    assert list(frame.columns) == list(arrow.column_names)
 
 
 def test_draw_writes_the_problem_that_reproduces_a_row(tmp_path):
@@ -517,3 +549,36 @@ def test_the_rates_figure_names_both_rates_whatever_the_first_method_has():
         "failure rate",
         "no consensus rate",
     ]
+
+
+def test_the_summary_is_written_from_the_rows_so_far(tmp_path, capsys):
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps(SMALL))
+    c = campaign_from_dict(SMALL, source=str(path))
+    out = tmp_path / "out"
+    run_campaign(c, out, scheduler="synchronous")
+    table = read_results(out)
+    # a campaign stopped after its first part: keep 7 of its 18 rows
+    for part in (out / "results").glob("part-*.parquet"):
+        part.unlink()
+    writer = pa.Table.from_pylist(table.to_pylist()[:7], schema=schema())
+    import pyarrow.parquet as pq
+
+    pq.write_table(writer, out / "results" / "part-0.parquet")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    os.chdir(elsewhere)  # the folder names its campaign file absolutely
+    try:
+        assert main(["campaign", "summary", str(out)]) == 0
+    finally:
+        os.chdir(tmp_path)
+    printed = capsys.readouterr().out
+    assert printed.startswith("7 of 18 tasks done so far")
+    assert json.loads((out / "summary.json").read_text())["rows"] == 7
+    path.write_text(json.dumps({**SMALL, "campaign": {"seeds": 2}}))  # the file changed
+    assert main(["campaign", "summary", str(out)]) == 2
+    assert "changed since" in capsys.readouterr().err
+    assert main(["campaign", "summary", str(tmp_path)]) == 2  # not a results folder
+    assert "campaign.json: missing" in capsys.readouterr().err
+    assert main(["campaign", str(path)]) == 2  # running one needs --out
+    assert "--out: required" in capsys.readouterr().err

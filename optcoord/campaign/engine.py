@@ -35,7 +35,7 @@ from optcoord.errors import SpecError
 from optcoord.io.documents import read_json
 from optcoord.io.staged_output import write_files
 
-__all__ = ["CampaignOutcome", "connect", "run_campaign"]
+__all__ = ["CampaignOutcome", "bound_campaign", "connect", "run_campaign"]
 
 IN_FLIGHT_PER_WORKER = 64
 """Tasks submitted ahead per worker: the client and scheduler hold a bounded window of
@@ -54,17 +54,49 @@ class CampaignOutcome:
     seconds: float
 
 
+def _stamp(stamp: Path) -> dict[str, Any]:
+    """A results folder's ``campaign.json``: the digest and source of its campaign."""
+    held = read_json(stamp)
+    if not isinstance(held, dict) or not isinstance(held.get("digest"), str):
+        raise SpecError(
+            str(stamp), "digest", "expected the JSON object optcoord writes ({digest, source})"
+        )
+    return held
+
+
+def bound_campaign(out_dir: str | Path) -> Campaign:
+    """The campaign a results folder belongs to: its ``campaign.json`` names the file, which
+    is read again and must have the same digest (a file edited since is refused).
+
+    Raises
+    ------
+    SpecError
+        For a folder that holds no campaign, or a campaign file gone or changed.
+    """
+    from optcoord.campaign.spec import load_campaign
+
+    stamp = Path(out_dir) / "campaign.json"
+    if not stamp.is_file():
+        raise SpecError(str(out_dir), "campaign.json", "missing: not a campaign's results folder")
+    held = _stamp(stamp)
+    source = held.get("source")
+    if not isinstance(source, str) or not Path(source).is_file():
+        raise SpecError(str(stamp), "source", f"the campaign file {source!r} is not there any more")
+    campaign = load_campaign(source)
+    if campaign.digest != held["digest"]:
+        raise SpecError(
+            source, "(digest)", f"the file changed since {out_dir} was started: restore it"
+        )
+    return campaign
+
+
 def _bind(campaign: Campaign, out_dir: Path) -> None:
     """Create the folder or check it belongs to this campaign (resumed, never replaced)."""
     stamp = out_dir / "campaign.json"
     if out_dir.exists() and not out_dir.is_dir():
         raise SpecError("command line", "--out", f"{out_dir} exists and is not a folder")
     if stamp.exists() or stamp.is_symlink():
-        held = read_json(stamp)
-        if not isinstance(held, dict) or not isinstance(held.get("digest"), str):
-            raise SpecError(
-                str(stamp), "digest", "expected the JSON object optcoord writes ({digest, source})"
-            )
+        held = _stamp(stamp)
         if held["digest"] != campaign.digest:
             raise SpecError(
                 "command line",
@@ -76,7 +108,9 @@ def _bind(campaign: Campaign, out_dir: Path) -> None:
     if out_dir.is_dir() and any(out_dir.iterdir()):
         raise SpecError("command line", "--out", f"{out_dir} is not empty and not a campaign")
     (out_dir / "results").mkdir(parents=True, exist_ok=True)
-    stamp_text = json.dumps({"digest": campaign.digest, "source": campaign.source}, indent=2)
+    source = Path(campaign.source)  # absolute: `campaign summary DIR` runs from anywhere
+    named = str(source.resolve()) if source.is_file() else campaign.source
+    stamp_text = json.dumps({"digest": campaign.digest, "source": named}, indent=2)
     write_files({stamp: stamp_text.encode()}, result=False)
 
 
