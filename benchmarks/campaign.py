@@ -31,25 +31,6 @@ from optcoord.campaign.spec import campaign_from_dict
 from optcoord.campaign.tasks import run_task
 
 
-def _realistic(seeds: int):  # type: ignore[no-untyped-def]
-    return campaign_from_dict(
-        {
-            "campaign": {"seeds": seeds},
-            "generator": {
-                "family": "erdos_renyi",
-                "agents": 8,
-                "p": 0.3,
-                "matrices": 3,
-                "horizon": 20.0,
-                "delay": [0.0, 0.0],
-                "complete": True,
-            },
-            "methods": [{"job": "synth_gains", "theorem": 1, "objective": "report"}],
-        },
-        source="benchmark.toml",
-    )
-
-
 def _breakdown(campaign, seeds: int) -> dict[str, float]:  # type: ignore[no-untyped-def]
     """CPU seconds per task in each stage, over ``seeds`` tasks."""
     from optcoord.campaign.generator import draw_problem
@@ -86,18 +67,21 @@ def _breakdown(campaign, seeds: int) -> dict[str, float]:  # type: ignore[no-unt
     return {k: v / seeds for k, v in stages.items()}
 
 
-def _campaign(seeds: int, horizon: float):  # type: ignore[no-untyped-def]
+TASKS = {
+    "short": {"family": "ring_chords", "agents": 6, "p": 0.15, "matrices": 3},
+    "realistic": {
+        "family": "erdos_renyi", "agents": 8, "p": 0.3, "matrices": 3, "horizon": 20.0,
+        "complete": True,
+    },
+}  # fmt: skip
+"""The generator of each task size (``short`` takes ``--horizon``)."""
+
+
+def _campaign(seeds: int, generator: dict[str, object]):  # type: ignore[no-untyped-def]
     return campaign_from_dict(
         {
             "campaign": {"seeds": seeds},
-            "generator": {
-                "family": "ring_chords",
-                "agents": 6,
-                "p": 0.15,
-                "matrices": 3,
-                "horizon": horizon,
-                "delay": [0.0, 0.0],
-            },
+            "generator": {"delay": [0.0, 0.0], **generator},
             "methods": [{"job": "synth_gains", "theorem": 1, "objective": "report"}],
         },
         source="benchmark.toml",
@@ -132,12 +116,11 @@ def main() -> None:
     parser.add_argument("--task", choices=("short", "realistic"), default="short")
     parser.add_argument("--breakdown", type=int, default=5, help="seeds timed stage by stage")
     args = parser.parse_args()
+    generator = {"horizon": args.horizon, **TASKS[args.task]}  # realistic: its own 20 s
+    campaign = _campaign(args.seeds, generator)
     if args.task == "realistic":
-        campaign = _realistic(args.seeds)
         for stage, cpu in _breakdown(campaign, args.breakdown).items():
             print(f"per task, {stage}: {cpu:.3f} s CPU")
-    else:
-        campaign = _campaign(args.seeds, args.horizon)
     run_task(campaign, 0, 0)  # imports and caches, not counted
     start = time.perf_counter()
     for seed in range(args.seeds):

@@ -194,6 +194,8 @@ def _campaign(args: argparse.Namespace) -> int:
 
     if args.file == "summary" and args.results is not None:
         return _campaign_summary(args.results)
+    if args.file == "summary" and not os.path.exists(args.file):
+        raise SpecError("command line", "DIR", "expected the results folder after `summary`")
     if args.results is not None:
         raise SpecError("command line", args.results, "unexpected: give DIR with --out DIR")
     if args.campaign_out is None:

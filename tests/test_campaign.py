@@ -582,3 +582,10 @@ def test_the_summary_is_written_from_the_rows_so_far(tmp_path, capsys):
     assert "campaign.json: missing" in capsys.readouterr().err
     assert main(["campaign", str(path)]) == 2  # running one needs --out
     assert "--out: required" in capsys.readouterr().err
+
+
+def test_campaign_summary_without_its_folder_says_what_is_missing(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["campaign", "summary"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "DIR: expected the results folder after `summary`" in err

@@ -206,3 +206,31 @@ def test_pi_on_a_switching_network_says_what_to_do_instead(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "network.matrices" in err and "got 2: give one matrix" in err
     assert "`optcoord synth gains`" in err
+
+
+def test_the_learned_values_are_printed_with_the_terms_they_weigh(tmp_path, capsys):
+    ring = example_path("report_mpi_ring.toml")
+    assert main(["pi", str(ring), "--information", "full", "--out", str(tmp_path / "o")]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    info = json.loads((tmp_path / "o" / "pi.json").read_text())
+    for i, agent in enumerate(info["agents"]):
+        line = next(x for x in printed if x.startswith(f"  agent {i}: V_{i} = "))
+        # each weight, to 6 digits, times its own term, in the order of pi.json
+        terms = _top_level_terms(line.split(" = ", 1)[1])
+        assert len(terms) == len(agent["theta"])
+        for term, w, f in zip(terms, agent["theta"], agent["basis"], strict=True):
+            weight, expression = term.split("*(", 1)
+            assert float(weight) == pytest.approx(w, rel=1e-5)
+            assert sympy.simplify(sympy.sympify(expression[:-1]) - sympy.sympify(f)) == 0
+
+
+def _top_level_terms(text):
+    """``a*(e1) + b*(e2) - c*(e3)`` as ["a*(e1)", "b*(e2)", "-c*(e3)"]: split at the signs
+    outside every parenthesis."""
+    terms, depth, start, sign = [], 0, 0, ""
+    for k, ch in enumerate(text):
+        depth += {"(": 1, ")": -1}.get(ch, 0)
+        if depth == 0 and text[k : k + 3] in (" + ", " - "):
+            terms.append(sign + text[start:k])
+            start, sign = k + 3, "-" if text[k + 1] == "-" else ""
+    return [*terms, sign + text[start:]]

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from optcoord.campaign.rows import PartWriter, error_row, finished_keys
-from optcoord.campaign.spec import Campaign
+from optcoord.campaign.spec import Campaign, load_campaign
 from optcoord.campaign.tasks import run_task, task_key
 from optcoord.errors import SpecError
 from optcoord.io.documents import read_json
@@ -73,8 +73,6 @@ def bound_campaign(out_dir: str | Path) -> Campaign:
     SpecError
         For a folder that holds no campaign, or a campaign file gone or changed.
     """
-    from optcoord.campaign.spec import load_campaign
-
     stamp = Path(out_dir) / "campaign.json"
     if not stamp.is_file():
         raise SpecError(str(out_dir), "campaign.json", "missing: not a campaign's results folder")

@@ -197,13 +197,14 @@ def _worst_table(worst: list[dict[str, Any]], source: str, shown: str) -> str:
 
 
 def _figures(campaign: Campaign, table: Any, methods: list[dict[str, Any]]) -> list[str]:
+    cols = table.to_pydict()  # once for every figure
     out = [
         figure(
             png_data_uri(_rates_png(methods)),
             "failure and no-consensus rates with 95% intervals, per method",
         )
     ]
-    spreads = _spreads_png(campaign, table)
+    spreads = _spreads_png(campaign, cols)
     if spreads is not None:
         out.append(
             figure(
@@ -212,7 +213,7 @@ def _figures(campaign: Campaign, table: Any, methods: list[dict[str, Any]]) -> l
             )
         )
     for column, title in (("t_converged", "convergence time (s)"), ("margin", "margin")):
-        png = _histogram_png(campaign, table, column, title)
+        png = _histogram_png(campaign, cols, column, title)
         if png is not None:
             out.append(figure(png_data_uri(png), f"distribution of the {title}, per method"))
     return out
@@ -260,8 +261,7 @@ def rates_figure(methods: list[dict[str, Any]]) -> Figure:
     return fig
 
 
-def _spreads_png(campaign: Campaign, table: Any) -> bytes | None:
-    cols = table.to_pydict()
+def _spreads_png(campaign: Campaign, cols: dict[str, list[Any]]) -> bytes | None:
     fig = Figure(figsize=(6.4, 3.2))
     ax = fig.subplots()
     drawn = False
@@ -295,8 +295,9 @@ def _spreads_png(campaign: Campaign, table: Any) -> bytes | None:
     return figure_png(fig)
 
 
-def _histogram_png(campaign: Campaign, table: Any, column: str, title: str) -> bytes | None:
-    cols = table.to_pydict()
+def _histogram_png(
+    campaign: Campaign, cols: dict[str, list[Any]], column: str, title: str
+) -> bytes | None:
     fig = Figure(figsize=(6.4, 3.2))
     ax = fig.subplots()
     drawn = False

@@ -255,9 +255,13 @@ def _evaluation_error(result: PIResult, iteration: int, agent: int) -> float:
 
 
 def _markdown(
-    data: dict[str, Any], result: PIResult, verdicts: list[Any], explained: str
+    data: dict[str, Any],
+    result: PIResult,
+    verdicts: list[Any],
+    explained: str,
+    shown: tuple[list[str], list[list[Any]], list[int]],
 ) -> list[str]:
-    header, rows, digits = _table(data)
+    header, rows, digits = shown
     md = [
         f"# Optimality report: {data['problem']}",
         "",
@@ -303,8 +307,9 @@ def _html(
     pngs: dict[str, bytes],
     out_dir: str | Path,
     failed: list[str],
+    shown: tuple[list[str], list[list[Any]], list[int]],
 ) -> str:
-    header, rows, digits = _table(data)
+    header, rows, digits = shown
     verdict_rows = [
         [
             Markup(html.escape(v.condition)),
@@ -361,10 +366,12 @@ def write_report(
     data = report_data(source, result, comparison, notes)
     verdicts = [comparison.converged, comparison.monotone, comparison.nash_gap]
     explained = theorem3_note(comparison, result, game)
-    md = _markdown(data, result, verdicts, explained)
+    shown = _table(data)  # the same table in both pages
+    md = _markdown(data, result, verdicts, explained, shown)
     failed = failure_sentences(comparison, game)
     md += ["", *failed]
-    page_html = _html(data, result, verdicts, explained, _figures(result, loop), out_dir, failed)
+    pngs = _figures(result, loop)
+    page_html = _html(data, result, verdicts, explained, pngs, out_dir, failed, shown)
     with staged_directory(out_dir) as stage:
         write_json(stage / "report.json", data)
         (stage / "report.md").write_text("\n".join(md) + "\n")
