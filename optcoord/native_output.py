@@ -1,6 +1,6 @@
 """Output that native solvers write straight to the process's file descriptors.
 
-HiGHS (behind :func:`scipy.optimize.milp` and :func:`~scipy.optimize.linprog`) prints some of
+HiGHS (behind :mod:`optcoord.consensus.highs_programs` and scipy's solvers) prints some of
 its internal diagnostics with C++ streams, past Python's ``sys.stdout``; in a campaign they reach
 the terminal by the hundred.  :func:`silenced` points descriptors 1 and 2 at the null device
 for the duration of one native call and restores them after.  Set the environment variable

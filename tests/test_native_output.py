@@ -39,12 +39,13 @@ def test_the_environment_variable_lets_solver_output_through():
 
 
 def test_a_contact_milp_prints_nothing():
-    # a group of six contacts goes past the enumeration to HiGHS's MILP
+    # a group of six contacts pushed apart (it cannot move as one): past the enumeration to
+    # HiGHS's MILP and the LP polish
     code = """
 import numpy as np
 from optcoord.consensus.contact_surface import Contact
 from optcoord.consensus.contacts import contact_velocities
-e = np.array([0.3, -0.2, 0.1, 0.4])
+e = np.array([2.3, -1.2, 0.1, 0.4])
 group = [Contact(0, 1, 0.5, 0.2), Contact(1, 2, 0.3, 0.4), Contact(2, 3, 0.1, 0.6),
          Contact(3, 0, 0.2, 0.2), Contact(0, 2, 0.4, 0.1), Contact(1, 3, 0.3, 0.3)]
 print(np.round(contact_velocities(e, group), 12).tolist())

@@ -25,8 +25,10 @@ __all__ = [
     "MAX_CONTACTS",
     "Singular",
     "enumerated_velocities",
+    "pattern_answers",
     "pattern_system",
     "pattern_velocities",
+    "plausible",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -39,23 +41,59 @@ def enumerated_velocities(
     external: FloatArray, contacts: list[Contact], tolerance: float
 ) -> tuple[FloatArray, NDArray[np.int8]] | None:
     """The velocities of the convention and the consistent sign pattern (+1, -1, 0 per
-    contact), or None when a pattern is singular or a tie remains.
+    contact), or None when a pattern that :func:`plausible` keeps is singular, or a tie remains.
 
     ``tolerance`` is the rate that counts as zero, in the units of ``external``."""
+    signs, velocities, singular = pattern_answers(external, contacts, tolerance)
+    if singular.size and plausible(external, contacts, singular).any():
+        return None
+    if not len(velocities):
+        return None
+    if not np.allclose(velocities, velocities[0], rtol=0, atol=tolerance):
+        return None  # two consistent answers: the MILP's least separation decides
+    return velocities[-1], signs[-1]
+
+
+def pattern_answers(
+    external: FloatArray, contacts: list[Contact], tolerance: float
+) -> tuple[NDArray[np.int8], FloatArray, NDArray[np.int8]]:
+    """Every sign pattern of a group solved, by sliding set: the consistent patterns (rows),
+    their velocities (rows), and the patterns whose sliding values are not determined.
+
+    The patterns that slide on the same contacts S share one system ``D_S G_S``; it is solved
+    once for all ``2**(p - |S|)`` sides of the others (:func:`pattern_velocities` one by one).
+    A pattern is consistent when its sliding values lie in [-1, 1] (to ``1e-12``) and every
+    other contact separates its way faster than ``tolerance``."""
     g, d, q = pattern_system(external, contacts)
-    found: FloatArray | None = None
-    chosen: NDArray[np.int8] | None = None
-    for pattern in itertools.product((1, -1, 0), repeat=len(contacts)):
-        try:
-            velocities = pattern_velocities(external, g, d, q, np.asarray(pattern), tolerance)
-        except Singular:
-            return None
-        if velocities is None:
-            continue
-        if found is not None and not np.allclose(velocities, found, rtol=0, atol=tolerance):
-            return None  # two consistent answers: the MILP's least separation decides
-        found, chosen = velocities, np.asarray(pattern, dtype=np.int8)
-    return None if found is None or chosen is None else (found, chosen)
+    p = len(contacts)
+    kept: list[NDArray[np.int8]] = []
+    moving: list[FloatArray] = []
+    singular: list[NDArray[np.int8]] = []
+    for mask in itertools.product((False, True), repeat=p):
+        sliding = np.array(mask, dtype=bool)
+        sides = np.array(list(itertools.product((1, -1), repeat=p - int(sliding.sum()))))
+        signs = np.zeros((len(sides), p), dtype=np.int8)
+        signs[:, ~sliding] = sides.reshape(len(sides), -1)
+        v = external[:, None] + g[:, ~sliding] @ signs[:, ~sliding].T.astype(np.float64)
+        ok = np.ones(len(signs), dtype=bool)
+        if sliding.any():
+            system = d[sliding] @ g[:, sliding]
+            if np.linalg.cond(system) > 1e12:
+                singular.append(signs)
+                continue
+            free = np.linalg.solve(system, -(d[sliding] @ v + q[sliding, None]))
+            ok &= np.all(np.abs(free) <= 1.0 + 1e-12, axis=0)
+            v = v + g[:, sliding] @ free
+        rate = d[~sliding] @ v + q[~sliding, None]
+        ok &= np.all(signs[:, ~sliding].T * rate > tolerance, axis=0)
+        kept.append(signs[ok])
+        moving.append(v.T[ok])
+    m = external.size
+    return (
+        np.concatenate(kept) if kept else np.zeros((0, p), np.int8),
+        np.concatenate(moving) if moving else np.zeros((0, m)),
+        np.concatenate(singular) if singular else np.zeros((0, p), np.int8),
+    )
 
 
 def pattern_system(
@@ -87,7 +125,7 @@ def pattern_velocities(
     g: FloatArray,
     d: FloatArray,
     q: FloatArray,
-    sign: NDArray[np.int_],
+    sign: NDArray[np.integer],
     tolerance: float,
 ) -> FloatArray | None:
     """The velocities of one pattern; None when it is inconsistent.  Raises
@@ -111,3 +149,39 @@ def pattern_velocities(
     if np.any(sign[apart] * rate[apart] <= tolerance):
         return None  # a contact said to separate does not (a rate of zero slides instead)
     return v
+
+
+def plausible(
+    external: FloatArray, contacts: list[Contact], patterns: NDArray[np.int8]
+) -> NDArray[np.bool_]:
+    """Which sign patterns (rows of +1, -1, 0 per contact) a necessary condition does not rule
+    out, all at once.
+
+    With a pattern fixed, agent a's velocity lies in ``[r_a - g_a, r_a + g_a]`` (``r_a`` its
+    constant and separating terms, ``g_a`` the gains of its sliding contacts: its own Filippov
+    interval).  A sliding contact needs its two sides' intervals (a signal's: its slope) to
+    meet, and a contact separating upwards needs the far side's interval to reach above the
+    near side's lowest point (downwards alike), each to rounding of the group's numbers
+    (``1e-12`` of their sum).  What is ruled out is inconsistent; what remains still has to be
+    solved."""
+    g, _, _ = pattern_system(external, contacts)
+    sliding = patterns == 0
+    centre = external + patterns.astype(np.float64) @ g.T  # a sliding contact's term is 0
+    reach = sliding.astype(np.float64) @ np.abs(g).T
+    low, high = centre - reach, centre + reach
+    rounding = 1e-12 * (
+        float(np.abs(external).sum()) + float(np.abs(g).sum())
+        + sum(abs(c.slope) for c in contacts)
+    )  # fmt: skip
+    keep = np.ones(len(patterns), dtype=bool)
+    for c, con in enumerate(contacts):
+        near_low, near_high = low[:, con.agent], high[:, con.agent]
+        if con.other >= 0:
+            far_low, far_high = low[:, con.other], high[:, con.other]
+        else:
+            far_low = far_high = np.full(len(patterns), con.slope)
+        side = patterns[:, c]
+        meet = np.maximum(near_low, far_low) <= np.minimum(near_high, far_high) + rounding
+        up, down = far_high >= near_low - rounding, far_low <= near_high + rounding
+        keep &= np.where(side == 0, meet, np.where(side > 0, up, down))
+    return keep

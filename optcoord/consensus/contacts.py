@@ -16,12 +16,13 @@ The equations ``v_l = e_l + sum_c alpha_c s_c`` (``e_l`` the constant terms) wit
 have several solutions; among them the simulator takes the one that keeps the most together
 (least total separation rate ``sum_c |d_c|``), and, with each contact's side so fixed, the one
 closest to ``e`` (least ``sum_l |v_l - e_l|``).  The consistency rule is a complementarity
-condition, so the first selection is a small mixed-integer linear program, solved by HiGHS
-through :func:`scipy.optimize.milp`; the second is an LP solved to tight tolerances
-(:func:`scipy.optimize.linprog`).  Two exact shortcuts come first: a pair on one undelayed
-surface in closed form, and a group of at most three contacts by enumerating its sign patterns
-(:mod:`optcoord.consensus.contact_patterns`, which hands singular or tied cases back to the
-MILP); both are tested against the MILP route.
+condition, so the first selection is a small mixed-integer linear program; the second is an
+LP solved to tight tolerances (both on HiGHS, :mod:`optcoord.consensus.highs_programs`).  Exact
+shortcuts come first, each tested against the MILP route: a pair on one undelayed surface in
+closed form; a group whose constant terms keep every contact, unchanged; a group of at most
+three contacts by enumerating its sign patterns (:mod:`optcoord.consensus.contact_patterns`,
+which hands singular or tied cases back to the MILP); and a larger group that can move as one
+(``_together``), by a square system or one LP.
 
 ``sgn(0) = 0`` itself (report (12)) is what a term contributes at an isolated instant of
 equality that is not a contact in this sense - for example the fixed-step integrator uses it
@@ -30,20 +31,18 @@ literally.
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.optimize import Bounds, LinearConstraint, linprog, milp
 
-from optcoord import native_output
 from optcoord.consensus.contact_patterns import (
     MAX_CONTACTS,
     Singular,
     enumerated_velocities,
+    pattern_answers,
     pattern_system,
     pattern_velocities,
+    plausible,
 )
 from optcoord.consensus.contact_settling import (
     fixed_point_velocities,
@@ -51,6 +50,7 @@ from optcoord.consensus.contact_settling import (
     single_agent_velocity,
 )
 from optcoord.consensus.contact_surface import Contact
+from optcoord.consensus.highs_programs import solve_program
 
 __all__ = ["ContactError", "contact_velocities", "pair_velocities"]
 
@@ -90,8 +90,8 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
         When neither the enumeration nor the MILP yields a pattern that passes the checks.
     """
     m, p = external.size, len(contacts)
-    if p == 0:
-        return external.copy()
+    if p == 0 or _keeps_every_contact(external, contacts):
+        return external.astype(np.float64)
     if m == 1 and all(c.other < 0 for c in contacts):
         slopes = np.array([c.slope for c in contacts])
         gains = np.array([c.gain for c in contacts])
@@ -120,6 +120,12 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
             settled = settle(external, contacts, found[1], found[0] * unit)
             if settled is not None:
                 return settled
+    if p > MAX_CONTACTS:  # a larger group: first whether it moves as one
+        together = _together(scaled_e, scaled)
+        if together is not None:
+            settled = settle(external, contacts, np.zeros(p, np.int8), together * unit)
+            if settled is not None:
+                return settled
     v, structure = _solve(scaled_e, scaled, big)
     polished = _polish(scaled_e, scaled, structure)
     guess = (v if polished is None else polished) * unit
@@ -137,6 +143,43 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
     return settled
 
 
+def _keeps_every_contact(external: FloatArray, contacts: list[Contact]) -> bool:
+    """Whether the constant terms alone keep every contact (``d = D e + q = 0``, exactly): then
+    every contact slides with ``s = 0`` and ``v = e``, no separation and no motion - the
+    convention's answer at both levels, and the only one.  The usual event at consensus, where
+    a whole group has no constant terms."""
+    for con in contacts:
+        there = external[con.other] if con.other >= 0 else con.slope
+        if there != external[con.agent]:
+            return False
+    return True
+
+
+def _together(external: FloatArray, contacts: list[Contact]) -> FloatArray | None:
+    """The group moving as one - every contact sliding, no separation, the convention's first
+    level at its least - or None when it cannot.  Each agent's own Filippov interval
+    ``[e_a - g_a, e_a + g_a]`` (``g_a`` the gains of its contacts) must share a point, else no
+    common velocity exists and nothing is solved.  Then the all-sliding pattern's square system
+    when it has one (a tree of surfaces: one velocity, no choice), else the least-motion LP of
+    :func:`_polish` with every contact sliding (infeasible: None)."""
+    m, p = external.size, len(contacts)
+    reach = np.zeros(m)
+    for con in contacts:
+        reach[con.agent] += con.gain
+        if con.other >= 0:
+            reach[con.other] += con.gain_back
+    if float((external - reach).max()) > float((external + reach).min()):
+        return None
+    sliding = np.zeros(p, np.int8)
+    if p < m:
+        g, d, q = pattern_system(external, contacts)
+        try:
+            return pattern_velocities(external, g, d, q, sliding, 0.0)
+        except Singular:
+            pass
+    return _polish(external, contacts, sliding)
+
+
 MAX_EXHAUSTIVE = 7
 """Groups with at most this many contacts whose MILP pattern does not settle
 (:func:`~optcoord.consensus.contact_settling.settle`) are solved by trying every sign pattern
@@ -145,21 +188,23 @@ MAX_EXHAUSTIVE = 7
 
 def _exhaustive(external: FloatArray, contacts: list[Contact]) -> FloatArray | None:
     """The convention by every sign pattern, exactly: each pattern's velocities by its square system
-    (or, when that is singular, the least-motion LP of :func:`_polish`), settled by
-    :func:`~optcoord.consensus.contact_settling.settle`; of the consistent answers, the least total
-    separation ``sum |d|``, then the least motion ``sum |v - e|``.  The answer when a solver's
-    tolerance mistook a rate near zero for a slide (rates of 1e-12 between agents whose gains differ
-    by rounding)."""
-    g, d, q = pattern_system(external, contacts)
+    (:func:`~optcoord.consensus.contact_patterns.pattern_answers`; when that is singular and the
+    pattern is :func:`~optcoord.consensus.contact_patterns.plausible`, the least-motion LP of
+    :func:`_polish`), settled by :func:`~optcoord.consensus.contact_settling.settle`; of the
+    consistent answers, the least total separation ``sum |d|``, then the least motion
+    ``sum |v - e|``.  The answer when a solver's tolerance mistook a rate near zero for a slide
+    (rates of 1e-12 between agents whose gains differ by rounding)."""
+    _, d, q = pattern_system(external, contacts)
+    signs, velocities, singular = pattern_answers(external, contacts, 0.0)
+    candidates = list(zip(signs, velocities, strict=True))
+    for sign in singular[plausible(external, contacts, singular)]:
+        v = _polish(external, contacts, sign)
+        if v is not None:
+            candidates.append((sign, v))
     best: tuple[float, float] | None = None
     answer: FloatArray | None = None
-    for pattern in itertools.product((1, -1, 0), repeat=len(contacts)):
-        sign = np.asarray(pattern, dtype=np.int8)
-        try:
-            v = pattern_velocities(external, g, d, q, np.asarray(pattern), 0.0)
-        except Singular:
-            v = _polish(external, contacts, sign)
-        settled = None if v is None else settle(external, contacts, sign, v)
+    for sign, v in candidates:
+        settled = settle(external, contacts, sign, v)
         if settled is None:
             continue
         key = (float(np.abs(d @ settled + q).sum()), float(np.abs(settled - external).sum()))
@@ -243,26 +288,16 @@ def _polish(
             row[a], row[m + a] = sign, -1.0
             a_ub.append(row)
             b_ub.append(sign * external[a])
-    bounds = (
-        [(None, None)] * m
-        + [(0, None)] * m
-        + [(float(st), float(st)) if st != 0 else (-1.0, 1.0) for st in structure]
+    lower = np.concatenate(
+        [np.full(m, -np.inf), np.zeros(m), np.where(structure == 0, -1.0, structure)]
+    )
+    upper = np.concatenate(
+        [np.full(m, np.inf), np.full(m, np.inf), np.where(structure == 0, 1.0, structure)]
     )
     cost = np.concatenate([np.zeros(m), np.ones(m), np.zeros(p)])
-    with native_output.silenced():
-        result = linprog(
-            cost,
-            A_ub=np.array(a_ub),
-            b_ub=np.array(b_ub),
-            A_eq=np.array(a_eq),
-            b_eq=np.array(b_eq),
-            bounds=bounds,
-            method="highs-ds",
-            options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
-        )
-    if result.status != 0 or result.x is None:
-        return None
-    return np.asarray(result.x[:m], dtype=np.float64)
+    row_low = np.concatenate([b_eq, np.full(len(b_ub), -np.inf)])
+    x = solve_program(cost, np.array(a_eq + a_ub), (row_low, np.array(b_eq + b_ub)), (lower, upper))
+    return None if x is None else x[:m]
 
 
 def _solve(
@@ -336,27 +371,12 @@ def _solve(
     lower[np.concatenate([iu, iw])], upper[np.concatenate([iu, iw])] = 0.0, 1.0
     integrality = np.zeros(nvar)
     integrality[np.concatenate([iu, iw])] = 1
-    constraints = LinearConstraint(matrix.tocsr(), lo, hi)
-    bounds = Bounds(lower, upper)
-    with native_output.silenced():
-        result = milp(
-            cost,
-            constraints=constraints,
-            bounds=bounds,
-            integrality=integrality,
-            options={"mip_rel_gap": 0.0},
-        )
-        if result.x is None:  # HiGHS's presolve can misjudge big-M rows beside small gains
-            result = milp(
-                cost,
-                constraints=constraints,
-                bounds=bounds,
-                integrality=integrality,
-                options={"mip_rel_gap": 0.0, "presolve": False},
-            )
-    if result.x is None:
-        raise ContactError(f"no consistent sliding velocities: {result.message}")
-    x = result.x
+    program = (cost, matrix, (np.array(lo), np.array(hi)), (lower, upper), integrality == 1)
+    x = solve_program(*program, kind="milp")
+    if x is None:  # HiGHS's presolve can misjudge big-M rows beside small gains
+        x = solve_program(*program, kind="milp without presolve")
+    if x is None:
+        raise ContactError("no consistent sliding velocities: HiGHS found no optimal pattern")
     side = np.where(x[iu] > 0.5, 1, np.where(x[iw] > 0.5, -1, 0)).astype(np.int8)
     # a contact marked "apart" whose rate is zero slides
     side[np.abs(x[idp] - x[idm]) <= 1e-9 * big] = 0
