@@ -43,3 +43,23 @@ def test_no_complete_window_is_found_in_linear_work(monkeypatch):
     verdict = lyapunov.check_contraction(t, x, np.arange(300.0), np.stack(mats))
     assert len(calls) <= 2 * 2 * 300
     assert not verdict.holds and verdict.counterexample["reason"] == "no complete window to check"
+
+
+def test_a_run_repeating_its_networks_matrices_checks_each_set_of_them_once(monkeypatch):
+    """A period of three matrices repeated over 240 instants (the run of a periodic network):
+    the same windows as the exhaustive search, from one completeness check per set of distinct
+    matrices a window holds (at most 2**3 - 1), not one per step."""
+    rng = np.random.default_rng(3)
+    period = random_sequence(rng, 6, 3, 0.25, np.int8)
+    mats = [period[k % 3] for k in range(240)]
+    calls = []
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return check_sequence(*args, **kwargs)
+
+    monkeypatch.setattr(lyapunov, "check_sequence", counting)
+    found = _shortest_complete_windows(mats)
+    assert len(calls) <= 7
+    monkeypatch.undo()
+    assert found == first_complete_windows(mats)

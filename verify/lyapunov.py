@@ -233,12 +233,15 @@ def _patterns(matrices: Any) -> list[sp.csr_array]:
         if isinstance(matrices, Sequence) and not isinstance(matrices, np.ndarray)
         else list(np.asarray(matrices))
     )
+    done: dict[int, sp.csr_array] = {}  # a run lists its network's few matrices over and over
     out = []
     for m in items:
-        csr = sp.csr_array(m)
-        csr = sp.csr_array((csr != 0).astype(np.int64))
-        csr.eliminate_zeros()
-        out.append(csr)
+        if id(m) not in done:
+            csr = sp.csr_array(m)
+            csr = sp.csr_array((csr != 0).astype(np.int64))
+            csr.eliminate_zeros()
+            done[id(m)] = csr
+        out.append(done[id(m)])
     return out
 
 
@@ -248,35 +251,58 @@ def _shortest_complete_windows(matrices: Any) -> list[tuple[int, int]]:
     out.
 
     Two pointers: a union only gains links when it grows, so e never decreases as k advances,
-    and once some k has no complete window no later k has one.  The link counts of the current
-    run (a sparse matrix) are updated by one matrix in or out per step, so the search costs
-    O(K) completeness checks of one union each, whether or not any window is complete (it was
-    O(K^2) checks of unions of up to K matrices), and memory O(links), never N x N.
+    and once some k has no complete window no later k has one.  A window's union depends only on
+    which distinct matrices it holds (a run repeats its network's few matrices over and over),
+    so the window is kept as a count per distinct matrix, one in or out per step, and each set
+    of distinct matrices is checked for completeness once: O(K) steps and one check per set met
+    (it was a check per step, and before that O(K^2) checks of unions of up to K matrices);
+    memory O(links), never N x N.
     """
     mats = _patterns(matrices)
     size = len(mats)
     out: list[tuple[int, int]] = []
     if size < 2:
         return out
-    counts = sp.csr_array(mats[0].shape, dtype=np.int64)
-    end = 0  # counts holds mats[k:end]
+    ids: dict[tuple[bytes, bytes], int] = {}
+    distinct: list[sp.csr_array] = []
+    which = []
+    for mat in mats:
+        mat.sort_indices()
+        key = (mat.indptr.tobytes(), mat.indices.tobytes())
+        if key not in ids:
+            ids[key] = len(distinct)
+            distinct.append(mat)
+        which.append(ids[key])
+    held: dict[int, int] = {}  # distinct matrix -> how many times it is in mats[k:end]
+    known: dict[frozenset[int], bool] = {}
+    end = 0
 
     def complete() -> bool:
-        union = sp.csr_array((counts > 0).astype(np.int8))
-        return check_sequence([union], witness=False).holds
+        present = frozenset(held)
+        if present not in known:
+            union = sp.csr_array(mats[0].shape, dtype=np.int64)
+            for i in present:
+                union = union + distinct[i]
+            union = sp.csr_array((union > 0).astype(np.int8))
+            known[present] = check_sequence([union], witness=False).holds
+        return known[present]
+
+    def enter(i: int) -> None:
+        held[i] = held.get(i, 0) + 1
 
     for k in range(size - 1):
         while end < k + 1:
-            counts = counts + mats[end]
+            enter(which[end])
             end += 1
         while end < size - 1 and not complete():
-            counts = counts + mats[end]
+            enter(which[end])
             end += 1
         if not complete():
             break
         out.append((k, end))
-        counts = counts - mats[k]
-        counts.eliminate_zeros()
+        held[which[k]] -= 1
+        if not held[which[k]]:
+            del held[which[k]]
     return out
 
 
