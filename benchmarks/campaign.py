@@ -42,9 +42,11 @@ def _breakdown(campaign, seeds: int) -> dict[str, float]:  # type: ignore[no-unt
         run_consistency,
         verify_trajectory,
     )
+    from verify.filippov import check_tied_extremes
 
     stages = dict.fromkeys(("draw and read", "simulation", "gain and Lyapunov checks",
-                            "run consistency"), 0.0)  # fmt: skip
+                            "run consistency", "tied extremes (when point (a) fails)"),
+                           0.0)  # fmt: skip
     for seed in range(seeds):
         clock = time.process_time()
         data, _ = draw_problem(campaign, seed)
@@ -59,11 +61,15 @@ def _breakdown(campaign, seeds: int) -> dict[str, float]:  # type: ignore[no-unt
         clock = time.process_time()
         mats = instant_matrices(problem, traj.matrix_index)
         args = (problem.network, traj.t, traj.x, traj.switch_times, mats, traj.alpha)
-        verify_trajectory(*args, theorem=1)
+        _, lyapunov = verify_trajectory(*args, theorem=1)
         stages["gain and Lyapunov checks"] += time.process_time() - clock
         clock = time.process_time()
-        run_consistency(problem, traj.t, traj.x, traj.switch_times, traj.alpha)
+        consistency = run_consistency(problem, traj.t, traj.x, traj.switch_times, traj.alpha)
         stages["run consistency"] += time.process_time() - clock
+        clock = time.process_time()
+        if consistency.holds and not lyapunov.holds:  # as run_plan does
+            check_tied_extremes(traj.t, traj.x, traj.switch_times, traj.alpha)
+        stages["tied extremes (when point (a) fails)"] += time.process_time() - clock
     return {k: v / seeds for k, v in stages.items()}
 
 

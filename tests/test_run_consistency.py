@@ -250,9 +250,15 @@ def test_a_gain_on_the_diagonal_adds_no_slack():
 # --- counting, starts, repeated samples, input errors and the tolerances ----------------------
 
 
-def test_violating_segments_are_counted_over_every_instant_and_block():
+@pytest.mark.parametrize("block", [None, 1, 5])
+def test_violating_segments_are_counted_over_every_instant_and_block(monkeypatch, block):
     # agent 1 must follow agent 0 (at 10) at speed 1; it stands still on three segments, two
-    # under instant 0 and one under instant 1, then follows correctly through instant 2
+    # under instant 0 and one under instant 1, then follows correctly through instant 2; in
+    # one block, one segment per block (a block of 1 value), or two segments per block
+    from verify import run_consistency
+
+    if block is not None:
+        monkeypatch.setattr(run_consistency, "_CHUNK", block)
     t = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5]
     x = [[[10.0], [v]] for v in (0.0, 0.0, 0.0, 0.0, 0.5, 1.0)]
     alpha = np.repeat(ALPHA, 3, axis=0)

@@ -16,7 +16,7 @@ import highspy
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["EqualitySolution", "solve_equality_lp"]
+__all__ = ["TOLERANCE", "EqualitySolution", "GrowingLP", "solve_equality_lp"]
 
 FloatArray = NDArray[np.float64]
 
@@ -32,11 +32,23 @@ class EqualitySolution:
     duals: FloatArray
 
 
+TOLERANCE = 1e-10
+"""HiGHS's primal and dual feasibility tolerance here (its default, 1e-7, is coarser than what
+the Filippov checker decides: an elastic slack of 1e-8 between groups whose constant terms are
+1e-7 of their gains)."""
+
+
+def _configure(solver: highspy.Highs) -> None:
+    solver.setOptionValue("output_flag", False)
+    for name in ("primal_feasibility_tolerance", "dual_feasibility_tolerance"):
+        solver.setOptionValue(name, TOLERANCE)
+
+
 def _solver() -> highspy.Highs:
     solver = getattr(_LOCAL, "solver", None)
     if solver is None:
         solver = highspy.Highs()
-        solver.setOptionValue("output_flag", False)
+        _configure(solver)
         _LOCAL.solver = solver
     return solver
 
@@ -45,7 +57,7 @@ def solve_equality_lp(
     cost: FloatArray, a_eq: FloatArray, b_eq: FloatArray, lower: FloatArray, upper: FloatArray
 ) -> EqualitySolution | None:
     """``min cost @ x`` subject to ``a_eq @ x = b_eq`` and ``lower <= x <= upper`` (``np.inf``
-    for no bound), with HiGHS's default tolerances (scipy's ``method="highs"``).
+    for no bound), to :data:`TOLERANCE`.
 
     Returns
     -------
@@ -76,3 +88,60 @@ def solve_equality_lp(
         np.array(solution.col_value, dtype=np.float64),
         np.array(solution.row_dual, dtype=np.float64),
     )
+
+
+class GrowingLP:
+    """``min cost @ x`` subject to ``A x = b`` and bounds, whose columns are added between
+    solves - column generation's restricted problem.  HiGHS keeps the model and its basis, so
+    each solve after the first starts from the last optimum instead of from scratch.
+
+    Parameters
+    ----------
+    b_eq : (rows,) ndarray
+        The right-hand side; the columns come with :meth:`add_columns`.
+    """
+
+    def __init__(self, b_eq: FloatArray) -> None:
+        self._solver = highspy.Highs()
+        self._solver.setOptionValue("output_flag", False)
+        _configure(self._solver)
+        b = np.asarray(b_eq, dtype=np.float64)
+        self._rows = b.size
+        none = np.zeros(0, dtype=np.int32)
+        self._solver.addRows(b.size, b, b, 0, np.zeros(b.size, np.int32), none, np.zeros(0))
+        self.columns = 0
+
+    def add_columns(
+        self, cost: FloatArray, lower: FloatArray, upper: FloatArray, columns: FloatArray
+    ) -> None:
+        """Append the columns of ``columns`` (rows x k, dense) with their costs and bounds."""
+        dense = np.asarray(columns, dtype=np.float64).reshape(self._rows, -1)
+        count = dense.shape[1]
+        which, row_index = np.nonzero(dense.T)
+        starts = np.searchsorted(which, np.arange(count)).astype(np.int32)
+        self._solver.addCols(
+            count,
+            np.asarray(cost, dtype=np.float64),
+            np.asarray(lower, dtype=np.float64),
+            np.asarray(upper, dtype=np.float64),
+            int(which.size),
+            starts,
+            row_index.astype(np.int32),
+            dense.T[which, row_index],
+        )
+        self.columns += count
+
+    def set_cost(self, column: int, value: float) -> None:
+        """Change one column's cost (the next solve starts from the last basis)."""
+        self._solver.changeColCost(column, value)
+
+    def solve(self) -> EqualitySolution | None:
+        """The optimum, or None unless HiGHS reports the model optimal."""
+        self._solver.run()
+        if self._solver.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            return None
+        solution = self._solver.getSolution()
+        return EqualitySolution(
+            np.array(solution.col_value, dtype=np.float64),
+            np.array(solution.row_dual, dtype=np.float64),
+        )

@@ -49,7 +49,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 
-from verify.equality_lp import solve_equality_lp
+from verify.equality_lp import GrowingLP, solve_equality_lp
 from verify.inputs import InvalidInput, instant_matrices
 from verify.verdict import Verdict
 
@@ -120,9 +120,10 @@ def common_velocity_range(gains: ArrayLike, constant: ArrayLike) -> GroupRange:
         return GroupRange(members, float(e[0]), float(e[0]), True, "one agent")
     ends = []
     fields = _all_fields(a, e) if m <= MAX_ENUMERATED else None
+    hull = _Hull(a, e) if fields is None else None
     for sense in (1.0, -1.0):
         try:
-            end = _extreme(a, e, sense) if fields is None else _extreme_over(fields, sense)
+            end = _extreme(hull, sense) if fields is None else _extreme_over(fields, sense)
         except _NotConverged:
             return GroupRange(members, None, None, False, f"not decided in {MAX_ROUNDS} rounds")
         if end is None:
@@ -198,7 +199,7 @@ def _best_order(a: FloatArray, y: FloatArray) -> tuple[float, tuple[int, ...]]:
         value = best[layer[rows]] + gain[rows, cols]
         order = np.lexsort((value, nxt))  # by next subset, the best value last
         nxt, value, cols = nxt[order], value[order], cols[order]
-        last = np.r_[nxt[1:] != nxt[:-1], True]
+        last = np.append(nxt[1:] != nxt[:-1], True)
         best[nxt[last]], choice[nxt[last]] = value[last], cols[last]
         layer = nxt[last]
     found = []
@@ -218,53 +219,73 @@ class _NotConverged(Exception):
     """Column generation did not prove optimality within :data:`MAX_ROUNDS` rounds."""
 
 
-def _extreme(a: FloatArray, e: FloatArray, sense: float) -> float | None:
-    """min (sense +1) or max (sense -1) of w with ``w 1 in conv{f_pi}``, by column generation;
-    None when no w is (the restricted problem, completed by pricing, stays infeasible)."""
-    m = e.size
-    scale = float(np.abs(e).max(initial=0.0) + np.abs(a).sum(axis=1).max(initial=0.0)) or 1.0
-    rng = np.random.default_rng(0)
-    orders = {tuple(int(i) for i in np.argsort(e)), tuple(int(i) for i in np.argsort(-e))}
-    orders |= {tuple(int(i) for i in rng.permutation(m)) for _ in range(4 * m)}
-    columns = [_field(a, e, o) / scale for o in orders]
-    penalty = 1e3
+class _Hull:
+    """The restricted problem of column generation for one group, shared by both ends: the
+    orderings met so far as columns of one :class:`~verify.equality_lp.GrowingLP` - variables
+    w, s+ (m), s- (m) (an elastic slack, penalised), then lambda per ordering; rows
+    ``f lambda - w 1 + s+ - s- = 0`` and ``sum lambda = 1`` - so the second end starts from
+    the first one's columns and basis."""
+
+    PENALTY = 1e3
+
+    def __init__(self, a: FloatArray, e: FloatArray) -> None:
+        m = e.size
+        self.m = m
+        self.scale = float(np.abs(e).max(initial=0.0) + np.abs(a).sum(axis=1).max(initial=0.0))
+        self.scale = self.scale or 1.0
+        self.a, self.e = a / self.scale, e / self.scale
+        self.lp = GrowingLP(np.r_[np.zeros(m), 1.0])
+        eye = np.vstack([np.eye(m), np.zeros((1, m))])
+        fixed = np.column_stack([np.r_[-np.ones(m), 0.0], eye, -eye])
+        self.lp.add_columns(np.r_[0.0, np.full(2 * m, self.PENALTY)],
+                            np.r_[-np.inf, np.zeros(2 * m)], np.full(1 + 2 * m, np.inf),
+                            fixed)  # fmt: skip
+        self.orders: set[tuple[int, ...]] = set()
+        rng = np.random.default_rng(0)
+        start = [tuple(int(i) for i in np.argsort(e)), tuple(int(i) for i in np.argsort(-e))]
+        start += [tuple(int(i) for i in rng.permutation(m)) for _ in range(4 * m)]
+        self.add(start)
+
+    def add(self, orders: list[tuple[int, ...]]) -> None:
+        new = [o for o in dict.fromkeys(orders) if o not in self.orders]
+        if not new:
+            return
+        self.orders.update(new)
+        count = len(new)
+        columns = np.ones((self.m + 1, count))  # the last row: sum lambda = 1
+        columns[: self.m] = np.array([_field(self.a, self.e, o) for o in new]).T
+        self.lp.add_columns(np.zeros(count), np.zeros(count), np.full(count, np.inf), columns)
+
+
+def _extreme(hull: _Hull | None, sense: float) -> float | None:
+    """min (sense +1) or max (sense -1) of w with ``w 1 in conv{f_pi}``, by column generation
+    on ``hull``; None when no w is (the restricted problem, completed by pricing, stays
+    infeasible)."""
+    assert hull is not None
+    m = hull.m
+    hull.lp.set_cost(0, sense)
     for _ in range(MAX_ROUNDS):
-        f = np.array(columns).T  # (m, P)
-        p = f.shape[1]
-        # variables: lambda (P), w, s+ (m), s- (m); rows: f lambda - w 1 + s+ - s- = 0, sum = 1
-        a_eq = np.zeros((m + 1, p + 1 + 2 * m))
-        a_eq[:m, :p] = f
-        a_eq[:m, p] = -1.0
-        a_eq[:m, p + 1 : p + 1 + m] = np.eye(m)
-        a_eq[:m, p + 1 + m :] = -np.eye(m)
-        a_eq[m, :p] = 1.0
-        b_eq = np.zeros(m + 1)
-        b_eq[m] = 1.0
-        cost = np.zeros(p + 1 + 2 * m)
-        cost[p] = sense
-        cost[p + 1 :] = penalty
-        lower = np.r_[np.zeros(p), -np.inf, np.zeros(2 * m)]
-        res = solve_equality_lp(cost, a_eq, b_eq, lower, np.full(p + 1 + 2 * m, np.inf))
+        res = hull.lp.solve()
         if res is None:
             return None
         y = res.duals[:m]
         mu = float(res.duals[m])
-        value, order = _best_order(a / scale, y)
-        value += float(y @ (e / scale))
+        value, order = _best_order(hull.a, y)
+        value += float(y @ hull.e)
         # optimal when no ordering has a negative reduced cost beyond the LP's own tolerance,
         # or the best one is a column already (its reduced cost is then rounding)
-        if -(value + mu) >= -1e-9 or order in orders:
-            if np.abs(res.x[p + 1 :]).max(initial=0.0) > 1e-9:
+        if -(value + mu) >= -1e-9 or order in hull.orders:
+            if np.abs(res.x[1 : 1 + 2 * m]).max(initial=0.0) > 1e-9:
                 return None  # the hull holds no common velocity
-            return float(res.x[p]) * scale
+            return float(res.x[0]) * hull.scale
         # the best ordering and its neighbours by one swap of adjacent members
+        found = []
         for i in range(m):
             swapped = list(order)
             if i:
                 swapped[i - 1], swapped[i] = swapped[i], swapped[i - 1]
-            if tuple(swapped) not in orders:
-                orders.add(tuple(swapped))
-                columns.append(_field(a, e, tuple(swapped)) / scale)
+            found.append(tuple(swapped))
+        hull.add(found)
     raise _NotConverged
 
 

@@ -66,8 +66,11 @@ def gain_condition_table(
     total = np.zeros((k_count, n))
     violation = np.zeros((k_count, n), dtype=np.int8)
     margin = np.full((k_count, n), np.inf)
+    links: dict[int, tuple[NDArray[np.intp], NDArray[np.intp]]] = {}  # per distinct S
     for k in range(k_count):
-        rows, cols = _links(s_k[k])
+        if id(s_k[k]) not in links:
+            links[id(s_k[k])] = _links(s_k[k])
+        rows, cols = links[id(s_k[k])]
         lag = delay_on_links(delay, rows, cols, n) if theorem != 1 else np.zeros(rows.size)
         own = interpolate(ts, xs, tk[k : k + 1])[0]  # (N, n)
         seen = interpolate_agents(ts, xs, tk[k] - lag, cols)  # x_j(t_k - tau_lj), (E, n)

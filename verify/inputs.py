@@ -118,7 +118,11 @@ def instant_matrices(value: Any, count: int, n: int, name: str) -> list[sp.csr_a
     if len(value) != count:
         raise InvalidInput(f"{name}: expected {count} matrices (one per instant), got {len(value)}")
     out = []
+    done: dict[int, sp.csr_array] = {}  # a network's few matrices, listed instant by instant
     for k, item in enumerate(value):
+        if id(item) in done:
+            out.append(done[id(item)])
+            continue
         csr = sp.csr_array(item, dtype=np.float64) if sp.issparse(item) else None
         if csr is None:
             csr = sp.csr_array(_real(item, f"{name}[{k}]"))
@@ -128,6 +132,7 @@ def instant_matrices(value: Any, count: int, n: int, name: str) -> list[sp.csr_a
         csr.sort_indices()
         if not np.isfinite(csr.data).all():
             raise InvalidInput(f"{name}[{k}]: expected finite numbers")
+        done[id(item)] = csr
         out.append(csr)
     return out
 

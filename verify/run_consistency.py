@@ -234,27 +234,22 @@ def _solution(
     k = np.searchsorted(tk, mid, side="right") - 1
     if tk.size == 0 or np.any(k < 0):
         return ("solution", {}, "samples before the first switching instant have no gains")
+    n, dims = xs.shape[1], xs.shape[2]
+    instants, which = np.unique(k, return_inverse=True)  # which: each segment's instant
+    links = _Links(gains, instants, tau, n)
+    per_segment = links.count[which] * dims + n * dims  # the values a segment's check holds
     first: tuple[int, int, int, float, float, float] | None = None
     violating = 0
-    n, dims = xs.shape[1], xs.shape[2]
-    for instant in np.unique(k):
-        coo = gains[instant].tocoo()
-        off = coo.row != coo.col
-        rows, cols, values = coo.row[off], coo.col[off], coo.data[off]
-        lag = delay_on_links(tau, rows, cols, n)
-        # law[l, e] = alpha_l,j(e) for the links e that agent l listens to: sums over links
-        law = sp.csr_array((values, (rows, np.arange(rows.size))), shape=(n, rows.size))
-        total = np.bincount(rows, weights=values, minlength=n).astype(np.float64)
-        mine = np.flatnonzero(k == instant)
-        step = max(1, _CHUNK // max(1, (rows.size + n) * dims))
-        for lo in range(0, mine.size, step):
-            part = mine[lo : lo + step]
-            found, count = _segments(
-                ts, xs, seg[part], mid[part], rows, cols, lag, law, total, atol, velocity_rtol
-            )
-            violating += count
-            if first is None and found is not None:
-                first = (int(part[found[0]]), *found[1:])
+    filled = np.cumsum(per_segment)
+    bounds = np.searchsorted(filled, np.arange(_CHUNK, filled[-1] if filled.size else 0, _CHUNK))
+    for part in np.split(np.arange(seg.size), np.unique(bounds)):
+        if not part.size:
+            continue
+        found, count = _segments(ts, xs, seg[part], mid[part], which[part], links, atol,
+                                 velocity_rtol)  # fmt: skip
+        violating += count
+        if first is None and found is not None:
+            first = (int(part[found[0]]), *found[1:])
     if first is None:
         return None
     s, l, c, velocity, low, high = first
@@ -275,6 +270,30 @@ def _solution(
     )
 
 
+class _Links:
+    """The links (l listens to j, l != j) of the instants the segments fall in, end to end:
+    instant i's are ``rows[start[i]:start[i] + count[i]]`` (and ``cols``, ``gain``, ``lag``);
+    ``total[i]`` is each agent's total gain at that instant."""
+
+    def __init__(
+        self, gains: list[sp.csr_array], instants: NDArray[np.intp], tau: FloatArray, n: int
+    ) -> None:
+        parts = []
+        for instant in instants:
+            coo = gains[int(instant)].tocoo()
+            off = coo.row != coo.col
+            parts.append((coo.row[off].astype(np.intp), coo.col[off].astype(np.intp),
+                          coo.data[off].astype(np.float64)))  # fmt: skip
+        self.count = np.array([p[0].size for p in parts], dtype=np.intp)
+        self.start = np.concatenate([[0], np.cumsum(self.count)[:-1]]).astype(np.intp)
+        self.rows, self.cols, self.gain = (np.concatenate([p[i] for p in parts]) for i in range(3))
+        self.lag = delay_on_links(tau, self.rows, self.cols, n)
+        owner = np.repeat(np.arange(instants.size), self.count)
+        self.total = np.bincount(
+            owner * n + self.rows, weights=self.gain, minlength=instants.size * n
+        ).reshape(instants.size, n)
+
+
 _EPS = float(np.finfo(np.float64).eps)
 
 _CHUNK = 4_000_000
@@ -286,38 +305,44 @@ def _segments(
     xs: FloatArray,
     seg: NDArray[np.intp],
     mid: FloatArray,
-    rows: NDArray[np.intp],
-    cols: NDArray[np.intp],
-    lag: FloatArray,
-    law: sp.csr_array,
-    total: FloatArray,
+    which: NDArray[np.intp],
+    links: _Links,
     atol: float,
     velocity_rtol: float,
 ) -> tuple[tuple[int, int, int, float, float, float] | None, int]:
-    """Point 4 on some segments of one instant: the first violation (its position in
-    ``seg``, agent, coordinate, velocity, allowed interval) and the number of violating
-    segments."""
+    """Point 4 on some segments (``which``: each one's instant among ``links``): the first
+    violation (its position in ``seg``, agent, coordinate, velocity, allowed interval) and the
+    number of violating segments.  Every (segment, link) pair at once: the sums of the sign
+    law are bincounts over (segment, agent)."""
+    n = xs.shape[1]
+    size, dims = seg.size, xs.shape[2]
     h = ts[seg + 1] - ts[seg]
     velocity = (xs[seg + 1] - xs[seg]) / h[:, None, None]  # (S, N, n)
     own = interpolate(ts, xs, mid)  # (S, N, n)
-    # seen[s, e] = x_j(mid_s - tau_lj) for link e = (l, j), constant before t_0
-    when = np.maximum(mid[:, None] - lag[None, :], ts[0])
-    d = interpolate_agents(ts, xs, when, cols) - own[:, rows]  # (S, E, n)
+    count = links.count[which]
+    pair_seg = np.repeat(np.arange(size), count)
+    begin = np.cumsum(count) - count
+    link = np.arange(pair_seg.size) - np.repeat(begin - links.start[which], count)
+    rows, cols, gain = links.rows[link], links.cols[link], links.gain[link]
+    # seen = x_j(mid - tau_lj) for each segment's link (l, j), constant before t_0
+    when = np.maximum(mid[pair_seg] - links.lag[link], ts[0])
+    d = interpolate_agents(ts, xs, when, cols) - own[pair_seg, rows]  # (P, n)
     contact = np.abs(d) <= atol
     sgn = np.where(contact, 0.0, np.sign(d))
-    size, dims = seg.size, xs.shape[2]
+    slot = pair_seg * n + rows
 
-    def per_agent(values: NDArray[Any]) -> FloatArray:  # (S, E, n) -> (S, N, n), summed by law
-        flat = values.transpose(1, 0, 2).reshape(rows.size, size * dims)
-        out = law @ flat if rows.size else np.zeros((xs.shape[1], size * dims))
-        return np.asarray(out).reshape(xs.shape[1], size, dims).transpose(1, 0, 2)
+    def per_agent(values: NDArray[Any]) -> FloatArray:  # (P, n) -> (S, N, n), gain-weighted
+        out = [np.bincount(slot, weights=gain * values[:, c], minlength=size * n)
+               for c in range(dims)]  # fmt: skip
+        return np.asarray(np.stack(out, axis=-1), dtype=np.float64).reshape(size, n, dims)
 
     centre = per_agent(sgn)
     slack = per_agent(contact.astype(np.float64))
+    total = links.total[which]  # (S, N)
     last = np.maximum(np.abs(ts[seg]), np.abs(ts[seg + 1]))[:, None, None]
-    size = np.maximum(np.abs(xs[seg]), np.abs(xs[seg + 1])) + np.abs(velocity) * last
-    rounding = 8.0 * _EPS * (size / h[:, None, None] + np.abs(velocity))
-    allowed = rounding + velocity_rtol * total[None, :, None]
+    scale = np.maximum(np.abs(xs[seg]), np.abs(xs[seg + 1])) + np.abs(velocity) * last
+    rounding = 8.0 * _EPS * (scale / h[:, None, None] + np.abs(velocity))
+    allowed = rounding + velocity_rtol * total[:, :, None]
     excess = np.abs(velocity - centre) - slack - allowed
     bad = np.argwhere(excess > 0)
     if not bad.size:
