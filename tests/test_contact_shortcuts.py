@@ -175,3 +175,24 @@ def test_an_infeasible_program_is_none_and_a_milp_is_its_brute_force_optimum():
         if weights @ np.array(pick) <= 20
     )
     assert x is not None and values @ np.round(x) == best
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_a_triangle_that_cannot_move_as_one_is_enumerated_as_the_milp_solves_it(seed):
+    # three agents on three surfaces: every contact sliding is a cycle (a singular system); once
+    # the group is known not to move as one, the other 26 patterns decide it
+    from optcoord.consensus.contact_patterns import enumerated_velocities
+
+    rng = np.random.default_rng(seed)
+    group = connected_group(rng, 3, 1)
+    external = np.round(rng.uniform(-3, 3, 3), 2)
+    if contacts._together(external, group) is not None:
+        return  # it moves as one: that path answers
+    plain = enumerated_velocities(external, group, 1e-12)  # None if the cycle is plausible
+    found = enumerated_velocities(external, group, 1e-12, apart=True)  # seeds 0-299: 219 of 234
+    if plain is not None:
+        assert found is not None
+        np.testing.assert_array_equal(found[0], plain[0])
+    if found is not None:
+        np.testing.assert_allclose(found[0], general_route(external, group), rtol=0, atol=1e-7)

@@ -38,13 +38,17 @@ MAX_CONTACTS = 3
 
 
 def enumerated_velocities(
-    external: FloatArray, contacts: list[Contact], tolerance: float
+    external: FloatArray, contacts: list[Contact], tolerance: float, *, apart: bool = False
 ) -> tuple[FloatArray, NDArray[np.int8]] | None:
     """The velocities of the convention and the consistent sign pattern (+1, -1, 0 per
     contact), or None when a pattern that :func:`plausible` keeps is singular, or a tie remains.
 
-    ``tolerance`` is the rate that counts as zero, in the units of ``external``."""
+    ``tolerance`` is the rate that counts as zero, in the units of ``external``.  ``apart``:
+    the group is known not to move as one (every contact sliding is inconsistent), so that
+    pattern's system - singular on a cycle of surfaces - is no reason to give up."""
     signs, velocities, singular = pattern_answers(external, contacts, tolerance)
+    if apart:
+        singular = singular[singular.any(axis=1)]
     if singular.size and plausible(external, contacts, singular).any():
         return None
     if not len(velocities):

@@ -114,16 +114,15 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
     scaled = [Contact(c.agent, c.other, c.gain / unit, c.gain_back / unit, c.slope / unit)
               for c in contacts]  # fmt: skip
     big = 4.0 * (1.0 + sum(c.gain + c.gain_back + abs(c.slope) for c in scaled)) + 1.0
+    together = _together(scaled_e, scaled)  # moving as one: no separation, the least there is
+    if together is not None:
+        settled = settle(external, contacts, np.zeros(p, np.int8), together * unit)
+        if settled is not None:
+            return settled
     if p <= MAX_CONTACTS:  # a small group: its sign patterns, exact (None: ask the MILP)
-        found = enumerated_velocities(scaled_e, scaled, 1e-12 * big)
+        found = enumerated_velocities(scaled_e, scaled, 1e-12 * big, apart=together is None)
         if found is not None:
             settled = settle(external, contacts, found[1], found[0] * unit)
-            if settled is not None:
-                return settled
-    if p > MAX_CONTACTS:  # a larger group: first whether it moves as one
-        together = _together(scaled_e, scaled)
-        if together is not None:
-            settled = settle(external, contacts, np.zeros(p, np.int8), together * unit)
             if settled is not None:
                 return settled
     v, structure = _solve(scaled_e, scaled, big)
