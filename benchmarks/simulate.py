@@ -84,6 +84,7 @@ def compare(
         f"{1e3 * t_floor:.2f} ms; fixed / floor {t_fixed / t_floor:.0f}x bounds any ratio"
     )
     print(f"  ratio fixed-step / event-driven: {t_fixed / t_event:.1f}x (target >= 100)")
+    print(f"  event-driven / floor: {t_event / t_floor:.1f}x (target <= 3 at 200 agents)")
 
 
 def main() -> None:
