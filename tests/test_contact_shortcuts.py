@@ -103,7 +103,7 @@ def one_by_one(external, group, tolerance):
     g, d, q = pattern_system(external, group)
     found, singular = {}, []
     for pattern in itertools.product((1, -1, 0), repeat=len(group)):
-        sign = np.array(pattern)
+        sign = np.array(pattern, dtype=np.int8)
         try:
             v = pattern_velocities(external, g, d, q, sign, tolerance)
         except Singular:

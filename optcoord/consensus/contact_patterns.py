@@ -129,7 +129,7 @@ def pattern_velocities(
     g: FloatArray,
     d: FloatArray,
     q: FloatArray,
-    sign: NDArray[np.integer],
+    sign: NDArray[np.int8],
     tolerance: float,
 ) -> FloatArray | None:
     """The velocities of one pattern; None when it is inconsistent.  Raises
