@@ -78,8 +78,13 @@ def write_bag(path, record, storage):
             writer.add_connection(f"/robot{i}/cmd", "std_msgs/msg/Float64", typestore=store)
             for i in range(AGENTS)
         ]
+        if record.leader is not None:
+            lead = writer.add_connection("/leader/odom", "nav_msgs/msg/Odometry", typestore=store)
         for k, t in enumerate(record.t):
             ns = round(t * 1e9)
+            if record.leader is not None:
+                msg = _odometry(store, t, record.leader[k, 0], record.leader[k, 1])
+                writer.write(lead, ns, store.serialize_cdr(msg, "nav_msgs/msg/Odometry"))
             for i in range(AGENTS):
                 msg = _odometry(store, t, record.x[k, i, 0], record.x[k, i, 1])
                 writer.write(odom[i], ns, store.serialize_cdr(msg, "nav_msgs/msg/Odometry"))
@@ -113,6 +118,52 @@ def test_a_ros2_bag_is_learned_to_the_weights_of_the_npz_of_the_same_data(
         runs[name] = json.loads((out / "pi.json").read_text())
     for a, b in zip(runs["npz"]["agents"], runs["bag"]["agents"], strict=True):
         np.testing.assert_allclose(b["theta"], a["theta"], rtol=1e-7, atol=1e-9)
+
+
+LEADER_MAPPING = MAPPING + "\n".join(
+    f'[[signal]]\ntopic = "/leader/odom"\nfield = "{field}"\nagent = "leader"\nstate = {k}\n'
+    for k, field in enumerate(("pose.pose.position.x", "twist.twist.linear.x"))
+)
+
+
+def test_a_bag_with_the_leader_on_its_own_topic_is_learned_as_its_npz(tmp_path):
+    """Three oscillators following an oscillating leader (the shipped example), recorded by
+    `optcoord record`: the leader's odometry mapped as `agent = "leader"` becomes the record's
+    x0, and the bag is learned to the weights of the NPZ."""
+    from conftest import cli_learn, cli_record
+
+    from optcoord.io.examples import example_path
+    from optcoord.io.records import read_record
+    from optcoord.io.robot_logs import read_robot_log
+
+    example = example_path("oscillating_leader.toml")
+    npz = tmp_path / "rec.npz"
+    assert cli_record(example, npz, "--noise", "0.5", "--horizon", "6", "--dt", "0.005") == 0
+    record = read_record(npz)
+    bag, mapping = tmp_path / "bag", tmp_path / "mapping.toml"
+    write_bag(bag, record, "mcap")
+    mapping.write_text(LEADER_MAPPING)
+    back = read_robot_log(bag, mapping)
+    assert back.leader is not None and record.leader is not None
+    np.testing.assert_allclose(back.leader, record.leader, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(back.x, record.x, rtol=0, atol=1e-9)
+    runs = {}
+    for name, data in (("npz", [str(npz)]), ("bag", [str(bag), "--mapping", str(mapping)])):
+        out = tmp_path / f"learned_{name}"
+        assert cli_learn(example, data[0], out, *data[1:], "--quadrature", "simpson") == 0
+        runs[name] = json.loads((out / "pi.json").read_text())
+    for a, b in zip(runs["npz"]["agents"], runs["bag"]["agents"], strict=True):
+        np.testing.assert_allclose(b["theta"], a["theta"], rtol=1e-7, atol=1e-9)
+    mapping.write_text(
+        LEADER_MAPPING.replace('agent = "leader"\nstate = 1', 'agent = "leader"\nstate = 2')
+    )
+    with pytest.raises(SpecError, match="the leader's state 2: the agents have 2"):
+        read_robot_log(bag, mapping)
+    mapping.write_text(
+        LEADER_MAPPING.replace('agent = "leader"\nstate = 1', 'agent = "leader"\ninput = 0')
+    )
+    with pytest.raises(SpecError, match="the leader has states only"):
+        read_robot_log(bag, mapping)
 
 
 def test_an_mcap_file_with_json_messages_resamples_to_common_times(tmp_path):

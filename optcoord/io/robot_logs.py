@@ -14,8 +14,11 @@ from::
     state = 0                        # or: input = 0
 
 Every state and input of every agent (agents 0..N-1, states 0..n-1, inputs 0..m-1) is mapped
-exactly once.  **Resampling rule**: the common times run from the latest first sample of any
-signal to the earliest last one, every ``dt``; each signal is interpolated linearly between its
+exactly once.  A network with a leader maps the leader's states too, ``agent = "leader"`` with
+``state = 0..n-1`` (a leader has no input): they become the record's ``x0``.
+
+**Resampling rule**: the common times run from the latest first sample of any signal to the
+earliest last one, every ``dt``; each signal is interpolated linearly between its
 two nearest samples (no extrapolation).  The result is one episode of a
 :class:`~optcoord.model.records.Record`, checked as every record is.
 
@@ -41,7 +44,7 @@ from optcoord.errors import SpecError
 from optcoord.io.documents import read_document
 from optcoord.model.records import Record, from_arrays
 
-__all__ = ["Signal", "is_robot_log", "read_mapping", "read_robot_log"]
+__all__ = ["LEADER", "Signal", "is_robot_log", "read_mapping", "read_robot_log"]
 
 FloatArray = NDArray[np.float64]
 
@@ -50,10 +53,15 @@ _FIELD = re.compile(
 )
 
 
+LEADER = -1
+"""``Signal.agent`` of the leader's states (``agent = "leader"`` in a mapping file)."""
+
+
 @dataclass(frozen=True)
 class Signal:
     """One mapped number: ``field`` of the messages on ``topic`` is agent ``agent``'s state
-    (``kind`` ``"state"``) or input (``"input"``) number ``index``."""
+    (``kind`` ``"state"``) or input (``"input"``) number ``index``; agent :data:`LEADER` is the
+    leader."""
 
     topic: str
     field: str
@@ -103,11 +111,24 @@ def _signal(name: str, k: int, entry: Any) -> Signal:
     kinds = [kind for kind in ("state", "input") if kind in entry]
     if len(kinds) != 1:
         raise SpecError(name, key, "expected exactly one of `state` or `input`")
-    numbers = {"agent": entry.get("agent"), kinds[0]: entry.get(kinds[0])}
-    for what, value in numbers.items():
-        if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-            raise SpecError(name, f"{key}.{what}", f"expected an integer >= 0, got {value!r}")
-    return Signal(topic, field, entry["agent"], kinds[0], entry[kinds[0]])
+    agent = entry.get("agent")
+    if agent == "leader":
+        if kinds[0] != "state":
+            raise SpecError(name, f"{key}.input", "the leader has states only, no input")
+        agent = LEADER
+    elif not _count(agent):
+        raise SpecError(
+            name, f"{key}.agent", f'expected an integer >= 0 or "leader", got {agent!r}'
+        )
+    index = entry[kinds[0]]
+    if not _count(index):
+        raise SpecError(name, f"{key}.{kinds[0]}", f"expected an integer >= 0, got {index!r}")
+    return Signal(topic, field, int(agent), kinds[0], int(index))
+
+
+def _count(value: Any) -> bool:
+    """An integer >= 0 (not a boolean)."""
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
 
 
 def read_robot_log(path: str | Path, mapping: str | Path) -> Record:
@@ -131,10 +152,17 @@ def read_robot_log(path: str | Path, mapping: str | Path) -> Record:
     limits.require("states", grid.size * shape[0] * shape[1], "state values of the record")
     x = np.zeros((grid.size, shape[0], shape[1]))
     u = np.zeros((grid.size, shape[0], shape[2]))
+    leader = np.zeros((grid.size, shape[1]))
     for s, (times, values) in zip(signals, series, strict=True):
-        target = x if s.kind == "state" else u
-        target[:, s.agent, s.index] = np.interp(grid, times, values)
-    return from_arrays({"t": grid - grid[0], "x": x, "u": u}, name)
+        if s.agent == LEADER:
+            leader[:, s.index] = np.interp(grid, times, values)
+        else:
+            target = x if s.kind == "state" else u
+            target[:, s.agent, s.index] = np.interp(grid, times, values)
+    arrays = {"t": grid - grid[0], "x": x, "u": u}
+    if any(s.agent == LEADER for s in signals):
+        arrays["x0"] = leader
+    return from_arrays(arrays, name)
 
 
 def _log_bytes(path: Path) -> int:
@@ -147,18 +175,29 @@ def _log_bytes(path: Path) -> int:
 
 
 def _shape(name: str, signals: list[Signal]) -> tuple[int, int, int]:
-    """(N, n, m) from the mapping, every state and input mapped once."""
+    """(N, n, m) from the mapping, every state and input mapped once (and every state of the
+    leader, when it is mapped at all)."""
     n_agents = max(s.agent for s in signals) + 1
     sizes = {
-        kind: max((s.index for s in signals if s.kind == kind), default=-1) + 1
+        kind: max((s.index for s in signals if s.kind == kind and s.agent != LEADER), default=-1)
+        + 1
         for kind in ("state", "input")
     }
     seen: dict[tuple[int, str, int], str] = {}
     for s in signals:
         slot = (s.agent, s.kind, s.index)
+        who = "the leader" if s.agent == LEADER else f"agent {s.agent}"
         if slot in seen:
-            raise SpecError(name, "signal", f"agent {s.agent}'s {s.kind} {s.index} is mapped twice")
+            raise SpecError(name, "signal", f"{who}'s {s.kind} {s.index} is mapped twice")
+        if s.agent == LEADER and s.index >= sizes["state"]:
+            raise SpecError(
+                name, "signal", f"the leader's state {s.index}: the agents have {sizes['state']}"
+            )
         seen[slot] = s.topic
+    if any(s.agent == LEADER for s in signals):
+        for index in range(sizes["state"]):
+            if (LEADER, "state", index) not in seen:
+                raise SpecError(name, "signal", f"the leader's state {index} is not mapped")
     for agent in range(n_agents):
         for kind, size in sizes.items():
             for index in range(size):

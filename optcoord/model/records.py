@@ -92,7 +92,12 @@ class Record:
                 self.source, key, f"the problem has {want[i]} {names[i]}, the record {got[i]}"
             )
         if leader and self.leader is None:
-            raise SpecError(self.source, "x0", "the problem has a leader: the record needs x0")
+            raise SpecError(
+                self.source,
+                "x0",
+                "the problem has a leader: the record needs its states (x0; in a robot log's "
+                'mapping, signals with agent = "leader")',
+            )
         for number, part in enumerate(self.episodes()):
             if part.stop - part.start < min_samples:
                 raise SpecError(
