@@ -111,7 +111,7 @@ def _signal(name: str, k: int, entry: Any) -> Signal:
     kinds = [kind for kind in ("state", "input") if kind in entry]
     if len(kinds) != 1:
         raise SpecError(name, key, "expected exactly one of `state` or `input`")
-    agent = entry.get("agent")
+    agent: Any = entry.get("agent")
     if agent == "leader":
         if kinds[0] != "state":
             raise SpecError(name, f"{key}.input", "the leader has states only, no input")
