@@ -1,5 +1,7 @@
 """The closed forms of the sliding convention against its general MILP + LP route."""
 
+import itertools
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -129,6 +131,44 @@ def test_events_of_pairs_alone_are_solved_in_bulk_as_one_by_one(seed, count):
         recv.append(a), send.append(b)
         if h > 0:
             recv.append(b), send.append(a)
+    recv, send = np.array(recv), np.array(send)
+    p = recv.size
+    external = np.round(rng.uniform(-2, 2, n), 2)
+    data = (external, recv, send, alpha[recv, send], np.zeros(p, bool), np.zeros(p))
+
+    def gain_of(rows, cols):
+        return alpha[rows, cols]
+
+    bulk, alone = np.full(n, np.nan), np.full(n, np.nan)
+    contact_groups.group_velocities(bulk, *data, gain_of, {})
+    contact_groups._PAIRS_IN_BULK = False
+    try:
+        contact_groups.group_velocities(alone, *data, gain_of, {})
+    finally:
+        contact_groups._PAIRS_IN_BULK = True
+    np.testing.assert_array_equal(np.isnan(bulk), np.isnan(alone))
+    np.testing.assert_allclose(bulk, alone, rtol=0, atol=1e-15)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 5), st.integers(1, 3))
+def test_pairs_beside_larger_groups_are_solved_in_bulk_as_one_by_one(seed, pairs, chains):
+    # disjoint pairs and chains of three or four agents at one event: the pairs in bulk, the
+    # chains by the grouping path, against every group by the grouping path
+    rng = np.random.default_rng(seed)
+    sizes = [2] * pairs + [int(rng.integers(3, 5)) for _ in range(chains)]
+    n = sum(sizes) + 2
+    order = rng.permutation(n)
+    alpha = np.zeros((n, n))
+    recv, send, start = [], [], 0
+    for size in sizes:
+        members = order[start : start + size]
+        start += size
+        for a, b in itertools.pairwise(members):
+            g, h = (float(x) for x in np.round(rng.uniform(0.1, 1.0, 2), 2))
+            alpha[a, b], alpha[b, a] = g, h
+            recv += [a, b]
+            send += [b, a]
     recv, send = np.array(recv), np.array(send)
     p = recv.size
     external = np.round(rng.uniform(-2, 2, n), 2)

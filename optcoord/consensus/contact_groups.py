@@ -46,8 +46,12 @@ def group_velocities(
     everything they depend on - members, constant terms, contacts with their gains and slopes -
     so that an event re-solves only the groups it changed.
     """
-    if _PAIRS_IN_BULK and not delayed.any() and _disjoint_pairs(v, external, recv, send, gain_of):
-        return
+    if _PAIRS_IN_BULK and not delayed.any():
+        rest = _disjoint_pairs(v, external, recv, send, gain_of)
+        if not rest.any():
+            return
+        recv, send, delayed = recv[rest], send[rest], delayed[rest]
+        gains, slope = gains[rest], slope[rest]
     if recv.size <= _FEW_CONTACTS:
         _few_group_velocities(v, external, (recv, send, gains, delayed, slope), gain_of, cache)
         return
@@ -100,22 +104,25 @@ def _disjoint_pairs(
     recv: NDArray[np.intp],
     send: NDArray[np.intp],
     gain_of: Callable[[NDArray[np.intp], NDArray[np.intp]], FloatArray],
-) -> bool:
-    """When every group is a pair on one undelayed surface (the usual event of a large
-    network), all of them at once by :func:`~optcoord.consensus.contacts.pair_velocities`:
-    True when it applied (``v`` filled), else False."""
+) -> NDArray[np.bool_]:
+    """The groups that are a pair on one undelayed surface (the usual group of a large
+    network), all at once by :func:`~optcoord.consensus.contacts.pair_velocities` (``v``
+    filled for their agents); returns which contacts are left, those of larger groups."""
     low, high = np.minimum(recv, send), np.maximum(recv, send)
     span = int(high.max()) + 1
-    keys = np.unique(low.astype(np.int64) * span + high)
+    keys, surface = np.unique(low.astype(np.int64) * span + high, return_inverse=True)
     a, b = (keys // span).astype(np.intp), (keys % span).astype(np.intp)
-    if np.unique(np.concatenate([a, b])).size != 2 * a.size:
-        return False  # an agent on two surfaces: a larger group
-    v[a], v[b] = pair_velocities(external[a], external[b], gain_of(a, b), gain_of(b, a))
-    return True
+    ends, count = np.unique(np.concatenate([a, b]), return_counts=True)
+    alone = count[np.searchsorted(ends, a)] == 1  # both ends on this surface only
+    alone &= count[np.searchsorted(ends, b)] == 1
+    if alone.any():
+        pa, pb = a[alone], b[alone]
+        v[pa], v[pb] = pair_velocities(external[pa], external[pb], gain_of(pa, pb), gain_of(pb, pa))
+    return np.asarray(~alone[surface.ravel()])
 
 
 _PAIRS_IN_BULK = True
-"""Solve events whose groups are all pairs in one vectorised step (tests switch it off)."""
+"""Solve the groups of an event that are pairs in one vectorised step (tests switch it off)."""
 
 
 def _few_group_velocities(
