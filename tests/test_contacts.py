@@ -115,6 +115,27 @@ def test_the_enumeration_answers_most_small_groups_without_the_milp():
     assert answered > 150
 
 
+def assert_bulk_as_alone(rng, alpha, recv, send):
+    """The undelayed contacts ``recv`` -> ``send`` (gains ``alpha``) at random constant terms:
+    group_velocities with the pairs in bulk equals it with every group by the grouping path."""
+    n, p = alpha.shape[0], recv.size
+    external = np.round(rng.uniform(-2, 2, n), 2)
+    data = (external, recv, send, alpha[recv, send], np.zeros(p, bool), np.zeros(p))
+
+    def gain_of(rows, cols):
+        return alpha[rows, cols]
+
+    bulk, alone = np.full(n, np.nan), np.full(n, np.nan)
+    contact_groups.group_velocities(bulk, *data, gain_of, {})
+    contact_groups._PAIRS_IN_BULK = False
+    try:
+        contact_groups.group_velocities(alone, *data, gain_of, {})
+    finally:
+        contact_groups._PAIRS_IN_BULK = True
+    np.testing.assert_array_equal(np.isnan(bulk), np.isnan(alone))
+    np.testing.assert_allclose(bulk, alone, rtol=0, atol=1e-15)
+
+
 @settings(max_examples=150, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.integers(1, 6))
 def test_events_of_pairs_alone_are_solved_in_bulk_as_one_by_one(seed, count):
@@ -131,23 +152,7 @@ def test_events_of_pairs_alone_are_solved_in_bulk_as_one_by_one(seed, count):
         recv.append(a), send.append(b)
         if h > 0:
             recv.append(b), send.append(a)
-    recv, send = np.array(recv), np.array(send)
-    p = recv.size
-    external = np.round(rng.uniform(-2, 2, n), 2)
-    data = (external, recv, send, alpha[recv, send], np.zeros(p, bool), np.zeros(p))
-
-    def gain_of(rows, cols):
-        return alpha[rows, cols]
-
-    bulk, alone = np.full(n, np.nan), np.full(n, np.nan)
-    contact_groups.group_velocities(bulk, *data, gain_of, {})
-    contact_groups._PAIRS_IN_BULK = False
-    try:
-        contact_groups.group_velocities(alone, *data, gain_of, {})
-    finally:
-        contact_groups._PAIRS_IN_BULK = True
-    np.testing.assert_array_equal(np.isnan(bulk), np.isnan(alone))
-    np.testing.assert_allclose(bulk, alone, rtol=0, atol=1e-15)
+    assert_bulk_as_alone(rng, alpha, np.array(recv), np.array(send))
 
 
 @settings(max_examples=150, deadline=None)
@@ -169,23 +174,7 @@ def test_pairs_beside_larger_groups_are_solved_in_bulk_as_one_by_one(seed, pairs
             alpha[a, b], alpha[b, a] = g, h
             recv += [a, b]
             send += [b, a]
-    recv, send = np.array(recv), np.array(send)
-    p = recv.size
-    external = np.round(rng.uniform(-2, 2, n), 2)
-    data = (external, recv, send, alpha[recv, send], np.zeros(p, bool), np.zeros(p))
-
-    def gain_of(rows, cols):
-        return alpha[rows, cols]
-
-    bulk, alone = np.full(n, np.nan), np.full(n, np.nan)
-    contact_groups.group_velocities(bulk, *data, gain_of, {})
-    contact_groups._PAIRS_IN_BULK = False
-    try:
-        contact_groups.group_velocities(alone, *data, gain_of, {})
-    finally:
-        contact_groups._PAIRS_IN_BULK = True
-    np.testing.assert_array_equal(np.isnan(bulk), np.isnan(alone))
-    np.testing.assert_allclose(bulk, alone, rtol=0, atol=1e-15)
+    assert_bulk_as_alone(rng, alpha, np.array(recv), np.array(send))
 
 
 def test_a_pair_pushed_apart_exactly_as_hard_as_it_holds_slides():
