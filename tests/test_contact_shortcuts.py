@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
@@ -67,6 +67,7 @@ def test_a_group_its_constant_terms_keep_moves_with_them(seed, m, extra, lag):
 
 @settings(max_examples=150, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.integers(3, 8), st.integers(1, 8))
+@example(318137, 4, 1)  # an agent with no gain of its own: its interval only touches the others'
 def test_a_group_that_can_move_as_one_is_what_the_milp_chooses(seed, m, extra):
     # constant terms small against the gains: mostly the whole group slides together
     rng = np.random.default_rng(seed)

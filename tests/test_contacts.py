@@ -1,5 +1,6 @@
 """The closed forms of the sliding convention against its general MILP + LP route."""
 
+import contextlib
 import itertools
 
 import numpy as np
@@ -115,6 +116,17 @@ def test_the_enumeration_answers_most_small_groups_without_the_milp():
     assert answered > 150
 
 
+@contextlib.contextmanager
+def pairs_in_bulk(bulk):
+    """Pairs in bulk at any number of contacts (True), or never (False), inside the block."""
+    saved = contact_groups._PAIRS_IN_BULK, contact_groups._BULK_CONTACTS
+    contact_groups._PAIRS_IN_BULK, contact_groups._BULK_CONTACTS = bulk, 0
+    try:
+        yield
+    finally:
+        contact_groups._PAIRS_IN_BULK, contact_groups._BULK_CONTACTS = saved
+
+
 def assert_bulk_as_alone(rng, alpha, recv, send):
     """The undelayed contacts ``recv`` -> ``send`` (gains ``alpha``) at random constant terms:
     group_velocities with the pairs in bulk equals it with every group by the grouping path."""
@@ -126,12 +138,10 @@ def assert_bulk_as_alone(rng, alpha, recv, send):
         return alpha[rows, cols]
 
     bulk, alone = np.full(n, np.nan), np.full(n, np.nan)
-    contact_groups.group_velocities(bulk, *data, gain_of, {})
-    contact_groups._PAIRS_IN_BULK = False
-    try:
+    with pairs_in_bulk(True):
+        contact_groups.group_velocities(bulk, *data, gain_of, {})
+    with pairs_in_bulk(False):
         contact_groups.group_velocities(alone, *data, gain_of, {})
-    finally:
-        contact_groups._PAIRS_IN_BULK = True
     np.testing.assert_array_equal(np.isnan(bulk), np.isnan(alone))
     np.testing.assert_allclose(bulk, alone, rtol=0, atol=1e-15)
 
@@ -182,13 +192,10 @@ def test_a_pair_pushed_apart_exactly_as_hard_as_it_holds_slides():
     alpha = np.array([[0.0, 0.5], [0.5, 0.0]])
     external = np.array([0.0, 1.0])
     for bulk in (True, False):
-        contact_groups._PAIRS_IN_BULK = bulk
-        try:
+        with pairs_in_bulk(bulk):
             v = np.full(2, np.nan)
             contact_groups.group_velocities(
                 v, external, np.array([0, 1]), np.array([1, 0]), np.array([0.5, 0.5]),
                 np.zeros(2, bool), np.zeros(2), lambda r, c: alpha[r, c], {},
             )  # fmt: skip
-        finally:
-            contact_groups._PAIRS_IN_BULK = True
         assert v[0] == v[1] == 0.5

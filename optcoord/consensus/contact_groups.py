@@ -46,7 +46,7 @@ def group_velocities(
     everything they depend on - members, constant terms, contacts with their gains and slopes -
     so that an event re-solves only the groups it changed.
     """
-    if _PAIRS_IN_BULK and not delayed.any():
+    if _PAIRS_IN_BULK and recv.size >= _BULK_CONTACTS and not delayed.any():
         rest = _disjoint_pairs(v, external, recv, send, gain_of)
         if not rest.any():
             return
@@ -123,6 +123,10 @@ def _disjoint_pairs(
 
 _PAIRS_IN_BULK = True
 """Solve the groups of an event that are pairs in one vectorised step (tests switch it off)."""
+
+_BULK_CONTACTS = 8
+"""From this many contacts at an event, its pairs are solved in bulk (below, the grouping path
+is cheaper than the array work of finding them)."""
 
 
 def _few_group_velocities(

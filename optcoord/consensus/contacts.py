@@ -32,7 +32,6 @@ literally.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from optcoord.consensus.contact_patterns import (
@@ -158,7 +157,8 @@ def _together(external: FloatArray, contacts: list[Contact]) -> FloatArray | Non
     """The group moving as one - every contact sliding, no separation, the convention's first
     level at its least - or None when it cannot.  Each agent's own Filippov interval
     ``[e_a - g_a, e_a + g_a]`` (``g_a`` the gains of its contacts) must share a point, else no
-    common velocity exists and nothing is solved.  Then the all-sliding pattern's square system
+    common velocity exists and nothing is solved (to rounding of the test: an interval that
+    only touches the others may hold the answer).  Then the all-sliding pattern's square system
     when it has one (a tree of surfaces: one velocity, no choice), else the least-motion LP of
     :func:`_polish` with every contact sliding (infeasible: None)."""
     m, p = external.size, len(contacts)
@@ -167,7 +167,8 @@ def _together(external: FloatArray, contacts: list[Contact]) -> FloatArray | Non
         reach[con.agent] += con.gain
         if con.other >= 0:
             reach[con.other] += con.gain_back
-    if float((external - reach).max()) > float((external + reach).min()):
+    rounding = 1e-12 * (float(np.abs(external).max()) + float(reach.max()))  # of the test itself
+    if float((external - reach).max()) > float((external + reach).min()) + rounding:
         return None
     sliding = np.zeros(p, np.int8)
     if p < m:
@@ -359,7 +360,7 @@ def _solve(
         add(dynamics[a], float(external[a]), float(external[a]))
     cost = np.zeros(nvar)
     cost[idp] = cost[idm] = 1.0
-    matrix = sp.lil_array((len(rows), nvar))
+    matrix = np.zeros((len(rows), nvar))  # a few dozen rows: dense is cheapest to build
     for r, coeffs in enumerate(rows):
         for col, val in coeffs.items():
             matrix[r, col] = val

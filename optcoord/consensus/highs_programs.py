@@ -79,16 +79,16 @@ def solve_program(
         The solution when HiGHS reports the model optimal, else None (infeasible, unbounded, or
         stopped short).
     """
-    csc = sp.csc_array(matrix)
+    start, index, value, rows_count = _columns(matrix)
     lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = int(cost.size), int(csc.shape[0])
+    lp.num_col_, lp.num_row_ = int(cost.size), rows_count
     lp.col_cost_ = np.asarray(cost, dtype=np.float64)
     lp.col_lower_, lp.col_upper_ = (np.asarray(b, dtype=np.float64) for b in columns)
     lp.row_lower_, lp.row_upper_ = (np.asarray(b, dtype=np.float64) for b in rows)
     lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = csc.indptr.astype(np.int32)
-    lp.a_matrix_.index_ = csc.indices.astype(np.int32)
-    lp.a_matrix_.value_ = csc.data.astype(np.float64)
+    lp.a_matrix_.start_ = start
+    lp.a_matrix_.index_ = index
+    lp.a_matrix_.value_ = value
     if integer is not None and integer.any():
         lp.integrality_ = [
             highspy.HighsVarType.kInteger if flag else highspy.HighsVarType.kContinuous
@@ -101,3 +101,19 @@ def solve_program(
     if solver.getModelStatus() != highspy.HighsModelStatus.kOptimal:
         return None
     return np.array(solver.getSolution().col_value, dtype=np.float64)
+
+
+def _columns(
+    matrix: FloatArray | sp.sparray,
+) -> tuple[NDArray[np.int32], NDArray[np.int32], FloatArray, int]:
+    """A matrix column by column, as HiGHS reads it: the start of each column's entries, their
+    rows and values, and the number of rows.  A dense matrix (the contact programs' own) is read
+    directly; scipy's CSC conversion costs more than the solve of a program this small."""
+    if sp.issparse(matrix):
+        csc = sp.csc_array(matrix)
+        return (csc.indptr.astype(np.int32), csc.indices.astype(np.int32),
+                csc.data.astype(np.float64), int(csc.shape[0]))  # fmt: skip
+    dense = np.asarray(matrix, dtype=np.float64)
+    columns, rows = np.nonzero(dense.T)  # column-major order of the nonzeros
+    start = np.searchsorted(columns, np.arange(dense.shape[1] + 1)).astype(np.int32)
+    return start, rows.astype(np.int32), dense.T[columns, rows], int(dense.shape[0])
