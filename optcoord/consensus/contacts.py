@@ -18,11 +18,12 @@ have several solutions; among them the simulator takes the one that keeps the mo
 closest to ``e`` (least ``sum_l |v_l - e_l|``).  The consistency rule is a complementarity
 condition, so the first selection is a small mixed-integer linear program; the second is an
 LP solved to tight tolerances (both on HiGHS, :mod:`optcoord.consensus.highs_programs`).  Exact
-shortcuts come first, each tested against the MILP route: a pair on one undelayed surface in
-closed form; a group whose constant terms keep every contact, unchanged; a group of at most
-three contacts by enumerating its sign patterns (:mod:`optcoord.consensus.contact_patterns`,
-which hands singular or tied cases back to the MILP); and a larger group that can move as one
-(``_together``), by a square system or one LP.
+shortcuts come first, each tested against the MILP route: a group whose constant terms keep
+every contact, unchanged; a pair on one undelayed surface in closed form; any other group that
+can move as one (``_together``: no separation, so the first level is settled), by a square
+system or one LP; and a group of at most three contacts that cannot, by enumerating its sign
+patterns (:mod:`optcoord.consensus.contact_patterns`, which hands singular or tied cases back to
+the MILP).
 
 ``sgn(0) = 0`` itself (report (12)) is what a term contributes at an isolated instant of
 equality that is not a contact in this sense - for example the fixed-step integrator uses it
