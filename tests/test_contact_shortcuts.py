@@ -197,3 +197,23 @@ def test_a_triangle_that_cannot_move_as_one_is_enumerated_as_the_milp_solves_it(
         np.testing.assert_array_equal(found[0], plain[0])
     if found is not None:
         np.testing.assert_allclose(found[0], general_route(external, group), rtol=0, atol=1e-7)
+
+
+def test_most_triangles_that_cannot_move_as_one_are_enumerated_without_the_milp():
+    # a shortcut only if it answers: over 300 fixed triangles, of those that cannot move as one
+    # (234), the enumeration answers 219 once it is told so, each as the MILP route does
+    from optcoord.consensus.contact_patterns import enumerated_velocities
+
+    apart = answered = 0
+    for seed in range(300):
+        rng = np.random.default_rng(seed)
+        group = connected_group(rng, 3, 1)
+        external = np.round(rng.uniform(-3, 3, 3), 2)
+        if contacts._together(external, group) is not None:
+            continue
+        apart += 1
+        found = enumerated_velocities(external, group, 1e-12, apart=True)
+        if found is not None:
+            answered += 1
+            np.testing.assert_allclose(found[0], general_route(external, group), rtol=0, atol=1e-7)
+    assert apart > 200 and answered > 0.9 * apart

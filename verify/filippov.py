@@ -365,9 +365,8 @@ def _tied_extreme_groups(
             for side, count in ((1.0, at_top[s, c]), (-1.0, at_bottom[s, c])):
                 if count < 2:
                     continue
-                tied = np.flatnonzero(
-                    np.abs(state - (state.max() if side > 0 else state.min())) <= tol
-                )
+                extreme = top[s, 0, c] if side > 0 else bottom[s, 0, c]
+                tied = np.flatnonzero(np.abs(state - extreme) <= tol)
                 anchor = int(np.argmax(state[tied]) if side > 0 else np.argmin(state[tied]))
                 key = (int(k), tied.tobytes(), anchor)
                 if key not in found:
