@@ -57,3 +57,30 @@ def test_a_problem_grown_by_columns_solves_as_the_whole_problem(seed, m):
     assert (other is None) == (whole is None)
     if other is not None and whole is not None:
         assert other.x[0] == pytest.approx(whole.x[0], abs=1e-9)
+
+
+def test_the_solvers_are_quiet_and_at_the_stated_tolerance(capfd):
+    from verify import equality_lp
+
+    cost, a_eq, b_eq, lower, upper = hull_problem(np.random.default_rng(3), 2, 6)
+    assert solve_equality_lp(cost, a_eq, b_eq, lower, upper) is not None
+    grown = GrowingLP(b_eq)
+    grown.add_columns(cost, lower, upper, a_eq)
+    assert grown.solve() is not None
+    for solver in (equality_lp._solver(), grown._solver):
+        for name in ("primal_feasibility_tolerance", "dual_feasibility_tolerance"):
+            assert solver.getOptionValue(name)[1] == equality_lp.TOLERANCE
+        assert solver.getOptionValue("output_flag")[1] is False
+    assert capfd.readouterr() == ("", "")  # nothing on the process's descriptors either
+
+
+def test_arrays_of_the_wrong_length_are_refused_not_cut():
+    cost, a_eq, b_eq, lower, upper = hull_problem(np.random.default_rng(4), 2, 5)
+    for name, bad in (("cost", np.r_[cost, 0.0]), ("lower", lower[:-1]), ("upper", upper[:-1])):
+        args = {"cost": cost, "lower": lower, "upper": upper, name: bad}
+        with pytest.raises(ValueError, match=f"{name}: expected 6 values"):
+            solve_equality_lp(args["cost"], a_eq, b_eq, args["lower"], args["upper"])
+    with pytest.raises(ValueError, match="b_eq: expected 3 values"):
+        solve_equality_lp(cost, a_eq, np.r_[b_eq, 0.0], lower, upper)
+    with pytest.raises(ValueError, match="cost: expected 6 values"):
+        GrowingLP(b_eq).add_columns(cost[:-1], lower, upper, a_eq)

@@ -5,6 +5,7 @@ import itertools
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from verify import filippov
@@ -175,3 +176,83 @@ def test_a_pulled_agent_held_by_a_tied_one_fails_step_21_for_every_solution():
         verdict.counterexample["inward_none"] == 1 and verdict.counterexample["outward_some"] == 0
     )
     assert "step (21) fails for every solution" in verdict.message
+
+
+def reference_tied_groups(t, x, tk, alpha, tol):
+    """The tied extreme groups by the definitions, slowly: at every segment start, in every
+    coordinate not at consensus, the agents within tol of the maximum (minimum) that are linked
+    to the extreme agent through links among themselves (breadth first over dense gains), with
+    their gains, constant terms ``sum_{j outside} alpha_aj sgn(x_j - x_a)`` and velocities."""
+    out = []
+    for s in range(len(t) - 1):
+        if not t[s + 1] > t[s]:
+            continue
+        k = max(i for i in range(len(tk)) if tk[i] <= t[s])
+        a = alpha[k]
+        for c in range(x.shape[2]):
+            state = x[s, :, c]
+            if state.max() - state.min() <= tol:
+                continue
+            velocity = (x[s + 1, :, c] - state) / (t[s + 1] - t[s])
+            for side in (1.0, -1.0):
+                extreme = state.max() if side > 0 else state.min()
+                tied = [i for i in range(state.size) if abs(state[i] - extreme) <= tol]
+                if len(tied) < 2:
+                    continue
+                start = max(tied, key=lambda i: side * state[i])
+                group, frontier = {start}, [start]
+                while frontier:
+                    i = frontier.pop()
+                    for j in tied:
+                        if j not in group and (a[i, j] != 0 or a[j, i] != 0):
+                            group.add(j)
+                            frontier.append(j)
+                if len(group) < 2:
+                    continue
+                members = sorted(group)
+                constant = []
+                for i in members:
+                    total = 0.0
+                    for j in range(state.size):
+                        gap = state[j] - state[i]
+                        if j not in group and abs(gap) > tol:
+                            total += a[i, j] * np.sign(gap)
+                    constant.append(total)
+                place = {"time": t[s], "instant": k, "coordinate": c, "side": side}
+                out.append((place, members, a[np.ix_(members, members)], constant, velocity))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_tied_groups_are_those_of_the_definitions(seed):
+    # states on a few levels (so agents tie at the extremes), two coordinates, three instants of
+    # sparse random gains, a repeated sample time: every group, its place, gains, constant
+    # terms and velocities as the slow reference finds them
+    rng = np.random.default_rng(seed)
+    n, samples = 7, 9
+    t = np.sort(np.r_[0.0, rng.uniform(0.0, 3.0, samples - 2), 3.0])
+    t[4] = t[3]  # a repeated time: no segment there
+    x = rng.integers(-2, 3, (samples, n, 2)).astype(float)
+    tk = np.array([0.0, 1.0, 2.0])
+    alpha = [rng.uniform(0.1, 1.0, (n, n)) * (rng.random((n, n)) < 0.3) for _ in tk]
+    for a in alpha:
+        np.fill_diagonal(a, 0.0)
+    tol = 1e-11 * (1.0 + float(np.abs(x).max()))
+    got = list(filippov._tied_extreme_groups(t, x, tk, [sp.csr_array(a) for a in alpha], tol))
+    want = reference_tied_groups(t, x, tk, alpha, tol)
+    assert len(got) == len(want) and len(want) > 3
+    for (place, group, sub, constant, velocity), (w_place, w_group, w_sub, w_constant, w_v) in zip(
+        got, want, strict=True
+    ):
+        assert place == w_place and group.tolist() == w_group
+        np.testing.assert_array_equal(sub, w_sub)
+        np.testing.assert_allclose(constant, w_constant, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(velocity, w_v, rtol=0, atol=1e-12)
+
+
+def test_column_generation_sees_the_slack_of_the_first_member():
+    # two unlinked agents with constant terms 0 and 1: no common velocity.  At the largest w
+    # (w = 1) only agent 0's elastic slack is nonzero, the first of the restricted problem's
+    a, e = np.zeros((2, 2)), np.array([0.0, 1.0])
+    assert filippov._extreme(filippov._Hull(a, e), -1.0) is None
+    assert filippov._extreme(filippov._Hull(a, e), 1.0) is None

@@ -38,10 +38,34 @@ the Filippov checker decides: an elastic slack of 1e-8 between groups whose cons
 1e-7 of their gains)."""
 
 
+_OPTIONS = (
+    ("output_flag", False),
+    ("primal_feasibility_tolerance", TOLERANCE),
+    ("dual_feasibility_tolerance", TOLERANCE),
+)
+
+
 def _configure(solver: highspy.Highs) -> None:
-    solver.setOptionValue("output_flag", False)
-    for name in ("primal_feasibility_tolerance", "dual_feasibility_tolerance"):
-        solver.setOptionValue(name, TOLERANCE)
+    """Quiet, and to :data:`TOLERANCE`; an option HiGHS refuses is an error, not a default."""
+    for name, value in _OPTIONS:
+        if solver.setOptionValue(name, value) != highspy.HighsStatus.kOk:
+            raise RuntimeError(f"HiGHS refused the option {name} = {value!r}")
+
+
+def _columns(dense: FloatArray) -> tuple[NDArray[np.int32], NDArray[np.int32], FloatArray]:
+    """A dense matrix column by column, as HiGHS reads it: the start of each column's nonzeros,
+    their rows and their values."""
+    columns, rows = np.nonzero(dense.T)  # column-major order of the nonzeros
+    starts = np.searchsorted(columns, np.arange(dense.shape[1] + 1)).astype(np.int32)
+    return starts, rows.astype(np.int32), dense.T[columns, rows]
+
+
+def _sized(name: str, values: FloatArray, size: int) -> FloatArray:
+    """``values`` as ``size`` floats; HiGHS would read a longer array's first ``size`` alone."""
+    out = np.asarray(values, dtype=np.float64)
+    if out.shape != (size,):
+        raise ValueError(f"{name}: expected {size} values, got shape {out.shape}")
+    return out
 
 
 def _solver() -> highspy.Highs:
@@ -66,28 +90,17 @@ def solve_equality_lp(
     """
     dense = np.asarray(a_eq, dtype=np.float64)
     rows, cols = dense.shape
-    columns, row_index = np.nonzero(dense.T)  # column-major order of the nonzeros
-    starts = np.searchsorted(columns, np.arange(cols + 1)).astype(np.int32)
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = cols, rows
-    lp.col_cost_ = np.asarray(cost, dtype=np.float64)
-    lp.col_lower_ = np.asarray(lower, dtype=np.float64)
-    lp.col_upper_ = np.asarray(upper, dtype=np.float64)
-    lp.row_lower_ = lp.row_upper_ = np.asarray(b_eq, dtype=np.float64)
+    lp.col_cost_ = _sized("cost", cost, cols)
+    lp.col_lower_ = _sized("lower", lower, cols)
+    lp.col_upper_ = _sized("upper", upper, cols)
+    lp.row_lower_ = lp.row_upper_ = _sized("b_eq", b_eq, rows)
     lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = starts
-    lp.a_matrix_.index_ = row_index.astype(np.int32)
-    lp.a_matrix_.value_ = dense.T[columns, row_index]
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = _columns(dense)
     solver = _solver()
     solver.passModel(lp)
-    solver.run()
-    if solver.getModelStatus() != highspy.HighsModelStatus.kOptimal:
-        return None
-    solution = solver.getSolution()
-    return EqualitySolution(
-        np.array(solution.col_value, dtype=np.float64),
-        np.array(solution.row_dual, dtype=np.float64),
-    )
+    return _optimum(solver)
 
 
 class GrowingLP:
@@ -103,13 +116,11 @@ class GrowingLP:
 
     def __init__(self, b_eq: FloatArray) -> None:
         self._solver = highspy.Highs()
-        self._solver.setOptionValue("output_flag", False)
         _configure(self._solver)
         b = np.asarray(b_eq, dtype=np.float64)
         self._rows = b.size
         none = np.zeros(0, dtype=np.int32)
         self._solver.addRows(b.size, b, b, 0, np.zeros(b.size, np.int32), none, np.zeros(0))
-        self.columns = 0
 
     def add_columns(
         self, cost: FloatArray, lower: FloatArray, upper: FloatArray, columns: FloatArray
@@ -117,19 +128,17 @@ class GrowingLP:
         """Append the columns of ``columns`` (rows x k, dense) with their costs and bounds."""
         dense = np.asarray(columns, dtype=np.float64).reshape(self._rows, -1)
         count = dense.shape[1]
-        which, row_index = np.nonzero(dense.T)
-        starts = np.searchsorted(which, np.arange(count)).astype(np.int32)
+        starts, rows, values = _columns(dense)
         self._solver.addCols(
             count,
-            np.asarray(cost, dtype=np.float64),
-            np.asarray(lower, dtype=np.float64),
-            np.asarray(upper, dtype=np.float64),
-            int(which.size),
-            starts,
-            row_index.astype(np.int32),
-            dense.T[which, row_index],
+            _sized("cost", cost, count),
+            _sized("lower", lower, count),
+            _sized("upper", upper, count),
+            int(values.size),
+            starts[:-1],  # addCols takes each column's start, not the end
+            rows,
+            values,
         )
-        self.columns += count
 
     def set_cost(self, column: int, value: float) -> None:
         """Change one column's cost (the next solve starts from the last basis)."""
@@ -137,11 +146,16 @@ class GrowingLP:
 
     def solve(self) -> EqualitySolution | None:
         """The optimum, or None unless HiGHS reports the model optimal."""
-        self._solver.run()
-        if self._solver.getModelStatus() != highspy.HighsModelStatus.kOptimal:
-            return None
-        solution = self._solver.getSolution()
-        return EqualitySolution(
-            np.array(solution.col_value, dtype=np.float64),
-            np.array(solution.row_dual, dtype=np.float64),
-        )
+        return _optimum(self._solver)
+
+
+def _optimum(solver: highspy.Highs) -> EqualitySolution | None:
+    """Run ``solver``: its solution and duals when HiGHS reports the model optimal, else None."""
+    solver.run()
+    if solver.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        return None
+    solution = solver.getSolution()
+    return EqualitySolution(
+        np.array(solution.col_value, dtype=np.float64),
+        np.array(solution.row_dual, dtype=np.float64),
+    )
