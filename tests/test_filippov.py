@@ -10,6 +10,7 @@ from scipy.optimize import linprog
 
 from verify import filippov
 from verify.filippov import check_tied_extremes, common_velocity_range
+from verify.inputs import InvalidInput
 
 
 def brute_force_range(gains, constant):
@@ -256,3 +257,30 @@ def test_column_generation_sees_the_slack_of_the_first_member():
     a, e = np.zeros((2, 2)), np.array([0.0, 1.0])
     assert filippov._extreme(filippov._Hull(a, e), -1.0) is None
     assert filippov._extreme(filippov._Hull(a, e), 1.0) is None
+
+
+def test_the_edge_cases_of_a_group_range(monkeypatch):
+    one = common_velocity_range([[5.0]], [0.25])  # one agent: its own constant term
+    assert (one.members, one.low, one.high, one.decided) == ((0,), 0.25, 0.25, True)
+    assert one.message == "one agent"
+    big = filippov.MAX_GROUP + 1
+    too_big = common_velocity_range(np.zeros((big, big)), np.zeros(big))
+    assert (too_big.low, too_big.high, too_big.decided) == (None, None, False)
+    assert too_big.members == tuple(range(big)) and "above MAX_GROUP" in too_big.message
+    apart = common_velocity_range(np.zeros((2, 2)), [0.0, 1.0])  # unlinked, pushed apart
+    assert (apart.members, apart.low, apart.high, apart.decided) == ((0, 1), None, None, True)
+    assert apart.message == "no common velocity: the group splits"
+    pair = common_velocity_range([[7.0, 1.0], [1.0, -3.0]], [0.5, 0.5])  # the diagonal ignored
+    assert (pair.members, pair.decided) == ((0, 1), True)
+    assert (pair.low, pair.high) == pytest.approx((0.5, 0.5), abs=1e-12)
+    assert pair.message == "common velocities [0.5, 0.5]"
+    for gains, constant in (([[0.0, np.nan], [1.0, 0.0]], [0.0, 0.0]),
+                            ([[0.0, 1.0], [1.0, 0.0]], [0.0, np.inf]),
+                            ([[0.0, 1.0, 0.0]], [0.0, 0.0])):  # fmt: skip
+        with pytest.raises(InvalidInput, match="gains, constant: expected finite"):
+            common_velocity_range(gains, constant)
+    monkeypatch.setattr(filippov, "MAX_ENUMERATED", 1)
+    monkeypatch.setattr(filippov, "MAX_ROUNDS", 0)
+    stuck = common_velocity_range([[0.0, 1.0], [1.0, 0.0]], [0.5, 0.5])
+    assert (stuck.low, stuck.high, stuck.decided) == (None, None, False)
+    assert stuck.members == (0, 1) and stuck.message == "not decided in 0 rounds"
