@@ -188,7 +188,10 @@ def reference_tied_groups(t, x, tk, alpha, tol):
     for s in range(len(t) - 1):
         if not t[s + 1] > t[s]:
             continue
-        k = max(i for i in range(len(tk)) if tk[i] <= t[s])
+        held = [i for i in range(len(tk)) if tk[i] <= t[s]]
+        if not held:
+            continue  # before the first instant: no gains yet
+        k = held[-1]
         a = alpha[k]
         for c in range(x.shape[2]):
             state = x[s, :, c]
@@ -226,14 +229,17 @@ def reference_tied_groups(t, x, tk, alpha, tol):
 
 @pytest.mark.parametrize("seed", range(12))
 def test_the_tied_groups_are_those_of_the_definitions(seed):
-    # states on a few levels (so agents tie at the extremes), two coordinates, three instants of
-    # sparse random gains, a repeated sample time: every group, its place, gains, constant
-    # terms and velocities as the slow reference finds them
+    # states on a few levels, each agent off its level by less than the tie tolerance (so agents
+    # tie at the extremes, and the extreme agent is not always the first of them), two
+    # coordinates (the first at consensus at one sample), three instants of sparse random gains,
+    # samples from before the first instant and a repeated sample time: every group, its place,
+    # gains, constant terms and velocities as the slow reference finds them
     rng = np.random.default_rng(seed)
-    n, samples = 7, 9
-    t = np.sort(np.r_[0.0, rng.uniform(0.0, 3.0, samples - 2), 3.0])
-    t[4] = t[3]  # a repeated time: no segment there
-    x = rng.integers(-2, 3, (samples, n, 2)).astype(float)
+    n, samples = 7, 10
+    t = np.sort(np.r_[-0.5, 0.0, rng.uniform(0.0, 3.0, samples - 3), 3.0])
+    t[5] = t[4]  # a repeated time: no segment there
+    x = rng.integers(-2, 3, (samples, n, 2)) + rng.uniform(0.0, 1e-12, (samples, n, 2))
+    x[3, :, 0] = 1.0
     tk = np.array([0.0, 1.0, 2.0])
     alpha = [rng.uniform(0.1, 1.0, (n, n)) * (rng.random((n, n)) < 0.3) for _ in tk]
     for a in alpha:
@@ -284,3 +290,10 @@ def test_the_edge_cases_of_a_group_range(monkeypatch):
     stuck = common_velocity_range([[0.0, 1.0], [1.0, 0.0]], [0.5, 0.5])
     assert (stuck.low, stuck.high, stuck.decided) == (None, None, False)
     assert stuck.members == (0, 1) and stuck.message == "not decided in 0 rounds"
+
+
+def test_a_group_of_max_group_members_is_decided(monkeypatch):
+    monkeypatch.setattr(filippov, "MAX_GROUP", 3)
+    gains = [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]
+    assert common_velocity_range(gains, [0.0, 0.0, 0.0]).decided
+    assert not common_velocity_range(np.zeros((4, 4)), np.zeros(4)).decided
