@@ -120,7 +120,7 @@ def test_convexity_tolerance_is_relative_to_the_polygon_size():
     for depth in (1.3e-11, 1e-3):
         with pytest.raises(DimensionError, match="must be convex with non-zero area"):
             ConvexPolygon(dented_square(depth))
-    with pytest.raises(DimensionError, match="must be convex with non-zero area"):
+    with pytest.raises(DimensionError, match="must have non-zero area"):
         ConvexPolygon([[0, 0], [1, 1], [2, 2]])  # collinear: no area
 
 

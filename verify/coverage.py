@@ -6,6 +6,8 @@ each robot's cell ``Q ∩ {q : |q - p_i| <= |q - p_j|, j within the communicatio
 the intersection of half-planes, computed by qhull (``scipy.spatial.HalfspaceIntersection``
 from a Chebyshev centre found by ``scipy.optimize.linprog``); mass, centroid and the cost
 integrand ``1/2 |q - p_i|^2`` are integrated exactly over a triangle fan (uniform density).
+A non-convex Q is first cut into triangles by ear clipping, and a cell is the union of its
+convex pieces, one per triangle it meets.
 """
 
 from __future__ import annotations
@@ -18,7 +20,14 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection
 from verify.inputs import InvalidInput
 from verify.verdict import Verdict, no_rise
 
-__all__ = ["cell_moments", "check_centroidal", "check_cost_nonincreasing", "coverage_cells"]
+__all__ = [
+    "cell_moments",
+    "check_centroidal",
+    "check_cost_nonincreasing",
+    "coverage_cell_pieces",
+    "coverage_cells",
+    "triangulate",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -31,10 +40,96 @@ def _region(region: ArrayLike) -> FloatArray:
     return v if twice_area > 0 else v[::-1]  # counter-clockwise
 
 
+def _twice_area(v: FloatArray) -> float:
+    return float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
+
+
+def _is_convex(v: FloatArray) -> bool:
+    e = np.roll(v, -1, axis=0) - v
+    f = np.roll(e, -1, axis=0)
+    return bool(np.all(e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0] >= -1e-12 * _scale(v)))
+
+
+def _scale(v: FloatArray) -> float:
+    return (1.0 + float(np.abs(v).max())) ** 2
+
+
+def triangulate(region: ArrayLike) -> list[FloatArray]:
+    """Ear clipping of a simple polygon: (3, 2) counter-clockwise triangles covering it.
+
+    An ear is a convex corner whose triangle holds no other vertex of what is left; a simple
+    polygon always has one (the two-ears theorem), so ``V - 2`` cuts end it.
+
+    Examples
+    --------
+    >>> tris = triangulate([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]])  # an L
+    >>> len(tris), sum(float(cell_moments(t, [0, 0])[0]) for t in tris)
+    (4, 3.0)
+    """
+    v = _region(region)
+    left = list(range(len(v)))
+    out = []
+    while len(left) > 3:
+        for k in range(len(left)):
+            a, b, c = (v[left[(k + d) % len(left)]] for d in (-1, 0, 1))
+            if _twice_area(np.array([a, b, c])) <= 1e-14 * _scale(v):
+                continue  # a reflex or flat corner is no ear
+            others = [v[i] for i in left if not any(np.array_equal(v[i], p) for p in (a, b, c))]
+            if not any(_in_triangle(p, a, b, c) for p in others):
+                out.append(np.array([a, b, c]))
+                del left[k]
+                break
+        else:
+            raise InvalidInput("region: no ear to cut; the polygon is not simple")
+    out.append(v[left])
+    return out
+
+
+def _in_triangle(p: FloatArray, a: FloatArray, b: FloatArray, c: FloatArray) -> bool:
+    """p in the closed counter-clockwise triangle abc."""
+    return all(
+        (q[0] - o[0]) * (p[1] - o[1]) - (q[1] - o[1]) * (p[0] - o[0]) >= 0
+        for o, q in ((a, b), (b, c), (c, a))
+    )
+
+
+def _walls(v: FloatArray) -> FloatArray:
+    edges = np.roll(v, -1, axis=0) - v
+    outward = np.column_stack([edges[:, 1], -edges[:, 0]])
+    return np.column_stack([outward, -np.sum(outward * v, axis=1)])  # a . q + b <= 0
+
+
+def coverage_cell_pieces(
+    points: ArrayLike, region: ArrayLike, *, comm_range: float = np.inf
+) -> list[list[FloatArray]]:
+    """Each robot's cell as a list of convex counter-clockwise pieces: the cell itself in a
+    convex Q, its parts in the triangles of :func:`triangulate` otherwise (empty parts left
+    out)."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 2 or not np.isfinite(p).all():
+        raise InvalidInput(f"points: expected finite (N, 2), got shape {p.shape}")
+    v = _region(region)
+    pieces = [v] if _is_convex(v) else triangulate(v)
+    walls = [_walls(piece) for piece in pieces]
+    cells = []
+    for i, pi in enumerate(p):
+        rows = []
+        for j, pj in enumerate(p):
+            if j != i and np.linalg.norm(pj - pi) <= comm_range:
+                if np.array_equal(pj, pi):
+                    raise InvalidInput(f"points: robots {i} and {j} are at the same place")
+                a = pj - pi
+                rows.append(np.array([[a[0], a[1], -a @ (pi + pj) / 2]]))
+        parts = [_intersection(np.vstack([w, *rows])) for w in walls]
+        cells.append([c for c in parts if len(c)])
+    return cells
+
+
 def coverage_cells(
     points: ArrayLike, region: ArrayLike, *, comm_range: float = np.inf
 ) -> list[FloatArray]:
-    """Each robot's cell as counter-clockwise vertices (an empty (0, 2) array if it is empty).
+    """Each robot's cell in a convex Q as counter-clockwise vertices (an empty (0, 2) array if
+    it is empty); a non-convex Q is refused (see :func:`coverage_cell_pieces`).
 
     Examples
     --------
@@ -42,24 +137,22 @@ def coverage_cells(
     >>> [round(float(np.ptp(c[:, 0])), 12) for c in cells]
     [2.0, 2.0]
     """
-    p = np.asarray(points, dtype=np.float64)
-    if p.ndim != 2 or p.shape[1] != 2 or not np.isfinite(p).all():
-        raise InvalidInput(f"points: expected finite (N, 2), got shape {p.shape}")
-    v = _region(region)
-    edges = np.roll(v, -1, axis=0) - v
-    outward = np.column_stack([edges[:, 1], -edges[:, 0]])
-    walls = np.column_stack([outward, -np.sum(outward * v, axis=1)])  # a . q + b <= 0
-    cells = []
-    for i, pi in enumerate(p):
-        rows = [walls]
-        for j, pj in enumerate(p):
-            if j != i and np.linalg.norm(pj - pi) <= comm_range:
-                if np.array_equal(pj, pi):
-                    raise InvalidInput(f"points: robots {i} and {j} are at the same place")
-                a = pj - pi
-                rows.append(np.array([[a[0], a[1], -a @ (pi + pj) / 2]]))
-        cells.append(_intersection(np.vstack(rows)))
-    return cells
+    if not _is_convex(_region(region)):
+        raise InvalidInput("region: not convex; its cells are pieces (coverage_cell_pieces)")
+    return [
+        c[0] if c else np.zeros((0, 2))
+        for c in coverage_cell_pieces(points, region, comm_range=comm_range)
+    ]
+
+
+def _moments(pieces: list[FloatArray], point: FloatArray) -> tuple[float, FloatArray, float]:
+    """Mass, centroid and ``int 1/2 |q - p|^2`` of a cell given by its convex pieces."""
+    parts = [cell_moments(c, point) for c in pieces]
+    mass = sum(m for m, _, _ in parts)
+    if mass <= 0:
+        return 0.0, np.full(2, np.nan), 0.0
+    centroid = sum(m * c for m, c, _ in parts) / mass
+    return mass, np.asarray(centroid), sum(j for _, _, j in parts)
 
 
 def _intersection(halfspaces: FloatArray) -> FloatArray:
@@ -98,8 +191,8 @@ def cell_moments(cell: ArrayLike, point: ArrayLike) -> tuple[float, FloatArray, 
 
 
 def _cost(points: FloatArray, region: ArrayLike, comm_range: float) -> float:
-    cells = coverage_cells(points, region, comm_range=comm_range)
-    return sum(cell_moments(c, p)[2] for c, p in zip(cells, points, strict=True))
+    cells = coverage_cell_pieces(points, region, comm_range=comm_range)
+    return sum(_moments(c, p)[2] for c, p in zip(cells, points, strict=True))
 
 
 def check_cost_nonincreasing(
@@ -119,7 +212,7 @@ def check_cost_nonincreasing(
     points : (T, N, 2) array_like
         The robots' positions at the samples.
     region : (V, 2) array_like
-        The convex region Q.
+        The region Q, a simple polygon (convex or not).
     claimed : (T,) array_like, optional
         The costs the deployment reported; each must agree with the checker's to ``rtol``
         relative, else the verdict fails at the first sample that differs.
@@ -160,8 +253,8 @@ def check_centroidal(
 ) -> Verdict:
     """Every robot within ``tolerance`` of the centroid of its own cell, computed here."""
     p = np.asarray(points, dtype=np.float64)
-    cells = coverage_cells(p, region, comm_range=comm_range)
-    centroids = np.array([cell_moments(c, pi)[1] for c, pi in zip(cells, p, strict=True)])
+    cells = coverage_cell_pieces(p, region, comm_range=comm_range)
+    centroids = np.array([_moments(c, pi)[1] for c, pi in zip(cells, p, strict=True)])
     dist = np.linalg.norm(p - centroids, axis=1)
     dist = np.where(np.isfinite(dist), dist, np.inf)  # an empty cell has no centroid
     worst = int(np.argmax(dist))

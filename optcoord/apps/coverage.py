@@ -25,8 +25,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from optcoord.apps.coverage_geometry import (
-    ConvexPolygon,
     Density,
+    Polygon,
     cell_moments,
     coverage_cost,
     voronoi_cells,
@@ -109,7 +109,7 @@ class DeploymentResult(Result):
 
 
 def deploy_gradient(
-    region: ConvexPolygon,
+    region: Polygon,
     poses: ArrayLike,
     *,
     offset: float = 0.1,
@@ -127,6 +127,12 @@ def deploy_gradient(
     V_i ∩ B(p_i, r_s) and the cost is the limited-range cost J_r
     (:mod:`optcoord.apps.coverage_sensing`); take ``comm_range`` >= 2 r_s for exact cells.
 
+    ``region`` may be non-convex (a simple :class:`~optcoord.apps.coverage_geometry.Polygon`):
+    a cell's centroid may then lie outside Q, and a robot that follows it leaves Q for a
+    while.  The cost still never rises under the capped step: the descent argument (each
+    robot moves towards the centroid of its own cell, no further) does not use convexity.  A
+    limited sensing range needs a convex region.
+
     Statuses: ``converged`` (Algorithm 1's stopping rule), ``max_steps``, or ``collision``
     (two off-centre points met: the message names the robots and the time).
     """
@@ -135,6 +141,11 @@ def deploy_gradient(
         raise DimensionError(f"poses: expected finite (N, 3) (x, y, theta), got {q.shape}")
     if not (offset > 0 and gain > 0 and sample_time > 0 and sensing_range > 0):
         raise DimensionError("offset, gain, sample_time and sensing_range must be > 0")
+    if np.isfinite(sensing_range) and not region.convex:
+        raise DimensionError(
+            "sensing_range: a limited sensing range needs a convex region (the sensed cells "
+            "are integrated along rays that must cross the cell once)"
+        )
     ts, all_poses, all_points, all_centroids, costs = [], [], [], [], []
     previous = None
     status, message = "max_steps", ""
@@ -189,7 +200,7 @@ def deploy_gradient(
 
 def _cells(
     p: FloatArray,
-    region: ConvexPolygon,
+    region: Polygon,
     comm_range: float,
     sensing_range: float,
     density: Density | None,
@@ -251,7 +262,7 @@ def chained_period(
 
 
 def deploy_chained(
-    region: ConvexPolygon,
+    region: Polygon,
     poses: ArrayLike,
     *,
     sample_time: float = 0.1,

@@ -1,14 +1,18 @@
 """Geometry of coverage control (report Sec. 6.2, deployment paper (2)-(10)).
 
-* A convex region Q (:class:`ConvexPolygon`).
+* The region Q: a simple polygon (:class:`Polygon`, convex or not; :class:`ConvexPolygon` when
+  it must be convex).
 * Each robot's Voronoi cell (72) computed **only from the robots within its communication
   range** r_c, clipped to Q: ``V_i = Q ∩ {q : |q - p_i| <= |q - p_j|, j in N_i}``.  With a
   limited range the cells of different robots can overlap or leave gaps (deployment paper,
-  Figures 2-3).  Each half-plane is an exact Sutherland-Hodgman clip of a convex polygon.
-* Mass, first moment and centroid (78)-(80): exact polygon formulas for a uniform density; for
-  a smooth density phi(q) a triangle fan, each triangle mapped to the square (Duffy) with
-  tensor Gauss-Legendre rules, the order doubled until two successive results agree to the
-  requested tolerance (1e-10 relative by default).
+  Figures 2-3).  Each half-plane is an exact Sutherland-Hodgman clip.  In a non-convex Q a
+  cell may fall apart into pieces: the clip then returns one closed vertex list whose pieces
+  are joined along the clipping line by edges of zero width, which add nothing to any integral.
+* Mass, first moment and centroid (78)-(80): exact polygon formulas (Green's theorem) for a
+  uniform density; for a smooth density phi(q) a fan of signed triangles from the first vertex
+  (exact for any closed polygon, convex or not), each triangle mapped to the square (Duffy)
+  with tensor Gauss-Legendre rules, the order doubled until two successive results agree to
+  the requested tolerance (1e-10 relative by default).
 * The coverage cost (73) ``J = sum_i int_{V_i} 1/2 |q - p_i|^2 phi(q) dq``.
 """
 
@@ -22,15 +26,29 @@ from numpy.typing import ArrayLike, NDArray
 
 from optcoord.errors import DimensionError
 
-__all__ = ["CellMoments", "ConvexPolygon", "cell_moments", "coverage_cost", "voronoi_cells"]
+__all__ = [
+    "CellMoments",
+    "ConvexPolygon",
+    "Polygon",
+    "cell_moments",
+    "coverage_cost",
+    "voronoi_cells",
+]
 
 FloatArray = NDArray[np.float64]
 Density = Callable[[FloatArray, FloatArray], FloatArray]
 
 
 @dataclass(frozen=True)
-class ConvexPolygon:
-    """A convex polygon with counter-clockwise vertices (V, 2); validated."""
+class Polygon:
+    """A simple polygon (convex or not) with counter-clockwise vertices (V, 2); validated.
+
+    Raises
+    ------
+    DimensionError
+        Fewer than 3 finite vertices, zero area, two vertices at one point, or two edges that
+        cross or touch away from their shared vertex (the polygon is not simple).
+    """
 
     vertices: FloatArray
 
@@ -38,29 +56,104 @@ class ConvexPolygon:
         v = np.asarray(vertices, dtype=np.float64)
         if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3 or not np.all(np.isfinite(v)):
             raise DimensionError(f"polygon: expected >= 3 finite (x, y) vertices, got {v.shape}")
+        crossing = _crossing_edges(v)
+        if crossing is not None:
+            a, b = crossing
+            raise DimensionError(
+                f"polygon: edges {a} and {b} (from vertex {a} and from vertex {b}) cross or "
+                "touch: the region must be a simple polygon"
+            )
         if _signed_area(v) < 0:
             v = v[::-1]
-        edges = np.roll(v, -1, axis=0) - v
-        turns = (
-            edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1]
-            - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
-        )
-        if np.any(turns < -1e-12 * float(np.abs(v).max() + 1) ** 2) or _signed_area(v) <= 0:
-            raise DimensionError("polygon: the region Q must be convex with non-zero area")
+        if _signed_area(v) <= 0:
+            raise DimensionError("polygon: the region Q must have non-zero area")
         object.__setattr__(self, "vertices", v)
 
     @property
     def area(self) -> float:
         return float(_signed_area(self.vertices))
 
+    @property
+    def convex(self) -> bool:
+        """Whether no vertex turns clockwise."""
+        return bool(np.all(_turns(self.vertices) >= -_scale_tol(self.vertices)))
+
     def contains(self, points: ArrayLike, *, tol: float = 1e-12) -> NDArray[np.bool_]:
-        """Whether each point (P, 2) lies in the polygon (boundary included)."""
+        """Whether each point (P, 2) lies in the polygon (boundary within ``tol`` included):
+        the crossing-number rule, with the points within ``tol`` of an edge counted in."""
         p = np.atleast_2d(np.asarray(points, dtype=np.float64))
         v, w = self.vertices, np.roll(self.vertices, -1, axis=0)
-        cross = (w[None, :, 0] - v[None, :, 0]) * (p[:, None, 1] - v[None, :, 1]) - (
-            w[None, :, 1] - v[None, :, 1]
-        ) * (p[:, None, 0] - v[None, :, 0])
-        return np.asarray(np.all(cross >= -tol, axis=1))
+        x, y = p[:, None, 0], p[:, None, 1]
+        straddles = (v[None, :, 1] > y) != (w[None, :, 1] > y)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            at_x = v[None, :, 0] + (y - v[None, :, 1]) * (w[None, :, 0] - v[None, :, 0]) / (
+                w[None, :, 1] - v[None, :, 1]
+            )
+        inside = (np.sum(straddles & (x < at_x), axis=1) % 2) == 1
+        return np.asarray(inside | (_edge_distance(p, v, w) <= tol))
+
+
+@dataclass(frozen=True, init=False)
+class ConvexPolygon(Polygon):
+    """A convex polygon with counter-clockwise vertices (V, 2); validated."""
+
+    def __init__(self, vertices: ArrayLike) -> None:
+        super().__init__(vertices)
+        if not self.convex:
+            raise DimensionError("polygon: the region Q must be convex with non-zero area")
+
+
+def _turns(v: FloatArray) -> FloatArray:
+    edges = np.roll(v, -1, axis=0) - v
+    nxt = np.roll(edges, -1, axis=0)
+    return np.asarray(edges[:, 0] * nxt[:, 1] - edges[:, 1] * nxt[:, 0])
+
+
+def _scale_tol(v: FloatArray) -> float:
+    return 1e-12 * float(np.abs(v).max() + 1) ** 2
+
+
+def _edge_distance(p: FloatArray, v: FloatArray, w: FloatArray) -> FloatArray:
+    """(P,): each point's distance to the nearest edge [v_k, w_k]."""
+    d = w - v
+    length2 = np.maximum(np.sum(d * d, axis=1), 1e-300)
+    s = np.clip(np.einsum("pkd,kd->pk", p[:, None, :] - v[None], d) / length2, 0.0, 1.0)
+    nearest = v[None] + s[..., None] * d[None]
+    return np.asarray(np.linalg.norm(p[:, None, :] - nearest, axis=2).min(axis=1))
+
+
+def _crossing_edges(v: FloatArray) -> tuple[int, int] | None:
+    """The first pair of edges (by their first vertices) that meet other than at a vertex
+    they share, or None: edges k and m meet when each one's ends are not strictly on one side
+    of the other (orientation tests with the scale's tolerance)."""
+    n = v.shape[0]
+    a, b = v, np.roll(v, -1, axis=0)
+    tol = _scale_tol(v)
+
+    def side(p: FloatArray, q: FloatArray, r: FloatArray) -> FloatArray:
+        return np.asarray(
+            (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
+            - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+        )
+
+    for k in range(n):
+        m = np.arange(k + 1, n)
+        m = m[(m != (k + 1) % n) & ((m + 1) % n != k)]  # not the neighbouring edges
+        if m.size == 0:
+            continue
+        s1, s2 = side(a[k], b[k], a[m]), side(a[k], b[k], b[m])
+        s3, s4 = side(a[m], b[m], a[k]), side(a[m], b[m], b[k])
+        meet = (s1 * s2 <= tol * tol) & (s3 * s4 <= tol * tol)
+        # collinear edges far apart are not meeting: their boxes must overlap too
+        lo, hi = np.minimum(a[m], b[m]), np.maximum(a[m], b[m])
+        own_lo, own_hi = np.minimum(a[k], b[k]), np.maximum(a[k], b[k])
+        meet &= np.all((lo <= own_hi + tol) & (hi >= own_lo - tol), axis=1)
+        if np.any(meet):
+            return k, int(m[np.argmax(meet)])
+    if len(np.unique(v, axis=0)) < n:
+        first = next(i for i in range(n) if np.any(np.all(v[i + 1 :] == v[i], axis=1)))
+        return first, first
+    return None
 
 
 def _signed_area(v: FloatArray) -> float:
@@ -69,7 +162,8 @@ def _signed_area(v: FloatArray) -> float:
 
 
 def _clip(poly: FloatArray, normal: FloatArray, offset: float) -> FloatArray:
-    """Sutherland-Hodgman: keep {q : normal . q <= offset} of a convex polygon."""
+    """Sutherland-Hodgman: keep {q : normal . q <= offset} of a polygon (of a non-convex one,
+    the pieces joined along the line by zero-width edges)."""
     if poly.shape[0] == 0:
         return poly
     side = poly @ normal - offset
@@ -85,12 +179,14 @@ def _clip(poly: FloatArray, normal: FloatArray, offset: float) -> FloatArray:
 
 
 def voronoi_cells(
-    positions: ArrayLike, region: ConvexPolygon, *, comm_range: float = np.inf
+    positions: ArrayLike, region: Polygon, *, comm_range: float = np.inf
 ) -> list[FloatArray]:
     """Each robot's Voronoi cell from the robots within ``comm_range`` of it, clipped to Q.
 
     Returns one (V_i, 2) counter-clockwise vertex array per robot (possibly with 0 vertices if
-    a robot outside Q has an empty cell).  Robots at the same position are an error.
+    a robot outside Q has an empty cell).  In a non-convex Q a cell of several pieces is one
+    vertex list whose pieces are joined by zero-width edges (see the module docstring); every
+    integral of this module is exact over it.  Robots at the same position are an error.
     """
     p = np.asarray(positions, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 2 or not np.all(np.isfinite(p)):
@@ -138,7 +234,8 @@ def _integrate(poly: FloatArray, fn: Callable[[FloatArray], FloatArray], order: 
     total = 0.0
     for k in range(1, poly.shape[0] - 1):
         a, b, c = poly[0], poly[k], poly[k + 1]
-        jac = abs((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]))
+        # signed: the fan of a non-convex (counter-clockwise) polygon cancels where it overlaps
+        jac = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])
         pts = a + ref[:, :1] * (b - a) + ref[:, 1:] * (c - a)
         total = total + jac * (w[:, None] * fn(pts)).sum(axis=0)
     return np.asarray(total, dtype=np.float64)
@@ -147,7 +244,8 @@ def _integrate(poly: FloatArray, fn: Callable[[FloatArray], FloatArray], order: 
 def cell_moments(
     cell: ArrayLike, density: Density | None = None, *, rtol: float = 1e-10, max_order: int = 64
 ) -> CellMoments:
-    """Mass, first moment and centroid of a convex cell for ``density(x, y)`` (vectorised).
+    """Mass, first moment and centroid of a counter-clockwise cell (convex, or a clipped piece
+    of a non-convex region) for ``density(x, y)`` (vectorised).
 
     ``density=None`` is the uniform density 1, integrated exactly.  Otherwise the quadrature
     order doubles from 8 until mass and moment agree to ``rtol``; ``error_estimate`` is the

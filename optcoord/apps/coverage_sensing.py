@@ -27,7 +27,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from optcoord.apps.coverage_geometry import CellMoments, ConvexPolygon, Density, cell_moments
+from optcoord.apps.coverage_geometry import CellMoments, Density, Polygon, cell_moments
 from optcoord.errors import DimensionError
 
 __all__ = ["sensed_cell_moments", "sensed_coverage_cost"]
@@ -164,7 +164,7 @@ def sensed_coverage_cost(
     positions: ArrayLike,
     cells: list[FloatArray],
     radius: float,
-    region: ConvexPolygon,
+    region: Polygon,
     density: Density | None = None,
 ) -> float:
     """``J_r = sum_i int_{V_i} 1/2 min(|q - p_i|^2, r_s^2) phi dq`` (see the module
