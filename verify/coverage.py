@@ -3,9 +3,10 @@ deployment, and the final configuration is centroidal (80).
 
 The geometry is the checker's own, by a different method from optcoord's polygon clipping:
 each robot's cell ``Q ∩ {q : |q - p_i| <= |q - p_j|, j within the communication range}`` is
-the intersection of half-planes, computed by qhull (``scipy.spatial.HalfspaceIntersection``
-from a Chebyshev centre found by ``scipy.optimize.linprog``); mass, centroid and the cost
-integrand ``1/2 |q - p_i|^2`` are integrated exactly over a triangle fan (uniform density).
+the intersection of half-planes, found as the points where two boundary lines meet that no
+half-plane excludes, in order of their angle about their mean; mass, centroid and the cost
+integrand ``1/2 |q - p_i|^2`` are integrated exactly over a triangle fan (uniform
+density; another density by :mod:`verify.coverage_density`).
 A non-convex Q is first cut into triangles by ear clipping, and a cell is the union of its
 convex pieces, one per triangle it meets.
 """
@@ -14,9 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import linprog
-from scipy.spatial import ConvexHull, HalfspaceIntersection
 
+from verify.coverage_density import Density, density_function, density_moments
 from verify.inputs import InvalidInput
 from verify.verdict import Verdict, no_rise
 
@@ -110,18 +110,17 @@ def coverage_cell_pieces(
         raise InvalidInput(f"points: expected finite (N, 2), got shape {p.shape}")
     v = _region(region)
     pieces = [v] if _is_convex(v) else triangulate(v)
-    walls = [_walls(piece) for piece in pieces]
+    walls = np.stack([_walls(piece) for piece in pieces])
     cells = []
     for i, pi in enumerate(p):
-        rows = []
-        for j, pj in enumerate(p):
-            if j != i and np.linalg.norm(pj - pi) <= comm_range:
-                if np.array_equal(pj, pi):
-                    raise InvalidInput(f"points: robots {i} and {j} are at the same place")
-                a = pj - pi
-                rows.append(np.array([[a[0], a[1], -a @ (pi + pj) / 2]]))
-        parts = [_intersection(np.vstack([w, *rows])) for w in walls]
-        cells.append([c for c in parts if len(c)])
+        near = np.linalg.norm(p - pi, axis=1) <= comm_range
+        near[i] = False
+        same = np.flatnonzero(near & np.all(p == pi, axis=1))
+        if same.size:
+            raise InvalidInput(f"points: robots {i} and {int(same[0])} are at the same place")
+        a = p[near] - pi
+        rows = np.column_stack([a, -np.einsum("kd,kd->k", a, (pi + p[near]) / 2)])
+        cells.append([c for c in _intersections(walls, rows) if len(c)])
     return cells
 
 
@@ -145,9 +144,14 @@ def coverage_cells(
     ]
 
 
-def _moments(pieces: list[FloatArray], point: FloatArray) -> tuple[float, FloatArray, float]:
-    """Mass, centroid and ``int 1/2 |q - p|^2`` of a cell given by its convex pieces."""
-    parts = [cell_moments(c, point) for c in pieces]
+def _moments(
+    pieces: list[FloatArray], point: FloatArray, phi: Density | None = None
+) -> tuple[float, FloatArray, float]:
+    """Mass, centroid and ``int 1/2 |q - p|^2 phi`` of a cell given by its convex pieces
+    (``phi`` None: the uniform density, exactly)."""
+    parts = [
+        cell_moments(c, point) if phi is None else density_moments(c, point, phi) for c in pieces
+    ]
     mass = sum(m for m, _, _ in parts)
     if mass <= 0:
         return 0.0, np.full(2, np.nan), 0.0
@@ -155,16 +159,43 @@ def _moments(pieces: list[FloatArray], point: FloatArray) -> tuple[float, FloatA
     return mass, np.asarray(centroid), sum(j for _, _, j in parts)
 
 
-def _intersection(halfspaces: FloatArray) -> FloatArray:
-    a, b = halfspaces[:, :2], halfspaces[:, 2]
-    norms = np.linalg.norm(a, axis=1)
-    # Chebyshev centre: max r with a . x + r |a| <= -b
-    lp = linprog([0, 0, -1], A_ub=np.column_stack([a, norms]), b_ub=-b, bounds=[(None, None)] * 3)
-    if lp.status != 0 or lp.x[2] <= 1e-12 * max(1.0, float(np.abs(b).max())):
+def _intersections(walls: FloatArray, rows: FloatArray) -> list[FloatArray]:
+    """For each piece t, the polygon ``{q : a . q + b <= 0}`` of its walls (T, w, 3) and the
+    shared rows (k, 3), as rows (a, b): every point where two boundary lines meet and no row
+    excludes (beyond rounding), in counter-clockwise order; empty when they span no area."""
+    h = np.concatenate([walls, np.broadcast_to(rows, (walls.shape[0], *rows.shape))], axis=1)
+    a, b = h[..., :2], h[..., 2]
+    i, j = np.triu_indices(h.shape[1], 1)
+    ai, aj = a[:, i], a[:, j]
+    det = ai[..., 0] * aj[..., 1] - ai[..., 1] * aj[..., 0]
+    norms = np.linalg.norm(a, axis=2)
+    crossing = np.abs(det) > 1e-14 * norms[:, i] * norms[:, j]
+    with np.errstate(divide="ignore", invalid="ignore"):  # parallel pairs are left out below
+        # a_i . q = -b_i and a_j . q = -b_j, by Cramer's rule
+        x = (-b[:, i] * aj[..., 1] + b[:, j] * ai[..., 1]) / det
+        y = (-ai[..., 0] * b[:, j] + aj[..., 0] * b[:, i]) / det
+        corners = np.stack([x, y], axis=-1)
+        excess = np.einsum("tpd,tmd->tpm", corners, a) + b[:, None, :]
+        # rounding allowance per corner and row: relative to the corner's own size
+        slack = 1e-10 * (1.0 + np.abs(corners).max(axis=2))[..., None] * norms[:, None, :]
+        inside = crossing & np.all(excess <= slack, axis=2)
+    return [_ordered(corners[t][inside[t]]) for t in range(h.shape[0])]
+
+
+def _ordered(corners: FloatArray) -> FloatArray:
+    """A convex polygon's corners in counter-clockwise order, by their angle about their mean
+    (a corner met by three lines repeats: a zero-length edge, which adds nothing); empty when
+    they span no area."""
+    if len(corners) < 3:
         return np.zeros((0, 2))
-    corners = HalfspaceIntersection(halfspaces, lp.x[:2]).intersections
-    hull = ConvexHull(corners)
-    return np.asarray(corners[hull.vertices], dtype=np.float64)  # 2-D hulls are CCW
+    centre = corners.mean(axis=0)
+    angle = np.arctan2(corners[:, 1] - centre[1], corners[:, 0] - centre[0])
+    ordered = corners[np.argsort(angle)]
+    x, y = ordered[:, 0], ordered[:, 1]
+    twice = float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    if twice <= 2e-14 * (1.0 + float(np.abs(ordered).max())) ** 2:
+        return np.zeros((0, 2))
+    return np.asarray(ordered, dtype=np.float64)
 
 
 def cell_moments(cell: ArrayLike, point: ArrayLike) -> tuple[float, FloatArray, float]:
@@ -190,9 +221,13 @@ def cell_moments(cell: ArrayLike, point: ArrayLike) -> tuple[float, FloatArray, 
     return mass, centroid + np.asarray(point, dtype=np.float64), float(0.5 * polar.sum())
 
 
-def _cost(points: FloatArray, region: ArrayLike, comm_range: float) -> float:
+def _cost(points: FloatArray, region: ArrayLike, comm_range: float, phi: Density | None) -> float:
     cells = coverage_cell_pieces(points, region, comm_range=comm_range)
-    return sum(_moments(c, p)[2] for c, p in zip(cells, points, strict=True))
+    return sum(_moments(c, p, phi)[2] for c, p in zip(cells, points, strict=True))
+
+
+def _density(text: str | None) -> Density | None:
+    return None if text is None else density_function(text)
 
 
 def check_cost_nonincreasing(
@@ -203,6 +238,7 @@ def check_cost_nonincreasing(
     comm_range: float = np.inf,
     claimed: ArrayLike | None = None,
     rtol: float = 1e-9,
+    density: str | None = None,
 ) -> Verdict:
     """J(t_{k+1}) <= J(t_k) + rtol J(t_0) at every sample, J computed here from the positions.
 
@@ -216,12 +252,16 @@ def check_cost_nonincreasing(
     claimed : (T,) array_like, optional
         The costs the deployment reported; each must agree with the checker's to ``rtol``
         relative, else the verdict fails at the first sample that differs.
+    density : str, optional
+        phi(x, y) as an expression in ``x`` and ``y`` (:mod:`verify.coverage_density`);
+        default the uniform density 1.
     """
     ts = np.asarray(t, dtype=np.float64)
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 3 or pts.shape[0] != ts.size or pts.shape[2] != 2:
         raise InvalidInput(f"points: expected ({ts.size}, N, 2), got shape {pts.shape}")
-    j = np.array([_cost(p, region, comm_range) for p in pts])
+    phi = _density(density)
+    j = np.array([_cost(p, region, comm_range, phi) for p in pts])
     name = "coverage cost non-increasing"
     tol = rtol * abs(float(j[0]))
     if claimed is not None:
@@ -250,11 +290,14 @@ def check_centroidal(
     *,
     comm_range: float = np.inf,
     tolerance: float = 1e-4,
+    density: str | None = None,
 ) -> Verdict:
-    """Every robot within ``tolerance`` of the centroid of its own cell, computed here."""
+    """Every robot within ``tolerance`` of the centroid of its own cell, computed here (for
+    the density ``density``, an expression in x and y; default uniform)."""
     p = np.asarray(points, dtype=np.float64)
     cells = coverage_cell_pieces(p, region, comm_range=comm_range)
-    centroids = np.array([_moments(c, pi)[1] for c, pi in zip(cells, p, strict=True)])
+    phi = _density(density)
+    centroids = np.array([_moments(c, pi, phi)[1] for c, pi in zip(cells, p, strict=True)])
     dist = np.linalg.norm(p - centroids, axis=1)
     dist = np.where(np.isfinite(dist), dist, np.inf)  # an empty cell has no centroid
     worst = int(np.argmax(dist))

@@ -30,6 +30,7 @@ from scipy.integrate import solve_ivp
 
 from optcoord.consensus.gains import GainSettings, GainSynthesizer
 from optcoord.consensus.simulation import simulate_event_driven
+from optcoord.consensus.trajectory import Trajectory
 from optcoord.errors import DimensionError
 from optcoord.model.network import SwitchingSequence
 from optcoord.results import Result
@@ -59,15 +60,26 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class MovingFrame:
-    """q_0(t) and its derivative (callables t -> (2,)); the frame needs q_0'(t) != 0."""
+    """q_0(t) and its derivative (callables t -> (2,)); the frame needs q_0'(t) != 0, unless
+    ``rest_heading`` gives the direction of e_1 (radians) wherever q_0 is at rest."""
 
     q0: Callable[[float], ArrayLike]
     q0_dot: Callable[[float], ArrayLike]
+    rest_heading: float | None = None
+
+    @classmethod
+    def straight(cls, start: ArrayLike, velocity: ArrayLike, heading: float) -> MovingFrame:
+        """q_0(t) = start + velocity t; at rest (velocity 0) the frame points at ``heading``."""
+        p0 = np.asarray(start, dtype=np.float64)
+        v = np.asarray(velocity, dtype=np.float64)
+        return cls(q0=lambda t: p0 + v * t, q0_dot=lambda t: v, rest_heading=heading)
 
     def axes(self, t: float) -> tuple[FloatArray, FloatArray]:
         """(e_1(t), e_2(t))."""
         d = np.asarray(self.q0_dot(t), dtype=np.float64)
         speed = float(np.linalg.norm(d))
+        if speed == 0 and self.rest_heading is not None:
+            d, speed = np.array([np.cos(self.rest_heading), np.sin(self.rest_heading)]), 1.0
         if speed == 0:
             raise DimensionError(f"moving frame: q_0'({t:g}) = 0 has no direction")
         e1 = d / speed
@@ -96,6 +108,7 @@ class FormationRun(Result):
     desired: FloatArray  # (T, N, 2) q_0 + P_i
     theta: FloatArray  # (T, N) headings
     segments: tuple[float, ...]
+    trajectories: tuple[Trajectory, ...] = ()  # each segment's sign consensus in w
 
     @property
     def formation_error(self) -> FloatArray:
@@ -138,6 +151,7 @@ def sign_formation(
         raise DimensionError("schedule: increasing start times from 0")
     ends = [*starts[1:], float(horizon)]
     ts, ws, zs, ds, ths = [], [], [], [], []
+    runs: list[Trajectory] = []
     status, message = "completed", f"simulated to t = {horizon:g} s"
     synth = GainSynthesizer(sequence, settings=settings)
     for (start, alpha), end in zip(schedule, ends, strict=True):
@@ -149,6 +163,7 @@ def sign_formation(
             list(sequence.matrices), sequence.dwell, periodic=sequence.periodic, t0=0.0
         )
         traj = simulate_event_driven(local, w0, synth, horizon=end - start)
+        runs.append(traj)
         if not traj.success:
             status, message = traj.status, traj.message
         grid = np.unique(np.concatenate([traj.t, np.linspace(0, end - start, samples)]))
@@ -174,6 +189,7 @@ def sign_formation(
         desired=np.concatenate(ds),
         theta=np.concatenate(ths),
         segments=tuple(starts),
+        trajectories=tuple(runs),
         status=status,
         success=status == "completed",
         message=message,

@@ -115,14 +115,15 @@ def load_any(path: str | Path) -> MultiagentProblem | GameProblem:
 
 def problem_from_dict(data: Any, *, source: str = "<dict>") -> MultiagentProblem:
     """Build a problem from the parsed contents of a problem file (see :func:`load_problem`)."""
-    return _Reader(source).problem(data)
+    return ProblemReader(source).problem(data)
 
 
-class _Reader(CostReader, LeaderReader):
-    """Validates one file's contents, raising SpecError with the key path."""
+class ProblemReader(CostReader, LeaderReader):
+    """Validates one file's contents, raising SpecError with the key path (``schema``: the
+    keys allowed per table, :data:`SCHEMA` for a network problem file)."""
 
-    def __init__(self, source: str) -> None:
-        super().__init__(source, SCHEMA)
+    def __init__(self, source: str, schema: Mapping[str, frozenset[str]] = SCHEMA) -> None:
+        super().__init__(source, schema)
 
     # -- the file ---------------------------------------------------------------------------
     def problem(self, data: Any) -> MultiagentProblem:
@@ -132,6 +133,9 @@ class _Reader(CostReader, LeaderReader):
                 "a shared-state game has no network: `optcoord pi`, `optimality` and "
                 "`record` read it, this command does not",
             )
+        for name in ("formation", "coverage"):
+            if isinstance(data, Mapping) and name in data:
+                raise self.fail(name, f"a [{name}] file: run it with `optcoord {name}`")
         top = self.table(data, "", "")
         if "network" not in top:
             raise self.fail("network", "missing: every problem file needs a [network] table")

@@ -21,6 +21,8 @@ _PLACES = {
     "pi": "optcoord.jobs.pi_job:PIJob",
     "optimality": "optcoord.jobs.optimality:OptimalityJob",
     "record": "optcoord.jobs.record:RecordJob",
+    "formation": "optcoord.jobs.formation:FormationJob",
+    "coverage": "optcoord.jobs.coverage:CoverageJob",
 }
 
 
