@@ -14,8 +14,9 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from optcoord import interrupts, limits, progress
 from optcoord.cli_parser import build_parser
@@ -140,6 +141,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _campaign(args)
     if args.command == "draw":
         return _draw(args)
+    if args.command == "robotarium":
+        return _robotarium(args)
     return _job(args)
 
 
@@ -169,13 +172,12 @@ _OPTIONS = (
 def _job(args: argparse.Namespace) -> int:
     """A command that is a job (:data:`~optcoord.jobs.registry.JOBS`): prepare, run, write, and
     print; exit 0 exactly when the outcome holds."""
-    from optcoord.io.problem_file import load_any, load_problem
     from optcoord.jobs.registry import JOBS
 
     name = _job_name(args)
     job = JOBS[name]
     options = {k: getattr(args, k) for k in _OPTIONS if getattr(args, k, None) is not None}
-    problem = (load_any if name in ("pi", "optimality", "record") else load_problem)(args.file)
+    problem = _loader(name)(args.file)
     outcome = job.run(job.prepare(problem, options), show_progress=True)
     destination = str(args.record if name == "record" else getattr(args, "out", ""))
     wrote = job.write(outcome, destination) if job.writes else ""
@@ -184,6 +186,50 @@ def _job(args: argparse.Namespace) -> int:
     if wrote:
         print(wrote)
     return EXIT_HOLDS if outcome.holds else EXIT_FAILS
+
+
+def _robotarium(args: argparse.Namespace) -> int:
+    """``optcoord robotarium FILE --out DIR [--simulate]`` (docs/robotarium.md): exit 0 when
+    the experiment is written (and, with --simulate, every check holds)."""
+    from optcoord.io.documents import read_document
+    from optcoord.io.problem_applications import (
+        coverage_from_dict,
+        formation_from_dict,
+        is_coverage,
+        is_formation,
+    )
+    from optcoord.robotarium.experiment import experiment, simulate, write_experiment
+
+    data = read_document(args.file)
+    if not (is_formation(data) or is_coverage(data)):
+        raise SpecError(args.file, "formation", "expected a [formation] or a [coverage] file")
+    read = formation_from_dict if is_formation(data) else coverage_from_dict
+    found = experiment(read(data, source=str(args.file)))
+    if args.simulate:
+        found = simulate(found)
+    names = write_experiment(args.out, found)
+    design = found.design
+    print(
+        f"{design.kind} at scale {design.placement.scale:.4g}: {design.iterations} iterations "
+        f"at most, main.py of {found.main.count(chr(10))} lines"
+    )
+    for v in (found.verdicts or {}).values():
+        print(("HOLDS: " if v.holds else "VIOLATED: ") + v.message)
+    print(f"wrote {args.out}/" + ", ".join(names))
+    return EXIT_HOLDS if found.verdicts is None or found.holds else EXIT_FAILS
+
+
+def _loader(job: str) -> Callable[[str], Any]:
+    """The reader of the file a job takes."""
+    from optcoord.io import problem_applications, problem_file
+
+    if job in ("formation", "coverage"):
+        return getattr(problem_applications, f"load_{job}")
+    return (
+        problem_file.load_any
+        if job in ("pi", "optimality", "record")
+        else problem_file.load_problem
+    )
 
 
 def _campaign(args: argparse.Namespace) -> int:

@@ -225,6 +225,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     draw.add_argument("--force", action="store_true", help="replace an existing file")
 
+    add_application_commands(commands)
+
     from studies import STUDIES
 
     study = commands.add_parser("study", help="reproduce a simulation of the report")
@@ -237,6 +239,52 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--quick", action="store_true", help="reduced size (as the tests run it)")
     add_out(study, "output directory (all: one subdirectory per study)")
     return parser
+
+
+def add_application_commands(commands: Subcommands) -> None:
+    """``formation``, ``coverage`` and ``robotarium`` (docs/applications.md)."""
+    form = commands.add_parser(
+        "formation",
+        help="simulate and check a [formation] file (sign law or chained form)",
+        file="formation file (.toml or .json)",
+    )
+    form.add_argument(
+        "--horizon",
+        type=positive_float,
+        metavar="T",
+        help="seconds to simulate (default: the file's formation.horizon)",
+    )
+    form.add_argument(
+        "--tolerance",
+        type=positive_float,
+        metavar="TOL",
+        help="largest shape error accepted at the end (default: 1e-6 of the shape's size)",
+    )
+    add_out(form, "run directory to write")
+    cov = commands.add_parser(
+        "coverage",
+        help="deploy and check a [coverage] file (Voronoi coverage)",
+        file="coverage file (.toml or .json)",
+    )
+    cov.add_argument(
+        "--tolerance",
+        type=positive_float,
+        metavar="TOL",
+        help="largest distance to a centroid accepted at the end (default: 1e-4 of the "
+        "region's diameter)",
+    )
+    add_out(cov, "run directory to write")
+    robo = commands.add_parser(
+        "robotarium",
+        help="write a Robotarium experiment (main.py) for a formation or coverage file",
+        file="formation or coverage file (.toml or .json)",
+    )
+    robo.add_argument(
+        "--simulate",
+        action="store_true",
+        help="run main.py in the Robotarium simulator (rps) here and check it (default: off)",
+    )
+    add_out(robo, "experiment directory to write (main.py, design.json)")
 
 
 def add_out(parser: argparse.ArgumentParser, text: str, *, default: str | None = None) -> None:

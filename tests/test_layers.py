@@ -31,6 +31,7 @@ RANKS = {
     "optcoord.io": 5,
     "optcoord.jobs": 6,
     "optcoord.campaign": 6.5,  # the campaign engine: runs the jobs as tasks
+    "optcoord.robotarium": 6.5,  # Robotarium experiments: runs the formation and coverage jobs
     "studies": 7,  # the studies, the demo and `optcoord study`
     "optcoord.cli": 8,
     "optcoord.cli_parser": 7.5,  # the grammar, below the dispatch that uses it

@@ -26,6 +26,7 @@ __all__ = [
     "check_cost_nonincreasing",
     "coverage_cell_pieces",
     "coverage_cells",
+    "coverage_cost",
     "triangulate",
 ]
 
@@ -224,6 +225,19 @@ def cell_moments(cell: ArrayLike, point: ArrayLike) -> tuple[float, FloatArray, 
 def _cost(points: FloatArray, region: ArrayLike, comm_range: float, phi: Density | None) -> float:
     cells = coverage_cell_pieces(points, region, comm_range=comm_range)
     return sum(_moments(c, p, phi)[2] for c, p in zip(cells, points, strict=True))
+
+
+def coverage_cost(
+    points: ArrayLike,
+    region: ArrayLike,
+    *,
+    comm_range: float = np.inf,
+    density: str | None = None,
+) -> float:
+    """The cost (73) ``sum_i int_{V_i} 1/2 |q - p_i|^2 phi(q) dq`` of points (N, 2), with the
+    checker's own cells (``density``: an expression in x and y; default uniform)."""
+    p = np.asarray(points, dtype=np.float64)
+    return float(_cost(p, region, comm_range, _density(density)))
 
 
 def _density(text: str | None) -> Density | None:
