@@ -74,6 +74,11 @@ def draw_problem(campaign: Campaign, seed: int) -> tuple[dict[str, Any], dict[st
         problem = dict(campaign.problem)
         if campaign.initial is not None and "agents" in problem:
             problem["agents"] = _redrawn(problem["agents"], campaign.initial, rng)
+        for kind in ("formation", "coverage"):
+            if campaign.initial is not None and kind in problem:
+                table = dict(problem[kind])
+                table["initial"] = _poses(len(table["initial"]), campaign.initial, rng)
+                problem[kind] = table
         return problem, {"dwell_max": float("nan"), "delay": float("nan")}
     g = campaign.generator or {}
     n, count = int(g["agents"]), int(g["matrices"])
@@ -107,6 +112,13 @@ def draw_problem(campaign: Campaign, seed: int) -> tuple[dict[str, Any], dict[st
         "cost": {"Q": 1.0, "R": 1.0},
     }
     return problem, {"dwell_max": float(dwell.max()), "delay": delay}
+
+
+def _poses(count: int, bounds: tuple[float, float], rng: np.random.Generator) -> list[list[float]]:
+    """Robot poses: x and y uniform in ``bounds``, the heading uniform in [-pi, pi)."""
+    xy = rng.uniform(bounds[0], bounds[1], (count, 2))
+    heading = rng.uniform(-np.pi, np.pi, count)
+    return [[float(a), float(b), float(h)] for (a, b), h in zip(xy, heading, strict=True)]
 
 
 def _redrawn(

@@ -18,7 +18,7 @@ from typing import Any
 
 from optcoord.errors import did_you_mean
 from optcoord.io.documents import read_document
-from optcoord.io.problem_file import load_problem
+from optcoord.io.problem_applications import any_problem, problem_kind
 from optcoord.io.problem_values import ValueReader
 
 __all__ = [
@@ -34,7 +34,7 @@ __all__ = [
 FAMILIES = ("erdos_renyi", "k_out", "ring_chords", "geometric")
 """Graph families of the generator."""
 
-JOBS = ("synth_gains", "check_completeness", "pi", "optimality")
+JOBS = ("synth_gains", "check_completeness", "pi", "optimality", "formation", "coverage")
 """Jobs a method may run."""
 
 MAX_LABEL = 200
@@ -57,6 +57,8 @@ _METHOD_KEYS = {
     "check_completeness": {"window"},
     "pi": {"method", "basis"},
     "optimality": {"method", "basis"},
+    "formation": {"horizon"},
+    "coverage": set(),
 }
 
 
@@ -82,7 +84,9 @@ class Campaign:
     problem : dict or None
         The base problem file's parsed contents (validated as a problem file).
     initial : (lo, hi) or None
-        With a base problem: redraw every agent's scalar initial state uniformly per seed.
+        With a base problem: redraw every agent's scalar initial state uniformly per seed (a
+        formation's or a coverage's robots: their poses, x and y uniform in the range, the
+        heading uniform in [-pi, pi)).
     source : str
     digest : str
         SHA-256 of the campaign's canonical JSON (with the base problem's contents): the
@@ -140,6 +144,15 @@ class _Reader(ValueReader):
                     f"methods[{fixed[0]}].job",
                     "pi and optimality need one fixed matrix: set generator.matrices = 1",
                 )
+        kind = "network" if problem is None else problem_kind(problem)
+        for i, m in enumerate(methods):
+            wants = m.job if m.job in ("formation", "coverage") else "network"
+            if wants != kind:
+                raise self.fail(
+                    f"methods[{i}].job",
+                    f"{m.job} runs on a {wants} problem, and the campaign's problems are "
+                    f"{kind} problems",
+                )
         labels = [m.label for m in methods]
         if len(set(labels)) != len(labels):
             raise self.fail("methods", "two methods have the same label: give each a `label`")
@@ -177,8 +190,8 @@ class _Reader(ValueReader):
         path = base / value
         if not path.is_file():
             raise self.fail("campaign.problem", f"no problem file at {path}")
-        load_problem(path)  # validated here, with its own key paths
         contents: dict[str, Any] = read_document(path)
+        any_problem(contents, source=str(path))  # validated here, with its own key paths
         return contents
 
     def range_of(self, value: Any, key: str, *, minimum: float | None = 0.0) -> tuple[float, float]:

@@ -18,7 +18,7 @@ from typing import Any
 from optcoord.campaign.generator import draw_problem
 from optcoord.campaign.rows import error_row
 from optcoord.campaign.spec import Campaign, Method
-from optcoord.io.problem_file import problem_from_dict
+from optcoord.io.problem_applications import any_problem
 from optcoord.jobs.registry import JOBS
 from verify.verdict import to_jsonable
 
@@ -39,7 +39,7 @@ def run_task(campaign: Campaign, index: int, seed: int) -> dict[str, Any]:
     try:
         data, drawn = draw_problem(campaign, seed)
         row.update(drawn)
-        problem = problem_from_dict(data, source=f"{campaign.source}#seed={seed}")
+        problem = any_problem(data, source=f"{campaign.source}#seed={seed}")
         job = JOBS[method.job]
         facts = job.summary(job.run(job.prepare(problem, dict(method.settings))))
         if "verdicts" in facts:

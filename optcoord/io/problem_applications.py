@@ -16,7 +16,7 @@ import numpy as np
 
 from optcoord.errors import DimensionError
 from optcoord.io.documents import read_document
-from optcoord.io.problem_file import SCHEMA, ProblemReader
+from optcoord.io.problem_file import SCHEMA, ProblemReader, problem_from_dict
 from optcoord.io.problem_values import kind
 from optcoord.model.applications import (
     COVERAGE_LAWS,
@@ -26,15 +26,18 @@ from optcoord.model.applications import (
     FormationProblem,
     regular_polygon,
 )
+from optcoord.model.problem import MultiagentProblem
 
 __all__ = [
     "APPLICATION_SCHEMA",
+    "any_problem",
     "coverage_from_dict",
     "formation_from_dict",
     "is_coverage",
     "is_formation",
     "load_coverage",
     "load_formation",
+    "problem_kind",
 ]
 
 APPLICATION_SCHEMA: Mapping[str, frozenset[str]] = {
@@ -89,6 +92,23 @@ def is_formation(data: Any) -> bool:
 def is_coverage(data: Any) -> bool:
     """Whether parsed file contents describe a coverage deployment."""
     return isinstance(data, Mapping) and "coverage" in data
+
+
+def problem_kind(data: Any) -> str:
+    """``formation``, ``coverage`` or ``network`` (every other problem file)."""
+    return "formation" if is_formation(data) else "coverage" if is_coverage(data) else "network"
+
+
+def any_problem(
+    data: Any, *, source: str = "<dict>"
+) -> FormationProblem | CoverageProblem | MultiagentProblem:
+    """The problem of parsed file contents, by its kind (:func:`problem_kind`)."""
+    kind = problem_kind(data)
+    if kind == "formation":
+        return formation_from_dict(data, source=source)
+    if kind == "coverage":
+        return coverage_from_dict(data, source=source)
+    return problem_from_dict(data, source=source)
 
 
 def load_formation(path: str | Path) -> FormationProblem:

@@ -173,11 +173,14 @@ class CoverageJob:
 
     def summary(self, outcome: Outcome) -> dict[str, Any]:
         run, plan = outcome.result, outcome.facts["plan"]
+        centroidal = outcome.verdicts.get("centroidal")
         return {
             "status": outcome.status,
             "holds": outcome.holds,
             "message": outcome.message,
             "law": plan.problem.law,
+            "reached": bool(centroidal is not None and centroidal.holds),  # the campaign row's
+            "spread_final": _distance(centroidal),  # columns
             "steps": int(run.t.size - 1),
             "cost_initial": float(run.cost[0]) if run.cost.size else math.nan,
             "cost_final": float(run.cost[-1]) if run.cost.size else math.nan,
@@ -228,3 +231,13 @@ def plot_coverage(plan: CoveragePlan, run: DeploymentResult | ChainedDeploymentR
     ax_cost.set_ylabel("coverage cost")
     fig.tight_layout()
     return fig
+
+
+def _distance(verdict: Verdict | None) -> float:
+    """The largest distance to a centroid a centroidal verdict measured (NaN: none)."""
+    if verdict is None:
+        return math.nan
+    if verdict.holds:
+        return float((verdict.witness or {})["largest_distance"])
+    found = (verdict.counterexample or {}).get("distance")
+    return math.nan if found is None else float(found)

@@ -210,7 +210,8 @@ class FormationJob:
             "holds": outcome.holds,
             "message": outcome.message,
             "law": plan.problem.law,
-            "shape_error_final": _shape_error(outcome.verdicts["shape"]),
+            "reached": outcome.verdicts["shape"].holds,  # the campaign row's columns
+            "spread_final": _shape_error(outcome.verdicts["shape"]),
             "verdicts": {k: v.to_dict() for k, v in outcome.verdicts.items()},
         }
 

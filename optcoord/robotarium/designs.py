@@ -95,10 +95,8 @@ def _check_robots(n: int, source: str, key: str) -> None:
         raise SpecError(source, key, f"{n} robots: the Robotarium has at most {arena.MAX_ROBOTS}")
 
 
-def formation_design(problem: FormationProblem) -> RobotDesign:
-    """The sign-law formation placed in the arena (module docstring), with its reference."""
-    from optcoord.jobs.registry import JOBS
-
+def _formation_gains(problem: FormationProblem) -> dict[str, Any]:
+    """The [gains] settings the script carries, or the refusal naming the key."""
     src = problem.source
     if problem.law != "sign":
         raise SpecError(
@@ -109,11 +107,10 @@ def formation_design(problem: FormationProblem) -> RobotDesign:
         )
     _check_robots(problem.n_agents, src, "formation.initial")
     gains = dict(problem.gains)
-    objective = gains.get("objective", "balanced")
-    if objective not in ("balanced", "report"):
+    if gains.get("objective", "balanced") not in ("balanced", "report"):
         raise SpecError(src, "gains.objective", "the generator carries balanced or report")
-    for key in ("link_cap", "link_lower", "link_weights"):
-        default = {"link_cap": math.inf, "link_lower": 0.0, "link_weights": 1.0}[key]
+    defaults = {"link_cap": math.inf, "link_lower": 0.0, "link_weights": 1.0}
+    for key, default in defaults.items():
         if key in gains and not (np.ndim(gains[key]) == 0 and gains[key] == default):
             raise SpecError(src, f"gains.{key}", "per-link settings are not carried (remove it)")
     if "u_max" not in gains:
@@ -123,13 +120,13 @@ def formation_design(problem: FormationProblem) -> RobotDesign:
             "missing: Theorem 1 bounds the gains by the spread over the dwell time, not by a "
             "speed; the robots need a total gain of at most u_max",
         )
-    job = JOBS["formation"]
-    design_run = job.run(job.prepare(problem, {}))
-    poses = design_run.facts["poses"]
-    z = np.asarray(design_run.result.z)
-    placement = arena.fit(np.concatenate([poses[..., :2].reshape(-1, 2), z.reshape(-1, 2)]))
-    s = placement.scale
-    placed = dataclasses.replace(
+    return gains
+
+
+def _placed_formation(problem: FormationProblem, placement: arena.Placement) -> FormationProblem:
+    """The design in the arena's units (lengths and speeds times the scale)."""
+    s, gains = placement.scale, problem.gains
+    return dataclasses.replace(
         problem,
         offsets=s * problem.offsets,
         initial=placement.poses(problem.initial),
@@ -142,26 +139,44 @@ def formation_design(problem: FormationProblem) -> RobotDesign:
             "equal_gain": s * gains.get("equal_gain", 1.0),
         },
     )
-    offset = placed.radius
-    limit = SPARE * arena.point_speed_limit(offset)
-    speed = math.sqrt(2.0) * placed.gains["u_max"] + float(np.linalg.norm(placed.velocity))
+
+
+def _require_speed(placed: FormationProblem, scale: float, limit: float) -> float:
+    """The design's top point speed sqrt(2) u_max + |q_0'|, refused above ``limit``."""
+    drift = float(np.linalg.norm(placed.velocity))
+    speed = math.sqrt(2.0) * placed.gains["u_max"] + drift
     if speed > limit:
-        room = (limit - float(np.linalg.norm(placed.velocity))) / (math.sqrt(2.0) * s)
+        room = (limit - drift) / (math.sqrt(2.0) * scale)
         hint = f"set gains.u_max <= {room:.3g}" if room > 0 else "slow formation.velocity"
         raise SpecError(
-            src,
+            placed.source,
             "gains.u_max",
             f"the robots' points would move at up to {speed:.3g} m/s in the arena "
-            f"(sqrt(2) u_max + |velocity|, at scale {s:.3g}); the wheels allow {limit:.3g} m/s "
-            f"at the off-centre distance {offset:.3g} m: {hint}",
+            f"(sqrt(2) u_max + |velocity|, at scale {scale:.3g}); the wheels allow "
+            f"{limit:.3g} m/s at the off-centre distance {placed.radius:.3g} m: {hint}",
         )
+    return speed
+
+
+def formation_design(problem: FormationProblem) -> RobotDesign:
+    """The sign-law formation placed in the arena (module docstring), with its reference."""
+    from optcoord.jobs.registry import JOBS
+
+    gains = _formation_gains(problem)
+    job = JOBS["formation"]
+    design_run = job.run(job.prepare(problem, {}))
+    visits = [design_run.facts["poses"][..., :2], np.asarray(design_run.result.z)]
+    placement = arena.fit(np.concatenate([v.reshape(-1, 2) for v in visits]))
+    placed = _placed_formation(problem, placement)
+    offset, src = placed.radius, problem.source
+    limit = SPARE * arena.point_speed_limit(offset)
+    speed = _require_speed(placed, placement.scale, limit)
     safety = arena.safety_radius(offset)
     c, sn = math.cos(placed.frame_heading), math.sin(placed.frame_heading)
     shape = placed.offsets @ np.array([[c, sn], [-sn, c]])
     _require_spacing(shape, safety + 0.02, src, "formation.size", "the shape")
-    _require_spacing(
-        _off_centre(placed.initial, offset), safety, src, "formation.initial", "the start"
-    )
+    start = _off_centre(placed.initial, offset)
+    _require_spacing(start, safety, src, "formation.initial", "the start")
     reference = job.run(job.prepare(placed, {}))
     net = placed.network
     instants = net.switching_times(placed.horizon)
@@ -176,7 +191,7 @@ def formation_design(problem: FormationProblem) -> RobotDesign:
         "INSTANTS": instants,
         "INDEX": [net.index_at_instant(k) for k in range(instants.size)],
         "DENOMINATOR": max(net.dwell_upper, arena.TIME_STEP),
-        "OBJECTIVE": objective,
+        "OBJECTIVE": gains.get("objective", "balanced"),
         "MARGIN": gains.get("margin", 0.05),
         "EQUAL_GAIN": placed.gains["equal_gain"],
         "U_MAX": placed.gains["u_max"],
@@ -193,7 +208,7 @@ def formation_design(problem: FormationProblem) -> RobotDesign:
         "holds": reference.holds,
     }
     summary = {
-        "scale": s,
+        "scale": placement.scale,
         "shift": placement.shift,
         "off_centre_distance": offset,
         "safety_radius": safety,
@@ -205,12 +220,8 @@ def formation_design(problem: FormationProblem) -> RobotDesign:
     return RobotDesign("formation", placement, data["ITERATIONS"], data, ref, summary)
 
 
-def coverage_design(problem: CoverageProblem) -> RobotDesign:
-    """The gradient-law coverage placed in the arena (module docstring), with its reference."""
-    from optcoord.apps.coverage import deploy_gradient
-    from optcoord.apps.coverage_geometry import Polygon
-    from optcoord.jobs.coverage import density_of
-
+def _coverage_placement(problem: CoverageProblem) -> arena.Placement:
+    """The placement of a coverage design, or the refusal naming the key."""
     src = problem.source
     if problem.law != "gradient":
         raise SpecError(
@@ -226,50 +237,66 @@ def coverage_design(problem: CoverageProblem) -> RobotDesign:
         [problem.region, problem.initial[:, :2], _off_centre(problem.initial, problem.offset)]
     )
     placement = arena.fit(extent)
+    offset = placement.scale * problem.offset
+    start = _off_centre(placement.poses(problem.initial), offset)
+    _require_spacing(start, arena.safety_radius(offset), src, "coverage.initial", "the start")
+    return placement
+
+
+def _placed_density(problem: CoverageProblem, placement: arena.Placement) -> Any:
+    """phi at arena points: back to the design's plane first (None: uniform)."""
+    from optcoord.jobs.coverage import density_of
+
+    phi = density_of(problem)
+    if phi is None:
+        return None
+    s, shift = placement.scale, placement.shift
+
+    def placed(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return phi((x - shift[0]) / s, (y - shift[1]) / s)
+
+    return placed
+
+
+def coverage_design(problem: CoverageProblem) -> RobotDesign:
+    """The gradient-law coverage placed in the arena (module docstring), with its reference."""
+    from optcoord.apps.coverage import deploy_gradient
+    from optcoord.apps.coverage_geometry import Polygon
+
+    placement = _coverage_placement(problem)
     s = placement.scale
     offset = s * problem.offset
-    safety = arena.safety_radius(offset)
-    start = placement.poses(problem.initial)
-    _require_spacing(_off_centre(start, offset), safety, src, "coverage.initial", "the start")
-    phi = density_of(problem)
-    placed_phi = None
-    if phi is not None:
-        shift = placement.shift
-
-        def placed_phi(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-            return phi((x - shift[0]) / s, (y - shift[1]) / s)
-
     hold = max(1, round(problem.sample_time / arena.TIME_STEP))
     region = Polygon(placement.point(problem.region))
-    comm = s * problem.comm_range
     run = deploy_gradient(
         region,
-        start,
+        placement.poses(problem.initial),
         offset=offset,
         gain=problem.gain / s**2,
         sample_time=hold * arena.TIME_STEP,
         max_steps=problem.max_steps,
         epsilon=problem.epsilon * s**2,
-        comm_range=comm,
-        density=placed_phi,
+        comm_range=s * problem.comm_range,
+        density=_placed_density(problem, placement),
     )
     limit = SPARE * arena.point_speed_limit(offset)
+    # the time the robots need: each sample lasts T_s, or longer when a step is clipped
     step = np.linalg.norm(np.diff(run.points, axis=0), axis=2).max(axis=1, initial=0.0)
     duration = float(np.sum(np.maximum(hold * arena.TIME_STEP, step / limit)))
     iterations = min(problem.max_steps * hold, math.ceil(1.3 * duration / arena.TIME_STEP) + 60)
     data = {
         "N": problem.n_agents,
         "ITERATIONS": iterations,
-        "INITIAL": start,
+        "INITIAL": placement.poses(problem.initial),
         "OFFSET": offset,
-        "SAFETY_RADIUS": safety,
+        "SAFETY_RADIUS": arena.safety_radius(offset),
         "SPEED_LIMIT": min(limit, arena.MAX_SPEED),
         "REGION": region.vertices,
-        "COMM_RANGE": comm,
+        "COMM_RANGE": s * problem.comm_range,
         "GAIN": problem.gain / s**2,
         "HOLD": hold,
         "STOP": max(s * math.sqrt(problem.epsilon), 1e-4),
-        "HAS_DENSITY": phi is not None,
+        "HAS_DENSITY": problem.density is not None,
         "QUADRATURE_ORDER": 16,
         "SCALE": s,
         "SHIFT": placement.shift,
@@ -279,7 +306,7 @@ def coverage_design(problem: CoverageProblem) -> RobotDesign:
         "scale": s,
         "shift": placement.shift,
         "off_centre_distance": offset,
-        "safety_radius": safety,
+        "safety_radius": data["SAFETY_RADIUS"],
         "speed_limit": limit,
         "sample_steps": hold,
         "iterations": iterations,

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from optcoord import __version__
+from optcoord._version import __version__
 from optcoord.errors import OptcoordError
 from optcoord.io.staged_output import staged_directory, write_json
 from optcoord.model.applications import CoverageProblem, FormationProblem
@@ -199,9 +199,45 @@ def _placed_density(problem: CoverageProblem, design: RobotDesign) -> str | None
     return str(sympy.sstr(placed))
 
 
+def plot_robots(found: Experiment) -> Any:
+    """The arena, the region or the shape asked for, the robots' paths in the simulator and
+    their final frame (dots: centres; crosses: off-centre points)."""
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Rectangle
+
+    from optcoord.robotarium import arena
+
+    assert found.poses is not None
+    q, data = found.poses["poses"], found.design.data
+    fig = Figure(figsize=(8, 5.4))
+    ax = fig.subplots()
+    x0, x1, y0, y1 = arena.ARENA
+    ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="black"))
+    if found.design.kind == "coverage":
+        region = np.asarray(data["REGION"])
+        ax.fill(region[:, 0], region[:, 1], alpha=0.12, color="tab:blue")
+    for i in range(q.shape[1]):
+        ax.plot(q[:, i, 0], q[:, i, 1], linewidth=0.8)
+    ax.plot(q[0, :, 0], q[0, :, 1], "k^", markersize=4)
+    ax.plot(q[-1, :, 0], q[-1, :, 1], "ko", markersize=5)
+    tip = q[-1, :, :2] + data["OFFSET"] * np.column_stack(
+        [np.cos(q[-1, :, 2]), np.sin(q[-1, :, 2])]
+    )
+    ax.plot(tip[:, 0], tip[:, 1], "x", color="tab:red")
+    ax.set_aspect("equal")
+    ax.set_title(
+        f"{found.design.kind} in the Robotarium simulator: start (triangles), the last frame "
+        f"at t = {found.poses['t'][-1]:.1f} s (dots)",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    return fig
+
+
 def write_experiment(directory: str | Path, found: Experiment) -> list[str]:
-    """Write main.py, design.json and (after a simulation) robot_poses.npz, whole or not at
-    all; the names written."""
+    """Write main.py, design.json and (after a simulation) robot_poses.npz and robots.png,
+    whole or not at all; the names written."""
+    from optcoord.io.figures import figure_png
     from optcoord.io.records import write_record
     from optcoord.model.records import Record
 
@@ -218,7 +254,8 @@ def write_experiment(directory: str | Path, found: Experiment) -> list[str]:
             where = f"{directory}/robot_poses.npz"
             record = Record.from_arrays(run["t"], run["poses"], run["velocities"], source=where)
             write_record(stage / "robot_poses.npz", record)
-            names.append("robot_poses.npz")
+            (stage / "robots.png").write_bytes(figure_png(plot_robots(found)))
+            names += ["robot_poses.npz", "robots.png"]
         plain = json.loads(json.dumps(info, default=_plain))
         write_json(stage / "design.json", plain, null_non_finite=True)
     return names
