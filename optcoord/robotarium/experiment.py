@@ -152,11 +152,14 @@ def simulate(found: Experiment, *, timeout: float = SIMULATION_TIMEOUT) -> Exper
     return Experiment(found.design, found.main, found.problem, verdicts, poses, done.stdout)
 
 
+def _points(poses: np.ndarray, offset: float) -> np.ndarray:
+    """The off-centre points (N, 2) of poses (N, 3)."""
+    return poses[:, :2] + offset * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
+
+
 def _verdicts(found: Experiment, run: dict[str, np.ndarray], output: str) -> dict[str, Verdict]:
     design, q = found.design, run["poses"]
-    points = q[-1, :, :2] + design.data["OFFSET"] * np.column_stack(
-        [np.cos(q[-1, :, 2]), np.sin(q[-1, :, 2])]
-    )
+    points = _points(q[-1], design.data["OFFSET"])
     verdicts = {
         "separation": check_separation(run["t"], q[:, :, :2], distance=0.11),
         "testbed": check_testbed_report(output),
@@ -220,9 +223,7 @@ def plot_robots(found: Experiment) -> Any:
         ax.plot(q[:, i, 0], q[:, i, 1], linewidth=0.8)
     ax.plot(q[0, :, 0], q[0, :, 1], "k^", markersize=4)
     ax.plot(q[-1, :, 0], q[-1, :, 1], "ko", markersize=5)
-    tip = q[-1, :, :2] + data["OFFSET"] * np.column_stack(
-        [np.cos(q[-1, :, 2]), np.sin(q[-1, :, 2])]
-    )
+    tip = _points(q[-1], data["OFFSET"])
     ax.plot(tip[:, 0], tip[:, 1], "x", color="tab:red")
     ax.set_aspect("equal")
     ax.set_title(
