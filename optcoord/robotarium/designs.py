@@ -147,7 +147,7 @@ def _require_speed(placed: FormationProblem, scale: float, limit: float) -> floa
     speed = math.sqrt(2.0) * placed.gains["u_max"] + drift
     if speed > limit:
         room = (limit - drift) / (math.sqrt(2.0) * scale)
-        hint = f"set gains.u_max <= {room:.3g}" if room > 0 else "slow formation.velocity"
+        hint = f"set gains.u_max <= {_floor3(room):g}" if room > 0 else "slow formation.velocity"
         raise SpecError(
             placed.source,
             "gains.u_max",
@@ -156,6 +156,12 @@ def _require_speed(placed: FormationProblem, scale: float, limit: float) -> floa
             f"{limit:.3g} m/s at the off-centre distance {placed.radius:.3g} m: {hint}",
         )
     return speed
+
+
+def _floor3(x: float) -> float:
+    """x rounded down to 3 significant digits (a suggested limit that is within the limit)."""
+    digits = 2 - math.floor(math.log10(x))
+    return math.floor(x * 10**digits) / 10**digits
 
 
 def formation_design(problem: FormationProblem) -> RobotDesign:
