@@ -195,7 +195,54 @@ def _check_tied_extremes():
     return v
 
 
+def _check_shape():
+    from verify.formation import check_shape
+
+    # a unit square's offsets, the third robot 0.3 off its corner: the residuals about their
+    # mean are 0.075 for three robots and 0.225 for the third
+    square = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    v = check_shape([[5, 5], [6, 5], [6.3, 6], [5, 6]], square, 0.0, tolerance=0.1)
+    assert v.counterexample["shape_error"] == pytest.approx(0.225, abs=1e-12)
+    assert v.margin == pytest.approx(0.1 - 0.225, abs=1e-12)
+    return v
+
+
+def _check_separation():
+    from verify.formation import check_separation
+
+    t = [0.0, 1.0, 2.0]
+    p = [[[0, 0], [1, 0], [0, 3]], [[0, 0], [0.5, 0], [0, 3]], [[0, 0], [0.1, 0], [0, 3]]]
+    v = check_separation(t, p, distance=0.11)
+    assert v.counterexample == {"time": 2.0, "robots": [0, 1], "distance": pytest.approx(0.1)}
+    return v
+
+
+def _check_testbed_report():
+    from verify.testbed import check_testbed_report
+
+    text = (
+        "Your simulation will take approximately 10 real seconds when deployed on the "
+        "Robotarium.\n\t Simulation had 4 iteration(s) robots were outside the boundaries."
+    )
+    v = check_testbed_report(text)
+    assert v.counterexample == {"seconds": 10, "actuator": 0, "collision": 0, "boundary": 4}
+    return v
+
+
+def _check_close_to():
+    from verify.testbed import check_close_to
+
+    v = check_close_to("end", 1.05, 1.0, rtol=0.02)
+    assert v.counterexample["difference"] == pytest.approx(0.05)
+    assert v.margin == pytest.approx(0.02 - 0.05)
+    return v
+
+
 REJECTS = {
+    "verify.formation.check_shape": _check_shape,
+    "verify.formation.check_separation": _check_separation,
+    "verify.testbed.check_testbed_report": _check_testbed_report,
+    "verify.testbed.check_close_to": _check_close_to,
     "verify.filippov.check_tied_extremes": _check_tied_extremes,
     "verify.completeness.check_sequence": _check_sequence,
     "verify.completeness.check_matrix": _check_matrix,

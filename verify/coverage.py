@@ -83,6 +83,11 @@ def triangulate(region: ArrayLike) -> list[FloatArray]:
         else:
             raise InvalidInput("region: no ear to cut; the polygon is not simple")
     out.append(v[left])
+    # a polygon whose edges cross still yields triangles, but they do not tile it: the last one
+    # turns clockwise, or their areas exceed its signed area (the crossing parts cancel there)
+    covered = sum(_twice_area(t) for t in out)
+    if _twice_area(out[-1]) <= 0 or abs(covered - _twice_area(v)) > 1e-12 * _scale(v) * len(v):
+        raise InvalidInput("region: its triangles overlap; the polygon is not simple")
     return out
 
 

@@ -29,6 +29,7 @@ __all__ = [
     "MAX_ROBOTS",
     "MAX_SPEED",
     "MAX_WHEEL_SPEED",
+    "MARGIN",
     "ROBOT_DIAMETER",
     "TIME_STEP",
     "WHEEL_RADIUS",

@@ -9,8 +9,8 @@ off-centre distance, its gain k by 1/s^2 (the rate k M_i keeps its value as the 
 scale by s^2) and its stopping threshold sqrt(epsilon) by s.
 
 Refused, each with the key to change: the chained laws (their inputs are not bounded by the
-design), a sign-law design without ``gains.u_max`` or whose top speed, sqrt(2) u_max + |q_0'|
-at the off-centre points, exceeds what the wheels allow there
+design), a sign-law design without ``gains.u_max`` or whose top speed,
+``sqrt(2) u_max + |q_0'|`` at the off-centre points, exceeds what the wheels allow there
 (:func:`~optcoord.robotarium.arena.point_speed_limit`, with 5% to spare); per-link gain
 settings; a shape, or a start, with two robots' points closer than the barrier keeps them
 (:func:`~optcoord.robotarium.arena.safety_radius`); more than 50 robots; a limited sensing
