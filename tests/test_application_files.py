@@ -32,7 +32,8 @@ def _formation(**changes):
         "horizon": 20.0,
     }
     table.update(changes)
-    return {"network": {"matrices": [RING3], "dwell": 0.1}, "formation": table, "gains": {}}
+    network = {"matrices": [RING3], "dwell": 0.1, "periodic": True}
+    return {"network": network, "formation": table, "gains": {}}
 
 
 def _coverage(**changes):
@@ -222,3 +223,41 @@ def test_formation_and_coverage_are_campaign_jobs(tmp_path):
     spec.write_text(text)
     with pytest.raises(SpecError, match="coverage runs on a coverage problem"):
         load_campaign(spec)
+
+
+def test_a_moving_sign_formation_keeps_its_shape_in_the_moving_frame():
+    """q_0' = (0.1, 0.1): the frame turns by 45 degrees, and the shape with it."""
+    data = _formation(velocity=[0.1, 0.1], horizon=25.0, offsets=[[0.4, 0], [0, 0.4], [-0.4, 0]])
+    del data["formation"]["shape"], data["formation"]["size"]
+    data["gains"] = {"u_max": 0.5}
+    problem = formation_from_dict(data)
+    assert problem.frame_heading == pytest.approx(math.pi / 4, abs=1e-15)
+    job = JOBS["formation"]
+    outcome = job.run(job.prepare(problem, {}))
+    assert outcome.holds, job.lines(outcome)
+    z = outcome.result.z[-1]
+    c = s = math.sqrt(0.5)
+    placed = np.array(problem.offsets) @ np.array([[c, s], [-s, c]])
+    centred = (z - z.mean(axis=0)) - (placed - placed.mean(axis=0))
+    assert float(np.abs(centred).max()) < 1e-9
+    assert job.summary(outcome)["reached"] is True
+
+
+def test_the_chained_coverage_law_runs_from_a_file_with_its_centroid_verdict():
+    data = _coverage(
+        region=[[0, 0], [2, 0], [2, 2], [0, 2]],
+        initial=[[0.3, 0.4, 0.1], [1.6, 0.5, -0.2], [0.6, 1.5, 0.3]],
+        law="chained",
+        max_steps=300,
+    )
+    problem = coverage_from_dict(data)
+    job = JOBS["coverage"]
+    outcome = job.run(job.prepare(problem, {"tolerance": 1e-3}))
+    assert set(outcome.verdicts) == {"centroidal"}  # no monotone cost is claimed
+    assert outcome.status in ("converged", "max_steps", "singular")
+    final = outcome.result.poses[-1, :, :2]
+    gap = float(np.linalg.norm(final - outcome.result.centroids[-1], axis=1).max())
+    assert outcome.verdicts["centroidal"].holds == (gap <= 1e-3 + 1e-9)
+    summary = job.summary(outcome)
+    assert summary["steps"] == outcome.result.t.size - 1
+    assert summary["cost_final"] == pytest.approx(outcome.result.cost[-1])

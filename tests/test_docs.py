@@ -125,7 +125,7 @@ def test_external_links_point_at_each_projects_pages(site):
 def test_the_gallery_has_a_page_per_task_and_the_guide_every_markdown_page(site):
     html, _ = site
     examples = sorted(p.stem for p in (ROOT / "docs" / "gallery").glob("plot_*.py"))
-    assert len(examples) == 7
+    assert len(examples) == 8
     for name in examples:
         assert (html / "auto_examples" / f"{name}.html").is_file(), name
     for page in (ROOT / "docs").glob("*.md"):

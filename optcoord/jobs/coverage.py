@@ -92,30 +92,17 @@ def coverage_points(run: DeploymentResult | ChainedDeploymentResult) -> np.ndarr
 
 def _deploy(plan: CoveragePlan) -> DeploymentResult | ChainedDeploymentResult:
     p = plan.problem
-    density = density_of(p)
+    common: dict[str, Any] = {
+        "sample_time": p.sample_time,
+        "max_steps": p.max_steps,
+        "epsilon": p.epsilon,
+        "comm_range": p.comm_range,
+        "density": density_of(p),
+    }
     if p.law == "gradient":
-        return deploy_gradient(
-            plan.region,
-            p.initial,
-            offset=p.offset,
-            gain=p.gain,
-            sample_time=p.sample_time,
-            max_steps=p.max_steps,
-            epsilon=p.epsilon,
-            comm_range=p.comm_range,
-            density=density,
-            sensing_range=p.sensing_range,
-        )
-    return deploy_chained(
-        plan.region,
-        p.initial,
-        sample_time=p.sample_time,
-        a2=p.a2,
-        max_steps=p.max_steps,
-        epsilon=p.epsilon,
-        comm_range=p.comm_range,
-        density=density,
-    )
+        law: dict[str, Any] = {"offset": p.offset, "gain": p.gain, "sensing_range": p.sensing_range}
+        return deploy_gradient(plan.region, p.initial, **law, **common)
+    return deploy_chained(plan.region, p.initial, a2=p.a2, **common)
 
 
 def _verdicts(

@@ -26,10 +26,10 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = [
     "ARENA",
     "BASE_LENGTH",
+    "MARGIN",
     "MAX_ROBOTS",
     "MAX_SPEED",
     "MAX_WHEEL_SPEED",
-    "MARGIN",
     "ROBOT_DIAMETER",
     "TIME_STEP",
     "WHEEL_RADIUS",
