@@ -24,8 +24,11 @@ from typing import Any
 from hypothesis import strategies as st
 
 from optcoord.errors import OptcoordError
+from optcoord.io.documents import read_document
+from optcoord.io.problem_applications import any_problem, problem_kind
 from optcoord.io.problem_file import load_problem
 from optcoord.jobs.pi import prepare_pi
+from optcoord.jobs.registry import JOBS
 from optcoord.jobs.synth_gains import prepare_sign_consensus
 from optcoord.limits import Limits, using
 from verify.completeness import check_sequence
@@ -177,6 +180,12 @@ def run_case(suffix: str, content: bytes) -> str:
         path = Path(tmp) / f"case{suffix}"
         path.write_bytes(content)
         try:
+            data = read_document(path)
+            kind = problem_kind(data)
+            if kind != "network":  # a [formation] or [coverage] file: its reader and job
+                job = JOBS[kind]
+                job.prepare(any_problem(data, source=str(path)), {})
+                return "accepted"
             problem = load_problem(path)
         except OptcoordError:
             return "refused"

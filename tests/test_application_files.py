@@ -164,6 +164,7 @@ def test_a_coverage_density_is_checked_by_the_checkers_own_quadrature():
         ({"max_steps": 10**9}, "coverage.max_steps", "at most"),
         ({"law": "lloyd"}, "coverage.law", "expected one of gradient, chained"),
         ({"gain": 0}, "coverage.gain", "expected a number > 0"),
+        ({"region": [[0, 0]] * 10_001}, "coverage.region", "at most 10000 vertices"),
     ],
 )
 def test_coverage_files_are_refused_with_the_key(changes, key, words):

@@ -30,6 +30,7 @@ from optcoord.model.problem import MultiagentProblem
 
 __all__ = [
     "APPLICATION_SCHEMA",
+    "MAX_REGION_VERTICES",
     "any_problem",
     "coverage_from_dict",
     "formation_from_dict",
@@ -82,6 +83,8 @@ APPLICATION_SCHEMA: Mapping[str, frozenset[str]] = {
 
 _MAX_STEPS = 1_000_000
 """The most sampling steps a coverage file may ask for."""
+MAX_REGION_VERTICES = 10_000
+"""The most vertices of a coverage region (checking that it is simple costs V^2)."""
 
 
 def is_formation(data: Any) -> bool:
@@ -208,7 +211,10 @@ class _ApplicationReader(ProblemReader):
         table = self._top(data, "coverage", {"coverage"})
         if "region" not in table:
             raise self.fail("coverage.region", "missing: the region's vertices [[x, y], ...]")
-        vertices = self.array(table["region"], "coverage.region", [None, 2])
+        raw = table["region"]
+        if isinstance(raw, list) and len(raw) > MAX_REGION_VERTICES:
+            raise self.fail("coverage.region", f"at most {MAX_REGION_VERTICES} vertices")
+        vertices = self.array(raw, "coverage.region", [None, 2])
         try:
             region = Polygon(vertices)
         except DimensionError as exc:
@@ -270,7 +276,8 @@ class _ApplicationReader(ProblemReader):
         poses = self.array(table[name], key, [n, 3])
         if poses.shape[0] == 0:
             raise self.fail(key, "expected at least one robot")
-        self.within("agents", poses.shape[0], key, "robots")
+        # every robot's cell, or every robot's sign terms, reads every other robot: dense work
+        self.within("dense_agents", poses.shape[0], key, "robots")
         gaps = np.linalg.norm(poses[:, None, :2] - poses[None, :, :2], axis=-1)
         same = np.argwhere(np.triu(gaps == 0, 1))
         if same.size:
