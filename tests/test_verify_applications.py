@@ -129,3 +129,165 @@ def test_ear_clipping_cuts_a_polygon_into_v_minus_2_triangles():
         triangulate([[0, 0], [2, 2], [2, 0], [0, 2]])  # a bow tie
     with pytest.raises(InvalidInput, match="not simple"):
         triangulate([[0, 0], [3, 0], [3, 3], [1, -1], [0, 3]])  # an edge through another
+
+
+SQUARE = [[0, 0], [1, 0], [1, 1], [0, 1]]
+
+
+def test_the_verdicts_read_as_documented():
+    """Names, messages, witnesses and counterexamples are what the user reads: pinned."""
+    near = check_shape([[5, 5], [6, 5], [6.3, 6], [5, 6]], SQUARE, 0.0, tolerance=0.3)
+    assert (near.condition, near.holds, near.message) == (
+        "formation shape",
+        True,
+        "largest deviation from the shape 0.225 (tolerance 0.3)",
+    )
+    assert near.witness == {"shape_error": pytest.approx(0.225)} and near.counterexample is None
+    exact = check_shape([[5, 5], [6, 5], [6, 6], [5, 6]], SQUARE, 0.0, tolerance=0.0 + 1e-300)
+    assert exact.holds  # an error equal to the tolerance holds (0 <= 1e-300)
+    at = check_shape([[0, 0], [1, 0], [1, 1], [0, 1]], SQUARE, 0.0, tolerance=1e-9, anchored=True)
+    off = check_shape([[2, 0], [3, 0], [3, 1], [2, 1]], SQUARE, 0.0, tolerance=1e-9, anchored=True)
+    assert at.holds and not off.holds and off.counterexample == {"shape_error": 2.0}
+    apart = check_separation([0.0, 1.0], [[[1, 1], [2, 1]], [[1, 1], [1.5, 1]]], distance=0.11)
+    assert apart.to_dict() == {
+        "condition": "robots kept apart",
+        "holds": True,
+        "margin": pytest.approx(0.39),
+        "no_margin": None,
+        "tolerance": 0.11,
+        "witness": {"time": 1.0, "robots": [0, 1], "distance": 0.5},
+        "counterexample": None,
+        "message": "closest approach 0.5 (robots 0 and 1 at t = 1); above 0.11",
+    }
+    pair = check_separation([0.0], [[[3, 4], [0, 0]]], distance=4.9)  # two robots: one pair
+    assert pair.holds and pair.witness["distance"] == 5.0
+    close = check_separation([0.0], [[[3, 4], [0, 0]]], distance=5.0)
+    assert close.message == "closest approach 5 (robots 0 and 1 at t = 0); not above 5"
+    one = check_separation([0.0], [[[1, 1]]], distance=0.11)
+    assert (one.holds, one.margin, one.message, one.no_margin, one.witness) == (
+        True,
+        None,
+        "one robot: no pair to keep apart",
+        "one robot: no pair to keep apart",
+        {"robots": 1},
+    )
+    far = check_close_to("end", 1.05, 1.0, rtol=0.02)
+    assert far.to_dict() == {
+        "condition": "end",
+        "holds": False,
+        "margin": pytest.approx(-0.03),
+        "no_margin": None,
+        "tolerance": 0.02,
+        "witness": None,
+        "counterexample": {"value": 1.05, "reference": 1.0, "difference": pytest.approx(0.05)},
+        "message": "1.05 against 1: off by 0.05 (beyond 0.02)",
+    }
+    assert check_close_to("end", 1.01, 1.0, rtol=0.02).message == (
+        "1.01 against 1: off by 0.01 (within 0.02)"
+    )
+    assert check_close_to("end", 1.0, 1.0, atol=1e-12).holds  # no difference, any tolerance
+    report = check_testbed_report("Your simulation will take approximately 3 real seconds when")
+    assert report.to_dict() == {
+        "condition": "testbed limits",
+        "holds": True,
+        "margin": 0.0,
+        "no_margin": None,
+        "tolerance": 0.0,
+        "witness": {"seconds": 3, "actuator": 0, "collision": 0, "boundary": 0},
+        "counterexample": None,
+        "message": "no actuator, collision or boundary errors; about 3 s on the testbed",
+    }
+    bad = check_testbed_report(
+        "take approximately 3 real seconds\nSimulation had 2 iteration(s) where robots collided."
+    )
+    assert (bad.margin, bad.message) == (
+        -2.0,
+        "the simulator counted iterations with errors: 2 collision",
+    )
+    with pytest.raises(InvalidInput, match=r"no report \(no call_at_scripts_end\?\)"):
+        read_testbed_report("")
+
+
+def test_the_checkers_refuse_what_they_cannot_read():
+    with pytest.raises(InvalidInput, match=r"expected two \(N, 2\), got \(1, 2, 2\), \(2, 2\)"):
+        shape_error([[[0, 0], [1, 1]]], [[0, 0], [1, 1]], 0.0)
+    with pytest.raises(InvalidInput, match="points, offsets and heading must be finite"):
+        shape_error([[0, 0], [1, 1]], [[0, 0], [1, 1]], math.inf)
+    with pytest.raises(InvalidInput, match=r"positions: expected finite \(2, N, 2\)"):
+        check_separation([0.0, 1.0], [[[0, 0, 0]], [[0, 0, 0]]], distance=0.1)
+    with pytest.raises(InvalidInput, match="density"):
+        density_function("__import__('os')")
+    with pytest.raises(InvalidInput, match="robots 0 and 2 are at the same place"):
+        coverage_cost([[0.5, 0.5], [1.5, 0.5], [0.5, 0.5]], L_SQUARES)
+
+
+def test_density_moments_of_an_asymmetric_and_of_a_zero_density():
+    """phi = x on the unit triangle: M = 1/6, int x^2 = 1/12, int x y = 1/24."""
+    mass, centroid, _ = density_moments(TRIANGLE, [0, 0], density_function("x"))
+    assert mass == pytest.approx(1 / 6, rel=1e-13)
+    np.testing.assert_allclose(centroid, [0.5, 0.25], rtol=1e-13)
+    mass, centroid, cost = density_moments(TRIANGLE, [0, 0], density_function("0"))
+    assert mass == 0.0 and cost == 0.0 and np.isnan(centroid).all() and centroid.shape == (2,)
+    mass, centroid, cost = density_moments([[0, 0], [1, 0]], [0, 0], density_function("1"))
+    assert cost == 0.0 and centroid.shape == (2,)
+
+
+def test_a_robot_with_an_empty_cell_adds_nothing_to_the_cost():
+    centres = [[0.5, 0.5], [1.5, 0.5], [0.5, 1.5]]
+    far = [*centres, [1.8, 1.8]]  # in the L's missing square, nearer to no point of the L
+    assert coverage_cost(far, L_SQUARES) == pytest.approx(3 / 12, rel=1e-12)
+
+
+def test_convex_regions_are_one_piece_and_non_convex_ones_are_refused_as_cells():
+    from verify.coverage import coverage_cells
+
+    pentagon = [[0, 0], [4, 0], [5, 2.5], [2, 4.5], [-0.5, 2.5]]
+    cells = coverage_cells([[1, 1], [3, 1]], pentagon)
+    assert len(cells) == 2 and all(len(c) >= 3 for c in cells)
+    for region in (L_SQUARES, [[0, 0], [4, 0], [4, 4], [2, 1], [0, 4]]):
+        with pytest.raises(InvalidInput, match="not convex"):
+            coverage_cells([[1, 1], [3, 1]], region)
+
+
+def test_random_star_polygons_are_tiled_once_by_their_triangles():
+    """Each of 2,000 random points of a star-shaped polygon lies in exactly one triangle (and
+    none outside it)."""
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        k = int(rng.integers(5, 14))
+        angles = np.sort(rng.uniform(0, 2 * np.pi, k))
+        radius = rng.uniform(0.3, 1.0, k)
+        centre = np.array([3.0, -2.0])
+        polygon = np.column_stack([radius * np.cos(angles), radius * np.sin(angles)]) + centre
+        triangles = triangulate(polygon)
+        points = rng.uniform(polygon.min(axis=0), polygon.max(axis=0), (2000, 2))
+        counts = np.zeros(len(points), dtype=int)
+        for a, b, c in triangles:
+            d = [
+                (q[0] - o[0]) * (points[:, 1] - o[1]) - (q[1] - o[1]) * (points[:, 0] - o[0])
+                for o, q in ((a, b), (b, c), (c, a))
+            ]
+            counts += (d[0] > 0) & (d[1] > 0) & (d[2] > 0)
+        inside = _crossing_number(points, polygon)
+        assert np.all(counts[inside] == 1) and np.all(counts[~inside] == 0)
+
+
+def _crossing_number(points, polygon):
+    v, w = polygon, np.roll(polygon, -1, axis=0)
+    x, y = points[:, None, 0], points[:, None, 1]
+    straddles = (v[None, :, 1] > y) != (w[None, :, 1] > y)
+    at = v[None, :, 0] + (y - v[None, :, 1]) * (w[None, :, 0] - v[None, :, 0]) / (
+        w[None, :, 1] - v[None, :, 1] + 1e-300
+    )
+    return (np.sum(straddles & (x < at), axis=1) % 2) == 1
+
+
+def test_corner_lists_are_ordered_counter_clockwise_and_flat_ones_dropped():
+    from verify.coverage import _ordered
+
+    corners = np.array([[2.0, -2.0], [1.0, -3.0], [1.0, -2.0], [2.0, -3.0]])  # a unit square
+    ordered = _ordered(corners)
+    x, y = ordered[:, 0], ordered[:, 1]
+    assert 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) == pytest.approx(1.0)
+    assert _ordered(np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]])).shape == (0, 2)
+    assert _ordered(np.array([[0.0, 0.0], [1.0, 1.0]])).shape == (0, 2)
