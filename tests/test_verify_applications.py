@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from verify.coverage import coverage_cost, triangulate
+from verify.coverage import cell_moments, coverage_cost, triangulate
 from verify.coverage_density import density_function, density_moments
 from verify.formation import check_separation, check_shape, shape_error
 from verify.inputs import InvalidInput
@@ -291,3 +291,68 @@ def test_corner_lists_are_ordered_counter_clockwise_and_flat_ones_dropped():
     assert 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) == pytest.approx(1.0)
     assert _ordered(np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]])).shape == (0, 2)
     assert _ordered(np.array([[0.0, 0.0], [1.0, 1.0]])).shape == (0, 2)
+
+
+def test_the_checkers_errors_read_as_documented():
+    import re
+
+    cases = [
+        (
+            lambda: triangulate([[0, 0], [2, 2], [2, 0], [0, 2]]),
+            "region: its triangles overlap; the polygon is not simple",
+        ),
+        (
+            lambda: shape_error([[0, 0, 0], [1, 1, 1]], [[0, 0, 0], [1, 1, 1]], 0.0),
+            "points and offsets: expected two (N, 2), got (2, 3), (2, 3)",
+        ),
+        (
+            lambda: shape_error([[0, 0]], [[0, 0]], math.nan),
+            "points, offsets and heading must be finite",
+        ),
+        (lambda: check_close_to("x", 1.0, 2.0), "atol or rtol: expected a tolerance > 0"),
+        (
+            lambda: read_testbed_report("x"),
+            "the simulator's output has no report (no call_at_scripts_end?)",
+        ),
+        (
+            lambda: density_moments(TRIANGLE, [0, 0], density_function("-1")),
+            "density: expected finite values >= 0 over the region",
+        ),
+    ]
+    for call, message in cases:
+        with pytest.raises(InvalidInput, match=f"^{re.escape(message)}$"):
+            call()
+    with pytest.raises(InvalidInput, match=r"^density: "):
+        density_function("y ** ")
+
+
+def test_the_tolerances_are_inclusive_and_relative_to_the_reference():
+    # one robot of four off by exactly 1: deviations 0.75 and 0.25 (exact in binary)
+    moved = [[1, 0], [1, 0], [1, 1], [0, 1]]
+    assert shape_error(moved, SQUARE, 0.0) == 0.75
+    assert check_shape(moved, SQUARE, 0.0, tolerance=0.75).holds
+    assert not check_shape(moved, SQUARE, 0.0, tolerance=0.7499999).holds
+    at = check_close_to("x", 1.5, 1.0, atol=0.5)
+    assert at.holds and at.witness == {"value": 1.5, "reference": 1.0, "difference": 0.5}
+    relative = check_close_to("x", 10.5, 10.0, rtol=0.06)  # 0.5 <= 0.06 x 10
+    assert relative.holds and relative.tolerance == pytest.approx(0.6)
+    assert not check_close_to("x", 10.5, 10.0, rtol=0.04).holds
+    two = check_testbed_report(
+        "take approximately 3 real seconds\n"
+        "Simulation had 2 iteration(s) where robots collided.\n"
+        "Simulation had 7 iteration(s) where the actuator limits were exceeded."
+    )
+    assert (
+        two.message == ("the simulator counted iterations with errors: 7 actuator, 2 collision")
+        and two.margin == -9.0
+    )
+    one = check_separation([0.0], [[[1, 1]]], distance=0.11)
+    assert (one.condition, one.tolerance) == ("robots kept apart", 0.11)
+
+
+def test_a_convex_region_with_a_straight_vertex_is_one_piece():
+    from verify.coverage import coverage_cells
+
+    square = [[0, 0], [1, 0], [2, 0], [2, 2], [0, 2]]  # (1, 0) is on a straight edge
+    cells = coverage_cells([[0.5, 1], [1.5, 1]], square)
+    assert [round(float(cell_moments(c, [0, 0])[0]), 12) for c in cells] == [2.0, 2.0]

@@ -19,6 +19,7 @@ Algorithm 1's rule: every centroid moved by at most sqrt(epsilon) since the last
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,6 +121,7 @@ def deploy_gradient(
     comm_range: float = np.inf,
     density: Density | None = None,
     sensing_range: float = np.inf,
+    progress: Callable[[int], None] | None = None,
 ) -> DeploymentResult:
     """Run the sampled gradient deployment from unicycle poses (N, 3).
 
@@ -134,7 +136,8 @@ def deploy_gradient(
     limited sensing range needs a convex region.
 
     Statuses: ``converged`` (Algorithm 1's stopping rule), ``max_steps``, or ``collision``
-    (two off-centre points met: the message names the robots and the time).
+    (two off-centre points met: the message names the robots and the time).  ``progress`` is
+    called with each sampling step's number.
     """
     q = np.asarray(poses, dtype=np.float64)
     if q.ndim != 2 or q.shape[1] != 3 or not np.all(np.isfinite(q)):
@@ -161,6 +164,8 @@ def deploy_gradient(
                 "(with a limited range they may not see each other in time)"
             )
             break
+        if progress is not None:
+            progress(k)
         cells, centroids, masses, cost = _cells(p, region, comm_range, sensing_range, density)
         ts.append(k * sample_time)
         all_poses.append(q)
@@ -272,6 +277,7 @@ def deploy_chained(
     comm_range: float = np.inf,
     density: Density | None = None,
     singular_cos: float = 1e-3,
+    progress: Callable[[int], None] | None = None,
 ) -> ChainedDeploymentResult:
     """The deployment paper's consensus-based centroid control in chained form (12)-(20).
 
@@ -312,6 +318,8 @@ def deploy_chained(
     w = 2 * np.pi / sample_time
     status, message, min_cos, previous = "max_steps", "", 1.0, None
     for k in range(max_steps + 1):
+        if progress is not None:
+            progress(k)
         pos = np.column_stack([z[:, 0], z[:, 2]])
         theta = np.arctan(z[:, 1])
         cells = voronoi_cells(pos, region, comm_range=comm_range)

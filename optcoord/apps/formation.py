@@ -129,6 +129,7 @@ def sign_formation(
     radius: float = 0.1,
     settings: GainSettings | None = None,
     samples: int = 50,
+    progress: Callable[[float], None] | None = None,
 ) -> FormationRun:
     """Run the sign formation law over ``[0, horizon]``.
 
@@ -140,6 +141,8 @@ def sign_formation(
         Initial off-centre points and headings.
     samples : int
         Samples per segment of the pose reconstruction.
+    progress : callable, optional
+        Called with the time reached, as the simulation moves on.
     """
     z = np.asarray(z0, dtype=np.float64)
     th = np.asarray(theta0, dtype=np.float64)
@@ -162,7 +165,8 @@ def sign_formation(
         local = SwitchingSequence(
             list(sequence.matrices), sequence.dwell, periodic=sequence.periodic, t0=0.0
         )
-        traj = simulate_event_driven(local, w0, synth, horizon=end - start)
+        moved = None if progress is None else (lambda t, s=start: progress(s + t))
+        traj = simulate_event_driven(local, w0, synth, horizon=end - start, progress=moved)
         runs.append(traj)
         if not traj.success:
             status, message = traj.status, traj.message
@@ -302,6 +306,7 @@ def chained_formation(
     rebase: bool = False,
     observer_margin: float = 0.5,
     observer_mode: str = "tree",
+    progress: Callable[[float], None] | None = None,
 ) -> ChainedFormationRun:
     """Theorem 5 (report (62)-(70)) with the distributed finite-time observers.
 
@@ -320,7 +325,8 @@ def chained_formation(
     than d at every instant; an agent with no neighbour at an instant cannot meet (13) and
     falls behind the leader there, so with intermittent links the margin must outweigh the
     time spent disconnected (the observer gains of every instant are in ``observer_gains``
-    and ``leader_gains``, for :func:`verify.observers.check_observer_gains`).
+    and ``leader_gains``, for :func:`verify.observers.check_observer_gains`).  ``progress`` is
+    called with each sampling instant's time.
     """
     # Long on purpose: the sampled loop of Theorem 5 (leader, observers (68)-(70), targets (67),
     # chained inputs) shares per-step state and reads in the report's order.
@@ -340,6 +346,8 @@ def chained_formation(
     status, message, min_cos = "completed", f"simulated to t = {horizon:g} s", 1.0
     for k in range(steps + 1):
         t = k * sample_time
+        if progress is not None:
+            progress(t)
         lead = np.asarray(leader(t), dtype=np.float64)
         e1 = np.array([np.cos(lead[2]), np.sin(lead[2])])
         e2 = np.array([-np.sin(lead[2]), np.cos(lead[2])])

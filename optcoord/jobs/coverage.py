@@ -34,7 +34,7 @@ from optcoord.apps.coverage import (
 )
 from optcoord.apps.coverage_geometry import Density, Polygon, voronoi_cells
 from optcoord.errors import SpecError
-from optcoord.jobs.contract import Outcome
+from optcoord.jobs.contract import Outcome, following
 from optcoord.model.applications import CoverageProblem
 from verify.coverage import check_centroidal, check_cost_nonincreasing
 from verify.verdict import Verdict
@@ -90,9 +90,10 @@ def coverage_points(run: DeploymentResult | ChainedDeploymentResult) -> np.ndarr
     return np.asarray(run.poses[:, :, :2])
 
 
-def _deploy(plan: CoveragePlan) -> DeploymentResult | ChainedDeploymentResult:
+def _deploy(plan: CoveragePlan, bar: Any) -> DeploymentResult | ChainedDeploymentResult:
     p = plan.problem
     common: dict[str, Any] = {
+        "progress": None if bar is None else (lambda k: bar.update(k - bar.n)),
         "sample_time": p.sample_time,
         "max_steps": p.max_steps,
         "epsilon": p.epsilon,
@@ -138,7 +139,8 @@ class CoverageJob:
         return prepare_coverage(problem, tolerance=options.get("tolerance"))
 
     def run(self, plan: CoveragePlan, *, show_progress: bool = False) -> Outcome:
-        run = _deploy(plan)
+        with following(show_progress, "deploying", "step", total=plan.problem.max_steps) as bar:
+            run = _deploy(plan, bar)
         verdicts = _verdicts(plan, run)
         holds = bool(run.success and all(v.holds for v in verdicts.values()))
         facts = {"plan": plan}

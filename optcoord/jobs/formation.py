@@ -34,7 +34,7 @@ from optcoord.apps.formation import (
 )
 from optcoord.consensus.gain_settings import GainSettings
 from optcoord.errors import SpecError
-from optcoord.jobs.contract import Outcome
+from optcoord.jobs.contract import Outcome, following
 from optcoord.model.applications import FormationProblem
 from verify.formation import check_shape
 from verify.observers import check_observer_gains
@@ -90,11 +90,16 @@ def prepare_formation(
     return FormationPlan(problem, end, tol, settings)
 
 
+def _moved(bar: Any) -> Any:
+    """The progress callback that moves ``bar`` to the time reached (None without a bar)."""
+    return None if bar is None else (lambda t: bar.update(min(t, bar.total) - bar.n))
+
+
 def _frame(problem: FormationProblem) -> MovingFrame:
     return MovingFrame.straight(problem.start, problem.velocity, problem.heading)
 
 
-def _run_sign(plan: FormationPlan) -> tuple[FormationRun, dict[str, Verdict]]:
+def _run_sign(plan: FormationPlan, bar: Any) -> tuple[FormationRun, dict[str, Verdict]]:
     from optcoord.jobs.synth_gains import verify_trajectory
 
     p = plan.problem
@@ -109,6 +114,7 @@ def _run_sign(plan: FormationPlan) -> tuple[FormationRun, dict[str, Verdict]]:
         horizon=plan.horizon,
         radius=p.radius,
         settings=plan.settings,
+        progress=_moved(bar),
     )
     traj = run.trajectories[0]
     mats = p.network.sparse_matrices()
@@ -130,7 +136,7 @@ def _leader(problem: FormationProblem) -> Any:
     return lambda t: np.array([*(start + v * t), heading])
 
 
-def _run_chained(plan: FormationPlan) -> tuple[ChainedFormationRun, dict[str, Verdict]]:
+def _run_chained(plan: FormationPlan, bar: Any) -> tuple[ChainedFormationRun, dict[str, Verdict]]:
     p = plan.problem
     sees = np.zeros(p.n_agents, dtype=bool)
     sees[list(p.informed)] = True
@@ -147,6 +153,7 @@ def _run_chained(plan: FormationPlan) -> tuple[ChainedFormationRun, dict[str, Ve
         horizon=plan.horizon,
         rebase=True,
         observer_margin=p.observer_margin,
+        progress=_moved(bar),
     )
     observers = check_observer_gains(
         run.observer_gains, run.leader_gains, run.sees_leader, run.leader_rates
@@ -183,7 +190,9 @@ class FormationJob:
         )
 
     def run(self, plan: FormationPlan, *, show_progress: bool = False) -> Outcome:
-        run, verdicts = (_run_sign if plan.problem.law == "sign" else _run_chained)(plan)
+        law = _run_sign if plan.problem.law == "sign" else _run_chained
+        with following(show_progress, "simulating", "s", total=plan.horizon) as bar:
+            run, verdicts = law(plan, bar)
         holds = bool(run.success and all(v.holds for v in verdicts.values()))
         poses = formation_poses(run, plan.problem.radius)
         facts = {"plan": plan, "poses": poses, "t": np.asarray(run.t)}
