@@ -322,6 +322,9 @@ def test_the_checkers_errors_read_as_documented():
     for call, message in cases:
         with pytest.raises(InvalidInput, match=f"^{re.escape(message)}$"):
             call()
+    flat = [[0, 0], [1, 0], [2, 0], [3, 0]]  # every corner flat: no ear anywhere
+    with pytest.raises(InvalidInput, match=r"^region: no ear to cut; the polygon is not simple$"):
+        triangulate(flat)
     with pytest.raises(InvalidInput, match=r"^density: "):
         density_function("y ** ")
 
@@ -334,6 +337,7 @@ def test_the_tolerances_are_inclusive_and_relative_to_the_reference():
     assert not check_shape(moved, SQUARE, 0.0, tolerance=0.7499999).holds
     at = check_close_to("x", 1.5, 1.0, atol=0.5)
     assert at.holds and at.witness == {"value": 1.5, "reference": 1.0, "difference": 0.5}
+    assert at.counterexample is None
     relative = check_close_to("x", 10.5, 10.0, rtol=0.06)  # 0.5 <= 0.06 x 10
     assert relative.holds and relative.tolerance == pytest.approx(0.6)
     assert not check_close_to("x", 10.5, 10.0, rtol=0.04).holds
