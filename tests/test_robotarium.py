@@ -273,3 +273,22 @@ def test_the_shipped_designs_run_on_the_robotarium_simulator(tmp_path, capsys, n
     assert record.x.shape[2] == 3 and record.u.shape[2] == 2
     assert (out / "robots.png").stat().st_size > 10_000
     assert "main.py of" in capsys.readouterr().out
+
+
+def test_a_density_is_carried_as_code_of_the_arena_coordinates(tmp_path):
+    density = 'density = "exp(-((x - 2)**2 + (y - 0.5)**2)) + 0.5*abs(sin(x))"'
+    text = example_path("coverage_l_shape.toml").read_text()
+    text = text.replace("gain = 2.0", f"gain = 2.0\n{density}").replace("3000", "20")
+    path = tmp_path / "dense.toml"
+    path.write_text(text)
+    found = experiment(load_coverage(path))
+    script = _module(found, tmp_path, "dense")
+    assert script.HAS_DENSITY
+    rng = np.random.default_rng(5)
+    design = rng.uniform([0, 0], [3, 2], (50, 2))
+    placed = found.design.placement.point(design)
+    expected = np.exp(-((design[:, 0] - 2) ** 2 + (design[:, 1] - 0.5) ** 2)) + 0.5 * np.abs(
+        np.sin(design[:, 0])
+    )
+    np.testing.assert_allclose(script.density(placed[:, 0], placed[:, 1]), expected, rtol=1e-14)
+    assert script.density(np.zeros(3), np.zeros(3)).shape == (3,)
