@@ -37,6 +37,7 @@ from optcoord._version import __version__
 from optcoord.errors import OptcoordError
 from optcoord.io.staged_output import staged_directory, write_json
 from optcoord.model.applications import CoverageProblem, FormationProblem
+from optcoord.robotarium import arena
 from optcoord.robotarium.designs import RobotDesign, coverage_design, formation_design
 from optcoord.robotarium.scripts import COVERAGE_LAW, FORMATION_LAW, script
 from verify.coverage import coverage_cost
@@ -161,7 +162,7 @@ def _verdicts(found: Experiment, run: dict[str, np.ndarray], output: str) -> dic
     design, q = found.design, run["poses"]
     points = _points(q[-1], design.data["OFFSET"])
     verdicts = {
-        "separation": check_separation(run["t"], q[:, :, :2], distance=0.11),
+        "separation": check_separation(run["t"], q[:, :, :2], distance=arena.ROBOT_DIAMETER),
         "testbed": check_testbed_report(output),
     }
     if design.kind == "formation":
@@ -172,9 +173,7 @@ def _verdicts(found: Experiment, run: dict[str, np.ndarray], output: str) -> dic
             design.reference["shape_error"],
             atol=SHAPE_TOLERANCE,
         )
-    else:
-        problem = found.problem
-        assert isinstance(problem, CoverageProblem)
+    elif isinstance(problem := found.problem, CoverageProblem):
         cost = coverage_cost(
             points,
             design.data["REGION"],
@@ -208,9 +207,8 @@ def plot_robots(found: Experiment) -> Any:
     from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle
 
-    from optcoord.robotarium import arena
-
-    assert found.poses is not None
+    if found.poses is None:
+        raise ValueError("plot_robots: the experiment has not been simulated")
     q, data = found.poses["poses"], found.design.data
     fig = Figure(figsize=(8, 5.4))
     ax = fig.subplots()
