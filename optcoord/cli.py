@@ -213,6 +213,11 @@ def _robotarium(args: argparse.Namespace) -> int:
         f"{design.kind} at scale {design.placement.scale:.4g}: {design.iterations} iterations "
         f"at most, main.py of {found.main.count(chr(10))} lines"
     )
+    if not design.reference["holds"]:
+        print(
+            "NOTE: optcoord's own run of the placed design does not pass its checks "
+            f"(`optcoord {design.kind} FILE` says why); the experiment is written all the same"
+        )
     for v in (found.verdicts or {}).values():
         print(("HOLDS: " if v.holds else "VIOLATED: ") + v.message)
     print(f"wrote {args.out}/" + ", ".join(names))

@@ -263,7 +263,7 @@ def test_the_shipped_designs_run_on_the_robotarium_simulator(tmp_path, capsys, n
     out = tmp_path / "robots"
     assert main(["robotarium", str(example_path(name)), "--out", str(out), "--simulate"]) == 0
     design = json.loads((out / "design.json").read_text())
-    assert design["holds"]
+    assert design["holds"] and design["reference_holds"]
     verdicts = design["verdicts"]
     assert verdicts["testbed"]["witness"]["actuator"] == 0
     assert verdicts["testbed"]["witness"]["collision"] == 0

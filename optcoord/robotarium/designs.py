@@ -222,6 +222,7 @@ def formation_design(problem: FormationProblem) -> RobotDesign:
         "speed_limit": limit,
         "iterations": data["ITERATIONS"],
         "reference_shape_error": ref["shape_error"],
+        "reference_holds": ref["holds"],
     }
     return RobotDesign("formation", placement, data["ITERATIONS"], data, ref, summary)
 
@@ -318,5 +319,6 @@ def coverage_design(problem: CoverageProblem) -> RobotDesign:
         "iterations": iterations,
         "reference_cost": ref["cost"],
         "reference_status": run.status,
+        "reference_holds": ref["holds"],
     }
     return RobotDesign("coverage", placement, iterations, data, ref, summary)
