@@ -165,6 +165,9 @@ def test_a_coverage_density_is_checked_by_the_checkers_own_quadrature():
         ({"law": "lloyd"}, "coverage.law", "expected one of gradient, chained"),
         ({"gain": 0}, "coverage.gain", "expected a number > 0"),
         ({"region": [[0, 0]] * 10_001}, "coverage.region", "at most 10000 vertices"),
+        # squared, 1.3e154 overflows a float: areas and distances multiply two coordinates
+        ({"region": [[1.3e154, 0], [3, 0], [3, 1], [0, 2]]}, "coverage.region", "within +-1e+150"),
+        ({"initial": [[1e200, 0, 0]]}, "coverage.initial", "within +-1e+150"),
     ],
 )
 def test_coverage_files_are_refused_with_the_key(changes, key, words):

@@ -37,6 +37,8 @@ def _region(region: ArrayLike) -> FloatArray:
     v = np.asarray(region, dtype=np.float64)
     if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3 or not np.isfinite(v).all():
         raise InvalidInput(f"region: expected >= 3 finite (x, y) vertices, got {v.shape}")
+    if float(np.abs(v).max()) > 1e150:  # areas multiply two coordinates
+        raise InvalidInput("region: coordinates within +-1e150 (their products must not overflow)")
     twice_area = np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
     return v if twice_area > 0 else v[::-1]  # counter-clockwise
 

@@ -155,14 +155,9 @@ def deploy_gradient(
     cells: list[FloatArray] = []
     for k in range(max_steps + 1):
         p = off_centre(q, offset)
-        gaps = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1) + np.eye(len(p))
-        if gaps.min() < 1e-9 * (1.0 + float(np.abs(p).max())):
-            i, j = (int(v) for v in np.argwhere(gaps == gaps.min())[0])
-            status = "collision"
-            message = (
-                f"robots {i} and {j} reached the same point at t = {k * sample_time:g} s "
-                "(with a limited range they may not see each other in time)"
-            )
+        met = _met(p, k * sample_time)
+        if met:
+            status, message = "collision", met
             break
         if progress is not None:
             progress(k)
@@ -200,6 +195,18 @@ def deploy_gradient(
         np.asarray(all_centroids),
         np.asarray(costs),
         tuple(cells),
+    )
+
+
+def _met(p: FloatArray, t: float) -> str:
+    """Why two off-centre points count as met at time t (within 1e-9 of the scale), or ""."""
+    gaps = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1) + np.eye(len(p))
+    if gaps.min() >= 1e-9 * (1.0 + float(np.abs(p).max())):
+        return ""
+    i, j = (int(v) for v in np.argwhere(gaps == gaps.min())[0])
+    return (
+        f"robots {i} and {j} reached the same point at t = {t:g} s "
+        "(with a limited range they may not see each other in time)"
     )
 
 

@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from optcoord.errors import DimensionError
 
 __all__ = [
+    "MAX_COORDINATE",
     "CellMoments",
     "ConvexPolygon",
     "Polygon",
@@ -36,6 +37,10 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+
+MAX_COORDINATE = 1e150
+"""The largest size of a polygon's coordinate: areas and turns multiply two of them."""
+
 Density = Callable[[FloatArray, FloatArray], FloatArray]
 
 
@@ -56,6 +61,11 @@ class Polygon:
         v = np.asarray(vertices, dtype=np.float64)
         if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3 or not np.all(np.isfinite(v)):
             raise DimensionError(f"polygon: expected >= 3 finite (x, y) vertices, got {v.shape}")
+        if float(np.abs(v).max()) > MAX_COORDINATE:
+            raise DimensionError(
+                f"polygon: coordinates within +-{MAX_COORDINATE:g} (their products must not "
+                f"overflow), got {float(np.abs(v).max()):g}"
+            )
         crossing = _crossing_edges(v)
         if crossing is not None:
             a, b = crossing

@@ -267,13 +267,21 @@ class _ApplicationReader(ProblemReader):
     def _vector(self, table: Mapping[str, Any], key: str, size: int) -> np.ndarray:
         if key not in table:
             return np.zeros(size)
-        return self.array(table[key], f"formation.{key}", [size])
+        return self._bounded(self.array(table[key], f"formation.{key}", [size]), f"formation.{key}")
+
+    def _bounded(self, values: np.ndarray, key: str) -> np.ndarray:
+        """Coordinates whose products do not overflow (distances, areas, cells)."""
+        from optcoord.apps.coverage_geometry import MAX_COORDINATE
+
+        if values.size and float(np.abs(values).max()) > MAX_COORDINATE:
+            raise self.fail(key, f"expected numbers within +-{MAX_COORDINATE:g}")
+        return values
 
     def _poses(self, table: Mapping[str, Any], key: str, n: int | None) -> np.ndarray:
         name = key.rpartition(".")[2]
         if name not in table:
             raise self.fail(key, f"missing: {n or 'the'} robots' poses [[x, y, theta], ...]")
-        poses = self.array(table[name], key, [n, 3])
+        poses = self._bounded(self.array(table[name], key, [n, 3]), key)
         if poses.shape[0] == 0:
             raise self.fail(key, "expected at least one robot")
         # every robot's cell, or every robot's sign terms, reads every other robot: dense work
@@ -291,7 +299,8 @@ class _ApplicationReader(ProblemReader):
         if "offsets" in table:
             if "size" in table:
                 raise self.fail("formation.size", "only used with a named `shape`")
-            return self.array(table["offsets"], "formation.offsets", [n, 2]), "offsets"
+            offsets = self.array(table["offsets"], "formation.offsets", [n, 2])
+            return self._bounded(offsets, "formation.offsets"), "offsets"
         name = table["shape"]
         names = [*NAMED_SHAPES, "polygon"]
         if name not in names:
