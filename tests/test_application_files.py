@@ -83,6 +83,7 @@ def test_a_named_shape_is_the_regular_polygon_and_offsets_are_taken_as_given():
         ({"initial": [[0, 0, 0]] * 3}, "formation.initial", "robots 0 and 1 start at the same"),
         ({"initial": [[0, 0, 0]]}, "formation.initial", "expected a list of 3"),
         ({"size": -1.0}, "formation.size", "expected a number > 0"),
+        ({"size": 1e200}, "formation.size", "within +-1e+150"),
         ({"horizon": float("nan")}, "formation.horizon", "expected a finite number"),
         ({"informed": [7]}, "formation.informed[0]", "robot index in 0..2"),
         ({"colour": "red"}, "formation.colour", "unknown key"),

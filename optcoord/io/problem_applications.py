@@ -315,7 +315,7 @@ class _ApplicationReader(ProblemReader):
                 f"a {name} has {vertices} vertices and the network has {n} robots",
             )
         size = self.number(table.get("size", 1.0), "formation.size", minimum=0, strict=True)
-        return regular_polygon(n, size), str(name)
+        return self._bounded(regular_polygon(n, size), "formation.size"), str(name)
 
     def _informed(self, value: Any, n: int) -> tuple[int, ...]:
         key = "formation.informed"
