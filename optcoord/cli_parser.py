@@ -117,12 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     sg.add_argument(
         "--objective", choices=OBJECTIVES, help=f"default: [gains] objective, or {OBJECTIVES[0]}"
     )
-    sg.add_argument(
-        "--horizon",
-        type=positive_float,
-        metavar="T",
-        help="seconds to simulate (default: [gains] horizon, or 100 periods)",
-    )
+    add_horizon(sg, "[gains] horizon, or 100 periods")
     add_out(sg, "run directory to write")
 
     pi = commands.add_parser(
@@ -248,12 +243,7 @@ def add_application_commands(commands: Subcommands) -> None:
         help="simulate and check a [formation] file (sign law or chained form)",
         file="formation file (.toml or .json)",
     )
-    form.add_argument(
-        "--horizon",
-        type=positive_float,
-        metavar="T",
-        help="seconds to simulate (default: the file's formation.horizon)",
-    )
+    add_horizon(form, "the file's formation.horizon")
     form.add_argument(
         "--tolerance",
         type=positive_float,
@@ -285,6 +275,16 @@ def add_application_commands(commands: Subcommands) -> None:
         help="run main.py in the Robotarium simulator (rps) here and check it (default: off)",
     )
     add_out(robo, "experiment directory to write (main.py, design.json)")
+
+
+def add_horizon(parser: argparse.ArgumentParser, default: str) -> None:
+    """``--horizon T``, the seconds a command simulates (``default``: what it takes without)."""
+    parser.add_argument(
+        "--horizon",
+        type=positive_float,
+        metavar="T",
+        help=f"seconds to simulate (default: {default})",
+    )
 
 
 def add_out(parser: argparse.ArgumentParser, text: str, *, default: str | None = None) -> None:

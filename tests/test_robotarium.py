@@ -2,6 +2,7 @@
 against optcoord's and the checkers', refusals, and the shipped designs run in rps."""
 
 import ast
+import dataclasses
 import importlib.util
 import json
 import math
@@ -292,3 +293,27 @@ def test_a_density_is_carried_as_code_of_the_arena_coordinates(tmp_path):
     )
     np.testing.assert_allclose(script.density(placed[:, 0], placed[:, 1]), expected, rtol=1e-14)
     assert script.density(np.zeros(3), np.zeros(3)).shape == (3,)
+
+
+def test_the_reference_is_the_placed_designs_own_run(tmp_path):
+    """The formation's reference is its design run mapped into the arena: the same as running
+    the placed design (a design four times the arena's size, placed at scale ~1/4)."""
+    from optcoord.jobs.registry import JOBS
+    from optcoord.robotarium.designs import _placed_formation, formation_design
+
+    text = example_path("formation_hexagon.toml").read_text()
+    text = text.replace("size = 0.5", "size = 2.0").replace("u_max = 0.06", "u_max = 0.24")
+    path = tmp_path / "big.toml"
+    path.write_text(text)
+    big = load_formation(path)
+    big = dataclasses.replace(big, initial=big.initial * [4, 4, 1], radius=0.2)
+    design = formation_design(big)
+    assert 0.2 < design.placement.scale < 0.3
+    placed = _placed_formation(big, design.placement)
+    job = JOBS["formation"]
+    run = job.run(job.prepare(placed, {}))
+    np.testing.assert_allclose(design.reference["poses"], run.facts["poses"], atol=1e-9)
+    assert design.reference["shape_error"] == pytest.approx(
+        float(run.result.formation_error[-1]), abs=1e-12
+    )
+    assert design.reference["holds"] == run.holds

@@ -1,5 +1,5 @@
 """A verified design placed in the Robotarium's arena: the numbers its ``main.py`` carries, and
-optcoord's own simulation of the placed design to compare the robots with.
+optcoord's own simulation of the design, placed, to compare the robots with.
 
 Placing (:func:`optcoord.robotarium.arena.fit`): the similarity q -> s q + shift that puts
 everything the design visits (optcoord's simulation of it) inside the arena, with s <= 1.
@@ -49,7 +49,7 @@ class RobotDesign:
     data : dict
         The script's numbers, by the names its law reads.
     reference : dict
-        optcoord's simulation of the placed design: ``t``, ``poses`` (T, N, 3), and the
+        optcoord's simulation of the design in the arena: ``t``, ``poses`` (T, N, 3), and the
         figure of merit at its end (``shape_error`` or ``cost``).
     summary : dict
         What design.json records (placement, limits, iterations).
@@ -174,7 +174,7 @@ def formation_design(problem: FormationProblem) -> RobotDesign:
     visits = [design_run.facts["poses"][..., :2], np.asarray(design_run.result.z)]
     placement = arena.fit(np.concatenate([v.reshape(-1, 2) for v in visits]))
     placed = _placed_formation(problem, placement)
-    offset, src = placed.radius, problem.source
+    offset, src, n = placed.radius, problem.source, problem.n_agents
     limit = SPARE * arena.point_speed_limit(offset)
     speed = _require_speed(placed, placement.scale, limit)
     safety = arena.safety_radius(offset)
@@ -183,7 +183,6 @@ def formation_design(problem: FormationProblem) -> RobotDesign:
     _require_spacing(shape, safety + 0.02, src, "formation.size", "the shape")
     start = _off_centre(placed.initial, offset)
     _require_spacing(start, safety, src, "formation.initial", "the start")
-    reference = job.run(job.prepare(placed, {}))
     net = placed.network
     instants = net.switching_times(placed.horizon)
     data = {
@@ -192,7 +191,7 @@ def formation_design(problem: FormationProblem) -> RobotDesign:
         "INITIAL": placed.initial,
         "OFFSET": offset,
         "SAFETY_RADIUS": safety,
-        "SPEED_LIMIT": min(limit, arena.MAX_SPEED),
+        "SPEED_LIMIT": limit,
         "MATRICES": [m.to_dense().astype(int) for m in net.matrices],
         "INSTANTS": instants,
         "INDEX": [net.index_at_instant(k) for k in range(instants.size)],
@@ -207,11 +206,13 @@ def formation_design(problem: FormationProblem) -> RobotDesign:
         "VELOCITY": placed.velocity,
         "OFFSETS": shape,
     }
+    # the sign law commutes with the placement (its bounds scale with the states, u_max and the
+    # offsets with the lengths), so the placed design's run is the design's run, placed
     ref = {
-        "t": reference.facts["t"],
-        "poses": reference.facts["poses"],
-        "shape_error": float(reference.result.formation_error[-1]),
-        "holds": reference.holds,
+        "t": design_run.facts["t"],
+        "poses": placement.poses(design_run.facts["poses"].reshape(-1, 3)).reshape(-1, n, 3),
+        "shape_error": placement.scale * float(design_run.result.formation_error[-1]),
+        "holds": design_run.holds,
     }
     summary = {
         "scale": placement.scale,
@@ -297,7 +298,7 @@ def coverage_design(problem: CoverageProblem) -> RobotDesign:
         "INITIAL": placement.poses(problem.initial),
         "OFFSET": offset,
         "SAFETY_RADIUS": arena.safety_radius(offset),
-        "SPEED_LIMIT": min(limit, arena.MAX_SPEED),
+        "SPEED_LIMIT": limit,
         "REGION": region.vertices,
         "COMM_RANGE": s * problem.comm_range,
         "GAIN": problem.gain / s**2,

@@ -178,7 +178,7 @@ def _verdicts(found: Experiment, run: dict[str, np.ndarray], output: str) -> dic
             points,
             design.data["REGION"],
             comm_range=design.data["COMM_RANGE"],
-            density=_placed_density(problem, design),
+            density=_arena_density_text(problem, design),
         )
         verdicts["cost"] = check_close_to(
             "final coverage cost against optcoord's",
@@ -189,7 +189,7 @@ def _verdicts(found: Experiment, run: dict[str, np.ndarray], output: str) -> dic
     return verdicts
 
 
-def _placed_density(problem: CoverageProblem, design: RobotDesign) -> str | None:
+def _arena_density_text(problem: CoverageProblem, design: RobotDesign) -> str | None:
     """The density as an expression of arena coordinates, for the checker's own reading."""
     if problem.density is None:
         return None
