@@ -35,6 +35,7 @@ __all__ = [
     "acknowledge",
     "committed",
     "committing",
+    "deferred",
     "exit_status",
     "handling",
     "install",
@@ -51,6 +52,8 @@ _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _received: list[int] = []
 _committed: list[bool] = []
 _committing: list[bool] = []
+_deferring: list[bool] = []
+_held: list[int] = []
 
 
 def committed() -> bool:
@@ -73,6 +76,24 @@ def committing() -> Iterator[None]:
         _committed.append(True)
     finally:
         _committing.clear()
+
+
+@contextmanager
+def deferred() -> Iterator[None]:
+    """Hold a first signal received during the block and raise it when the block ends.
+
+    For a short call into a library that an exception cannot interrupt cleanly: Dask's
+    ``distributed.utils.sync`` (behind ``Future.result`` and ``Client.scatter``), interrupted
+    before its coroutine has started on the event-loop thread, schedules a cancel callback that
+    fails with a ``NameError`` and logs that traceback from the loop's thread.  The signal is
+    recorded at once (:func:`received`); only the raise waits."""
+    _deferring.append(True)
+    try:
+        yield
+    finally:
+        _deferring.pop()
+    if _held and not _deferring:
+        raise Interrupted(_held.pop())
 
 
 def received() -> int | None:
@@ -108,7 +129,9 @@ def _handler(number: int, frame: FrameType | None) -> None:
         return
     first = not _received
     _received.append(number)
-    if first:  # a second signal during cleanup must not interrupt the cleanup itself
+    if first and _deferring:  # raised when the deferred block ends
+        _held.append(number)
+    elif first:  # a second signal during cleanup must not interrupt the cleanup itself
         raise Interrupted(number)
 
 
@@ -155,6 +178,7 @@ def handling() -> Iterator[None]:
     install handlers; elsewhere this is a no-op."""
     _received.clear()
     _committed.clear()
+    _held.clear()
     try:
         previous = {s: signal.signal(s, _handler) for s in _SIGNALS}
     except ValueError:  # not the main thread

@@ -190,3 +190,35 @@ def test_solver_statuses_and_exit_codes():
     with interrupts.handling():
         assert signal.getsignal(signal.SIGTERM) is not before
     assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_a_deferred_block_holds_the_first_signal_until_it_ends():
+    """Inside :func:`interrupts.deferred` the signal is recorded at once and raised at the
+    block's end; the block itself runs to completion."""
+    finished = []
+    with interrupts.handling():
+        with pytest.raises(Interrupted) as info:
+            with interrupts.deferred():
+                os.kill(os.getpid(), signal.SIGTERM)
+                assert interrupts.received() == signal.SIGTERM
+                finished.append("after the signal")
+        assert finished == ["after the signal"]
+        assert info.value.signal_number == signal.SIGTERM
+        # the signal was raised once: a later deferred block (cleanup) is not interrupted by it
+        with interrupts.deferred():
+            pass
+        # a second signal, in cleanup, raises nowhere
+        os.kill(os.getpid(), signal.SIGINT)
+        with interrupts.deferred():
+            pass
+
+
+def test_a_signal_in_a_nested_deferred_block_is_raised_by_the_outer_one():
+    with interrupts.handling():
+        with pytest.raises(Interrupted):
+            with interrupts.deferred():
+                with interrupts.deferred():
+                    os.kill(os.getpid(), signal.SIGINT)
+                # the inner block's end does not raise: the outer block is still deferring
+                outer_went_on = True
+        assert outer_went_on

@@ -20,6 +20,7 @@ another campaign pointed at the folder is refused), reads the keys already in
 from __future__ import annotations
 
 import json
+import logging
 import os
 import time
 from collections.abc import Callable, Iterator
@@ -28,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from optcoord import interrupts
 from optcoord.campaign.rows import PartWriter, error_row, finished_keys
 from optcoord.campaign.spec import Campaign, load_campaign
 from optcoord.campaign.tasks import run_task, task_key
@@ -129,7 +131,10 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Any]:
                 processes=True,
                 host="127.0.0.1",  # the scheduler, the workers and the dashboard: loopback only
                 dashboard_address="127.0.0.1:0",
-                silence_logs=40,
+                # CRITICAL: a failed task comes back as its row's message, and transport
+                # errors of a cluster shutting down (a heartbeat to a closed scheduler) are not
+                # the user's to read
+                silence_logs=logging.CRITICAL,
                 preload=["optcoord.campaign.worker_setup"],  # workers ignore Ctrl-C
             ) as cluster,
             Client(cluster) as client,
@@ -212,8 +217,9 @@ def _distributed(
     from dask.distributed import as_completed
 
     with connect(scheduler, workers) as client:
-        shared = client.scatter(campaign, broadcast=True)
-        width = IN_FLIGHT_PER_WORKER * max(1, len(client.scheduler_info()["workers"]))
+        with interrupts.deferred():
+            shared = client.scatter(campaign, broadcast=True)
+            width = IN_FLIGHT_PER_WORKER * max(1, len(client.scheduler_info()["workers"]))
         where: dict[str, tuple[int, int]] = {}
         pending = iter(tasks)
 
@@ -232,7 +238,8 @@ def _distributed(
             for future in running:
                 i, seed = where.pop(future.key)
                 try:
-                    row = future.result()
+                    with interrupts.deferred():
+                        row = future.result()
                 except Exception as exc:  # the engine's failure, after the retries
                     method = campaign.methods[i]
                     key = task_key(campaign, method, seed)
