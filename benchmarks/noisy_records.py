@@ -7,13 +7,15 @@ estimated from the record, smoothing, corrections, interval chosen from the data
 named baseline, plain least squares on the same record (``state_noise=0``).  Prints per cell
 both estimators' relative error against python-control's ``care``, their status and error
 estimate, the time ratio, and the cells where ``converged`` came with an error above the
-tolerance (there must be none).
+tolerance (there must be none); then the Cramer-Rao bound of an estimator that knows the model's
+form and sees 1, 2 or 4 s at a time (``studies.noise_floor``), against which the errors read.
 
     python benchmarks/noisy_records.py
 """
 
 from __future__ import annotations
 
+from studies.noise_floor import bound_table
 from studies.recorded_data import three_state_table
 
 TOLERANCE = 1e-3
@@ -37,6 +39,10 @@ def main() -> None:
             f"{plain['relative_error']:>12.2e} {plain['status']:<22} | {ratio:>6.1f}x"
         )
     print(f"converged with an error above {TOLERANCE:g}: {false} of {2 * len(rows)} runs")
+    print("Cramer-Rao bound on 4 x 16 s (median of the largest relative weight error):")
+    for bound in bound_table():
+        segment, sigma = bound["segment"], bound["sigma"]
+        print(f"  segments of {segment:g} s, sigma {sigma:g}: {bound['median']:.2e}")
 
 
 if __name__ == "__main__":

@@ -263,3 +263,47 @@ def test_the_cli_reports_the_noise_and_the_error_estimate(clean, tmp_path, capsy
     err = capsys.readouterr().err.strip()
     assert err.endswith("--state-noise: state_noise: expected a number >= 0, got -1.0")
     assert "\n" not in err and not (tmp_path / "p").exists()
+
+
+def test_the_noise_floor_sensitivities_are_the_trajectories_finite_differences():
+    """The bound's variational equations against central differences of solve_ivp's
+    trajectories with A and B perturbed (the bound's own integration is not used)."""
+    from scipy.integrate import solve_ivp
+    from scipy.interpolate import CubicSpline
+
+    from studies.noise_floor import _variational, fisher_information, median_bound
+
+    rec = probed_record(1, 1.0)
+    t, x, u = rec.t[:151], rec.x[:151, 0], rec.u[:151, 0, 0]
+    sens = _variational(t, u, x[0])[:, 3:].reshape(-1, 3, 15)
+    spline = CubicSpline(t, u)
+
+    def trajectory(a, b, x0):
+        sol = solve_ivp(
+            lambda s, z: a @ z + b[:, 0] * spline(s),
+            (t[0], t[-1]),
+            x0,
+            t_eval=t,
+            rtol=1e-10,
+            atol=1e-12,
+            method="DOP853",
+        )
+        return sol.y.T
+
+    def central(k, h):
+        da, db, dx = np.zeros(9), np.zeros(3), np.zeros(3)
+        (da if k < 9 else db if k < 12 else dx)[k % 9 if k < 12 else k - 12] = h
+        plus = trajectory(A + da.reshape(3, 3), B + db[:, None], x[0] + dx)
+        minus = trajectory(A - da.reshape(3, 3), B - db[:, None], x[0] - dx)
+        return (plus - minus) / (2 * h)
+
+    for k in (0, 5, 8, 10, 13):
+        # 1e-4: the inputs' spline has a third derivative that jumps at every sample, so two
+        # integrations of it agree to about 1e-5 (a wrong entry of the equations is off by O(1))
+        reference = central(k, 1e-3)
+        assert np.abs(sens[:, :, k] - reference).max() <= 1e-4 * np.abs(reference).max()
+    # the bound scales with the noise, and more segments of the same data know less
+    fisher = fisher_information(rec, 250)
+    low, high = median_bound(fisher, 1e-3), median_bound(fisher, 1e-2)
+    assert high[0] == pytest.approx(10 * low[0], rel=1e-12)
+    assert median_bound(fisher_information(rec, 125), 1e-3)[0] > low[0]
