@@ -2,7 +2,7 @@
 weights on the recorded-data study's 3-state record, for estimators that see the trajectory a
 segment at a time.
 
-The record (:func:`studies.recorded_data.probed_record`) gives the inputs ``u`` exactly and the
+The record (``studies.recorded_data.probed_record``) gives the inputs ``u`` exactly and the
 states ``y = x + e`` with white Gaussian noise ``e ~ N(0, sigma^2 I)``.  An estimator that knows
 the model's form ``x' = A x + B u`` (12 unknowns) and treats every segment of ``segment`` seconds
 as a trajectory of its own (its start state three more unknowns) has the Fisher information
