@@ -5,6 +5,8 @@
 and staged output is removed (:mod:`optcoord.io.staged_output` commits nothing once a signal was
 received).  :func:`time_budget` delivers SIGALRM to the same handler when a command passes its
 time budget (the ``seconds`` limit), so a run over budget stops exactly as an interrupted one.
+:func:`deferred` holds the raise until a short call into a library that cannot be interrupted
+cleanly has returned.
 
 **The late-interrupt contract.**  A result is committed inside :func:`committing`: the signals
 are ignored from the instant the commit (a rename) starts, so the command finishes (prints its
@@ -86,14 +88,15 @@ def deferred() -> Iterator[None]:
     ``distributed.utils.sync`` (behind ``Future.result`` and ``Client.scatter``), interrupted
     before its coroutine has started on the event-loop thread, schedules a cancel callback that
     fails with a ``NameError`` and logs that traceback from the loop's thread.  The signal is
-    recorded at once (:func:`received`); only the raise waits."""
+    recorded at once (:func:`received`); only the raise waits, and it takes the place of an
+    exception the block raised (the stop is what was asked for)."""
     _deferring.append(True)
     try:
         yield
     finally:
         _deferring.pop()
-    if _held and not _deferring:
-        raise Interrupted(_held.pop())
+        if _held and not _deferring:
+            raise Interrupted(_held.pop())
 
 
 def received() -> int | None:

@@ -222,3 +222,14 @@ def test_a_signal_in_a_nested_deferred_block_is_raised_by_the_outer_one():
                 # the inner block's end does not raise: the outer block is still deferring
                 outer_went_on = True
         assert outer_went_on
+
+
+def test_a_signal_held_while_the_block_fails_is_raised_in_the_failures_place():
+    with interrupts.handling():
+        with pytest.raises(Interrupted) as info:
+            with interrupts.deferred():
+                os.kill(os.getpid(), signal.SIGINT)
+                raise ValueError("the task's own failure")
+        assert isinstance(info.value.__context__, ValueError)
+        with interrupts.deferred():  # nothing is left held
+            pass
