@@ -10,7 +10,6 @@ import resource
 import signal
 import subprocess
 import sys
-import threading
 import time
 import tomllib
 import zipfile
@@ -422,9 +421,13 @@ def test_an_interrupt_during_start_up_is_one_line(tmp_path):
         assert not (tmp_path / "run").exists()
 
 
-def test_ctrl_c_to_a_campaigns_process_group_prints_one_line(tmp_path):
+@pytest.mark.parametrize("moment", ["rows kept", "workers starting"])
+def test_ctrl_c_to_a_campaigns_process_group_prints_one_line(tmp_path, moment):
     """A terminal's Ctrl-C signals every process of the group, the Dask workers too: only the
-    campaign's own line is printed, and the finished rows are kept."""
+    campaign's own line is printed, and the finished rows are kept.  Sent after the first rows,
+    or while the workers are still importing (0.5 s after the cluster's start opened the
+    workers' log): their output goes to ``workers.log``, and the signal stops the campaign once
+    the cluster is up."""
     out = tmp_path / "c"
     proc = subprocess.Popen(
         [
@@ -441,16 +444,18 @@ def test_ctrl_c_to_a_campaigns_process_group_prints_one_line(tmp_path):
         text=True,
         start_new_session=True,
     )
-    ready = threading.Event()
 
-    def wait_for_rows():
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not ready.is_set():
-            if list((out / "results").glob("part-*.parquet")):
-                ready.set()
-            time.sleep(0.2)
+    def seen() -> bool:
+        if moment == "rows kept":
+            return bool(list((out / "results").glob("part-*.parquet")))
+        return (out / "workers.log").exists()
 
-    wait_for_rows()
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not seen():
+        time.sleep(0.05)
+    assert seen(), moment
+    if moment == "workers starting":
+        time.sleep(0.5)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     lines = err.strip().splitlines()

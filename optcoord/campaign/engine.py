@@ -22,9 +22,10 @@ from __future__ import annotations
 import json
 import logging
 import os
+import sys
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -115,30 +116,17 @@ def _bind(campaign: Campaign, out_dir: Path) -> None:
 
 
 @contextmanager
-def connect(scheduler: str | None, workers: int | None) -> Iterator[Any]:
+def connect(scheduler: str | None, workers: int | None, log: Path | None = None) -> Iterator[Any]:
     """A Dask client: of a new LocalCluster (``workers`` single-threaded processes, default
     one per core, every socket on 127.0.0.1: the dashboard serves the workers' logs and call
     stacks, so it is not offered to the network) when ``scheduler`` is None, else of the
-    scheduler at that address or in that scheduler file."""
-    from dask.distributed import Client, LocalCluster
+    scheduler at that address or in that scheduler file.  ``log``: the file the local
+    cluster's workers write their stderr to (:func:`_local_cluster`)."""
+    from dask.distributed import Client
 
     if scheduler is None:
         n = workers or os.cpu_count() or 1
-        with (
-            LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",  # the scheduler, the workers and the dashboard: loopback only
-                dashboard_address="127.0.0.1:0",
-                # CRITICAL: a failed task comes back as its row's message, and transport
-                # errors of a cluster shutting down (a heartbeat to a closed scheduler) are not
-                # the user's to read
-                silence_logs=logging.CRITICAL,
-                preload=["optcoord.campaign.worker_setup"],  # workers ignore Ctrl-C
-            ) as cluster,
-            Client(cluster) as client,
-        ):
+        with _local_cluster(n, log) as cluster, Client(cluster) as client:
             yield client
     elif scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
         with Client(scheduler) as client:
@@ -146,6 +134,62 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Any]:
     else:
         with Client(scheduler_file=scheduler) as client:
             yield client
+
+
+WORKER_LOG = "workers.log"
+"""The local cluster's worker processes write their stderr here, in the campaign's folder."""
+
+
+@contextmanager
+def _local_cluster(n: int, log: Path | None) -> Iterator[Any]:
+    """A LocalCluster of ``n`` single-threaded worker processes on 127.0.0.1, whose stderr is
+    the file ``log`` (appended to) when given.
+
+    A worker process inherits the stderr of this one at its spawn; while the cluster starts,
+    file descriptor 2 is the log, so the workers' own output - a ``KeyboardInterrupt`` traceback
+    of a worker still importing when a terminal's Ctrl-C reaches the whole process group (before
+    its preload ignores SIGINT), a crash, Dask's messages - goes there and not to the terminal,
+    which shows the campaign's own lines only.  Anything this process writes to stderr during
+    the start goes there too.  A SIGINT or SIGTERM during the start is raised once the cluster is
+    up (:func:`optcoord.interrupts.deferred`), and the cluster is closed."""
+    from dask.distributed import LocalCluster
+
+    settings = {
+        "n_workers": n,
+        "threads_per_worker": 1,
+        "processes": True,
+        "host": "127.0.0.1",  # the scheduler, the workers and the dashboard: loopback only
+        "dashboard_address": "127.0.0.1:0",
+        # CRITICAL: a failed task comes back as its row's message, and transport errors of a
+        # cluster shutting down (a heartbeat to a closed scheduler) are not the user's
+        "silence_logs": logging.CRITICAL,
+        "preload": ["optcoord.campaign.worker_setup"],  # workers ignore Ctrl-C
+    }
+    with ExitStack() as stack:
+        # held while it starts: a cluster interrupted half started is closed only at the
+        # interpreter's exit, with a traceback; once up, the signal is raised here and closes it
+        with interrupts.deferred(), _stderr_to(log):
+            cluster = stack.enter_context(LocalCluster(**settings))
+        yield cluster
+
+
+@contextmanager
+def _stderr_to(log: Path | None) -> Iterator[None]:
+    """File descriptor 2 appended to ``log`` for the block (a process spawned meanwhile keeps
+    it), restored after; nothing when ``log`` is None."""
+    if log is None:
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(log, "ab") as sink:
+            os.dup2(sink.fileno(), 2)
+            yield
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def _progress(total: int) -> Any:
@@ -195,7 +239,7 @@ def run_campaign(
             for i, seed in tasks:
                 keep(run_task(campaign, i, seed))
         elif tasks:
-            _distributed(campaign, tasks, scheduler, workers, retries, keep)
+            _distributed(campaign, tasks, (scheduler, workers, out / WORKER_LOG), retries, keep)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -209,14 +253,14 @@ def run_campaign(
 def _distributed(
     campaign: Campaign,
     tasks: list[tuple[int, int]],
-    scheduler: str | None,
-    workers: int | None,
+    cluster: tuple[str | None, int | None, Path],
     retries: int,
     keep: Callable[[dict[str, Any]], None],
 ) -> None:
+    """The tasks on the cluster ``(scheduler, workers, worker log)`` of :func:`connect`."""
     from dask.distributed import as_completed
 
-    with connect(scheduler, workers) as client:
+    with connect(*cluster) as client:
         with interrupts.deferred():
             shared = client.scatter(campaign, broadcast=True)
             width = IN_FLIGHT_PER_WORKER * max(1, len(client.scheduler_info()["workers"]))
