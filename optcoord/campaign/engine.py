@@ -4,7 +4,8 @@
 another campaign pointed at the folder is refused), reads the keys already in
 ``results/`` (a Parquet dataset, :func:`pyarrow.dataset.dataset`), and submits the rest:
 
-* to a ``LocalCluster`` (one single-threaded worker process per core, or ``workers``), to an
+* to a ``LocalCluster`` (one single-threaded worker process per core, or ``workers``, whose
+  stderr is ``workers.log`` in the folder), to an
   existing scheduler (``tcp://HOST:PORT``, or a scheduler file written by ``dask scheduler
   --scheduler-file``), or - ``scheduler="synchronous"`` - in this process, a plain loop;
 * at most ``IN_FLIGHT_PER_WORKER`` tasks per worker in flight (a sliding window), each with
