@@ -360,3 +360,33 @@ def test_a_convex_region_with_a_straight_vertex_is_one_piece():
     square = [[0, 0], [1, 0], [2, 0], [2, 2], [0, 2]]  # (1, 0) is on a straight edge
     cells = coverage_cells([[0.5, 1], [1.5, 1]], square)
     assert [round(float(cell_moments(c, [0, 0])[0]), 12) for c in cells] == [2.0, 2.0]
+
+
+def test_a_region_beyond_1e150_is_refused_and_one_at_1e150_is_read():
+    """Areas multiply two coordinates: at 1.3e154 they overflow, so the checker refuses the
+    region by name; at 1e150 exactly a square is still triangulated to its area."""
+    whole = r"^region: coordinates within \+-1e150 \(their products must not overflow\)$"
+    with pytest.raises(InvalidInput, match=whole):
+        triangulate([[0, 0], [1.3e154, 0], [1.3e154, 1], [0, 1]])
+    with pytest.raises(InvalidInput, match=r"within \+-1e150"):
+        triangulate([[0, 0], [1, 0], [1, 1], [0, -1.0000001e150]])
+    side = 1e150
+    tris = triangulate([[0, 0], [side, 0], [side, side], [0, side]])
+
+    def twice_area(t):
+        (ax, ay), (bx, by) = t[1] - t[0], t[2] - t[0]
+        return abs(ax * by - ay * bx)
+
+    area = sum(0.5 * twice_area(t) for t in tris)
+    assert area == pytest.approx(side * side, rel=1e-14)
+
+
+def test_a_region_is_read_as_floats_and_refused_unless_it_is_n_by_2():
+    """Integer vertices are read as floats: 4e9 squared overflows int64, not float64."""
+    side = 4_000_000_000
+    tris = triangulate([[0, 0], [side, 0], [side, side], [0, side]])
+    (ax, ay), (bx, by) = tris[0][1] - tris[0][0], tris[0][2] - tris[0][0]
+    assert abs(ax * by - ay * bx) == pytest.approx(float(side) ** 2, rel=1e-15)
+    for bad in ([0.0, 1.0, 2.0, 3.0], np.zeros((4, 3)), [[0, 0], [1, 0]]):
+        with pytest.raises(InvalidInput, match=r"region: expected >= 3 finite \(x, y\) vertices"):
+            triangulate(bad)
