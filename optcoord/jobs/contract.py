@@ -28,7 +28,15 @@ from typing import Any, Protocol
 
 from optcoord.results import NO_VERDICTS, EmptyMapping, Result
 
-__all__ = ["NO_FACTS", "Job", "Outcome", "VerdictOnlyJob", "following", "iteration_bar"]
+__all__ = [
+    "NO_FACTS",
+    "Job",
+    "Outcome",
+    "VerdictOnlyJob",
+    "following",
+    "iteration_bar",
+    "reached_bar",
+]
 
 NO_FACTS: Mapping[str, Any] = EmptyMapping("NO_FACTS")
 """The facts of an outcome whose job keeps none."""
@@ -136,6 +144,14 @@ class VerdictOnlyJob:
             "message": outcome.message,
             "verdicts": {k: v.to_dict() for k, v in outcome.verdicts.items()},
         }
+
+
+def reached_bar(bar: Any) -> Callable[[float], None] | None:
+    """A ``progress(value)`` that moves a progress bar to the value reached (a time, a step),
+    capped at its total; None without a bar."""
+    if bar is None:
+        return None
+    return lambda value: bar.update(min(value, bar.total) - bar.n)
 
 
 def iteration_bar(bar: Any) -> Callable[[int, float], None]:

@@ -34,7 +34,7 @@ from optcoord.apps.coverage import (
 )
 from optcoord.apps.coverage_geometry import Density, Polygon, voronoi_cells
 from optcoord.errors import SpecError
-from optcoord.jobs.contract import Outcome, following
+from optcoord.jobs.contract import Outcome, following, reached_bar
 from optcoord.model.applications import CoverageProblem
 from verify.coverage import check_centroidal, check_cost_nonincreasing
 from verify.verdict import Verdict
@@ -93,7 +93,7 @@ def coverage_points(run: DeploymentResult | ChainedDeploymentResult) -> np.ndarr
 def _deploy(plan: CoveragePlan, bar: Any) -> DeploymentResult | ChainedDeploymentResult:
     p = plan.problem
     common: dict[str, Any] = {
-        "progress": None if bar is None else (lambda k: bar.update(k - bar.n)),
+        "progress": reached_bar(bar),
         "sample_time": p.sample_time,
         "max_steps": p.max_steps,
         "epsilon": p.epsilon,

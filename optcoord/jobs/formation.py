@@ -34,7 +34,7 @@ from optcoord.apps.formation import (
 )
 from optcoord.consensus.gain_settings import GainSettings
 from optcoord.errors import SpecError
-from optcoord.jobs.contract import Outcome, following
+from optcoord.jobs.contract import Outcome, following, reached_bar
 from optcoord.model.applications import FormationProblem
 from verify.formation import check_shape
 from verify.observers import check_observer_gains
@@ -90,11 +90,6 @@ def prepare_formation(
     return FormationPlan(problem, end, tol, settings)
 
 
-def _moved(bar: Any) -> Any:
-    """The progress callback that moves ``bar`` to the time reached (None without a bar)."""
-    return None if bar is None else (lambda t: bar.update(min(t, bar.total) - bar.n))
-
-
 def _frame(problem: FormationProblem) -> MovingFrame:
     return MovingFrame.straight(problem.start, problem.velocity, problem.heading)
 
@@ -114,7 +109,7 @@ def _run_sign(plan: FormationPlan, bar: Any) -> tuple[FormationRun, dict[str, Ve
         horizon=plan.horizon,
         radius=p.radius,
         settings=plan.settings,
-        progress=_moved(bar),
+        progress=reached_bar(bar),
     )
     traj = run.trajectories[0]
     mats = p.network.sparse_matrices()
@@ -153,7 +148,7 @@ def _run_chained(plan: FormationPlan, bar: Any) -> tuple[ChainedFormationRun, di
         horizon=plan.horizon,
         rebase=True,
         observer_margin=p.observer_margin,
-        progress=_moved(bar),
+        progress=reached_bar(bar),
     )
     observers = check_observer_gains(
         run.observer_gains, run.leader_gains, run.sees_leader, run.leader_rates

@@ -27,7 +27,7 @@ from optcoord.errors import SpecError
 from optcoord.io.figures import figure_png
 from optcoord.io.run_directory import write_run_files
 from optcoord.io.staged_output import staged_directory
-from optcoord.jobs.contract import Outcome, following
+from optcoord.jobs.contract import Outcome, following, reached_bar
 from optcoord.model.network import SwitchingSequence
 from optcoord.model.problem import MultiagentProblem
 from verify.filippov import check_tied_extremes
@@ -390,8 +390,7 @@ class SynthGainsJob:
         with following(
             show_progress, "simulating", "s", total=prepared.horizon, bar_format=shape
         ) as bar:
-            moved = None if bar is None else (lambda t: bar.update(min(t, bar.total) - bar.n))
-            run = run_plan(problem, prepared, progress=moved)
+            run = run_plan(problem, prepared, progress=reached_bar(bar))
         traj = run.trajectory
         verdicts = {
             "gain_conditions": run.gain_conditions,
