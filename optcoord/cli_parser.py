@@ -135,9 +135,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_record_flags(pi)
     pi.add_argument(
         "--algorithm",
-        choices=("off-policy", "on-policy", "q-learning"),
+        choices=("off-policy", "on-policy", "output-error", "q-learning"),
         default="off-policy",
-        help="with --data: how to learn from the record",
+        help="with --data: how to learn from the record (output-error: identify linear "
+        "agents, then iterate on the model; docs/policy-iteration.md)",
     )
     pi.add_argument("--gamma", type=float, default=0.98, help="discount (q-learning)")
     add_out(pi, "output directory")

@@ -3,7 +3,8 @@ and read here.
 
 The writers build the document from a result - :func:`pi_summary` (policy iteration from the
 model), :func:`learning_summary` (off-policy learning from a record),
-:func:`evaluation_summary` (on-policy evaluation) and :func:`q_summary` (Q-learning from a
+:func:`evaluation_summary` (on-policy evaluation), :func:`identified_summary` (policy
+iteration on agents identified from a record) and :func:`q_summary` (Q-learning from a
 record) - with one agent block (:func:`agent_entry`) and, for a game, ``players`` in place of
 ``agents`` (:func:`as_players`); :func:`write_pi_json` writes it whole or not at all and
 :func:`read_pi_json` reads it back, checked.
@@ -22,7 +23,9 @@ from optcoord.errors import SpecError
 from optcoord.io.documents import read_json
 from optcoord.io.staged_output import staged_directory, write_json
 from optcoord.optimal.bases import Basis
+from optcoord.optimal.from_data.identified_pi import IdentifiedResult
 from optcoord.optimal.from_data.off_policy import OffPolicyResult, OffPolicySettings
+from optcoord.optimal.from_data.output_error import LinearFit
 from optcoord.optimal.from_data.q_from_record import QRecordResult
 from optcoord.optimal.from_data.record_evaluation import OnPolicyResult
 from optcoord.optimal.model_based.policy_iteration import PIResult
@@ -32,6 +35,7 @@ __all__ = [
     "agent_entry",
     "as_players",
     "evaluation_summary",
+    "identified_summary",
     "learning_summary",
     "pi_summary",
     "q_summary",
@@ -190,6 +194,49 @@ def evaluation_summary(
             for i, b in enumerate(bases)
         ],
         "history": [{"iteration": 1, "agents": list(result.diagnostics)}],
+    }
+
+
+def identified_summary(
+    result: IdentifiedResult,
+    bases: Sequence[Basis],
+    *,
+    record: str,
+    origin: str,
+    tolerance: float,
+) -> dict[str, Any]:
+    """pi.json of policy iteration on identified agents (docs/pi-json.md, "from a record"):
+    each agent block adds its ``identified`` model (``a``, ``b``, the fit's status, the noise
+    per state, the residuals' autocorrelation) and ``theta_sd``; ``theta`` is null when
+    identification failed."""
+    pi = result.pi
+    history = _pi_document(pi, method="model", origin=origin)["history"] if pi else []
+    return {
+        **_header(result, "output-error", record, origin),
+        "tolerance": tolerance,
+        "error_estimate": result.error_estimate,
+        "iterations": pi.iterations if pi else 0,
+        "agents": [
+            agent_entry(b, pi.theta[i] if pi and i < len(pi.theta) else None)
+            | {
+                "theta_sd": result.theta_sd[i].tolist() if result.theta_sd else None,
+                "identified": _fit_entry(result.fits[i]) if i < len(result.fits) else None,
+            }
+            for i, b in enumerate(bases)
+        ],
+        "history": history,
+    }
+
+
+def _fit_entry(fit: LinearFit) -> dict[str, Any]:
+    return {
+        "status": fit.status,
+        "message": fit.message,
+        "a": fit.a.tolist(),
+        "b": fit.b.tolist(),
+        "noise": fit.noise.tolist(),
+        "autocorrelation": fit.autocorrelation,
+        "evaluations": fit.evaluations,
     }
 
 

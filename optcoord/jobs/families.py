@@ -148,7 +148,12 @@ class NetworkFamily:
 
     noun: ClassVar[str] = "network"
     players: ClassVar[bool] = False
-    algorithms: ClassVar[tuple[str, ...]] = ("off-policy", "on-policy", "q-learning")
+    algorithms: ClassVar[tuple[str, ...]] = (
+        "off-policy",
+        "on-policy",
+        "output-error",
+        "q-learning",
+    )
 
     def require_record_size(self, problem: MultiagentProblem, samples: float) -> None:
         limits.require("dense_agents", problem.n_agents, "agents for a recorded closed loop")

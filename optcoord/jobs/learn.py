@@ -17,11 +17,18 @@ import numpy as np
 
 from optcoord import limits
 from optcoord.errors import DimensionError, SpecError
-from optcoord.io.pi_json import as_players, evaluation_summary, learning_summary, q_summary
+from optcoord.io.pi_json import (
+    as_players,
+    evaluation_summary,
+    identified_summary,
+    learning_summary,
+    q_summary,
+)
 from optcoord.io.records import RecordFile, read_record
 from optcoord.jobs.families import NETWORK, ProblemFile, family
 from optcoord.model.problem import MultiagentProblem
 from optcoord.optimal.bases import Basis
+from optcoord.optimal.from_data.identified_pi import IdentifiedResult, identified_policy_iteration
 from optcoord.optimal.from_data.off_policy import (
     OffPolicyResult,
     OffPolicySettings,
@@ -33,6 +40,7 @@ from optcoord.optimal.from_data.record_evaluation import OnPolicyResult, evaluat
 from optcoord.optimal.network_ocp import NetworkOCP
 
 __all__ = [
+    "identify_and_iterate",
     "learn",
     "learn_from_record",
     "learning_settings",
@@ -139,12 +147,29 @@ def learn(
     gamma: float = 0.98,
     on_interval: Callable[[int, float], None] | None = None,
     information: str = "neighbours",
-) -> tuple[OffPolicyResult | OnPolicyResult | QRecordResult, str, dict[str, Any]]:
+) -> tuple[
+    OffPolicyResult | OnPolicyResult | QRecordResult | IdentifiedResult, str, dict[str, Any]
+]:
     """``optcoord pi FILE --data REC [--algorithm]``: the result, where its initial policy came
     from, and the pi.json document (``algorithm`` as :func:`learning_settings` admitted it for
-    the problem's family: on-policy and q-learning for a network only); a robot log is read
-    through its ``mapping`` file."""
+    the problem's family: on-policy, output-error and q-learning for a network only); a robot
+    log is read through its ``mapping`` file."""
     source = RecordFile(record_path, mapping)
+    if algorithm == "output-error":
+        network = cast(MultiagentProblem, problem)
+        found, origin, bases = identify_and_iterate(
+            network,
+            source,
+            basis=basis,
+            settings=settings,
+            information=information,
+            on_fit=on_interval,
+        )
+        tolerance = settings.evaluation_tolerance
+        summary = identified_summary(
+            found, bases, record=record_path, origin=origin, tolerance=tolerance
+        )
+        return found, origin, summary
     if algorithm == "q-learning":
         network = cast(MultiagentProblem, problem)
         q_result, origin = q_learn_record(network, source, gamma=gamma)
@@ -188,6 +213,34 @@ def evaluate_record(
     numeric = [numeric_policy(f) for f in setup.policies]
     ocp = cast(NetworkOCP, setup.ocp)
     result = evaluate_on_policy(setup.record, ocp, setup.bases, numeric, settings)
+    return result, setup.origin, setup.bases
+
+
+def identify_and_iterate(
+    problem: MultiagentProblem,
+    record_path: str | Path | RecordFile,
+    *,
+    basis: str,
+    settings: OffPolicySettings,
+    information: str = "neighbours",
+    on_fit: Callable[[int, int], None] | None = None,
+) -> tuple[IdentifiedResult, str, list[Basis]]:
+    """Policy iteration on the agents identified from the record (``--algorithm
+    output-error``, :mod:`optcoord.optimal.from_data.identified_pi`): the problem file's agents
+    give only the sizes and, when they are all one model, that one model is identified from
+    every agent's samples; ``settings.evaluation_tolerance`` bounds the error estimate of a
+    ``converged`` result (``--tolerance``)."""
+    setup = NETWORK.learning_setup(problem, record_path, basis, information)
+    ocp = cast(NetworkOCP, setup.ocp)
+    result = identified_policy_iteration(
+        setup.record,
+        ocp,
+        setup.bases,
+        list(setup.policies),
+        tolerance=settings.evaluation_tolerance,
+        identical=all(a == problem.agents[0] for a in problem.agents),
+        on_fit=on_fit,
+    )
     return result, setup.origin, setup.bases
 
 

@@ -41,6 +41,17 @@ def _interval_bar(bar: Any) -> Callable[[int, float], None]:
     return moved
 
 
+def _fits_bar(bar: Any) -> Callable[[int, float], None]:
+    """An ``on_fit(done, total)`` that moves a progress bar over the identifications and the
+    reruns that propagate their uncertainty."""
+
+    def moved(done: int, total: float) -> None:
+        bar.total = total
+        bar.update(done - bar.n)
+
+    return moved
+
+
 SHOWN_TERMS = 8
 """Terms of a learned value printed per agent (pi.json holds every weight and term)."""
 
@@ -84,7 +95,10 @@ class PIJob:
         result: Any
         if plan.learning is not None:
             algorithm = o.get("algorithm", "off-policy")
-            with following(show_progress, "learning from the record", "interval") as bar:
+            identifying = algorithm == "output-error"
+            unit = "fit" if identifying else "interval"
+            with following(show_progress, "learning from the record", unit) as bar:
+                moved = None if bar is None else (_fits_bar if identifying else _interval_bar)(bar)
                 result, origin, document = learn(
                     problem,
                     o["data"],
@@ -93,7 +107,7 @@ class PIJob:
                     settings=plan.learning,
                     algorithm=algorithm,
                     gamma=o.get("gamma", 0.98),
-                    on_interval=None if bar is None else _interval_bar(bar),
+                    on_interval=moved,
                     information=o.get("information", "neighbours"),
                 )
             facts |= {
@@ -147,6 +161,8 @@ class PIJob:
         for i, theta in enumerate(result.theta):
             terms = bases[i].strings() if i < len(bases) else None
             out.append(f"  {who} {i}: {weighted_value(i, theta, terms)}")
+        fits = dict.fromkeys(fit.message for fit in getattr(result, "fits", ()))
+        out.extend(f"  identified {message}" for message in fits)
         noise = getattr(result, "noise", None) or {}
         if warning := noise_disagreement(noise):
             out.append(f"  warning: {warning}")

@@ -1,0 +1,363 @@
+"""Output-error identification of linear agents from a noisy record: the maximum-likelihood
+model ``x_i' = A_i x_i + B_i u_i`` under white noise on the recorded states.
+
+The interval equations of :mod:`optcoord.optimal.from_data.off_policy` use the record a few
+seconds at a time and need no model; under state noise their accuracy is capped by that
+locality (``studies.noise_floor``: through an unstable mode a model error grows like
+``exp(lambda t)``, and only a fit over whole episodes sees it).  For agents known to be linear
+and time-invariant, this module fits the model itself over whole episodes, then policy
+iteration (Algorithm 1) runs on the identified model: ``optcoord pi FILE --data REC
+--algorithm output-error`` (:mod:`optcoord.jobs.identified`).
+
+**The estimate.** With recorded ``y_k = x(t_k) + v_k`` (``v_k`` white, standard deviation
+``sigma_j`` on state ``j``) and exact inputs, the likelihood is that of the constrained least
+squares::
+
+    minimise  sum_k |y_k - x_k|^2_W   over theta = (A, B) and the states x_k
+    subject to x_{k+1} = F(theta) x_k + G0 u_k + Gh u_{k+1/2} + G1 u_{k+1}
+
+per episode: the classical Runge-Kutta step of the linear agent, exact to ``(h lambda)^5 / 120``
+per step, with ``u_{k+1/2}`` the cubic interpolation of the recorded inputs (quadratic at an
+episode's ends).  It is solved by variable projection: for given ``theta`` the states are the
+solution of one sparse KKT system per episode (well conditioned however unstable the agent,
+because every step is its own constraint), and ``scipy.optimize.least_squares`` minimises the
+projected residual over the ``n (n + m)`` entries of ``theta``.  The start is least squares on
+Savitzky-Golay derivatives; two passes, the second weighting each state by its estimated noise.
+
+**What comes with it.** The noise of each state (from the residuals, with the degrees of
+freedom of the fit), the covariance of ``theta`` (Gauss-Newton, ``s^2 (J^T J)^{-1}``), and the
+largest lag-one autocorrelation of the residuals within episodes: white noise leaves it near
+0, a model that is not linear in the states and inputs leaves it near 1.  Statuses
+(:data:`STATUSES`): ``identified``; ``not_converged`` (the solver's message); ``model_inadequate``
+(the residuals, where they exceed :data:`RESOLVED` of a state's spread, are correlated: the
+agent is not linear, the sampling does not resolve its inputs, or they were not recorded
+exactly); ``too_short`` (fewer samples than unknowns).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spl
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+from scipy.signal import savgol_filter
+
+from optcoord.model.records import Record
+from optcoord.optimal.from_data.noise import uniform_step
+from optcoord.results import Result
+
+__all__ = ["STATUSES", "LinearFit", "identify_linear", "runge_kutta_maps"]
+
+FloatArray = NDArray[np.float64]
+
+STATUSES = ("identified", "not_converged", "model_inadequate", "too_short")
+"""Statuses of :class:`LinearFit`; only ``identified`` is a success."""
+
+CORRELATED = 0.5
+"""Lag-one autocorrelation of the residuals above which the model is inadequate."""
+
+RESOLVED = 1e-5
+"""Residuals below this fraction of a state's spread are the discretisation's (the step and
+the interpolation of the inputs), not noise: their correlation says nothing about the model."""
+
+FLOOR = 1e-9
+"""The smallest noise, as a fraction of a state's spread, that weights the second pass."""
+
+
+@dataclass(frozen=True)
+class LinearFit(Result):
+    """One agent's identified model and what the record says of its accuracy.
+
+    Attributes
+    ----------
+    agents : tuple of int
+        The agents whose samples made it (one, or all the agents known to be identical).
+    a, b : ndarray
+        ``A`` (n, n) and ``B`` (n, m).
+    covariance : ndarray
+        Of ``theta = (A.ravel(), B.ravel())``, (n (n + m),) squared.
+    noise : ndarray
+        The estimated standard deviation of the noise on each state.
+    autocorrelation : float
+        The largest lag-one autocorrelation of a state's residuals.
+    evaluations : int
+        Projected residuals evaluated by the solver (each one sparse solve per episode).
+    """
+
+    STATUSES: ClassVar[tuple[str, ...]] = STATUSES
+
+    agents: tuple[int, ...]
+    a: FloatArray
+    b: FloatArray
+    covariance: FloatArray
+    noise: FloatArray
+    autocorrelation: float
+    evaluations: int
+
+    @property
+    def theta(self) -> FloatArray:
+        """``(A.ravel(), B.ravel())``, the order of :attr:`covariance`."""
+        return np.concatenate([self.a.ravel(), self.b.ravel()])
+
+
+def runge_kutta_maps(
+    a: FloatArray, b: FloatArray, h: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The classical Runge-Kutta step of ``x' = A x + B u`` as
+    ``x+ = F x + G0 u(t) + Gh u(t + h/2) + G1 u(t + h)``: ``(F, G0, Gh, G1)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f, g0, gh, g1 = runge_kutta_maps(np.array([[-1.0]]), np.array([[1.0]]), 0.1)
+    >>> bool(abs(f[0, 0] - np.exp(-0.1)) < 1e-7)
+    True
+    """
+    n = a.shape[0]
+    ha = h * a
+    f = np.eye(n)
+    power = np.eye(n)
+    for k in range(1, 5):
+        power = power @ ha / k
+        f = f + power
+    # k1 = B u0, k2 = A h/2 k1 + B uh, k3 = A h/2 k2 + B uh, k4 = A h k3 + B u1 (x = 0)
+    half = ha / 2
+    k1 = (b, 0 * b, 0 * b)
+    k2 = (half @ b, b, 0 * b)
+    k3 = (half @ half @ b, half @ b + b, 0 * b)
+    k4 = (ha @ k3[0], ha @ k3[1], b)
+    g0, gh, g1 = (h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) for i in range(3))
+    return f, g0, gh, g1
+
+
+def midpoint_inputs(u: FloatArray) -> FloatArray:
+    """``u(t_k + h/2)`` for ``k < T - 1`` from samples ``u`` (T, m): cubic interpolation inside,
+    quadratic on the first and last step (exact for polynomials of those degrees)."""
+    if u.shape[0] < 3:
+        return np.asarray((u[:-1] + u[1:]) / 2)
+    mid = np.empty((u.shape[0] - 1, u.shape[1]))
+    mid[1:-1] = (-u[:-3] + 9 * u[1:-2] + 9 * u[2:-1] - u[3:]) / 16
+    mid[0] = (3 * u[0] + 6 * u[1] - u[2]) / 8
+    mid[-1] = (3 * u[-1] + 6 * u[-2] - u[-3]) / 8
+    return mid
+
+
+@dataclass(frozen=True)
+class _Episodes:
+    """The samples of one agent, per episode, and the quantities every evaluation reuses."""
+
+    states: tuple[FloatArray, ...]
+    inputs: tuple[FloatArray, ...]
+    midpoints: tuple[FloatArray, ...]
+    step: float
+
+    @property
+    def n(self) -> int:
+        return int(self.states[0].shape[1])
+
+    @property
+    def m(self) -> int:
+        return int(self.inputs[0].shape[1])
+
+    def unpack(self, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+        n = self.n
+        return theta[: n * n].reshape(n, n), theta[n * n :].reshape(n, self.m)
+
+    def smoothed(self, theta: FloatArray, weights: FloatArray) -> list[FloatArray]:
+        """The states of the model ``theta`` closest to the record (weighted by ``weights``
+        per state), one (T, n) array per episode: the constrained least squares solved by
+        its KKT system."""
+        f, g0, gh, g1 = runge_kutta_maps(*self.unpack(theta), self.step)
+        out = []
+        for y, u, mid in zip(self.states, self.inputs, self.midpoints, strict=True):
+            size = y.shape[0]
+            drive = u[:-1] @ g0.T + mid @ gh.T + u[1:] @ g1.T
+            shift = sp.eye(size - 1, size, 1, format="csr")
+            keep = sp.eye(size - 1, size, format="csr")
+            c = sp.kron(shift, sp.eye(self.n)) - sp.kron(keep, sp.csr_matrix(f))
+            w = sp.kron(sp.eye(size), sp.diags(weights))
+            kkt = sp.bmat([[w, c.T], [c, None]], format="csc")
+            rhs = np.concatenate([(y * weights).ravel(), drive.ravel()])
+            out.append(spl.splu(kkt).solve(rhs)[: size * self.n].reshape(size, self.n))
+        return out
+
+    def residual(self, theta: FloatArray, weights: FloatArray) -> FloatArray:
+        fitted = self.smoothed(theta, weights)
+        root = np.sqrt(weights)
+        return np.concatenate(
+            [((y - x) * root).ravel() for y, x in zip(self.states, fitted, strict=True)]
+        )
+
+    def start(self) -> FloatArray:
+        """Least squares of Savitzky-Golay derivatives on states and inputs."""
+        rates, rows = [], []
+        for y, u in zip(self.states, self.inputs, strict=True):
+            window = min(101, y.shape[0] - (1 - y.shape[0] % 2))
+            if window < 5:
+                rates.append(np.gradient(y, self.step, axis=0))
+            else:
+                rates.append(savgol_filter(y, window, 3, deriv=1, delta=self.step, axis=0))
+            rows.append(np.hstack([y, u]))
+        gains = np.linalg.lstsq(np.concatenate(rows), np.concatenate(rates), rcond=None)[0].T
+        return np.concatenate([gains[:, : self.n].ravel(), gains[:, self.n :].ravel()])
+
+
+def identify_linear(
+    record: Record, agents: int | Sequence[int], *, max_evaluations: int = 200
+) -> LinearFit:
+    """The maximum-likelihood linear model of ``agents`` from ``record`` (module docstring):
+    one agent, or several known to be identical, whose episodes then all enter one fit.
+
+    Parameters
+    ----------
+    record : Record
+        Uniformly sampled episodes of the agent's states and inputs.
+    agents : int or sequence of int
+        Indices in the record.
+    max_evaluations : int
+        Of the projected residual, per pass.
+
+    Returns
+    -------
+    LinearFit
+
+    Raises
+    ------
+    SpecError
+        When an episode is not uniformly sampled.
+    """
+    step = uniform_step(record)
+    group = (agents,) if isinstance(agents, int) else tuple(agents)
+    parts = [(p, i) for i in group for p in record.episodes() if p.stop - p.start >= 2]
+    data = _Episodes(
+        tuple(record.x[p, i] for p, i in parts),
+        tuple(record.u[p, i] for p, i in parts),
+        tuple(midpoint_inputs(record.u[p, i]) for p, i in parts),
+        step,
+    )
+    n, m = data.n, data.m
+    unknowns = n * (n + m)
+    samples = sum(y.shape[0] for y in data.states)
+    empty = np.full((unknowns, unknowns), np.nan)
+    if samples - len(parts) <= unknowns:
+        message = f"{_named(group)}: {samples} samples in {len(parts)} episodes for {unknowns}"
+        a, b = data.unpack(np.full(unknowns, np.nan))
+        return LinearFit(
+            "too_short",
+            False,
+            message + " unknowns",
+            group,
+            a,
+            b,
+            empty,
+            np.full(n, np.nan),
+            float("nan"),
+            0,
+        )
+    theta, weights, evaluations, solver = data.start(), np.ones(n), 0, None
+    for _ in range(2):
+        solver = least_squares(
+            data.residual,
+            theta,
+            args=(weights,),
+            x_scale="jac",
+            method="trf",
+            xtol=1e-12,
+            ftol=1e-14,
+            gtol=1e-12,
+            max_nfev=max_evaluations,
+        )
+        theta, evaluations = solver.x, evaluations + solver.nfev
+        weights = (
+            1.0 / np.maximum(_noise(data, theta, weights, unknowns), FLOOR * _spread(data)) ** 2
+        )
+    return _fit(data, group, solver, weights, evaluations, unknowns)
+
+
+def _spread(data: _Episodes) -> FloatArray:
+    """Each state's standard deviation over the record (at least the smallest float)."""
+    return np.asarray(np.maximum(np.concatenate(data.states).std(axis=0), np.finfo(float).tiny))
+
+
+def _noise(data: _Episodes, theta: FloatArray, weights: FloatArray, unknowns: int) -> FloatArray:
+    """Each state's noise from the residuals, with the fit's degrees of freedom."""
+    fitted = data.smoothed(theta, weights)
+    squares = sum(((y - x) ** 2).sum(axis=0) for y, x in zip(data.states, fitted, strict=True))
+    samples = sum(y.shape[0] for y in data.states)
+    dof = samples - unknowns / data.n - len(data.states)
+    return np.sqrt(np.asarray(squares) / max(dof, 1.0))
+
+
+def _fit(
+    data: _Episodes,
+    group: tuple[int, ...],
+    solver: object,
+    weights: FloatArray,
+    evaluations: int,
+    unknowns: int,
+) -> LinearFit:
+    """The fit of the last pass: its noise, covariance, residuals' correlation and status."""
+    theta = np.asarray(solver.x)  # type: ignore[attr-defined]
+    noise = _noise(data, theta, weights, unknowns)
+    fitted = data.smoothed(theta, weights)
+    correlation = _autocorrelation(data, fitted, noise)
+    jac = np.asarray(solver.jac)  # type: ignore[attr-defined]
+    whitened = float(np.mean(noise**2 * weights))
+    covariance = whitened * np.linalg.pinv(jac.T @ jac)
+    a, b = data.unpack(theta)
+    name = _named(group)
+    if int(solver.status) <= 0:  # type: ignore[attr-defined]
+        status, message = "not_converged", f"{name}: {solver.message}"  # type: ignore[attr-defined]
+    elif correlation > CORRELATED:
+        status = "model_inadequate"
+        message = (
+            f"{name}: the residuals of the linear fit are correlated (lag-one autocorrelation "
+            f"{correlation:.2f} > {CORRELATED}): the agent is not linear and time-invariant, "
+            "its inputs change too fast for the sampling, or they were not recorded exactly; "
+            "use --algorithm off-policy"
+        )
+    else:
+        status = "identified"
+        message = f"{name}: identified in {evaluations} evaluations, noise {_listed(noise)}"
+    return LinearFit(
+        status,
+        status == "identified",
+        message,
+        group,
+        a,
+        b,
+        covariance,
+        noise,
+        correlation,
+        evaluations,
+    )
+
+
+def _autocorrelation(data: _Episodes, fitted: Sequence[FloatArray], noise: FloatArray) -> float:
+    """The largest lag-one autocorrelation of a state's residuals, over the states whose
+    residuals are above the integration's (:data:`RESOLVED`)."""
+    resolved = noise > RESOLVED * _spread(data)
+    if not resolved.any():
+        return 0.0
+    lagged = np.zeros(data.n)
+    power = np.zeros(data.n)
+    for y, x in zip(data.states, fitted, strict=True):
+        e = y - x
+        lagged += (e[1:] * e[:-1]).sum(axis=0)
+        power += (e**2).sum(axis=0)
+    return float((lagged / np.maximum(power, np.finfo(float).tiny))[resolved].max())
+
+
+def _named(group: Sequence[int]) -> str:
+    """``agent 2`` or ``agents 1, 2, 3`` (numbered from 1)."""
+    numbers = ", ".join(str(i + 1) for i in group)
+    return f"agent {numbers}" if len(group) == 1 else f"agents {numbers}"
+
+
+def _listed(values: FloatArray) -> str:
+    return "(" + ", ".join(f"{v:.3g}" for v in values) + ")"

@@ -1,0 +1,294 @@
+"""Output-error identification of linear agents and policy iteration on the identified network,
+against independent answers: scipy's matrix exponential for the Runge-Kutta maps, polynomials
+for the interpolation of the inputs, solve_ivp's trajectories of known agents (the records),
+python-control's ``care`` for the values, and finite differences of ``care`` for the
+propagated uncertainty."""
+
+import json
+
+import casadi as ca
+import control
+import numpy as np
+import pytest
+import sympy
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
+from optcoord.cli import main
+from optcoord.errors import SpecError
+from optcoord.io.records import Record, write_record
+from optcoord.model.agents import AgentModel
+from optcoord.optimal.bases import make_basis
+from optcoord.optimal.from_data.identified_pi import identified_policy_iteration
+from optcoord.optimal.from_data.output_error import (
+    identify_linear,
+    midpoint_inputs,
+    runge_kutta_maps,
+)
+from optcoord.optimal.network_ocp import NetworkOCP
+
+A2 = np.array([[0.0, 1.0], [1.0, -1.0]])
+"""An unstable agent (eigenvalues 0.62 and -1.62)."""
+B2 = np.array([[0.0], [1.0]])
+K2 = np.array([[3.0, 2.0]])
+"""Its behaviour gain (closed loop Hurwitz)."""
+
+
+def _record(rhs, n, *, episodes=2, horizon=6.0, dt=0.01, sigma=0.0, seed=0):
+    """Episodes of ``x' = rhs(x, u)`` under ``u = -K2 x + probing`` (DOP853, tolerance 1e-11),
+    with Gaussian noise of ``sigma`` on the states."""
+    rng = np.random.default_rng(seed)
+    ts, xs, us, labels = [], [], [], []
+    for episode in range(episodes):
+        freq, phase = rng.uniform(0.5, 8.0, 6), rng.uniform(0, 2 * np.pi, 6)
+
+        def inputs(t, x, freq=freq, phase=phase):
+            return float(-(K2[:, :n] @ x)[0] + 0.5 * np.sin(freq * t + phase).sum())
+
+        t = np.arange(0.0, horizon + dt / 2, dt)
+        x0 = rng.uniform(-1, 1, n)
+        sol = solve_ivp(
+            lambda s, x: rhs(x, inputs(s, x)),
+            (0, t[-1]),
+            x0,
+            t_eval=t,
+            rtol=1e-11,
+            atol=1e-13,
+            method="DOP853",
+        )
+        ts.append(t + episode * (horizon + 1))
+        xs.append(sol.y.T)
+        us.append([inputs(s, x) for s, x in zip(t, sol.y.T, strict=True)])
+        labels.append(np.full(t.size, episode))
+    x = np.concatenate(xs) + sigma * rng.standard_normal(np.concatenate(xs).shape)
+    u = np.asarray(np.concatenate(us))[:, None, None]
+    return Record.from_arrays(np.concatenate(ts), x[:, None, :], u, np.concatenate(labels))
+
+
+def _linear(x, u):
+    return A2 @ x + B2[:, 0] * u
+
+
+@pytest.fixture(scope="module")
+def noisy():
+    return _record(_linear, 2, episodes=3, sigma=1e-3, seed=3)
+
+
+def test_the_runge_kutta_maps_are_the_exact_step_to_fifth_order():
+    """For inputs affine in time the exact step is the exponential of the augmented system."""
+    rng = np.random.default_rng(0)
+    a, b, h = rng.normal(size=(3, 3)), rng.normal(size=(3, 2)), 0.01
+    u0, slope = rng.normal(size=2), rng.normal(size=2)
+    f, g0, gh, g1 = runge_kutta_maps(a, b, h)
+    x = rng.normal(size=3)
+    step = f @ x + g0 @ u0 + gh @ (u0 + slope * h / 2) + g1 @ (u0 + slope * h)
+    big = np.zeros((7, 7))
+    big[:3, :3], big[:3, 3:5], big[3:5, 5:7] = a, b, np.eye(2)
+    exact = (expm(big * h) @ np.concatenate([x, u0, slope]))[:3]
+    scale = np.abs(a).max() * h
+    assert np.abs(step - exact).max() <= 0.1 * scale**5 * np.abs(exact).max()
+    assert np.abs(step - exact).max() > 0  # the maps are the step's, not the exponential
+
+
+def test_midpoints_are_exact_for_cubics_inside_and_quadratics_at_the_ends():
+    t = np.linspace(0.0, 1.0, 12)
+    cubic = 2 - t + 3 * t**2 - 5 * t**3
+    quadratic = 1 + 4 * t - 2 * t**2
+    mid = (t[:-1] + t[1:]) / 2
+    inner = midpoint_inputs(cubic[:, None])[1:-1, 0]
+    np.testing.assert_allclose(inner, (2 - mid + 3 * mid**2 - 5 * mid**3)[1:-1], atol=1e-13)
+    ends = midpoint_inputs(quadratic[:, None])[:, 0]
+    np.testing.assert_allclose(ends, 1 + 4 * mid - 2 * mid**2, atol=1e-13)
+    two = midpoint_inputs(np.array([[1.0], [3.0]]))
+    np.testing.assert_allclose(two, [[2.0]])
+
+
+def test_an_exact_record_gives_the_agent():
+    fit = identify_linear(_record(_linear, 2), 0)
+    assert fit.status == "identified", fit.message
+    np.testing.assert_allclose(fit.a, A2, atol=1e-6)
+    np.testing.assert_allclose(fit.b, B2, atol=1e-6)
+
+
+def test_a_noisy_record_gives_the_agent_within_its_covariance_and_the_noise(noisy):
+    fit = identify_linear(noisy, 0)
+    assert fit.status == "identified", fit.message
+    np.testing.assert_allclose(fit.noise, 1e-3, rtol=0.05)
+    sd = np.sqrt(np.diag(fit.covariance))
+    z = (fit.theta - np.concatenate([A2.ravel(), B2.ravel()])) / sd
+    assert np.abs(z).max() < 4.0, z
+    assert sd.max() < 5e-3  # informative: the errors are small, not only well described
+    assert abs(fit.autocorrelation) < 0.1
+
+
+def test_the_covariance_is_calibrated_over_noise_draws():
+    """Over 12 draws the errors' spread is that of the reported covariance (the mean squared
+    z-score, a chi-square of 12 x 6 degrees of freedom divided by 72, lies in [0.6, 1.5] with
+    probability above 0.99)."""
+    truth = np.concatenate([A2.ravel(), B2.ravel()])
+    squares = []
+    for seed in range(12):
+        fit = identify_linear(
+            _record(_linear, 2, episodes=1, horizon=4.0, sigma=1e-2, seed=seed), 0
+        )
+        squares.append((fit.theta - truth) ** 2 / np.diag(fit.covariance))
+    assert 0.6 < np.mean(squares) < 1.5
+
+
+def test_a_nonlinear_agent_is_refused_as_inadequate():
+    def pendulum(x, u):
+        return np.array([x[1], np.sin(3 * x[0]) - x[1] + u])
+
+    fit = identify_linear(_record(pendulum, 2, sigma=1e-3), 0)
+    assert fit.status == "model_inadequate"
+    assert "not linear" in fit.message and "agent 1" in fit.message
+    assert fit.autocorrelation > 0.5
+
+
+def test_a_record_shorter_than_the_unknowns_is_too_short():
+    rec = _record(_linear, 2, episodes=1, horizon=0.02)
+    fit = identify_linear(rec, 0)
+    assert fit.status == "too_short" and not fit.success
+    assert "3 samples" in fit.message and "6 unknowns" in fit.message
+
+
+def test_a_record_not_uniformly_sampled_is_refused():
+    rec = _record(_linear, 2, episodes=1, horizon=1.0)
+    t = rec.t.copy()
+    t[50:] += 0.003
+    skewed = Record.from_arrays(t, rec.x, rec.u, rec.episode)
+    with pytest.raises(SpecError, match="not uniformly sampled"):
+        identify_linear(skewed, 0)
+
+
+def _problem():
+    ocp = NetworkOCP.build(
+        [AgentModel.linear(A2, B2)], [[1]], q=1.0, r=1.0, pinning=[1.0], leader=[0.0, 0.0]
+    )
+    x = ca.SX.sym("x", 2)
+    policy = ca.Function("p", [x], [-ca.mtimes(ca.DM(K2), x)])
+    return ocp, [make_basis("quadratic", 0, [], 2, pinned=1.0)], [policy]
+
+
+def _weights(a, b):
+    p = control.care(a, b, np.eye(2), np.eye(1))[0]
+    return np.array([p[0, 0], 2 * p[0, 1], p[1, 1]])
+
+
+def test_policy_iteration_on_the_identified_agent_reaches_care_within_its_estimate(noisy):
+    ocp, bases, policies = _problem()
+    result = identified_policy_iteration(noisy, ocp, bases, policies, tolerance=0.05)
+    assert result.status == "converged", result.message
+    truth = _weights(A2, B2)
+    error = np.abs(result.theta[0] - truth).max() / np.abs(truth).max()
+    assert error <= result.error_estimate <= 0.05
+    identified = _weights(result.fits[0].a, result.fits[0].b)
+    np.testing.assert_allclose(result.theta[0], identified, rtol=1e-8)
+
+
+def test_the_propagated_spread_is_that_of_care_by_finite_differences(noisy):
+    """The weights' covariance J C J^T with J the central differences of care over the model's
+    entries, against the reruns along the principal directions."""
+    ocp, bases, policies = _problem()
+    result = identified_policy_iteration(noisy, ocp, bases, policies, tolerance=0.05)
+    fit = result.fits[0]
+    jac = np.empty((3, fit.theta.size))
+    for k in range(fit.theta.size):
+        step = np.zeros(fit.theta.size)
+        step[k] = 1e-6
+        up, down = fit.theta + step, fit.theta - step
+        jac[:, k] = (
+            _weights(up[:4].reshape(2, 2), up[4:, None])
+            - _weights(down[:4].reshape(2, 2), down[4:, None])
+        ) / 2e-6
+    expected = np.sqrt(np.diag(jac @ fit.covariance @ jac.T))
+    np.testing.assert_allclose(result.theta_sd[0], expected, rtol=0.05)
+
+
+def test_a_tolerance_below_the_estimate_is_inaccurate_not_converged(noisy):
+    ocp, bases, policies = _problem()
+    result = identified_policy_iteration(noisy, ocp, bases, policies, tolerance=1e-6)
+    assert result.status == "evaluation_inaccurate" and not result.success
+    assert f"{result.error_estimate:.2g}" in result.message and "1e-06" in result.message
+
+
+def test_identification_failure_is_the_status_with_the_agent():
+    def pendulum(x, u):
+        return np.array([x[1], np.sin(3 * x[0]) - x[1] + u])
+
+    ocp, bases, policies = _problem()
+    result = identified_policy_iteration(_record(pendulum, 2, sigma=1e-3), ocp, bases, policies)
+    assert result.status == "identification_failed" and result.theta == ()
+    assert "model_inadequate" in result.message and "agent 1" in result.message
+
+
+def test_the_command_learns_by_output_error_and_writes_the_models(tmp_path, noisy, capsys):
+    example = "optcoord/examples/unstable_agent.toml"
+    write_record(tmp_path / "rec.npz", noisy)
+    out = tmp_path / "run"
+    code = main(
+        [
+            "pi",
+            example,
+            "--data",
+            str(tmp_path / "rec.npz"),
+            "--algorithm",
+            "output-error",
+            "--tolerance",
+            "0.05",
+            "--out",
+            str(out),
+        ]
+    )
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    assert "identified agent 1" in printed
+    document = json.loads((out / "pi.json").read_text())
+    assert document["algorithm"] == "output-error" and document["status"] == "converged"
+    block = document["agents"][0]
+    np.testing.assert_allclose(block["identified"]["a"], A2, atol=0.02)
+    truth = _weights(A2, B2)
+    error = np.abs(np.array(block["theta"]) - truth).max() / np.abs(truth).max()
+    assert error <= document["error_estimate"] <= 0.05
+    assert len(block["theta_sd"]) == 3
+
+
+@pytest.mark.parametrize(("sigma", "rel"), [(0.0, 1e-6), (1e-3, None)])
+def test_on_the_ring_the_pooled_model_reaches_the_nash_values(tmp_path, capsys, sigma, rel):
+    """The report's ring of three single integrators (one model in the file, so one fit from
+    the three agents' samples) against lq_oracles' full-information Nash equilibrium; with
+    noise, within the run's own error estimate."""
+    from optcoord.io.examples import example_path
+    from optcoord.io.records import read_record
+    from optcoord.optimal.oracles.lq_oracles import LQNetwork, consensus_start, nash_equilibrium
+
+    ring = example_path("report_mpi_ring.toml")
+    path = tmp_path / "ring.npz"
+    made = ["record", str(ring), "--out", str(path), "--episodes", "2", "--horizon", "5"]
+    assert main(made) == 0
+    exact = read_record(path)
+    noise = sigma * np.random.default_rng(7).standard_normal(exact.x.shape)
+    noisy = tmp_path / "noisy.npz"
+    write_record(noisy, Record.from_arrays(exact.t, exact.x + noise, exact.u, exact.episode))
+    out = tmp_path / "run"
+    args = ["pi", str(ring), "--data", str(noisy), "--algorithm", "output-error"]
+    assert main([*args, "--information", "full", "--out", str(out)]) == 0, capsys.readouterr()
+    assert capsys.readouterr().out.count("identified agents 1, 2, 3") == 1
+    document = json.loads((out / "pi.json").read_text())
+    links = [[1, 1, 0], [0, 1, 1], [1, 0, 1]]
+    net = LQNetwork.build([[[0.0]]] * 3, [[[1.0]]] * 3, links, q=1.0, r=0.25)
+    nash = nash_equilibrium(net, consensus_start(net))
+    assert nash.success
+    bound = rel or document["error_estimate"]
+    assert bound <= 1e-3
+    for i, agent in enumerate(document["agents"]):
+        assert agent["identified"]["a"] == document["agents"][0]["identified"]["a"]
+        rng = np.random.default_rng(i)
+        for x in rng.normal(size=(4, 3)):
+            point = {v[0]: x[v[1]] for v in agent["variables"]}
+            value = sum(
+                w * float(sympy.sympify(f).subs(point))
+                for w, f in zip(agent["theta"], agent["basis"], strict=True)
+            )
+            truth = x @ nash.values[i] @ x
+            assert abs(value - truth) <= bound * np.abs(nash.values[i]).max() * (x @ x)
