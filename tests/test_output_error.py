@@ -292,3 +292,25 @@ def test_on_the_ring_the_pooled_model_reaches_the_nash_values(tmp_path, capsys, 
             )
             truth = x @ nash.values[i] @ x
             assert abs(value - truth) <= bound * np.abs(nash.values[i]).max() * (x @ x)
+
+
+def test_the_jacobian_is_that_of_central_differences(noisy):
+    from optcoord.optimal.from_data.output_error import _Episodes
+
+    parts = noisy.episodes()
+    data = _Episodes(
+        tuple(noisy.x[p, 0] for p in parts),
+        tuple(noisy.u[p, 0] for p in parts),
+        tuple(midpoint_inputs(noisy.u[p, 0]) for p in parts),
+        0.01,
+    )
+    theta = np.concatenate([A2.ravel(), B2.ravel()]) + 0.05
+    weights = np.array([1.0, 4.0])
+    jac = data.jacobian(theta, weights)
+    for j in range(theta.size):
+        step = np.zeros(theta.size)
+        step[j] = 1e-6
+        central = (
+            data.residual(theta + step, weights) - data.residual(theta - step, weights)
+        ) / 2e-6
+        np.testing.assert_allclose(jac[:, j], central, rtol=1e-5, atol=1e-7 * np.abs(central).max())

@@ -21,7 +21,8 @@ per step, with ``u_{k+1/2}`` the cubic interpolation of the recorded inputs (qua
 episode's ends).  It is solved by variable projection: for given ``theta`` the states are the
 solution of one sparse KKT system per episode (well conditioned however unstable the agent,
 because every step is its own constraint), and ``scipy.optimize.least_squares`` minimises the
-projected residual over the ``n (n + m)`` entries of ``theta``.  The start is least squares on
+projected residual over the ``n (n + m)`` entries of ``theta``, with its exact Jacobian
+(the KKT system differentiated, on the same factorisation).  The start is least squares on
 Savitzky-Golay derivatives; two passes, the second weighting each state by its estimated noise.
 
 **What comes with it.** The noise of each state (from the residuals, with the degrees of
@@ -37,8 +38,8 @@ exactly); ``too_short`` (fewer samples than unknowns).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import ClassVar
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
 import scipy.sparse as sp
@@ -155,6 +156,7 @@ class _Episodes:
     inputs: tuple[FloatArray, ...]
     midpoints: tuple[FloatArray, ...]
     step: float
+    cache: dict[tuple[bytes, bytes], Any] = field(default_factory=dict, compare=False)
 
     @property
     def n(self) -> int:
@@ -168,23 +170,35 @@ class _Episodes:
         n = self.n
         return theta[: n * n].reshape(n, n), theta[n * n :].reshape(n, self.m)
 
-    def smoothed(self, theta: FloatArray, weights: FloatArray) -> list[FloatArray]:
-        """The states of the model ``theta`` closest to the record (weighted by ``weights``
-        per state), one (T, n) array per episode: the constrained least squares solved by
-        its KKT system."""
+    def solved(
+        self, theta: FloatArray, weights: FloatArray
+    ) -> list[tuple[spl.SuperLU, FloatArray, FloatArray]]:
+        """Per episode, for the model ``theta``: the factorised KKT system of the constrained
+        least squares (weighted by ``weights`` per state), its states (T, n) - the model's
+        trajectory closest to the record - and multipliers (T - 1, n).  The last call's answer
+        is kept, for the Jacobian at the same point."""
+        key = (theta.tobytes(), weights.tobytes())
+        if key in self.cache:
+            return self.cache[key]
         f, g0, gh, g1 = runge_kutta_maps(*self.unpack(theta), self.step)
         out = []
         for y, u, mid in zip(self.states, self.inputs, self.midpoints, strict=True):
-            size = y.shape[0]
+            size, n = y.shape
             drive = u[:-1] @ g0.T + mid @ gh.T + u[1:] @ g1.T
             shift = sp.eye(size - 1, size, 1, format="csr")
             keep = sp.eye(size - 1, size, format="csr")
-            c = sp.kron(shift, sp.eye(self.n)) - sp.kron(keep, sp.csr_matrix(f))
+            c = sp.kron(shift, sp.eye(n)) - sp.kron(keep, sp.csr_matrix(f))
             w = sp.kron(sp.eye(size), sp.diags(weights))
-            kkt = sp.bmat([[w, c.T], [c, None]], format="csc")
-            rhs = np.concatenate([(y * weights).ravel(), drive.ravel()])
-            out.append(spl.splu(kkt).solve(rhs)[: size * self.n].reshape(size, self.n))
+            lu = spl.splu(sp.bmat([[w, c.T], [c, None]], format="csc"))
+            z = lu.solve(np.concatenate([(y * weights).ravel(), drive.ravel()]))
+            out.append((lu, z[: size * n].reshape(size, n), z[size * n :].reshape(size - 1, n)))
+        self.cache.clear()
+        self.cache[key] = out
         return out
+
+    def smoothed(self, theta: FloatArray, weights: FloatArray) -> list[FloatArray]:
+        """The model's trajectories closest to the record, one (T, n) array per episode."""
+        return [x for _, x, _ in self.solved(theta, weights)]
 
     def residual(self, theta: FloatArray, weights: FloatArray) -> FloatArray:
         fitted = self.smoothed(theta, weights)
@@ -192,6 +206,30 @@ class _Episodes:
         return np.concatenate(
             [((y - x) * root).ravel() for y, x in zip(self.states, fitted, strict=True)]
         )
+
+    def jacobian(self, theta: FloatArray, weights: FloatArray) -> FloatArray:
+        """d residual / d theta: the KKT system differentiated, on its factorisation.
+
+        With ``K [x; lam] = [W y; d]`` and ``C`` the steps' constraints, a change of theta
+        moves ``C`` by ``dC`` (``-dF`` on each step) and ``d`` by ``dd``, so that
+        ``K [dx; dlam] = [-dC^T lam; dd - dC x]``; the maps' derivatives are complex steps
+        of :func:`runge_kutta_maps` (exact to rounding)."""
+        maps = [_map_derivative(self, theta, j) for j in range(theta.size)]
+        root = np.sqrt(weights)
+        blocks = []
+        for (lu, x, lam), u, mid in zip(
+            self.solved(theta, weights), self.inputs, self.midpoints, strict=True
+        ):
+            size, n = x.shape
+            rhs = np.zeros((size * n + (size - 1) * n, theta.size))
+            for j, (df, dg0, dgh, dg1) in enumerate(maps):
+                top = np.zeros((size, n))
+                top[:-1] = lam @ df
+                bottom = u[:-1] @ dg0.T + mid @ dgh.T + u[1:] @ dg1.T + x[:-1] @ df.T
+                rhs[:, j] = np.concatenate([top.ravel(), bottom.ravel()])
+            dx = lu.solve(rhs)[: size * n].reshape(size, n, theta.size)
+            blocks.append(-(dx * root[None, :, None]).reshape(size * n, theta.size))
+        return np.vstack(blocks)
 
     def start(self) -> FloatArray:
         """Least squares of Savitzky-Golay derivatives on states and inputs."""
@@ -264,6 +302,7 @@ def identify_linear(
         solver = least_squares(
             data.residual,
             theta,
+            jac=data.jacobian,
             args=(weights,),
             x_scale="jac",
             method="trf",
@@ -277,6 +316,17 @@ def identify_linear(
             1.0 / np.maximum(_noise(data, theta, weights, unknowns), FLOOR * _spread(data)) ** 2
         )
     return _fit(data, group, solver, weights, evaluations, unknowns)
+
+
+def _map_derivative(
+    data: _Episodes, theta: FloatArray, j: int
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """d(F, G0, Gh, G1) / d theta_j by a complex step of :func:`runge_kutta_maps`."""
+    moved = theta.astype(complex)
+    moved[j] += 1e-30j
+    a, b = data.unpack(moved)
+    df, dg0, dgh, dg1 = (np.imag(m) / 1e-30 for m in runge_kutta_maps(a, b, data.step))
+    return df, dg0, dgh, dg1
 
 
 def _spread(data: _Episodes) -> FloatArray:
