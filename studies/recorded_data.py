@@ -15,8 +15,10 @@ long a record their noise level needs.
 **Three states.** The case measured on real-sized records: a 3-state agent with an unstable
 eigenvalue 2.18, stabilised by an LQR gain, probed by ten sinusoids in [0.5, 20] rad/s (state
 RMS 0.057), recorded by scipy's DOP853 at tolerance 1e-11 every 2 ms (``probed_record``),
-in 4, 16 and 4 x 16 s, with noise sigma 0, 1e-3 and 1e-2: both estimators' error and status
-(``three_state_table``; ``benchmarks/noisy_records.py`` prints it with the times).
+in 4, 16 and 4 x 16 s, with noise sigma 0, 1e-3 and 1e-2: both estimators' error and status,
+and beside them those of policy iteration on the agent identified by output-error maximum
+likelihood (``--algorithm output-error``, for agents known to be linear), which uses whole
+episodes (``three_state_table``; ``benchmarks/noisy_records.py`` prints it with the times).
 
     python -m studies recorded_data --out out/recorded_data [--quick]
 """
@@ -28,6 +30,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import casadi as ca
 import control
 import numpy as np
 from matplotlib.figure import Figure
@@ -39,6 +42,7 @@ from optcoord.jobs.registry import JOBS
 from optcoord.model.agents import AgentModel
 from optcoord.model.records import Record
 from optcoord.optimal.bases import make_basis
+from optcoord.optimal.from_data.identified_pi import identified_policy_iteration
 from optcoord.optimal.from_data.off_policy import (
     OffPolicyResult,
     OffPolicySettings,
@@ -119,7 +123,8 @@ def three_state_table(
     sigmas: list[float], records: list[tuple[int, float]], *, seed: int = 5
 ) -> list[dict[str, Any]]:
     """Both estimators on :func:`probed_record` of each ``(episodes, horizon)`` with noise of
-    each ``sigma``: per cell the error, status, estimate and time of ``new`` and ``plain``."""
+    each ``sigma``: per cell the error, status, estimate and time of ``new`` and ``plain``, and
+    of ``identified`` (output-error identification, then policy iteration)."""
     ocp = NetworkOCP.build(
         [AgentModel.linear(A3, B3)], [[1]], q=1.0, r=1.0, pinning=[1.0], leader=[0.0] * 3
     )
@@ -142,6 +147,9 @@ def three_state_table(
                 row[name] = _cell(
                     truth, off_policy_iteration, noisy, ocp, [basis], [_behaviour], settings
                 )
+            row["identified"] = _cell(
+                truth, identified_policy_iteration, noisy, ocp, [basis], [_behaviour_function()]
+            )
             rows.append(row)
     return rows
 
@@ -151,7 +159,13 @@ def _behaviour(x: np.ndarray) -> np.ndarray:
     return np.asarray(-x @ K3.T)
 
 
-def _cell(truth: np.ndarray, learn: Callable[..., OffPolicyResult], *args: Any) -> dict[str, Any]:
+def _behaviour_function() -> ca.Function:
+    """-K3 x as a CasADi function (the initial policy of policy iteration on a model)."""
+    x = ca.SX.sym("x", 3)
+    return ca.Function("behaviour", [x], [-ca.mtimes(ca.DM(K3), x)])
+
+
+def _cell(truth: np.ndarray, learn: Callable[..., Any], *args: Any) -> dict[str, Any]:
     """``learn(*args)``, timed: its status, error against ``truth``, bound and interval."""
     start = time.perf_counter()
     result = learn(*args)
@@ -161,7 +175,7 @@ def _cell(truth: np.ndarray, learn: Callable[..., OffPolicyResult], *args: Any) 
         "status": result.status,
         "relative_error": error,
         "error_estimate": result.error_estimate,
-        "interval": result.interval,
+        "interval": getattr(result, "interval", None),
         "seconds": seconds,
     }
 
@@ -206,11 +220,17 @@ def _figure(rows: list[dict[str, Any]], sigmas: list[float], table: list[dict[st
             right.loglog(
                 seconds, [max(r["plain"]["relative_error"], 1e-16) for r in cells], "x--", c=colour
             )
+            right.loglog(
+                seconds,
+                [max(r["identified"]["relative_error"], 1e-16) for r in cells],
+                "s:",
+                c=colour,
+            )
     left.set_xlabel("samples in the record (dt = 2 ms)")
     left.set_ylabel("relative error of the learned value")
     left.set_title("two states (solid: default, dashed: plain least squares)", fontsize=9)
     right.set_xlabel("seconds of record (dt = 2 ms)")
-    right.set_title("three states, RMS 0.057", fontsize=9)
+    right.set_title("three states, RMS 0.057 (dotted: output-error)", fontsize=9)
     for ax in (left, right):
         ax.legend(fontsize=7)
     fig.tight_layout()
@@ -265,7 +285,7 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
     clean_rows = [r for r in rows if r["sigma"] == 0.0]
     worst = max(r["relative_error"] for r in clean_rows)
     cells = [*rows, *(r["plain"] for r in rows)]
-    cells += [r[name] for r in table for name in ("new", "plain")]
+    cells += [r[name] for r in table for name in ("new", "plain", "identified")]
     false = [c for c in cells if c["status"] == "converged" and c["relative_error"] > 1e-3]
     claims = [
         Claim(
@@ -282,6 +302,34 @@ def run(out_dir: str | Path, *, quick: bool = False) -> dict[str, Any]:
             not false,
             f"{len(cells)} runs of both estimators, {len(false)} converged above 1e-3",
         ),
+        _estimate_claim(table),
     ]
+    if any(r["seconds"] == 64.0 for r in table):
+        claims.append(_target_claim(table))
     save_study(out_dir, {"recorded_data": fig}, summary, claims)
     return summary
+
+
+def _estimate_claim(table: list[dict[str, Any]]) -> Claim:
+    """Output-error's error estimate (three standard deviations) bounds its error."""
+    noisy = [r["identified"] for r in table if r["sigma"] > 0]
+    worst = max(c["relative_error"] / c["error_estimate"] for c in noisy)
+    return Claim(
+        "the error estimate of policy iteration on an identified agent bounds its error",
+        "optcoord's learning contract (docs/policy-iteration.md, output-error)",
+        worst <= 1.0,
+        f"{len(noisy)} noisy records: the error is at most {worst:.2f} of the estimate",
+    )
+
+
+def _target_claim(table: list[dict[str, Any]]) -> Claim:
+    """On 4 x 16 s, output-error's error is at most sigma (1e-3 at 1e-3, 1e-2 at 1e-2)."""
+    long = [r for r in table if r["seconds"] == 64.0 and r["sigma"] > 0]
+    found = ", ".join(f"{r['identified']['relative_error']:.2g} at {r['sigma']:g}" for r in long)
+    return Claim(
+        "from 4 x 16 s of a 3-state unstable agent, the value is learned to 1e-3 at noise 1e-3 "
+        "and to 1e-2 at noise 1e-2",
+        "the accuracy asked of noise-robust learning (docs/policy-iteration.md)",
+        all(r["identified"]["relative_error"] <= r["sigma"] for r in long),
+        f"output-error: {found}",
+    )

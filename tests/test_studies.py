@@ -75,7 +75,8 @@ def test_every_study_is_registered():
 def test_recorded_data_study(quick_demo):
     """Noise-free records give care's value (< 1e-6); under noise the default estimator is
     within its error estimate and far closer than plain least squares, and no run of either is
-    `converged` with an error above the tolerance (1e-3)."""
+    `converged` with an error above the tolerance (1e-3); output-error identification gives
+    care's value from a noise-free record and stays within its estimate under noise."""
     summary, folder = studied(quick_demo, "recorded_data")
     assert claims_agree(summary) and (folder / "recorded_data.png").stat().st_size > 1000
     cells = [(r, r["plain"]) for r in summary["runs"]]
@@ -88,6 +89,12 @@ def test_recorded_data_study(quick_demo):
         elif new["status"] != "excitation_lost":
             assert new["relative_error"] <= new["error_estimate"]
             assert new["relative_error"] < 0.1 * plain["relative_error"]
+    for row in summary["three_state_runs"]:
+        identified = row["identified"]
+        if row["sigma"] == 0.0:
+            assert identified["status"] == "converged" and identified["relative_error"] < 1e-6
+        else:
+            assert identified["relative_error"] <= identified["error_estimate"]
 
 
 def test_mpi_linear_reports(quick_demo):
