@@ -314,3 +314,77 @@ def test_the_jacobian_is_that_of_central_differences(noisy):
             data.residual(theta + step, weights) - data.residual(theta - step, weights)
         ) / 2e-6
         np.testing.assert_allclose(jac[:, j], central, rtol=1e-5, atol=1e-7 * np.abs(central).max())
+
+
+def _unprobed(sigma):
+    """The agent under its feedback alone: the record sees A - B K2, never A and B apart."""
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 6.0, 0.01)
+    parts = []
+    for episode in range(2):
+        sol = solve_ivp(
+            lambda s, x: (A2 - B2 @ K2) @ x,
+            (0, t[-1]),
+            rng.uniform(-1, 1, 2),
+            t_eval=t,
+            rtol=1e-11,
+            atol=1e-13,
+        )
+        parts.append((t + 7 * episode, sol.y.T, -(sol.y.T @ K2.T), np.full(t.size, episode)))
+    x = np.concatenate([p[1] for p in parts])
+    x = x + sigma * rng.standard_normal(x.shape)
+    u = np.concatenate([p[2] for p in parts])
+    return Record.from_arrays(
+        np.concatenate([p[0] for p in parts]),
+        x[:, None],
+        u[:, None],
+        np.concatenate([p[3] for p in parts]),
+    )
+
+
+def test_a_record_without_probing_is_not_excited():
+    fit = identify_linear(_unprobed(0.0), 0)
+    assert fit.status == "not_excited" and not fit.success
+    assert fit.excitation < 1e-7 and "probing" in fit.message
+    probed = identify_linear(_record(_linear, 2), 0)
+    assert probed.excitation > 1e-3
+
+
+def test_without_probing_under_noise_the_uncertainty_says_so():
+    """Noise lifts the Jacobian's null direction above rounding: the fit is reported, and its
+    covariance covers the error (A and B apart are off by far more than 10%)."""
+    fit = identify_linear(_unprobed(1e-3), 0)
+    truth = np.concatenate([A2.ravel(), B2.ravel()])
+    assert np.abs(fit.theta - truth).max() > 0.1
+    assert np.all(np.abs(fit.theta - truth) <= 4 * np.sqrt(np.diag(fit.covariance)))
+
+
+def test_a_solver_out_of_evaluations_is_not_converged():
+    fit = identify_linear(_record(_linear, 2, sigma=1e-3), 0, max_evaluations=1)
+    assert fit.status == "not_converged" and "agent 1" in fit.message
+
+
+def test_several_inputs_and_states_are_identified():
+    rng = np.random.default_rng(4)
+    a = rng.normal(size=(3, 3)) - 1.5 * np.eye(3)
+    b = rng.normal(size=(3, 2))
+    t = np.arange(0.0, 5.0, 0.01)
+    freq = rng.uniform(0.5, 8.0, (2, 5))
+
+    def inputs(s):
+        return np.sin(np.outer(s, freq[0])).sum(axis=1), np.cos(np.outer(s, freq[1])).sum(axis=1)
+
+    sol = solve_ivp(
+        lambda s, x: a @ x + b @ np.array([v[0] for v in inputs(np.array([s]))]),
+        (0, t[-1]),
+        rng.normal(size=3),
+        t_eval=t,
+        rtol=1e-11,
+        atol=1e-13,
+        method="DOP853",
+    )
+    u = np.stack(inputs(t), axis=1)
+    fit = identify_linear(Record.from_arrays(t, sol.y.T[:, None], u[:, None]), 0)
+    assert fit.status == "identified", fit.message
+    np.testing.assert_allclose(fit.a, a, atol=1e-6)
+    np.testing.assert_allclose(fit.b, b, atol=1e-6)

@@ -237,6 +237,7 @@ def _fit_entry(fit: LinearFit) -> dict[str, Any]:
         "noise": fit.noise.tolist(),
         "autocorrelation": fit.autocorrelation,
         "evaluations": fit.evaluations,
+        "excitation": fit.excitation,
     }
 
 

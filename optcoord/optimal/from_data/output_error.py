@@ -29,7 +29,9 @@ Savitzky-Golay derivatives; two passes, the second weighting each state by its e
 freedom of the fit), the covariance of ``theta`` (Gauss-Newton, ``s^2 (J^T J)^{-1}``), and the
 largest lag-one autocorrelation of the residuals within episodes: white noise leaves it near
 0, a model that is not linear in the states and inputs leaves it near 1.  Statuses
-(:data:`STATUSES`): ``identified``; ``not_converged`` (the solver's message); ``model_inadequate``
+(:data:`STATUSES`): ``identified``; ``not_converged`` (the solver's message); ``not_excited``
+(some combination of the entries is not seen by the record, :data:`EXCITED`: the inputs were a
+feedback of the states, without probing); ``model_inadequate``
 (the residuals, where they exceed :data:`RESOLVED` of a state's spread, are correlated: the
 agent is not linear, the sampling does not resolve its inputs, or they were not recorded
 exactly); ``too_short`` (fewer samples than unknowns).
@@ -56,11 +58,16 @@ __all__ = ["STATUSES", "LinearFit", "identify_linear", "runge_kutta_maps"]
 
 FloatArray = NDArray[np.float64]
 
-STATUSES = ("identified", "not_converged", "model_inadequate", "too_short")
+STATUSES = ("identified", "not_converged", "not_excited", "model_inadequate", "too_short")
 """Statuses of :class:`LinearFit`; only ``identified`` is a success."""
 
 CORRELATED = 0.5
 """Lag-one autocorrelation of the residuals above which the model is inadequate."""
+
+EXCITED = 1e-7
+"""The smallest ratio of the least to the largest singular value of the Jacobian, its columns
+scaled to unit norm, of an identified model: below it some combination of the entries moves
+the fit by less than rounding does (the inputs are a feedback of the states)."""
 
 RESOLVED = 1e-5
 """Residuals below this fraction of a state's spread are the discretisation's (the step and
@@ -88,6 +95,8 @@ class LinearFit(Result):
         The largest lag-one autocorrelation of a state's residuals.
     evaluations : int
         Projected residuals evaluated by the solver (each one sparse solve per episode).
+    excitation : float
+        The least over the largest singular value of the Jacobian with unit columns.
     """
 
     STATUSES: ClassVar[tuple[str, ...]] = STATUSES
@@ -99,6 +108,7 @@ class LinearFit(Result):
     noise: FloatArray
     autocorrelation: float
     evaluations: int
+    excitation: float = float("nan")
 
     @property
     def theta(self) -> FloatArray:
@@ -346,23 +356,31 @@ def _noise(data: _Episodes, theta: FloatArray, weights: FloatArray, unknowns: in
 def _fit(
     data: _Episodes,
     group: tuple[int, ...],
-    solver: object,
+    solver: Any,
     weights: FloatArray,
     evaluations: int,
     unknowns: int,
 ) -> LinearFit:
-    """The fit of the last pass: its noise, covariance, residuals' correlation and status."""
-    theta = np.asarray(solver.x)  # type: ignore[attr-defined]
+    """The fit of the last pass: its noise, covariance, residuals' correlation, excitation and
+    status."""
+    theta = np.asarray(solver.x)
     noise = _noise(data, theta, weights, unknowns)
-    fitted = data.smoothed(theta, weights)
-    correlation = _autocorrelation(data, fitted, noise)
-    jac = np.asarray(solver.jac)  # type: ignore[attr-defined]
-    whitened = float(np.mean(noise**2 * weights))
-    covariance = whitened * np.linalg.pinv(jac.T @ jac)
-    a, b = data.unpack(theta)
+    correlation = _autocorrelation(data, data.smoothed(theta, weights), noise)
+    jac = np.asarray(solver.jac)
+    scaled = jac / np.maximum(np.linalg.norm(jac, axis=0), np.finfo(float).tiny)
+    values = np.linalg.svd(scaled, compute_uv=False)
+    excitation = float(values.min() / values.max())
+    covariance = float(np.mean(noise**2 * weights)) * np.linalg.pinv(jac.T @ jac)
     name = _named(group)
-    if int(solver.status) <= 0:  # type: ignore[attr-defined]
-        status, message = "not_converged", f"{name}: {solver.message}"  # type: ignore[attr-defined]
+    if int(solver.status) <= 0:
+        status, message = "not_converged", f"{name}: {solver.message}"
+    elif excitation < EXCITED:
+        status = "not_excited"
+        message = (
+            f"{name}: the record does not tell the model's entries apart (the scaled "
+            f"Jacobian's singular values span {excitation:.1e} < {EXCITED:g}): its inputs are, "
+            "or nearly are, a feedback of its states; record it with probing inputs"
+        )
     elif correlation > CORRELATED:
         status = "model_inadequate"
         message = (
@@ -374,6 +392,7 @@ def _fit(
     else:
         status = "identified"
         message = f"{name}: identified in {evaluations} evaluations, noise {_listed(noise)}"
+    a, b = data.unpack(theta)
     return LinearFit(
         status,
         status == "identified",
@@ -385,6 +404,7 @@ def _fit(
         noise,
         correlation,
         evaluations,
+        excitation,
     )
 
 
