@@ -388,3 +388,11 @@ def test_several_inputs_and_states_are_identified():
     assert fit.status == "identified", fit.message
     np.testing.assert_allclose(fit.a, a, atol=1e-6)
     np.testing.assert_allclose(fit.b, b, atol=1e-6)
+
+
+def test_an_inaccurate_noisy_off_policy_run_names_output_error(tmp_path, noisy, capsys):
+    write_record(tmp_path / "rec.npz", noisy)
+    args = ["pi", "optcoord/examples/unstable_agent.toml", "--data", str(tmp_path / "rec.npz")]
+    assert main([*args, "--tolerance", "1e-6", "--out", str(tmp_path / "run")]) == 1
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith("EVALUATION_INACCURATE") and "--algorithm output-error" in first

@@ -9,6 +9,7 @@ the default admissible one, as ``optcoord pi`` does).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, cast
 
@@ -46,6 +47,12 @@ __all__ = [
     "learning_settings",
     "record_settings",
 ]
+
+OUTPUT_ERROR_HINT = (
+    "; for agents known to be linear, --algorithm output-error identifies them from whole "
+    "episodes, which is several times more accurate under noise (docs/policy-iteration.md)"
+)
+"""Appended to an off-policy run's message when noise left its value inaccurate."""
 
 
 def learn_from_record(
@@ -194,6 +201,9 @@ def learn(
         on_interval=on_interval,
         information=information,
     )
+    if learned.status == "evaluation_inaccurate" and learned.noise.get("noisy"):
+        if not family(problem).players:
+            learned = replace(learned, message=learned.message + OUTPUT_ERROR_HINT)
     summary = learning_summary(learned, record=record_path, origin=origin, settings=settings)
     return learned, origin, as_players(summary) if family(problem).players else summary
 

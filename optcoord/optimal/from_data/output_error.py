@@ -7,7 +7,7 @@ locality (``studies.noise_floor``: through an unstable mode a model error grows 
 ``exp(lambda t)``, and only a fit over whole episodes sees it).  For agents known to be linear
 and time-invariant, this module fits the model itself over whole episodes, then policy
 iteration (Algorithm 1) runs on the identified model: ``optcoord pi FILE --data REC
---algorithm output-error`` (:mod:`optcoord.jobs.identified`).
+--algorithm output-error`` (:func:`optcoord.jobs.learn.identify_and_iterate`).
 
 **The estimate.** With recorded ``y_k = x(t_k) + v_k`` (``v_k`` white, standard deviation
 ``sigma_j`` on state ``j``) and exact inputs, the likelihood is that of the constrained least
@@ -54,7 +54,17 @@ from optcoord.model.records import Record
 from optcoord.optimal.from_data.noise import uniform_step
 from optcoord.results import Result
 
-__all__ = ["STATUSES", "LinearFit", "identify_linear", "runge_kutta_maps"]
+__all__ = [
+    "CORRELATED",
+    "EXCITED",
+    "FLOOR",
+    "RESOLVED",
+    "STATUSES",
+    "LinearFit",
+    "identify_linear",
+    "midpoint_inputs",
+    "runge_kutta_maps",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -112,7 +122,7 @@ class LinearFit(Result):
 
     @property
     def theta(self) -> FloatArray:
-        """``(A.ravel(), B.ravel())``, the order of :attr:`covariance`."""
+        """``(A.ravel(), B.ravel())``, the order of ``covariance``."""
         return np.concatenate([self.a.ravel(), self.b.ravel()])
 
 
