@@ -174,6 +174,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="compare the policy learned from this record (default: none, the model's)",
     )
     add_record_flags(opt)
+    opt.add_argument(
+        "--algorithm",
+        choices=("off-policy", "output-error"),
+        default="off-policy",
+        help="with --data: how to learn from the record (output-error: identify linear "
+        "agents, then iterate on the model)",
+    )
     add_out(opt, "output directory")
 
     camp = commands.add_parser(

@@ -396,3 +396,31 @@ def test_an_inaccurate_noisy_off_policy_run_names_output_error(tmp_path, noisy, 
     assert main([*args, "--tolerance", "1e-6", "--out", str(tmp_path / "run")]) == 1
     first = capsys.readouterr().out.splitlines()[0]
     assert first.startswith("EVALUATION_INACCURATE") and "--algorithm output-error" in first
+
+
+def test_the_optimality_report_compares_the_policy_learned_by_output_error(tmp_path, noisy, capsys):
+    write_record(tmp_path / "rec.npz", noisy)
+    args = [
+        "optimality",
+        "optcoord/examples/unstable_agent.toml",
+        "--data",
+        str(tmp_path / "rec.npz"),
+    ]
+    out = tmp_path / "report"
+    code = main([*args, "--algorithm", "output-error", "--tolerance", "0.05", "--out", str(out)])
+    assert code == 0, capsys.readouterr().out
+    report = json.loads((out / "report.json").read_text())
+    assert report["status"] == "converged"
+    assert "estimated relative error" in report["message"]
+
+
+def test_an_agent_output_error_cannot_identify_is_exit_2_naming_the_record(tmp_path, capsys):
+    def pendulum(x, u):
+        return np.array([x[1], np.sin(3 * x[0]) - x[1] + u])
+
+    path = tmp_path / "rec.npz"
+    write_record(path, _record(pendulum, 2, sigma=1e-3))
+    args = ["optimality", "optcoord/examples/unstable_agent.toml", "--data", str(path)]
+    assert main([*args, "--algorithm", "output-error", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0] and "model_inadequate" in err[0]

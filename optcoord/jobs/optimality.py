@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -22,8 +22,9 @@ from optcoord.errors import SpecError
 from optcoord.io.records import RecordFile
 from optcoord.jobs.contract import Outcome, following, iteration_bar
 from optcoord.jobs.families import PIPlan, ProblemFile, family
-from optcoord.jobs.learn import learn_from_record, record_settings
+from optcoord.jobs.learn import identify_and_iterate, learn_from_record, record_settings
 from optcoord.jobs.pi import run_pi
+from optcoord.model.problem import MultiagentProblem
 from optcoord.optimal.bases import Basis
 from optcoord.optimal.closed_loop import closed_loop
 from optcoord.optimal.from_data.off_policy import OffPolicyResult
@@ -38,6 +39,7 @@ from verify.optimality import OptimalityComparison
 from verify.optimality import compare_iterates as verify_iterates
 
 __all__ = [
+    "ALGORITHMS",
     "INFORMATION",
     "ITERATES",
     "OptimalityJob",
@@ -104,6 +106,9 @@ def as_pi_result(learned: OffPolicyResult) -> PIResult:
 ITERATES = ("all", "ends")
 """Which iterates are compared: every one, or the first and the last two (quick studies)."""
 
+ALGORITHMS = ("off-policy", "output-error")
+"""How a record is learned from: model-free, or by identifying linear agents first."""
+
 INFORMATION = ("neighbours", "full")
 """A network agent's value basis over its neighbourhood, or over every other agent."""
 
@@ -121,7 +126,10 @@ class OptimalityOptions:
     information : str
         ``neighbours`` (the report's distributed bases) or ``full`` (every other agent's state).
     data : str or None
-        A record to learn from (off-policy) in place of policy iteration from the model.
+        A record to learn from in place of policy iteration from the model.
+    algorithm : str
+        With ``data``: ``off-policy`` (model-free) or ``output-error`` (the agents identified
+        from the record, then policy iteration on them; a network's linear agents only).
     quadrature, interval, tolerance : str, int, float, or None
         With ``data``: the learner's quadrature rule, steps per interval and evaluation
         tolerance (None: :class:`~optcoord.optimal.from_data.off_policy.OffPolicySettings`'
@@ -140,6 +148,7 @@ class OptimalityOptions:
     basis: str = "quadratic"
     information: str = "neighbours"
     data: str | None = None
+    algorithm: str = "off-policy"
     quadrature: str | None = None
     interval: int | None = None
     tolerance: float | None = None
@@ -155,13 +164,15 @@ class OptimalityOptions:
         Raises
         ------
         SpecError
-            For an ``information`` or ``iterates`` that is not one of its choices.
+            For an ``information``, ``iterates`` or ``algorithm`` that is not one of its
+            choices.
         """
         names = {f.name for f in fields(cls)}
         made = cls(**{k: v for k, v in options.items() if k in names and v is not None})
         for key, value, allowed in (
             ("information", made.information, INFORMATION),
             ("iterates", made.iterates, ITERATES),
+            ("algorithm", made.algorithm, ALGORITHMS),
         ):
             if value not in allowed:
                 raise SpecError("options", key, f"expected one of {', '.join(allowed)}")
@@ -189,12 +200,7 @@ def run_optimality(
     kind = family(problem)
     kind.require_comparable(problem, o.data)
     if o.data is not None:
-        rule = record_settings(vars(o))
-        source = RecordFile(o.data, o.mapping)
-        learned, _ = learn_from_record(
-            problem, source, basis=o.basis, settings=rule, information=o.information
-        )
-        result = as_pi_result(learned)
+        result = _learned(problem, o, RecordFile(o.data, o.mapping))
     else:
         plan = plan or kind.prepare_pi(problem, o.basis, o.information)
         settings = o.settings or PISettings(method=o.method)
@@ -216,6 +222,29 @@ def run_optimality(
         iterations=numbers,
     )
     return result, comparison, ocp, x0
+
+
+def _learned(problem: ProblemFile, o: OptimalityOptions, source: RecordFile) -> PIResult:
+    """The run learned from the record by ``o.algorithm``, as the report reads it.
+
+    Raises
+    ------
+    SpecError
+        On the record, when output-error could not identify an agent (the fit's message).
+    """
+    rule = record_settings(vars(o))
+    if o.algorithm == "output-error":
+        network = cast(MultiagentProblem, problem)
+        found, _, _ = identify_and_iterate(
+            network, source, basis=o.basis, settings=rule, information=o.information
+        )
+        if found.pi is None:
+            raise SpecError(str(o.data), "x", found.message)
+        return replace(found.pi, status=found.status, success=found.success, message=found.message)
+    learned, _ = learn_from_record(
+        problem, source, basis=o.basis, settings=rule, information=o.information
+    )
+    return as_pi_result(learned)
 
 
 NO_NASH = (
@@ -254,6 +283,10 @@ class OptimalityJob:
         kind.require_comparable(problem, o.data)
         if o.data is not None:
             record_settings(vars(o))
+            if o.algorithm not in kind.algorithms:
+                raise SpecError(
+                    "command line", "--algorithm", f"a {kind.noun} learns off-policy only"
+                )
         plan = None if o.data is not None else kind.prepare_pi(problem, o.basis, o.information)
         return problem, o, plan
 
