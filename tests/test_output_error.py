@@ -90,17 +90,27 @@ def test_the_runge_kutta_maps_are_the_exact_step_to_fifth_order():
     assert np.abs(step - exact).max() > 0  # the maps are the step's, not the exponential
 
 
-def test_midpoints_are_exact_for_cubics_inside_and_quadratics_at_the_ends():
+@pytest.mark.parametrize("degree", [1, 3, 5])
+def test_midpoints_are_exact_for_polynomials_of_their_degree(degree):
     t = np.linspace(0.0, 1.0, 12)
-    cubic = 2 - t + 3 * t**2 - 5 * t**3
-    quadratic = 1 + 4 * t - 2 * t**2
+    coefficients = np.random.default_rng(degree).normal(size=degree + 1)
     mid = (t[:-1] + t[1:]) / 2
-    inner = midpoint_inputs(cubic[:, None])[1:-1, 0]
-    np.testing.assert_allclose(inner, (2 - mid + 3 * mid**2 - 5 * mid**3)[1:-1], atol=1e-13)
-    ends = midpoint_inputs(quadratic[:, None])[:, 0]
-    np.testing.assert_allclose(ends, 1 + 4 * mid - 2 * mid**2, atol=1e-13)
-    two = midpoint_inputs(np.array([[1.0], [3.0]]))
-    np.testing.assert_allclose(two, [[2.0]])
+    found = midpoint_inputs(np.polyval(coefficients, t)[:, None], degree)[:, 0]
+    np.testing.assert_allclose(found, np.polyval(coefficients, mid), atol=1e-12)
+    higher = np.polyval(np.append(1.0, coefficients), t)  # one degree more: not exact
+    assert (
+        np.abs(
+            midpoint_inputs(higher[:, None], degree)[:, 0]
+            - np.polyval(np.append(1.0, coefficients), mid)
+        ).max()
+        > 1e-6
+    )
+
+
+def test_short_episodes_interpolate_with_the_samples_they_have():
+    np.testing.assert_allclose(midpoint_inputs(np.array([[1.0], [3.0]])), [[2.0]])
+    quadratic = np.array([[0.0], [1.0], [4.0]])  # t^2 at 0, 1, 2
+    np.testing.assert_allclose(midpoint_inputs(quadratic), [[0.25], [2.25]], atol=1e-14)
 
 
 def test_an_exact_record_gives_the_agent():
@@ -187,8 +197,9 @@ def test_policy_iteration_on_the_identified_agent_reaches_care_within_its_estima
 
 
 def test_the_propagated_spread_is_that_of_care_by_finite_differences(noisy):
-    """The weights' covariance J C J^T with J the central differences of care over the model's
-    entries, against the reruns along the principal directions."""
+    """The weights' covariance J C J^T, plus the discretisation's change (J d)^2, with J the
+    central differences of care over the model's entries, against the reruns along the
+    principal directions and the discretisation's change."""
     ocp, bases, policies = _problem()
     result = identified_policy_iteration(noisy, ocp, bases, policies, tolerance=0.05)
     fit = result.fits[0]
@@ -201,7 +212,7 @@ def test_the_propagated_spread_is_that_of_care_by_finite_differences(noisy):
             _weights(up[:4].reshape(2, 2), up[4:, None])
             - _weights(down[:4].reshape(2, 2), down[4:, None])
         ) / 2e-6
-    expected = np.sqrt(np.diag(jac @ fit.covariance @ jac.T))
+    expected = np.sqrt(np.diag(jac @ fit.covariance @ jac.T) + (jac @ fit.discretisation) ** 2)
     np.testing.assert_allclose(result.theta_sd[0], expected, rtol=0.05)
 
 
@@ -424,3 +435,19 @@ def test_an_agent_output_error_cannot_identify_is_exit_2_naming_the_record(tmp_p
     assert main([*args, "--algorithm", "output-error", "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(path) in err[0] and "model_inadequate" in err[0]
+
+
+@pytest.mark.parametrize("dt", [0.03, 0.08])
+def test_coarse_sampling_is_bounded_by_the_discretisation_change(dt):
+    """An exact record sampled at w h up to 0.64: the fit's error is within the change that the
+    cubic interpolation makes, and the value's within the run's estimate."""
+    record = _record(_linear, 2, dt=dt, horizon=12.0)
+    fit = identify_linear(record, 0)
+    assert fit.status == "identified", fit.message
+    error = np.abs(fit.theta - np.concatenate([A2.ravel(), B2.ravel()])).max()
+    assert 0 < error <= np.abs(fit.discretisation).max()
+    ocp, bases, policies = _problem()
+    result = identified_policy_iteration(record, ocp, bases, policies)
+    truth = _weights(A2, B2)
+    value_error = np.abs(result.theta[0] - truth).max() / np.abs(truth).max()
+    assert result.status == "converged" and value_error <= result.error_estimate <= 1e-3

@@ -238,6 +238,8 @@ def _fit_entry(fit: LinearFit) -> dict[str, Any]:
         "autocorrelation": fit.autocorrelation,
         "evaluations": fit.evaluations,
         "excitation": fit.excitation,
+        "systematic": fit.systematic,
+        "discretisation": fit.discretisation.tolist(),
     }
 
 

@@ -9,12 +9,15 @@ iteration (Algorithm 1, :func:`~optcoord.optimal.model_based.policy_iteration.po
 then runs on the network with those agents and the problem's costs, bases and initial policy.
 
 **Its error.** The identified models carry a covariance, and the learned weights inherit it:
-along each principal direction ``v_k`` of a fit's covariance (standard deviation ``s_k``)
-the model is moved by ``s_k v_k`` and policy iteration is run again from the same start; the
-changes of the weights, summed in squares over the directions, are their covariance to first
-order.  ``error_estimate`` is ``3 max sd / max |theta|`` over the agents (as the off-policy
-learner's), and ``converged`` needs it within the tolerance: a record too short or too noisy for
-the asked accuracy is ``evaluation_inaccurate`` with the estimate in its message.
+along each principal direction ``v_k`` of a fit's covariance (standard deviation ``s_k``) the
+model is moved by ``s_k v_k`` and policy iteration is run again from the same start; the changes
+of the weights, summed in squares over the directions, are their covariance to first order.  The
+fit's discretisation bound (``LinearFit.discretisation``: the change of the model when the
+inputs are interpolated by cubics, not quintics) is one more such move, its change added in
+squares as if it were a standard deviation.  ``error_estimate`` is ``3 max sd / max |theta|``
+over the agents (as the off-policy learner's), and ``converged`` needs it within the tolerance:
+a record too short or too noisy for the asked accuracy is ``evaluation_inaccurate`` with the
+estimate in its message.
 """
 
 from __future__ import annotations
@@ -160,9 +163,15 @@ def _propagated(
     on_fit: Callable[[int, int], None] | None,
 ) -> list[FloatArray]:
     """Each agent's weight standard deviations: policy iteration rerun along the principal
-    directions of every fit's covariance (module docstring)."""
+    directions of every fit's covariance and along its discretisation's change (module
+    docstring)."""
     distinct = list({id(f): f for f in fits}.values())
-    moves = [(f, move) for f in distinct for move in _principal_moves(f.covariance)]
+    moves = [
+        (f, move)
+        for f in distinct
+        for move in [*_principal_moves(f.covariance), f.discretisation]
+        if move.size and np.abs(move).max() > 0
+    ]
     variance = [np.zeros_like(t) for t in nominal.theta]
     for done, (fit, move) in enumerate(moves, start=1):
         shifted = fit.theta + move

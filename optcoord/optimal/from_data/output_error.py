@@ -17,13 +17,14 @@ squares::
     subject to x_{k+1} = F(theta) x_k + G0 u_k + Gh u_{k+1/2} + G1 u_{k+1}
 
 per episode: the classical Runge-Kutta step of the linear agent, exact to ``(h lambda)^5 / 120``
-per step, with ``u_{k+1/2}`` the cubic interpolation of the recorded inputs (quadratic at an
-episode's ends).  It is solved by variable projection: for given ``theta`` the states are the
-solution of one sparse KKT system per episode (well conditioned however unstable the agent,
-because every step is its own constraint), and ``scipy.optimize.least_squares`` minimises the
-projected residual over the ``n (n + m)`` entries of ``theta``, with its exact Jacobian
-(the KKT system differentiated, on the same factorisation).  The start is least squares on
-Savitzky-Golay derivatives; two passes, the second weighting each state by its estimated noise.
+per step, with ``u_{k+1/2}`` the quintic interpolation of the recorded inputs (over the six
+nearest samples of the episode).  It is solved by variable projection: for given ``theta`` the
+states are the solution of one sparse KKT system per episode (well conditioned however unstable
+the agent, because every step is its own constraint), and ``scipy.optimize.least_squares``
+minimises the projected residual over the ``n (n + m)`` entries of ``theta``, with its exact
+Jacobian (the KKT system differentiated, on the same factorisation).  The start is least squares
+on Savitzky-Golay derivatives; two passes, the second weighting each state by its estimated
+noise.
 
 **What comes with it.** The noise of each state (from the residuals, with the degrees of
 freedom of the fit), the covariance of ``theta`` (Gauss-Newton, ``s^2 (J^T J)^{-1}``), and the
@@ -32,15 +33,21 @@ largest lag-one autocorrelation of the residuals within episodes: white noise le
 (:data:`STATUSES`): ``identified``; ``not_converged`` (the solver's message); ``not_excited``
 (some combination of the entries is not seen by the record, :data:`EXCITED`: the inputs were a
 feedback of the states, without probing); ``model_inadequate``
-(the residuals, where they exceed :data:`RESOLVED` of a state's spread, are correlated: the
-agent is not linear, the sampling does not resolve its inputs, or they were not recorded
-exactly); ``too_short`` (fewer samples than unknowns).
+(the residuals of a state are correlated and above :data:`RESOLVED` of its spread: the agent
+is not linear, the sampling does not resolve its inputs, or they were not recorded exactly);
+``too_short`` (fewer samples than unknowns).
+
+**The discretisation's error.** The fit is repeated with the inputs interpolated by cubics (an
+error ``3 (w h)^4 / 128`` of an input of frequency ``w`` against the quintic's
+``5 (w h)^6 / 1024``); the change of ``theta`` bounds what the step and the interpolation do to
+the model (``LinearFit.discretisation``), and the error estimate of
+:mod:`optcoord.optimal.from_data.identified_pi` includes it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -79,9 +86,10 @@ EXCITED = 1e-7
 scaled to unit norm, of an identified model: below it some combination of the entries moves
 the fit by less than rounding does (the inputs are a feedback of the states)."""
 
-RESOLVED = 1e-5
-"""Residuals below this fraction of a state's spread are the discretisation's (the step and
-the interpolation of the inputs), not noise: their correlation says nothing about the model."""
+RESOLVED = 1e-4
+"""Correlated residuals up to this fraction of a state's spread are accepted as the
+discretisation's (the step and the interpolation of the inputs; their effect on the model is
+bounded by ``LinearFit.discretisation``); above it the model is inadequate."""
 
 FLOOR = 1e-9
 """The smallest noise, as a fraction of a state's spread, that weights the second pass."""
@@ -107,6 +115,12 @@ class LinearFit(Result):
         Projected residuals evaluated by the solver (each one sparse solve per episode).
     excitation : float
         The least over the largest singular value of the Jacobian with unit columns.
+    systematic : float
+        The largest residual RMS over its state's spread among the states whose residuals are
+        correlated (0 when every state's are white).
+    discretisation : ndarray
+        The change of ``theta`` when the inputs are interpolated by cubics in place of
+        quintics: a bound on the error of the step and the interpolation.
     """
 
     STATUSES: ClassVar[tuple[str, ...]] = STATUSES
@@ -119,6 +133,8 @@ class LinearFit(Result):
     autocorrelation: float
     evaluations: int
     excitation: float = float("nan")
+    systematic: float = 0.0
+    discretisation: FloatArray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def theta(self) -> FloatArray:
@@ -156,15 +172,31 @@ def runge_kutta_maps(
     return f, g0, gh, g1
 
 
-def midpoint_inputs(u: FloatArray) -> FloatArray:
-    """``u(t_k + h/2)`` for ``k < T - 1`` from samples ``u`` (T, m): cubic interpolation inside,
-    quadratic on the first and last step (exact for polynomials of those degrees)."""
-    if u.shape[0] < 3:
-        return np.asarray((u[:-1] + u[1:]) / 2)
-    mid = np.empty((u.shape[0] - 1, u.shape[1]))
-    mid[1:-1] = (-u[:-3] + 9 * u[1:-2] + 9 * u[2:-1] - u[3:]) / 16
-    mid[0] = (3 * u[0] + 6 * u[1] - u[2]) / 8
-    mid[-1] = (3 * u[-1] + 6 * u[-2] - u[-3]) / 8
+def midpoint_inputs(u: FloatArray, degree: int = 5) -> FloatArray:
+    """``u(t_k + h/2)`` for ``k < T - 1`` from samples ``u`` (T, m): the polynomial of
+    ``degree`` through the ``degree + 1`` samples nearest the step (centred inside the episode,
+    one-sided at its ends; of a lower degree when the episode has fewer samples), so exact for
+    polynomials of that degree.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> midpoint_inputs(np.arange(6.0)[:, None] ** 3, degree=3)[:, 0].tolist()
+    [0.125, 3.375, 15.625, 42.875, 91.125]
+    """
+    size = u.shape[0]
+    degree = min(degree, size - 1)
+    steps = np.arange(size - 1)
+    first = np.clip(steps - (degree - 1) // 2, 0, size - 1 - degree)
+    offset = steps - first
+    mid = np.empty((size - 1, u.shape[1]))
+    nodes = np.arange(degree + 1, dtype=np.float64)
+    for at in np.unique(offset).tolist():
+        x = at + 0.5
+        weights = [float(np.prod((x - np.delete(nodes, j)) / (j - np.delete(nodes, j))))
+                   for j in range(degree + 1)]  # fmt: skip
+        rows = steps[offset == at]
+        mid[rows] = sum(w * u[first[rows] + j] for j, w in enumerate(weights))
     return mid
 
 
@@ -292,50 +324,50 @@ def identify_linear(
     step = uniform_step(record)
     group = (agents,) if isinstance(agents, int) else tuple(agents)
     parts = [(p, i) for i in group for p in record.episodes() if p.stop - p.start >= 2]
+    inputs = tuple(record.u[p, i] for p, i in parts)
     data = _Episodes(
         tuple(record.x[p, i] for p, i in parts),
-        tuple(record.u[p, i] for p, i in parts),
-        tuple(midpoint_inputs(record.u[p, i]) for p, i in parts),
+        inputs,
+        tuple(midpoint_inputs(u, 5) for u in inputs),
         step,
     )
     n, m = data.n, data.m
     unknowns = n * (n + m)
     samples = sum(y.shape[0] for y in data.states)
-    empty = np.full((unknowns, unknowns), np.nan)
     if samples - len(parts) <= unknowns:
         message = f"{_named(group)}: {samples} samples in {len(parts)} episodes for {unknowns}"
-        a, b = data.unpack(np.full(unknowns, np.nan))
-        return LinearFit(
-            "too_short",
-            False,
-            message + " unknowns",
-            group,
-            a,
-            b,
-            empty,
-            np.full(n, np.nan),
-            float("nan"),
-            0,
-        )
-    theta, weights, evaluations, solver = data.start(), np.ones(n), 0, None
+        nothing = np.full(unknowns, np.nan)
+        a, b = data.unpack(nothing)
+        square = np.full((unknowns, unknowns), np.nan)
+        return LinearFit("too_short", False, message + " unknowns", group, a, b, square,
+                         np.full(n, np.nan), float("nan"), 0, discretisation=nothing)  # fmt: skip
+    theta, weights, evaluations = data.start(), np.ones(n), 0
     for _ in range(2):
-        solver = least_squares(
-            data.residual,
-            theta,
-            jac=data.jacobian,
-            args=(weights,),
-            x_scale="jac",
-            method="trf",
-            xtol=1e-12,
-            ftol=1e-14,
-            gtol=1e-12,
-            max_nfev=max_evaluations,
-        )
+        solver = _solved(data, theta, weights, max_evaluations)
         theta, evaluations = solver.x, evaluations + solver.nfev
         weights = (
             1.0 / np.maximum(_noise(data, theta, weights, unknowns), FLOOR * _spread(data)) ** 2
         )
-    return _fit(data, group, solver, weights, evaluations, unknowns)
+    coarse = replace(data, midpoints=tuple(midpoint_inputs(u, 3) for u in inputs), cache={})
+    other = _solved(coarse, theta, weights, max_evaluations)
+    found = _fit(data, group, solver, weights, evaluations + other.nfev, unknowns)
+    return replace(found, discretisation=np.asarray(other.x - theta))
+
+
+def _solved(data: _Episodes, theta: FloatArray, weights: FloatArray, budget: int) -> Any:
+    """``scipy.optimize.least_squares`` of the projected residual from ``theta``."""
+    return least_squares(
+        data.residual,
+        theta,
+        jac=data.jacobian,
+        args=(weights,),
+        x_scale="jac",
+        method="trf",
+        xtol=1e-12,
+        ftol=1e-14,
+        gtol=1e-12,
+        max_nfev=budget,
+    )
 
 
 def _map_derivative(
@@ -375,7 +407,10 @@ def _fit(
     status."""
     theta = np.asarray(solver.x)
     noise = _noise(data, theta, weights, unknowns)
-    correlation = _autocorrelation(data, data.smoothed(theta, weights), noise)
+    correlations = _autocorrelations(data, data.smoothed(theta, weights))
+    correlated = correlations > CORRELATED
+    relative = noise / _spread(data)
+    systematic = float(relative[correlated].max()) if correlated.any() else 0.0
     jac = np.asarray(solver.jac)
     scaled = jac / np.maximum(np.linalg.norm(jac, axis=0), np.finfo(float).tiny)
     values = np.linalg.svd(scaled, compute_uv=False)
@@ -391,11 +426,12 @@ def _fit(
             f"Jacobian's singular values span {excitation:.1e} < {EXCITED:g}): its inputs are, "
             "or nearly are, a feedback of its states; record it with probing inputs"
         )
-    elif correlation > CORRELATED:
+    elif systematic > RESOLVED:
         status = "model_inadequate"
         message = (
             f"{name}: the residuals of the linear fit are correlated (lag-one autocorrelation "
-            f"{correlation:.2f} > {CORRELATED}): the agent is not linear and time-invariant, "
+            f"{correlations.max():.2f} > {CORRELATED}) and {systematic:.1e} of the state's "
+            f"spread (> {RESOLVED:g}): the agent is not linear and time-invariant, "
             "its inputs change too fast for the sampling, or they were not recorded exactly; "
             "use --algorithm off-policy"
         )
@@ -412,25 +448,22 @@ def _fit(
         b,
         covariance,
         noise,
-        correlation,
+        float(correlations.max()),
         evaluations,
         excitation,
+        systematic,
     )
 
 
-def _autocorrelation(data: _Episodes, fitted: Sequence[FloatArray], noise: FloatArray) -> float:
-    """The largest lag-one autocorrelation of a state's residuals, over the states whose
-    residuals are above the integration's (:data:`RESOLVED`)."""
-    resolved = noise > RESOLVED * _spread(data)
-    if not resolved.any():
-        return 0.0
+def _autocorrelations(data: _Episodes, fitted: Sequence[FloatArray]) -> FloatArray:
+    """Each state's lag-one autocorrelation of its residuals within the episodes."""
     lagged = np.zeros(data.n)
     power = np.zeros(data.n)
     for y, x in zip(data.states, fitted, strict=True):
         e = y - x
         lagged += (e[1:] * e[:-1]).sum(axis=0)
         power += (e**2).sum(axis=0)
-    return float((lagged / np.maximum(power, np.finfo(float).tiny))[resolved].max())
+    return np.asarray(lagged / np.maximum(power, np.finfo(float).tiny))
 
 
 def _named(group: Sequence[int]) -> str:
