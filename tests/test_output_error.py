@@ -451,3 +451,20 @@ def test_coarse_sampling_is_bounded_by_the_discretisation_change(dt):
     truth = _weights(A2, B2)
     value_error = np.abs(result.theta[0] - truth).max() / np.abs(truth).max()
     assert result.status == "converged" and value_error <= result.error_estimate <= 1e-3
+
+
+def test_a_moving_leader_is_sent_to_the_model_free_learner(tmp_path, capsys):
+    """Tracking a moving leader needs the agents' drift equal to the leader's; identified
+    drifts differ by their error, so the initial policy is not admissible, and the message
+    says why and what to use."""
+    from optcoord.io.examples import example_path
+
+    problem = str(example_path("oscillating_leader.toml"))
+    path = tmp_path / "rec.npz"
+    made = ["record", problem, "--out", str(path), "--episodes", "2", "--horizon", "5"]
+    assert main(made) == 0
+    args = ["pi", problem, "--data", str(path), "--algorithm", "output-error"]
+    capsys.readouterr()
+    assert main([*args, "--out", str(tmp_path / "run")]) == 1
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith("NOT_ADMISSIBLE") and "--algorithm off-policy" in first

@@ -48,6 +48,14 @@ IDENTIFIED_STATUSES = tuple(dict.fromkeys((*PI_STATUSES, "identification_failed"
 (an agent's model could not be identified: its fit's status and message)."""
 
 
+MOVING_LEADER = (
+    "; the identified agents' drift differs from the moving leader's by their identification "
+    "error, and tracking it needs them equal: output-error does not impose that, so learn "
+    "this network with --algorithm off-policy"
+)
+"""Appended when a moving leader makes the identified network's initial policy not admissible."""
+
+
 @dataclass(frozen=True)
 class IdentifiedResult(Result):
     """Policy iteration on identified agents.
@@ -129,7 +137,8 @@ def identified_policy_iteration(
     s = settings or PISettings(method="model")
     pi = policy_iteration(_identified(ocp, fits), list(bases), initial, settings=s)
     if pi.status != "converged":
-        return IdentifiedResult(pi.status, False, pi.message, pi, tuple(fits))
+        hint = MOVING_LEADER if pi.status == "not_admissible" and ocp.moving else ""
+        return IdentifiedResult(pi.status, False, pi.message + hint, pi, tuple(fits))
     sd = _propagated(ocp, fits, bases, initial, s, pi, on_fit)
     estimate = 3 * max(
         float(d.max() / max(np.abs(t).max(), np.finfo(float).tiny))
