@@ -468,3 +468,23 @@ def test_a_moving_leader_is_sent_to_the_model_free_learner(tmp_path, capsys):
     assert main([*args, "--out", str(tmp_path / "run")]) == 1
     first = capsys.readouterr().out.splitlines()[0]
     assert first.startswith("NOT_ADMISSIBLE") and "--algorithm off-policy" in first
+
+
+def test_the_noise_estimate_counts_the_fits_degrees_of_freedom():
+    """Twenty episodes of 21 samples: each state's residuals have 420 - 20 - 3 degrees of
+    freedom (a start state per episode, the entries), and the estimate of sigma^2 is unbiased
+    over 8 draws (0.995 measured; counting the start states the other way gives 0.90)."""
+    ratios = []
+    for seed in range(8):
+        record = _record(_linear, 2, episodes=20, horizon=0.2, sigma=1e-2, seed=seed)
+        ratios.append(identify_linear(record, 0).noise ** 2 / 1e-4)
+    assert abs(np.mean(ratios) - 1.0) < 0.045
+
+
+def test_without_probing_policy_iteration_is_inaccurate_by_its_own_estimate():
+    ocp, bases, policies = _problem()
+    result = identified_policy_iteration(_unprobed(1e-3), ocp, bases, policies)
+    assert result.status == "evaluation_inaccurate" and result.error_estimate > 0.5
+    truth = _weights(A2, B2)
+    error = np.abs(result.theta[0] - truth).max() / np.abs(truth).max()
+    assert error <= result.error_estimate

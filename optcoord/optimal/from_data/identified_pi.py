@@ -144,7 +144,14 @@ def identified_policy_iteration(
         float(d.max() / max(np.abs(t).max(), np.finfo(float).tiny))
         for d, t in zip(sd, pi.theta, strict=True)
     )
-    if not np.isfinite(estimate) or estimate > tolerance:
+    if not np.isfinite(estimate):
+        message = (
+            "policy iteration did not converge on a model moved within the identified models' "
+            "uncertainty, so the error of the weights is not bounded: a longer record, or less "
+            "noise, is needed"
+        )
+        return IdentifiedResult("evaluation_inaccurate", False, message, pi, tuple(fits))
+    if estimate > tolerance:
         message = (
             f"the identified models' uncertainty gives the weights an estimated relative error "
             f"of {estimate:.2g}, above the tolerance {tolerance:g}: a longer record, or less "
