@@ -488,3 +488,21 @@ def test_without_probing_policy_iteration_is_inaccurate_by_its_own_estimate():
     truth = _weights(A2, B2)
     error = np.abs(result.theta[0] - truth).max() / np.abs(truth).max()
     assert error <= result.error_estimate
+
+
+def test_the_residual_autocorrelation_pools_the_episodes_state_by_state():
+    from optcoord.optimal.from_data.output_error import _autocorrelations, _Episodes
+
+    rng = np.random.default_rng(5)
+    first = rng.normal(size=(40, 2))
+    second = rng.normal(size=(25, 2)) * [1.0, 10.0]
+    second[:, 0] = np.cumsum(second[:, 0])  # correlated in state 0
+    episodes = (first, second)
+    inputs = tuple(np.zeros((e.shape[0], 1)) for e in episodes)
+    data = _Episodes(episodes, inputs, tuple(midpoint_inputs(u) for u in inputs), 0.1)
+    found = _autocorrelations(data, [np.zeros_like(e) for e in episodes])
+    for j in range(2):
+        lagged = sum((e[1:, j] * e[:-1, j]).sum() for e in episodes)
+        power = sum((e[:, j] ** 2).sum() for e in episodes)
+        assert found[j] == pytest.approx(lagged / power, rel=1e-12)
+    assert found[0] > 0.5 > abs(found[1])
