@@ -506,3 +506,34 @@ def test_the_residual_autocorrelation_pools_the_episodes_state_by_state():
         power = sum((e[:, j] ** 2).sum() for e in episodes)
         assert found[j] == pytest.approx(lagged / power, rel=1e-12)
     assert found[0] > 0.5 > abs(found[1])
+
+
+def test_the_runge_kutta_maps_are_the_classical_step_written_out():
+    """Against the four stages evaluated one by one, with an input matrix holding exact
+    zeros."""
+    rng = np.random.default_rng(1)
+    a, h = rng.normal(size=(3, 3)), 0.05
+    b = np.array([[0.0, 1.0], [2.0, 0.0], [0.0, -1.0]])
+    x, u0, uh, u1 = rng.normal(size=3), rng.normal(size=2), rng.normal(size=2), rng.normal(size=2)
+    k1 = a @ x + b @ u0
+    k2 = a @ (x + h / 2 * k1) + b @ uh
+    k3 = a @ (x + h / 2 * k2) + b @ uh
+    k4 = a @ (x + h * k3) + b @ u1
+    stepped = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    f, g0, gh, g1 = runge_kutta_maps(a, b, h)
+    np.testing.assert_allclose(f @ x + g0 @ u0 + gh @ uh + g1 @ u1, stepped, rtol=1e-14, atol=1e-15)
+
+
+def test_midpoints_use_the_centred_window_inside_and_the_first_or_last_at_the_ends():
+    u = np.sin(np.linspace(0.0, 3.0, 9))[:, None] + np.linspace(0.0, 3.0, 9)[:, None] ** 2
+    v = u[:, 0]
+    cubic = midpoint_inputs(u, 3)[:, 0]
+    np.testing.assert_allclose(cubic[1:-1], (-v[:-3] + 9 * v[1:-2] + 9 * v[2:-1] - v[3:]) / 16)
+    np.testing.assert_allclose(cubic[0], (5 * v[0] + 15 * v[1] - 5 * v[2] + v[3]) / 16)
+    np.testing.assert_allclose(cubic[-1], (5 * v[-1] + 15 * v[-2] - 5 * v[-3] + v[-4]) / 16)
+    quintic = midpoint_inputs(u)[:, 0]  # the default degree
+    inner = 3 * v[:-5] - 25 * v[1:-4] + 150 * v[2:-3] + 150 * v[3:-2] - 25 * v[4:-1] + 3 * v[5:]
+    np.testing.assert_allclose(quintic[2:-2], inner / 256)
+    ends = np.array([63, 315, -210, 126, -45, 7]) / 256
+    np.testing.assert_allclose(quintic[0], ends @ v[:6])
+    np.testing.assert_allclose(quintic[-1], ends @ v[::-1][:6])

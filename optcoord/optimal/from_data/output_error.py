@@ -164,9 +164,10 @@ def runge_kutta_maps(
         f = f + power
     # k1 = B u0, k2 = A h/2 k1 + B uh, k3 = A h/2 k2 + B uh, k4 = A h k3 + B u1 (x = 0)
     half = ha / 2
-    k1 = (b, 0 * b, 0 * b)
-    k2 = (half @ b, b, 0 * b)
-    k3 = (half @ half @ b, half @ b + b, 0 * b)
+    zero = np.zeros_like(b)
+    k1 = (b, zero, zero)
+    k2 = (half @ b, b, zero)
+    k3 = (half @ half @ b, half @ b + b, zero)
     k4 = (ha @ k3[0], ha @ k3[1], b)
     g0, gh, g1 = (h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) for i in range(3))
     return f, g0, gh, g1
