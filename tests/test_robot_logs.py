@@ -118,6 +118,13 @@ def test_a_ros2_bag_is_learned_to_the_weights_of_the_npz_of_the_same_data(
         runs[name] = json.loads((out / "pi.json").read_text())
     for a, b in zip(runs["npz"]["agents"], runs["bag"]["agents"], strict=True):
         np.testing.assert_allclose(b["theta"], a["theta"], rtol=1e-7, atol=1e-9)
+    if storage == "mcap":  # the same bag, its agents identified (one model: they are alike)
+        out = tmp_path / "identified"
+        flags = [str(bag), "--mapping", str(mapping), "--algorithm", "output-error"]
+        assert main(["pi", str(problem), "--data", *flags, "--out", str(out)]) == 0
+        identified = json.loads((out / "pi.json").read_text())
+        for a, b in zip(runs["npz"]["agents"], identified["agents"], strict=True):
+            np.testing.assert_allclose(b["theta"], a["theta"], rtol=1e-6)
 
 
 LEADER_MAPPING = MAPPING + "\n".join(
