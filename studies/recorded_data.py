@@ -51,7 +51,7 @@ from optcoord.optimal.from_data.off_policy import (
 from optcoord.optimal.network_ocp import NetworkOCP
 from studies._common import Claim, save_study
 
-__all__ = ["A3", "B3", "probed_record", "run", "three_state_table"]
+__all__ = ["A3", "B3", "probed_episodes", "probed_record", "run", "three_state_table"]
 
 A = np.array([[0.0, 1.0], [1.0, -1.0]])
 B = np.array([[0.0], [1.0]])
@@ -82,20 +82,48 @@ def probed_record(
     """Episodes of ``x' = A3 x + B3 u``, ``u = -K3 x + amplitude sum_k sin(w_k t + phi_k)``
     (ten sinusoids, ``w_k`` uniform in [0.5, 20] rad/s, ``x(0) ~ N(0, 0.05^2 I)``), by DOP853 at
     tolerance 1e-11, sampled every ``dt``; seeded."""
-    rng = np.random.default_rng(seed)
+    return probed_episodes(
+        lambda x, u: A3 @ x + B3[:, 0] * u,
+        lambda x: -(K3 @ x)[0],
+        lambda rng: rng.normal(scale=0.05, size=3),
+        np.random.default_rng(seed),
+        episodes=episodes,
+        horizon=horizon,
+        dt=dt,
+        amplitude=amplitude,
+    )
+
+
+def probed_episodes(
+    rhs: Callable[[np.ndarray, float], np.ndarray],
+    feedback: Callable[[np.ndarray], Any],
+    start: Callable[[np.random.Generator], np.ndarray],
+    rng: np.random.Generator,
+    *,
+    episodes: int,
+    horizon: float,
+    dt: float,
+    amplitude: float,
+    band: tuple[float, float] = (0.5, 20.0),
+    sinusoids: int = 10,
+) -> Record:
+    """Episodes of one agent ``x' = rhs(x, u)`` under ``u = feedback(x) + amplitude sum_k
+    sin(w_k t + phi_k)`` (``w_k`` uniform in ``band``, ``phi_k`` in [0, 2 pi)), from
+    ``x(0) = start(rng)``, by DOP853 at tolerance 1e-11, sampled every ``dt``, 1 s apart; each
+    episode draws its frequencies, phases and start from ``rng`` in that order."""
     ts, xs, us, labels = [], [], [], []
     for episode in range(episodes):
-        freq, phase = rng.uniform(0.5, 20.0, 10), rng.uniform(0, 2 * np.pi, 10)
-        x0 = rng.normal(scale=0.05, size=3)
+        freq, phase = rng.uniform(*band, sinusoids), rng.uniform(0, 2 * np.pi, sinusoids)
+        x0 = start(rng)
 
         def inputs(
             t: float, x: np.ndarray, freq: np.ndarray = freq, phase: np.ndarray = phase
         ) -> float:
-            return float(-(K3 @ x)[0] + amplitude * np.sin(freq * t + phase).sum())
+            return float(feedback(x) + amplitude * np.sin(freq * t + phase).sum())
 
         t = np.arange(0.0, horizon + dt / 2, dt)
         sol = solve_ivp(
-            lambda s, x: A3 @ x + B3[:, 0] * inputs(s, x),
+            lambda s, x: rhs(x, inputs(s, x)),
             (0.0, t[-1]),
             x0,
             t_eval=t,

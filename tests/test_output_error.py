@@ -26,6 +26,7 @@ from optcoord.optimal.from_data.output_error import (
     runge_kutta_maps,
 )
 from optcoord.optimal.network_ocp import NetworkOCP
+from studies.recorded_data import probed_episodes
 
 A2 = np.array([[0.0, 1.0], [1.0, -1.0]])
 """An unstable agent (eigenvalues 0.62 and -1.62)."""
@@ -35,34 +36,23 @@ K2 = np.array([[3.0, 2.0]])
 
 
 def _record(rhs, n, *, episodes=2, horizon=6.0, dt=0.01, sigma=0.0, seed=0):
-    """Episodes of ``x' = rhs(x, u)`` under ``u = -K2 x + probing`` (DOP853, tolerance 1e-11),
-    with Gaussian noise of ``sigma`` on the states."""
+    """Episodes of ``x' = rhs(x, u)`` under ``u = -K2 x`` plus six sinusoids in [0.5, 8] rad/s
+    (solve_ivp's DOP853, tolerance 1e-11), with Gaussian noise of ``sigma`` on the states."""
     rng = np.random.default_rng(seed)
-    ts, xs, us, labels = [], [], [], []
-    for episode in range(episodes):
-        freq, phase = rng.uniform(0.5, 8.0, 6), rng.uniform(0, 2 * np.pi, 6)
-
-        def inputs(t, x, freq=freq, phase=phase):
-            return float(-(K2[:, :n] @ x)[0] + 0.5 * np.sin(freq * t + phase).sum())
-
-        t = np.arange(0.0, horizon + dt / 2, dt)
-        x0 = rng.uniform(-1, 1, n)
-        sol = solve_ivp(
-            lambda s, x: rhs(x, inputs(s, x)),
-            (0, t[-1]),
-            x0,
-            t_eval=t,
-            rtol=1e-11,
-            atol=1e-13,
-            method="DOP853",
-        )
-        ts.append(t + episode * (horizon + 1))
-        xs.append(sol.y.T)
-        us.append([inputs(s, x) for s, x in zip(t, sol.y.T, strict=True)])
-        labels.append(np.full(t.size, episode))
-    x = np.concatenate(xs) + sigma * rng.standard_normal(np.concatenate(xs).shape)
-    u = np.asarray(np.concatenate(us))[:, None, None]
-    return Record.from_arrays(np.concatenate(ts), x[:, None, :], u, np.concatenate(labels))
+    exact = probed_episodes(
+        rhs,
+        lambda x: -(K2[:, :n] @ x)[0],
+        lambda r: r.uniform(-1, 1, n),
+        rng,
+        episodes=episodes,
+        horizon=horizon,
+        dt=dt,
+        amplitude=0.5,
+        band=(0.5, 8.0),
+        sinusoids=6,
+    )
+    noisy = exact.x + sigma * rng.standard_normal(exact.x.shape)
+    return Record.from_arrays(exact.t, noisy, exact.u, exact.episode)
 
 
 def _linear(x, u):
@@ -87,7 +77,9 @@ def test_the_runge_kutta_maps_are_the_exact_step_to_fifth_order():
     exact = (expm(big * h) @ np.concatenate([x, u0, slope]))[:3]
     scale = np.abs(a).max() * h
     assert np.abs(step - exact).max() <= 0.1 * scale**5 * np.abs(exact).max()
-    assert np.abs(step - exact).max() > 0  # the maps are the step's, not the exponential
+    # the maps are the Runge-Kutta step's, not the exponential's: their error is well above
+    # rounding (7e-12 here, against 3e-16)
+    assert np.abs(step - exact).max() > 1e3 * np.finfo(float).eps * np.abs(exact).max()
 
 
 @pytest.mark.parametrize("degree", [1, 3, 5])

@@ -201,11 +201,11 @@ def learn(
         on_interval=on_interval,
         information=information,
     )
-    if learned.status == "evaluation_inaccurate" and learned.noise.get("noisy"):
-        if not family(problem).players:
-            learned = replace(learned, message=learned.message + OUTPUT_ERROR_HINT)
+    players = family(problem).players
+    if learned.status == "evaluation_inaccurate" and learned.noise.get("noisy") and not players:
+        learned = replace(learned, message=learned.message + OUTPUT_ERROR_HINT)
     summary = learning_summary(learned, record=record_path, origin=origin, settings=settings)
-    return learned, origin, as_players(summary) if family(problem).players else summary
+    return learned, origin, as_players(summary) if players else summary
 
 
 def evaluate_record(
