@@ -551,7 +551,7 @@ def test_the_rates_figure_names_both_rates_whatever_the_first_method_has():
     ]
 
 
-def test_the_summary_is_written_from_the_rows_so_far(tmp_path, capsys):
+def test_the_summary_is_written_from_the_rows_so_far(tmp_path, capsys, monkeypatch):
     path = tmp_path / "c.json"
     path.write_text(json.dumps(SMALL))
     c = campaign_from_dict(SMALL, source=str(path))
@@ -567,11 +567,8 @@ def test_the_summary_is_written_from_the_rows_so_far(tmp_path, capsys):
     pq.write_table(writer, out / "results" / "part-0.parquet")
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    os.chdir(elsewhere)  # the folder names its campaign file absolutely
-    try:
-        assert main(["campaign", "summary", str(out)]) == 0
-    finally:
-        os.chdir(tmp_path)
+    monkeypatch.chdir(elsewhere)  # the folder names its campaign file absolutely
+    assert main(["campaign", "summary", str(out)]) == 0
     printed = capsys.readouterr().out
     assert printed.startswith("7 of 18 tasks done so far")
     assert json.loads((out / "summary.json").read_text())["rows"] == 7

@@ -16,6 +16,7 @@ from scipy.linalg import expm
 
 from optcoord.cli import main
 from optcoord.errors import SpecError
+from optcoord.io.examples import example_path
 from optcoord.io.records import Record, write_record
 from optcoord.model.agents import AgentModel
 from optcoord.optimal.bases import make_basis
@@ -27,6 +28,9 @@ from optcoord.optimal.from_data.output_error import (
 )
 from optcoord.optimal.network_ocp import NetworkOCP
 from studies.recorded_data import probed_episodes
+
+UNSTABLE = str(example_path("unstable_agent.toml"))
+"""The shipped problem of the 2-state agent (A2, B2, initial policy -K2 x), by absolute path."""
 
 A2 = np.array([[0.0, 1.0], [1.0, -1.0]])
 """An unstable agent (eigenvalues 0.62 and -1.62)."""
@@ -226,7 +230,7 @@ def test_identification_failure_is_the_status_with_the_agent():
 
 
 def test_the_command_learns_by_output_error_and_writes_the_models(tmp_path, noisy, capsys):
-    example = "optcoord/examples/unstable_agent.toml"
+    example = UNSTABLE
     write_record(tmp_path / "rec.npz", noisy)
     out = tmp_path / "run"
     code = main(
@@ -261,7 +265,6 @@ def test_on_the_ring_the_pooled_model_reaches_the_nash_values(tmp_path, capsys, 
     """The report's ring of three single integrators (one model in the file, so one fit from
     the three agents' samples) against lq_oracles' full-information Nash equilibrium; with
     noise, within the run's own error estimate."""
-    from optcoord.io.examples import example_path
     from optcoord.io.records import read_record
     from optcoord.optimal.oracles.lq_oracles import LQNetwork, consensus_start, nash_equilibrium
 
@@ -395,7 +398,7 @@ def test_several_inputs_and_states_are_identified():
 
 def test_an_inaccurate_noisy_off_policy_run_names_output_error(tmp_path, noisy, capsys):
     write_record(tmp_path / "rec.npz", noisy)
-    args = ["pi", "optcoord/examples/unstable_agent.toml", "--data", str(tmp_path / "rec.npz")]
+    args = ["pi", UNSTABLE, "--data", str(tmp_path / "rec.npz")]
     assert main([*args, "--tolerance", "1e-6", "--out", str(tmp_path / "run")]) == 1
     first = capsys.readouterr().out.splitlines()[0]
     assert first.startswith("EVALUATION_INACCURATE") and "--algorithm output-error" in first
@@ -405,7 +408,7 @@ def test_the_optimality_report_compares_the_policy_learned_by_output_error(tmp_p
     write_record(tmp_path / "rec.npz", noisy)
     args = [
         "optimality",
-        "optcoord/examples/unstable_agent.toml",
+        UNSTABLE,
         "--data",
         str(tmp_path / "rec.npz"),
     ]
@@ -423,7 +426,7 @@ def test_an_agent_output_error_cannot_identify_is_exit_2_naming_the_record(tmp_p
 
     path = tmp_path / "rec.npz"
     write_record(path, _record(pendulum, 2, sigma=1e-3))
-    args = ["optimality", "optcoord/examples/unstable_agent.toml", "--data", str(path)]
+    args = ["optimality", UNSTABLE, "--data", str(path)]
     assert main([*args, "--algorithm", "output-error", "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(path) in err[0] and "model_inadequate" in err[0]
@@ -449,7 +452,6 @@ def test_a_moving_leader_is_sent_to_the_model_free_learner(tmp_path, capsys):
     """Tracking a moving leader needs the agents' drift equal to the leader's; identified
     drifts differ by their error, so the initial policy is not admissible, and the message
     says why and what to use."""
-    from optcoord.io.examples import example_path
 
     problem = str(example_path("oscillating_leader.toml"))
     path = tmp_path / "rec.npz"
