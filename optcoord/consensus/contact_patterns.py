@@ -14,6 +14,7 @@ answers, returns None: the caller then solves the MILP, so this path is never a 
 
 from __future__ import annotations
 
+import functools
 import itertools
 
 import numpy as np
@@ -25,6 +26,7 @@ __all__ = [
     "MAX_CONTACTS",
     "Singular",
     "enumerated_velocities",
+    "every_pattern",
     "pattern_answers",
     "pattern_system",
     "pattern_velocities",
@@ -46,10 +48,12 @@ def enumerated_velocities(
     ``tolerance`` is the rate that counts as zero, in the units of ``external``.  ``apart``:
     the group is known not to move as one (every contact sliding is inconsistent), so that
     pattern's system - singular on a cycle of surfaces - is no reason to give up."""
-    signs, velocities, singular = pattern_answers(external, contacts, tolerance)
+    every = every_pattern(len(contacts))
+    kept = every[plausible(external, contacts, every)]  # typically a few of the 3**p
+    signs, velocities, singular = pattern_answers(external, contacts, tolerance, kept)
     if apart:
         singular = singular[singular.any(axis=1)]
-    if singular.size and plausible(external, contacts, singular).any():
+    if singular.size:
         return None
     if not len(velocities):
         return None
@@ -58,26 +62,47 @@ def enumerated_velocities(
     return velocities[-1], signs[-1]
 
 
+@functools.cache
+def every_pattern(p: int) -> NDArray[np.int8]:
+    """The ``3**p`` sign patterns of p contacts (rows of +1, -1, 0), grouped by sliding set:
+    the sets in the order of ``itertools.product((False, True))``, the sides of the others in
+    that of ``itertools.product((1, -1))``.  Read-only (shared between calls)."""
+    rows = []
+    for mask in itertools.product((False, True), repeat=p):
+        sliding = np.array(mask, dtype=bool)
+        for sides in itertools.product((1, -1), repeat=p - int(sliding.sum())):
+            row = np.zeros(p, dtype=np.int8)
+            row[~sliding] = sides
+            rows.append(row)
+    out = np.array(rows, dtype=np.int8).reshape(-1, p)
+    out.flags.writeable = False
+    return out
+
+
 def pattern_answers(
-    external: FloatArray, contacts: list[Contact], tolerance: float
+    external: FloatArray,
+    contacts: list[Contact],
+    tolerance: float,
+    patterns: NDArray[np.int8] | None = None,
 ) -> tuple[NDArray[np.int8], FloatArray, NDArray[np.int8]]:
-    """Every sign pattern of a group solved, by sliding set: the consistent patterns (rows),
+    """The sign patterns of a group solved, by sliding set: the consistent patterns (rows),
     their velocities (rows), and the patterns whose sliding values are not determined.
 
-    The patterns that slide on the same contacts S share one system ``D_S G_S``; it is solved
-    once for all ``2**(p - |S|)`` sides of the others (:func:`pattern_velocities` one by one).
-    A pattern is consistent when its sliding values lie in [-1, 1] (to ``1e-12``) and every
-    other contact separates its way faster than ``tolerance``."""
+    ``patterns`` (rows, in the order of :func:`every_pattern`) are those to solve; default all
+    ``3**p``.  The patterns that slide on the same contacts S share one system ``D_S G_S``; it
+    is solved once for all the sides of the others given (:func:`pattern_velocities` one by
+    one).  A pattern is consistent when its sliding values lie in [-1, 1] (to ``1e-12``) and
+    every other contact separates its way faster than ``tolerance``."""
     g, d, q = pattern_system(external, contacts)
     p = len(contacts)
+    chosen = every_pattern(p) if patterns is None else patterns
     kept: list[NDArray[np.int8]] = []
     moving: list[FloatArray] = []
     singular: list[NDArray[np.int8]] = []
-    for mask in itertools.product((False, True), repeat=p):
-        sliding = np.array(mask, dtype=bool)
-        sides = np.array(list(itertools.product((1, -1), repeat=p - int(sliding.sum()))))
-        signs = np.zeros((len(sides), p), dtype=np.int8)
-        signs[:, ~sliding] = sides.reshape(len(sides), -1)
+    slides = chosen == 0
+    for at in _runs(slides):
+        sliding = slides[at[0]]
+        signs = chosen[at]
         v = external[:, None] + g[:, ~sliding] @ signs[:, ~sliding].T.astype(np.float64)
         ok = np.ones(len(signs), dtype=bool)
         if sliding.any():
@@ -118,6 +143,15 @@ def pattern_system(
         else:
             q[c] = con.slope
     return g, d, q
+
+
+def _runs(slides: NDArray[np.bool_]) -> list[NDArray[np.intp]]:
+    """The rows of ``slides`` in runs of one sliding set (consecutive, as
+    :func:`every_pattern` orders them)."""
+    if not len(slides):
+        return []
+    change = np.flatnonzero(np.any(slides[1:] != slides[:-1], axis=1)) + 1
+    return np.split(np.arange(len(slides)), change)
 
 
 class Singular(Exception):

@@ -50,10 +50,12 @@ def settle(
             a = parent[a]
         return a
 
-    centre = external.astype(np.float64)
-    reach = np.zeros(m)
-    size = np.abs(external).astype(np.float64)
-    for con, side in zip(contacts, structure, strict=True):
+    # in floats: a group has a few agents, for which numpy's per-call cost is the whole cost
+    centre = [float(e) for e in external]
+    reach = [0.0] * m
+    size = [abs(e) for e in centre]
+    sides = [int(side) for side in structure]
+    for con, side in zip(contacts, sides, strict=True):
         size[con.agent] += abs(con.gain)
         if con.other >= 0:
             size[con.other] += abs(con.gain_back)
@@ -66,40 +68,57 @@ def settle(
             centre[con.agent] += con.gain * side
             if con.other >= 0:
                 centre[con.other] -= con.gain_back * side
-    rounding = SETTLE_RTOL * size
-    low, high = centre - reach, centre + reach
-    out = np.empty(m)
+    out = [0.0] * m
     members: dict[int, list[int]] = {}
     for a in range(m):
         members.setdefault(find(a), []).append(a)
     for group in members.values():
         slopes = [
             c.slope
-            for c, side in zip(contacts, structure, strict=True)
+            for c, side in zip(contacts, sides, strict=True)
             if side == 0 and c.other < 0 and find(c.agent) == find(group[0])
         ]
-        at = np.asarray(group)
-        if float((low[at] - rounding[at]).max()) > float((high[at] + rounding[at]).min()):
-            return None  # no common velocity within every member's own interval
-        if slopes:
-            w = slopes[0]
-            if any(abs(q - w) > SETTLE_RTOL * max(abs(q), abs(w)) for q in slopes):
-                return None
-            if np.any(w < low[at] - rounding[at]) or np.any(w > high[at] + rounding[at]):
-                return None
-        else:
-            w = float(np.mean(guess[at]))
-            for a in at[np.argsort(-size[at], kind="stable")]:  # the smallest member last:
-                w = min(max(w, float(low[a])), float(high[a]))  # exactly inside its interval
-        out[group] = w
-    for con, side in zip(contacts, structure, strict=True):
+        w = _component_velocity(group, slopes, (centre, reach, size), guess)
+        if w is None:
+            return None
+        for a in group:
+            out[a] = w
+    for con, side in zip(contacts, sides, strict=True):
         if side == 0:
             continue
         there = out[con.other] if con.other >= 0 else con.slope
         rate = there - out[con.agent]
         if side * rate < -SETTLE_RTOL * (abs(there) + abs(out[con.agent])):
             return None  # a contact said to separate one way moves the other
-    return out
+    return np.array(out)
+
+
+def _component_velocity(
+    group: list[int],
+    slopes: list[float],
+    intervals: tuple[list[float], list[float], list[float]],
+    guess: FloatArray,
+) -> float | None:
+    """The one velocity of a sliding component of :func:`settle`: the slope it slides along,
+    else the guess's mean put exactly inside every member's interval ``centre +- reach``, the
+    smallest member's last (``size``: each member's magnitude, for the rounding forgiven);
+    None when there is none."""
+    centre, reach, size = intervals
+    low = [centre[a] - reach[a] - SETTLE_RTOL * size[a] for a in group]
+    high = [centre[a] + reach[a] + SETTLE_RTOL * size[a] for a in group]
+    if max(low) > min(high):
+        return None  # no common velocity within every member's own interval
+    if slopes:
+        w = slopes[0]
+        if any(abs(q - w) > SETTLE_RTOL * max(abs(q), abs(w)) for q in slopes):
+            return None
+        if any(w < lo or w > hi for lo, hi in zip(low, high, strict=True)):
+            return None
+        return w
+    w = float(np.mean(guess[group]))
+    for a in sorted(group, key=lambda b: -size[b]):  # the smallest member last:
+        w = min(max(w, centre[a] - reach[a]), centre[a] + reach[a])  # exactly inside
+    return w
 
 
 def single_agent_velocity(external: float, slopes: FloatArray, gains: FloatArray) -> float:
