@@ -217,3 +217,48 @@ def test_most_triangles_that_cannot_move_as_one_are_enumerated_without_the_milp(
             answered += 1
             np.testing.assert_allclose(found[0], general_route(external, group), rtol=0, atol=1e-7)
     assert apart > 200 and answered > 0.9 * apart
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_groups_the_milp_answers_keep_its_least_separation_then_move_least(seed):
+    # against every sign pattern solved (contacts._exhaustive, the slow exact reference): the
+    # answer separates no more, and among the least separations moves no more.  Measured on 232
+    # groups of 4-7 contacts: 0 worse (by 3.2e-10 at most); with the polish of the first MILP's
+    # pattern alone, 29 were worse - its tie-break raised the separation, up to 0.47 for 0.17
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(3, 6))
+    group = connected_group(rng, m, int(rng.integers(1, 4)), int(rng.integers(0, 2)))[:7]
+    external = np.round(rng.uniform(-1.5, 1.5, m), 2)
+    if rng.integers(0, 2):
+        external[rng.integers(0, m)] = 0.0
+    every = contacts._exhaustive(external, group)
+    if len(group) <= 3 or every is None:
+        return
+    got = keys(external, group, contact_velocities(external, group))
+    least = keys(external, group, every)
+    assert got[0] <= least[0] + 1e-9
+    if got[0] >= least[0] - 1e-9:
+        assert got[1] <= least[1] + 1e-9
+
+
+def test_a_group_equal_to_rounding_gets_one_answer():
+    # six agents, ten surfaces, met in two simulations of one network whose states differed by
+    # rounding (3e-16 in the constant terms, 9e-16 in the gains): the MILP returned patterns
+    # that differ in contacts at rate zero, and the polish of each moved the five sliding
+    # agents at -0.0314 or -0.0538; -0.0538 is the convention's (every pattern solved)
+    surfaces = [(0, 1, 0.1780695559241345, 0.0), (0, 2, 0.0, 0.0818956904311635),
+                (0, 3, 0.1780695559241345, 0.026882704372324383), (0, 4, 0.0, 0.14287246316056854),
+                (1, 2, 0.0, 0.0818956904311635), (1, 3, 0.10038810654186126, 0.0),
+                (2, 4, 0.0818956904311635, 0.0), (2, 5, 0.0818956904311635, 0.13682452964127403),
+                (3, 4, 0.026882704372324383, 0.14287246316056854),
+                (4, 5, 0.14287246316056854, 0.13682452964127403)]  # fmt: skip
+    external = np.array([-0.5342086677724035, 0.0, -0.0818956904311635, 0.0, 0.0, 0.0])
+    answers = []
+    for nudge in (0.0, 3e-16):
+        group = [Contact(a, b, g + nudge, h + nudge * (h > 0)) for a, b, g, h in surfaces]
+        e = external + nudge * (external != 0)
+        answers.append(contact_velocities(e, group))
+        np.testing.assert_allclose(answers[-1], contacts._exhaustive(e, group), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(answers[0], answers[1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(answers[0][1:], -0.05376541, atol=1e-8)

@@ -50,9 +50,9 @@ from optcoord.consensus.contact_settling import (
     single_agent_velocity,
 )
 from optcoord.consensus.contact_surface import Contact
-from optcoord.consensus.highs_programs import solve_program
+from optcoord.consensus.highs_programs import LP_TOLERANCE, solve_program
 
-__all__ = ["ContactError", "contact_velocities", "pair_velocities"]
+__all__ = ["ContactError", "contact_velocities", "pair_velocities", "pair_velocity"]
 
 FloatArray = NDArray[np.float64]
 
@@ -126,7 +126,7 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
             if settled is not None:
                 return settled
     v, structure = _solve(scaled_e, scaled, big)
-    polished = _polish(scaled_e, scaled, structure)
+    polished = _polish(scaled_e, scaled, structure, least_separation=True)
     guess = (v if polished is None else polished) * unit
     settled = settle(external, contacts, structure, guess)
     if settled is None and p <= MAX_EXHAUSTIVE:
@@ -250,13 +250,66 @@ def pair_velocities(
     return v_a, v_b
 
 
+def pair_velocity(e_a: float, e_b: float, g: float, h: float) -> tuple[float, float]:
+    """:func:`pair_velocities` of one pair, in floats: the same operations in the same order
+    (so the same numbers), after :func:`contact_velocities`' first rule - constant terms that
+    are equal keep the contact (``v = e``).  The event loop's answer for the group an event
+    forms, which is most often such a pair."""
+    if e_a == e_b:
+        return e_a, e_b
+    apart = e_b - e_a
+    tolerance = 8.0 * _EPS * (abs(e_a) + abs(e_b) + g + h)
+    if not abs(apart) <= g + h + tolerance:
+        side = 1.0 if apart > 0 else -1.0
+        return e_a + g * side, e_b - h * side
+    if not g + h > 0:
+        return e_a, e_b
+    together = (h * e_a + g * e_b) / (g + h)
+    low, high = max(e_a - g, e_b - h), min(e_a + g, e_b + h)
+    if not low <= high:  # as pair_velocities: inside the smaller agent's own interval
+        low, high = (e_a - g, e_a + g) if abs(e_a) + g <= abs(e_b) + h else (e_b - h, e_b + h)
+    together = min(max(together, low), high)
+    return together, together
+
+
 def _polish(
-    external: FloatArray, contacts: list[Contact], structure: NDArray[np.int8]
+    external: FloatArray,
+    contacts: list[Contact],
+    structure: NDArray[np.int8],
+    least_separation: bool = False,
 ) -> FloatArray | None:
     """With each contact's side fixed (+1 apart upwards, -1 downwards, 0 sliding), the
     velocities solve an LP: the tie-break ``min sum |v - e|`` under the dynamics.  Solved by
     HiGHS's simplex with tight tolerances, so that sliding agents move at exactly one speed
-    (the MILP's big-M tolerances would leave ~1e-8 errors)."""
+    (the MILP's big-M tolerances would leave ~1e-8 errors).
+
+    ``least_separation``: first the least total separation ``sum |d|`` under the sides (an LP),
+    then the tie-break among the velocities that keep it (to the LPs' tolerance), so that the
+    tie-break never trades the convention's first level for its second: a contact the MILP
+    left at rate zero slides, and sliding can move its agents apart more elsewhere."""
+    m, p = external.size, len(contacts)
+    matrix, rows, columns = _polish_program(external, contacts, structure)
+    motion = np.concatenate([np.zeros(m), np.ones(m), np.zeros(p)])
+    apart = np.flatnonzero(structure)
+    if least_separation and apart.size:
+        # the separating contacts' rows -side d <= -side shift come first among the inequalities
+        first = int(np.count_nonzero(rows[0] > -np.inf))
+        spread = -matrix[first : first + apart.size].sum(axis=0)  # sum side d, less a constant
+        x = solve_program(spread, matrix, rows, columns)
+        if x is None:
+            return None
+        bound = float(spread @ x) + LP_TOLERANCE * (1.0 + float(np.abs(spread @ x)))
+        matrix = np.vstack([matrix, spread])
+        rows = (np.append(rows[0], -np.inf), np.append(rows[1], bound))
+    x = solve_program(motion, matrix, rows, columns)
+    return None if x is None else x[:m]
+
+
+def _polish_program(
+    external: FloatArray, contacts: list[Contact], structure: NDArray[np.int8]
+) -> tuple[FloatArray, tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray]]:
+    """The constraints of :func:`_polish` over (v, r, s): the dynamics and sliding contacts
+    (equalities), the separating contacts' sides, then ``r >= |v - e|`` (inequalities)."""
     m, p = external.size, len(contacts)
     nvar = 2 * m + p  # v, r, s
     a_eq, b_eq, a_ub, b_ub = [], [], [], []
@@ -295,16 +348,15 @@ def _polish(
     upper = np.concatenate(
         [np.full(m, np.inf), np.full(m, np.inf), np.where(structure == 0, 1.0, structure)]
     )
-    cost = np.concatenate([np.zeros(m), np.ones(m), np.zeros(p)])
     row_low = np.concatenate([b_eq, np.full(len(b_ub), -np.inf)])
-    x = solve_program(cost, np.array(a_eq + a_ub), (row_low, np.array(b_eq + b_ub)), (lower, upper))
-    return None if x is None else x[:m]
+    return np.array(a_eq + a_ub), (row_low, np.array(b_eq + b_ub)), (lower, upper)
 
 
 def _solve(
     external: FloatArray, contacts: list[Contact], big: float
 ) -> tuple[FloatArray, NDArray[np.int8]]:
-    """The MILP: minimise the separation ``sum |d|`` over consistent assignments.  Returns the
+    """The MILPs: minimise the separation ``sum |d|`` over consistent assignments, then the
+    motion ``sum |v - e|`` over those that keep it (:func:`_least_motion`).  Returns the
     velocities and each contact's side (+1, -1, 0).  Variables: v (m), s, d+, d-, up, down
     (p each)."""
     # Long on purpose: the MILP of the sliding convention: variables, sign constraints and
@@ -373,12 +425,52 @@ def _solve(
     integrality = np.zeros(nvar)
     integrality[np.concatenate([iu, iw])] = 1
     program = (cost, matrix, (np.array(lo), np.array(hi)), (lower, upper), integrality == 1)
-    x = solve_program(*program, kind="milp")
-    if x is None:  # HiGHS's presolve can misjudge big-M rows beside small gains
-        x = solve_program(*program, kind="milp without presolve")
+    x = _milp(program)
     if x is None:
         raise ContactError("no consistent sliding velocities: HiGHS found no optimal pattern")
+    bound = float(x[idp].sum() + x[idm].sum()) + 1e-9 * big
+    moved = _milp(_least_motion(program, iv, np.concatenate([idp, idm]), bound, external))
+    if moved is not None:  # the second level over every consistent pattern, not one of them
+        x = moved[:nvar]
     side = np.where(x[iu] > 0.5, 1, np.where(x[iw] > 0.5, -1, 0)).astype(np.int8)
     # a contact marked "apart" whose rate is zero slides
     side[np.abs(x[idp] - x[idm]) <= 1e-9 * big] = 0
     return np.asarray(x[iv], dtype=np.float64), side
+
+
+Program = tuple[
+    FloatArray, FloatArray, tuple[FloatArray, FloatArray], tuple[FloatArray, FloatArray],
+    NDArray[np.bool_],
+]  # fmt: skip
+
+
+def _milp(program: Program) -> FloatArray | None:
+    """HiGHS's MILP, again without presolve when presolve fails (it can misjudge big-M rows
+    beside small gains)."""
+    x = solve_program(*program, kind="milp")
+    return x if x is not None else solve_program(*program, kind="milp without presolve")
+
+
+def _least_motion(
+    program: Program, iv: NDArray[np.intp], apart: NDArray[np.intp], bound: float,
+    external: FloatArray,
+) -> Program:  # fmt: skip
+    """:func:`_solve`'s MILP for the convention's second level: variables ``r`` (m) appended
+    with ``r >= |v - e|``, the separation columns ``apart`` summing to at most ``bound``, and
+    the cost ``sum r``.  The first level leaves every consistent pattern of least separation
+    open; choosing among them by least motion, not by whichever the first MILP returned, makes
+    the answer a function of the group (the same for numbers equal to rounding)."""
+    cost, matrix, (low, high), (lower, upper), integer = program
+    m, n = iv.size, cost.size
+    extra = np.zeros((1 + 2 * m, n + m))
+    extra[0, apart] = 1.0
+    extra[1 + 2 * np.arange(m), iv], extra[1 + 2 * np.arange(m), n + np.arange(m)] = 1.0, -1.0
+    extra[2 + 2 * np.arange(m), iv], extra[2 + 2 * np.arange(m), n + np.arange(m)] = -1.0, -1.0
+    limits = np.concatenate([[bound], np.column_stack([external, -external]).ravel()])
+    return (
+        np.concatenate([np.zeros(n), np.ones(m)]),
+        np.vstack([np.hstack([matrix, np.zeros((matrix.shape[0], m))]), extra]),
+        (np.concatenate([low, np.full(1 + 2 * m, -np.inf)]), np.concatenate([high, limits])),
+        (np.concatenate([lower, np.zeros(m)]), np.concatenate([upper, np.full(m, np.inf)])),
+        np.concatenate([integer, np.zeros(m, dtype=bool)]),
+    )
