@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from optcoord import limits
 from optcoord.consensus.contact_groups import group_velocities
+from optcoord.consensus.crossing_events import advance_undelayed
 from optcoord.consensus.gains import GainResult
 from optcoord.consensus.held_gains import HeldGains, held_gains, held_links
 from optcoord.consensus.trajectory import (
@@ -156,10 +157,16 @@ def _advance_coordinate(
     t_end: float,
     budget: int,
 ) -> tuple[FloatArray, int]:
-    """Event-driven integration of one coordinate over [t, t_end); returns x(t_end), events."""
+    """Event-driven integration of one coordinate over [t, t_end); returns x(t_end), events.
+
+    Without delays, by the per-link crossing times of
+    :func:`~optcoord.consensus.crossing_events.advance_undelayed`; with them, every link is
+    evaluated at every event (the delayed signals' breakpoints are events too)."""
+    if _BY_CROSSINGS and not links.any_delayed:
+        return advance_undelayed(hist, x, links, t, t_end, budget)
+    groups: dict[tuple[bytes, ...], FloatArray] = {}  # contact groups solved on this interval
     events = 0
     own_speed = links.own_speed
-    groups: dict[tuple[bytes, ...], FloatArray] = {}  # contact groups solved on this interval
     while t < t_end and events < budget:
         tol = 1e-12 * (1.0 + float(np.abs(x).max()))
         v, slope, data = _velocities(x, links, hist, t, tol, groups)
@@ -176,6 +183,11 @@ def _advance_coordinate(
         hist.append(t, x)
         events += 1
     return x, events
+
+
+_BY_CROSSINGS = True
+"""Integrate intervals without delays by per-link crossing times (tests switch it off to
+compare with the evaluation of every link at every event)."""
 
 
 def _seen(
@@ -351,7 +363,8 @@ def _closed_loop(
     n, dims = x.shape
     by_links = hasattr(gain_rule, "synthesize_links")
     rule = gain_rule.synthesize if hasattr(gain_rule, "synthesize") else gain_rule
-    hists = [SignalHistory(sequence.t0, x[:, d].copy()) for d in range(dims)]
+    late = sequence.delay_bound > 0
+    hists = [SignalHistory(sequence.t0, x[:, d].copy(), delayed_readers=late) for d in range(dims)]
     times = sequence.switching_times(horizon)
     ends = np.append(times[1:], horizon)
     stored = max(1, limits.current().states // (n * dims))  # samples the `states` limit allows

@@ -121,9 +121,15 @@ def interpolate(t: FloatArray, x: FloatArray, times: ArrayLike) -> FloatArray:
 
 
 class SignalHistory:
-    """Growable piecewise-linear record of one coordinate of all agents."""
+    """Growable piecewise-linear record of one coordinate of all agents.
 
-    def __init__(self, t0: float, x0: FloatArray) -> None:
+    ``delayed_readers``: whether delayed links will read it.  The velocities and kinks that
+    :meth:`set_velocity` records are read only by them (:meth:`signal`, :meth:`next_kink`),
+    so without them it records nothing (slopes then come from differences of samples, and no
+    agent has a kink)."""
+
+    def __init__(self, t0: float, x0: FloatArray, *, delayed_readers: bool = True) -> None:
+        self.delayed_readers = delayed_readers
         self._t = np.empty(64)
         self._x = np.empty((64, x0.size))
         self._v = np.full((64, x0.size), np.nan)  # the velocity from each sample on, if set
@@ -133,16 +139,25 @@ class SignalHistory:
         self._kinks = _Kinks(x0.size)
         self.append(t0, x0)
 
-    def set_velocity(self, t: float, v: FloatArray) -> None:
+    def set_velocity(self, t: float, v: FloatArray, agents: NDArray[np.intp] | None = None) -> None:
         """Record the velocities from t (the last sample) on; an agent whose velocity changes
         has a kink at t.  A delayed signal's slope is read from these, not from differences of
         samples: a segment of rounding length (two breakpoints 1e-15 apart) has no usable
-        difference."""
+        difference.  ``agents``: the only agents whose velocity may have changed since the
+        last call (default any), so that only they are compared."""
+        if not self.delayed_readers:
+            return
         self._v[self.size - 1] = v
-        changed = np.flatnonzero(np.abs(v - self._velocity) > 1e-10 * (1.0 + np.abs(v)))
+        if agents is None:
+            changed = np.flatnonzero(np.abs(v - self._velocity) > 1e-10 * (1.0 + np.abs(v)))
+            self._velocity = v.copy()
+            self.max_speed = max(self.max_speed, float(np.abs(v).max(initial=0.0)))
+        else:
+            new = v[agents]
+            changed = agents[np.abs(new - self._velocity[agents]) > 1e-10 * (1.0 + np.abs(new))]
+            self._velocity[agents] = new
+            self.max_speed = max(self.max_speed, float(np.abs(new).max(initial=0.0)))
         self._kinks.add(t, changed)
-        self._velocity = v.copy()
-        self.max_speed = max(self.max_speed, float(np.abs(v).max(initial=0.0)))
 
     def next_kink(self, agents: NDArray[np.intp], times: FloatArray) -> FloatArray:
         """For each (agent, time), the first recorded kink strictly after time (inf if none)."""
@@ -160,7 +175,8 @@ class SignalHistory:
             self._v = np.concatenate([self._v, np.full((more, self._x.shape[1]), np.nan)])
         self._t[self.size] = t
         self._x[self.size] = x
-        self._v[self.size] = np.nan
+        if self.delayed_readers:
+            self._v[self.size] = np.nan
         self.size += 1
 
     @property
