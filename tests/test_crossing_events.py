@@ -15,6 +15,7 @@ from optcoord.consensus.contacts import pair_velocities, pair_velocity
 from optcoord.consensus.gains import GainSettings, GainSynthesizer
 from optcoord.consensus.trajectory import SignalHistory
 from optcoord.model.network import SwitchingSequence
+from tests.test_simulate import fixed
 
 
 def random_case(seed: int, largest: int = 25):
@@ -62,7 +63,7 @@ def test_every_event_is_the_evaluation_of_every_link_at_that_state(seed, objecti
     start, event = crossing_events._Crossings.__init__, crossing_events._Crossings.event
 
     def compare(loop, links, t):
-        tol = 1e-12 * (1.0 + float(np.abs(loop.x).max()))
+        tol = loop.tol  # the interval's (above the current positions' as the states converge)
         hist = SignalHistory(t, loop.x)
         v, _, data = simulation._velocities(loop.x, links, hist, t, tol)
         assert set(np.flatnonzero(data["touching"]).tolist()) == loop.held
@@ -200,3 +201,26 @@ def test_a_history_without_delayed_readers_records_no_velocities():
     value, slope, _ = hist.signal(np.array([0, 1]), np.array([0.5, 0.5]))
     np.testing.assert_allclose(slope, [1.0, -2.0])  # from the samples, not the unset velocity
     np.testing.assert_allclose(value, [0.5, -1.0])
+
+
+@pytest.mark.parametrize(
+    ("x_follower", "gain", "t0"),
+    [(-3.3333333e7, 3333.3, 0.0), (-0.7654321, 3.3e6, 12345.678)],
+    ids=["positions-of-1e7", "a-crossing-below-the-resolution-of-time"],
+)
+def test_a_follower_that_meets_its_leader_stays_with_it_at_large_numbers(x_follower, gain, t0):
+    # closed form: the follower closes at its gain, meets the still leader at t0 + |x| / gain
+    # and stays.  At these numbers the meeting misses the tolerance of the current positions:
+    # a position summed from 3.3e7 carries 4e-9, and a crossing at t = 12345.7 rounds its time
+    # by 1.8e-12, 6e-6 of gap at a rate of 3.3e6 (the evaluation of every link at every event
+    # then leaves and meets the leader at every event, until the event limit)
+    seq = SwitchingSequence([[[1, 0], [1, 1]]], 10.0, t0=t0)
+    rule = fixed([[0, 0], [gain, 0]])
+    meet = abs(x_follower) / gain
+    tr = simulation.simulate_event_driven(
+        seq, [0.0, x_follower], rule, horizon=t0 + 3 * meet, max_events=100
+    )
+    assert tr.status == "completed" and tr.events == 2
+    assert abs(tr.t[1] - (t0 + meet)) <= 8 * np.finfo(float).eps * (t0 + meet)
+    rounding = 1e-12 * abs(x_follower) + gain * 8 * np.finfo(float).eps * (t0 + meet)
+    assert np.abs(tr.x[-1, 1, 0]) <= rounding  # at the leader, to the rounding of its numbers

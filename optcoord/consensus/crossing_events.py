@@ -10,9 +10,16 @@ the agents whose contacts changed are solved (by the sliding convention of
 :mod:`optcoord.consensus.contacts`), and only the links of the agents whose velocity changed get
 new times.  The contacts, constant terms and velocities are those of the simulator's
 evaluation at every link (:func:`~optcoord.consensus.simulation.simulate_event_driven`), which
-the tests compare against: a link is in contact when ``|gap| <= 1e-12 (1 + max |x|)``, an
-agent's constant terms are summed over its links in their order, and the groups are solved by
-the same functions.
+the tests compare against: a link comes into contact when ``|gap| <= 1e-12 (1 + max |x|)``,
+an agent's constant terms are summed over its links in their order, and the groups are solved
+by the same functions.  Two rules differ where that evaluation fails at large numbers: the
+tolerance is at the scale of the interval's start (``max |x|`` there), and a contact is left
+only by a gap beyond the tolerance that is growing.  Positions summed from states of 1e7 carry
+errors of 1e-9, and an event at t = 1e4 of a link closing at 1e4 misses its crossing by 1e-8:
+by the tolerance of the current positions such a contact is missed (a follower then leaves its
+leader and meets it again at every event, or passes it), by these rules it holds.  For
+the same reason a link whose crossing time rounds to the current time (a gap below its rate
+times the resolution of times there) is in contact.
 """
 
 from __future__ import annotations
@@ -29,6 +36,8 @@ __all__ = ["advance_undelayed"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
+
+_EPS = float(np.finfo(np.float64).eps)
 
 
 def advance_undelayed(
@@ -78,7 +87,9 @@ class _Crossings:
         self.senders = np.searchsorted(links.send[order], np.arange(n + 1)).tolist()
         self.x = x.copy()
         gap = self.x[self.send] - self.x[self.recv]
-        tol = 1e-12 * (1.0 + float(np.abs(self.x).max(initial=0.0)))
+        # the contact tolerance, at the scale of the interval's start: without delays no agent
+        # leaves the range of the states there, and every position is a sum from those states
+        self.tol = tol = 1e-12 * (1.0 + float(np.abs(self.x).max(initial=0.0)))
         near = np.abs(gap) <= tol
         self.sign = sign = np.sign(gap)
         sign[near] = 0.0
@@ -111,17 +122,23 @@ class _Crossings:
     def event(self, t: float) -> list[int]:
         """The contacts, constant terms and velocities at t, an event; returns the agents whose
         velocity changed (their links get new times)."""
-        x, recv_l, send_l = self.x, self.recv_l, self.send_l
-        tol = 1e-12 * (1.0 + float(np.abs(x).max(initial=0.0)))
+        x, v, recv_l, send_l, tol = self.x, self.v_l, self.recv_l, self.send_l, self.tol
         came = np.flatnonzero(self.enter <= t).tolist()  # closing links that may touch now
+        step = 8.0 * _EPS * max(1.0, abs(t))  # the resolution of times near t
         new: list[int] = []
         missed: list[int] = []
         for c in came:
-            (new if abs(x.item(send_l[c]) - x.item(recv_l[c])) <= tol else missed).append(c)
+            s, r = send_l[c], recv_l[c]
+            gap = x.item(s) - x.item(r)
+            # in contact; or closer than its rate covers in the resolution of time (its
+            # crossing time rounds to now); or crossed, its gap's sign changed in the last step
+            crossed = abs(gap) <= tol + abs(v[s] - v[r]) * step or gap * self.sign.item(c) < 0
+            (new if crossed else missed).append(c)
         lost: list[int] = []
         for c in list(self.held):
             gap = x.item(send_l[c]) - x.item(recv_l[c])
-            if not abs(gap) <= tol:
+            s, r = send_l[c], recv_l[c]
+            if not abs(gap) <= tol and gap * (v[s] - v[r]) > 0:  # apart, and moving apart
                 self._release(c, gap)
                 lost.append(c)
         for c in new:
