@@ -224,8 +224,8 @@ def test_most_triangles_that_cannot_move_as_one_are_enumerated_without_the_milp(
 def test_groups_the_milp_answers_keep_its_least_separation_then_move_least(seed):
     # against every sign pattern solved (contacts._exhaustive, the slow exact reference): the
     # answer separates no more, and among the least separations moves no more.  Measured on 232
-    # groups of 4-7 contacts: 0 worse (by 3.2e-10 at most); with the polish of the first MILP's
-    # pattern alone, 29 were worse - its tie-break raised the separation, up to 0.47 for 0.17
+    # groups of 4-7 contacts: none worse by more than 3.2e-10.  A polish of the first MILP's
+    # pattern alone fails this on 29 of them (its tie-break raises the separation)
     rng = np.random.default_rng(seed)
     m = int(rng.integers(3, 6))
     group = connected_group(rng, m, int(rng.integers(1, 4)), int(rng.integers(0, 2)))[:7]

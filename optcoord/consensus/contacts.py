@@ -14,10 +14,11 @@ rules:
 
 The equations ``v_l = e_l + sum_c alpha_c s_c`` (``e_l`` the constant terms) with those rules can
 have several solutions; among them the simulator takes the one that keeps the most together
-(least total separation rate ``sum_c |d_c|``), and, with each contact's side so fixed, the one
-closest to ``e`` (least ``sum_l |v_l - e_l|``).  The consistency rule is a complementarity
-condition, so the first selection is a small mixed-integer linear program; the second is an
-LP solved to tight tolerances (both on HiGHS, :mod:`optcoord.consensus.highs_programs`).  Exact
+(least total separation rate ``sum_c |d_c|``), and among those the one closest to ``e`` (least
+``sum_l |v_l - e_l|``).  The consistency rule is a complementarity condition, so each selection
+is a small mixed-integer linear program; the velocities of the pattern so chosen are then
+polished by LPs solved to tight tolerances, which keep its least separation (all on HiGHS,
+:mod:`optcoord.consensus.highs_programs`).  Exact
 shortcuts come first, each tested against the MILP route: a group whose constant terms keep
 every contact, unchanged; a pair on one undelayed surface in closed form; any other group that
 can move as one (``_together``: no separation, so the first level is settled), by a square
