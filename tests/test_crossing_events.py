@@ -82,10 +82,10 @@ def test_every_event_is_the_evaluation_of_every_link_at_that_state(seed, objecti
             assert abs(mine - when[first]) * abs(rate[closing][first]) <= tol
         seen.append(t)
 
-    def starting(loop, x, links, t):
-        start(loop, x, links, t)
-        loop.links_seen = links
-        compare(loop, links, t)
+    def starting(loop, x, index, t):
+        start(loop, x, index, t)
+        loop.links_seen = index.links
+        compare(loop, index.links, t)
 
     def at_event(loop, t):
         changed = event(loop, t)

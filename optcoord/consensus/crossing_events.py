@@ -24,6 +24,8 @@ times the resolution of times there) is in contact.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -32,7 +34,7 @@ from optcoord.consensus.contacts import contact_velocities, pair_velocity
 from optcoord.consensus.held_gains import HeldGains
 from optcoord.consensus.trajectory import SignalHistory
 
-__all__ = ["advance_undelayed"]
+__all__ = ["LinkIndex", "advance_undelayed", "link_index"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -40,26 +42,55 @@ IntArray = NDArray[np.intp]
 _EPS = float(np.finfo(np.float64).eps)
 
 
+@dataclass(frozen=True)
+class LinkIndex:
+    """The held links of an interval indexed for the loop, once for all its coordinates: the
+    links as arrays and as lists, each link's gain back on its surface (``back``, the
+    undelayed ``alpha[send, recv]``), the links of receiver a at ``rows[a]:rows[a + 1]`` (held
+    links are sorted by receiver) and those of sender a at
+    ``by_sender[senders[a]:senders[a + 1]]``."""
+
+    links: HeldGains
+    recv_l: list[int]
+    send_l: list[int]
+    back: FloatArray
+    rows: list[int]
+    by_sender: list[int]
+    senders: list[int]
+
+
+def link_index(links: HeldGains) -> LinkIndex:
+    """The :class:`LinkIndex` of held links."""
+    order = np.argsort(links.send, kind="stable")
+    agents = np.arange(links.n + 1)
+    return LinkIndex(
+        links,
+        links.recv.tolist(),
+        links.send.tolist(),
+        links.undelayed_gain_of(links.send, links.recv),
+        np.searchsorted(links.recv, agents).tolist(),
+        order.tolist(),
+        np.searchsorted(links.send[order], agents).tolist(),
+    )
+
+
 def advance_undelayed(
     hist: SignalHistory,
     x: FloatArray,
-    links: HeldGains,
+    index: LinkIndex,
     t: float,
     t_end: float,
     budget: int,
 ) -> tuple[FloatArray, int]:
-    """Integrate one coordinate over ``[t, t_end)`` under links without delays; returns
-    ``x(t_end)`` and the events used (at most ``budget``), each recorded in ``hist``."""
-    loop = _Crossings(x, links, t)
+    """Integrate one coordinate over ``[t, t_end)`` under links without delays (``index``,
+    :func:`link_index`); returns ``x(t_end)`` and the events used (at most ``budget``), each
+    recorded in ``hist``."""
+    loop = _Crossings(x, index, t)
     hist.set_velocity(t, loop.v)
     events = 0
     while t < t_end and events < budget:
         t_next = min(float(loop.cross.min(initial=np.inf)), t_end)
-        if t_end - t_next <= 1e-13 * max(1.0, abs(t_end)):
-            t_next = t_end
-        loop.x = loop.x + loop.v * (t_next - t)
-        t = t_next
-        hist.append(t, loop.x)
+        loop.x, t = hist.step(loop.x, loop.v, t, t_next, t_end)
         events += 1
         if t < t_end and events < budget:
             changed = loop.event(t)
@@ -73,18 +104,12 @@ class _Crossings:
     terms as floats too), the contacts held, each link's sign, and per link the time its gap
     closes (``cross``) and comes within the tolerance (``enter``)."""
 
-    def __init__(self, x: FloatArray, links: HeldGains, t: float) -> None:
+    def __init__(self, x: FloatArray, index: LinkIndex, t: float) -> None:
+        links = index.links
         n = x.size
-        self.recv, self.send = links.recv, links.send
-        self.recv_l, self.send_l = links.recv.tolist(), links.send.tolist()
-        self.gain = links.gain
-        self.back = links.undelayed_gain_of(links.send, links.recv)  # the surface's other side
-        # the links of receiver a are rows[a]:rows[a + 1] (held links are sorted by receiver),
-        # those of sender a are by_sender[senders[a]:senders[a + 1]]
-        self.rows = np.searchsorted(links.recv, np.arange(n + 1)).tolist()
-        order = np.argsort(links.send, kind="stable")
-        self.by_sender = order.tolist()
-        self.senders = np.searchsorted(links.send[order], np.arange(n + 1)).tolist()
+        self.recv, self.send, self.gain = links.recv, links.send, links.gain
+        self.recv_l, self.send_l, self.back = index.recv_l, index.send_l, index.back
+        self.rows, self.by_sender, self.senders = index.rows, index.by_sender, index.senders
         self.x = x.copy()
         gap = self.x[self.send] - self.x[self.recv]
         # the contact tolerance, at the scale of the interval's start: without delays no agent

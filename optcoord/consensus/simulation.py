@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from optcoord import limits
 from optcoord.consensus.contact_groups import group_velocities
-from optcoord.consensus.crossing_events import advance_undelayed
+from optcoord.consensus.crossing_events import advance_undelayed, link_index
 from optcoord.consensus.gains import GainResult
 from optcoord.consensus.held_gains import HeldGains, held_gains, held_links
 from optcoord.consensus.trajectory import (
@@ -157,13 +157,8 @@ def _advance_coordinate(
     t_end: float,
     budget: int,
 ) -> tuple[FloatArray, int]:
-    """Event-driven integration of one coordinate over [t, t_end); returns x(t_end), events.
-
-    Without delays, by the per-link crossing times of
-    :func:`~optcoord.consensus.crossing_events.advance_undelayed`; with them, every link is
-    evaluated at every event (the delayed signals' breakpoints are events too)."""
-    if _BY_CROSSINGS and not links.any_delayed:
-        return advance_undelayed(hist, x, links, t, t_end, budget)
+    """Event-driven integration of one coordinate over [t, t_end), every link evaluated at
+    every event (the delayed signals' breakpoints are events too); returns x(t_end), events."""
     groups: dict[tuple[bytes, ...], FloatArray] = {}  # contact groups solved on this interval
     events = 0
     own_speed = links.own_speed
@@ -176,11 +171,7 @@ def _advance_coordinate(
             lag = links.tau[delayed]
             data["next_break"][delayed] = hist.next_kink(data["send"][delayed], t - lag) + lag
         t_next = _next_event(t, t_end, v, slope, data, max(own_speed, hist.max_speed))
-        if t_end - t_next <= 1e-13 * max(1.0, abs(t_end)):
-            t_next = t_end
-        x = x + v * (t_next - t)
-        t = t_next
-        hist.append(t, x)
+        x, t = hist.step(x, v, t, t_next, t_end)
         events += 1
     return x, events
 
@@ -297,10 +288,17 @@ def _interval_event(
     t_end: float,
     left: int,
 ) -> tuple[FloatArray, int]:
+    """Each coordinate over [t, t_end): without delays by the per-link crossing times of
+    :func:`~optcoord.consensus.crossing_events.advance_undelayed` (the links indexed once for
+    all coordinates), else by :func:`_advance_coordinate`."""
     out = np.empty_like(x)
     total = 0
+    index = link_index(links) if _BY_CROSSINGS and not links.any_delayed else None
     for d, hist in enumerate(hists):
-        out[:, d], events = _advance_coordinate(hist, x[:, d], links, t, t_end, left - total)
+        if index is None:
+            out[:, d], events = _advance_coordinate(hist, x[:, d], links, t, t_end, left - total)
+        else:
+            out[:, d], events = advance_undelayed(hist, x[:, d], index, t, t_end, left - total)
         total += events
     return out, total
 

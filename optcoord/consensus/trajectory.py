@@ -164,6 +164,18 @@ class SignalHistory:
         after = times + 1e-12 * (1.0 + np.abs(times))
         return self._kinks.first_after(np.asarray(agents, dtype=np.intp), after)
 
+    def step(
+        self, x: FloatArray, v: FloatArray, t: float, t_next: float, t_end: float
+    ) -> tuple[FloatArray, float]:
+        """One segment of an event loop: the state at ``t_next`` (the interval's end
+        ``t_end`` when within rounding of it), moving from x at t with velocities v, appended;
+        returns that state and its time."""
+        if t_end - t_next <= 1e-13 * max(1.0, abs(t_end)):
+            t_next = t_end
+        x = x + v * (t_next - t)
+        self.append(t_next, x)
+        return x, t_next
+
     def append(self, t: float, x: FloatArray) -> None:
         if self.size and t == self._t[self.size - 1]:
             self._x[self.size - 1] = x
