@@ -8,12 +8,13 @@ chatters:
 
 The **named baseline** is explicit Euler (``simulate_fixed_step``): its step is halved until its
 largest error against the exact event-driven trajectory (on a 1 ms grid) is below the target;
-then both are timed (the best of 10 event-driven runs, of 3 fixed-step runs).  Prints the
+then both are timed (the best of 20 event-driven runs, of 3 fixed-step runs).  Prints the
 events, the cost per event and the ratio (target: at least 100x).
 
 Also printed, as the **floor** both sides pay: the same closed loop with an interval that does
-nothing (the gain synthesis at every switching instant, the held links, the trajectory).  No
-simulator of this loop beats the fixed step by more than ``fixed / floor``.
+nothing (the gain synthesis at every switching instant, the held links, the trajectory), timed
+in turn with the event-driven runs (the best of 20 of each).  No simulator of this loop beats
+the fixed step by more than ``fixed / floor``.
 
     python benchmarks/simulate.py [--target 1e-4] [--quick]
 """
@@ -38,12 +39,17 @@ S5 = tomllib.loads(example_path("report_sequence_5.toml").read_text())["network"
 """The report's sequence (5), from the shipped example."""
 
 
-def best_of(repeats: int, run: Callable[[], Trajectory]) -> tuple[float, Trajectory]:
-    best, out = np.inf, None
+def best_of(repeats: int, *runs: Callable[[], Trajectory]) -> tuple[list[float], Trajectory]:
+    """The least time of each run over ``repeats`` rounds, the runs taken in turn within a
+    round (so that a change in the machine's load falls on all of them alike), and the first
+    run's output."""
+    best, out = [np.inf] * len(runs), None
     for _ in range(repeats):
-        start = time.perf_counter()
-        out = run()
-        best = min(best, time.perf_counter() - start)
+        for i, run in enumerate(runs):
+            start = time.perf_counter()
+            result = run()
+            best[i] = min(best[i], time.perf_counter() - start)
+            out = result if i == 0 else out
     assert out is not None
     return best, out
 
@@ -54,7 +60,14 @@ def compare(
     def rule() -> GainSynthesizer:
         return GainSynthesizer(seq, settings=GainSettings(objective="standard"))
 
-    t_event, exact = best_of(10, lambda: simulate_event_driven(seq, x0, rule(), horizon=horizon))
+    def idle(hists: object, x: np.ndarray, *args: object) -> tuple[np.ndarray, int]:
+        return x, 1  # an interval that does nothing: what is left is common to both sides
+
+    (t_event, t_floor), exact = best_of(
+        20,
+        lambda: simulate_event_driven(seq, x0, rule(), horizon=horizon),
+        lambda: simulation._closed_loop(seq, x0, rule(), horizon, None, idle, 10**12, "floor"),
+    )
     grid = np.linspace(0, horizon, round(horizon * 1000) + 1)
     reference = exact.at(grid)
     step, error = 0.01, np.inf
@@ -62,16 +75,8 @@ def compare(
         step /= 2
         approx = simulate_fixed_step(seq, x0, rule(), horizon=horizon, step=step)
         error = float(np.abs(approx.at(grid) - reference).max())
-    t_fixed, _ = best_of(
+    (t_fixed,), _ = best_of(
         3, lambda: simulate_fixed_step(seq, x0, rule(), horizon=horizon, step=step)
-    )
-
-    def idle(hists: object, x: np.ndarray, *args: object) -> tuple[np.ndarray, int]:
-        return x, 1  # an interval that does nothing: what is left is common to both sides
-
-    t_floor, _ = best_of(
-        10,
-        lambda: simulation._closed_loop(seq, x0, rule(), horizon, None, idle, 10**12, "floor"),
     )
     print(f"{name}: {horizon:g} s, standard gains, target accuracy {target:g}")
     print(

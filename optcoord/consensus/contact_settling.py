@@ -51,10 +51,10 @@ def settle(
         return a
 
     # in floats: a group has a few agents, for which numpy's per-call cost is the whole cost
-    centre = [float(e) for e in external]
+    centre = np.asarray(external, dtype=np.float64).tolist()
     reach = [0.0] * m
     size = [abs(e) for e in centre]
-    sides = [int(side) for side in structure]
+    sides = np.asarray(structure).tolist()
     for con, side in zip(contacts, sides, strict=True):
         size[con.agent] += abs(con.gain)
         if con.other >= 0:
@@ -69,16 +69,16 @@ def settle(
             if con.other >= 0:
                 centre[con.other] -= con.gain_back * side
     out = [0.0] * m
+    guesses = np.asarray(guess, dtype=np.float64).tolist()
     members: dict[int, list[int]] = {}
     for a in range(m):
         members.setdefault(find(a), []).append(a)
-    for group in members.values():
-        slopes = [
-            c.slope
-            for c, side in zip(contacts, sides, strict=True)
-            if side == 0 and c.other < 0 and find(c.agent) == find(group[0])
-        ]
-        w = _component_velocity(group, slopes, (centre, reach, size), guess)
+    slopes: dict[int, list[float]] = {}  # of the delayed signals each component slides along
+    for con, side in zip(contacts, sides, strict=True):
+        if side == 0 and con.other < 0:
+            slopes.setdefault(find(con.agent), []).append(con.slope)
+    for root, group in members.items():
+        w = _component_velocity(group, slopes.get(root, []), (centre, reach, size), guesses)
         if w is None:
             return None
         for a in group:
@@ -97,7 +97,7 @@ def _component_velocity(
     group: list[int],
     slopes: list[float],
     intervals: tuple[list[float], list[float], list[float]],
-    guess: FloatArray,
+    guess: list[float],
 ) -> float | None:
     """The one velocity of a sliding component of :func:`settle`: the slope it slides along,
     else the guess's mean put exactly inside every member's interval ``centre +- reach``, the
@@ -115,7 +115,7 @@ def _component_velocity(
         if any(w < lo or w > hi for lo, hi in zip(low, high, strict=True)):
             return None
         return w
-    w = float(np.mean(guess[group]))
+    w = sum(guess[a] for a in group) / len(group)
     for a in sorted(group, key=lambda b: -size[b]):  # the smallest member last:
         w = min(max(w, centre[a] - reach[a]), centre[a] + reach[a])  # exactly inside
     return w

@@ -51,6 +51,7 @@ from optcoord.consensus.contact_settling import (
     single_agent_velocity,
 )
 from optcoord.consensus.contact_surface import Contact
+from optcoord.consensus.contact_trees import is_small_tree, tree_velocities
 from optcoord.consensus.highs_programs import LP_TOLERANCE, solve_program
 
 __all__ = ["ContactError", "contact_velocities", "pair_velocities", "pair_velocity"]
@@ -60,6 +61,11 @@ FloatArray = NDArray[np.float64]
 
 class ContactError(RuntimeError):
     """HiGHS found no consistent velocity assignment (should not happen: one always exists)."""
+
+
+_TREES = True
+"""Whether small trees of undelayed surfaces take :mod:`optcoord.consensus.contact_trees`
+(tests compare it with the route in numpy)."""
 
 
 def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatArray:
@@ -104,6 +110,10 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
         v_a, v_b = pair_velocities(e[:1], e[1:], np.array([con.gain]), np.array([con.gain_back]))
         out[con.agent], out[con.other] = v_a[0], v_b[0]
         return out
+    if _TREES and is_small_tree(m, contacts):  # the same route in floats
+        tree = tree_velocities(external, contacts)
+        if tree is not None:
+            return tree
     magnitude = max(
         float(np.abs(external).max(initial=0.0)),
         max(max(abs(c.gain), abs(c.gain_back), abs(c.slope)) for c in contacts),

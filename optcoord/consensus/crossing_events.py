@@ -24,6 +24,8 @@ times the resolution of times there) is in contact.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,7 +36,7 @@ from optcoord.consensus.contacts import contact_velocities, pair_velocity
 from optcoord.consensus.held_gains import HeldGains
 from optcoord.consensus.trajectory import SignalHistory
 
-__all__ = ["LinkIndex", "advance_undelayed", "link_index"]
+__all__ = ["LinkIndex", "LinkIndexes", "advance_undelayed", "link_index"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -45,15 +47,16 @@ _EPS = float(np.finfo(np.float64).eps)
 @dataclass(frozen=True)
 class LinkIndex:
     """The held links of an interval indexed for the loop, once for all its coordinates: the
-    links as arrays and as lists, each link's gain back on its surface (``back``, the
-    undelayed ``alpha[send, recv]``), the links of receiver a at ``rows[a]:rows[a + 1]`` (held
-    links are sorted by receiver) and those of sender a at
+    links as arrays and their ends and gains as lists, each link's gain back on its surface
+    (``back_l``, the undelayed ``alpha[send, recv]``), the links of receiver a at
+    ``rows[a]:rows[a + 1]`` (held links are sorted by receiver) and those of sender a at
     ``by_sender[senders[a]:senders[a + 1]]``."""
 
     links: HeldGains
     recv_l: list[int]
     send_l: list[int]
-    back: FloatArray
+    gain_l: list[float]
+    back_l: list[float]
     rows: list[int]
     by_sender: list[int]
     senders: list[int]
@@ -61,17 +64,40 @@ class LinkIndex:
 
 def link_index(links: HeldGains) -> LinkIndex:
     """The :class:`LinkIndex` of held links."""
-    order = np.argsort(links.send, kind="stable")
+    # the links by sender, stably; agent numbers of 16 bits sort by radix
+    order = np.argsort(links.send.astype(np.uint16) if links.n <= 2**16 else links.send,
+                       kind="stable")  # fmt: skip
     agents = np.arange(links.n + 1)
     return LinkIndex(
         links,
         links.recv.tolist(),
         links.send.tolist(),
-        links.undelayed_gain_of(links.send, links.recv),
+        links.gain.tolist(),
+        links.undelayed_gain_of(links.send, links.recv).tolist(),
         np.searchsorted(links.recv, agents).tolist(),
         order.tolist(),
         np.searchsorted(links.send[order], agents).tolist(),
     )
+
+
+class LinkIndexes:
+    """The :class:`LinkIndex` of each distinct set of held links of one run, built once: a
+    periodic sequence under gains that do not depend on the state holds the same links again
+    every period.  Keeps the last ``size`` sets (a state-dependent rule rarely repeats one)."""
+
+    def __init__(self, size: int = 32) -> None:
+        self.size = size
+        self._known: dict[tuple[bytes, bytes], LinkIndex] = {}
+
+    def of(self, links: HeldGains) -> LinkIndex:
+        """The index of undelayed ``links`` (their keys and gains determine it)."""
+        key = (links.keys.tobytes(), links.gain.tobytes())
+        index = self._known.get(key)
+        if index is None:
+            if len(self._known) >= self.size:
+                del self._known[next(iter(self._known))]  # the oldest
+            index = self._known[key] = link_index(links)
+        return index
 
 
 def advance_undelayed(
@@ -89,7 +115,7 @@ def advance_undelayed(
     hist.set_velocity(t, loop.v)
     events = 0
     while t < t_end and events < budget:
-        t_next = min(float(loop.cross.min(initial=np.inf)), t_end)
+        t_next = min(loop.next_crossing(), t_end)
         loop.x, t = hist.step(loop.x, loop.v, t, t_next, t_end)
         events += 1
         if t < t_end and events < budget:
@@ -101,14 +127,16 @@ def advance_undelayed(
 
 class _Crossings:
     """The state of the loop: positions and velocities (numpy, and the velocities and constant
-    terms as floats too), the contacts held, each link's sign, and per link the time its gap
-    closes (``cross``) and comes within the tolerance (``enter``)."""
+    terms as floats too), the contacts held (and among them those whose two sides move at
+    different velocities, the only ones that can be left), each link's sign, and per link the
+    time its gap closes (``cross``) and comes within the tolerance (``enter``)."""
 
     def __init__(self, x: FloatArray, index: LinkIndex, t: float) -> None:
         links = index.links
         n = x.size
         self.recv, self.send, self.gain = links.recv, links.send, links.gain
-        self.recv_l, self.send_l, self.back = index.recv_l, index.send_l, index.back
+        self.recv_l, self.send_l = index.recv_l, index.send_l
+        self.gain_l, self.back_l = index.gain_l, index.back_l
         self.rows, self.by_sender, self.senders = index.rows, index.by_sender, index.senders
         self.x = x.copy()
         gap = self.x[self.send] - self.x[self.recv]
@@ -116,123 +144,167 @@ class _Crossings:
         # leaves the range of the states there, and every position is a sum from those states
         self.tol = tol = 1e-12 * (1.0 + float(np.abs(self.x).max(initial=0.0)))
         near = np.abs(gap) <= tol
-        self.sign = sign = np.sign(gap)
+        sign = np.sign(gap)
         sign[near] = 0.0
-        self.held = set(np.flatnonzero(near).tolist())
+        self.sign_l = sign.tolist()
+        self.held: set[int] = set()
+        self.apart: set[int] = set()
         self.at_agent: dict[int, set[int]] = {}
-        for c in self.held:
+        for c in np.flatnonzero(near).tolist():
             self._hold(c)
-        ext = np.bincount(links.recv, weights=links.gain * sign, minlength=n).astype(np.float64)
+        ext = np.bincount(links.recv, weights=links.gain * sign, minlength=n).astype(
+            np.float64, copy=False
+        )
         self.v = ext.copy()
-        self.ext_l, self.v_l = ext.tolist(), self.v.tolist()
+        self.ext_l = ext.tolist()
+        self.v_l = list(self.ext_l)
         self._solve_groups(set(self.at_agent))
+        self._sort_apart(list(self.held))
         rate = self.v[self.send] - self.v[self.recv]
         closing = (gap * rate < 0) & ~near
         rate = np.where(closing, rate, 1.0)
         self.cross = np.where(closing, t - gap / rate, np.inf)
         self.enter = self.cross - tol / np.abs(rate)
 
+    def next_crossing(self) -> float:
+        """The earliest closing time (inf if none)."""
+        cross = self.cross
+        return cross.item(cross.argmin()) if cross.size else np.inf
+
     def _hold(self, c: int) -> None:
         self.held.add(c)
-        self.sign[c] = 0.0
+        self.sign_l[c] = 0.0
         self.at_agent.setdefault(self.recv_l[c], set()).add(c)
         self.at_agent.setdefault(self.send_l[c], set()).add(c)
 
     def _release(self, c: int, gap: float) -> None:
         self.held.discard(c)
-        self.sign[c] = 1.0 if gap > 0 else -1.0
+        self.apart.discard(c)
+        self.sign_l[c] = 1.0 if gap > 0 else -1.0
         self.at_agent[self.recv_l[c]].discard(c)
         self.at_agent[self.send_l[c]].discard(c)
 
     def event(self, t: float) -> list[int]:
         """The contacts, constant terms and velocities at t, an event; returns the agents whose
         velocity changed (their links get new times)."""
-        x, v, recv_l, send_l, tol = self.x, self.v_l, self.recv_l, self.send_l, self.tol
-        came = np.flatnonzero(self.enter <= t).tolist()  # closing links that may touch now
+        x, v, tol, sign = self.x.item, self.v_l, self.tol, self.sign_l
+        recv_l, send_l = self.recv_l, self.send_l
+        came = (self.enter <= t).nonzero()[0].tolist()  # closing links that may touch now
         step = 8.0 * _EPS * max(1.0, abs(t))  # the resolution of times near t
         new: list[int] = []
         missed: list[int] = []
         for c in came:
             s, r = send_l[c], recv_l[c]
-            gap = x.item(s) - x.item(r)
+            gap = x(s) - x(r)
             # in contact; or closer than its rate covers in the resolution of time (its
             # crossing time rounds to now); or crossed, its gap's sign changed in the last step
-            crossed = abs(gap) <= tol + abs(v[s] - v[r]) * step or gap * self.sign.item(c) < 0
-            (new if crossed else missed).append(c)
+            if abs(gap) <= tol + abs(v[s] - v[r]) * step or gap * sign[c] < 0:
+                new.append(c)
+            else:
+                missed.append(c)
         lost: list[int] = []
-        for c in list(self.held):
-            gap = x.item(send_l[c]) - x.item(recv_l[c])
+        for c in list(self.apart):  # a contact whose sides move as one is not left
             s, r = send_l[c], recv_l[c]
+            gap = x(s) - x(r)
             if not abs(gap) <= tol and gap * (v[s] - v[r]) > 0:  # apart, and moving apart
                 self._release(c, gap)
                 lost.append(c)
+        if not new and not lost:
+            self._retime(missed, t, tol)
+            return []
+        concerned: set[int] = set()
         for c in new:
             self._hold(c)
-        concerned = {a for c in new + lost for a in (recv_l[c], send_l[c])}
+            concerned.add(recv_l[c])
+            concerned.add(send_l[c])
+        for c in lost:
+            concerned.add(recv_l[c])
+            concerned.add(send_l[c])
         changed = self._resolve(concerned)
-        self._retime(new + missed + lost + self._links_at(changed), t, tol)
+        rows, senders, by_sender, at_agent = self.rows, self.senders, self.by_sender, self.at_agent
+        which, recheck = new + missed + lost, list(new)
+        for a in changed:  # every link of an agent whose velocity changed has a new rate
+            which.extend(range(rows[a], rows[a + 1]))
+            which.extend(by_sender[senders[a] : senders[a + 1]])
+            recheck.extend(at_agent.get(a, ()))
+        self._sort_apart(recheck)
+        self._retime(which, t, tol)
         return changed
 
-    def _links_at(self, agents: list[int]) -> list[int]:
-        rows, senders, by_sender = self.rows, self.senders, self.by_sender
-        out: list[int] = []
-        for a in agents:
-            out.extend(range(rows[a], rows[a + 1]))
-            out.extend(by_sender[senders[a] : senders[a + 1]])
-        return out
+    def _sort_apart(self, contacts: list[int]) -> None:
+        """Which of the held ``contacts`` (those whose velocities may have changed) have sides
+        that move at different velocities."""
+        v, recv_l, send_l, apart = self.v_l, self.recv_l, self.send_l, self.apart
+        for c in contacts:
+            if v[send_l[c]] != v[recv_l[c]]:
+                apart.add(c)
+            else:
+                apart.discard(c)
 
     def _retime(self, which: list[int], t: float, tol: float) -> None:
         """The closing and entering times of links ``which`` from their gaps and rates at t."""
-        x, v, held = self.x.item, self.v_l, self.held
+        x, v, held, inf = self.x.item, self.v_l, self.held, math.inf
         recv_l, send_l, cross, enter = self.recv_l, self.send_l, self.cross, self.enter
         for c in which:
             s, r = send_l[c], recv_l[c]
             gap, rate = x(s) - x(r), v[s] - v[r]
-            if gap * rate < 0 and c not in held:
+            if gap * rate < 0.0 and c not in held:
                 cross[c] = when = t - gap / rate
                 enter[c] = when - tol / abs(rate)
             else:
-                cross[c] = enter[c] = np.inf
+                cross[c] = enter[c] = inf
 
     def _resolve(self, concerned: set[int]) -> list[int]:
         """New constant terms of the agents whose contacts changed, their groups solved;
         returns the agents whose velocity changed."""
-        rows, gain, sign, ext = self.rows, self.gain.item, self.sign.item, self.ext_l
+        rows, gain, sign, ext = self.rows, self.gain_l, self.sign_l, self.ext_l
         for a in concerned:
             total = 0.0  # in link order, as numpy's bincount sums
             for c in range(rows[a], rows[a + 1]):
-                total += gain(c) * sign(c)
+                total += gain[c] * sign[c]
             ext[a] = total
         return self._solve_groups(concerned)
 
     def _solve_groups(self, concerned: set[int]) -> list[int]:
         """The velocities of the groups of agents ``concerned``; returns the agents whose
         velocity changed."""
-        ext, v = self.ext_l, self.v_l
-        before: dict[int, float] = {}
+        ext, v, at_agent = self.ext_l, self.v_l, self.at_agent
+        recv_l, send_l = self.recv_l, self.send_l
+        changed: list[int] = []
+        seen: set[int] = set()
         for a in concerned:
-            if a in before:
+            if a in seen:
                 continue
-            members, held = self._group(a)
-            for b in members:
-                before[b] = v[b]
-            if not held:
-                v[a] = ext[a]
-            elif len(members) == 2:
-                v[members[0]], v[members[1]] = self._pair(held[0], members[0], members[1])
+            mine = at_agent.get(a)
+            if not mine:  # alone: its constant terms
+                seen.add(a)
+                if v[a] != ext[a]:
+                    v[a] = ext[a]
+                    changed.append(a)
+                continue
+            c = next(iter(mine))
+            r, s = recv_l[c], send_l[c]
+            if len(mine) == 1 and len(at_agent[s if r == a else r]) == 1:
+                members, held = ([r, s] if r < s else [s, r]), [c]  # a pair on one contact
             else:
-                for b, w in zip(members, self._solve_group(members, held).tolist(), strict=True):
+                members, held = self._group(a)
+            seen.update(members)
+            if len(members) == 2:
+                found: Sequence[float] = self._pair(held[0], members[0], members[1])
+            else:
+                found = self._solve_group(members, held).tolist()
+            for b, w in zip(members, found, strict=True):
+                if v[b] != w:
                     v[b] = w
-        changed = [a for a, old in before.items() if v[a] != old]
+                    changed.append(b)
+        numpy_v = self.v
         for a in changed:
-            self.v[a] = v[a]
+            numpy_v[a] = v[a]
         return changed
 
     def _group(self, a: int) -> tuple[list[int], list[int]]:
         """The agents in contact with a, directly or through others, and their contacts."""
         at_agent, recv_l, send_l = self.at_agent, self.recv_l, self.send_l
-        if not at_agent.get(a):
-            return [a], []
         members, held, todo = {a}, set(), [a]
         while todo:
             for c in at_agent.get(todo.pop(), ()):
@@ -245,7 +317,7 @@ class _Crossings:
 
     def _pair(self, c: int, a: int, b: int) -> tuple[float, float]:
         """Two agents ``a < b`` on one surface (contact c among its links): the closed form."""
-        g, h = self.gain.item(c), self.back.item(c)  # alpha[recv, send], alpha[send, recv]
+        g, h = self.gain_l[c], self.back_l[c]  # alpha[recv, send], alpha[send, recv]
         if self.recv_l[c] != a:
             g, h = h, g
         return pair_velocity(self.ext_l[a], self.ext_l[b], g, h)
@@ -257,7 +329,7 @@ class _Crossings:
         surfaces: dict[tuple[int, int], tuple[float, float]] = {}
         for c in held:
             r, s = self.recv_l[c], self.send_l[c]
-            forward, backward = self.gain.item(c), self.back.item(c)
+            forward, backward = self.gain_l[c], self.back_l[c]
             surfaces[(r, s) if r < s else (s, r)] = (
                 (forward, backward) if r < s else (backward, forward)
             )

@@ -22,6 +22,7 @@ where the event-driven simulation slides.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Callable
 from typing import Any
@@ -32,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from optcoord import limits
 from optcoord.consensus.contact_groups import group_velocities
-from optcoord.consensus.crossing_events import advance_undelayed, link_index
+from optcoord.consensus.crossing_events import LinkIndexes, advance_undelayed
 from optcoord.consensus.gains import GainResult
 from optcoord.consensus.held_gains import HeldGains, held_gains, held_links
 from optcoord.consensus.trajectory import (
@@ -274,13 +275,14 @@ def simulate_event_driven(
         gain_rule,
         horizon,
         progress,
-        _interval_event,
+        functools.partial(_interval_event, LinkIndexes()),
         limits.current().events if max_events is None else max_events,
         "event",
     )
 
 
 def _interval_event(
+    indexes: LinkIndexes,
     hists: list[SignalHistory],
     x: FloatArray,
     links: HeldGains,
@@ -290,10 +292,10 @@ def _interval_event(
 ) -> tuple[FloatArray, int]:
     """Each coordinate over [t, t_end): without delays by the per-link crossing times of
     :func:`~optcoord.consensus.crossing_events.advance_undelayed` (the links indexed once for
-    all coordinates), else by :func:`_advance_coordinate`."""
+    all coordinates, by the run's ``indexes``), else by :func:`_advance_coordinate`."""
     out = np.empty_like(x)
     total = 0
-    index = link_index(links) if _BY_CROSSINGS and not links.any_delayed else None
+    index = indexes.of(links) if _BY_CROSSINGS and not links.any_delayed else None
     for d, hist in enumerate(hists):
         if index is None:
             out[:, d], events = _advance_coordinate(hist, x[:, d], links, t, t_end, left - total)

@@ -132,8 +132,10 @@ class SignalHistory:
         self.delayed_readers = delayed_readers
         self._t = np.empty(64)
         self._x = np.empty((64, x0.size))
-        self._v = np.full((64, x0.size), np.nan)  # the velocity from each sample on, if set
+        # the velocity from each sample on, if set (recorded only for delayed readers)
+        self._v = np.full((64 if delayed_readers else 0, x0.size), np.nan)
         self.size = 0
+        self._last = -np.inf  # the last sample's time
         self.max_speed = 0.0  # the largest |velocity| recorded: bounds every delayed slope
         self._velocity = np.zeros(x0.size)
         self._kinks = _Kinks(x0.size)
@@ -172,20 +174,34 @@ class SignalHistory:
         returns that state and its time."""
         if t_end - t_next <= 1e-13 * max(1.0, abs(t_end)):
             t_next = t_end
-        x = x + v * (t_next - t)
-        self.append(t_next, x)
-        return x, t_next
+        size = self.size
+        if t_next == self._last or size == self._t.size:
+            x = x + v * (t_next - t)
+            self.append(t_next, x)
+            return x, t_next
+        # the state is computed in its row of the record (v dt + x is x + v dt, bit for bit);
+        # the row returned is never written again (a later sample has a later time)
+        row = self._x[size]
+        np.multiply(v, t_next - t, out=row)
+        row += x
+        self._t[size] = self._last = t_next
+        if self.delayed_readers:
+            self._v[size] = np.nan
+        self.size = size + 1
+        return row, t_next
 
     def append(self, t: float, x: FloatArray) -> None:
-        if self.size and t == self._t[self.size - 1]:
+        """A sample at t (>= the last); at the last sample's time it replaces that sample."""
+        if self.size and t == self._last:
             self._x[self.size - 1] = x
             return
         if self.size == self._t.size:  # grow by half: at most a third of the buffer unused
             more = max(64, self._t.size // 2)
             self._t = np.concatenate([self._t, np.empty(more)])
             self._x = np.concatenate([self._x, np.empty((more, self._x.shape[1]))])
-            self._v = np.concatenate([self._v, np.full((more, self._x.shape[1]), np.nan)])
-        self._t[self.size] = t
+            if self.delayed_readers:
+                self._v = np.concatenate([self._v, np.full((more, self._x.shape[1]), np.nan)])
+        self._t[self.size] = self._last = t
         self._x[self.size] = x
         if self.delayed_readers:
             self._v[self.size] = np.nan
@@ -215,7 +231,8 @@ class SignalHistory:
         slope = np.where(
             has_next & ~before, (x[j, agents] - x[i, agents]) / np.where(has_next, span, 1.0), 0.0
         )
-        recorded = self._v[i, agents]  # the velocity set at the breakpoint, where it was
+        # the velocity set at the breakpoint, where it was
+        recorded = self._v[i, agents] if self.delayed_readers else np.full(np.shape(i), np.nan)
         slope = np.where(~before & np.isfinite(recorded), recorded, slope)
         value = np.where(before, x[0, agents], x[i, agents] + slope * (times - t[i]))
         nxt = np.where(before, t[0], self.next_kink(agents, times))

@@ -1,0 +1,248 @@
+"""The sliding convention of :mod:`optcoord.consensus.contacts` for a small tree of undelayed
+surfaces (three or four agents in contact through two or three surfaces, the most frequent
+group after a pair), in floats.
+
+It is the route :func:`~optcoord.consensus.contacts.contact_velocities` takes for any group -
+the group moving as one when it can, else the enumeration of its sign patterns of
+:mod:`optcoord.consensus.contact_patterns`, settled by
+:func:`~optcoord.consensus.contact_settling.settle` - with the same tests on the same numbers:
+the group scaled by a power of two, the plausibility prune, each pattern's square system, its
+sliding values within ``1 + 1e-12`` of ``[-1, 1]``, its separating contacts faster than
+``1e-12`` of the group's scale, one answer to that tolerance.  The systems have at most two
+unknowns, three for a tree of four agents moving as one, and are solved in closed form; a
+system is singular when its condition number exceeds ``1e12`` (in the 2-norm as the
+enumeration's, for three unknowns in the Frobenius norm, which is never less).  On a group of
+a few agents numpy's cost per call is nearly the whole cost of that route; here a group costs
+a third to a fifth of it.  What it cannot decide - a singular pattern the prune keeps, two
+answers, nothing that settles - it hands back (None), and the general route decides.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from optcoord.consensus.contact_patterns import every_pattern
+from optcoord.consensus.contact_settling import settle
+from optcoord.consensus.contact_surface import Contact
+
+__all__ = ["is_small_tree", "tree_velocities"]
+
+FloatArray = NDArray[np.float64]
+
+_MAX_COND = 1e12
+"""The condition number above which a pattern's system is singular (as the enumeration's)."""
+
+
+def is_small_tree(m: int, contacts: list[Contact]) -> bool:
+    """Whether m agents in contact form a tree of two or three undelayed surfaces (a connected
+    group of ``m - 1`` surfaces: no cycle)."""
+    return 3 <= m <= 4 and len(contacts) == m - 1 and all(c.other >= 0 for c in contacts)
+
+
+@functools.cache
+def _patterns(p: int) -> tuple[tuple[tuple[int, ...], tuple[int, ...], tuple[int, ...]], ...]:
+    """Per sign pattern of p contacts, in :func:`every_pattern`'s order: the signs, the sliding
+    contacts and the separating ones."""
+    out = []
+    for row in every_pattern(p).tolist():
+        sliding = tuple(c for c in range(p) if row[c] == 0)
+        out.append((tuple(row), sliding, tuple(c for c in range(p) if row[c] != 0)))
+    return tuple(out)
+
+
+def tree_velocities(external: FloatArray, contacts: list[Contact]) -> FloatArray | None:
+    """The velocities of a small tree of undelayed surfaces (:func:`is_small_tree`) by the
+    convention, or None when the general route must decide.
+
+    Parameters
+    ----------
+    external : (m,) ndarray
+        ``e_l``: the sum of the terms of agent l that are not contacts.
+    contacts : list of Contact
+        The group's surfaces, every ``other >= 0``.
+    """
+    e = external.tolist()
+    magnitude = max(
+        max(abs(v) for v in e), max(max(abs(c.gain), abs(c.gain_back)) for c in contacts)
+    )
+    if magnitude == 0.0:
+        return np.zeros(len(e))
+    unit = 2.0 ** float(np.ceil(np.log2(magnitude)))  # dividing by a power of two is exact
+    tree = _Tree([v / unit for v in e], contacts, unit)
+    p = len(contacts)
+    try:
+        together = tree.together()
+    except _Singular:
+        return None  # the general route tries the least-motion LP with every contact sliding
+    if together is not None:
+        settled = settle(external, contacts, np.zeros(p, np.int8), np.array(together) * unit)
+        if settled is not None:
+            return settled
+    found = tree.enumerated(apart=together is None)
+    if found is None:
+        return None
+    v, sign = found
+    return settle(external, contacts, np.array(sign, np.int8), np.array(v) * unit)
+
+
+class _Tree:
+    """A tree's linear data, scaled: ``v = e + G s`` (``g[c]``: the (agent, coefficient) pairs
+    of contact c's column) and ``d_c = v[other_c] - v[agent_c]``."""
+
+    def __init__(self, e: list[float], contacts: list[Contact], unit: float) -> None:
+        self.e = e
+        self.ends = [(c.agent, c.other) for c in contacts]
+        self.g = [((c.agent, c.gain / unit), (c.other, -c.gain_back / unit)) for c in contacts]
+        # dg[i][j]: the rate of contact i per unit of contact j's sliding value (D G)
+        column = [dict(col) for col in self.g]
+        self.dg = [
+            [column[j].get(other, 0.0) - column[j].get(agent, 0.0) for j in range(len(self.g))]
+            for agent, other in self.ends
+        ]
+        total = sum(abs(v) for v in e) + sum(abs(k) for col in self.g for _, k in col)
+        self.rounding = 1e-12 * total  # plausible's: of the group's numbers
+        big = 4.0 * (1.0 + sum((c.gain + c.gain_back) / unit for c in contacts)) + 1.0
+        self.tolerance = 1e-12 * big  # the rate that counts as zero
+
+    def _rate(self, v: list[float], c: int) -> float:
+        agent, other = self.ends[c]
+        return v[other] - v[agent]
+
+    def together(self) -> list[float] | None:
+        """The group moving as one (every contact sliding), as ``contacts._together`` finds
+        it; None when it cannot.  Raises :class:`_Singular` when its system is singular."""
+        reach = [0.0] * len(self.e)
+        for col in self.g:
+            for a, k in col:
+                reach[a] += abs(k)
+        rounding = 1e-12 * (max(abs(v) for v in self.e) + max(reach))
+        if (
+            max(v - r for v, r in zip(self.e, reach, strict=True))
+            > min(v + r for v, r in zip(self.e, reach, strict=True)) + rounding
+        ):
+            return None
+        return self._solve(self.e, tuple(range(len(self.g))), (), ())
+
+    def enumerated(self, *, apart: bool) -> tuple[list[float], tuple[int, ...]] | None:
+        """:func:`~optcoord.consensus.contact_patterns.enumerated_velocities`: the last
+        consistent pattern and its velocities, or None (a plausible singular pattern, none,
+        or two answers)."""
+        found: list[tuple[list[float], tuple[int, ...]]] = []
+        for sign, sliding, separating in _patterns(len(self.g)):
+            base = self._base(separating, sign)
+            if not self._plausible(base, sign, sliding):
+                continue
+            try:
+                v = self._solve(base, sliding, separating, sign)
+            except _Singular:
+                if apart and not separating:
+                    continue  # the group moving as one is known not to: no reason to give up
+                return None
+            if v is not None:
+                found.append((v, sign))
+        if not found:
+            return None
+        first = found[0][0]
+        tol = self.tolerance
+        if any(abs(a - b) > tol for v, _ in found[1:] for a, b in zip(v, first, strict=True)):
+            return None  # two consistent answers: the MILP's least separation decides
+        return found[-1]
+
+    def _base(self, separating: tuple[int, ...], sign: tuple[int, ...]) -> list[float]:
+        """``e + G s`` with the sliding values at zero."""
+        v = list(self.e)
+        for c in separating:
+            for a, k in self.g[c]:
+                v[a] += k * sign[c]
+        return v
+
+    def _plausible(
+        self, centre: list[float], sign: tuple[int, ...], sliding: tuple[int, ...]
+    ) -> bool:
+        """:func:`~optcoord.consensus.contact_patterns.plausible` of one pattern (``centre``:
+        its :meth:`_base`)."""
+        reach = [0.0] * len(centre)
+        for c in sliding:
+            for a, k in self.g[c]:
+                reach[a] += abs(k)
+        rounding = self.rounding
+        for c, (agent, other) in enumerate(self.ends):
+            near_low, near_high = centre[agent] - reach[agent], centre[agent] + reach[agent]
+            far_low, far_high = centre[other] - reach[other], centre[other] + reach[other]
+            if sign[c] == 0:
+                ok = max(near_low, far_low) <= min(near_high, far_high) + rounding
+            elif sign[c] > 0:
+                ok = far_high >= near_low - rounding
+            else:
+                ok = far_low <= near_high + rounding
+            if not ok:
+                return False
+        return True
+
+    def _solve(
+        self,
+        base: list[float],
+        sliding: tuple[int, ...],
+        separating: tuple[int, ...],
+        sign: tuple[int, ...],
+    ) -> list[float] | None:
+        """One pattern's velocities from its :meth:`_base` (None: inconsistent); raises
+        :class:`_Singular`."""
+        v = list(base)
+        if sliding:
+            # row i: the rate of sliding contact i per unit of sliding value j
+            system = [[self.dg[i][j] for j in sliding] for i in sliding]
+            rhs = [-self._rate(v, i) for i in sliding]
+            free = _solve_small(system, rhs)
+            if any(abs(s) > 1.0 + 1e-12 for s in free):
+                return None
+            for c, s in zip(sliding, free, strict=True):
+                for a, k in self.g[c]:
+                    v[a] += k * s
+        tol = self.tolerance
+        if any(sign[c] * self._rate(v, c) <= tol for c in separating):
+            return None  # a contact said to separate does not (a rate of zero slides instead)
+        return v
+
+
+class _Singular(Exception):
+    """A pattern whose sliding values are not determined."""
+
+
+def _solve_small(a: list[list[float]], b: list[float]) -> list[float]:
+    """``a x = b`` for a square system of one to three unknowns, in closed form; raises
+    :class:`_Singular` when its condition number exceeds :data:`_MAX_COND`: in the 2-norm up to
+    two unknowns, and for three in the Frobenius norm, which is at least the 2-norm's (so a
+    system solved here is one the enumeration in numpy solves too)."""
+    k = len(b)
+    if k == 1:
+        if a[0][0] == 0.0:
+            raise _Singular
+        return [b[0] / a[0][0]]
+    if k == 2:
+        (p, q), (r, s) = a
+        det = p * s - q * r
+        frobenius = p * p + q * q + r * r + s * s
+        # singular values: s1^2 + s2^2 = |a|_F^2 and s1 s2 = |det|
+        if det == 0.0 or frobenius + math.sqrt(
+            max(frobenius * frobenius - 4.0 * det * det, 0.0)
+        ) > 2.0 * _MAX_COND * abs(det):
+            raise _Singular
+        return [(b[0] * s - q * b[1]) / det, (p * b[1] - r * b[0]) / det]
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = a
+    # the adjugate, by columns of the inverse: inverse = adjugate / det
+    adj = [
+        [b1 * c2 - b2 * c1, a2 * c1 - a1 * c2, a1 * b2 - a2 * b1],
+        [b2 * c0 - b0 * c2, a0 * c2 - a2 * c0, a2 * b0 - a0 * b2],
+        [b0 * c1 - b1 * c0, a1 * c0 - a0 * c1, a0 * b1 - a1 * b0],
+    ]
+    det = a0 * adj[0][0] + a1 * adj[1][0] + a2 * adj[2][0]
+    norm = math.sqrt(sum(v * v for row in a for v in row))
+    inverse = math.sqrt(sum(v * v for row in adj for v in row))
+    if det == 0.0 or norm * inverse > _MAX_COND * abs(det):
+        raise _Singular
+    return [sum(adj[i][j] * b[j] for j in range(3)) / det for i in range(3)]
