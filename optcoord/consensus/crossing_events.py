@@ -158,8 +158,11 @@ class _Crossings:
         self.v = ext.copy()
         self.ext_l = ext.tolist()
         self.v_l = list(self.ext_l)
-        self._solve_groups(set(self.at_agent))
-        self._sort_apart(list(self.held))
+        self._resolve(set(self.at_agent))  # the groups held at the start
+        v_l, apart = self.v_l, self.apart
+        for c in self.held:
+            if v_l[self.send_l[c]] != v_l[self.recv_l[c]]:
+                apart.add(c)
         rate = self.v[self.send] - self.v[self.recv]
         closing = (gap * rate < 0) & ~near
         rate = np.where(closing, rate, 1.0)
@@ -177,18 +180,11 @@ class _Crossings:
         self.at_agent.setdefault(self.recv_l[c], set()).add(c)
         self.at_agent.setdefault(self.send_l[c], set()).add(c)
 
-    def _release(self, c: int, gap: float) -> None:
-        self.held.discard(c)
-        self.apart.discard(c)
-        self.sign_l[c] = 1.0 if gap > 0 else -1.0
-        self.at_agent[self.recv_l[c]].discard(c)
-        self.at_agent[self.send_l[c]].discard(c)
-
     def event(self, t: float) -> list[int]:
         """The contacts, constant terms and velocities at t, an event; returns the agents whose
         velocity changed (their links get new times)."""
-        x, v, tol, sign = self.x.item, self.v_l, self.tol, self.sign_l
-        recv_l, send_l = self.recv_l, self.send_l
+        x, v, tol, sign, held = self.x.item, self.v_l, self.tol, self.sign_l, self.held
+        recv_l, send_l, at_agent = self.recv_l, self.send_l, self.at_agent
         came = (self.enter <= t).nonzero()[0].tolist()  # closing links that may touch now
         step = 8.0 * _EPS * max(1.0, abs(t))  # the resolution of times near t
         new: list[int] = []
@@ -202,50 +198,47 @@ class _Crossings:
                 new.append(c)
             else:
                 missed.append(c)
+        concerned: set[int] = set()
         lost: list[int] = []
         for c in list(self.apart):  # a contact whose sides move as one is not left
             s, r = send_l[c], recv_l[c]
             gap = x(s) - x(r)
             if not abs(gap) <= tol and gap * (v[s] - v[r]) > 0:  # apart, and moving apart
-                self._release(c, gap)
+                held.discard(c)
+                self.apart.discard(c)
+                sign[c] = 1.0 if gap > 0 else -1.0
+                at_agent[r].discard(c)
+                at_agent[s].discard(c)
+                concerned.add(r)
+                concerned.add(s)
                 lost.append(c)
-        if not new and not lost:
-            self._retime(missed, t, tol)
-            return []
-        concerned: set[int] = set()
         for c in new:
             self._hold(c)
             concerned.add(recv_l[c])
             concerned.add(send_l[c])
-        for c in lost:
-            concerned.add(recv_l[c])
-            concerned.add(send_l[c])
-        changed = self._resolve(concerned)
-        rows, senders, by_sender, at_agent = self.rows, self.senders, self.by_sender, self.at_agent
-        which, recheck = new + missed + lost, list(new)
-        for a in changed:  # every link of an agent whose velocity changed has a new rate
-            which.extend(range(rows[a], rows[a + 1]))
-            which.extend(by_sender[senders[a] : senders[a + 1]])
-            recheck.extend(at_agent.get(a, ()))
-        self._sort_apart(recheck)
-        self._retime(which, t, tol)
+        changed = self._resolve(concerned) if concerned else []
+        self._retime(new + missed + lost, changed, new, t)
         return changed
 
-    def _sort_apart(self, contacts: list[int]) -> None:
-        """Which of the held ``contacts`` (those whose velocities may have changed) have sides
-        that move at different velocities."""
-        v, recv_l, send_l, apart = self.v_l, self.recv_l, self.send_l, self.apart
-        for c in contacts:
+    def _retime(self, links: list[int], changed: list[int], new: list[int], t: float) -> None:
+        """The closing and entering times at t of ``links`` and of every link of the agents
+        whose velocity ``changed`` (and which held contacts, among ``new`` ones and theirs,
+        have sides that move apart)."""
+        x, v, held, apart, tol = self.x.item, self.v_l, self.held, self.apart, self.tol
+        inf = math.inf
+        recv_l, send_l, cross, enter = self.recv_l, self.send_l, self.cross, self.enter
+        rows, senders, by_sender, at_agent = self.rows, self.senders, self.by_sender, self.at_agent
+        recheck = list(new)
+        for a in changed:  # every link of an agent whose velocity changed has a new rate
+            links.extend(range(rows[a], rows[a + 1]))
+            links.extend(by_sender[senders[a] : senders[a + 1]])
+            recheck.extend(at_agent.get(a, ()))
+        for c in recheck:
             if v[send_l[c]] != v[recv_l[c]]:
                 apart.add(c)
             else:
                 apart.discard(c)
-
-    def _retime(self, which: list[int], t: float, tol: float) -> None:
-        """The closing and entering times of links ``which`` from their gaps and rates at t."""
-        x, v, held, inf = self.x.item, self.v_l, self.held, math.inf
-        recv_l, send_l, cross, enter = self.recv_l, self.send_l, self.cross, self.enter
-        for c in which:
+        for c in links:
             s, r = send_l[c], recv_l[c]
             gap, rate = x(s) - x(r), v[s] - v[r]
             if gap * rate < 0.0 and c not in held:
@@ -255,21 +248,16 @@ class _Crossings:
                 cross[c] = enter[c] = inf
 
     def _resolve(self, concerned: set[int]) -> list[int]:
-        """New constant terms of the agents whose contacts changed, their groups solved;
-        returns the agents whose velocity changed."""
-        rows, gain, sign, ext = self.rows, self.gain_l, self.sign_l, self.ext_l
+        """New constant terms of the agents whose contacts changed (summed in link order, as
+        numpy's bincount sums), their groups solved; returns the agents whose velocity
+        changed."""
+        rows, gain, back, sign, ext = self.rows, self.gain_l, self.back_l, self.sign_l, self.ext_l
         for a in concerned:
-            total = 0.0  # in link order, as numpy's bincount sums
+            total = 0.0
             for c in range(rows[a], rows[a + 1]):
                 total += gain[c] * sign[c]
             ext[a] = total
-        return self._solve_groups(concerned)
-
-    def _solve_groups(self, concerned: set[int]) -> list[int]:
-        """The velocities of the groups of agents ``concerned``; returns the agents whose
-        velocity changed."""
-        ext, v, at_agent = self.ext_l, self.v_l, self.at_agent
-        recv_l, send_l = self.recv_l, self.send_l
+        v, at_agent, recv_l, send_l = self.v_l, self.at_agent, self.recv_l, self.send_l
         changed: list[int] = []
         seen: set[int] = set()
         for a in concerned:
@@ -289,8 +277,11 @@ class _Crossings:
             else:
                 members, held = self._group(a)
             seen.update(members)
-            if len(members) == 2:
-                found: Sequence[float] = self._pair(held[0], members[0], members[1])
+            found: Sequence[float]
+            if len(members) == 2:  # one surface (contact c among its links): the closed form
+                c, lo, hi = held[0], members[0], members[1]
+                g, h = (gain[c], back[c]) if recv_l[c] == lo else (back[c], gain[c])
+                found = pair_velocity(ext[lo], ext[hi], g, h)
             else:
                 found = self._solve_group(members, held).tolist()
             for b, w in zip(members, found, strict=True):
@@ -314,13 +305,6 @@ class _Crossings:
                         members.add(other)
                         todo.append(other)
         return sorted(members), sorted(held)
-
-    def _pair(self, c: int, a: int, b: int) -> tuple[float, float]:
-        """Two agents ``a < b`` on one surface (contact c among its links): the closed form."""
-        g, h = self.gain_l[c], self.back_l[c]  # alpha[recv, send], alpha[send, recv]
-        if self.recv_l[c] != a:
-            g, h = h, g
-        return pair_velocity(self.ext_l[a], self.ext_l[b], g, h)
 
     def _solve_group(self, members: list[int], held: list[int]) -> FloatArray:
         """A larger group by :func:`contact_velocities`, its surfaces ordered as

@@ -232,7 +232,11 @@ class SignalHistory:
             has_next & ~before, (x[j, agents] - x[i, agents]) / np.where(has_next, span, 1.0), 0.0
         )
         # the velocity set at the breakpoint, where it was
-        recorded = self._v[i, agents] if self.delayed_readers else np.full(np.shape(i), np.nan)
+        recorded = (
+            self._v[i, agents]
+            if self.delayed_readers
+            else np.full(np.broadcast(i, agents).shape, np.nan)
+        )
         slope = np.where(~before & np.isfinite(recorded), recorded, slope)
         value = np.where(before, x[0, agents], x[i, agents] + slope * (times - t[i]))
         nxt = np.where(before, t[0], self.next_kink(agents, times))
