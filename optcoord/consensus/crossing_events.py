@@ -158,7 +158,7 @@ class _Crossings:
         self.v = ext.copy()
         self.ext_l = ext.tolist()
         self.v_l = list(self.ext_l)
-        self._resolve(set(self.at_agent))  # the groups held at the start
+        self._resolve(set(self.at_agent), set())  # the groups held at the start
         v_l, apart = self.v_l, self.apart
         for c in self.held:
             if v_l[self.send_l[c]] != v_l[self.recv_l[c]]:
@@ -198,7 +198,8 @@ class _Crossings:
                 new.append(c)
             else:
                 missed.append(c)
-        concerned: set[int] = set()
+        resum: set[int] = set()  # receivers of a link whose sign changed: new constant terms
+        concerned: set[int] = set()  # and the agents of those links: their groups changed
         lost: list[int] = []
         for c in list(self.apart):  # a contact whose sides move as one is not left
             s, r = send_l[c], recv_l[c]
@@ -209,14 +210,15 @@ class _Crossings:
                 sign[c] = 1.0 if gap > 0 else -1.0
                 at_agent[r].discard(c)
                 at_agent[s].discard(c)
-                concerned.add(r)
+                resum.add(r)
                 concerned.add(s)
                 lost.append(c)
         for c in new:
             self._hold(c)
-            concerned.add(recv_l[c])
+            resum.add(recv_l[c])
             concerned.add(send_l[c])
-        changed = self._resolve(concerned) if concerned else []
+        concerned |= resum
+        changed = self._resolve(concerned, resum) if concerned else []
         self._retime(new + missed + lost, changed, new, t)
         return changed
 
@@ -247,12 +249,12 @@ class _Crossings:
             else:
                 cross[c] = enter[c] = inf
 
-    def _resolve(self, concerned: set[int]) -> list[int]:
-        """New constant terms of the agents whose contacts changed (summed in link order, as
-        numpy's bincount sums), their groups solved; returns the agents whose velocity
+    def _resolve(self, concerned: set[int], resum: set[int]) -> list[int]:
+        """New constant terms of the agents ``resum`` (summed in link order, as numpy's bincount
+        sums), the groups of the agents ``concerned`` solved; returns the agents whose velocity
         changed."""
         rows, gain, back, sign, ext = self.rows, self.gain_l, self.back_l, self.sign_l, self.ext_l
-        for a in concerned:
+        for a in resum:
             total = 0.0
             for c in range(rows[a], rows[a + 1]):
                 total += gain[c] * sign[c]
