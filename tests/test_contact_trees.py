@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 
 from optcoord.consensus import contacts
+from optcoord.consensus.contact_patterns import enumerated_velocities, every_pattern, plausible
 from optcoord.consensus.contact_surface import Contact
 from optcoord.consensus.contact_trees import (
     _MAX_COND,
     _Singular,
     _solve_small,
+    _Tree,
     is_small_tree,
     tree_velocities,
 )
@@ -47,18 +49,18 @@ def random_tree(seed):
 def test_trees_in_floats_are_the_route_in_numpy():
     # 2,000 trees: every answer the float route gives is the numpy route's to rounding of the
     # group's scale (measured: at most 4.4e-16 of it), and it answers nearly all of them
-    answered = 0
+    handed_back = 0
     for seed in range(2000):
         external, group, scale = random_tree(seed)
         assert is_small_tree(external.size, group)
         got = tree_velocities(external, group)
+        if got is None:
+            handed_back += 1  # 88 measured: singular or tied patterns
+            assert handed_back <= 100, f"tree {seed}: more than 5% handed back"
+            continue
         with numpy_route():
             want = contacts.contact_velocities(external, group)
-        if got is None:
-            continue
-        answered += 1
         np.testing.assert_allclose(got, want, rtol=0, atol=4e-15 * scale)
-    assert answered >= 1900  # 95.6% measured: the rest are singular or tied patterns
 
 
 def test_contact_velocities_takes_the_float_route_for_a_tree():
@@ -82,6 +84,7 @@ def test_a_tree_whose_pattern_is_not_determined_is_handed_back():
 def test_only_small_undelayed_trees_take_the_float_route():
     chain = [Contact(0, 1, 0.5, 0.5), Contact(1, 2, 0.5, 0.0)]
     assert is_small_tree(3, chain)
+    assert is_small_tree(3, [Contact(1, 0, 0.5, 0.5), Contact(2, 0, 0.5, 0.0)])  # a star on 0
     assert not is_small_tree(2, chain[:1])  # a pair has its own closed form
     assert not is_small_tree(3, [*chain, Contact(0, 2, 0.2, 0.2)])  # a cycle
     assert not is_small_tree(3, [chain[0], Contact(1, -1, 0.5, slope=0.1)])  # a delayed signal
@@ -104,9 +107,7 @@ def test_small_solves_match_numpy_and_refuse_what_numpy_calls_singular(k):
         try:
             x = _solve_small(a.tolist(), b.tolist())
         except _Singular:
-            # refused: numpy's 2-norm condition is above the bound, or (three unknowns, by the
-            # Frobenius norm, at most 3 times the 2-norm's) within a factor 3 of it
-            assert cond > _MAX_COND / (3.0 if k == 3 else 1.0 + 1e-6)
+            assert cond > _MAX_COND / (1.0 + 1e-6)  # refused: numpy's condition is above it
             continue
         solved += 1
         assert cond <= _MAX_COND * (1.0 + 1e-6)
@@ -115,3 +116,128 @@ def test_small_solves_match_numpy_and_refuse_what_numpy_calls_singular(k):
         scale = 1e-14 * cond * max(1.0, float(np.abs(want).max()))
         np.testing.assert_allclose(x, want, rtol=0, atol=scale)
     assert solved >= (600 if k == 1 else 200)  # the well-conditioned, some nearly singular
+
+
+def scaled_tree(seed):
+    """A random tree as contact_velocities hands it to both routes: divided by a power of two
+    near its largest number, with constant terms moved by a few times 1e-12 of its size, so
+    that rates and interval ends fall on either side of the routes' tolerances."""
+    external, group, _ = random_tree(seed)
+    rng = np.random.default_rng(10_000 + seed)
+    magnitude = max(float(np.abs(external).max()), max(max(c.gain, c.gain_back) for c in group))
+    unit = 2.0 ** np.ceil(np.log2(magnitude))
+    group = [Contact(c.agent, c.other, c.gain / unit, c.gain_back / unit) for c in group]
+    size = 4.0 * (1.0 + sum(c.gain + c.gain_back for c in group)) + 1.0
+    shift = rng.uniform(-3.0, 3.0, external.size) * (seed % 2)
+    return external / unit + shift * 1e-12 * size, group, size
+
+
+def test_the_group_moving_as_one_is_contacts_together():
+    compared = 0
+    for seed in range(600):
+        external, group, _ = scaled_tree(seed)
+        tree = _Tree(external.tolist(), group, 1.0)
+        try:
+            mine = tree.together()
+        except _Singular:
+            continue  # the general route's least-motion LP decides
+        want = contacts._together(external, group)
+        assert (mine is None) == (want is None), seed
+        if mine is not None:
+            compared += 1
+            np.testing.assert_allclose(mine, want, rtol=0, atol=1e-15)
+    assert compared >= 50  # 65 measured: the rest cannot move as one
+
+
+def test_the_prune_is_contact_patterns_plausible():
+    for seed in range(600):
+        external, group, _ = scaled_tree(seed)
+        tree = _Tree(external.tolist(), group, 1.0)
+        every = every_pattern(len(group))
+        want = plausible(external, group, every)
+        for row, keep in zip(every.tolist(), want.tolist(), strict=True):
+            sliding = tuple(c for c in range(len(row)) if row[c] == 0)
+            separating = tuple(c for c in range(len(row)) if row[c] != 0)
+            base = tree._base(separating, tuple(row))
+            assert tree._plausible(base, tuple(row), sliding) == keep, (seed, row)
+
+
+def test_the_enumeration_is_contact_patterns_enumeration():
+    # the numpy enumeration at the tolerance contact_velocities gives it: 1e-12 of
+    # 4 (1 + the group's gains) + 1, in the units of the scaled group
+    answered = 0
+    for seed in range(600):
+        external, group, size = scaled_tree(seed)
+        tree = _Tree(external.tolist(), group, 1.0)
+        for apart in (False, True):
+            mine = tree.enumerated(apart=apart)
+            want = enumerated_velocities(external, group, 1e-12 * size, apart=apart)
+            assert (mine is None) == (want is None), (seed, apart)
+            if mine is not None:
+                answered += 1
+                assert mine[1] == tuple(want[1].tolist()), (seed, apart)
+                np.testing.assert_allclose(mine[0], want[0], rtol=0, atol=1e-15)
+    assert answered >= 600
+
+
+def test_two_consistent_answers_are_handed_back():
+    # never seen for undelayed groups (none in 200,000 grid-valued trees and triangles), so
+    # made here: a tree whose patterns all solve to answers that differ
+    class TwoAnswers(_Tree):
+        def _solve(self, base, sliding, separating, sign):
+            return [float(len(sliding))] * len(self.e)
+
+    group = [Contact(0, 1, 0.5, 0.5), Contact(1, 2, 0.5, 0.5)]
+    external = [-0.5, 0.0, 0.5]  # four patterns are plausible: (1, 1), (1, 0), (0, 1), (0, 0)
+    assert TwoAnswers(external, group, 1.0).enumerated(apart=False) is None
+
+    class SecondDiffers(_Tree):  # only the second consistent pattern's answer differs
+        def _solve(self, base, sliding, separating, sign):
+            return [1.0 if sign == (1, 0) else 0.0] * len(self.e)
+
+    assert SecondDiffers(external, group, 1.0).enumerated(apart=False) is None
+
+    class SameAnswers(_Tree):  # within the tolerance of each other: the last is the answer
+        def _solve(self, base, sliding, separating, sign):
+            return [0.25 + 1e-3 * self.tolerance * len(sliding)] * len(self.e)
+
+    found = SameAnswers(external, group, 1.0).enumerated(apart=False)
+    assert found is not None and found[1] == (0, 0)
+
+
+def test_a_tree_that_moves_as_one_is_not_enumerated(monkeypatch):
+    external, group = np.array([0.1, 0.2, 0.3]), [Contact(0, 1, 0.5, 0.5), Contact(1, 2, 0.5, 0.5)]
+
+    def refuse(self, *, apart):
+        raise AssertionError("enumerated a group that moves as one")
+
+    monkeypatch.setattr(_Tree, "enumerated", refuse)
+    v = tree_velocities(external, group)
+    with numpy_route():
+        np.testing.assert_allclose(v, contacts.contact_velocities(external, group), atol=1e-15)
+    np.testing.assert_allclose(v, [0.2, 0.2, 0.2], rtol=0, atol=1e-15)  # the gains' mean
+
+
+def test_a_tree_with_nothing_moving_it_stays():
+    group = [Contact(0, 1, 0.0, 0.0), Contact(1, 2, 0.0, 0.0)]
+    np.testing.assert_array_equal(tree_velocities(np.zeros(3), group), np.zeros(3))
+
+
+def test_small_solves_at_their_edges():
+    with pytest.raises(_Singular):
+        _solve_small([[0.0]], [1.0])
+    assert _solve_small([[1.0]], [3.0]) == [3.0]
+    assert _solve_small([[1.0, 0.0], [0.0, 1.0]], [2.0, 3.0]) == [2.0, 3.0]  # det 1
+    rng = np.random.default_rng(5)
+    for k in (2, 3):
+        for cond in (3e11, 9e11, 1.1e12, 3e12):
+            u, _ = np.linalg.qr(rng.normal(size=(k, k)))
+            w, _ = np.linalg.qr(rng.normal(size=(k, k)))
+            a = u @ np.diag(np.geomspace(1.0, 1.0 / cond, k)) @ w.T  # numpy's cond: ``cond``
+            refused = cond > _MAX_COND
+            try:
+                _solve_small(a.tolist(), [1.0] * k)
+            except _Singular:
+                assert refused, (k, cond)
+            else:
+                assert not refused, (k, cond)

@@ -9,12 +9,12 @@ the group moving as one when it can, else the enumeration of its sign patterns o
 the group scaled by a power of two, the plausibility prune, each pattern's square system, its
 sliding values within ``1 + 1e-12`` of ``[-1, 1]``, its separating contacts faster than
 ``1e-12`` of the group's scale, one answer to that tolerance.  The systems have at most two
-unknowns, three for a tree of four agents moving as one, and are solved in closed form; a
-system is singular when its condition number exceeds ``1e12`` (in the 2-norm as the
-enumeration's, for three unknowns in the Frobenius norm, which is never less).  On a group of
-a few agents numpy's cost per call is nearly the whole cost of that route; here a group costs
-a third to a fifth of it.  What it cannot decide - a singular pattern the prune keeps, two
-answers, nothing that settles - it hands back (None), and the general route decides.
+unknowns, solved in closed form, but the one of a tree of four agents moving as one (three, by
+numpy); a system is singular when its condition number exceeds ``1e12``, as in the
+enumeration.  On a group of a few agents numpy's cost per call is nearly the whole cost of that
+route; here a group costs a third to a fifth of it.  What it cannot decide - a singular
+pattern the prune keeps, two answers, nothing that settles - it hands back (None), and the
+general route decides.
 """
 
 from __future__ import annotations
@@ -214,10 +214,12 @@ class _Singular(Exception):
 
 
 def _solve_small(a: list[list[float]], b: list[float]) -> list[float]:
-    """``a x = b`` for a square system of one to three unknowns, in closed form; raises
-    :class:`_Singular` when its condition number exceeds :data:`_MAX_COND`: in the 2-norm up to
-    two unknowns, and for three in the Frobenius norm, which is at least the 2-norm's (so a
-    system solved here is one the enumeration in numpy solves too)."""
+    """``a x = b`` for a square system of one to three unknowns; raises :class:`_Singular` when
+    its condition number (in the 2-norm) exceeds :data:`_MAX_COND`.  Up to two unknowns in
+    closed form (the singular values of a 2 x 2 from its norm and determinant, which keeps its
+    condition to about ``eps * cond`` of itself); three by numpy, since a determinant of
+    cofactors is lost to rounding long before a condition number of 1e12 (at 1e11 it was off
+    by 60%)."""
     k = len(b)
     if k == 1:
         if a[0][0] == 0.0:
@@ -233,16 +235,7 @@ def _solve_small(a: list[list[float]], b: list[float]) -> list[float]:
         ) > 2.0 * _MAX_COND * abs(det):
             raise _Singular
         return [(b[0] * s - q * b[1]) / det, (p * b[1] - r * b[0]) / det]
-    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = a
-    # the adjugate, by columns of the inverse: inverse = adjugate / det
-    adj = [
-        [b1 * c2 - b2 * c1, a2 * c1 - a1 * c2, a1 * b2 - a2 * b1],
-        [b2 * c0 - b0 * c2, a0 * c2 - a2 * c0, a2 * b0 - a0 * b2],
-        [b0 * c1 - b1 * c0, a1 * c0 - a0 * c1, a0 * b1 - a1 * b0],
-    ]
-    det = a0 * adj[0][0] + a1 * adj[1][0] + a2 * adj[2][0]
-    norm = math.sqrt(sum(v * v for row in a for v in row))
-    inverse = math.sqrt(sum(v * v for row in adj for v in row))
-    if det == 0.0 or norm * inverse > _MAX_COND * abs(det):
+    matrix = np.array(a)
+    if np.linalg.cond(matrix) > _MAX_COND:
         raise _Singular
-    return [sum(adj[i][j] * b[j] for j in range(3)) / det for i in range(3)]
+    return list(np.linalg.solve(matrix, np.array(b)).tolist())
