@@ -11,6 +11,9 @@ stage of a task (draw, simulation, the three checkers) over ``--breakdown`` seed
 * the engine with 2 workers: tasks per second and the scaling efficiency
   (rate(2) / (2 rate(1))).
 
+The loop and the 1-worker run are timed twice, before and after the 2-worker run, and their
+means compared, so that a drift of the machine's speed during the benchmark cancels.
+
 Also the peak resident memory of each worker (psutil, via ``client.run``).  The cluster's
 start-up is timed apart and not counted against the tasks.
 
@@ -128,22 +131,28 @@ def main() -> None:
         for stage, cpu in _breakdown(campaign, args.breakdown).items():
             print(f"per task, {stage}: {cpu:.3f} s CPU")
     run_task(campaign, 0, 0)  # imports and caches, not counted
-    start = time.perf_counter()
-    for seed in range(args.seeds):
-        run_task(campaign, 0, seed)
-    loop = time.perf_counter() - start
+    # in the order loop, 1 worker, 2 workers, 1 worker, loop: a drift of the machine's speed
+    # through the run falls on the means of the first and last alike
+    loops, ones, twos = [_loop(campaign, args.seeds)], [], []
+    one, startup1, mem1 = _engine(campaign, 1)
+    ones.append(one)
+    two, startup2, mem2 = _engine(campaign, 2)
+    twos.append(two)
+    ones.append(_engine(campaign, 1)[0])
+    loops.append(_loop(campaign, args.seeds))
+    loop, one = sum(loops) / 2, sum(ones) / 2
     per_task = loop / args.seeds
     print(
-        f"plain loop (baseline): {args.seeds} tasks in {loop:.2f} s, "
-        f"{1e3 * per_task:.1f} ms per task, {args.seeds / loop:.2f} tasks/s"
+        f"plain loop (baseline): {args.seeds} tasks in {loop:.2f} s (mean of "
+        f"{loops[0]:.2f} and {loops[1]:.2f}), {1e3 * per_task:.1f} ms per task, "
+        f"{args.seeds / loop:.2f} tasks/s"
     )
-    one, startup1, mem1 = _engine(campaign, 1)
-    two, startup2, mem2 = _engine(campaign, 2)
     overhead = (one - loop) / args.seeds
     print(
-        f"engine, 1 worker: {one:.2f} s, {args.seeds / one:.2f} tasks/s; overhead "
-        f"{1e3 * overhead:.1f} ms per task = {100 * overhead / per_task:.1f}% of a task "
-        f"(cluster start-up {startup1:.1f} s, not counted)"
+        f"engine, 1 worker: {one:.2f} s (mean of {ones[0]:.2f} and {ones[1]:.2f}), "
+        f"{args.seeds / one:.2f} tasks/s; overhead {1e3 * overhead:.1f} ms per task = "
+        f"{100 * overhead / per_task:.1f}% of a task (cluster start-up {startup1:.1f} s, not "
+        "counted)"
     )
     print(
         f"engine, 2 workers: {two:.2f} s, {args.seeds / two:.2f} tasks/s; scaling "
@@ -151,6 +160,14 @@ def main() -> None:
     )
     print(f"worker memory (RSS, MiB): 1 worker {mem1}, 2 workers {mem2}")
     print(f"ratio engine(1 worker) / plain loop: {one / loop:.3f}")
+
+
+def _loop(campaign, seeds: int) -> float:  # type: ignore[no-untyped-def]
+    """Seconds for the named baseline: the tasks one after another in this process."""
+    start = time.perf_counter()
+    for seed in range(seeds):
+        run_task(campaign, 0, seed)
+    return time.perf_counter() - start
 
 
 if __name__ == "__main__":
