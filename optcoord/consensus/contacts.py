@@ -24,7 +24,8 @@ every contact, unchanged; a pair on one undelayed surface in closed form; any ot
 can move as one (``_together``: no separation, so the first level is settled), by a square
 system or one LP; and a group of at most three contacts that cannot, by enumerating its sign
 patterns (:mod:`optcoord.consensus.contact_patterns`, which hands singular or tied cases back to
-the MILP).
+the MILP).  A tree of three or four agents on undelayed surfaces takes those same steps in
+floats (:mod:`optcoord.consensus.contact_trees`), and what it cannot decide goes this route.
 
 ``sgn(0) = 0`` itself (report (12)) is what a term contributes at an isolated instant of
 equality that is not a contact in this sense - for example the fixed-step integrator uses it

@@ -180,7 +180,7 @@ class SignalHistory:
             self.append(t_next, x)
             return x, t_next
         # the state is computed in its row of the record (v dt + x is x + v dt, bit for bit);
-        # the row returned is never written again (a later sample has a later time)
+        # the row returned is written again only by a sample at its own time, which replaces it
         row = self._x[size]
         np.multiply(v, t_next - t, out=row)
         row += x
