@@ -63,11 +63,24 @@ def test_trees_in_floats_are_the_route_in_numpy():
         np.testing.assert_allclose(got, want, rtol=0, atol=4e-15 * scale)
 
 
-def test_contact_velocities_takes_the_float_route_for_a_tree():
+def test_contact_velocities_takes_the_float_route_for_a_tree(monkeypatch):
+    # the answer is the float route's, and it was asked (an equal answer could come from the
+    # route in numpy as well)
     external, group, _ = random_tree(7)
     found = tree_velocities(external, group)
     assert found is not None
+    asked = []
+
+    def spy(e, g):
+        asked.append(len(g))
+        return tree_velocities(e, g)
+
+    monkeypatch.setattr(contacts, "tree_velocities", spy)
     np.testing.assert_array_equal(contacts.contact_velocities(external, group), found)
+    assert asked == [len(group)]
+    with numpy_route():
+        contacts.contact_velocities(external, group)
+    assert asked == [len(group)]  # switched off, it is not asked
 
 
 def test_a_tree_whose_pattern_is_not_determined_is_handed_back():

@@ -27,6 +27,7 @@ __all__ = [
     "Singular",
     "enumerated_velocities",
     "every_pattern",
+    "group_bound",
     "pattern_answers",
     "pattern_system",
     "pattern_velocities",
@@ -37,6 +38,13 @@ FloatArray = NDArray[np.float64]
 
 MAX_CONTACTS = 3
 """Groups with at most this many contacts are enumerated (3**3 = 27 patterns)."""
+
+
+def group_bound(contacts: list[Contact], unit: float = 1.0) -> float:
+    """``4 (1 + the group's gains and |slopes|) + 1``, its numbers divided by ``unit``: a bound
+    on every rate in the group (the MILP's big-M), and 1e-12 of it the rate that counts as zero
+    in the enumeration."""
+    return 4.0 * (1.0 + sum((c.gain + c.gain_back + abs(c.slope)) / unit for c in contacts)) + 1.0
 
 
 def enumerated_velocities(

@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from optcoord.consensus.contact_patterns import every_pattern
+from optcoord.consensus.contact_patterns import every_pattern, group_bound
 from optcoord.consensus.contact_settling import settle
 from optcoord.consensus.contact_surface import Contact
 
@@ -105,8 +105,7 @@ class _Tree:
         ]
         total = sum(abs(v) for v in e) + sum(abs(k) for col in self.g for _, k in col)
         self.rounding = 1e-12 * total  # plausible's: of the group's numbers
-        big = 4.0 * (1.0 + sum((c.gain + c.gain_back) / unit for c in contacts)) + 1.0
-        self.tolerance = 1e-12 * big  # the rate that counts as zero
+        self.tolerance = 1e-12 * group_bound(contacts, unit)  # the rate that counts as zero
 
     def _rate(self, v: list[float], c: int) -> float:
         agent, other = self.ends[c]

@@ -41,6 +41,7 @@ from optcoord.consensus.contact_patterns import (
     MAX_CONTACTS,
     Singular,
     enumerated_velocities,
+    group_bound,
     pattern_answers,
     pattern_system,
     pattern_velocities,
@@ -125,7 +126,7 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
     scaled_e = external / unit
     scaled = [Contact(c.agent, c.other, c.gain / unit, c.gain_back / unit, c.slope / unit)
               for c in contacts]  # fmt: skip
-    big = 4.0 * (1.0 + sum(c.gain + c.gain_back + abs(c.slope) for c in scaled)) + 1.0
+    big = group_bound(scaled)
     together = _together(scaled_e, scaled)  # moving as one: no separation, the least there is
     if together is not None:
         settled = settle(external, contacts, np.zeros(p, np.int8), together * unit)

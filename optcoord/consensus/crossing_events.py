@@ -39,7 +39,6 @@ from optcoord.consensus.trajectory import SignalHistory
 __all__ = ["LinkIndex", "LinkIndexes", "advance_undelayed", "link_index"]
 
 FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.intp]
 
 _EPS = float(np.finfo(np.float64).eps)
 
@@ -133,13 +132,12 @@ class _Crossings:
 
     def __init__(self, x: FloatArray, index: LinkIndex, t: float) -> None:
         links = index.links
-        n = x.size
-        self.recv, self.send, self.gain = links.recv, links.send, links.gain
+        n, recv, send = x.size, links.recv, links.send
         self.recv_l, self.send_l = index.recv_l, index.send_l
         self.gain_l, self.back_l = index.gain_l, index.back_l
         self.rows, self.by_sender, self.senders = index.rows, index.by_sender, index.senders
         self.x = x.copy()
-        gap = self.x[self.send] - self.x[self.recv]
+        gap = self.x[send] - self.x[recv]
         # the contact tolerance, at the scale of the interval's start: without delays no agent
         # leaves the range of the states there, and every position is a sum from those states
         self.tol = tol = 1e-12 * (1.0 + float(np.abs(self.x).max(initial=0.0)))
@@ -159,11 +157,8 @@ class _Crossings:
         self.ext_l = ext.tolist()
         self.v_l = list(self.ext_l)
         self._resolve(set(self.at_agent), set())  # the groups held at the start
-        v_l, apart = self.v_l, self.apart
-        for c in self.held:
-            if v_l[self.send_l[c]] != v_l[self.recv_l[c]]:
-                apart.add(c)
-        rate = self.v[self.send] - self.v[self.recv]
+        self._sort_apart(list(self.held))
+        rate = self.v[send] - self.v[recv]
         closing = (gap * rate < 0) & ~near
         rate = np.where(closing, rate, 1.0)
         self.cross = np.where(closing, t - gap / rate, np.inf)
@@ -180,10 +175,17 @@ class _Crossings:
         self.at_agent.setdefault(self.recv_l[c], set()).add(c)
         self.at_agent.setdefault(self.send_l[c], set()).add(c)
 
+    def _release(self, c: int, gap: float) -> None:
+        self.held.discard(c)
+        self.apart.discard(c)
+        self.sign_l[c] = 1.0 if gap > 0 else -1.0
+        self.at_agent[self.recv_l[c]].discard(c)
+        self.at_agent[self.send_l[c]].discard(c)
+
     def event(self, t: float) -> list[int]:
         """The contacts, constant terms and velocities at t, an event; returns the agents whose
         velocity changed (their links get new times)."""
-        x, v, tol, sign, held = self.x.item, self.v_l, self.tol, self.sign_l, self.held
+        x, v, tol, sign = self.x.item, self.v_l, self.tol, self.sign_l
         recv_l, send_l, at_agent = self.recv_l, self.send_l, self.at_agent
         came = (self.enter <= t).nonzero()[0].tolist()  # closing links that may touch now
         step = 8.0 * _EPS * max(1.0, abs(t))  # the resolution of times near t
@@ -205,11 +207,7 @@ class _Crossings:
             s, r = send_l[c], recv_l[c]
             gap = x(s) - x(r)
             if not abs(gap) <= tol and gap * (v[s] - v[r]) > 0:  # apart, and moving apart
-                held.discard(c)
-                self.apart.discard(c)
-                sign[c] = 1.0 if gap > 0 else -1.0
-                at_agent[r].discard(c)
-                at_agent[s].discard(c)
+                self._release(c, gap)
                 resum.add(r)
                 concerned.add(s)
                 lost.append(c)
@@ -219,27 +217,29 @@ class _Crossings:
             concerned.add(send_l[c])
         concerned |= resum
         changed = self._resolve(concerned, resum) if concerned else []
-        self._retime(new + missed + lost, changed, new, t)
+        self._sort_apart(new + [c for a in changed for c in at_agent.get(a, ())])
+        self._retime(new + missed + lost, changed, t)
         return changed
 
-    def _retime(self, links: list[int], changed: list[int], new: list[int], t: float) -> None:
-        """The closing and entering times at t of ``links`` and of every link of the agents
-        whose velocity ``changed`` (and which held contacts, among ``new`` ones and theirs,
-        have sides that move apart)."""
-        x, v, held, apart, tol = self.x.item, self.v_l, self.held, self.apart, self.tol
-        inf = math.inf
-        recv_l, send_l, cross, enter = self.recv_l, self.send_l, self.cross, self.enter
-        rows, senders, by_sender, at_agent = self.rows, self.senders, self.by_sender, self.at_agent
-        recheck = list(new)
-        for a in changed:  # every link of an agent whose velocity changed has a new rate
-            links.extend(range(rows[a], rows[a + 1]))
-            links.extend(by_sender[senders[a] : senders[a + 1]])
-            recheck.extend(at_agent.get(a, ()))
-        for c in recheck:
+    def _sort_apart(self, contacts: list[int]) -> None:
+        """Which of the held ``contacts`` (those whose velocities may have changed) have sides
+        that move at different velocities."""
+        v, recv_l, send_l, apart = self.v_l, self.recv_l, self.send_l, self.apart
+        for c in contacts:
             if v[send_l[c]] != v[recv_l[c]]:
                 apart.add(c)
             else:
                 apart.discard(c)
+
+    def _retime(self, links: list[int], changed: list[int], t: float) -> None:
+        """The closing and entering times at t of ``links`` and of every link of the agents
+        whose velocity ``changed``."""
+        x, v, held, tol, inf = self.x.item, self.v_l, self.held, self.tol, math.inf
+        recv_l, send_l, cross, enter = self.recv_l, self.send_l, self.cross, self.enter
+        rows, senders, by_sender = self.rows, self.senders, self.by_sender
+        for a in changed:  # every link of an agent whose velocity changed has a new rate
+            links.extend(range(rows[a], rows[a + 1]))
+            links.extend(by_sender[senders[a] : senders[a + 1]])
         for c in links:
             s, r = send_l[c], recv_l[c]
             gap, rate = x(s) - x(r), v[s] - v[r]

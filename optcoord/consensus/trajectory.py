@@ -174,27 +174,26 @@ class SignalHistory:
         returns that state and its time."""
         if t_end - t_next <= 1e-13 * max(1.0, abs(t_end)):
             t_next = t_end
-        size = self.size
-        if t_next == self._last or size == self._t.size:
+        if t_next == self._last:  # a segment of rounding length: it replaces the last sample
             x = x + v * (t_next - t)
-            self.append(t_next, x)
+            self._x[self.size - 1] = x
             return x, t_next
         # the state is computed in its row of the record (v dt + x is x + v dt, bit for bit);
         # the row returned is written again only by a sample at its own time, which replaces it
-        row = self._x[size]
+        row = self._new_row(t_next)
         np.multiply(v, t_next - t, out=row)
         row += x
-        self._t[size] = self._last = t_next
-        if self.delayed_readers:
-            self._v[size] = np.nan
-        self.size = size + 1
         return row, t_next
 
     def append(self, t: float, x: FloatArray) -> None:
         """A sample at t (>= the last); at the last sample's time it replaces that sample."""
         if self.size and t == self._last:
             self._x[self.size - 1] = x
-            return
+        else:
+            self._new_row(t)[:] = x
+
+    def _new_row(self, t: float) -> FloatArray:
+        """The row of a new sample at t, the record grown when it is full."""
         if self.size == self._t.size:  # grow by half: at most a third of the buffer unused
             more = max(64, self._t.size // 2)
             self._t = np.concatenate([self._t, np.empty(more)])
@@ -202,10 +201,10 @@ class SignalHistory:
             if self.delayed_readers:
                 self._v = np.concatenate([self._v, np.full((more, self._x.shape[1]), np.nan)])
         self._t[self.size] = self._last = t
-        self._x[self.size] = x
         if self.delayed_readers:
             self._v[self.size] = np.nan
         self.size += 1
+        return self._x[self.size - 1]
 
     @property
     def t(self) -> FloatArray:
