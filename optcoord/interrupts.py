@@ -22,13 +22,15 @@ never reported as a result.
 
 from __future__ import annotations
 
+import _thread
 import io
 import signal
 import sys
-from collections.abc import Iterator
+import threading
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from types import FrameType
-from typing import TextIO
+from typing import Any, TextIO
 
 from optcoord.errors import Interrupted
 
@@ -56,6 +58,8 @@ _committed: list[bool] = []
 _committing: list[bool] = []
 _deferring: list[bool] = []
 _held: list[int] = []
+_swallowed: list[int] = []
+_REDELIVERY_DELAY = 0.01  # seconds
 
 
 def committed() -> bool:
@@ -130,6 +134,14 @@ def acknowledge() -> int | None:
 def _handler(number: int, frame: FrameType | None) -> None:
     if _committed or _committing:  # the result is (being) published: the command finishes
         return
+    if _swallowed:  # the first raise was lost in a finalizer: this delivery raises it again
+        if _inside_the_hook(frame):  # raised there, it would be swallowed again
+            _deliver_again(number)
+        elif _deferring:
+            _held.append(_swallowed.pop())
+        else:
+            raise Interrupted(_swallowed.pop())
+        return
     first = not _received
     _received.append(number)
     if first and _deferring:  # raised when the deferred block ends
@@ -167,11 +179,57 @@ class _WithoutSolverInterruptWarnings(io.TextIOBase):
         return self.stream.fileno()
 
 
+def _redelivering(previous: Callable[[Any], object]) -> Callable[[Any], None]:
+    """An unraisable hook that delivers a swallowed :class:`~optcoord.errors.Interrupted` again
+    (its signal, to :func:`_handler`) and passes everything else to ``previous``."""
+
+    def hook(unraisable: Any) -> None:
+        error = unraisable.exc_value
+        if isinstance(error, Interrupted) and signal.getsignal(error.signal_number) is _handler:
+            _swallowed[:] = [error.signal_number]
+            _deliver_again(error.signal_number)
+        else:
+            previous(unraisable)
+
+    return hook
+
+
+_REDELIVERING_CODE = _redelivering(print).__code__
+
+
+def _deliver_again(number: int) -> None:
+    """Send the signal to the handler again, from another thread, a moment later.
+
+    From the main thread, the handler would run at once, inside the hook (the check for pending
+    signals follows every call), and so would a thread's delivery that the main thread waits
+    for (it waits for a thread to start).  Delivered 10 ms later, it is handled where the main
+    thread then is, which is past the hook unless the hook is still running; then the handler
+    asks again."""
+
+    def deliver() -> None:
+        if signal.getsignal(number) is _handler:  # not once the block's handlers are gone
+            _thread.interrupt_main(signal.Signals(number))
+
+    timer = threading.Timer(_REDELIVERY_DELAY, deliver)
+    timer.daemon = True
+    timer.start()
+
+
+def _inside_the_hook(frame: FrameType | None) -> bool:
+    """Whether ``frame`` is the unraisable hook's, or called from it."""
+    while frame is not None:
+        if frame.f_code is _REDELIVERING_CODE:
+            return True
+        frame = frame.f_back
+    return False
+
+
 def install() -> None:
     """Install the handlers of :func:`handling` for the rest of the process (the executable's
     start-up, :mod:`optcoord.launcher`); main thread only."""
     for s in _SIGNALS:
         signal.signal(s, _handler)
+    sys.unraisablehook = _redelivering(sys.unraisablehook)
 
 
 @contextmanager
@@ -182,18 +240,21 @@ def handling() -> Iterator[None]:
     _received.clear()
     _committed.clear()
     _held.clear()
+    _swallowed.clear()
     try:
         previous = {s: signal.signal(s, _handler) for s in _SIGNALS}
     except ValueError:  # not the main thread
         yield
         return
-    stderr = sys.stderr
+    stderr, unraisable_hook = sys.stderr, sys.unraisablehook
     sys.stderr = _WithoutSolverInterruptWarnings(stderr)
+    sys.unraisablehook = _redelivering(unraisable_hook)
     try:
         yield
     finally:
         sys.stderr.flush()
-        sys.stderr = stderr
+        sys.stderr, sys.unraisablehook = stderr, unraisable_hook
+        _swallowed.clear()
         for s, h in previous.items():
             signal.signal(s, h)
         _received.clear()  # the block's signals were its own (a script may run several)

@@ -233,3 +233,75 @@ def test_a_signal_held_while_the_block_fails_is_raised_in_the_failures_place():
         assert isinstance(info.value.__context__, ValueError)
         with interrupts.deferred():  # nothing is left held
             pass
+
+
+class _SlowFinalizer:
+    """An object whose ``__del__`` is running when the signal arrives: Python only reports an
+    exception raised there (``sys.unraisablehook``) and goes on."""
+
+    def __del__(self):
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline and not interrupts.received():
+            pass
+
+
+def test_an_interrupt_swallowed_by_a_finalizer_is_raised_again():
+    """The raise is lost inside ``__del__``; the command must still stop, at the next point
+    where an exception can propagate, and the swallowed one is not reported as unraisable."""
+    reported = []
+    previous_hook = sys.unraisablehook
+    sys.unraisablehook = reported.append
+    try:
+        with interrupts.handling(), interrupts.time_budget(0.05):
+            with pytest.raises(Interrupted) as info:
+                _SlowFinalizer()  # dropped at once: __del__ runs, and the alarm fires in it
+                assert interrupts.received() == signal.SIGALRM
+                deadline = time.monotonic() + 2.0
+                while time.monotonic() < deadline:
+                    pass
+                pytest.fail("the interrupt was lost")
+    finally:
+        sys.unraisablehook = previous_hook
+    assert info.value.signal_number == signal.SIGALRM
+    assert reported == []
+
+
+def test_other_unraisable_exceptions_still_reach_the_previous_hook():
+    class Failing:
+        def __del__(self):
+            raise ValueError("a finalizer's own failure")
+
+    reported = []
+    previous_hook = sys.unraisablehook
+    sys.unraisablehook = reported.append
+    try:
+        with interrupts.handling():
+            Failing()
+    finally:
+        sys.unraisablehook = previous_hook
+    assert [type(r.exc_value) for r in reported] == [ValueError]
+
+
+def test_a_swallowed_interrupt_delivered_again_inside_a_deferred_block_waits_for_its_end():
+    finished = []
+    with interrupts.handling(), interrupts.time_budget(0.05):
+        with pytest.raises(Interrupted) as info:
+            _SlowFinalizer()
+            with interrupts.deferred():
+                deadline = time.monotonic() + 0.5  # the delivery again comes 10 ms in
+                while time.monotonic() < deadline:
+                    pass
+                finished.append("the block ran to its end")
+    assert finished == ["the block ran to its end"]
+    assert info.value.signal_number == signal.SIGALRM
+
+
+def test_the_hook_recognises_its_own_frames():
+    """The handler must not raise inside the unraisable hook (Python would swallow it there
+    too): it tells the hook's frames, and those it calls, from the rest."""
+    frames = []
+    hook = interrupts._redelivering(lambda unraisable: frames.append(sys._getframe()))
+    hook(type("Unraisable", (), {"exc_value": ValueError()})())
+    assert interrupts._inside_the_hook(frames[0])  # called from the hook
+    assert not interrupts._inside_the_hook(sys._getframe())
+    assert not interrupts._inside_the_hook(None)
