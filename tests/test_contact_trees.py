@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from optcoord.consensus import contacts
-from optcoord.consensus.contact_patterns import enumerated_velocities, every_pattern, plausible
+from optcoord.consensus.contact_patterns import (
+    enumerated_velocities,
+    every_pattern,
+    pattern_system,
+    plausible,
+)
 from optcoord.consensus.contact_surface import Contact
 from optcoord.consensus.contact_trees import (
     _MAX_COND,
@@ -164,15 +169,18 @@ def test_the_group_moving_as_one_is_contacts_together():
 
 def test_the_prune_is_contact_patterns_plausible():
     for seed in range(600):
-        external, group, _ = scaled_tree(seed)
+        external, group, size = scaled_tree(seed)
         tree = _Tree(external.tolist(), group, 1.0)
         every = every_pattern(len(group))
         want = plausible(external, group, every)
-        for row, keep in zip(every.tolist(), want.tolist(), strict=True):
+        centre = external + every.astype(np.float64) @ pattern_system(external, group)[0].T
+        for row, keep, want_base in zip(every.tolist(), want.tolist(), centre, strict=True):
             sliding = tuple(c for c in range(len(row)) if row[c] == 0)
             separating = tuple(c for c in range(len(row)) if row[c] != 0)
-            base = tree._base(separating, tuple(row))
-            assert tree._plausible(base, tuple(row), sliding) == keep, (seed, row)
+            base = tree._plausible_base(tuple(row), separating, tree._reach(sliding))
+            assert (base is not None) == keep, (seed, row)
+            if base is not None:  # e + G s, to the rounding of its two or three terms
+                np.testing.assert_allclose(base, want_base, rtol=0, atol=4e-16 * size)
 
 
 def test_the_enumeration_is_contact_patterns_enumeration():

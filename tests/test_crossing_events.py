@@ -13,6 +13,7 @@ from optcoord.consensus.contact_patterns import every_pattern, pattern_answers
 from optcoord.consensus.contact_surface import Contact
 from optcoord.consensus.contacts import pair_velocities, pair_velocity
 from optcoord.consensus.gains import GainSettings, GainSynthesizer
+from optcoord.consensus.held_gains import held_links
 from optcoord.consensus.trajectory import SignalHistory
 from optcoord.model.network import SwitchingSequence
 from tests.test_simulate import fixed
@@ -125,6 +126,34 @@ def test_a_large_sparse_network_is_the_same_run(monkeypatch):
     a, b = both_ways(monkeypatch, seq, x0, 0.3, "standard")
     assert a.events > 10 * a.switch_times.size  # contacts, not only the intervals' ends
     assert_same_run(a, b, x0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_the_link_index_against_the_dense_gains(seed):
+    """Each link's ends, its gain back on its surface, the links of each receiver and of each
+    sender, read off a dense gain matrix (no delays: every surface is shared)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 30))
+    alpha = np.where(rng.random((n, n)) < rng.uniform(0.05, 0.9), rng.uniform(0.1, 2.0, (n, n)), 0)
+    np.fill_diagonal(alpha, 0.0)
+    seq = SwitchingSequence([np.ones((n, n), dtype=int)], 1.0)
+    rows, cols = np.nonzero(alpha)
+    shuffled = rng.permutation(rows.size)
+    links = held_links(rows[shuffled], cols[shuffled], alpha[rows, cols][shuffled], seq)
+    index = crossing_events.link_index(links)
+    assert sorted(zip(index.recv_l, index.send_l, strict=True)) == sorted(
+        zip(rows.tolist(), cols.tolist(), strict=True)
+    )
+    for c, (r, s) in enumerate(zip(index.recv_l, index.send_l, strict=True)):
+        assert index.gain_l[c] == alpha[r, s]
+        assert index.back(c) == alpha[s, r]
+    for a in range(n):
+        mine = list(range(index.rows[a], index.rows[a + 1]))
+        assert [index.send_l[c] for c in mine] == sorted(np.flatnonzero(alpha[a]).tolist())
+        sent = index.by_sender[index.senders[a] : index.senders[a + 1]]
+        assert sent == sorted(sent)  # stably: in link order
+        assert [index.recv_l[c] for c in sent] == np.flatnonzero(alpha[:, a]).tolist()
 
 
 def test_the_event_limit_stops_the_loop_at_its_budget():

@@ -15,7 +15,13 @@ from numpy.typing import NDArray
 
 from optcoord.consensus.contact_surface import Contact
 
-__all__ = ["SETTLE_RTOL", "fixed_point_velocities", "settle", "single_agent_velocity"]
+__all__ = [
+    "SETTLE_RTOL",
+    "fixed_point_velocities",
+    "settle",
+    "settle_values",
+    "single_agent_velocity",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -41,7 +47,21 @@ def settle(
     of its members' intervals.  Returns None when the intersection is empty, sliding slopes
     disagree, or a separating contact does not separate its way, beyond rounding of the
     numbers involved (``8 eps`` of their magnitude)."""
-    m = external.size
+    out = settle_values(
+        np.asarray(external, dtype=np.float64).tolist(),
+        contacts,
+        np.asarray(structure).tolist(),
+        np.asarray(guess, dtype=np.float64).tolist(),
+    )
+    return None if out is None else np.array(out)
+
+
+def settle_values(
+    external: list[float], contacts: list[Contact], sides: list[int], guesses: list[float]
+) -> list[float] | None:
+    """:func:`settle` in floats: a group has a few agents, for which numpy's cost per call is
+    the whole cost."""
+    m = len(external)
     parent = list(range(m))
 
     def find(a: int) -> int:
@@ -50,11 +70,9 @@ def settle(
             a = parent[a]
         return a
 
-    # in floats: a group has a few agents, for which numpy's per-call cost is the whole cost
-    centre = np.asarray(external, dtype=np.float64).tolist()
+    centre = list(external)
     reach = [0.0] * m
     size = [abs(e) for e in centre]
-    sides = np.asarray(structure).tolist()
     for con, side in zip(contacts, sides, strict=True):
         size[con.agent] += abs(con.gain)
         if con.other >= 0:
@@ -69,7 +87,6 @@ def settle(
             if con.other >= 0:
                 centre[con.other] -= con.gain_back * side
     out = [0.0] * m
-    guesses = np.asarray(guess, dtype=np.float64).tolist()
     members: dict[int, list[int]] = {}
     for a in range(m):
         members.setdefault(find(a), []).append(a)
@@ -78,6 +95,10 @@ def settle(
         if side == 0 and con.other < 0:
             slopes.setdefault(find(con.agent), []).append(con.slope)
     for root, group in members.items():
+        if len(group) == 1 and root not in slopes:  # _component_velocity of one free agent
+            a = group[0]
+            out[a] = min(max(guesses[a], centre[a] - reach[a]), centre[a] + reach[a])
+            continue
         w = _component_velocity(group, slopes.get(root, []), (centre, reach, size), guesses)
         if w is None:
             return None
@@ -90,7 +111,7 @@ def settle(
         rate = there - out[con.agent]
         if side * rate < -SETTLE_RTOL * (abs(there) + abs(out[con.agent])):
             return None  # a contact said to separate one way moves the other
-    return np.array(out)
+    return out
 
 
 def _component_velocity(

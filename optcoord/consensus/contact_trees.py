@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optcoord.consensus.contact_patterns import every_pattern, group_bound
-from optcoord.consensus.contact_settling import settle
+from optcoord.consensus.contact_settling import settle_values
 from optcoord.consensus.contact_surface import Contact
 
 __all__ = ["is_small_tree", "tree_velocities"]
@@ -71,7 +71,7 @@ def tree_velocities(external: FloatArray, contacts: list[Contact]) -> FloatArray
     )
     if magnitude == 0.0:
         return np.zeros(len(e))
-    unit = 2.0 ** float(np.ceil(np.log2(magnitude)))  # dividing by a power of two is exact
+    unit = 2.0 ** math.ceil(math.log2(magnitude))  # dividing by a power of two is exact
     tree = _Tree([v / unit for v in e], contacts, unit)
     p = len(contacts)
     try:
@@ -79,14 +79,15 @@ def tree_velocities(external: FloatArray, contacts: list[Contact]) -> FloatArray
     except _Singular:
         return None  # the general route tries the least-motion LP with every contact sliding
     if together is not None:
-        settled = settle(external, contacts, np.zeros(p, np.int8), np.array(together) * unit)
+        settled = settle_values(e, contacts, [0] * p, [v * unit for v in together])
         if settled is not None:
-            return settled
+            return np.array(settled)
     found = tree.enumerated(apart=together is None)
     if found is None:
         return None
     v, sign = found
-    return settle(external, contacts, np.array(sign, np.int8), np.array(v) * unit)
+    settled = settle_values(e, contacts, list(sign), [w * unit for w in v])
+    return None if settled is None else np.array(settled)
 
 
 class _Tree:
@@ -131,9 +132,13 @@ class _Tree:
         consistent pattern and its velocities, or None (a plausible singular pattern, none,
         or two answers)."""
         found: list[tuple[list[float], tuple[int, ...]]] = []
+        reach: list[float] = []
+        reached: tuple[int, ...] | None = None
         for sign, sliding, separating in _patterns(len(self.g)):
-            base = self._base(separating, sign)
-            if not self._plausible(base, sign, sliding):
+            if sliding != reached:  # the patterns come grouped by sliding set
+                reach, reached = self._reach(sliding), sliding
+            base = self._plausible_base(sign, separating, reach)
+            if base is None:
                 continue
             try:
                 v = self._solve(base, sliding, separating, sign)
@@ -151,36 +156,42 @@ class _Tree:
             return None  # two consistent answers: the MILP's least separation decides
         return found[-1]
 
-    def _base(self, separating: tuple[int, ...], sign: tuple[int, ...]) -> list[float]:
-        """``e + G s`` with the sliding values at zero."""
-        v = list(self.e)
-        for c in separating:
-            for a, k in self.g[c]:
-                v[a] += k * sign[c]
-        return v
-
-    def _plausible(
-        self, centre: list[float], sign: tuple[int, ...], sliding: tuple[int, ...]
-    ) -> bool:
-        """:func:`~optcoord.consensus.contact_patterns.plausible` of one pattern (``centre``:
-        its :meth:`_base`)."""
-        reach = [0.0] * len(centre)
+    def _reach(self, sliding: tuple[int, ...]) -> list[float]:
+        """Each agent's ``|G|`` summed over the ``sliding`` contacts: the half-width of its own
+        Filippov interval when those contacts slide."""
+        reach = [0.0] * len(self.e)
         for c in sliding:
-            for a, k in self.g[c]:
-                reach[a] += abs(k)
+            (agent, k_agent), (other, k_other) = self.g[c]
+            reach[agent] += abs(k_agent)
+            reach[other] += abs(k_other)
+        return reach
+
+    def _plausible_base(
+        self, sign: tuple[int, ...], separating: tuple[int, ...], reach: list[float]
+    ) -> list[float] | None:
+        """:func:`~optcoord.consensus.contact_patterns.plausible` of one pattern (``reach``: its
+        sliding contacts' :meth:`_reach`): its base ``e + G s`` (the sliding values at zero),
+        or None when the pattern is ruled out."""
+        centre = list(self.e)
+        for c in separating:
+            (agent, k_agent), (other, k_other) = self.g[c]
+            side = sign[c]
+            centre[agent] += k_agent * side
+            centre[other] += k_other * side
         rounding = self.rounding
-        for c, (agent, other) in enumerate(self.ends):
+        for (agent, other), side in zip(self.ends, sign, strict=True):
             near_low, near_high = centre[agent] - reach[agent], centre[agent] + reach[agent]
             far_low, far_high = centre[other] - reach[other], centre[other] + reach[other]
-            if sign[c] == 0:
-                ok = max(near_low, far_low) <= min(near_high, far_high) + rounding
-            elif sign[c] > 0:
+            if side == 0:  # the intervals meet (max and min written out: no call)
+                low = far_low if far_low > near_low else near_low
+                ok = low <= (far_high if far_high < near_high else near_high) + rounding
+            elif side > 0:
                 ok = far_high >= near_low - rounding
             else:
                 ok = far_low <= near_high + rounding
             if not ok:
-                return False
-        return True
+                return None
+        return centre
 
     def _solve(
         self,

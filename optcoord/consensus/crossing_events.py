@@ -24,9 +24,11 @@ times the resolution of times there) is in contact.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,22 +45,38 @@ FloatArray = NDArray[np.float64]
 _EPS = float(np.finfo(np.float64).eps)
 
 
+def _floats(a: FloatArray) -> memoryview[float]:
+    """The items of a 1-D float64 array as a memoryview (its buffer's format is ``d``)."""
+    return cast("memoryview[float]", a.data)
+
+
 @dataclass(frozen=True)
 class LinkIndex:
     """The held links of an interval indexed for the loop, once for all its coordinates: the
-    links as arrays and their ends and gains as lists, each link's gain back on its surface
-    (``back_l``, the undelayed ``alpha[send, recv]``), the links of receiver a at
-    ``rows[a]:rows[a + 1]`` (held links are sorted by receiver) and those of sender a at
-    ``by_sender[senders[a]:senders[a + 1]]``."""
+    links as arrays and their ends and gains as lists, the links of receiver a at
+    ``rows[a]:rows[a + 1]`` (held links are sorted by receiver, then sender) and those of sender
+    a at ``by_sender[senders[a]:senders[a + 1]]``.  A link's gain back on its surface
+    (:meth:`back`) is looked up when the link is first in contact."""
 
     links: HeldGains
     recv_l: list[int]
     send_l: list[int]
     gain_l: list[float]
-    back_l: list[float]
     rows: list[int]
     by_sender: list[int]
     senders: list[int]
+    back_of: dict[int, float] = field(default_factory=dict)
+
+    def back(self, c: int) -> float:
+        """``alpha[send, recv]`` of link c (``alpha[recv, send]``): the other gain on its
+        surface ``x_recv = x_send``, 0 where the sender does not listen to the receiver."""
+        back = self.back_of.get(c)
+        if back is None:  # the link from recv to send, among the links of receiver send
+            send, recv, rows = self.send_l, self.recv_l[c], self.rows
+            end = rows[send[c] + 1]
+            i = bisect.bisect_left(send, recv, rows[send[c]], end)
+            back = self.back_of[c] = self.gain_l[i] if i < end and send[i] == recv else 0.0
+        return back
 
 
 def link_index(links: HeldGains) -> LinkIndex:
@@ -72,7 +90,6 @@ def link_index(links: HeldGains) -> LinkIndex:
         links.recv.tolist(),
         links.send.tolist(),
         links.gain.tolist(),
-        links.undelayed_gain_of(links.send, links.recv).tolist(),
         np.searchsorted(links.recv, agents).tolist(),
         order.tolist(),
         np.searchsorted(links.send[order], agents).tolist(),
@@ -133,8 +150,8 @@ class _Crossings:
     def __init__(self, x: FloatArray, index: LinkIndex, t: float) -> None:
         links = index.links
         n, recv, send = x.size, links.recv, links.send
-        self.recv_l, self.send_l = index.recv_l, index.send_l
-        self.gain_l, self.back_l = index.gain_l, index.back_l
+        self.recv_l, self.send_l, self.gain_l = index.recv_l, index.send_l, index.gain_l
+        self.back = index.back
         self.rows, self.by_sender, self.senders = index.rows, index.by_sender, index.senders
         self.x = x.copy()
         gap = self.x[send] - self.x[recv]
@@ -163,6 +180,9 @@ class _Crossings:
         rate = np.where(closing, rate, 1.0)
         self.cross = np.where(closing, t - gap / rate, np.inf)
         self.enter = self.cross - tol / np.abs(rate)
+        # items are read and written through the arrays' memoryviews: a float each, without
+        # numpy's cost per call
+        self.cross_m, self.enter_m = _floats(self.cross), _floats(self.enter)
 
     def next_crossing(self) -> float:
         """The earliest closing time (inf if none)."""
@@ -185,7 +205,7 @@ class _Crossings:
     def event(self, t: float) -> list[int]:
         """The contacts, constant terms and velocities at t, an event; returns the agents whose
         velocity changed (their links get new times)."""
-        x, v, tol, sign = self.x.item, self.v_l, self.tol, self.sign_l
+        x, v, tol, sign = _floats(self.x), self.v_l, self.tol, self.sign_l
         recv_l, send_l, at_agent = self.recv_l, self.send_l, self.at_agent
         came = (self.enter <= t).nonzero()[0].tolist()  # closing links that may touch now
         step = 8.0 * _EPS * max(1.0, abs(t))  # the resolution of times near t
@@ -193,7 +213,7 @@ class _Crossings:
         missed: list[int] = []
         for c in came:
             s, r = send_l[c], recv_l[c]
-            gap = x(s) - x(r)
+            gap = x[s] - x[r]
             # in contact; or closer than its rate covers in the resolution of time (its
             # crossing time rounds to now); or crossed, its gap's sign changed in the last step
             if abs(gap) <= tol + abs(v[s] - v[r]) * step or gap * sign[c] < 0:
@@ -205,7 +225,7 @@ class _Crossings:
         lost: list[int] = []
         for c in list(self.apart):  # a contact whose sides move as one is not left
             s, r = send_l[c], recv_l[c]
-            gap = x(s) - x(r)
+            gap = x[s] - x[r]
             if not abs(gap) <= tol and gap * (v[s] - v[r]) > 0:  # apart, and moving apart
                 self._release(c, gap)
                 resum.add(r)
@@ -218,7 +238,7 @@ class _Crossings:
         concerned |= resum
         changed = self._resolve(concerned, resum) if concerned else []
         self._sort_apart(new + [c for a in changed for c in at_agent.get(a, ())])
-        self._retime(new + missed + lost, changed, t)
+        self._retime(x, new + missed + lost, changed, t)
         return changed
 
     def _sort_apart(self, contacts: list[int]) -> None:
@@ -231,18 +251,18 @@ class _Crossings:
             else:
                 apart.discard(c)
 
-    def _retime(self, links: list[int], changed: list[int], t: float) -> None:
+    def _retime(self, x: memoryview[float], links: list[int], changed: list[int], t: float) -> None:
         """The closing and entering times at t of ``links`` and of every link of the agents
-        whose velocity ``changed``."""
-        x, v, held, tol, inf = self.x.item, self.v_l, self.held, self.tol, math.inf
-        recv_l, send_l, cross, enter = self.recv_l, self.send_l, self.cross, self.enter
+        whose velocity ``changed`` (``x``: the positions at t)."""
+        v, held, tol, inf = self.v_l, self.held, self.tol, math.inf
+        recv_l, send_l, cross, enter = self.recv_l, self.send_l, self.cross_m, self.enter_m
         rows, senders, by_sender = self.rows, self.senders, self.by_sender
         for a in changed:  # every link of an agent whose velocity changed has a new rate
             links.extend(range(rows[a], rows[a + 1]))
             links.extend(by_sender[senders[a] : senders[a + 1]])
         for c in links:
             s, r = send_l[c], recv_l[c]
-            gap, rate = x(s) - x(r), v[s] - v[r]
+            gap, rate = x[s] - x[r], v[s] - v[r]
             if gap * rate < 0.0 and c not in held:
                 cross[c] = when = t - gap / rate
                 enter[c] = when - tol / abs(rate)
@@ -253,7 +273,7 @@ class _Crossings:
         """New constant terms of the agents ``resum`` (summed in link order, as numpy's bincount
         sums), the groups of the agents ``concerned`` solved; returns the agents whose velocity
         changed."""
-        rows, gain, back, sign, ext = self.rows, self.gain_l, self.back_l, self.sign_l, self.ext_l
+        rows, gain, back, sign, ext = self.rows, self.gain_l, self.back, self.sign_l, self.ext_l
         for a in resum:
             total = 0.0
             for c in range(rows[a], rows[a + 1]):
@@ -282,7 +302,7 @@ class _Crossings:
             found: Sequence[float]
             if len(members) == 2:  # one surface (contact c among its links): the closed form
                 c, lo, hi = held[0], members[0], members[1]
-                g, h = (gain[c], back[c]) if recv_l[c] == lo else (back[c], gain[c])
+                g, h = (gain[c], back(c)) if recv_l[c] == lo else (back(c), gain[c])
                 found = pair_velocity(ext[lo], ext[hi], g, h)
             else:
                 found = self._solve_group(members, held).tolist()
@@ -315,7 +335,7 @@ class _Crossings:
         surfaces: dict[tuple[int, int], tuple[float, float]] = {}
         for c in held:
             r, s = self.recv_l[c], self.send_l[c]
-            forward, backward = self.gain_l[c], self.back_l[c]
+            forward, backward = self.gain_l[c], self.back(c)
             surfaces[(r, s) if r < s else (s, r)] = (
                 (forward, backward) if r < s else (backward, forward)
             )
