@@ -156,6 +156,29 @@ def test_the_link_index_against_the_dense_gains(seed):
         assert [index.recv_l[c] for c in sent] == np.flatnonzero(alpha[:, a]).tolist()
 
 
+def test_link_indexes_are_built_once_per_distinct_set_of_links():
+    rng = np.random.default_rng(3)
+    seq = SwitchingSequence([np.ones((6, 6), dtype=int)], 1.0)
+    rows, cols = np.nonzero(~np.eye(6, dtype=bool))
+
+    def links(gains):
+        return held_links(rows, cols, np.asarray(gains, dtype=float), seq)
+
+    first, second = rng.uniform(0.1, 1.0, rows.size), rng.uniform(0.1, 1.0, rows.size)
+    moved = first[::-1].copy()  # the same gains on other links
+    indexes = crossing_events.LinkIndexes(size=2)
+    a = indexes.of(links(first))
+    assert indexes.of(links(first.copy())) is a  # equal links, built once
+    b = indexes.of(links(moved))
+    assert b is not a and b.gain_l == moved.tolist()
+    assert indexes.of(links(first)) is a and indexes.of(links(moved)) is b
+    c = indexes.of(links(second))  # a third set: the oldest (a) is forgotten
+    assert indexes.of(links(second)) is c and indexes.of(links(moved)) is b
+    assert indexes.of(links(first)) is not a
+    fewer = held_links(rows[1:], cols[1:], first[1:], seq)
+    assert indexes.of(fewer).recv_l == rows[1:].tolist()
+
+
 def test_the_event_limit_stops_the_loop_at_its_budget():
     seq = SwitchingSequence([np.ones((4, 4), dtype=int)], 1.0)
     rule = GainSynthesizer(seq, settings=GainSettings(objective="standard"))

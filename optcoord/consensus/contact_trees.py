@@ -66,9 +66,9 @@ def tree_velocities(external: FloatArray, contacts: list[Contact]) -> FloatArray
         The group's surfaces, every ``other >= 0``.
     """
     e = external.tolist()
-    magnitude = max(
-        max(abs(v) for v in e), max(max(abs(c.gain), abs(c.gain_back)) for c in contacts)
-    )
+    magnitude = max(map(abs, e))
+    for c in contacts:
+        magnitude = max(magnitude, abs(c.gain), abs(c.gain_back))
     if magnitude == 0.0:
         return np.zeros(len(e))
     unit = 2.0 ** math.ceil(math.log2(magnitude))  # dividing by a power of two is exact
@@ -97,15 +97,16 @@ class _Tree:
     def __init__(self, e: list[float], contacts: list[Contact], unit: float) -> None:
         self.e = e
         self.ends = [(c.agent, c.other) for c in contacts]
-        self.g = [((c.agent, c.gain / unit), (c.other, -c.gain_back / unit)) for c in contacts]
+        self.g = g = [((c.agent, c.gain / unit), (c.other, -c.gain_back / unit)) for c in contacts]
         # dg[i][j]: the rate of contact i per unit of contact j's sliding value (D G)
-        column = [dict(col) for col in self.g]
         self.dg = [
-            [column[j].get(other, 0.0) - column[j].get(agent, 0.0) for j in range(len(self.g))]
-            for agent, other in self.ends
+            [_entry(col, other) - _entry(col, agent) for col in g] for agent, other in self.ends
         ]
-        total = sum(abs(v) for v in e) + sum(abs(k) for col in self.g for _, k in col)
-        self.rounding = 1e-12 * total  # plausible's: of the group's numbers
+        gains = 0.0
+        for (_, k_agent), (_, k_other) in g:
+            gains += abs(k_agent)
+            gains += abs(k_other)
+        self.rounding = 1e-12 * (sum(map(abs, e)) + gains)  # plausible's: of the group's numbers
         self.tolerance = 1e-12 * group_bound(contacts, unit)  # the rate that counts as zero
 
     def _rate(self, v: list[float], c: int) -> float:
@@ -115,17 +116,14 @@ class _Tree:
     def together(self) -> list[float] | None:
         """The group moving as one (every contact sliding), as ``contacts._together`` finds
         it; None when it cannot.  Raises :class:`_Singular` when its system is singular."""
-        reach = [0.0] * len(self.e)
-        for col in self.g:
-            for a, k in col:
-                reach[a] += abs(k)
-        rounding = 1e-12 * (max(abs(v) for v in self.e) + max(reach))
-        if (
-            max(v - r for v, r in zip(self.e, reach, strict=True))
-            > min(v + r for v, r in zip(self.e, reach, strict=True)) + rounding
-        ):
+        e, every = self.e, tuple(range(len(self.g)))
+        reach = self._reach(every)
+        low, high = -math.inf, math.inf  # the intersection of the agents' Filippov intervals
+        for v, r in zip(e, reach, strict=True):
+            low, high = max(low, v - r), min(high, v + r)
+        if low > high + 1e-12 * (max(map(abs, e)) + max(reach)):
             return None
-        return self._solve(self.e, tuple(range(len(self.g))), (), ())
+        return self._solve(e, every, (), ())
 
     def enumerated(self, *, apart: bool) -> tuple[list[float], tuple[int, ...]] | None:
         """:func:`~optcoord.consensus.contact_patterns.enumerated_velocities`: the last
@@ -208,15 +206,24 @@ class _Tree:
             system = [[self.dg[i][j] for j in sliding] for i in sliding]
             rhs = [-self._rate(v, i) for i in sliding]
             free = _solve_small(system, rhs)
-            if any(abs(s) > 1.0 + 1e-12 for s in free):
-                return None
             for c, s in zip(sliding, free, strict=True):
-                for a, k in self.g[c]:
-                    v[a] += k * s
-        tol = self.tolerance
-        if any(sign[c] * self._rate(v, c) <= tol for c in separating):
-            return None  # a contact said to separate does not (a rate of zero slides instead)
+                if abs(s) > 1.0 + 1e-12:
+                    return None
+                (agent, k_agent), (other, k_other) = self.g[c]
+                v[agent] += k_agent * s
+                v[other] += k_other * s
+        tol, ends = self.tolerance, self.ends
+        for c in separating:
+            agent, other = ends[c]
+            if sign[c] * (v[other] - v[agent]) <= tol:
+                return None  # a contact said to separate does not (a rate of zero slides instead)
         return v
+
+
+def _entry(column: tuple[tuple[int, float], tuple[int, float]], a: int) -> float:
+    """Agent a's coefficient in a contact's column of ``G`` (0 when the contact is not a's)."""
+    (agent, k_agent), (other, k_other) = column
+    return k_agent if a == agent else k_other if a == other else 0.0
 
 
 class _Singular(Exception):
