@@ -58,7 +58,7 @@ def test_trees_in_floats_are_the_route_in_numpy():
     for seed in range(2000):
         external, group, scale = random_tree(seed)
         assert is_small_tree(external.size, group)
-        got = tree_velocities(external, group)
+        got = tree_velocities(external.tolist(), group)
         if got is None:
             handed_back += 1  # 88 measured: singular or tied patterns
             assert handed_back <= 100, f"tree {seed}: more than 5% handed back"
@@ -72,7 +72,7 @@ def test_contact_velocities_takes_the_float_route_for_a_tree(monkeypatch):
     # the answer is the float route's, and it was asked (an equal answer could come from the
     # route in numpy as well)
     external, group, _ = random_tree(7)
-    found = tree_velocities(external, group)
+    found = tree_velocities(external.tolist(), group)
     assert found is not None
     asked = []
 
@@ -94,7 +94,7 @@ def test_a_tree_whose_pattern_is_not_determined_is_handed_back():
     # system), so the general route (its least-motion LP) decides
     group = [Contact(0, 1, 0.4, 0.0), Contact(0, 2, 0.3, 0.0)]
     external = np.array([0.0, 0.5, 0.5])
-    assert tree_velocities(external, group) is None
+    assert tree_velocities(external.tolist(), group) is None
     v = contacts.contact_velocities(external, group)
     np.testing.assert_allclose(v, [0.5, 0.5, 0.5], rtol=0, atol=1e-12)
 
@@ -233,7 +233,7 @@ def test_a_tree_that_moves_as_one_is_not_enumerated(monkeypatch):
         raise AssertionError("enumerated a group that moves as one")
 
     monkeypatch.setattr(_Tree, "enumerated", refuse)
-    v = tree_velocities(external, group)
+    v = tree_velocities(external.tolist(), group)
     with numpy_route():
         np.testing.assert_allclose(v, contacts.contact_velocities(external, group), atol=1e-15)
     np.testing.assert_allclose(v, [0.2, 0.2, 0.2], rtol=0, atol=1e-15)  # the gains' mean
@@ -241,7 +241,7 @@ def test_a_tree_that_moves_as_one_is_not_enumerated(monkeypatch):
 
 def test_a_tree_with_nothing_moving_it_stays():
     group = [Contact(0, 1, 0.0, 0.0), Contact(1, 2, 0.0, 0.0)]
-    np.testing.assert_array_equal(tree_velocities(np.zeros(3), group), np.zeros(3))
+    assert tree_velocities([0.0, 0.0, 0.0], group) == [0.0, 0.0, 0.0]
 
 
 def test_small_solves_at_their_edges():
@@ -262,3 +262,20 @@ def test_small_solves_at_their_edges():
                 assert refused, (k, cond)
             else:
                 assert not refused, (k, cond)
+
+
+def test_small_tree_velocities_is_contact_velocities_in_floats():
+    # the crossing loop's entry: the same route, bit for bit, without the arrays
+    handed_back = 0
+    for seed in range(300):
+        external, group, _ = random_tree(seed)
+        got = contacts.small_tree_velocities(external.tolist(), group)
+        if got is None:
+            handed_back += 1
+            continue
+        assert got == contacts.contact_velocities(external, group).tolist(), seed
+    assert handed_back <= 15
+    chain = [Contact(0, 1, 0.5, 0.5), Contact(1, 2, 0.5, 0.0)]
+    assert contacts.small_tree_velocities([0.3, 0.3, 0.3], chain) == [0.3, 0.3, 0.3]  # kept
+    with numpy_route():
+        assert contacts.small_tree_velocities([0.1, 0.2, 0.3], chain) is None

@@ -54,23 +54,23 @@ def _patterns(p: int) -> tuple[tuple[tuple[int, ...], tuple[int, ...], tuple[int
     return tuple(out)
 
 
-def tree_velocities(external: FloatArray, contacts: list[Contact]) -> FloatArray | None:
+def tree_velocities(external: list[float], contacts: list[Contact]) -> list[float] | None:
     """The velocities of a small tree of undelayed surfaces (:func:`is_small_tree`) by the
     convention, or None when the general route must decide.
 
     Parameters
     ----------
-    external : (m,) ndarray
+    external : list of float
         ``e_l``: the sum of the terms of agent l that are not contacts.
     contacts : list of Contact
         The group's surfaces, every ``other >= 0``.
     """
-    e = external.tolist()
+    e = external
     magnitude = max(map(abs, e))
     for c in contacts:
         magnitude = max(magnitude, abs(c.gain), abs(c.gain_back))
     if magnitude == 0.0:
-        return np.zeros(len(e))
+        return [0.0] * len(e)
     unit = 2.0 ** math.ceil(math.log2(magnitude))  # dividing by a power of two is exact
     tree = _Tree([v / unit for v in e], contacts, unit)
     p = len(contacts)
@@ -81,13 +81,12 @@ def tree_velocities(external: FloatArray, contacts: list[Contact]) -> FloatArray
     if together is not None:
         settled = settle_values(e, contacts, [0] * p, [v * unit for v in together])
         if settled is not None:
-            return np.array(settled)
+            return settled
     found = tree.enumerated(apart=together is None)
     if found is None:
         return None
     v, sign = found
-    settled = settle_values(e, contacts, list(sign), [w * unit for w in v])
-    return None if settled is None else np.array(settled)
+    return settle_values(e, contacts, list(sign), [w * unit for w in v])
 
 
 class _Tree:

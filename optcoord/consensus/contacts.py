@@ -34,6 +34,8 @@ literally.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -56,7 +58,13 @@ from optcoord.consensus.contact_surface import Contact
 from optcoord.consensus.contact_trees import is_small_tree, tree_velocities
 from optcoord.consensus.highs_programs import LP_TOLERANCE, solve_program
 
-__all__ = ["ContactError", "contact_velocities", "pair_velocities", "pair_velocity"]
+__all__ = [
+    "ContactError",
+    "contact_velocities",
+    "pair_velocities",
+    "pair_velocity",
+    "small_tree_velocities",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -113,9 +121,9 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
         out[con.agent], out[con.other] = v_a[0], v_b[0]
         return out
     if _TREES and is_small_tree(m, contacts):  # the same route in floats
-        tree = tree_velocities(external, contacts)
+        tree = tree_velocities(external.tolist(), contacts)
         if tree is not None:
-            return tree
+            return np.array(tree)
     magnitude = max(
         float(np.abs(external).max(initial=0.0)),
         max(max(abs(c.gain), abs(c.gain_back), abs(c.slope)) for c in contacts),
@@ -155,7 +163,18 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
     return settled
 
 
-def _keeps_every_contact(external: FloatArray, contacts: list[Contact]) -> bool:
+def small_tree_velocities(external: list[float], contacts: list[Contact]) -> list[float] | None:
+    """:func:`contact_velocities` of a small tree of undelayed surfaces
+    (:func:`~optcoord.consensus.contact_trees.is_small_tree`) in floats, by the same route; None
+    when the general route must decide."""
+    if not _TREES:
+        return None
+    if _keeps_every_contact(external, contacts):
+        return list(external)
+    return tree_velocities(external, contacts)
+
+
+def _keeps_every_contact(external: Sequence[float] | FloatArray, contacts: list[Contact]) -> bool:
     """Whether the constant terms alone keep every contact (``d = D e + q = 0``, exactly): then
     every contact slides with ``s = 0`` and ``v = e``, no separation and no motion - the
     convention's answer at both levels, and the only one.  The usual event at consensus, where

@@ -34,7 +34,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optcoord.consensus.contact_surface import Contact
-from optcoord.consensus.contacts import contact_velocities, pair_velocity
+from optcoord.consensus.contact_trees import is_small_tree
+from optcoord.consensus.contacts import contact_velocities, pair_velocity, small_tree_velocities
 from optcoord.consensus.held_gains import HeldGains
 from optcoord.consensus.trajectory import SignalHistory
 
@@ -305,7 +306,7 @@ class _Crossings:
                 g, h = (gain[c], back(c)) if recv_l[c] == lo else (back(c), gain[c])
                 found = pair_velocity(ext[lo], ext[hi], g, h)
             else:
-                found = self._solve_group(members, held).tolist()
+                found = self._solve_group(members, held)
             for b, w in zip(members, found, strict=True):
                 if v[b] != w:
                     v[b] = w
@@ -328,9 +329,9 @@ class _Crossings:
                         todo.append(other)
         return sorted(members), sorted(held)
 
-    def _solve_group(self, members: list[int], held: list[int]) -> FloatArray:
-        """A larger group by :func:`contact_velocities`, its surfaces ordered as
-        :func:`group_velocities` orders them."""
+    def _solve_group(self, members: list[int], held: list[int]) -> list[float]:
+        """A larger group by :func:`contact_velocities` (a small tree by the same route in
+        floats), its surfaces ordered as :func:`group_velocities` orders them."""
         local = {a: i for i, a in enumerate(members)}
         surfaces: dict[tuple[int, int], tuple[float, float]] = {}
         for c in held:
@@ -343,5 +344,9 @@ class _Crossings:
             Contact(local[a], local[b], forward, backward)
             for (a, b), (forward, backward) in sorted(surfaces.items())
         ]
-        external = np.array([self.ext_l[a] for a in members])
-        return contact_velocities(external, contacts)
+        external = [self.ext_l[a] for a in members]
+        if is_small_tree(len(members), contacts):
+            found = small_tree_velocities(external, contacts)
+            if found is not None:
+                return found
+        return list(contact_velocities(np.array(external), contacts).tolist())
