@@ -120,6 +120,10 @@ def interpolate(t: FloatArray, x: FloatArray, times: ArrayLike) -> FloatArray:
     return np.asarray(x[i] + w.reshape(shape) * (x[j] - x[i]), dtype=np.float64)
 
 
+_FIRST_RECORD = 1 << 20
+"""Bytes of states the first record holds."""
+
+
 class SignalHistory:
     """Growable piecewise-linear record of one coordinate of all agents.
 
@@ -130,10 +134,14 @@ class SignalHistory:
 
     def __init__(self, t0: float, x0: FloatArray, *, delayed_readers: bool = True) -> None:
         self.delayed_readers = delayed_readers
-        self._t = np.empty(64)
-        self._x = np.empty((64, x0.size))
-        # the velocity from each sample on, if set (recorded only for delayed readers)
-        self._v = np.full((64 if delayed_readers else 0, x0.size), np.nan)
+        # the first record takes 1 MiB of states (64 samples at least): it grows, and copies
+        # what it holds, only in long runs, and the pages not yet written cost nothing
+        rows = max(64, _FIRST_RECORD // (8 * max(x0.size, 1)))
+        self._t = np.empty(rows)
+        self._x = np.empty((rows, x0.size))
+        # the velocity from each sample on, if set (recorded only for delayed readers; each
+        # new sample's row is NaN until set)
+        self._v = np.empty((rows if delayed_readers else 0, x0.size))
         self.size = 0
         self._last = -np.inf  # the last sample's time
         self.max_speed = 0.0  # the largest |velocity| recorded: bounds every delayed slope
@@ -199,7 +207,7 @@ class SignalHistory:
             self._t = np.concatenate([self._t, np.empty(more)])
             self._x = np.concatenate([self._x, np.empty((more, self._x.shape[1]))])
             if self.delayed_readers:
-                self._v = np.concatenate([self._v, np.full((more, self._x.shape[1]), np.nan)])
+                self._v = np.concatenate([self._v, np.empty((more, self._x.shape[1]))])
         self._t[self.size] = self._last = t
         if self.delayed_readers:
             self._v[self.size] = np.nan
