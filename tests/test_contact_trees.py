@@ -183,6 +183,24 @@ def test_the_prune_is_contact_patterns_plausible():
                 np.testing.assert_allclose(base, want_base, rtol=0, atol=4e-16 * size)
 
 
+def test_every_plausible_pattern_is_a_candidate():
+    # the contact-by-contact test only skips patterns the prune rules out, near ties included
+    # (the shifted trees), and it does skip: most patterns of most trees
+    skipped = kept = 0
+    for seed in range(600):
+        external, group, _ = scaled_tree(seed)
+        tree = _Tree(external.tolist(), group, 1.0)
+        every = every_pattern(len(group))
+        want = plausible(external, group, every)
+        candidates = tree._candidates()
+        for row, keep in zip(every.tolist(), want.tolist(), strict=True):
+            if keep:
+                assert tuple(row) in candidates, (seed, row)
+        skipped += len(every) - len(candidates)
+        kept += len(candidates)
+    assert skipped > kept
+
+
 def test_the_enumeration_is_contact_patterns_enumeration():
     # the numpy enumeration at the tolerance contact_velocities gives it: 1e-12 of
     # 4 (1 + the group's gains) + 1, in the units of the scaled group

@@ -20,6 +20,7 @@ general route decides.
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 
 import numpy as np
@@ -131,7 +132,10 @@ class _Tree:
         found: list[tuple[list[float], tuple[int, ...]]] = []
         reach: list[float] = []
         reached: tuple[int, ...] | None = None
+        candidates = self._candidates()
         for sign, sliding, separating in _patterns(len(self.g)):
+            if sign not in candidates:
+                continue  # ruled out by one of its contacts alone
             if sliding != reached:  # the patterns come grouped by sliding set
                 reach, reached = self._reach(sliding), sliding
             base = self._plausible_base(sign, separating, reach)
@@ -152,6 +156,32 @@ class _Tree:
         if any(abs(a - b) > tol for v, _ in found[1:] for a, b in zip(v, first, strict=True)):
             return None  # two consistent answers: the MILP's least separation decides
         return found[-1]
+
+    def _candidates(self) -> set[tuple[int, ...]]:
+        """The sign patterns that no contact rules out alone: a side of a contact is ruled out
+        when its agents' Filippov intervals, each widened by the largest effect of the agent's
+        other contacts, fail the test of :meth:`_plausible_base` by more than its rounding.
+        The widened intervals hold those of every pattern with that side, so every plausible
+        pattern is a candidate (the rounding counted twice covers that of the bounds)."""
+        e, slack = self.e, 2.0 * self.rounding
+        every = [0.0] * len(e)  # each agent's |G| over all its contacts
+        for (agent, k_agent), (other, k_other) in self.g:
+            every[agent] += abs(k_agent)
+            every[other] += abs(k_other)
+        sides: list[list[int]] = []
+        for (agent, k_agent), (other, k_other) in self.g:
+            near_rest, far_rest = every[agent] - abs(k_agent), every[other] - abs(k_other)
+            near, far = e[agent], e[other]
+            allowed = []
+            if far + k_other + far_rest >= near + k_agent - near_rest - slack:
+                allowed.append(1)
+            if far - k_other - far_rest <= near - k_agent + near_rest + slack:
+                allowed.append(-1)
+            low = max(near - every[agent], far - every[other])
+            if low <= min(near + every[agent], far + every[other]) + slack:
+                allowed.append(0)
+            sides.append(allowed)
+        return set(itertools.product(*sides))
 
     def _reach(self, sliding: tuple[int, ...]) -> list[float]:
         """Each agent's ``|G|`` summed over the ``sliding`` contacts: the half-width of its own

@@ -189,8 +189,8 @@ class SignalHistory:
         # the state is computed in its row of the record (v dt + x is x + v dt, bit for bit);
         # the row returned is written again only by a sample at its own time, which replaces it
         row = self._new_row(t_next)
-        np.multiply(v, t_next - t, out=row)
-        row += x
+        np.multiply(v, t_next - t, row)
+        np.add(row, x, row)
         return row, t_next
 
     def append(self, t: float, x: FloatArray) -> None:
