@@ -9,7 +9,7 @@ chatters:
 The **named baseline** is explicit Euler (``simulate_fixed_step``): its step is halved until its
 largest error against the exact event-driven trajectory (on a 1 ms grid) is below the target;
 then both are timed (the best of 20 event-driven runs, of 3 fixed-step runs).  Prints the
-events, the cost per event and the ratio (target: at least 100x).
+events, the cost per event and the ratio (no target: the floor below bounds it).
 
 Also printed, as the **floor** both sides pay: the same closed loop with an interval that does
 nothing (the gain synthesis at every switching instant, the held links, the trajectory), timed
@@ -88,8 +88,8 @@ def compare(
         f"  floor (gains at {exact.switch_times.size} instants, links, trajectory): "
         f"{1e3 * t_floor:.2f} ms; fixed / floor {t_fixed / t_floor:.0f}x bounds any ratio"
     )
-    print(f"  ratio fixed-step / event-driven: {t_fixed / t_event:.1f}x (target >= 100)")
-    print(f"  event-driven / floor: {t_event / t_floor:.1f}x (target <= 3 at 200 agents)")
+    print(f"  ratio fixed-step / event-driven: {t_fixed / t_event:.1f}x")
+    print(f"  event-driven / floor: {t_event / t_floor:.2f}x (target <= 3 at 200 agents)")
 
 
 def main() -> None:
