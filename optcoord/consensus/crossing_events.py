@@ -233,14 +233,16 @@ class _Crossings:
                 resum.add(r)
                 concerned.add(s)
                 lost.append(c)
+        cross, enter = self.cross_m, self.enter_m
         for c in new:
             self._hold(c)
+            cross[c] = enter[c] = math.inf  # a contact held has no crossing time
             resum.add(recv_l[c])
             concerned.add(send_l[c])
         concerned |= resum
         changed = self._resolve(concerned, resum) if concerned else []
         self._sort_apart(new + [c for a in changed for c in at_agent.get(a, ())])
-        self._retime(x, new + missed + lost, changed, t)
+        self._retime(x, missed + lost, changed, t)
         return changed
 
     def _sort_apart(self, contacts: list[int]) -> None:
@@ -255,7 +257,8 @@ class _Crossings:
 
     def _retime(self, x: memoryview[float], links: list[int], changed: list[int], t: float) -> None:
         """The closing and entering times at t of ``links`` and of every link of the agents
-        whose velocity ``changed`` (``x``: the positions at t)."""
+        whose velocity ``changed`` (``x``: the positions at t), but the contacts held: theirs
+        are inf from the instant they are held."""
         v, held, tol, inf = self.v_l, self.held, self.tol, math.inf
         recv_l, send_l, cross, enter = self.recv_l, self.send_l, self.cross_m, self.enter_m
         rows, senders, by_sender = self.rows, self.senders, self.by_sender
@@ -263,9 +266,11 @@ class _Crossings:
             links.extend(range(rows[a], rows[a + 1]))
             links.extend(by_sender[senders[a] : senders[a + 1]])
         for c in links:
+            if c in held:
+                continue
             s, r = send_l[c], recv_l[c]
             gap, rate = x[s] - x[r], v[s] - v[r]
-            if gap * rate < 0.0 and c not in held:
+            if gap * rate < 0.0:
                 cross[c] = when = t - gap / rate
                 enter[c] = when - tol / abs(rate)
             else:

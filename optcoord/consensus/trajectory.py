@@ -202,17 +202,18 @@ class SignalHistory:
 
     def _new_row(self, t: float) -> FloatArray:
         """The row of a new sample at t, the record grown when it is full."""
-        if self.size == self._t.size:  # grow by half: at most a third of the buffer unused
-            more = max(64, self._t.size // 2)
+        size = self.size
+        if size == self._t.size:  # grow by half: at most a third of the buffer unused
+            more = max(64, size // 2)
             self._t = np.concatenate([self._t, np.empty(more)])
             self._x = np.concatenate([self._x, np.empty((more, self._x.shape[1]))])
             if self.delayed_readers:
                 self._v = np.concatenate([self._v, np.empty((more, self._x.shape[1]))])
-        self._t[self.size] = self._last = t
+        self._t[size] = self._last = t
         if self.delayed_readers:
-            self._v[self.size] = np.nan
-        self.size += 1
-        return self._x[self.size - 1]
+            self._v[size] = np.nan
+        self.size = size + 1
+        return self._x[size]
 
     @property
     def t(self) -> FloatArray:
