@@ -4,9 +4,10 @@ read, in a module of its own so that none of them imports another for it."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
-__all__ = ["Contact"]
+__all__ = ["Contact", "keeps_every_contact"]
 
 
 @dataclass(frozen=True)
@@ -33,3 +34,15 @@ class Contact:
     gain: float
     gain_back: float = 0.0
     slope: float = 0.0
+
+
+def keeps_every_contact(external: Sequence[float], contacts: list[Contact]) -> bool:
+    """Whether the constant terms ``external`` alone keep every contact (``d = D e + q = 0``,
+    exactly): then every contact slides with ``s = 0`` and ``v = e``, no separation and no
+    motion - the convention's answer at both levels, and the only one.  The usual event at
+    consensus, where a whole group has no constant terms."""
+    for con in contacts:
+        there = external[con.other] if con.other >= 0 else con.slope
+        if there != external[con.agent]:
+            return False
+    return True

@@ -11,10 +11,11 @@ sliding values within ``1 + 1e-12`` of ``[-1, 1]``, its separating contacts fast
 ``1e-12`` of the group's scale, one answer to that tolerance.  The systems have at most two
 unknowns, solved in closed form, but the one of a tree of four agents moving as one (three, by
 numpy); a system is singular when its condition number exceeds ``1e12``, as in the
-enumeration.  On a group of a few agents numpy's cost per call is nearly the whole cost of that
-route; here a group costs a third to a fifth of it.  What it cannot decide - a singular
-pattern the prune keeps, two answers, nothing that settles - it hands back (None), and the
-general route decides.
+enumeration.  Before the prune, the patterns that one contact rules out alone are skipped
+(``_Tree._candidates``: a superset of the plausible ones, so the prune decides as before).
+On a group of a few agents numpy's cost per call is nearly the whole cost of that route; here a
+group costs a third to a fifth of it.  What it cannot decide - a singular pattern the prune
+keeps, two answers, nothing that settles - it hands back (None), and the general route decides.
 """
 
 from __future__ import annotations

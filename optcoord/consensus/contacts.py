@@ -34,8 +34,6 @@ literally.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -54,7 +52,7 @@ from optcoord.consensus.contact_settling import (
     settle,
     single_agent_velocity,
 )
-from optcoord.consensus.contact_surface import Contact
+from optcoord.consensus.contact_surface import Contact, keeps_every_contact
 from optcoord.consensus.contact_trees import is_small_tree, tree_velocities
 from optcoord.consensus.highs_programs import LP_TOLERANCE, solve_program
 
@@ -106,8 +104,8 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
     ContactError
         When neither the enumeration nor the MILP yields a pattern that passes the checks.
     """
-    m, p = external.size, len(contacts)
-    if p == 0 or _keeps_every_contact(external, contacts):
+    m, p, values = external.size, len(contacts), external.tolist()
+    if p == 0 or keeps_every_contact(values, contacts):
         return external.astype(np.float64)
     if m == 1 and all(c.other < 0 for c in contacts):
         slopes = np.array([c.slope for c in contacts])
@@ -121,7 +119,7 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
         out[con.agent], out[con.other] = v_a[0], v_b[0]
         return out
     if _TREES and is_small_tree(m, contacts):  # the same route in floats
-        tree = tree_velocities(external.tolist(), contacts)
+        tree = tree_velocities(values, contacts)
         if tree is not None:
             return np.array(tree)
     magnitude = max(
@@ -169,21 +167,9 @@ def small_tree_velocities(external: list[float], contacts: list[Contact]) -> lis
     when the general route must decide."""
     if not _TREES:
         return None
-    if _keeps_every_contact(external, contacts):
+    if keeps_every_contact(external, contacts):
         return list(external)
     return tree_velocities(external, contacts)
-
-
-def _keeps_every_contact(external: Sequence[float] | FloatArray, contacts: list[Contact]) -> bool:
-    """Whether the constant terms alone keep every contact (``d = D e + q = 0``, exactly): then
-    every contact slides with ``s = 0`` and ``v = e``, no separation and no motion - the
-    convention's answer at both levels, and the only one.  The usual event at consensus, where
-    a whole group has no constant terms."""
-    for con in contacts:
-        there = external[con.other] if con.other >= 0 else con.slope
-        if there != external[con.agent]:
-            return False
-    return True
 
 
 def _together(external: FloatArray, contacts: list[Contact]) -> FloatArray | None:
