@@ -3,6 +3,7 @@ in numpy (the group moving as one, the enumeration of sign patterns, the settlin
 closed-form linear solves against numpy's."""
 
 import contextlib
+import itertools
 
 import numpy as np
 import pytest
@@ -199,6 +200,67 @@ def test_every_plausible_pattern_is_a_candidate():
         skipped += len(every) - len(candidates)
         kept += len(candidates)
     assert skipped > kept
+
+
+def widened(tree, c, side, a):
+    """Agent a's Filippov interval with contact c at ``side`` and every other contact of a at
+    its largest effect either way (the reference of ``_Tree._candidates``)."""
+    own = sum(k for b, k in tree.g[c] if b == a)
+    rest = sum(abs(k) for j, col in enumerate(tree.g) if j != c for b, k in col if b == a)
+    centre, reach = tree.e[a] + own * side, rest + (abs(own) if side == 0 else 0.0)
+    return centre - reach, centre + reach
+
+
+def test_the_candidates_are_the_patterns_the_widened_intervals_keep():
+    # the widened intervals hold every pattern's own (computed as contact_patterns.plausible
+    # computes them), and the candidates are exactly the sides whose widened intervals pass
+    # the prune's test with twice its rounding
+    for seed in range(600):
+        external, group, _ = scaled_tree(seed)
+        if seed % 4 >= 2:  # each surface from its other side: agents are "other" several times
+            group = [Contact(c.other, c.agent, c.gain_back, c.gain) for c in group]
+        tree = _Tree(external.tolist(), group, 1.0)
+        every = every_pattern(len(group))
+        g = pattern_system(external, group)[0]
+        centre = external + every.astype(np.float64) @ g.T
+        reach = (every == 0).astype(np.float64) @ np.abs(g).T
+        sides = []
+        for c, (agent, other) in enumerate(tree.ends):
+            for row, mid, half in zip(every, centre, reach, strict=True):
+                for a in (agent, other):
+                    low, high = widened(tree, c, int(row[c]), a)
+                    assert low - 1e-15 <= mid[a] - half[a] and mid[a] + half[a] <= high + 1e-15
+            kept = []
+            for side in (1, -1, 0):
+                near, far = widened(tree, c, side, agent), widened(tree, c, side, other)
+                slack = 2.0 * tree.rounding
+                if side > 0:
+                    ok = far[1] >= near[0] - slack
+                elif side < 0:
+                    ok = far[0] <= near[1] + slack
+                else:
+                    ok = max(near[0], far[0]) <= min(near[1], far[1]) + slack
+                kept += [side] if ok else []
+            sides.append(kept)
+        assert tree._candidates() == set(itertools.product(*sides)), seed
+
+
+def test_a_tree_scaled_by_a_power_of_two_moves_at_that_multiple_exactly():
+    # the route divides the group by a power of two near its largest number: exact, so the
+    # answers of a tree and of the same tree times 2**k are each other's times 2**k bit for bit
+    for seed in range(200):
+        external, group, _ = random_tree(seed)
+        first = tree_velocities(external.tolist(), group)
+        for k in (-40, -3, 5, 33):
+            factor = 2.0**k
+            scaled = [
+                Contact(c.agent, c.other, c.gain * factor, c.gain_back * factor) for c in group
+            ]
+            again = tree_velocities((external * factor).tolist(), scaled)
+            if first is None:
+                assert again is None, (seed, k)
+            else:
+                assert again == [v * factor for v in first], (seed, k)
 
 
 def test_the_enumeration_is_contact_patterns_enumeration():
