@@ -179,22 +179,20 @@ class _WithoutSolverInterruptWarnings(io.TextIOBase):
         return self.stream.fileno()
 
 
-def _redelivering(previous: Callable[[Any], object]) -> Callable[[Any], None]:
+class _Redelivering:
     """An unraisable hook that delivers a swallowed :class:`~optcoord.errors.Interrupted` again
     (its signal, to :func:`_handler`) and passes everything else to ``previous``."""
 
-    def hook(unraisable: Any) -> None:
+    def __init__(self, previous: Callable[[Any], object]) -> None:
+        self.previous = previous
+
+    def __call__(self, unraisable: Any) -> None:
         error = unraisable.exc_value
         if isinstance(error, Interrupted) and signal.getsignal(error.signal_number) is _handler:
             _swallowed[:] = [error.signal_number]
             _deliver_again(error.signal_number)
         else:
-            previous(unraisable)
-
-    return hook
-
-
-_REDELIVERING_CODE = _redelivering(print).__code__
+            self.previous(unraisable)
 
 
 def _deliver_again(number: int) -> None:
@@ -218,7 +216,7 @@ def _deliver_again(number: int) -> None:
 def _inside_the_hook(frame: FrameType | None) -> bool:
     """Whether ``frame`` is the unraisable hook's, or called from it."""
     while frame is not None:
-        if frame.f_code is _REDELIVERING_CODE:
+        if frame.f_code is _Redelivering.__call__.__code__:
             return True
         frame = frame.f_back
     return False
@@ -229,7 +227,7 @@ def install() -> None:
     start-up, :mod:`optcoord.launcher`); main thread only."""
     for s in _SIGNALS:
         signal.signal(s, _handler)
-    sys.unraisablehook = _redelivering(sys.unraisablehook)
+    sys.unraisablehook = _Redelivering(sys.unraisablehook)
 
 
 @contextmanager
@@ -248,7 +246,7 @@ def handling() -> Iterator[None]:
         return
     stderr, unraisable_hook = sys.stderr, sys.unraisablehook
     sys.stderr = _WithoutSolverInterruptWarnings(stderr)
-    sys.unraisablehook = _redelivering(unraisable_hook)
+    sys.unraisablehook = _Redelivering(unraisable_hook)
     try:
         yield
     finally:

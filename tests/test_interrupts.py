@@ -300,7 +300,7 @@ def test_the_hook_recognises_its_own_frames():
     """The handler must not raise inside the unraisable hook (Python would swallow it there
     too): it tells the hook's frames, and those it calls, from the rest."""
     frames = []
-    hook = interrupts._redelivering(lambda unraisable: frames.append(sys._getframe()))
+    hook = interrupts._Redelivering(lambda unraisable: frames.append(sys._getframe()))
     hook(type("Unraisable", (), {"exc_value": ValueError()})())
     assert interrupts._inside_the_hook(frames[0])  # called from the hook
     assert not interrupts._inside_the_hook(sys._getframe())

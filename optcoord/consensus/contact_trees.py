@@ -165,10 +165,7 @@ class _Tree:
         The widened intervals hold those of every pattern with that side, so every plausible
         pattern is a candidate (the rounding counted twice covers that of the bounds)."""
         e, slack = self.e, 2.0 * self.rounding
-        every = [0.0] * len(e)  # each agent's |G| over all its contacts
-        for (agent, k_agent), (other, k_other) in self.g:
-            every[agent] += abs(k_agent)
-            every[other] += abs(k_other)
+        every = self._reach(tuple(range(len(self.g))))  # each agent's |G| over all its contacts
         sides: list[list[int]] = []
         for (agent, k_agent), (other, k_other) in self.g:
             near_rest, far_rest = every[agent] - abs(k_agent), every[other] - abs(k_other)

@@ -118,8 +118,8 @@ def contact_velocities(external: FloatArray, contacts: list[Contact]) -> FloatAr
         v_a, v_b = pair_velocities(e[:1], e[1:], np.array([con.gain]), np.array([con.gain_back]))
         out[con.agent], out[con.other] = v_a[0], v_b[0]
         return out
-    if _TREES and is_small_tree(m, contacts):  # the same route in floats
-        tree = tree_velocities(values, contacts)
+    if is_small_tree(m, contacts):  # the same route in floats
+        tree = small_tree_velocities(values, contacts)
         if tree is not None:
             return np.array(tree)
     magnitude = max(

@@ -180,7 +180,6 @@ class _Crossings:
         closing = (gap * rate < 0) & ~near
         rate = np.where(closing, rate, 1.0)
         self.cross = np.where(closing, t - gap / rate, np.inf)
-        self.linked = bool(self.cross.size)
         self.enter = self.cross - tol / np.abs(rate)
         # items are read and written through the arrays' memoryviews: a float each, without
         # numpy's cost per call
@@ -189,7 +188,7 @@ class _Crossings:
     def next_crossing(self) -> float:
         """The earliest closing time (inf if none)."""
         cross = self.cross
-        return cross.item(cross.argmin()) if self.linked else math.inf
+        return cross.item(cross.argmin()) if cross.size else math.inf
 
     def _hold(self, c: int) -> None:
         self.held.add(c)

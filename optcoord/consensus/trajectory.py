@@ -184,7 +184,7 @@ class SignalHistory:
             t_next = t_end
         if t_next == self._last:  # a segment of rounding length: it replaces the last sample
             x = x + v * (t_next - t)
-            self._x[self.size - 1] = x
+            self.append(t_next, x)
             return x, t_next
         # the state is computed in its row of the record (v dt + x is x + v dt, bit for bit);
         # the row returned is written again only by a sample at its own time, which replaces it
