@@ -15,6 +15,7 @@ from optcoord.consensus.contact_patterns import (
     pattern_system,
     plausible,
 )
+from optcoord.consensus.contact_settling import settle_together, settle_values
 from optcoord.consensus.contact_surface import Contact
 from optcoord.consensus.contact_trees import (
     _MAX_COND,
@@ -359,3 +360,21 @@ def test_small_tree_velocities_is_contact_velocities_in_floats():
     assert contacts.small_tree_velocities([0.3, 0.3, 0.3], chain) == [0.3, 0.3, 0.3]  # kept
     with numpy_route():
         assert contacts.small_tree_velocities([0.1, 0.2, 0.3], chain) is None
+
+
+def test_a_group_settled_together_is_settle_values_with_every_contact_sliding():
+    # bit for bit, on connected groups with and without cycles, guesses near and far from the
+    # answer (clipped into the members' intervals, or no common velocity: None)
+    rng = np.random.default_rng(5)
+    settled = refused = 0
+    for seed in range(400):
+        m = int(rng.integers(2, 6))
+        group = connected_group(rng, m, int(rng.integers(0, 2)))
+        external = np.round(rng.uniform(-2, 2, m), 2) * [1.0, 1e-9, 1e6][seed % 3]
+        guesses = (external.mean() + rng.normal(0, 0.5, m) * np.abs(external).max()).tolist()
+        want = settle_values(external.tolist(), group, [0] * len(group), guesses)
+        got = settle_together(external.tolist(), group, guesses)
+        assert got == want, seed
+        settled += want is not None
+        refused += want is None
+    assert settled >= 100 and refused >= 100  # 158 and 242 measured

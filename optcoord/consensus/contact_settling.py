@@ -19,6 +19,7 @@ __all__ = [
     "SETTLE_RTOL",
     "fixed_point_velocities",
     "settle",
+    "settle_together",
     "settle_values",
     "single_agent_velocity",
 ]
@@ -112,6 +113,23 @@ def settle_values(
         if side * rate < -SETTLE_RTOL * (abs(there) + abs(out[con.agent])):
             return None  # a contact said to separate one way moves the other
     return out
+
+
+def settle_together(
+    external: list[float], contacts: list[Contact], guesses: list[float]
+) -> list[float] | None:
+    """:func:`settle_values` of a connected group of undelayed contacts that all slide (one
+    component moving as one): the same numbers without the general bookkeeping."""
+    m = len(external)
+    reach = [0.0] * m
+    size = [abs(e) for e in external]
+    for con in contacts:
+        size[con.agent] += abs(con.gain)
+        size[con.other] += abs(con.gain_back)
+        reach[con.agent] += con.gain
+        reach[con.other] += con.gain_back
+    w = _component_velocity(list(range(m)), [], (list(external), reach, size), guesses)
+    return None if w is None else [w] * m
 
 
 def _component_velocity(

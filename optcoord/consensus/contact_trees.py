@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optcoord.consensus.contact_patterns import every_pattern, group_bound
-from optcoord.consensus.contact_settling import settle_values
+from optcoord.consensus.contact_settling import settle_together, settle_values
 from optcoord.consensus.contact_surface import Contact
 
 __all__ = ["is_small_tree", "tree_velocities"]
@@ -75,13 +75,12 @@ def tree_velocities(external: list[float], contacts: list[Contact]) -> list[floa
         return [0.0] * len(e)
     unit = 2.0 ** math.ceil(math.log2(magnitude))  # dividing by a power of two is exact
     tree = _Tree([v / unit for v in e], contacts, unit)
-    p = len(contacts)
     try:
         together = tree.together()
     except _Singular:
         return None  # the general route tries the least-motion LP with every contact sliding
     if together is not None:
-        settled = settle_values(e, contacts, [0] * p, [v * unit for v in together])
+        settled = settle_together(e, contacts, [v * unit for v in together])
         if settled is not None:
             return settled
     found = tree.enumerated(apart=together is None)
@@ -100,9 +99,16 @@ class _Tree:
         self.ends = [(c.agent, c.other) for c in contacts]
         self.g = g = [((c.agent, c.gain / unit), (c.other, -c.gain_back / unit)) for c in contacts]
         # dg[i][j]: the rate of contact i per unit of contact j's sliding value (D G)
-        self.dg = [
-            [_entry(col, other) - _entry(col, agent) for col in g] for agent, other in self.ends
-        ]
+        self.dg: list[list[float]] = []
+        dg = self.dg
+        for agent, other in self.ends:
+            row: list[float] = []
+            for (one, k_one), (two, k_two) in g:  # the coefficients of other and agent
+                row.append(
+                    (k_one if other == one else k_two if other == two else 0.0)
+                    - (k_one if agent == one else k_two if agent == two else 0.0)
+                )
+            dg.append(row)
         gains = 0.0
         for (_, k_agent), (_, k_other) in g:
             gains += abs(k_agent)
@@ -245,12 +251,6 @@ class _Tree:
             if sign[c] * (v[other] - v[agent]) <= tol:
                 return None  # a contact said to separate does not (a rate of zero slides instead)
         return v
-
-
-def _entry(column: tuple[tuple[int, float], tuple[int, float]], a: int) -> float:
-    """Agent a's coefficient in a contact's column of ``G`` (0 when the contact is not a's)."""
-    (agent, k_agent), (other, k_other) = column
-    return k_agent if a == agent else k_other if a == other else 0.0
 
 
 class _Singular(Exception):

@@ -104,16 +104,19 @@ class LinkIndexes:
 
     def __init__(self, size: int = 32) -> None:
         self.size = size
-        self._known: dict[tuple[bytes, bytes], LinkIndex] = {}
+        self._known: list[tuple[bytes, bytes, LinkIndex]] = []
 
     def of(self, links: HeldGains) -> LinkIndex:
         """The index of undelayed ``links`` (their keys and gains determine it)."""
-        key = (links.keys.tobytes(), links.gain.tobytes())
-        index = self._known.get(key)
-        if index is None:
-            if len(self._known) >= self.size:
-                del self._known[next(iter(self._known))]  # the oldest
-            index = self._known[key] = link_index(links)
+        keys, gains = links.keys.tobytes(), links.gain.tobytes()
+        # compared byte for byte, not hashed: a comparison stops at the first difference
+        for known_keys, known_gains, index in self._known:
+            if known_keys == keys and known_gains == gains:
+                return index
+        if len(self._known) >= self.size:
+            del self._known[0]  # the oldest
+        index = link_index(links)
+        self._known.append((keys, gains, index))
         return index
 
 
@@ -155,35 +158,41 @@ class _Crossings:
         self.back = index.back
         self.rows, self.by_sender, self.senders = index.rows, index.by_sender, index.senders
         self.x = x.copy()
-        gap = self.x[send] - self.x[recv]
+        gap = self.x[send]
+        gap -= self.x[recv]
         # the contact tolerance, at the scale of the interval's start: without delays no agent
         # leaves the range of the states there, and every position is a sum from those states
         self.tol = tol = 1e-12 * (1.0 + float(np.abs(self.x).max(initial=0.0)))
-        near = np.abs(gap) <= tol
         sign = np.sign(gap)
-        sign[near] = 0.0
-        self.sign_l = sign.tolist()
+        self.sign_l = _floats(sign)  # 0 at a contact held (set by _hold)
         self.held: set[int] = set()
         self.apart: set[int] = set()
         self.at_agent: dict[int, set[int]] = {}
-        for c in np.flatnonzero(near).tolist():
+        near = (np.abs(gap) <= tol).nonzero()[0].tolist()
+        for c in near:
             self._hold(c)
-        ext = np.bincount(links.recv, weights=links.gain * sign, minlength=n).astype(
-            np.float64, copy=False
-        )
+        ext = cast(FloatArray, np.bincount(recv, weights=links.gain * sign, minlength=n))
         self.v = ext.copy()
         self.ext_l = ext.tolist()
         self.v_l = list(self.ext_l)
         self._resolve(set(self.at_agent), set())  # the groups held at the start
-        self._sort_apart(list(self.held))
-        rate = self.v[send] - self.v[recv]
-        closing = (gap * rate < 0) & ~near
-        rate = np.where(closing, rate, 1.0)
-        self.cross = np.where(closing, t - gap / rate, np.inf)
-        self.enter = self.cross - tol / np.abs(rate)
+        self._sort_apart(near)
+        rate = self.v[send]
+        rate -= self.v[recv]
+        # t - gap / rate and that less tol / |rate| where the gap closes, inf elsewhere
+        closing = (gap * rate < 0).nonzero()[0]
+        rate = rate[closing]
+        when = t - gap[closing] / rate
+        self.cross, self.enter = np.empty(gap.size), np.empty(gap.size)
+        self.cross.fill(math.inf)
+        self.enter.fill(math.inf)
+        self.cross[closing] = when
+        self.enter[closing] = when - tol / np.abs(rate)
         # items are read and written through the arrays' memoryviews: a float each, without
         # numpy's cost per call
         self.cross_m, self.enter_m = _floats(self.cross), _floats(self.enter)
+        for c in near:  # a contact held has no crossing time
+            self.cross_m[c] = self.enter_m[c] = math.inf
 
     def next_crossing(self) -> float:
         """The earliest closing time (inf if none)."""
@@ -208,7 +217,7 @@ class _Crossings:
         velocity changed (their links get new times)."""
         x, v, tol, sign = _floats(self.x), self.v_l, self.tol, self.sign_l
         recv_l, send_l, at_agent = self.recv_l, self.send_l, self.at_agent
-        came = (self.enter <= t).nonzero()[0].tolist()  # closing links that may touch now
+        came = self._came(t)
         step = 8.0 * _EPS * max(1.0, abs(t))  # the resolution of times near t
         new: list[int] = []
         missed: list[int] = []
@@ -243,6 +252,18 @@ class _Crossings:
         self._sort_apart(new + [c for a in changed for c in at_agent.get(a, ())])
         self._retime(x, missed + lost, changed, t)
         return changed
+
+    def _came(self, t: float) -> list[int]:
+        """The closing links that may touch at t (entering time <= t), earliest first, their
+        entering times set to inf: each is held or retimed at this event."""
+        enter, enter_m = self.enter, self.enter_m
+        came: list[int] = []
+        while True:  # usually one link: a search of the array each, not a mask of it
+            c = int(enter.argmin())
+            if not enter_m[c] <= t:
+                return came
+            came.append(c)
+            enter_m[c] = math.inf
 
     def _sort_apart(self, contacts: list[int]) -> None:
         """Which of the held ``contacts`` (those whose velocities may have changed) have sides
