@@ -176,7 +176,6 @@ class _Crossings:
         self.ext_l = ext.tolist()
         self.v_l = list(self.ext_l)
         self._resolve(set(self.at_agent), set())  # the groups held at the start
-        self._sort_apart(near)
         rate = self.v[send]
         rate -= self.v[recv]
         # t - gap / rate and that less tol / |rate| where the gap closes, inf elsewhere
@@ -216,7 +215,7 @@ class _Crossings:
         """The contacts, constant terms and velocities at t, an event; returns the agents whose
         velocity changed (their links get new times)."""
         x, v, tol, sign = _floats(self.x), self.v_l, self.tol, self.sign_l
-        recv_l, send_l, at_agent = self.recv_l, self.send_l, self.at_agent
+        recv_l, send_l = self.recv_l, self.send_l
         came = self._came(t)
         step = 8.0 * _EPS * max(1.0, abs(t))  # the resolution of times near t
         new: list[int] = []
@@ -249,7 +248,6 @@ class _Crossings:
             concerned.add(send_l[c])
         concerned |= resum
         changed = self._resolve(concerned, resum) if concerned else []
-        self._sort_apart(new + [c for a in changed for c in at_agent.get(a, ())])
         self._retime(x, missed + lost, changed, t)
         return changed
 
@@ -265,48 +263,59 @@ class _Crossings:
             came.append(c)
             enter_m[c] = math.inf
 
-    def _sort_apart(self, contacts: list[int]) -> None:
-        """Which of the held ``contacts`` (those whose velocities may have changed) have sides
-        that move at different velocities."""
-        v, recv_l, send_l, apart = self.v_l, self.recv_l, self.send_l, self.apart
-        for c in contacts:
-            if v[send_l[c]] != v[recv_l[c]]:
-                apart.add(c)
-            else:
-                apart.discard(c)
-
     def _retime(self, x: memoryview[float], links: list[int], changed: list[int], t: float) -> None:
         """The closing and entering times at t of ``links`` and of every link of the agents
         whose velocity ``changed`` (``x``: the positions at t), but the contacts held: theirs
-        are inf from the instant they are held."""
+        are inf from the instant they are held.  A link closes when its gap and its rate have
+        opposite signs; the links of a changed agent are taken from its side, its position and
+        velocity read once."""
         v, held, tol, inf = self.v_l, self.held, self.tol, math.inf
         recv_l, send_l, cross, enter = self.recv_l, self.send_l, self.cross_m, self.enter_m
         rows, senders, by_sender = self.rows, self.senders, self.by_sender
         for a in changed:  # every link of an agent whose velocity changed has a new rate
-            links.extend(range(rows[a], rows[a + 1]))
-            links.extend(by_sender[senders[a] : senders[a + 1]])
+            xa, va = x[a], v[a]
+            for c in range(rows[a], rows[a + 1]):  # a receives from s
+                if c not in held:
+                    s = send_l[c]
+                    gap, rate = x[s] - xa, v[s] - va
+                    if gap * rate < 0.0:
+                        cross[c] = when = t - gap / rate
+                        enter[c] = when - tol / abs(rate)
+                    else:
+                        cross[c] = enter[c] = inf
+            for c in by_sender[senders[a] : senders[a + 1]]:  # a sends to r
+                if c not in held:
+                    r = recv_l[c]
+                    gap, rate = xa - x[r], va - v[r]
+                    if gap * rate < 0.0:
+                        cross[c] = when = t - gap / rate
+                        enter[c] = when - tol / abs(rate)
+                    else:
+                        cross[c] = enter[c] = inf
         for c in links:
-            if c in held:
-                continue
-            s, r = send_l[c], recv_l[c]
-            gap, rate = x[s] - x[r], v[s] - v[r]
-            if gap * rate < 0.0:
-                cross[c] = when = t - gap / rate
-                enter[c] = when - tol / abs(rate)
-            else:
-                cross[c] = enter[c] = inf
+            if c not in held:
+                s, r = send_l[c], recv_l[c]
+                gap, rate = x[s] - x[r], v[s] - v[r]
+                if gap * rate < 0.0:
+                    cross[c] = when = t - gap / rate
+                    enter[c] = when - tol / abs(rate)
+                else:
+                    cross[c] = enter[c] = inf
 
     def _resolve(self, concerned: set[int], resum: set[int]) -> list[int]:
         """New constant terms of the agents ``resum`` (summed in link order, as numpy's bincount
-        sums), the groups of the agents ``concerned`` solved; returns the agents whose velocity
-        changed."""
+        sums), the groups of the agents ``concerned`` solved and their contacts sorted into
+        ``apart`` (those whose sides move at different velocities, the only ones that can be
+        left); returns the agents whose velocity changed."""
         rows, gain, back, sign, ext = self.rows, self.gain_l, self.back, self.sign_l, self.ext_l
         for a in resum:
             total = 0.0
             for c in range(rows[a], rows[a + 1]):
                 total += gain[c] * sign[c]
             ext[a] = total
-        v, at_agent, recv_l, send_l = self.v_l, self.at_agent, self.recv_l, self.send_l
+        v, at_agent, recv_l, send_l, apart = (
+            self.v_l, self.at_agent, self.recv_l, self.send_l, self.apart
+        )  # fmt: skip
         changed: list[int] = []
         seen: set[int] = set()
         for a in concerned:
@@ -337,6 +346,11 @@ class _Crossings:
                 if v[b] != w:
                     v[b] = w
                     changed.append(b)
+            for c in held:
+                if v[send_l[c]] != v[recv_l[c]]:
+                    apart.add(c)
+                else:
+                    apart.discard(c)
         numpy_v = self.v
         for a in changed:
             numpy_v[a] = v[a]
