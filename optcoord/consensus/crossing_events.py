@@ -190,13 +190,17 @@ class _Crossings:
         # items are read and written through the arrays' memoryviews: a float each, without
         # numpy's cost per call
         self.cross_m, self.enter_m = _floats(self.cross), _floats(self.enter)
+        self.first = -1  # the link of the next crossing (next_crossing)
         for c in near:  # a contact held has no crossing time
             self.cross_m[c] = self.enter_m[c] = math.inf
 
     def next_crossing(self) -> float:
-        """The earliest closing time (inf if none)."""
+        """The earliest closing time (inf if none), its link kept as ``first``."""
         cross = self.cross
-        return cross.item(cross.argmin()) if cross.size else math.inf
+        if not cross.size:
+            return math.inf
+        self.first = c = int(cross.argmin())
+        return self.cross_m[c]
 
     def _hold(self, c: int) -> None:
         self.held.add(c)
@@ -252,11 +256,13 @@ class _Crossings:
         return changed
 
     def _came(self, t: float) -> list[int]:
-        """The closing links that may touch at t (entering time <= t), earliest first, their
-        entering times set to inf: each is held or retimed at this event."""
+        """The closing links that may touch at t (entering time <= t), the one that crosses at
+        t first (:meth:`next_crossing`), their entering times set to inf: each is held or
+        retimed at this event."""
         enter, enter_m = self.enter, self.enter_m
-        came: list[int] = []
-        while True:  # usually one link: a search of the array each, not a mask of it
+        came = [self.first]  # it enters no later than it crosses
+        enter_m[self.first] = math.inf
+        while True:  # usually no other: a search of the array each, not a mask of it
             c = int(enter.argmin())
             if not enter_m[c] <= t:
                 return came
