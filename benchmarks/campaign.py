@@ -11,18 +11,23 @@ stage of a task (draw, simulation, the three checkers) over ``--breakdown`` seed
 * the engine with 2 workers: tasks per second and the scaling efficiency
   (rate(2) / (2 rate(1))).
 
-The loop and the 1-worker run are timed twice, before and after the 2-worker run, and their
-means compared, so that a drift of the machine's speed during the benchmark cancels.
+The loop and the 1-worker engine are timed in ``--rounds`` pairs on one cluster, the order
+alternating from pair to pair, and the overhead is the median of the pairs' overheads (with
+their range): this machine's speed drifts by 10-60% within a minute, so that one pair can read
+anything from -15% to +60%, while a pair's two halves, a few seconds apart, mostly share one
+speed.  Each engine run is a whole ``run_campaign`` (its connection, the campaign scattered to
+the worker, the rows written), so its fixed cost falls on ``--seeds`` tasks.
 
 Also the peak resident memory of each worker (psutil, via ``client.run``).  The cluster's
 start-up is timed apart and not counted against the tasks.
 
-    python benchmarks/campaign.py [--seeds 60] [--horizon 6]
+    python benchmarks/campaign.py [--seeds 60] [--horizon 6] [--task realistic] [--rounds 5]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -106,24 +111,51 @@ def _memory(client: Client) -> list[float]:
     return sorted(client.run(rss).values())
 
 
-def _engine(campaign, workers: int) -> tuple[float, float, list[float]]:  # type: ignore[no-untyped-def]
+def _engine_run(client: Client, campaign) -> float:  # type: ignore[no-untyped-def]
+    """Seconds for one whole campaign on the cluster of ``client`` (its start-up not counted)."""
+    with tempfile.TemporaryDirectory() as scratch:
+        start = time.perf_counter()
+        run_campaign(campaign, Path(scratch) / "out", scheduler=client.scheduler.address)
+        return time.perf_counter() - start
+
+
+def _pairs(campaign, seeds: int, rounds: int):  # type: ignore[no-untyped-def]
+    """``rounds`` pairs (loop seconds, 1-worker engine seconds) on one cluster, the order
+    alternating; the cluster's start-up and its worker's memory."""
     begin = time.perf_counter()
-    with connect(None, workers) as client:
-        client.run(run_task, campaign, 0, 0)  # imports and caches on every worker, not counted
+    with connect(None, 1) as client:
+        client.run(run_task, campaign, 0, 0)  # imports and caches on the worker, not counted
         startup = time.perf_counter() - begin
-        with tempfile.TemporaryDirectory() as scratch:
-            start = time.perf_counter()
-            run_campaign(campaign, Path(scratch) / "out", scheduler=client.scheduler.address)
-            seconds = time.perf_counter() - start
-        return seconds, startup, _memory(client)
+        pairs = []
+        for r in range(rounds):
+            if r % 2 == 0:
+                loop = _loop(campaign, seeds)
+                one = _engine_run(client, campaign)
+            else:
+                one = _engine_run(client, campaign)
+                loop = _loop(campaign, seeds)
+            pairs.append((loop, one))
+            print(f"  pair {r + 1}: loop {loop:.2f} s, engine {one:.2f} s, overhead "
+                  f"{100 * (one / loop - 1):+.1f}%", flush=True)  # fmt: skip
+        return pairs, startup, _memory(client)
+
+
+def _two_workers(campaign) -> tuple[float, float, list[float]]:  # type: ignore[no-untyped-def]
+    """Seconds for the campaign on 2 workers, the cluster's start-up, the workers' memory."""
+    begin = time.perf_counter()
+    with connect(None, 2) as client:
+        client.run(run_task, campaign, 0, 0)  # imports and caches on every worker
+        startup = time.perf_counter() - begin
+        return _engine_run(client, campaign), startup, _memory(client)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=60)
-    parser.add_argument("--horizon", type=float, default=6.0)
+    parser.add_argument("--seeds", type=int, default=60, help="tasks per campaign")
+    parser.add_argument("--horizon", type=float, default=6.0, help="horizon of a short task")
     parser.add_argument("--task", choices=("short", "realistic"), default="short")
     parser.add_argument("--breakdown", type=int, default=5, help="seeds timed stage by stage")
+    parser.add_argument("--rounds", type=int, default=5, help="pairs of loop and 1-worker runs")
     args = parser.parse_args()
     generator = {"horizon": args.horizon, **TASKS[args.task]}  # realistic: its own 20 s
     campaign = _campaign(args.seeds, generator)
@@ -131,35 +163,29 @@ def main() -> None:
         for stage, cpu in _breakdown(campaign, args.breakdown).items():
             print(f"per task, {stage}: {cpu:.3f} s CPU")
     run_task(campaign, 0, 0)  # imports and caches, not counted
-    # in the order loop, 1 worker, 2 workers, 1 worker, loop: a drift of the machine's speed
-    # through the run falls on the means of the first and last alike
-    loops, ones, twos = [_loop(campaign, args.seeds)], [], []
-    one, startup1, mem1 = _engine(campaign, 1)
-    ones.append(one)
-    two, startup2, mem2 = _engine(campaign, 2)
-    twos.append(two)
-    ones.append(_engine(campaign, 1)[0])
-    loops.append(_loop(campaign, args.seeds))
-    loop, one = sum(loops) / 2, sum(ones) / 2
+    pairs, startup1, mem1 = _pairs(campaign, args.seeds, args.rounds)
+    two, startup2, mem2 = _two_workers(campaign)
+    overheads = sorted(one / loop - 1 for loop, one in pairs)
+    loop = statistics.median(p[0] for p in pairs)
+    one = statistics.median(p[1] for p in pairs)
     per_task = loop / args.seeds
     print(
-        f"plain loop (baseline): {args.seeds} tasks in {loop:.2f} s (mean of "
-        f"{loops[0]:.2f} and {loops[1]:.2f}), {1e3 * per_task:.1f} ms per task, "
-        f"{args.seeds / loop:.2f} tasks/s"
+        f"plain loop (baseline): {args.seeds} tasks in {loop:.2f} s (median of {len(pairs)}), "
+        f"{1e3 * per_task:.1f} ms per task, {args.seeds / loop:.2f} tasks/s"
     )
-    overhead = (one - loop) / args.seeds
+    middle = statistics.median(overheads)
     print(
-        f"engine, 1 worker: {one:.2f} s (mean of {ones[0]:.2f} and {ones[1]:.2f}), "
-        f"{args.seeds / one:.2f} tasks/s; overhead {1e3 * overhead:.1f} ms per task = "
-        f"{100 * overhead / per_task:.1f}% of a task (cluster start-up {startup1:.1f} s, not "
-        "counted)"
+        f"engine, 1 worker: {one:.2f} s (median), {args.seeds / one:.2f} tasks/s; overhead "
+        f"{100 * middle:+.1f}% of a task, {1e3 * middle * per_task:.1f} ms (median of the "
+        f"pairs; from {100 * overheads[0]:+.1f}% to {100 * overheads[-1]:+.1f}%; cluster "
+        f"start-up {startup1:.1f} s, not counted)"
     )
     print(
         f"engine, 2 workers: {two:.2f} s, {args.seeds / two:.2f} tasks/s; scaling "
         f"efficiency {one / (2 * two):.2f} (cluster start-up {startup2:.1f} s)"
     )
     print(f"worker memory (RSS, MiB): 1 worker {mem1}, 2 workers {mem2}")
-    print(f"ratio engine(1 worker) / plain loop: {one / loop:.3f}")
+    print(f"ratio engine(1 worker) / plain loop: {1 + middle:.3f} (median of the pairs)")
 
 
 def _loop(campaign, seeds: int) -> float:  # type: ignore[no-untyped-def]

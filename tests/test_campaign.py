@@ -401,11 +401,13 @@ with connect(None, 2) as client:
     me = psutil.Process()
     found = [c.laddr.ip for p in [me, *me.children(recursive=True)]
              for c in p.net_connections(kind="inet") if c.status == psutil.CONN_LISTEN]
-    print(json.dumps({"link": client.dashboard_link, "listening": found}))
+    profiling = client.run(lambda dask_worker: "profile" in dask_worker.periodic_callbacks)
+    print(json.dumps({"link": client.dashboard_link, "listening": found,
+                      "profiling": list(profiling.values())}))  # fmt: skip
 """
 
 
-def test_a_local_cluster_listens_on_loopback_only():
+def test_a_local_cluster_listens_on_loopback_only_and_does_not_profile_its_tasks():
     # in a process of its own: the suite's other clusters must not be counted
     done = subprocess.run(
         [sys.executable, "-c", LISTENING], capture_output=True, text=True, check=True, timeout=120
@@ -414,6 +416,7 @@ def test_a_local_cluster_listens_on_loopback_only():
     assert "127.0.0.1" in seen["link"]
     assert len(seen["listening"]) >= 3  # the scheduler, the dashboard, the workers
     assert set(seen["listening"]) <= {"127.0.0.1", "::1"}, seen["listening"]
+    assert seen["profiling"] == [False, False]  # no statistical profiler in either worker
 
 
 def test_draw_never_writes_through_a_file_planted_at_a_temporary_name(tmp_path):

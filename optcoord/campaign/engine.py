@@ -153,6 +153,7 @@ def _local_cluster(n: int, log: Path | None) -> Iterator[Any]:
     which shows the campaign's own lines only.  Anything this process writes to stderr during
     the start goes there too.  A SIGINT or SIGTERM during the start is raised once the cluster is
     up (:func:`optcoord.interrupts.deferred`), and the cluster is closed."""
+    import dask
     from dask.distributed import LocalCluster
 
     settings = {
@@ -166,10 +167,14 @@ def _local_cluster(n: int, log: Path | None) -> Iterator[Any]:
         "silence_logs": logging.CRITICAL,
         "preload": ["optcoord.campaign.worker_setup"],  # workers ignore Ctrl-C
     }
+    # a worker's statistical profiler samples the running task's stack 100 times a second on
+    # the worker's event loop, holding the GIL: about 4% of a task here (the dashboard's
+    # Profile page stays empty); the workers take the configuration in force at their start
+    unprofiled = {"distributed.worker.profile.enabled": False}
     with ExitStack() as stack:
         # held while it starts: a cluster interrupted half started is closed only at the
         # interpreter's exit, with a traceback; once up, the signal is raised here and closes it
-        with interrupts.deferred(), _stderr_to(log):
+        with interrupts.deferred(), _stderr_to(log), dask.config.set(unprofiled):
             cluster = stack.enter_context(LocalCluster(**settings))
         yield cluster
 

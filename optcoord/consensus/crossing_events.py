@@ -164,7 +164,7 @@ class _Crossings:
         # leaves the range of the states there, and every position is a sum from those states
         self.tol = tol = 1e-12 * (1.0 + float(np.abs(self.x).max(initial=0.0)))
         sign = np.sign(gap)
-        self.sign_l = _floats(sign)  # 0 at a contact held (set by _hold)
+        self.sign_m = _floats(sign)  # 0 at a contact held (set by _hold)
         self.held: set[int] = set()
         self.apart: set[int] = set()
         self.at_agent: dict[int, set[int]] = {}
@@ -204,21 +204,22 @@ class _Crossings:
 
     def _hold(self, c: int) -> None:
         self.held.add(c)
-        self.sign_l[c] = 0.0
+        self.sign_m[c] = 0.0
         self.at_agent.setdefault(self.recv_l[c], set()).add(c)
         self.at_agent.setdefault(self.send_l[c], set()).add(c)
 
     def _release(self, c: int, gap: float) -> None:
         self.held.discard(c)
         self.apart.discard(c)
-        self.sign_l[c] = 1.0 if gap > 0 else -1.0
+        self.sign_m[c] = 1.0 if gap > 0 else -1.0
         self.at_agent[self.recv_l[c]].discard(c)
         self.at_agent[self.send_l[c]].discard(c)
 
     def event(self, t: float) -> list[int]:
-        """The contacts, constant terms and velocities at t, an event; returns the agents whose
-        velocity changed (their links get new times)."""
-        x, v, tol, sign = _floats(self.x), self.v_l, self.tol, self.sign_l
+        """The contacts, constant terms and velocities at t, the event that
+        :meth:`next_crossing` found; returns the agents whose velocity changed (their links get
+        new times)."""
+        x, v, tol, sign = _floats(self.x), self.v_l, self.tol, self.sign_m
         recv_l, send_l = self.recv_l, self.send_l
         came = self._came(t)
         step = 8.0 * _EPS * max(1.0, abs(t))  # the resolution of times near t
@@ -313,7 +314,7 @@ class _Crossings:
         sums), the groups of the agents ``concerned`` solved and their contacts sorted into
         ``apart`` (those whose sides move at different velocities, the only ones that can be
         left); returns the agents whose velocity changed."""
-        rows, gain, back, sign, ext = self.rows, self.gain_l, self.back, self.sign_l, self.ext_l
+        rows, gain, back, sign, ext = self.rows, self.gain_l, self.back, self.sign_m, self.ext_l
         for a in resum:
             total = 0.0
             for c in range(rows[a], rows[a + 1]):

@@ -50,6 +50,9 @@ def _solver(kind: str) -> highspy.Highs:
     if solver is None:
         solver = highspy.Highs()
         solver.setOptionValue("output_flag", False)
+        # one thread: on programs this small HiGHS's pool of helper threads only synchronises
+        # (a task of a campaign took 7-20% longer with it, and 8% more CPU time)
+        solver.setOptionValue("threads", 1)
         for name, value in _OPTIONS[kind].items():
             solver.setOptionValue(name, value)
         solvers[kind] = solver
