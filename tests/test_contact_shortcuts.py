@@ -3,6 +3,9 @@ a group moving as one, the pruned enumeration - against the MILP route and slow 
 the HiGHS programs they pose against scipy's and brute force."""
 
 import itertools
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -176,6 +179,46 @@ def test_an_infeasible_program_is_none_and_a_milp_is_its_brute_force_optimum():
         if weights @ np.array(pick) <= 20
     )
     assert x is not None and values @ np.round(x) == best
+
+
+POOL = """
+import os, sys, highspy, numpy as np
+from optcoord.consensus.highs_programs import solve_program
+
+def knapsack():
+    values, weights = np.array([5.0, 4.0, 3.0]), np.array([[4.0, 3.0, 2.0]])
+    return solve_program(-values, weights, (np.array([-np.inf]), np.array([5.0])),
+                         (np.zeros(3), np.ones(3)), integer=np.ones(3, bool), kind="milp")
+
+def other_user():
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.addVar(0.0, 1.0)
+    h.changeColCost(0, -1.0)
+    h.run()
+    return h.getModelStatus() == highspy.HighsModelStatus.kOptimal
+
+first = sys.argv[1]
+ok = other_user() if first == "other" else True
+x = knapsack()
+threads = len(os.listdir("/proc/self/task"))
+print(ok, other_user(), None if x is None else np.abs(np.round(x)).tolist(), threads, sep="|")
+"""
+
+
+@pytest.mark.parametrize("first", ["ours", "other"])
+def test_the_programs_run_on_one_thread_or_on_a_pool_another_user_started(first):
+    # HiGHS's pool is process-wide, and it refuses a thread count other than the one it was
+    # started with: started by the programs it has one thread; started first by another user of
+    # HiGHS (its default count), the programs take it as it is; both users solve either way
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    done = subprocess.run([sys.executable, "-c", POOL, first], capture_output=True, text=True,
+                          check=True, timeout=120, env=env)  # fmt: skip
+    ok, again, x, threads = done.stdout.strip().splitlines()[-1].split("|")
+    # the knapsack's optimum: values 4 + 3 of weights 3 + 2 = 5
+    assert ok == again == "True" and x == "[0.0, 1.0, 1.0]", done.stdout
+    if first == "ours":
+        assert threads == "1", done.stdout  # no helper thread
 
 
 @settings(max_examples=150, deadline=None)

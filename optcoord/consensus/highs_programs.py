@@ -5,8 +5,9 @@ The contact solvers (:mod:`optcoord.consensus.contacts`) pose thousands of progr
 dozen variables in one simulation.  :func:`scipy.optimize.linprog` and
 :func:`~scipy.optimize.milp` run the same HiGHS, but validate every option in Python on every
 call - most of the cost of a program this small.  Here one ``Highs`` object per thread is
-configured once per kind of program (LP: dual simplex, tight tolerances; MILP: no gap) and each
-call passes only the model.  A program counts as solved only when HiGHS reports it optimal.
+configured once per kind of program (LP: dual simplex, tight tolerances; MILP: no gap; one
+thread) and each call passes only the model.  A program counts as solved only when HiGHS
+reports it optimal.
 """
 
 from __future__ import annotations
@@ -43,6 +44,13 @@ _OPTIONS: dict[str, dict[str, Any]] = {
 }
 
 
+_THREADS = [1]
+"""The thread count the solvers ask of HiGHS's process-wide pool: one, since on programs this
+small its helper threads only synchronise (a campaign's task took 7-20% longer with them, and
+8% more CPU time); 0 (the pool as it is) once another user of HiGHS in this process started the
+pool with another count, which HiGHS then refuses to change (:func:`solve_program`)."""
+
+
 def _solver(kind: str) -> highspy.Highs:
     """This thread's HiGHS for one kind of program, configured on first use."""
     solvers: dict[str, highspy.Highs] = _LOCAL.__dict__.setdefault("solvers", {})
@@ -50,9 +58,7 @@ def _solver(kind: str) -> highspy.Highs:
     if solver is None:
         solver = highspy.Highs()
         solver.setOptionValue("output_flag", False)
-        # one thread: on programs this small HiGHS's pool of helper threads only synchronises
-        # (a task of a campaign took 7-20% longer with it, and 8% more CPU time)
-        solver.setOptionValue("threads", 1)
+        solver.setOptionValue("threads", _THREADS[0])
         for name, value in _OPTIONS[kind].items():
             solver.setOptionValue(name, value)
         solvers[kind] = solver
@@ -100,10 +106,23 @@ def solve_program(
     solver = _solver(kind)
     with native_output.silenced():
         solver.passModel(lp)
-        solver.run()
+        if solver.run() == highspy.HighsStatus.kError and _pool_taken(solver):
+            solver.run()
     if solver.getModelStatus() != highspy.HighsModelStatus.kOptimal:
         return None
     return np.array(solver.getSolution().col_value, dtype=np.float64)
+
+
+def _pool_taken(solver: highspy.Highs) -> bool:
+    """Whether a run refused before it started was refused for its thread count (the pool
+    already started by another user of HiGHS with another); if so the solver, and every solver
+    made from now on, takes the pool as it is."""
+    _, threads = solver.getOptionValue("threads")
+    if solver.getModelStatus() != highspy.HighsModelStatus.kNotset or threads == 0:
+        return False
+    _THREADS[0] = 0
+    solver.setOptionValue("threads", 0)
+    return True
 
 
 def _columns(
