@@ -48,7 +48,9 @@ _THREADS = [1]
 """The thread count the solvers ask of HiGHS's process-wide pool: one, since on programs this
 small its helper threads only synchronise (a campaign's task took 7-20% longer with them, and
 8% more CPU time); 0 (the pool as it is) once another user of HiGHS in this process started the
-pool with another count, which HiGHS then refuses to change (:func:`solve_program`)."""
+pool with another count, which HiGHS then refuses to change (:func:`solve_program`).  The
+other way round, a later run elsewhere in the process that asks HiGHS for an explicit count
+other than one is refused by HiGHS, until ``highspy.Highs.resetGlobalScheduler(True)``."""
 
 
 def _solver(kind: str) -> highspy.Highs:
