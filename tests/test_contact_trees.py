@@ -378,3 +378,27 @@ def test_a_group_settled_together_is_settle_values_with_every_contact_sliding():
         settled += want is not None
         refused += want is None
     assert settled >= 100 and refused >= 100  # 158 and 242 measured
+    # at the edge: one agent moved so that its interval misses another's by a fraction of the
+    # forgiveness 1e-12 of their sizes (forgiven, the answer clipped in the order of the
+    # members' sizes) or by more (no answer)
+    edges = {True: 0, False: 0}
+    for seed in range(400):
+        m = int(rng.integers(2, 6))
+        group = connected_group(rng, m, int(rng.integers(0, 2)))
+        external = np.round(rng.uniform(-2, 2, m), 2) * [1.0, 1e-9, 1e6][seed % 3]
+        reach, size = np.zeros(m), np.abs(external)
+        for con in group:
+            reach[con.agent] += con.gain
+            reach[con.other] += con.gain_back
+            size[con.agent] += con.gain
+            size[con.other] += con.gain_back
+        top = int(np.argmin(external + reach))
+        low = int(rng.choice([a for a in range(m) if a != top]))
+        fraction = [0.5, 1.5][seed % 2]
+        margin = fraction * 1e-12 * (size[top] + size[low] + abs(external[top]) + reach[top])
+        external[low] = external[top] + reach[top] + reach[low] + margin
+        guesses = (external.mean() + rng.normal(0, 0.5, m) * np.abs(external).max()).tolist()
+        want = settle_values(external.tolist(), group, [0] * len(group), guesses)
+        assert settle_together(external.tolist(), group, guesses) == want, seed
+        edges[want is not None] += 1
+    assert edges[True] >= 100 and edges[False] >= 100

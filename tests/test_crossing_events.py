@@ -276,3 +276,38 @@ def test_a_follower_that_meets_its_leader_stays_with_it_at_large_numbers(x_follo
     assert abs(tr.t[1] - (t0 + meet)) <= 8 * np.finfo(float).eps * (t0 + meet)
     rounding = 1e-12 * abs(x_follower) + gain * 8 * np.finfo(float).eps * (t0 + meet)
     assert np.abs(tr.x[-1, 1, 0]) <= rounding  # at the leader, to the rounding of its numbers
+
+
+@pytest.mark.parametrize("scale", [0.0, 1.0, 1e6])
+def test_a_contact_at_the_intervals_start_is_a_gap_within_1e_12_of_its_scale(scale):
+    # the tolerance 1e-12 (1 + max |x|) of the states at the start, met on either side by a
+    # fifth of itself and (at 0, where the gap is exact) at itself: within or at it, the contact
+    # is held from the start (no crossing time); beyond, it is a gap that closes
+    seq = SwitchingSequence([np.ones((3, 3), dtype=int)], 1.0)
+    rows, cols = np.nonzero(~np.eye(3, dtype=bool))
+    index = crossing_events.link_index(held_links(rows, cols, np.full(rows.size, 0.5), seq))
+    tol = 1e-12 * (1.0 + (2.0 * scale + 0.25))  # max |x|: the third agent's
+    for factor, held in ((0.8, True), (1.2, False)) + (((1.0, True),) if scale == 0 else ()):
+        x = np.array([scale, scale + factor * tol, -2.0 * scale - 0.25])
+        loop = crossing_events._Crossings(x, index, 0.0)
+        pair = [c for c in range(rows.size) if {rows[c], cols[c]} == {0, 1}]
+        assert all((c in loop.held) == held for c in pair), (scale, factor)
+        assert all((loop.cross[c] == np.inf) == held for c in pair)
+
+
+def test_links_that_enter_at_the_instant_of_the_first_crossing_are_met_at_that_event():
+    # two pairs closing at once, at gains so large that tol / rate rounds away: every link's
+    # entering time is its crossing time, and both contacts are made at one event
+    seq = SwitchingSequence([np.kron(np.eye(2, dtype=int), np.ones((2, 2), dtype=int))], 1.0)
+    rows, cols = np.nonzero(np.kron(np.eye(2), np.ones((2, 2))) - np.eye(4))
+    index = crossing_events.link_index(held_links(rows, cols, np.full(rows.size, 1e9), seq))
+    x = np.array([0.0, 1.0, 5.0, 6.0])
+    hist = SignalHistory(1.0, x, delayed_readers=False)
+    loop = crossing_events._Crossings(x, index, 1.0)  # at t = 1: times resolved to 2.2e-16
+    assert np.array_equal(loop.enter, loop.cross)  # tol / rate = 3.5e-21 rounds away
+    t = loop.next_crossing()
+    assert t == 1.0 + 0.5 / 1e9 and loop.cross.tolist().count(t) == 4
+    hist.step(loop.x, loop.v, 1.0, t, 2.0)
+    loop.x = hist.x[-1].copy()
+    loop.event(t)
+    assert len(loop.held) == 4 and np.all(loop.enter == np.inf)  # both pairs, one event

@@ -151,6 +151,9 @@ class _Crossings:
     different velocities, the only ones that can be left), each link's sign, and per link the
     time its gap closes (``cross``) and comes within the tolerance (``enter``)."""
 
+    first: int
+    """The link of the next crossing, set by :meth:`next_crossing`."""
+
     def __init__(self, x: FloatArray, index: LinkIndex, t: float) -> None:
         links = index.links
         n, recv, send = x.size, links.recv, links.send
@@ -190,7 +193,6 @@ class _Crossings:
         # items are read and written through the arrays' memoryviews: a float each, without
         # numpy's cost per call
         self.cross_m, self.enter_m = _floats(self.cross), _floats(self.enter)
-        self.first = -1  # the link of the next crossing (next_crossing)
         for c in near:  # a contact held has no crossing time
             self.cross_m[c] = self.enter_m[c] = math.inf
 
@@ -271,9 +273,9 @@ class _Crossings:
             enter_m[c] = math.inf
 
     def _retime(self, x: memoryview[float], links: list[int], changed: list[int], t: float) -> None:
-        """The closing and entering times at t of ``links`` and of every link of the agents
-        whose velocity ``changed`` (``x``: the positions at t), but the contacts held: theirs
-        are inf from the instant they are held.  A link closes when its gap and its rate have
+        """The closing and entering times at t of ``links`` (none held) and of every link of the
+        agents whose velocity ``changed`` (``x``: the positions at t), but the contacts held:
+        theirs are inf from the instant they are held.  A link closes when its gap and its rate have
         opposite signs; the links of a changed agent are taken from its side, its position and
         velocity read once."""
         v, held, tol, inf = self.v_l, self.held, self.tol, math.inf
@@ -299,15 +301,14 @@ class _Crossings:
                         enter[c] = when - tol / abs(rate)
                     else:
                         cross[c] = enter[c] = inf
-        for c in links:
-            if c not in held:
-                s, r = send_l[c], recv_l[c]
-                gap, rate = x[s] - x[r], v[s] - v[r]
-                if gap * rate < 0.0:
-                    cross[c] = when = t - gap / rate
-                    enter[c] = when - tol / abs(rate)
-                else:
-                    cross[c] = enter[c] = inf
+        for c in links:  # missed or left: none is held
+            s, r = send_l[c], recv_l[c]
+            gap, rate = x[s] - x[r], v[s] - v[r]
+            if gap * rate < 0.0:
+                cross[c] = when = t - gap / rate
+                enter[c] = when - tol / abs(rate)
+            else:
+                cross[c] = enter[c] = inf
 
     def _resolve(self, concerned: set[int], resum: set[int]) -> list[int]:
         """New constant terms of the agents ``resum`` (summed in link order, as numpy's bincount

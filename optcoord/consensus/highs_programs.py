@@ -116,9 +116,9 @@ def solve_program(
 
 
 def _pool_taken(solver: highspy.Highs) -> bool:
-    """Whether a run refused before it started was refused for its thread count (the pool
-    already started by another user of HiGHS with another); if so the solver, and every solver
-    made from now on, takes the pool as it is."""
+    """Whether a run that HiGHS refused before it started (its answer to a thread count other
+    than that of a pool another user of HiGHS started) is to be run again on the pool as it is;
+    if so the solver, and every solver made from now on, asks for no count."""
     _, threads = solver.getOptionValue("threads")
     if solver.getModelStatus() != highspy.HighsModelStatus.kNotset or threads == 0:
         return False
