@@ -3,7 +3,7 @@
 One campaign of sign-consensus tasks run three ways.  ``--task short`` (the default): random
 ring-plus-chords networks of 6 agents, Theorem 1 gains, horizon ``--horizon`` s (about
 50-150 ms per task here); ``--task realistic``: directed Erdos-Renyi networks of 8 agents, 3
-matrices per period, Theorem 1 gains, 20 s (about 2 s per task), with the CPU time of each
+matrices per period, Theorem 1 gains, 20 s (0.25-0.37 s per task here), with the CPU time of each
 stage of a task (draw, simulation, the three checkers) over ``--breakdown`` seeds:
 
 * the named baseline: a plain loop over the same tasks in this process (``run_task``);

@@ -99,8 +99,7 @@ class _Tree:
         self.ends = [(c.agent, c.other) for c in contacts]
         self.g = g = [((c.agent, c.gain / unit), (c.other, -c.gain_back / unit)) for c in contacts]
         # dg[i][j]: the rate of contact i per unit of contact j's sliding value (D G)
-        self.dg: list[list[float]] = []
-        dg = self.dg
+        dg: list[list[float]] = []
         for agent, other in self.ends:
             row: list[float] = []
             for (one, k_one), (two, k_two) in g:  # the coefficients of other and agent
@@ -109,6 +108,8 @@ class _Tree:
                     - (k_one if agent == one else k_two if agent == two else 0.0)
                 )
             dg.append(row)
+        self.dg = dg
+        self.every = self._reach(tuple(range(len(g))))  # each agent's |G| over all its contacts
         gains = 0.0
         for (_, k_agent), (_, k_other) in g:
             gains += abs(k_agent)
@@ -123,14 +124,13 @@ class _Tree:
     def together(self) -> list[float] | None:
         """The group moving as one (every contact sliding), as ``contacts._together`` finds
         it; None when it cannot.  Raises :class:`_Singular` when its system is singular."""
-        e, every = self.e, tuple(range(len(self.g)))
-        reach = self._reach(every)
+        e, reach = self.e, self.every
         low, high = -math.inf, math.inf  # the intersection of the agents' Filippov intervals
         for v, r in zip(e, reach, strict=True):
             low, high = max(low, v - r), min(high, v + r)
         if low > high + 1e-12 * (max(map(abs, e)) + max(reach)):
             return None
-        return self._solve(e, every, (), ())
+        return self._solve(e, tuple(range(len(self.g))), (), ())
 
     def enumerated(self, *, apart: bool) -> tuple[list[float], tuple[int, ...]] | None:
         """:func:`~optcoord.consensus.contact_patterns.enumerated_velocities`: the last
@@ -170,8 +170,7 @@ class _Tree:
         other contacts, fail the test of :meth:`_plausible_base` by more than its rounding.
         The widened intervals hold those of every pattern with that side, so every plausible
         pattern is a candidate (the rounding counted twice covers that of the bounds)."""
-        e, slack = self.e, 2.0 * self.rounding
-        every = self._reach(tuple(range(len(self.g))))  # each agent's |G| over all its contacts
+        e, slack, every = self.e, 2.0 * self.rounding, self.every
         sides: list[list[int]] = []
         for (agent, k_agent), (other, k_other) in self.g:
             near_rest, far_rest = every[agent] - abs(k_agent), every[other] - abs(k_other)
